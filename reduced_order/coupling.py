@@ -1,0 +1,128 @@
+"""Gyroscopic (Coriolis) coupling of the operating modes from their displacement fields (SPEC 2.5).
+
+In the die frame, rotating at the rate Omega, the Coriolis force density ``-2 rho Omega x u_t``
+gives the modal equations the term ``G(Omega) q_t`` with
+
+    G_ab(Omega_hat) = 2 int rho phi_a . (Omega_hat x phi_b) dV,
+
+summed over the rigid rotor and the four tethers. A rod's material point displaces by
+``u(x) + xi_alpha delta_alpha(x)`` (``xi_alpha`` the section coordinates), so a tether contributes
+``int [lam u_a.(W x u_b) + rho I2 delta1_a.(W x delta1_b) + rho I1 delta2_a.(W x delta2_b)] dx``
+(``int xi1^2 dA = I2``, ``int xi2^2 dA = I1``, ``int xi1 xi2 dA = 0``). The rigid rotor's part is
+``sum_i S_i f(E_i)`` with ``S_i = int rho X_i^2 dV = (J_j + J_k - J_i) / 2`` (principal axes).
+
+Modes (unit rotor motion): drive theta1, tilt theta2 about E2 (the solver's ``phi = -theta2``),
+tilt theta3 about E3 (the E2 tilt turned by 90 degrees about E1). With these fields
+
+    g   = -G_{drive, tilt2}(E3) = G_{drive, tilt3}(E2)   (rigid rotor: J1 + J2 - J3),
+    g23 = -G_{tilt2, tilt3}(E1)                          (rigid rotor: J2 + J3 - J1).
+
+numpy only; vendored into the MemsGyro FMU.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .design import section_properties
+from .modes import ModalAnalysis
+
+__all__ = ["TETHER_FRAMES", "gyroscopic_matrix", "gyroscopic_coefficients"]
+
+_E = np.eye(3)
+#: eq. (2): the frames (A1, A2, A3) of tethers 1..4 as rows; A3 points radially outward
+TETHER_FRAMES = np.array([
+    [_E[0], _E[1], _E[2]],
+    [_E[0], _E[2], -_E[1]],
+    [_E[0], -_E[1], -_E[2]],
+    [_E[0], -_E[2], _E[1]],
+])
+_GX, _GW = np.polynomial.legendre.leggauss(48)
+
+
+def _mode_fields(analysis: ModalAnalysis, x: np.ndarray) -> dict[str, tuple[np.ndarray, list]]:
+    """Rigid rotation axis and per-tether fields ``(u, delta1, delta2)`` of the three modes.
+
+    Each field is an array of shape (len(x), 3) in die axes, per unit rotor rotation.
+    """
+    A = TETHER_FRAMES
+    zero = np.zeros((x.size, 3))
+    d = analysis.first("drive").shapes(x)
+    t = analysis.first("tilt").shapes(x)
+    # drive: u = U2 A2, delta2 = Delta23 A3 on all four tethers
+    drive = [(np.outer(d["U"], A[j, 1]), zero, np.outer(d["Delta"], A[j, 2])) for j in range(4)]
+
+    def bend(j: int, sign: float):
+        return (sign * np.outer(t["U"], A[j, 0]), sign * np.outer(t["Delta"], A[j, 2]), zero)
+
+    def twist(j: int, sign: float):
+        psi = sign * t["psi"]  # rotation about A3: delta1 = psi A2, delta2 = -psi A1
+        return (zero, np.outer(psi, A[j, 1]), -np.outer(psi, A[j, 0]))
+
+    # theta2 = +1 is phi = -1: tether 1 bends with -shape, 3 with +shape; 2 twists -, 4 twists +
+    tilt2 = [bend(0, -1.0), twist(1, -1.0), bend(2, 1.0), twist(3, 1.0)]
+    # theta3 = +1: tether 4 bends with +shape, 2 with -shape; 1 twists +, 3 twists -
+    tilt3 = [twist(0, 1.0), bend(1, -1.0), twist(2, -1.0), bend(3, 1.0)]
+    return {"drive": (_E[0], drive), "tilt2": (_E[1], tilt2), "tilt3": (_E[2], tilt3)}
+
+
+def gyroscopic_matrix(analysis: ModalAnalysis, axis: np.ndarray) -> np.ndarray:
+    """``G(axis)`` between (drive, tilt2, tilt3) per unit rate about ``axis`` [kg m^2].
+
+    Parameters
+    ----------
+    analysis : ModalAnalysis
+        Modal analysis of the symmetric design (first modes are used).
+    axis : array_like, shape (3,)
+        Unit rate direction in die axes (E1, E2, E3).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        Skew-symmetric gyroscopic matrix; the modal equations read ``M q_tt + G q_t + ...``.
+    """
+    W = np.asarray(axis, dtype=float)
+    design = analysis.design
+    sec = section_properties(design)
+    rotor = analysis.design.rotor_mass_properties
+    J = np.array([rotor.J1, rotor.J2, rotor.J3])
+    S = 0.5 * (J.sum() - 2.0 * J)  # int rho X_i^2 dV
+    L = design.tether_length
+    x = 0.5 * L * (_GX + 1.0)
+    wq = 0.5 * L * _GW
+    fields = _mode_fields(analysis, x)
+    names = ("drive", "tilt2", "tilt3")
+    G = np.zeros((3, 3))
+    for a, na in enumerate(names):
+        wa, ta = fields[na]
+        for b, nb in enumerate(names):
+            wb, tb = fields[nb]
+            rigid = sum(S[i] * np.dot(np.cross(wa, _E[i]), np.cross(W, np.cross(wb, _E[i])))
+                        for i in range(3))
+            tethers = 0.0
+            for (ua, d1a, d2a), (ub, d1b, d2b) in zip(ta, tb):
+                dens = (sec.lam * np.einsum("ni,ni->n", ua, np.cross(W, ub))
+                        + sec.rho_I2 * np.einsum("ni,ni->n", d1a, np.cross(W, d1b))
+                        + sec.rho_I1 * np.einsum("ni,ni->n", d2a, np.cross(W, d2b)))
+                tethers += float(wq @ dens)
+            G[a, b] = 2.0 * (rigid + tethers)
+    return G
+
+
+def gyroscopic_coefficients(analysis: ModalAnalysis) -> dict[str, float]:
+    """The coupling coefficients of SPEC 2.5 from the fields, and the rigid-rotor values.
+
+    Returns
+    -------
+    dict
+        ``g`` and ``g23`` from the fields [kg m^2], ``g_rigid = J1 + J2 - J3`` and
+        ``g23_rigid = J2 + J3 - J1`` [kg m^2], ``g_ratio = g / g_rigid``, and ``g_E2`` (the same
+        coupling evaluated for a rate about E2, equal to ``g`` by symmetry).
+    """
+    r = analysis.design.rotor_mass_properties
+    g = -gyroscopic_matrix(analysis, _E[2])[0, 1]
+    g_E2 = gyroscopic_matrix(analysis, _E[1])[0, 2]
+    g23 = -gyroscopic_matrix(analysis, _E[0])[1, 2]
+    g_rigid = r.J1 + r.J2 - r.J3
+    return {"g": g, "g_E2": g_E2, "g23": g23, "g_rigid": g_rigid,
+            "g23_rigid": r.J2 + r.J3 - r.J1, "g_ratio": g / g_rigid}

@@ -1,0 +1,249 @@
+"""Device description: the validated design of the dual-axis gyroscope (SI units).
+
+The defaults of :class:`Design` are Table 1 of the paper. The paper does not give the rotor's
+mass or inertias, so a design carries its rotor either as a perforated flat annulus
+(``rotor_outer_radius``, ``rotor_fill_factor``) or directly as :class:`RotorMassProperties`.
+The presets of SPEC 2.2 (``paper``, ``solid-annulus``) fit the annulus to the paper's computed
+frequencies; they live in :mod:`reduced_order.presets` because the fit needs the modal solver.
+
+This module depends on numpy only; it is vendored into the MemsGyro FMU.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+__all__ = ["RotorMassProperties", "Design", "SectionProperties", "section_properties"]
+
+
+def _check_positive(obj: Any, names: tuple[str, ...]) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0.0:
+            raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class RotorMassProperties:
+    """Rigid-rotor mass properties about its centre of mass, in the die axes.
+
+    Parameters
+    ----------
+    mass : float
+        Rotor mass m [kg].
+    J1 : float
+        Principal moment of inertia about E1 (out of plane, the drive axis) [kg m^2].
+    J2, J3 : float
+        Principal moments of inertia about the in-plane axes E2, E3 [kg m^2].
+    """
+
+    mass: float
+    J1: float
+    J2: float
+    J3: float
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("mass", "J1", "J2", "J3"))
+        J = sorted((self.J1, self.J2, self.J3))
+        if J[2] > J[0] + J[1] * (1.0 + 1e-12):
+            raise ValueError(
+                f"rotor inertias J1={self.J1!r}, J2={self.J2!r}, J3={self.J3!r} violate the "
+                "triangle inequality of a rigid body"
+            )
+
+    @classmethod
+    def annulus(
+        cls, inner_radius: float, outer_radius: float, thickness: float, density: float,
+        fill_factor: float = 1.0,
+    ) -> "RotorMassProperties":
+        """Mass properties of a flat perforated annulus (SPEC 2.2).
+
+        ``m = phi rho h pi (Ro^2 - R^2)``, ``J1 = m (Ro^2 + R^2) / 2``,
+        ``J2 = J3 = J1 / 2 + m h^2 / 12``.
+
+        Parameters
+        ----------
+        inner_radius, outer_radius : float
+            Radii R and Ro of the annulus [m].
+        thickness : float
+            Rotor thickness h [m].
+        density : float
+            Density rho [kg/m^3].
+        fill_factor : float
+            Areal fill factor phi in (0, 1] (release holes) [1].
+        """
+        m = fill_factor * density * thickness * math.pi * (outer_radius**2 - inner_radius**2)
+        J1 = 0.5 * m * (outer_radius**2 + inner_radius**2)
+        J2 = 0.5 * J1 + m * thickness**2 / 12.0
+        return cls(mass=m, J1=J1, J2=J2, J3=J2)
+
+
+@dataclass(frozen=True)
+class Design:
+    """Geometry, material and damping of the gyroscope (SI units; defaults = Table 1).
+
+    Field names are the FMU parameter names of SPEC 3.2.
+
+    Parameters
+    ----------
+    attach_radius : float
+        Radius R of the tether-rotor attachment [m].
+    tether_length : float
+        Tether length L; the anchors sit at radius R - L [m].
+    thickness : float
+        Tether and rotor thickness h (along E1) [m].
+    tether_width : float
+        In-plane tether width w [m].
+    youngs_modulus : float
+        E [Pa].
+    poissons_ratio : float
+        nu, in (-1, 0.5) [1].
+    shear_modulus : float
+        G [Pa] (Table 1 gives it independently of E and nu).
+    density : float
+        rho [kg/m^3].
+    shear_factor : float
+        Shear correction factor K [1].
+    rotor_outer_radius : float or None
+        Outer radius Ro > R of the annular rotor [m]; ``None`` when ``rotor`` is given.
+    rotor_fill_factor : float
+        Areal fill factor phi in (0, 1] of the annulus [1].
+    rotor : RotorMassProperties or None
+        Rotor given directly by its mass properties; overrides the annulus.
+    Q_drive, Q_tilt, Q_bounce : float
+        Quality factors of the first drive, tilt and bounce modes [1].
+    """
+
+    attach_radius: float = 250e-6
+    tether_length: float = 120e-6
+    thickness: float = 2.3e-6
+    tether_width: float = 2.1e-6
+    youngs_modulus: float = 160e9
+    poissons_ratio: float = 0.3
+    shear_modulus: float = 61.5e9
+    density: float = 2300.0
+    shear_factor: float = 1.0
+    rotor_outer_radius: float | None = None
+    rotor_fill_factor: float = 1.0
+    rotor: RotorMassProperties | None = None
+    Q_drive: float = 1000.0
+    Q_tilt: float = 1000.0
+    Q_bounce: float = 1000.0
+
+    def __post_init__(self) -> None:
+        _check_positive(self, (
+            "attach_radius", "tether_length", "thickness", "tether_width", "youngs_modulus",
+            "shear_modulus", "density", "shear_factor", "Q_drive", "Q_tilt", "Q_bounce",
+        ))
+        nu = self.poissons_ratio
+        if not isinstance(nu, (int, float)) or not math.isfinite(nu) or not -1.0 < nu < 0.5:
+            raise ValueError(f"poissons_ratio must lie in (-1, 0.5), got {nu!r}")
+        phi = self.rotor_fill_factor
+        if not isinstance(phi, (int, float)) or not math.isfinite(phi) or not 0.0 < phi <= 1.0:
+            raise ValueError(f"rotor_fill_factor must lie in (0, 1], got {phi!r}")
+        if self.tether_length >= self.attach_radius:
+            raise ValueError(
+                f"tether_length ({self.tether_length!r} m) must be shorter than attach_radius "
+                f"({self.attach_radius!r} m): the anchors sit at radius R - L > 0"
+            )
+        if self.rotor is None:
+            Ro = self.rotor_outer_radius
+            if Ro is None:
+                raise ValueError(
+                    "rotor_outer_radius is required when no rotor mass properties are given "
+                    "(or use reduced_order.preset('paper'))"
+                )
+            if not isinstance(Ro, (int, float)) or not math.isfinite(Ro) or Ro <= self.attach_radius:
+                raise ValueError(
+                    f"rotor_outer_radius must be finite and larger than attach_radius "
+                    f"({self.attach_radius!r} m), got {Ro!r}"
+                )
+
+    @property
+    def rotor_mass_properties(self) -> RotorMassProperties:
+        """The rotor's mass and principal inertias [kg, kg m^2]."""
+        if self.rotor is not None:
+            return self.rotor
+        return RotorMassProperties.annulus(
+            self.attach_radius, float(self.rotor_outer_radius), self.thickness, self.density,
+            self.rotor_fill_factor,
+        )
+
+    def replace(self, **changes: Any) -> "Design":
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-ready dictionary (SI units)."""
+        return asdict(self)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """Names of the design fields (the FMU parameter names, plus ``rotor``)."""
+        return tuple(f.name for f in fields(cls))
+
+
+@dataclass(frozen=True)
+class SectionProperties:
+    """Rectangular tether section (SPEC 2.1), for a section of width w and thickness h.
+
+    Attributes
+    ----------
+    A : float
+        Area h w [m^2].
+    I1 : float
+        h w^3 / 12, about A1 = E1: in-plane bending (drive) [m^4].
+    I2 : float
+        w h^3 / 12: out-of-plane bending (tilt, bounce) [m^4].
+    y11, y22 : float
+        Director inertias y^11 = I2/A, y^22 = I1/A [m^2].
+    lam : float
+        Mass per unit length lambda = rho A [kg/m].
+    D : float
+        St Venant torsional rigidity, eq. (28) with the smaller side as w [N m^2].
+    EI1, EI2, KGA : float
+        Bending rigidities [N m^2] and shear rigidity K G A [N].
+    rho_I1, rho_I2 : float
+        Rotary inertias per unit length rho I1 = lam y22, rho I2 = lam y11 [kg m].
+    """
+
+    A: float
+    I1: float
+    I2: float
+    y11: float
+    y22: float
+    lam: float
+    D: float
+    EI1: float
+    EI2: float
+    KGA: float
+    rho_I1: float
+    rho_I2: float
+
+
+def torsional_rigidity(shear_modulus: float, width: float, thickness: float) -> float:
+    """St Venant torsional rigidity of a rectangle, eq. (28) of the paper [N m^2].
+
+    ``D = G b a^3 (1/3 - 0.21 (a/b) (1 - a^4 / (12 b^4)))`` with a the smaller and b the larger
+    side (the paper writes w for a and h for b; Table 1 has w < h).
+    """
+    a, b = sorted((width, thickness))
+    return shear_modulus * b * a**3 * (1.0 / 3.0 - 0.21 * (a / b) * (1.0 - a**4 / (12.0 * b**4)))
+
+
+def section_properties(design: Design) -> SectionProperties:
+    """Section properties of the (identical) tethers of ``design`` (SPEC 2.1)."""
+    h, w = design.thickness, design.tether_width
+    A = h * w
+    I1 = h * w**3 / 12.0
+    I2 = w * h**3 / 12.0
+    lam = design.density * A
+    return SectionProperties(
+        A=A, I1=I1, I2=I2, y11=I2 / A, y22=I1 / A, lam=lam,
+        D=torsional_rigidity(design.shear_modulus, w, h),
+        EI1=design.youngs_modulus * I1, EI2=design.youngs_modulus * I2,
+        KGA=design.shear_factor * design.shear_modulus * A,
+        rho_I1=design.density * I1, rho_I2=design.density * I2,
+    )

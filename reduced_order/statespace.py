@@ -1,0 +1,80 @@
+"""python-control models of the gyroscope (SPEC 3.1), with the FMU's signal names (SPEC 3.2).
+
+* :func:`gyro_lti` — a :class:`control.StateSpace` for a constant rate vector: inputs
+  ``torque_1, torque_2, torque_3, force_1, accel_1``; outputs = states
+  ``theta_1, theta_2, theta_3, x_1, theta_1_dot, theta_2_dot, theta_3_dot, x_1_dot``.
+* :func:`gyro_nonlinear` — a :class:`control.NonlinearIOSystem` with the rates
+  ``rate_1, rate_2, rate_3`` as extra inputs (time-varying rates: the Coriolis terms are bilinear).
+
+Both wire by name with :func:`control.interconnect`.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import control
+import numpy as np
+
+from .design import Design
+from .rom import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
+
+__all__ = ["modal_model", "gyro_lti", "gyro_nonlinear"]
+
+
+def modal_model(design_or_model: Design | ModalModel) -> ModalModel:
+    """Accept a :class:`Design` (analysed here) or a ready :class:`ModalModel`."""
+    if isinstance(design_or_model, ModalModel):
+        return design_or_model
+    if isinstance(design_or_model, Design):
+        return ModalModel.from_design(design_or_model)
+    raise TypeError(f"expected a Design or ModalModel, got {type(design_or_model).__name__}")
+
+
+def gyro_lti(design_or_model: Design | ModalModel, rates: Sequence[float] = (0.0, 0.0, 0.0),
+             name: str = "gyro") -> control.StateSpace:
+    """Linear model of the four modes at the constant die rate ``rates`` [rad/s].
+
+    Parameters
+    ----------
+    design_or_model : Design or ModalModel
+        The device.
+    rates : sequence of 3 floats
+        Die angular rate (Omega1, Omega2, Omega3) about E1, E2, E3 [rad/s].
+    name : str
+        System name for :func:`control.interconnect`.
+
+    Returns
+    -------
+    control.StateSpace
+        8 states, 5 inputs, 8 outputs (the states), named as in SPEC 3.2.
+    """
+    rates = np.asarray(rates, dtype=float)
+    if rates.shape != (3,) or not np.all(np.isfinite(rates)):
+        raise ValueError(f"rates must be three finite numbers [rad/s], got {rates!r}")
+    A, B = modal_model(design_or_model).state_matrices(rates)
+    return control.ss(A, B, np.eye(8), np.zeros((8, 5)), inputs=list(INPUT_NAMES),
+                      outputs=list(STATE_NAMES), states=list(STATE_NAMES), name=name)
+
+
+def gyro_nonlinear(design_or_model: Design | ModalModel,
+                   name: str = "gyro") -> control.NonlinearIOSystem:
+    """Model with the die rates as inputs (bilinear Coriolis terms).
+
+    Inputs are ``rate_1, rate_2, rate_3`` [rad/s] followed by the five inputs of
+    :func:`gyro_lti`; states and outputs as there.
+    """
+    model = modal_model(design_or_model)
+    A0, B = model.state_matrices()
+    Minv = 1.0 / model.mass
+
+    def updfcn(t, x, u, params):
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        dx = A0 @ x + B @ u[3:]
+        dx[4:] -= Minv * (model.gyroscopic(u[:3]) @ x[4:])
+        return dx
+
+    return control.nlsys(updfcn, lambda t, x, u, params: x,
+                         inputs=list(RATE_NAMES + INPUT_NAMES), outputs=list(STATE_NAMES),
+                         states=list(STATE_NAMES), name=name)
