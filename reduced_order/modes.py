@@ -28,6 +28,7 @@ torsion); the modal stiffness is ``omega^2 M``, checked against twice the strain
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -36,7 +37,7 @@ from scipy.optimize import brentq
 
 from .design import Design, section_properties
 from .tether import BeamProps, beam_basis, clamped_tip_matrices, tip_dynamic_stiffness, \
-    torsion_tip_stiffness, torsion_wavenumber
+    tip_matrices_scalar, tip_quadratic_scalar, torsion_tip_stiffness, torsion_wavenumber
 
 __all__ = ["FAMILIES", "Family", "Mode", "ModalAnalysis", "family", "modal_analysis"]
 
@@ -83,6 +84,14 @@ class Family:
 
         Units N m/rad (drive, tilt) or N/m (bounce); tends to the static stiffness as omega -> 0.
         """
+        if np.ndim(omega) == 0:  # fast scalar path for the root finders
+            w = float(omega)
+            k = self.n_bend * tip_quadratic_scalar(w, self.beam, self.tip)
+            if self.n_torsion:
+                qL = w * math.sqrt(self.rho_Ip / self.D) * self.beam.L
+                k += self.n_torsion * (self.D / self.beam.L * qL / math.tan(qL) if qL > 1e-6
+                                       else self.D / self.beam.L)
+            return k
         omega = np.asarray(omega, dtype=float)
         e = np.asarray(self.tip)
         K = tip_dynamic_stiffness(omega, self.beam)
@@ -134,9 +143,8 @@ class Family:
             omegas = w1 * (beta_L / 4.730040745) ** 2
             det = np.linalg.det(clamped_tip_matrices(omegas, self.beam)[0])
             idx = np.nonzero(np.sign(det[:-1]) != np.sign(det[1:]))[0]
-            found = [brentq(lambda w: np.linalg.det(clamped_tip_matrices(np.array(w), self.beam)[0]),
-                            omegas[i], omegas[i + 1], xtol=1e-14 * omegas[i], rtol=1e-15)
-                     for i in idx]
+            found = [brentq(self._cc_determinant, omegas[i], omegas[i + 1],
+                            xtol=1e-14 * omegas[i], rtol=1e-15) for i in idx]
             beta_L = np.arange(0.5, beta_L[-1] + np.pi * count, 0.05)
         poles = list(found[:count])
         if self.n_torsion:
@@ -144,21 +152,30 @@ class Family:
             poles += [n * np.pi / self.beam.L * c for n in range(1, count + 1)]
         return np.sort(np.asarray(poles))[:count]
 
+    def _cc_determinant(self, omega: float) -> float:
+        p11, p12, p21, p22 = tip_matrices_scalar(omega, self.beam)[0]
+        return p11 * p22 - p12 * p21
+
     def natural_frequencies(self, count: int = 3) -> np.ndarray:
         """The first ``count`` natural circular frequencies [rad/s], one per pole interval."""
         poles = self.poles(count)
         lo_edges = np.concatenate([[0.0], poles[:-1]])
         roots = []
         for n, (lo, hi) in enumerate(zip(lo_edges, poles)):
-            a = lo * (1.0 + 1e-12) if lo > 0.0 else 1e-6 * hi
-            b = hi * (1.0 - 1e-12)
-            fa, fb = self.rotor_residual(np.array(a)), self.rotor_residual(np.array(b))
-            if not (fa > 0.0 > fb):
+            # f -> +inf just above a pole and -inf just below the next; step in from the poles
+            # until the signs show (the clamped-clamped determinant is rounded near its zeros)
+            for eps in (1e-10, 1e-8, 1e-6, 1e-4):
+                a = lo * (1.0 + eps) if lo > 0.0 else 1e-6 * hi
+                b = hi * (1.0 - eps)
+                fa, fb = self.rotor_residual(a), self.rotor_residual(b)
+                if fa > 0.0 > fb:
+                    break
+            else:
                 raise RuntimeError(
                     f"{self.name} mode {n + 1}: no sign change of the frequency function between "
                     f"{a / 2 / np.pi:.6g} Hz and {b / 2 / np.pi:.6g} Hz (f = {fa:.3g}, {fb:.3g})"
                 )
-            roots.append(brentq(lambda w: float(self.rotor_residual(np.array(w))), a, b,
+            roots.append(brentq(self.rotor_residual, a, b,
                                 xtol=1e-15 * hi, rtol=4 * np.finfo(float).eps, maxiter=200))
         return np.asarray(roots)
 

@@ -23,6 +23,7 @@ Everything here is numpy only and vectorised over ``omega``; it is vendored into
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,6 +152,55 @@ def tip_dynamic_stiffness(omega: np.ndarray, b: BeamProps) -> np.ndarray:
     """
     P, F = clamped_tip_matrices(omega, b)
     return F @ np.linalg.inv(P)
+
+
+def _cs_scalar(s: float, x: float) -> tuple[float, float]:
+    """Scalar ``C = cosh(k x)``, ``S = sinh(k x) / k`` for ``k^2 = s``."""
+    if s > 0.0:
+        k = math.sqrt(s)
+        return math.cosh(k * x), math.sinh(k * x) / k
+    if s < 0.0:
+        k = math.sqrt(-s)
+        return math.cos(k * x), math.sin(k * x) / k
+    return 1.0, x
+
+
+def tip_matrices_scalar(omega: float, b: BeamProps) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Fast scalar form of :func:`clamped_tip_matrices`: ``P`` and ``F`` as row-major 4-tuples.
+
+    The same formulas as :func:`beam_basis` at ``x = L`` in plain floats: the root finders call
+    it thousands of times per design.
+    """
+    w2 = omega * omega
+    a = b.KGA * b.EI
+    bb = w2 * (b.KGA * b.rhoI + b.lam * b.EI)
+    c = b.lam * w2 * (b.rhoI * w2 - b.KGA)
+    s1 = (-bb - math.sqrt(bb * bb - 4.0 * a * c)) / (2.0 * a)
+    s2 = c / (a * s1)
+    mu = w2 * b.lam / b.KGA
+    C1, S1 = _cs_scalar(s1, b.L)
+    C2, S2 = _cs_scalar(s2, b.L)
+    g1, g2 = s1 + mu, s2 + mu
+    r1, r2 = g1 / s1, g2 / s2
+    U = (C1 - C2, r2 * S1 - r1 * S2)
+    dU = (s1 * S1 - s2 * S2, r2 * C1 - r1 * C2)
+    D = (-g1 * S1 + g2 * S2, -r1 * r2 * (C1 - C2))
+    dD = (-g1 * C1 + g2 * C2, -r1 * r2 * (s1 * S1 - s2 * S2))
+    P = (U[0], U[1], D[0], D[1])
+    F = (b.KGA * (D[0] + dU[0]), b.KGA * (D[1] + dU[1]), b.EI * dD[0], b.EI * dD[1])
+    return P, F
+
+
+def tip_quadratic_scalar(omega: float, b: BeamProps, e: tuple[float, float]) -> float:
+    """``e^T K_tip(omega) e`` for a scalar omega (fast path of :func:`tip_dynamic_stiffness`)."""
+    (p11, p12, p21, p22), (f11, f12, f21, f22) = tip_matrices_scalar(omega, b)
+    det = p11 * p22 - p12 * p21
+    if det == 0.0:  # exactly on a clamped-clamped frequency: the pole
+        return math.inf
+    # a = P^-1 e, then e . (F a)
+    a1 = (p22 * e[0] - p12 * e[1]) / det
+    a2 = (-p21 * e[0] + p11 * e[1]) / det
+    return e[0] * (f11 * a1 + f12 * a2) + e[1] * (f21 * a1 + f22 * a2)
 
 
 def torsion_wavenumber(omega: np.ndarray, D: float, rho_Ip: float) -> np.ndarray:
