@@ -121,8 +121,17 @@ class Family:
         return float(self.tether_stiffness(np.array(omega))) / omega**2
 
     def static_stiffness(self) -> float:
-        """The tethers' static stiffness on the rotor coordinate (Timoshenko) [N m/rad or N/m]."""
-        return float(self.tether_stiffness(np.array(1e-9 * self.bending_pole_scale())))
+        """The tethers' static stiffness on the rotor coordinate (Timoshenko, closed form).
+
+        A clamped Timoshenko cantilever has the tip flexibility
+        ``[[L^3/(3 EI) + L/KGA, -L^2/(2 EI)], [-L^2/(2 EI), L/EI]]`` from ``(n, m)`` to
+        ``(U, Delta)``; a torsion tether adds ``D / L``. Units N m/rad or N/m.
+        """
+        b, e = self.beam, np.asarray(self.tip)
+        flex = np.array([[b.L**3 / (3 * b.EI) + b.L / b.KGA, -b.L**2 / (2 * b.EI)],
+                         [-b.L**2 / (2 * b.EI), b.L / b.EI]])
+        k = self.n_bend * float(e @ np.linalg.solve(flex, e))
+        return k + self.n_torsion * self.D / b.L if self.n_torsion else k
 
     def bending_pole_scale(self) -> float:
         """Euler-Bernoulli first clamped-clamped frequency of a bending tether [rad/s]."""
@@ -156,6 +165,14 @@ class Family:
         p11, p12, p21, p22 = tip_matrices_scalar(omega, self.beam)[0]
         return p11 * p22 - p12 * p21
 
+    def _lowest_bracket(self, first_pole: float) -> float:
+        """A frequency below the first root where ``f > 0``: ``f(0)`` is the static stiffness,
+        but the exact basis cancels at very low frequency, so stay as high as possible."""
+        a = 1e-3 * first_pole
+        while self.rotor_residual(a) <= 0.0 and a > 1e-12 * first_pole:
+            a *= 0.1
+        return a
+
     def natural_frequencies(self, count: int = 3) -> np.ndarray:
         """The first ``count`` natural circular frequencies [rad/s], one per pole interval."""
         poles = self.poles(count)
@@ -165,7 +182,7 @@ class Family:
             # f -> +inf just above a pole and -inf just below the next; step in from the poles
             # until the signs show (the clamped-clamped determinant is rounded near its zeros)
             for eps in (1e-10, 1e-8, 1e-6, 1e-4):
-                a = lo * (1.0 + eps) if lo > 0.0 else 1e-6 * hi
+                a = lo * (1.0 + eps) if lo > 0.0 else self._lowest_bracket(hi)
                 b = hi * (1.0 - eps)
                 fa, fb = self.rotor_residual(a), self.rotor_residual(b)
                 if fa > 0.0 > fb:
