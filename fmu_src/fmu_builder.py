@@ -1,0 +1,345 @@
+"""Build pythonfmu FMUs whose module names are unique, then complete their modelDescription.xml.
+
+Module naming (SPEC 3.2): inside a Python importer all FMUs share one interpreter and one
+``sys.modules``; the pythonfmu wrapper puts each FMU's ``resources/`` at the front of
+``sys.path`` and imports the slave module named in ``resources/slavemodule.txt``. A module or
+package name that is already imported is *not* imported again, so two FMUs whose modules share a
+name clash (the second runs the first's code). Therefore
+
+* :func:`build_fmu` copies the slave script under a module name that carries a digest of the
+  script and of everything vendored with it (``null_slave_1a2b3c4d5e``);
+* helper code goes in as packages with names unique to the FMU, made by
+  :func:`vendor_package` (``memsgyro_model_0_1_0``), and the slave script imports them by
+  those names. :func:`vendor_base` vendors :mod:`fmu_src.slave_base` the same way.
+
+The build runs in this process through pythonfmu's Python API; ``sys.path`` and
+``sys.modules`` are restored afterwards so that an FMU later loaded in the same process
+imports its own copy from its ``resources/``.
+"""
+
+from __future__ import annotations
+
+import ast
+import contextlib
+import hashlib
+import importlib
+import os
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Mapping, Sequence
+
+from pythonfmu import FmuBuilder, __version__ as PYTHONFMU_VERSION
+from pythonfmu.builder import get_model_class
+
+from .model_description import patch_model_description
+
+__all__ = [
+    "FMU_SRC_DIR",
+    "BASE_MODULES",
+    "ALLOWED_IMPORTS",
+    "NULL_SLAVE",
+    "NULL_BASE_PACKAGE",
+    "vendor_package",
+    "vendor_base",
+    "build_fmu",
+    "build_null_fmu",
+]
+
+FMU_SRC_DIR = Path(__file__).resolve().parent
+#: modules of this package that a slave needs inside its FMU
+BASE_MODULES: tuple[str, ...] = ("slave_base",)
+#: third-party top-level packages an FMU may import (besides the standard library)
+ALLOWED_IMPORTS: frozenset[str] = frozenset({"numpy", "scipy", "pythonfmu"})
+#: the do-nothing benchmark slave and the package name its script imports the base from
+NULL_SLAVE = FMU_SRC_DIR / "null_slave.py"
+NULL_BASE_PACKAGE = "nullgyro_fmubase_0_1_0"
+
+_DEFAULT_OPTIONS = {
+    "canHandleVariableCommunicationStepSize": True,
+    "canGetAndSetFMUstate": True,
+    "canSerializeFMUstate": True,
+}
+_IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo")
+
+
+# ---------------------------------------------------------------------------------- imports
+def _imports(path: Path) -> Iterator[tuple[int, int, str, tuple[str, ...]]]:
+    """Yield ``(lineno, level, module, names)`` for every import statement in a file."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield node.lineno, 0, alias.name, ()
+        elif isinstance(node, ast.ImportFrom):
+            yield node.lineno, node.level, node.module or "", tuple(a.name for a in node.names)
+
+
+def _check_absolute(path: Path, lineno: int, module: str, allowed: Iterable[str]) -> None:
+    top = module.split(".")[0]
+    if top in sys.stdlib_module_names or top in allowed:
+        return
+    raise ValueError(f"{path.name}:{lineno}: 'import {module}' is neither the standard library nor "
+                     f"one of {sorted(allowed)}; vendor it with vendor_package()")
+
+
+def _check_valid_name(name: str, what: str) -> None:
+    if not name.isidentifier() or name in sys.stdlib_module_names or name in ALLOWED_IMPORTS:
+        raise ValueError(f"{what} {name!r} must be an identifier that is not a standard or "
+                         "third-party module name")
+
+
+# ---------------------------------------------------------------------------------- vendoring
+def vendor_package(
+    src_dir: str | os.PathLike,
+    modules: Sequence[str],
+    new_name: str,
+    dest: str | os.PathLike | None = None,
+    *,
+    allowed_imports: Iterable[str] = ALLOWED_IMPORTS,
+) -> Path:
+    """Copy selected modules into a new package with a name unique to one FMU.
+
+    Parameters
+    ----------
+    src_dir : path
+        Directory holding the modules (e.g. ``reduced_order/``).
+    modules : sequence of str
+        Module names without ``.py`` (``["design", "tether", "modes"]``). Among themselves they
+        may import only relatively (``from .design import Design``); otherwise only the standard
+        library and ``allowed_imports``.
+    new_name : str
+        Name of the new package, e.g. ``"memsgyro_model_0_1_0"``; make it unique to the FMU
+        (model name and version).
+    dest : path, optional
+        Directory in which the package directory is created (default: a new temporary
+        directory, left for the caller to delete).
+    allowed_imports : iterable of str
+        Third-party top-level packages the modules may import.
+
+    Returns
+    -------
+    pathlib.Path
+        The package directory ``dest/new_name``.
+
+    Raises
+    ------
+    ValueError
+        If a module is missing, imports a project module absolutely, imports a module that is
+        not selected, or imports a package outside ``allowed_imports``.
+    """
+    src_dir = Path(src_dir)
+    _check_valid_name(new_name, "package name")
+    allowed = frozenset(allowed_imports)
+    selected = list(dict.fromkeys(modules))
+    if "__init__" in selected:
+        raise ValueError("'__init__' cannot be vendored; the package gets its own __init__.py")
+    for mod in selected:
+        path = src_dir / f"{mod}.py"
+        if not path.is_file():
+            raise ValueError(f"module {mod!r} not found in {src_dir}")
+        for lineno, level, module, names in _imports(path):
+            if level == 0:
+                _check_absolute(path, lineno, module, allowed)
+            elif level > 1:
+                raise ValueError(f"{path.name}:{lineno}: relative import beyond the package")
+            else:
+                targets = [module.split(".")[0]] if module else list(names)
+                for target in targets:
+                    if target not in selected:
+                        raise ValueError(f"{path.name}:{lineno}: imports '.{target}', which is not "
+                                         f"among the vendored modules {selected}")
+    parent = Path(dest) if dest is not None else Path(tempfile.mkdtemp(prefix="fmu_vendor_"))
+    pkg = parent / new_name
+    if pkg.exists():
+        raise FileExistsError(f"{pkg} already exists")
+    pkg.mkdir(parents=True)
+    for mod in selected:
+        shutil.copy2(src_dir / f"{mod}.py", pkg / f"{mod}.py")
+    (pkg / "__init__.py").write_text(
+        f'"""Vendored copy of {", ".join(selected)} from {src_dir.name}/ (generated; imports nothing)."""\n',
+        encoding="utf-8",
+    )
+    return pkg
+
+
+def vendor_base(new_name: str, dest: str | os.PathLike | None = None) -> Path:
+    """Vendor :data:`BASE_MODULES` (``slave_base``) as package ``new_name``.
+
+    The slave script then imports ``from <new_name>.slave_base import GyroSlaveBase, Var``.
+    """
+    return vendor_package(FMU_SRC_DIR, BASE_MODULES, new_name, dest)
+
+
+# ---------------------------------------------------------------------------------- building
+def _files_of(path: Path) -> list[Path]:
+    if path.is_file():
+        return [path]
+    return sorted(p for p in path.rglob("*")
+                  if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo"))
+
+
+def _content_digest(paths: Iterable[Path]) -> str:
+    h = hashlib.sha256(f"pythonfmu {PYTHONFMU_VERSION}".encode())
+    for top in paths:
+        for f in _files_of(top):
+            rel = f.name if top.is_file() else f"{top.name}/{f.relative_to(top).as_posix()}"
+            h.update(rel.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+@contextlib.contextmanager
+def _isolated_imports(stage: Path, names: Iterable[str]) -> Iterator[None]:
+    """Import ``names`` from ``stage`` only; afterwards restore sys.path and sys.modules."""
+    names = tuple(names)
+
+    def ours(mod: str) -> bool:
+        return any(mod == n or mod.startswith(n + ".") for n in names)
+
+    saved_path = list(sys.path)
+    saved_modules = {k: sys.modules.pop(k) for k in list(sys.modules) if ours(k)}
+    saved_bytecode = sys.dont_write_bytecode
+    sys.dont_write_bytecode = True
+    sys.path.insert(0, str(stage))
+    importlib.invalidate_caches()
+    try:
+        yield
+    finally:
+        for k in [k for k in sys.modules if ours(k)]:
+            del sys.modules[k]
+        sys.modules.update(saved_modules)
+        sys.path[:] = saved_path
+        sys.dont_write_bytecode = saved_bytecode
+        importlib.invalidate_caches()
+
+
+def _rewrite_zip(src: Path, dest: Path, xml: bytes) -> None:
+    tmp = dest.with_name(dest.name + ".part")
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        zout.writestr("modelDescription.xml", xml)
+        for info in zin.infolist():
+            if info.filename != "modelDescription.xml":
+                zout.writestr(info.filename, zin.read(info), compress_type=zipfile.ZIP_DEFLATED)
+    os.replace(tmp, dest)
+
+
+def build_fmu(
+    slave_script: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    packages: Sequence[str | os.PathLike] = (),
+    resources: Sequence[str | os.PathLike] = (),
+    *,
+    module_name: str | None = None,
+    model_options: Mapping[str, Any] | None = None,
+    allowed_imports: Iterable[str] = ALLOWED_IMPORTS,
+    documentation: str | os.PathLike | None = None,
+) -> Path:
+    """Build an FMI 2.0 co-simulation FMU with pythonfmu and complete its modelDescription.xml.
+
+    Parameters
+    ----------
+    slave_script : path
+        Python file defining one :class:`~fmu_src.slave_base.GyroSlaveBase` subclass (or any
+        pythonfmu ``Fmi2Slave``). It may import only the standard library,
+        ``allowed_imports`` and the ``packages``.
+    out_dir : path
+        Directory for the FMU, named ``<ClassName>.fmu`` (created if missing; overwritten).
+    packages : sequence of path
+        Package directories to ship in ``resources/`` (from :func:`vendor_package` /
+        :func:`vendor_base`); their names must be unique to this FMU.
+    resources : sequence of path
+        Extra data files or directories copied into ``resources/``.
+    module_name : str, optional
+        Module name of the slave inside the FMU; default ``<script stem>_<digest>``, where the
+        digest covers the script, the packages and the resources.
+    model_options : mapping, optional
+        CoSimulation capability flags passed to pythonfmu; the defaults set
+        ``canHandleVariableCommunicationStepSize``, ``canGetAndSetFMUstate`` and
+        ``canSerializeFMUstate`` to true.
+    allowed_imports : iterable of str
+        Third-party top-level packages the slave script may import.
+    documentation : path, optional
+        Folder copied to the FMU's ``documentation/``.
+
+    Returns
+    -------
+    pathlib.Path
+        Path of the written FMU.
+
+    Raises
+    ------
+    ValueError
+        On a forbidden import, a clashing name, bad variable metadata or units, or a
+        :class:`GyroSlaveBase` slave without a ``default_experiment``.
+    """
+    script = Path(slave_script).resolve()
+    out_dir = Path(out_dir).resolve()
+    pkgs = [Path(p).resolve() for p in packages]
+    res = [Path(r).resolve() for r in resources]
+    for p in pkgs:
+        if not (p / "__init__.py").is_file():
+            raise ValueError(f"{p} is not a package directory (no __init__.py)")
+        _check_valid_name(p.name, "package name")
+    for r in res:
+        if not r.exists():
+            raise ValueError(f"resource {r} does not exist")
+    module_name = module_name or f"{script.stem}_{_content_digest([script, *pkgs, *res])[:10]}"
+    _check_valid_name(module_name, "module name")
+    provided = {p.name for p in pkgs} | {r.stem for r in res if r.suffix == ".py"}
+    shipped = [module_name, "pythonfmu", *provided, *(r.name for r in res)]
+    if len(set(shipped)) != len(shipped):
+        raise ValueError(f"names clash inside resources/: {shipped}")
+    allowed = frozenset(allowed_imports) | provided
+    for lineno, level, module, _ in _imports(script):
+        if level:
+            raise ValueError(f"{script.name}:{lineno}: a slave script cannot use relative imports")
+        _check_absolute(script, lineno, module, allowed)
+
+    options = {**_DEFAULT_OPTIONS, **(model_options or {})}
+    with tempfile.TemporaryDirectory(prefix="fmu_stage_") as tmp:
+        stage = Path(tmp) / "stage"
+        stage.mkdir()
+        staged_script = stage / f"{module_name}.py"
+        shutil.copy2(script, staged_script)
+        project_files = []
+        for src in [*pkgs, *res]:
+            target = stage / src.name
+            if src.is_dir():
+                shutil.copytree(src, target, ignore=_IGNORE)
+            else:
+                shutil.copy2(src, target)
+            project_files.append(target)
+        with _isolated_imports(stage, [module_name, *provided]):
+            built = FmuBuilder.build_FMU(staged_script, dest=Path(tmp) / "out", project_files=project_files,
+                                         documentation_folder=documentation, **options)
+            slave_class = get_model_class(staged_script)
+            metadata = slave_class.fmu_metadata() if hasattr(slave_class, "fmu_metadata") else None
+            experiment = getattr(slave_class, "default_experiment", None)
+        if metadata is not None and experiment is None:
+            raise ValueError(f"{slave_class.__name__} must define default_experiment")
+        with zipfile.ZipFile(built) as z:
+            xml = patch_model_description(z.read("modelDescription.xml"), metadata, experiment)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        dest = out_dir / Path(built).name
+        _rewrite_zip(Path(built), dest, xml)
+    return dest
+
+
+def build_null_fmu(out_dir: str | os.PathLike) -> Path:
+    """Build ``NullGyro.fmu``, the do-nothing benchmark baseline (:mod:`fmu_src.null_slave`).
+
+    Parameters
+    ----------
+    out_dir : path
+        Directory for the FMU.
+
+    Returns
+    -------
+    pathlib.Path
+        Path of ``NullGyro.fmu``.
+    """
+    with tempfile.TemporaryDirectory(prefix="fmu_vendor_") as tmp:
+        base = vendor_base(NULL_BASE_PACKAGE, tmp)
+        return build_fmu(NULL_SLAVE, out_dir, packages=[base])
