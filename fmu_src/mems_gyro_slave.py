@@ -4,7 +4,8 @@ At initialisation the slave rebuilds the design from its parameters (validated: 
 initialisation with a log message naming the parameter), solves the exact modal problem and
 assembles the modal equations with Coriolis coupling. Each communication step is the exact
 zero-order-hold map of those equations for the held inputs and rates (any step size, variable
-steps allowed). The state is the output vector itself, so pythonfmu's FMU state restores it.
+steps allowed). The state, the held inputs and the rates live in one array that the FMU state
+saves, so a restore repeats the trajectory.
 
 Runs with numpy and scipy only: the model code is vendored into ``resources/`` as
 ``memsgyro_model_0_1_0`` and the parameter defaults (preset ``paper``, fitted at build time) are
@@ -19,7 +20,7 @@ import numpy as np
 from memsgyro_fmubase_0_1_0.slave_base import DefaultExperiment, GyroSlaveBase, ParameterError, Var
 from memsgyro_model_0_1_0.design import Design
 from memsgyro_model_0_1_0.rom import ModalModel
-from memsgyro_model_0_1_0.stepper import ExactStepper
+from memsgyro_model_0_1_0.stepper import BUFFER, ExactStepper
 
 _DEFAULTS = json.loads(Path(__file__).with_name("memsgyro_defaults.json").read_text())
 
@@ -39,12 +40,13 @@ _PARAMETERS = (
     ("Q_tilt", "1", "quality factor of the tilt modes"),
     ("Q_bounce", "1", "quality factor of the bounce mode"),
 )
-_INITIAL = (
-    ("initial_theta_1", "rad", "theta_1 at the start time", 0),
-    ("initial_theta_2", "rad", "theta_2 at the start time", 1),
-    ("initial_theta_3", "rad", "theta_3 at the start time", 2),
-    ("initial_x_1", "m", "x_1 at the start time", 3),
+_INITIAL = (  # initial value of the buffer entry named without the prefix
+    ("initial_theta_1", "rad", "theta_1 at the start time"),
+    ("initial_theta_2", "rad", "theta_2 at the start time"),
+    ("initial_theta_3", "rad", "theta_3 at the start time"),
+    ("initial_x_1", "m", "x_1 at the start time"),
 )
+# inputs and outputs live in the stepper buffer under their own names (stepper.BUFFER)
 _INPUTS = (
     ("rate_1", "rad/s", "angular rate of the die about E1"),
     ("rate_2", "rad/s", "angular rate of the die about E2"),
@@ -55,16 +57,15 @@ _INPUTS = (
     ("force_1", "N", "force along E1"),
     ("accel_1", "m/s2", "die acceleration along E1"),
 )
-# (name, unit, description, index in the model state (theta_1, theta_2, theta_3, x_1, rates))
 _OUTPUTS = (
-    ("theta_1", "rad", "rotor rotation about E1 relative to the die (drive)", 0),
-    ("theta_2", "rad", "rotor rotation about E2 relative to the die (tilt)", 1),
-    ("theta_3", "rad", "rotor rotation about E3 relative to the die (tilt)", 2),
-    ("theta_1_dot", "rad/s", "rate of theta_1", 4),
-    ("theta_2_dot", "rad/s", "rate of theta_2", 5),
-    ("theta_3_dot", "rad/s", "rate of theta_3", 6),
-    ("x_1", "m", "bounce displacement of the rotor along E1", 3),
-    ("x_1_dot", "m/s", "bounce velocity along E1", 7),
+    ("theta_1", "rad", "rotor rotation about E1 relative to the die (drive)"),
+    ("theta_2", "rad", "rotor rotation about E2 relative to the die (tilt)"),
+    ("theta_3", "rad", "rotor rotation about E3 relative to the die (tilt)"),
+    ("theta_1_dot", "rad/s", "rate of theta_1"),
+    ("theta_2_dot", "rad/s", "rate of theta_2"),
+    ("theta_3_dot", "rad/s", "rate of theta_3"),
+    ("x_1", "m", "bounce displacement of the rotor along E1"),
+    ("x_1_dot", "m/s", "bounce velocity along E1"),
 )
 _CALCULATED = (
     ("f_drive", "Hz", "first drive natural frequency"),
@@ -86,17 +87,16 @@ class MemsGyro(GyroSlaveBase):
 
     variables = (
         tuple(Var(n, "parameter", u, d, start=float(_DEFAULTS[n])) for n, u, d in _PARAMETERS)
-        + tuple(Var(n, "parameter", u, d, start=0.0) for n, u, d, _ in _INITIAL)
-        + tuple(Var(n, "input", u, d, start=0.0, array="_u", index=i)
-                for i, (n, u, d) in enumerate(_INPUTS))
-        + tuple(Var(n, "output", u, d, array="_x", index=k, depends_on=())
-                for n, u, d, k in _OUTPUTS)
+        + tuple(Var(n, "parameter", u, d, start=0.0) for n, u, d in _INITIAL)
+        + tuple(Var(n, "input", u, d, start=0.0, array="_buf", index=BUFFER.index(n))
+                for n, u, d in _INPUTS)
+        + tuple(Var(n, "output", u, d, array="_buf", index=BUFFER.index(n), depends_on=())
+                for n, u, d in _OUTPUTS)
         + tuple(Var(n, "calculatedParameter", u, d) for n, u, d in _CALCULATED)
     )
 
     def allocate(self) -> None:
-        self._u = np.zeros(len(_INPUTS))
-        self._x = np.zeros(8)
+        self._buf = np.zeros(len(BUFFER))  # states, held inputs and rates (stepper.BUFFER)
         self._stepper = None
 
     def _design(self) -> Design:
@@ -104,7 +104,7 @@ class MemsGyro(GyroSlaveBase):
 
     def validate_parameters(self) -> None:
         self._design()  # ValueError names the field (= the parameter)
-        for name, _, _, _ in _INITIAL:
+        for name, _, _ in _INITIAL:
             value = float(getattr(self, name))
             if abs(value) > 0.5:
                 raise ParameterError(name, "must be a small displacement (|value| <= 0.5)", value)
@@ -115,15 +115,15 @@ class MemsGyro(GyroSlaveBase):
         f = model.natural_frequencies_hz
         self.f_drive, self.f_tilt, self.f_bounce = float(f[0]), float(f[1]), float(f[3])
         self.angular_gain = float(model.angular_gain)
-        self._x[:] = 0.0
-        for name, _, _, k in _INITIAL:
-            self._x[k] = float(getattr(self, name))
+        for name, _, _ in _OUTPUTS:
+            self._buf[BUFFER.index(name)] = 0.0
+        for name, _, _ in _INITIAL:
+            self._buf[BUFFER.index(name.removeprefix("initial_"))] = float(getattr(self, name))
 
     def on_state_restored(self) -> None:
         if self._stepper is None and self._initialized:
             self.compute_initial()
 
     def advance(self, current_time: float, step_size: float) -> bool:
-        u = self._u
-        self._x[:] = self._stepper.step(self._x, step_size, (u[0], u[1], u[2]), u[3:])
+        self._stepper.advance(self._buf, step_size)
         return True
