@@ -17,7 +17,8 @@ upper-triangular matrices (Van Loan): ``expm([[X, E], [0, X]])`` holds ``L`` in 
 block, ``expm([[X, E, 0], [0, X, F], [0, 0, X]])`` holds ``Q``. The remainder is bounded by
 ``(h a |d|_1)^3 / 6`` (``a`` the largest gyroscopic rate gain g / M, about 2), and a new anchor is
 taken before it exceeds :data:`REMAINDER_TOLERANCE` of the state, so every step is exact to
-rounding. Repeated (step, rate) pairs reuse the anchor: one matrix-vector product per step.
+rounding. Repeated (step, rate) pairs reuse the anchor: one matrix-vector product per step,
+and a rate that changes every step costs two small products.
 
 The stepper works in place on one buffer (:data:`BUFFER`), which the FMU exposes as its
 variables and saves as its FMU state.
@@ -34,15 +35,18 @@ from .rom import ModalModel
 
 __all__ = ["BUFFER", "REMAINDER_TOLERANCE", "ExactStepper"]
 
-#: layout of the stepper buffer: drive-tilt state and inputs, bounce state and inputs, rates
+#: layout of the stepper buffer: the 8 states, the 5 held inputs, the 3 rates
 BUFFER = ("theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta_3_dot",
-          "torque_1", "torque_2", "torque_3", "x_1", "x_1_dot", "force_1", "accel_1",
+          "x_1", "x_1_dot", "torque_1", "torque_2", "torque_3", "force_1", "accel_1",
           "rate_1", "rate_2", "rate_3")
+_DT_Z = [0, 1, 2, 3, 4, 5, 8, 9, 10]  # drive-tilt states and inputs in the buffer
+_BO_Z = [6, 7, 11, 12]  # bounce state and inputs in the buffer
 #: relative size of the neglected third-order Dyson term, ``(h a |d|_1)^3 / 6``
 REMAINDER_TOLERANCE = 1e-14
 _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _DT_STATES = [0, 1, 2, 4, 5, 6]  # drive-tilt states in the ModalModel state vector
 _BO_STATES = [3, 7]
+_MONOMIALS = 10  # 1, d1, d2, d3, d1^2, d1 d2, d1 d3, d2^2, d2 d3, d3^2
 
 
 class ExactStepper:
@@ -74,7 +78,7 @@ class ExactStepper:
         gain = np.max(np.abs(self._dgen))  # largest g / M [1]
         self._reach = (6.0 * REMAINDER_TOLERANCE) ** (1.0 / 3.0) / max(gain, 1e-300)
         self._anchors: dict = {}
-        self._bounce: dict = {}
+        self._last_rates: tuple | None = None
         self._cache_size = cache_size
         self.anchor_count = 0  #: anchors computed so far (benchmarks)
 
@@ -97,24 +101,20 @@ class ExactStepper:
                 big[m * n:(m + 1) * n, (m + 1) * n:(m + 2) * n] = Em
             return expm(big)[:6, (k - 1) * n:]
 
-        phi = expm(X)[:6]
         first = [van_loan(E[i]) for i in range(3)]  # Frechet derivatives L_i
         diag = [van_loan(E[i], E[i]) for i in range(3)]  # Q_ii
         # d_i d_j (i != j) carries Q_ij + Q_ji = Q(Ei + Ej) - Q_ii - Q_jj (polarisation)
         second = [diag[i] if i == j else van_loan(E[i] + E[j], E[i] + E[j]) - diag[i] - diag[j]
                   for i, j in _PAIRS]
-        # rows: the monomials 1, d1, d2, d3, d1^2, d1 d2, d1 d3, d2^2, d2 d3, d3^2
-        stack = np.concatenate([phi, *first, *second], axis=0)
+        # one (10 x 8) x 13 stack acting on the whole buffer z = buf[:13]; the bounce block
+        # enters only the rate-independent term
+        stack = np.zeros((_MONOMIALS, 8, 13))
+        stack[0][np.ix_(range(6), _DT_Z)] = expm(X)[:6]
+        stack[0][np.ix_([6, 7], _BO_Z)] = expm(h * self._gen_bo)[:2]
+        for k, coeff in enumerate(first + second, start=1):
+            stack[k][np.ix_(range(6), _DT_Z)] = coeff
         self.anchor_count += 1
-        return rates, phi, stack
-
-    def _bounce_map(self, h: float) -> np.ndarray:
-        hit = self._bounce.get(h)
-        if hit is None:
-            if len(self._bounce) >= self._cache_size:
-                self._bounce.clear()
-            hit = self._bounce[h] = expm(h * self._gen_bo)[:2]
-        return hit
+        return rates, stack[0].copy(), stack.reshape(_MONOMIALS * 8, 13)
 
     def advance(self, buf: np.ndarray, h: float) -> None:
         """Advance ``buf`` (layout :data:`BUFFER`) in place by one step ``h`` [s].
@@ -122,26 +122,25 @@ class ExactStepper:
         The states are replaced by those after the step, with the inputs (N m, N, m/s^2) and
         rates (rad/s) in ``buf`` held over it. This is the FMU's hot path.
         """
-        rates = (buf[13], buf[14], buf[15])
+        rates = tuple(buf[13:16].tolist())
         anchor = self._anchors.get(h)
         if anchor is not None:
             a, phi, stack = anchor
             if rates == a:
-                buf[:6] = phi @ buf[:9]
-            else:
-                d1, d2, d3 = rates[0] - a[0], rates[1] - a[1], rates[2] - a[2]
-                if h * (abs(d1) + abs(d2) + abs(d3)) > self._reach:
-                    anchor = None
-                else:
-                    mono = np.array((1.0, d1, d2, d3, d1 * d1, d1 * d2, d1 * d3, d2 * d2,
-                                     d2 * d3, d3 * d3))
-                    buf[:6] = mono @ (stack @ buf[:9]).reshape(10, 6)
-        if anchor is None:
-            if len(self._anchors) >= self._cache_size:
-                self._anchors.clear()
-            anchor = self._anchors[h] = self._anchor(h, tuple(float(r) for r in rates))
-            buf[:6] = anchor[1] @ buf[:9]
-        buf[9:11] = self._bounce_map(h) @ buf[9:13]
+                buf[:8] = phi @ buf[:13]
+                return
+            d1, d2, d3 = rates[0] - a[0], rates[1] - a[1], rates[2] - a[2]
+            held = rates == self._last_rates  # rates settled: anchor there for one product
+            self._last_rates = rates
+            if not held and h * (abs(d1) + abs(d2) + abs(d3)) <= self._reach:
+                mono = np.array((1.0, d1, d2, d3, d1 * d1, d1 * d2, d1 * d3, d2 * d2, d2 * d3,
+                                 d3 * d3))
+                buf[:8] = mono @ (stack @ buf[:13]).reshape(_MONOMIALS, 8)
+                return
+        if len(self._anchors) >= self._cache_size:
+            self._anchors.clear()
+        anchor = self._anchors[h] = self._anchor(h, rates)
+        buf[:8] = anchor[1] @ buf[:13]
 
     def step(self, x: np.ndarray, h: float, rates: tuple[float, float, float],
              inputs: np.ndarray) -> np.ndarray:
@@ -155,17 +154,18 @@ class ExactStepper:
     def pack(x: np.ndarray, inputs: np.ndarray, rates) -> np.ndarray:
         """Buffer (:data:`BUFFER`) from a ModalModel state, the 5 inputs and the 3 rates."""
         x = np.asarray(x, dtype=float)
-        return np.concatenate((x[_DT_STATES], np.asarray(inputs, float)[:3], x[_BO_STATES],
-                               np.asarray(inputs, float)[3:], np.asarray(rates, float)))
+        return np.concatenate((x[_DT_STATES], x[_BO_STATES], np.asarray(inputs, float),
+                               np.asarray(rates, float)))
 
     @staticmethod
     def unpack(buf: np.ndarray) -> np.ndarray:
         """ModalModel state (theta_1..3, x_1, their rates) from a buffer."""
         x = np.empty(8)
         x[_DT_STATES] = buf[:6]
-        x[_BO_STATES] = buf[9:11]
+        x[_BO_STATES] = buf[6:8]
         return x
 
     def exact_matrix(self, h: float, rates: tuple[float, float, float]) -> np.ndarray:
-        """Drive-tilt ``[Phi, Gamma]`` (6 x 9) by a direct matrix exponential (reference)."""
+        """Drive-tilt ``[Phi, Gamma]`` (6 x 9, acting on ``buf[_DT_Z]``) by a direct matrix
+        exponential (reference)."""
         return expm(h * self._generator(rates))[:6]

@@ -21,9 +21,9 @@ def test_expansion_equals_direct_expm_within_reach(h):
     worst = 0.0
     for _ in range(40):
         rates = tuple(np.array(anchor) + rng.uniform(-1, 1, 3) * st._reach / h / 3)
-        buf = np.r_[rng.standard_normal(6) / SCALE[:6], rng.standard_normal(3) * 1e-9,
-                    rng.standard_normal(2) * [1e-9, 1e-4], rng.standard_normal(2) * 1e-7, rates]
-        ref = st.exact_matrix(h, rates) @ buf[:9]
+        buf = np.r_[rng.standard_normal(6) / SCALE[:6], rng.standard_normal(2) * [1e-9, 1e-4],
+                    rng.standard_normal(3) * 1e-9, rng.standard_normal(2) * 1e-7, rates]
+        ref = st.exact_matrix(h, rates) @ buf[[0, 1, 2, 3, 4, 5, 8, 9, 10]]
         st.advance(buf, h)
         worst = max(worst, np.max(np.abs(buf[:6] - ref) * SCALE[:6])
                     / np.max(np.abs(ref) * SCALE[:6]))
