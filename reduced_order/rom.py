@@ -54,6 +54,9 @@ class ModalModel:
         Rigid-rotor value ``J1 + J2 - J3`` [kg m^2].
     bounce_participation : float
         ``m_B*``, the bounce mode's participation mass for a die acceleration along E1 [kg].
+    mass_coupling, stiffness_coupling : ndarray, shape (4, 4), optional
+        Off-diagonal (symmetric) inertial and elastic coupling between the coordinates of an
+        imperfect device (:mod:`reduced_order.imperfect`); zero for the symmetric device.
     """
 
     mass: np.ndarray
@@ -63,6 +66,18 @@ class ModalModel:
     g23: float
     g_rigid: float
     bounce_participation: float
+    mass_coupling: np.ndarray | None = None
+    stiffness_coupling: np.ndarray | None = None
+
+    def mass_matrix(self) -> np.ndarray:
+        """Full 4 x 4 mass matrix [kg m^2 / kg]."""
+        M = np.diag(self.mass)
+        return M if self.mass_coupling is None else M + np.asarray(self.mass_coupling)
+
+    def stiffness_matrix(self) -> np.ndarray:
+        """Full 4 x 4 stiffness matrix [N m/rad / N/m]."""
+        K = np.diag(self.stiffness)
+        return K if self.stiffness_coupling is None else K + np.asarray(self.stiffness_coupling)
 
     @classmethod
     def from_analysis(cls, analysis: ModalAnalysis) -> "ModalModel":
@@ -87,7 +102,7 @@ class ModalModel:
 
     @property
     def natural_frequencies_hz(self) -> np.ndarray:
-        """Undamped natural frequencies of (drive, tilt, tilt, bounce) [Hz]."""
+        """Undamped natural frequencies of the (uncoupled) drive, tilt, tilt, bounce [Hz]."""
         return np.sqrt(self.stiffness / self.mass) / (2.0 * np.pi)
 
     @property
@@ -121,15 +136,16 @@ class ModalModel:
         A : ndarray, shape (8, 8)
         B : ndarray, shape (8, 5)
         """
-        Minv = 1.0 / self.mass
+        Minv = np.linalg.inv(self.mass_matrix())
         A = np.zeros((8, 8))
         A[:4, 4:] = np.eye(4)
-        A[4:, :4] = -np.diag(Minv * self.stiffness)
-        A[4:, 4:] = -Minv[:, None] * (np.diag(self.damping) + self.gyroscopic(rates))
+        A[4:, :4] = -Minv @ self.stiffness_matrix()
+        A[4:, 4:] = -Minv @ (np.diag(self.damping) + self.gyroscopic(rates))
         B = np.zeros((8, 5))
-        B[4:, :] = Minv[:, None] * self.input_matrix()
+        B[4:, :] = Minv @ self.input_matrix()
         return A, B
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (lists of floats)."""
-        return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in asdict(self).items()}
+        return {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v)
+                for k, v in asdict(self).items()}

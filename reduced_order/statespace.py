@@ -66,13 +66,13 @@ def gyro_nonlinear(design_or_model: Design | ModalModel,
     """
     model = modal_model(design_or_model)
     A0, B = model.state_matrices()
-    Minv = 1.0 / model.mass
+    Minv = np.linalg.inv(model.mass_matrix())
 
     def updfcn(t, x, u, params):
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)
         dx = A0 @ x + B @ u[3:]
-        dx[4:] -= Minv * (model.gyroscopic(u[:3]) @ x[4:])
+        dx[4:] -= Minv @ (model.gyroscopic(u[:3]) @ x[4:])
         return dx
 
     return control.nlsys(updfcn, lambda t, x, u, params: x,
