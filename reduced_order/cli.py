@@ -1,6 +1,6 @@
 """The ``gyro-fmu`` command line (SPEC 5).
 
-``gyro-fmu modes | rom | bode | build | demo``; every command has ``--help``. Bad arguments or a
+``gyro-fmu modes | rom | bode | coupled | build | demo``; every command has ``--help``. Bad arguments or a
 bad design print one line ``gyro-fmu: error: ...`` and exit with status 2.
 """
 
@@ -92,6 +92,12 @@ def _cmd_bode(args: argparse.Namespace) -> int:
     return cmd_bode(args)
 
 
+def _cmd_coupled(args: argparse.Namespace) -> int:
+    from .cli_coupled import cmd_coupled
+
+    return cmd_coupled(args)
+
+
 def _cmd_build(args: argparse.Namespace) -> int:
     from fmu_src.build import build_all
 
@@ -131,6 +137,14 @@ def _parser() -> argparse.ArgumentParser:
     _design_option(b)
     b.add_argument("--out", default="out/bode", metavar="DIR", help="output folder")
     b.set_defaults(func=_cmd_bode)
+
+    from .cli_coupled import add_coupled_arguments
+
+    c = sub.add_parser("coupled", help="coupled modes of an imperfect device",
+                       description="First coupled modes of a device with tether deviations: "
+                                   "tilt split, principal axes, quadrature, cross-axis.")
+    add_coupled_arguments(c)
+    c.set_defaults(func=_cmd_coupled)
 
     f = sub.add_parser("build", help="build MemsGyro.fmu and the electronics FMUs",
                        description="Build MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu.")

@@ -1,0 +1,480 @@
+"""Monte Carlo study of fabrication tolerances: tilt split, quadrature and cross-axis (issue #6).
+
+Every sample is an :class:`~reduced_order.imperfect.ImperfectDevice` whose four tethers deviate
+independently (width, sidewall skew, and optionally length, thickness and angular position).
+The samples are solved in batches with numpy, with the same exact dynamic stiffness as the scalar
+solver (:mod:`reduced_order.imperfect`):
+
+* the first four natural frequencies (drive, tilt, tilt, bounce) lie below every tether pole, so
+  the ``k``-th is the unique zero of the ``k``-th sorted eigenvalue of the mass-scaled dynamic
+  matrix (Wittrick-Williams with ``J0 = 0``, checked against a lower bound of the first pole);
+  each is found for the whole batch at once by a bracketed Illinois (modified regula falsi)
+  iteration in ``omega^2``, converged to 1e-13 relative;
+* the tilt axis is the (theta2, theta3) direction of the lower tilt mode's null vector;
+* quadrature and cross-axis follow from the condensed dynamic matrix at each sample's drive
+  frequency, i.e. the reduced model (:func:`reduced_order.imperfect.reduced_matrices`) evaluated
+  at its reference frequency, through :func:`reduced_order.imperfect.sense_metrics`.
+
+Samples whose first modes are not, in order, drive, tilt, tilt, bounce (identified by their
+kinetic-energy shares), or whose brackets fail, are solved again with the scalar solver.
+
+Sampling: ``distribution="uniform"`` draws each deviation uniformly in ``[-tol, +tol]``;
+``"normal"`` draws it with standard deviation ``tol``. A :class:`numpy.random.Generator` with the
+given seed makes the study reproducible.
+
+Run ``python -m reduced_order.montecarlo --samples 1000 --out out/montecarlo`` for the table and
+histograms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from .design import Design
+from .imperfect import (DEVIATION_FIELDS, ImperfectDevice, _TetherArrays, _condense, _damping,
+                        analyse, deviations_from_arrays, nominal_coupling, sense_metrics)
+
+__all__ = ["Tolerances", "sample_deviations", "MonteCarloResult", "run_monte_carlo",
+           "plot_histograms", "main"]
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Fabrication tolerances of each tether (SI units, angles in rad).
+
+    Attributes
+    ----------
+    width, skew, length, thickness, angle : float
+        Half-range (uniform) or standard deviation (normal) of each tether's deviation.
+        Defaults: width 0.1 um, skew 0.5 deg, the others 0.
+    distribution : str
+        ``"uniform"`` or ``"normal"``.
+    """
+
+    width: float = 0.1e-6
+    skew: float = math.radians(0.5)
+    length: float = 0.0
+    thickness: float = 0.0
+    angle: float = 0.0
+    distribution: str = "uniform"
+
+    def __post_init__(self) -> None:
+        for name in DEVIATION_FIELDS:
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0.0:
+                raise ValueError(f"tolerance {name} must be a finite non-negative number, "
+                                 f"got {v!r}")
+        if self.distribution not in ("uniform", "normal"):
+            raise ValueError("distribution must be 'uniform' or 'normal', got "
+                             f"{self.distribution!r}")
+
+
+def sample_deviations(n: int, tolerances: Tolerances, rng: np.random.Generator
+                      ) -> dict[str, np.ndarray]:
+    """Independent deviations of the four tethers of ``n`` devices.
+
+    Returns
+    -------
+    dict
+        ``{field: ndarray (n, 4)}`` for every field of
+        :class:`~reduced_order.imperfect.TetherDeviation` [m or rad].
+    """
+    out = {}
+    for name in DEVIATION_FIELDS:
+        tol = getattr(tolerances, name)
+        if tol == 0.0:
+            out[name] = np.zeros((n, 4))
+        elif tolerances.distribution == "uniform":
+            out[name] = rng.uniform(-tol, tol, size=(n, 4))
+        else:
+            out[name] = rng.normal(0.0, tol, size=(n, 4))
+    return out
+
+
+class _Batch:
+    """A batch of devices sharing a design: scaled dynamic matrices and batched roots."""
+
+    def __init__(self, design: Design, dev: dict[str, np.ndarray]) -> None:
+        self.design = design
+        self.arrays = _TetherArrays(design, dev)
+        r = design.rotor_mass_properties
+        self.mass = np.array([r.mass, r.mass, r.mass, r.J1, r.J2, r.J3])
+        self.scale = 1.0 / np.sqrt(self.mass)
+
+    def dynamic(self, omega: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """``K(omega) - omega^2 M_R`` of the (sub-)batch, shape (n, 6, 6)."""
+        arr = self.arrays if idx is None else self.arrays.take(idx)
+        K = arr.dynamic_stiffness(omega)
+        K = 0.5 * (K + np.swapaxes(K, 1, 2))
+        return K - (omega**2)[:, None, None] * np.diag(self.mass)
+
+    def scaled_eigvals(self, omega: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        s = self.scale
+        return np.linalg.eigvalsh(self.dynamic(omega, idx) * np.outer(s, s))
+
+    def root(self, k: int, guess: np.ndarray, tol: float = 1e-13, max_iter: int = 100
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """Zero of the ``k``-th sorted scaled eigenvalue for every device [rad/s].
+
+        Returns the roots and a boolean mask of the devices where bracketing or convergence
+        failed (their roots are NaN).
+        """
+        n = self.arrays.n
+        allidx = np.arange(n)
+        limit = 0.5 * self.arrays.first_pole_lower_bound()
+        lo, hi = 0.8 * guess, 1.25 * guess
+        flo = self.scaled_eigvals(lo, allidx)[:, k]
+        fhi = self.scaled_eigvals(hi, allidx)[:, k]
+        for _ in range(30):  # widen the brackets where the signs do not show
+            bad_lo, bad_hi = flo <= 0.0, fhi >= 0.0
+            if not (bad_lo.any() or bad_hi.any()):
+                break
+            if bad_lo.any():
+                lo[bad_lo] *= 0.7
+                flo[bad_lo] = self.scaled_eigvals(lo[bad_lo], allidx[bad_lo])[:, k]
+            if bad_hi.any():
+                hi[bad_hi] = np.minimum(hi[bad_hi] * 1.4, limit[bad_hi])
+                fhi[bad_hi] = self.scaled_eigvals(hi[bad_hi], allidx[bad_hi])[:, k]
+        failed = (flo <= 0.0) | (fhi >= 0.0) | (hi >= limit)
+        # Illinois iteration in x = omega^2 (the eigenvalue is nearly linear in it)
+        xa, xb, fa, fb = lo**2, hi**2, flo.copy(), fhi.copy()
+        side = np.zeros(n, dtype=int)
+        active = ~failed
+        for _ in range(max_iter):
+            if not active.any():
+                break
+            ia = np.nonzero(active)[0]
+            xc = (xa[ia] * fb[ia] - xb[ia] * fa[ia]) / (fb[ia] - fa[ia])
+            xc = np.clip(xc, np.minimum(xa[ia], xb[ia]), np.maximum(xa[ia], xb[ia]))
+            fc = self.scaled_eigvals(np.sqrt(xc), ia)[:, k]
+            pos = fc > 0.0  # root above c: c replaces a
+            ja, jb = ia[pos], ia[~pos]
+            xa[ja], fa[ja] = xc[pos], fc[pos]
+            fb[ja] = np.where(side[ja] == 1, 0.5 * fb[ja], fb[ja])
+            side[ja] = 1
+            xb[jb], fb[jb] = xc[~pos], fc[~pos]
+            fa[jb] = np.where(side[jb] == -1, 0.5 * fa[jb], fa[jb])
+            side[jb] = -1
+            done = (np.abs(xb[ia] - xa[ia]) <= tol * xb[ia]) | (fc == 0.0)
+            active[ia[done]] = False
+        failed |= active
+        x = np.where(fa == 0.0, xa, np.where(fb == 0.0, xb,
+                     (xa * fb - xb * fa) / np.where(fb - fa == 0.0, 1.0, fb - fa)))
+        w = np.sqrt(x)
+        w[failed] = np.nan
+        return w, failed
+
+    def vectors(self, omega: np.ndarray, k: int) -> np.ndarray:
+        """Physical rotor vectors (n, 6) of the ``k``-th sorted eigenvalue at ``omega``."""
+        s = self.scale
+        _, V = np.linalg.eigh(self.dynamic(omega) * np.outer(s, s))
+        return V[:, :, k]  # mass-scaled; energy shares are its squares
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    """Distributions of a Monte Carlo study (one entry per sample).
+
+    Attributes
+    ----------
+    tolerances : Tolerances
+        The sampled tolerances.
+    seed : int or None
+        Seed of the generator.
+    deviations : dict
+        ``{field: (n, 4)}`` sampled deviations [m or rad].
+    drive_hz, tilt_low_hz, tilt_high_hz, bounce_hz : ndarray
+        Frequencies [Hz].
+    tilt_split_hz : ndarray
+        ``tilt_high_hz - tilt_low_hz`` [Hz].
+    tilt_axis_deg : ndarray
+        Axis of the lower tilt mode from E2 towards E3, in (-90, 90] [deg].
+    drive_tilt_coupling : ndarray, shape (n, 2)
+        ``(K_12, K_13)`` at the drive frequency [N m/rad].
+    quadrature_rate : ndarray, shape (n, 2)
+        Equivalent quadrature rate of the theta_2 and theta_3 channels [rad/s].
+    cross_axis : ndarray, shape (n, 2)
+        Cross-axis sensitivity of the theta_2 and theta_3 channels [1].
+    zero_rate_output : ndarray, shape (n, 2)
+        In-phase quadrature leak [rad/s].
+    n_fallback : int
+        Samples solved again with the scalar solver.
+    wall_time_s : float
+        Wall time of the study [s].
+    """
+
+    tolerances: Tolerances
+    seed: int | None
+    deviations: dict[str, np.ndarray] = field(repr=False)
+    drive_hz: np.ndarray = field(repr=False)
+    tilt_low_hz: np.ndarray = field(repr=False)
+    tilt_high_hz: np.ndarray = field(repr=False)
+    bounce_hz: np.ndarray = field(repr=False)
+    tilt_split_hz: np.ndarray = field(repr=False)
+    tilt_axis_deg: np.ndarray = field(repr=False)
+    drive_tilt_coupling: np.ndarray = field(repr=False)
+    quadrature_rate: np.ndarray = field(repr=False)
+    cross_axis: np.ndarray = field(repr=False)
+    zero_rate_output: np.ndarray = field(repr=False)
+    n_fallback: int = 0
+    wall_time_s: float = 0.0
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples."""
+        return int(self.drive_hz.size)
+
+    def quantities(self) -> dict[str, np.ndarray]:
+        """The reported scalar distributions, one value per sample (SI, deg, deg/s, %)."""
+        return {
+            "drive_hz": self.drive_hz,
+            "tilt_split_hz": self.tilt_split_hz,
+            "tilt_axis_deg": self.tilt_axis_deg,
+            "quadrature_deg_s_theta2": np.degrees(self.quadrature_rate[:, 0]),
+            "quadrature_deg_s_theta3": np.degrees(self.quadrature_rate[:, 1]),
+            "abs_quadrature_deg_s_max": np.degrees(np.max(np.abs(self.quadrature_rate), axis=1)),
+            "cross_axis_percent_theta2": 100.0 * self.cross_axis[:, 0],
+            "cross_axis_percent_theta3": 100.0 * self.cross_axis[:, 1],
+            "abs_cross_axis_percent_max": 100.0 * np.max(np.abs(self.cross_axis), axis=1),
+        }
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        """Mean, standard deviation, min, 5/50/95th percentiles and max of each quantity."""
+        out = {}
+        for name, v in self.quantities().items():
+            v = v[np.isfinite(v)]
+            if v.size == 0:
+                out[name] = {"n": 0}
+                continue
+            p5, p50, p95 = np.percentile(v, [5, 50, 95])
+            out[name] = {"n": int(v.size), "mean": float(v.mean()), "std": float(v.std(ddof=1))
+                         if v.size > 1 else 0.0, "min": float(v.min()), "p5": float(p5),
+                         "median": float(p50), "p95": float(p95), "max": float(v.max())}
+        return out
+
+    def table(self) -> str:
+        """Text table of :meth:`summary`."""
+        lines = [f"{'quantity':<28}{'mean':>12}{'std':>12}{'p5':>12}{'median':>12}{'p95':>12}"]
+        for name, s in self.summary().items():
+            if s.get("n", 0) == 0:
+                continue
+            lines.append(f"{name:<28}{s['mean']:>12.4g}{s['std']:>12.4g}{s['p5']:>12.4g}"
+                         f"{s['median']:>12.4g}{s['p95']:>12.4g}")
+        return "\n".join(lines)
+
+    def to_dict(self, samples: bool = False) -> dict:
+        """JSON-ready dictionary: tolerances, summary, and optionally every sample."""
+        out = {"n_samples": self.n_samples, "seed": self.seed,
+               "tolerances": asdict(self.tolerances), "summary": self.summary(),
+               "n_fallback": self.n_fallback, "wall_time_s": self.wall_time_s}
+        if samples:
+            out["samples"] = {k: v.tolist() for k, v in self.quantities().items()}
+        return out
+
+
+def _progress(stream: TextIO | None, done: int, total: int, t0: float, width: int = 30) -> None:
+    if stream is None:
+        return
+    k = int(width * done / max(total, 1))
+    rate = done / max(time.perf_counter() - t0, 1e-9)
+    stream.write(f"\rMonte Carlo [{'#' * k}{'.' * (width - k)}] {done}/{total} "
+                 f"({rate:.0f} samples/s)")
+    if done >= total:
+        stream.write("\n")
+    stream.flush()
+
+
+def _solve_batch(design: Design, dev: dict[str, np.ndarray], guess: np.ndarray) -> dict:
+    """Batched exact solution of one batch; returns per-sample arrays and a fallback mask."""
+    b = _Batch(design, dev)
+    n = b.arrays.n
+    roots = np.empty((n, 4))
+    failed = np.zeros(n, dtype=bool)
+    for k in range(4):
+        roots[:, k], f = b.root(k, np.full(n, guess[k]))
+        failed |= f
+    ok = ~failed
+    safe = np.where(ok[:, None], roots, guess[None, :])
+    vd = b.vectors(safe[:, 0], 0)
+    v1 = b.vectors(safe[:, 1], 1)
+    v2 = b.vectors(safe[:, 2], 2)
+    vb = b.vectors(safe[:, 3], 3)
+    tilt_share = lambda v: v[:, 4] ** 2 + v[:, 5] ** 2  # noqa: E731
+    order_ok = (vd[:, 3] ** 2 > 0.5) & (tilt_share(v1) > 0.5) & (tilt_share(v2) > 0.5) \
+        & (vb[:, 0] ** 2 > 0.5)
+    failed |= ~order_ok
+    phys = v1 * b.scale
+    axis = np.degrees(np.arctan2(phys[:, 5], phys[:, 4]))
+    axis = (axis + 90.0) % 180.0 - 90.0
+    axis = np.where(axis == -90.0, 90.0, axis)
+    split = (safe[:, 2] - safe[:, 1]) / (2 * np.pi)
+    axis = np.where(split > 1e-9 * safe[:, 1] / (2 * np.pi), axis, np.nan)
+    wD = safe[:, 0]
+    Dc = _condense(b.dynamic(wD))
+    Z = Dc + 1j * wD[:, None, None] * _damping(design)
+    sm = sense_metrics(Z, nominal_coupling(design)["g"], wD)
+    return {"f": safe / (2 * np.pi), "split": split, "axis": axis,
+            "k": np.stack([Dc[:, 0, 1], Dc[:, 0, 2]], axis=1), "quad": sm["quadrature_rate"],
+            "cross": sm["cross_axis"], "zro": sm["zero_rate_output"], "failed": failed}
+
+
+def _solve_scalar(design: Design, dev: dict[str, np.ndarray], i: int) -> dict:
+    r = analyse(ImperfectDevice(design, deviations_from_arrays(dev, i)))
+    return {"f": np.array([r.drive_hz, r.tilt_low_hz, r.tilt_high_hz, r.bounce_hz]),
+            "split": r.tilt_split_hz, "axis": r.tilt_axis_deg,
+            "k": np.array(r.drive_tilt_coupling), "quad": np.array(r.quadrature_rate),
+            "cross": np.array(r.cross_axis), "zro": np.array(r.zero_rate_output)}
+
+
+def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerances | None = None,
+                    seed: int | None = 0, batch_size: int = 250,
+                    progress: TextIO | None | bool = True) -> MonteCarloResult:
+    """Sample fabrication tolerances and solve every device exactly (vectorised).
+
+    Parameters
+    ----------
+    design : Design
+        Nominal design.
+    n_samples : int
+        Number of devices (>= 1).
+    tolerances : Tolerances, optional
+        Default :class:`Tolerances` () (width +-0.1 um, skew +-0.5 deg, uniform, independent).
+    seed : int or None
+        Seed of :func:`numpy.random.default_rng`.
+    batch_size : int
+        Devices solved together.
+    progress : bool or text stream
+        ``True``: a progress bar on stderr; a stream: write it there; ``False``/``None``: quiet.
+
+    Returns
+    -------
+    MonteCarloResult
+    """
+    if not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
+        raise ValueError(f"n_samples must be a positive integer, got {n_samples!r}")
+    if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
+        raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+    tol = tolerances or Tolerances()
+    stream = sys.stderr if progress is True else (progress or None)
+    rng = np.random.default_rng(seed)
+    dev = sample_deviations(int(n_samples), tol, rng)
+    nc = nominal_coupling(design)
+    guess = np.array(nc["omega"])
+    t0 = time.perf_counter()
+    n = int(n_samples)
+    f = np.empty((n, 4))
+    split, axis = np.empty(n), np.empty(n)
+    kdt, quad, cross, zro = (np.empty((n, 2)) for _ in range(4))
+    n_fallback = 0
+    _progress(stream, 0, n, t0)
+    for start in range(0, n, batch_size):
+        sl = slice(start, min(n, start + batch_size))
+        sub = {k: v[sl] for k, v in dev.items()}
+        res = _solve_batch(design, sub, guess)
+        f[sl], split[sl], axis[sl] = res["f"], res["split"], res["axis"]
+        kdt[sl], quad[sl], cross[sl], zro[sl] = res["k"], res["quad"], res["cross"], res["zro"]
+        for j in np.nonzero(res["failed"])[0]:
+            i = start + int(j)
+            r = _solve_scalar(design, dev, i)
+            f[i], split[i], axis[i] = r["f"], r["split"], r["axis"]
+            kdt[i], quad[i], cross[i], zro[i] = r["k"], r["quad"], r["cross"], r["zro"]
+            n_fallback += 1
+        _progress(stream, sl.stop, n, t0)
+    return MonteCarloResult(
+        tolerances=tol, seed=seed, deviations=dev, drive_hz=f[:, 0], tilt_low_hz=f[:, 1],
+        tilt_high_hz=f[:, 2], bounce_hz=f[:, 3], tilt_split_hz=split, tilt_axis_deg=axis,
+        drive_tilt_coupling=kdt, quadrature_rate=quad, cross_axis=cross, zero_rate_output=zro,
+        n_fallback=n_fallback, wall_time_s=time.perf_counter() - t0)
+
+
+def plot_histograms(result: MonteCarloResult, out_dir: str | Path, bins: int = 40) -> list[Path]:
+    """Histograms of tilt split, quadrature, cross-axis and tilt axis (PNG, matplotlib Agg).
+
+    Returns
+    -------
+    list of Path
+        The written files (``montecarlo_histograms.png``).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    q = result.quantities()
+    fig, ax = plt.subplots(2, 2, figsize=(10, 7))
+    panels = [
+        (ax[0, 0], [q["tilt_split_hz"]], ["split"], "tilt mode split [Hz]"),
+        (ax[0, 1], [q["quadrature_deg_s_theta2"], q["quadrature_deg_s_theta3"]],
+         ["theta_2 channel", "theta_3 channel"], "quadrature (equivalent rate) [deg/s]"),
+        (ax[1, 0], [q["cross_axis_percent_theta2"], q["cross_axis_percent_theta3"]],
+         ["theta_2 channel", "theta_3 channel"], "cross-axis sensitivity [%]"),
+        (ax[1, 1], [q["tilt_axis_deg"]], ["lower tilt mode"], "tilt principal axis from E2 [deg]"),
+    ]
+    for a, data, labels, title in panels:
+        for d, lab in zip(data, labels):
+            d = d[np.isfinite(d)]
+            a.hist(d, bins=bins, alpha=0.6, label=lab)
+        a.set_xlabel(title)
+        a.set_ylabel("samples")
+        if len(data) > 1:
+            a.legend()
+    t = result.tolerances
+    fig.suptitle(f"{result.n_samples} devices, {t.distribution}: width +-{t.width * 1e6:.3g} um, "
+                 f"skew +-{math.degrees(t.skew):.3g} deg"
+                 + (f", length +-{t.length * 1e6:.3g} um" if t.length else "")
+                 + (f", thickness +-{t.thickness * 1e6:.3g} um" if t.thickness else "")
+                 + (f", angle +-{math.degrees(t.angle):.3g} deg" if t.angle else ""))
+    fig.tight_layout()
+    path = out / "montecarlo_histograms.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [path]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m reduced_order.montecarlo``: run a study, print the table, write histograms."""
+    from .presets import PRESETS, preset
+
+    p = argparse.ArgumentParser(prog="python -m reduced_order.montecarlo",
+                                description="Monte Carlo over tether fabrication tolerances.")
+    p.add_argument("--preset", default="paper", choices=PRESETS)
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--width-um", type=float, default=0.1, help="width tolerance [um]")
+    p.add_argument("--skew-deg", type=float, default=0.5, help="sidewall skew tolerance [deg]")
+    p.add_argument("--length-um", type=float, default=0.0)
+    p.add_argument("--thickness-um", type=float, default=0.0)
+    p.add_argument("--angle-deg", type=float, default=0.0)
+    p.add_argument("--distribution", choices=("uniform", "normal"), default="uniform")
+    p.add_argument("--out", default=None, metavar="DIR", help="write histograms to DIR")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    tol = Tolerances(width=args.width_um * 1e-6, skew=math.radians(args.skew_deg),
+                     length=args.length_um * 1e-6, thickness=args.thickness_um * 1e-6,
+                     angle=math.radians(args.angle_deg), distribution=args.distribution)
+    res = run_monte_carlo(preset(args.preset), args.samples, tol, seed=args.seed)
+    if args.json:
+        print(json.dumps(res.to_dict(), indent=2))
+    else:
+        print(res.table())
+        print(f"{res.n_samples} samples in {res.wall_time_s:.2f} s "
+              f"({res.n_fallback} solved by the scalar fallback)")
+    if args.out:
+        for path in plot_histograms(res, args.out):
+            print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
