@@ -1,0 +1,126 @@
+"""Benchmark: closed-loop simulation speed of MemsGyro.fmu + DriveElectronics.fmu + SenseElectronics.fmu.
+
+Run: ``python benchmarks/closed_loop_speed.py [--sim-ms 20] [--fmu-dir out/fmus] [--json]``.
+
+Reports simulated seconds per wall-clock second and microseconds per communication step of the
+fmpy Jacobi master (``system_examples.closed_loop.ClosedLoop``, h = T_drive / 32) for both sense
+modes, the same loop with the in-process Python units, and the cost of one
+set/doStep/get cycle of each FMU alone and of the do-nothing pythonfmu FMU (NullGyro, the
+framework floor), all measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from fmu_src.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS  # noqa: E402
+from fmu_src.fmu_builder import build_null_fmu  # noqa: E402
+from system_examples.closed_loop import (DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS,  # noqa: E402
+                                         SENSE_INPUTS, ClosedLoop, FmuUnit, PythonElectronics,
+                                         PythonPlant)
+from system_examples.demo import ensure_fmus  # noqa: E402
+from system_examples.experiment import fmu_paths, paper_design  # noqa: E402
+from system_examples.profiles import step_pair  # noqa: E402
+
+
+def _cycle_us(unit, n: int, h: float) -> float:
+    vals = [0.0] * len(unit.inputs)
+    t0 = time.perf_counter()
+    for k in range(n):
+        unit.set_inputs(vals)
+        unit.do_step(k * h, h)
+        unit.get_outputs()
+    return 1e6 * (time.perf_counter() - t0) / n
+
+
+def run(sim_ms: float = 20.0, fmu_dir: str | None = None, cycles: int = 5000) -> dict:
+    """Time the closed loop and its parts; returns the figures (see the module docstring)."""
+    from fmu_src.electronics import DriveElectronics, SenseElectronics
+
+    model, design = paper_design()
+    f_d = float(model.natural_frequencies_hz[0])
+    h = 1.0 / (32 * f_d)
+    t_end = 1e-3 * sim_ms
+    profile = step_pair(0.4 * t_end, 0.7 * t_end, 1.0)
+    tmp = tempfile.TemporaryDirectory(prefix="bench_fmus_")
+    fmu_dir = Path(fmu_dir) if fmu_dir else Path(tmp.name)
+    paths = ensure_fmus(fmu_dir)
+    out: dict = {"communication_step_s": h, "simulated_s": t_end, "steps": int(round(t_end / h))}
+    loops = {}
+    for mode, fr in (("open_loop", 0.0), ("force_rebalance", 1.0)):
+        plant = FmuUnit(paths["plant"], PLANT_INPUTS, PLANT_OUTPUTS, instance_name="gyro")
+        drive = FmuUnit(paths["drive"], DRIVE_INPUTS, DRIVE_OUTPUTS, instance_name="drive")
+        sense = FmuUnit(paths["sense"], SENSE_INPUTS, SENSE_OUTPUTS, instance_name="sense",
+                        parameters={"force_rebalance": fr})
+        try:
+            r = ClosedLoop(plant, drive, sense, profile, h).run(t_end)
+        finally:
+            for u in (sense, drive, plant):
+                u.close()
+        loops[f"fmu_{mode}"] = {"wall_s": r.wall_time, "speed_sim_s_per_wall_s": r.speed,
+                                "us_per_step": 1e6 * r.wall_time / (len(r.time) - 1)}
+    for mode, fr in (("open_loop", 0), ("force_rebalance", 1)):
+        r = ClosedLoop(PythonPlant(model),
+                       PythonElectronics(DriveElectronics.from_parameters(design.drive_parameters())),
+                       PythonElectronics(SenseElectronics.from_parameters(design.sense_parameters(fr))),
+                       profile, h).run(t_end)
+        loops[f"python_{mode}"] = {"wall_s": r.wall_time, "speed_sim_s_per_wall_s": r.speed,
+                                   "us_per_step": 1e6 * r.wall_time / (len(r.time) - 1)}
+    out["closed_loop"] = loops
+    parts = {}
+    for role, ins, outs in (("plant", PLANT_INPUTS, PLANT_OUTPUTS), ("drive", DRIVE_INPUTS, DRIVE_OUTPUTS),
+                            ("sense", SENSE_INPUTS, SENSE_OUTPUTS)):
+        u = FmuUnit(paths[role], ins, outs, instance_name=f"bench_{role}")
+        try:
+            _cycle_us(u, 200, h)
+            parts[fmu_paths(fmu_dir)[role].name] = _cycle_us(u, cycles, h)
+        finally:
+            u.close()
+    null = build_null_fmu(tmp.name)
+    u = FmuUnit(null, PLANT_INPUTS, PLANT_OUTPUTS, instance_name="null")
+    try:
+        _cycle_us(u, 200, h)
+        parts["NullGyro.fmu (do-nothing baseline)"] = _cycle_us(u, cycles, h)
+    finally:
+        u.close()
+    out["us_per_cycle"] = parts
+    out["sum_of_parts_us"] = sum(v for k, v in parts.items() if not k.startswith("NullGyro"))
+    tmp.cleanup()
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sim-ms", type=float, default=20.0, help="simulated time per run [ms]")
+    p.add_argument("--fmu-dir", default=None, help="folder with the FMUs (built if missing; "
+                   "default: a temporary folder)")
+    p.add_argument("--json", action="store_true", help="print JSON only")
+    args = p.parse_args()
+    if not args.sim_ms > 0:
+        p.error("--sim-ms must be > 0")
+    r = run(args.sim_ms, args.fmu_dir)
+    if args.json:
+        print(json.dumps(r, indent=2))
+        return
+    print(f"closed loop, h = {1e6 * r['communication_step_s']:.4f} us (T_drive/32), "
+          f"{1e3 * r['simulated_s']:g} ms simulated ({r['steps']} steps):")
+    for k, v in r["closed_loop"].items():
+        print(f"  {k:<24s} {v['speed_sim_s_per_wall_s']:.4f} simulated s per wall s, "
+              f"{v['us_per_step']:6.1f} us per step")
+    print("one set/doStep/get cycle per FMU (fmpy FMU2Slave, preallocated buffers):")
+    for k, v in r["us_per_cycle"].items():
+        print(f"  {k:<36s} {v:6.1f} us")
+    print(f"  {'sum of the three':<36s} {r['sum_of_parts_us']:6.1f} us")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,68 @@
+"""Build ``DriveElectronics.fmu`` and ``SenseElectronics.fmu`` (called by :func:`fmu_src.build.build_all`).
+
+The parameter defaults of both FMUs are computed here, at build time, from the modal model of
+the preset and the python-control loop designs (:func:`reduced_order.loops.design_electronics`),
+and shipped as JSON in ``resources/``; the electronics code (:mod:`fmu_src.electronics`, numpy
+and scipy only) is vendored under package names unique to each FMU.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from reduced_order import ModalModel, __version__, preset
+
+from .fmu_builder import FMU_SRC_DIR, build_fmu, vendor_base, vendor_package
+
+__all__ = ["electronics_defaults", "build_drive_electronics", "build_sense_electronics",
+           "build_electronics"]
+
+_TAG = __version__.replace(".", "_")
+
+
+def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
+    """(drive defaults, sense defaults, design report) for a preset, from the loop designs."""
+    from reduced_order.loops import design_electronics
+
+    model = ModalModel.from_design(preset(preset_name))
+    design = design_electronics(model)
+    step = {"_step_size": design.step, "_preset": preset_name}
+    return ({**design.drive_parameters(), **step}, {**design.sense_parameters(False), **step},
+            design.to_dict())
+
+
+def _build(slave: str, stem: str, defaults: dict, report: dict, out_dir) -> Path:
+    with tempfile.TemporaryDirectory(prefix=f"{stem}_build_") as tmp:
+        base = vendor_base(f"{stem}_fmubase_{_TAG}", tmp)
+        pkg = vendor_package(FMU_SRC_DIR, ["electronics"], f"{stem}_model_{_TAG}", tmp)
+        name = "drive_electronics" if stem.startswith("drive") else "sense_electronics"
+        dfile = Path(tmp) / f"{name}_defaults.json"
+        dfile.write_text(json.dumps(defaults, indent=1))
+        rfile = Path(tmp) / f"{name}_design.json"
+        rfile.write_text(json.dumps(report, indent=1, default=float))
+        return build_fmu(FMU_SRC_DIR / slave, out_dir, packages=[base, pkg], resources=[dfile, rfile])
+
+
+def build_drive_electronics(out_dir: str | os.PathLike, preset_name: str = "paper",
+                            _defaults=None) -> Path:
+    """Build ``DriveElectronics.fmu`` into ``out_dir``; returns its path."""
+    drive, _, report = _defaults or electronics_defaults(preset_name)
+    return _build("drive_electronics_slave.py", "driveelec", drive, report, out_dir)
+
+
+def build_sense_electronics(out_dir: str | os.PathLike, preset_name: str = "paper",
+                            _defaults=None) -> Path:
+    """Build ``SenseElectronics.fmu`` into ``out_dir``; returns its path."""
+    _, sense, report = _defaults or electronics_defaults(preset_name)
+    return _build("sense_electronics_slave.py", "senseelec", sense, report, out_dir)
+
+
+def build_electronics(out_dir: str | os.PathLike = "out/fmus", preset_name: str = "paper"
+                      ) -> list[Path]:
+    """Build both electronics FMUs (one design computation); returns their paths."""
+    d = electronics_defaults(preset_name)
+    return [build_drive_electronics(out_dir, preset_name, d),
+            build_sense_electronics(out_dir, preset_name, d)]

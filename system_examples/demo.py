@@ -1,0 +1,382 @@
+"""``gyro-fmu demo``: build the FMUs if needed, run the closed-loop experiment, report and plot.
+
+Runs :func:`system_examples.experiment.run_experiment` in both sense modes (open loop and force
+rebalance) over MemsGyro.fmu + DriveElectronics.fmu + SenseElectronics.fmu with fmpy, then
+
+* prints the results table (or, with ``--json``, one JSON object, SI units) with the measured
+  figures next to the python-control predictions and a pass/fail column for the issue's
+  criteria (:data:`CRITERIA`);
+* writes ``results.json``, ``closed_loop_<mode>.csv`` (time series) and the PNG plots
+  ``drive.png`` (amplitude settling and PLL lock), ``sense_channels.png`` (demodulated tilt
+  channels, rebalance torques) and ``rate_estimates.png`` (rate estimates vs the rate table,
+  with the predicted step responses).
+
+JSON keys (SI): ``f_drive_hz``, ``drive_frequency_hz``, ``amplitude_setpoint_rad``,
+``drive_amplitude_rad``, ``settling_time_s``, ``settling_time_predicted_s`` (drive: from the
+open-loop run; ``runs`` has both), and per mode and axis (``{"open_loop": {"rate_2": ..,
+"rate_3": ..}, "force_rebalance": {...}}``) ``scale_factor_measured``,
+``scale_factor_predicted``, ``cross_axis_ratio``, ``bias_rad_s``, ``bandwidth_hz_measured``,
+``bandwidth_hz_predicted``; plus ``checks``, ``passed``, ``designs``, ``runtime``, ``files``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .closed_loop import SimResult, true_amplitude
+from .experiment import MODES, Experiment, fmu_paths, paper_design, run_experiment
+
+__all__ = ["CRITERIA", "ensure_fmus", "run_demo", "results_table", "write_plots", "run_demo_cli"]
+
+#: the issue's acceptance criteria: name -> (description, limit)
+CRITERIA = {
+    "pll_lock": ("|f_lock / f_drive - 1|", 5e-4),
+    "amplitude": ("|a / a_set - 1|", 0.01),
+    "settling_time": ("|t_s / t_s,pred - 1|", 0.20),
+    "scale_factor": ("|SF / SF_pred - 1|", 0.01),
+    "cross_axis": ("|cross-axis output / step|", 0.01),
+    "bias": ("|zero-rate output / step|", 0.001),
+    "bandwidth": ("|BW / BW_pred - 1|", 0.10),
+}
+
+
+def ensure_fmus(fmu_dir: str | os.PathLike, rebuild: bool = False, log=None) -> dict[str, Path]:
+    """Build the three FMUs into ``fmu_dir`` unless they are all there already."""
+    paths = fmu_paths(fmu_dir)
+    if rebuild or not all(p.is_file() for p in paths.values()):
+        from fmu_src.build import build_all
+
+        if log:
+            log(f"building the FMUs into {fmu_dir} ...")
+        build_all(fmu_dir)
+    missing = [str(p) for p in paths.values() if not p.is_file()]
+    if missing:
+        raise RuntimeError(f"FMU build did not produce {missing}")
+    return paths
+
+
+def _check(value: float, limit: float) -> dict[str, Any]:
+    return {"value": float(value), "limit": limit,
+            "passed": bool(math.isfinite(value) and abs(value) <= limit)}
+
+
+def _per_mode(analyses: dict[str, dict], key: str, pred_key: str | None = None) -> dict:
+    out = {}
+    for mode, an in analyses.items():
+        if pred_key is None:
+            out[mode] = {ax: v[key] for ax, v in an["axes"].items()}
+        else:
+            out[mode] = {ax: an["predictions"]["axes"][ax][pred_key] for ax in an["axes"]}
+    return out
+
+
+def _summary(analyses: dict[str, dict], design, experiment: Experiment, backend: str
+             ) -> dict[str, Any]:
+    first = analyses[next(iter(analyses))]
+    d = first["drive"]
+    res: dict[str, Any] = {
+        "f_drive_hz": d["f_drive_hz"],
+        "drive_frequency_hz": d["drive_frequency_hz"],
+        "lock_error_relative": d["lock_error_relative"],
+        "lock_time_s": d["lock_time_s"],
+        "lock_time_predicted_s": first["predictions"]["lock_time_s"],
+        "amplitude_setpoint_rad": d["amplitude_setpoint_rad"],
+        "drive_amplitude_rad": d["drive_amplitude_rad"],
+        "amplitude_error_relative": d["amplitude_error_relative"],
+        "settling_time_s": d["settling_time_s"],
+        "settling_time_predicted_s": first["predictions"]["settling_time_s"],
+        "scale_factor_measured": _per_mode(analyses, "scale_factor_measured"),
+        "scale_factor_predicted": _per_mode(analyses, "scale_factor_measured", "scale_factor"),
+        "cross_axis_ratio": _per_mode(analyses, "cross_axis_ratio"),
+        "bias_rad_s": _per_mode(analyses, "bias_rad_s"),
+        "bandwidth_hz_measured": _per_mode(analyses, "bandwidth_hz_measured"),
+        "bandwidth_hz_predicted": _per_mode(analyses, "bandwidth_hz_measured", "bandwidth_hz"),
+        "quadrature_rad_s": _per_mode(analyses, "quadrature_rad_s"),
+        "mechanical_scale_factor_measured": {
+            ax: v["mechanical_scale_factor_measured"]
+            for ax, v in analyses.get("open_loop", {"axes": {}})["axes"].items()},
+        "mechanical_scale_factor_predicted": design.sense_filter.predictions["mechanical_scale_factor"],
+        "rate_step_rad_s": experiment.rate_step,
+    }
+    checks: dict[str, Any] = {
+        "pll_lock": _check(res["lock_error_relative"], CRITERIA["pll_lock"][1]),
+        "amplitude": _check(res["amplitude_error_relative"], CRITERIA["amplitude"][1]),
+        "settling_time": _check(res["settling_time_s"] / res["settling_time_predicted_s"] - 1.0,
+                                CRITERIA["settling_time"][1]),
+    }
+    for mode, an in analyses.items():
+        for ax, v in an["axes"].items():
+            p = an["predictions"]["axes"][ax]
+            tag = f"{mode}.{ax}"
+            checks[f"scale_factor.{tag}"] = _check(v["scale_factor_measured"] / p["scale_factor"] - 1.0,
+                                                   CRITERIA["scale_factor"][1])
+            checks[f"cross_axis.{tag}"] = _check(v["cross_axis_ratio"], CRITERIA["cross_axis"][1])
+            checks[f"bias.{tag}"] = _check(v["bias_ratio"], CRITERIA["bias"][1])
+            checks[f"bandwidth.{tag}"] = _check(v["bandwidth_hz_measured"] / p["bandwidth_hz"] - 1.0,
+                                                CRITERIA["bandwidth"][1])
+    res["checks"] = checks
+    res["passed"] = all(c["passed"] for c in checks.values())
+    res["designs"] = {
+        "pll": design.pll.to_dict(), "agc": design.agc.to_dict(),
+        "sense_lpf": design.sense_filter.to_dict(),
+        "force_rebalance": {**design.force_rebalance.to_dict(),
+                            "axes": design.sense_predictions("force_rebalance")},
+        "drive_lpf": {"order": design.drive_lpf[0], "cutoff_hz": design.drive_lpf[1]},
+    }
+    res["runs"] = {mode: {k: v for k, v in an.items() if k != "predictions"}
+                   for mode, an in analyses.items()}
+    res["runtime"] = {mode: {"wall_s": an["wall_time_s"], "steps": an["steps"],
+                             "simulated_s": an["simulated_time_s"],
+                             "speed_sim_s_per_wall_s": an["speed_sim_s_per_wall_s"],
+                             "us_per_step": 1e6 * an["wall_time_s"] / an["steps"]}
+                      for mode, an in analyses.items()}
+    res["experiment"] = asdict(experiment)
+    res["backend"] = backend
+    return res
+
+
+def _fmt(x: float, unit: str = "", digits: int = 6) -> str:
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return f"{x:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+def results_table(res: dict[str, Any]) -> str:
+    """The human-readable results table."""
+    ck = res["checks"]
+    ok = lambda name: "PASS" if ck[name]["passed"] else "FAIL"  # noqa: E731
+    lines = [
+        "Closed-loop co-simulation: MemsGyro.fmu + DriveElectronics.fmu + SenseElectronics.fmu"
+        f" ({res['backend']}, h = {res['experiment']['steps_per_period']} steps per drive period)",
+        "",
+        f"{'quantity':<38s} {'measured':>16s} {'predicted/target':>18s}  check",
+        "-" * 82,
+        f"{'drive resonance f_drive':<38s} {_fmt(res['f_drive_hz'], 'Hz', 8):>16s}",
+        f"{'PLL frequency after lock':<38s} {_fmt(res['drive_frequency_hz'], 'Hz', 8):>16s} "
+        f"{'< 0.05 % off':>18s}  {ok('pll_lock')} ({100 * res['lock_error_relative']:+.2e} %)",
+        f"{'PLL lock time (1 % of start offset)':<38s} {_fmt(1e3 * res['lock_time_s'], 'ms', 4):>16s} "
+        f"{_fmt(1e3 * res['lock_time_predicted_s'], 'ms', 4):>18s}",
+        f"{'drive amplitude':<38s} {_fmt(res['drive_amplitude_rad'], 'rad', 6):>16s} "
+        f"{_fmt(res['amplitude_setpoint_rad'], 'rad', 6):>18s}  {ok('amplitude')} "
+        f"({100 * res['amplitude_error_relative']:+.2e} %)",
+        f"{'amplitude settling time (1 %)':<38s} {_fmt(1e3 * res['settling_time_s'], 'ms', 4):>16s} "
+        f"{_fmt(1e3 * res['settling_time_predicted_s'], 'ms', 4):>18s}  {ok('settling_time')} "
+        f"({100 * ck['settling_time']['value']:+.1f} %)",
+    ]
+    step = res["rate_step_rad_s"]
+    for mode in res["scale_factor_measured"]:
+        lines += ["", f"sense, {mode.replace('_', ' ')} (rate steps of {step:g} rad/s):"]
+        for ax in res["scale_factor_measured"][mode]:
+            tag = f"{mode}.{ax}"
+            sf, sfp = res["scale_factor_measured"][mode][ax], res["scale_factor_predicted"][mode][ax]
+            bw, bwp = res["bandwidth_hz_measured"][mode][ax], res["bandwidth_hz_predicted"][mode][ax]
+            lines += [
+                f"  {ax + ' scale factor (est/true)':<36s} {_fmt(sf, '', 6):>16s} {_fmt(sfp, '', 6):>18s}  "
+                f"{ok('scale_factor.' + tag)} ({100 * ck['scale_factor.' + tag]['value']:+.3f} %)",
+                f"  {ax + ' cross-axis output / step':<36s} {_fmt(res['cross_axis_ratio'][mode][ax], '', 3):>16s} "
+                f"{'< 1 %':>18s}  {ok('cross_axis.' + tag)}",
+                f"  {ax + ' zero-rate bias':<36s} {_fmt(res['bias_rad_s'][mode][ax], 'rad/s', 3):>16s} "
+                f"{'< 0.1 % of step':>18s}  {ok('bias.' + tag)}",
+                f"  {ax + ' bandwidth (-3 dB)':<36s} {_fmt(bw, 'Hz', 5):>16s} {_fmt(bwp, 'Hz', 5):>18s}  "
+                f"{ok('bandwidth.' + tag)} ({100 * ck['bandwidth.' + tag]['value']:+.2f} %)",
+            ]
+    if res["mechanical_scale_factor_measured"]:
+        ms = res["mechanical_scale_factor_measured"]
+        lines += ["", f"{'mechanical scale factor (open loop)':<38s} "
+                  f"{_fmt(ms.get('rate_2', math.nan), 'rad/(rad/s)', 5):>16s} "
+                  f"{_fmt(res['mechanical_scale_factor_predicted'], '', 5):>18s}  (theta_3_I per rate_2)"]
+    dz = res["designs"]
+    lines += ["", "loop designs (python-control, averaged models):"]
+    for key, label in (("pll", "PLL"), ("agc", "AGC"), ("force_rebalance", "force rebalance")):
+        m = dz[key]["margins"]
+        lines.append(f"  {label:<16s} crossover {m['crossover_hz']:7.1f} Hz  phase margin "
+                     f"{m['phase_margin_deg']:5.1f} deg  gain margin {m['gain_margin_db']:5.1f} dB")
+    sl = dz["sense_lpf"]
+    lines.append(f"  {'sense low-pass':<16s} Butterworth order {sl['order']}, {sl['cutoff_hz']:g} Hz, "
+                 f"{sl['predictions']['attenuation_2f_db']:.0f} dB at 2 f_drive, "
+                 f"{sl['predictions']['attenuation_split_db']:.0f} dB at the mode split")
+    lines += ["", "runtime:"]
+    for mode, r in res["runtime"].items():
+        lines.append(f"  {mode:<16s} {r['steps']} steps in {r['wall_s']:.1f} s: {r['us_per_step']:.0f} us "
+                     f"per step, {r['speed_sim_s_per_wall_s']:.4f} simulated s per wall s")
+    lines += ["", f"all criteria: {'PASS' if res['passed'] else 'FAIL'}"]
+    return "\n".join(lines)
+
+
+def write_plots(runs: dict[str, SimResult], res: dict[str, Any], out_dir: str | os.PathLike
+                ) -> list[Path]:
+    """Write drive.png, sense_channels.png and rate_estimates.png; returns their paths."""
+    import control
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    _, design = paper_design(res["experiment"]["steps_per_period"])
+    files = []
+    first = runs[next(iter(runs))]
+    t = first.time
+    f_d = res["f_drive_hz"]
+    a_set = res["amplitude_setpoint_rad"]
+
+    # drive: amplitude settling and PLL lock
+    fig, ax = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    amp = true_amplitude(first, f_d)
+    tp = t[t < res["experiment"]["t_first"]]
+    pred = np.asarray(control.step_response(design.agc.closed_loop, tp).outputs).ravel() * a_set
+    ax[0].plot(1e3 * t, 1e3 * amp, label="drive amplitude (plant)")
+    ax[0].plot(1e3 * t, 1e3 * first["amplitude_est"], "--", label="AGC estimate (demodulated)")
+    ax[0].plot(1e3 * tp, 1e3 * pred, ":", color="k", label="python-control prediction")
+    ax[0].axhspan(1e3 * a_set * 0.99, 1e3 * a_set * 1.01, color="g", alpha=0.15, label="setpoint +-1 %")
+    ax[0].axvline(1e3 * res["settling_time_s"], color="g", lw=0.8)
+    ax[0].set_ylabel("amplitude [mrad]")
+    ax[0].set_title(f"drive start-up: settling {1e3 * res['settling_time_s']:.2f} ms "
+                    f"(predicted {1e3 * res['settling_time_predicted_s']:.2f} ms)")
+    ax[0].legend(loc="lower right", fontsize=8)
+    ax[1].plot(1e3 * t, first["f_est"] - f_d, label="PLL frequency - f_drive")
+    ax[1].axhspan(-5e-4 * f_d, 5e-4 * f_d, color="g", alpha=0.15, label="+-0.05 % of f_drive")
+    lim = 2.0 * abs(float(first["f_est"][0]) - f_d) + 1e-3 * f_d
+    ax[1].set_ylim(-lim, lim)  # the first few drive periods (no amplitude yet) are clipped
+    ax[1].set_ylabel("frequency error [Hz]")
+    ax[1].set_xlabel("time [ms]")
+    ax[1].set_title(f"PLL lock: {res['drive_frequency_hz']:.4f} Hz vs f_drive {f_d:.4f} Hz")
+    ax[1].legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    files.append(out / "drive.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+
+    # sense channels
+    fig, ax = plt.subplots(len(runs), 1, figsize=(9, 3.3 * len(runs)), sharex=True, squeeze=False)
+    for i, (mode, r) in enumerate(runs.items()):
+        a = ax[i, 0]
+        for ch in ("theta_2_I", "theta_2_Q", "theta_3_I", "theta_3_Q"):
+            a.plot(1e3 * r.time, 1e6 * r[ch], label=ch)
+        a.set_ylabel("demodulated tilt [urad]")
+        a.set_title(f"sense channels, {mode.replace('_', ' ')}")
+        if mode == "force_rebalance":
+            from scipy.signal import hilbert
+
+            b = a.twinx()
+            for ch, c in (("torque_2", "0.55"), ("torque_3", "0.2")):
+                b.plot(1e3 * r.time, 1e12 * np.abs(hilbert(r[ch])), color=c, lw=1.0,
+                       label=f"|{ch}| (envelope)")
+            b.set_ylabel("rebalance torque amplitude [pN m]")
+            b.legend(loc="lower right", fontsize=8)
+        a.legend(loc="upper left", fontsize=8)
+    ax[-1, 0].set_xlabel("time [ms]")
+    fig.tight_layout()
+    files.append(out / "sense_channels.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+
+    # rate estimates vs the rate table, with the predicted step responses
+    fig, ax = plt.subplots(len(runs), 1, figsize=(9, 3.3 * len(runs)), sharex=True, squeeze=False)
+    exp = res["experiment"]
+    for i, (mode, r) in enumerate(runs.items()):
+        a = ax[i, 0]
+        for axis, t0 in ((2, exp["t_first"]), (3, exp["t_second"])):
+            line, = a.plot(1e3 * r.time, r[f"rate_{axis}_est"], label=f"rate_{axis}_est")
+            a.plot(1e3 * r.time, r[f"rate_{axis}"], "--", color=line.get_color(), lw=0.8,
+                   label=f"rate_{axis} (table)")
+            sysp = (design.sense_filter.paths[f"rate_{axis}"] if mode == "open_loop" else
+                    design.force_rebalance.full_closed_loop[[f"rate_{axis}_est"], [f"rate_{axis}"]])
+            tt = r.time[r.time >= t0] - t0
+            yp = np.asarray(control.step_response(sysp, tt).outputs).ravel() * exp["rate_step"]
+            a.plot(1e3 * (tt + t0), yp, ":", color="k", lw=1.0,
+                   label="prediction" if axis == 2 else None)
+        bw = res["bandwidth_hz_measured"][mode]
+        a.set_title(f"rate estimates, {mode.replace('_', ' ')}: bandwidth "
+                    f"{bw['rate_2']:.1f} / {bw['rate_3']:.1f} Hz (predicted "
+                    f"{res['bandwidth_hz_predicted'][mode]['rate_2']:.1f} Hz)")
+        a.set_ylabel("rate [rad/s]")
+        a.legend(loc="upper left", fontsize=8)
+    ax[-1, 0].set_xlabel("time [ms]")
+    fig.tight_layout()
+    files.append(out / "rate_estimates.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+    return files
+
+
+def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
+             fmu_dir: str | os.PathLike | None = None, experiment: Experiment | None = None,
+             modes=MODES, progress: bool = True, plots: bool = True, csv_every: int = 8,
+             log=None) -> dict[str, Any]:
+    """Run the demo and write its files; returns the results dict (see the module docstring).
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created).
+    backend : str
+        ``"fmu"`` (default) or ``"python"`` (same electronics and plant code in-process).
+    fmu_dir : path, optional
+        Folder of the FMUs (default ``out_dir/fmus``); built there if missing.
+    experiment : Experiment, optional
+    modes : sequence of str
+        Sense modes to run.
+    progress : bool
+        Progress bar on stderr.
+    plots : bool
+        Write the PNG plots.
+    csv_every : int
+        Decimation of the CSV time series.
+    log : callable, optional
+        ``log(message)`` for status lines (default: stderr when ``progress``).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    exp = experiment or Experiment()
+    if log is None and progress:
+        log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    t0 = time.perf_counter()
+    if backend == "fmu":
+        fmu_dir = Path(fmu_dir) if fmu_dir is not None else out / "fmus"
+        ensure_fmus(fmu_dir, log=log)
+    _, design = paper_design(exp.steps_per_period)
+    runs: dict[str, SimResult] = {}
+    analyses: dict[str, dict] = {}
+    for mode in modes:
+        r, an = run_experiment(mode, backend, exp, fmu_dir=fmu_dir, progress=progress)
+        runs[mode], analyses[mode] = r, an
+    res = _summary(analyses, design, exp, backend)
+    files = {"csv": [], "png": []}
+    cols = [c for c in runs[next(iter(runs))].data]
+    for mode, r in runs.items():
+        p = out / f"closed_loop_{mode}.csv"
+        amp = true_amplitude(r, res["f_drive_hz"])
+        r.data["drive_amplitude"] = amp
+        r.to_csv(p, every=csv_every, columns=cols + ["drive_amplitude"])
+        files["csv"].append(str(p))
+    if plots:
+        files["png"] = [str(p) for p in write_plots(runs, res, out)]
+    res["files"] = files
+    res["total_wall_s"] = time.perf_counter() - t0
+    (out / "results.json").write_text(json.dumps(res, indent=1, default=float))
+    res["files"]["json"] = str(out / "results.json")
+    return res
+
+
+def run_demo_cli(args) -> int:
+    """Entry point of ``gyro-fmu demo [--out DIR] [--json]``; exit status 0 if all criteria pass."""
+    out = getattr(args, "out", "out/demo")
+    as_json = bool(getattr(args, "json", False))
+    res = run_demo(out, backend=getattr(args, "backend", "fmu"),
+                   fmu_dir=getattr(args, "fmu_dir", None), progress=True)
+    if as_json:
+        print(json.dumps(res, default=float))
+    else:
+        print(results_table(res))
+        print("\nwrote " + ", ".join(res["files"]["csv"] + res["files"]["png"] + [res["files"]["json"]]))
+    return 0 if res["passed"] else 1

@@ -1,0 +1,342 @@
+"""Closed loop (issue 5): electronics FMUs, fmpy co-simulation, the demo's criteria (shortened)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import textwrap
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from fmu_src.checks import fmpy_validate, fmutool_check
+from fmu_src.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics
+from fmu_src.electronics_build import electronics_defaults
+from system_examples.closed_loop import (DRIVE_INPUTS, SENSE_INPUTS, FmuUnit, settling_time,
+                                         sine_response, step_bandwidth)
+from system_examples.demo import CRITERIA, ensure_fmus, results_table, run_demo
+from system_examples.experiment import Experiment, paper_design, run_experiment
+from system_examples.profiles import Ramp, RateProfile, Sine, Step, parse_profile
+
+SHORT = Experiment().shortened(0.5)  # t_first 10 ms, steps at 10 and 25 ms, end 40 ms
+ELECTRONICS = ("DriveElectronics", "SenseElectronics")
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("fmus")
+    ensure_fmus(d)
+    return d
+
+
+def assert_criteria(res: dict) -> None:
+    failed = {k: v for k, v in res["checks"].items() if not v["passed"]}
+    assert not failed, failed
+    assert res["passed"]
+
+
+# ----------------------------------------------------------------------------- analysis helpers
+def test_profiles_and_parser():
+    p = parse_profile("step:2:0.01:1.5+ramp:3:0:0.01:2+sine:1:0.5:100:0.002")
+    assert p.rates(0.005) == pytest.approx((0.5 * math.sin(2 * math.pi * 100 * 0.003), 0.0, 1.0))
+    assert p.rates(0.02) == pytest.approx((0.5 * math.sin(2 * math.pi * 100 * 0.018), 1.5, 2.0))
+    assert not p.piecewise_constant and RateProfile([Step(2, 0.0, 1.0)]).piecewise_constant
+    assert parse_profile(p.describe()).rates(0.0123) == pytest.approx(p.rates(0.0123))
+    assert parse_profile("zero").rates(1.0) == (0.0, 0.0, 0.0)
+    for bad in ("step:4:0:1", "ramp:2:0.1:0.05:1", "sine:2:1:-5", "spin:2:1", "step:2:x:1"):
+        with pytest.raises(ValueError):
+            parse_profile(bad)
+    assert [s.axis for s in (p + RateProfile([Step(3, 0.0, 1.0)])).steps()] == [3, 2]
+    assert Ramp(2, 0.0, 1.0, 2.0).value(0.25) == 0.5 and Sine(3, 1.0, 1.0).value(0.25) == 1.0
+
+
+def test_step_bandwidth_and_settling_of_known_systems():
+    # first order 1/(tau s + 1), sampled: bandwidth 1/(2 pi tau)
+    tau, h = 1e-3, 2e-6
+    t = np.arange(0, 0.02, h)
+    y = 2.0 * (1 - np.exp(-t / tau))
+    assert step_bandwidth(t, y, 2.0) == pytest.approx(1 / (2 * math.pi * tau), rel=1e-3)
+    assert settling_time(t, y, 2.0, 0.01) == pytest.approx(tau * math.log(100), rel=1e-3)
+    g = sine_response(t, 3.0 * np.sin(2 * math.pi * 200 * t + 0.4) + 1.0, 200.0)
+    assert abs(g) == pytest.approx(3.0) and np.angle(g / -1j) == pytest.approx(0.4)
+
+
+# ----------------------------------------------------------------------------- pure python loop
+def test_python_closed_loop_meets_criteria(tmp_path):
+    res = run_demo(tmp_path, backend="python", experiment=SHORT, progress=False, plots=False)
+    assert_criteria(res)
+    assert abs(res["lock_error_relative"]) < 1e-4
+    assert res["settling_time_s"] == pytest.approx(res["settling_time_predicted_s"], rel=0.05)
+    for mode in ("open_loop", "force_rebalance"):
+        for ax in ("rate_2", "rate_3"):
+            assert res["bandwidth_hz_measured"][mode][ax] == pytest.approx(
+                res["bandwidth_hz_predicted"][mode][ax], rel=0.02)
+    assert "PASS" in results_table(res)
+
+
+def test_python_loop_follows_the_linear_prediction():
+    """The sampled loop tracks the python-control step responses of the designs."""
+    import control
+
+    _, design = paper_design()
+    for mode in ("open_loop", "force_rebalance"):
+        r, _ = run_experiment(mode, "python", SHORT)
+        t0 = SHORT.t_first
+        sel = (r.time >= t0) & (r.time < SHORT.t_second)
+        tt = r.time[sel] - t0
+        sysp = (design.sense_filter.paths["rate_2"] if mode == "open_loop" else
+                design.force_rebalance.full_closed_loop[["rate_2_est"], ["rate_2"]])
+        yp = np.asarray(control.step_response(sysp, tt).outputs).ravel() * SHORT.rate_step
+        assert np.max(np.abs(r["rate_2_est"][sel] - yp)) < 3e-3 * SHORT.rate_step, mode
+
+
+# ----------------------------------------------------------------------------- the FMUs
+@pytest.mark.parametrize("name", ELECTRONICS)
+def test_electronics_fmus_pass_checks(fmu_dir, name):
+    path = fmu_dir / f"{name}.fmu"
+    assert fmpy_validate(path) == []
+    ok, report = fmutool_check(path)
+    assert ok, report
+
+
+@pytest.mark.parametrize("name", ELECTRONICS)
+def test_model_description_contract(fmu_dir, name):
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+        names = z.namelist()
+    svs = root.find("ModelVariables")
+    variables = {sv.get("name"): sv for sv in svs}
+    units = {u.get("name") for u in root.find("UnitDefinitions")}
+    for sv in svs:
+        real = sv.find("Real")
+        assert sv.get("description"), sv.get("name")
+        assert real.get("unit") in units, sv.get("name")
+    inputs, outputs = (DRIVE_INPUTS, DRIVE_OUTPUTS) if name.startswith("Drive") else (SENSE_INPUTS, SENSE_OUTPUTS)
+    assert [n for n, sv in variables.items() if sv.get("causality") == "input"] == list(inputs)
+    assert [n for n, sv in variables.items() if sv.get("causality") == "output"] == list(outputs)
+    ms = root.find("ModelStructure")
+    outs = ms.find("Outputs")
+    assert len(outs) == len(outputs)
+    for u in outs:  # no direct feedthrough
+        assert u.get("dependencies") == ""
+    assert ms.find("InitialUnknowns") is not None
+    assert root.find("DefaultExperiment") is not None
+    # parameter defaults are the python-control designs; the FMU ships its model code
+    drive, sense, _ = electronics_defaults()
+    defaults = drive if name.startswith("Drive") else sense
+    cls = DriveElectronics if name.startswith("Drive") else SenseElectronics
+    for p in cls.PARAMETERS:
+        assert float(variables[p].find("Real").get("start")) == pytest.approx(defaults[p], rel=1e-15), p
+    assert any(n.endswith("/electronics.py") and "_model_" in n for n in names)
+
+
+@pytest.mark.slow
+def test_fmu_closed_loop_meets_criteria_and_matches_python(tmp_path, fmu_dir):
+    res = run_demo(tmp_path / "demo", backend="fmu", fmu_dir=fmu_dir, experiment=SHORT,
+                   progress=False, plots=True)
+    assert_criteria(res)
+    for key in ("f_drive_hz", "drive_frequency_hz", "amplitude_setpoint_rad", "drive_amplitude_rad",
+                "settling_time_s", "settling_time_predicted_s"):
+        assert isinstance(res[key], float) and math.isfinite(res[key]), key
+    for key in ("scale_factor_measured", "scale_factor_predicted", "cross_axis_ratio",
+                "bias_rad_s", "bandwidth_hz_measured", "bandwidth_hz_predicted"):
+        assert set(res[key]) == {"open_loop", "force_rebalance"}, key
+        for mode in res[key].values():
+            assert set(mode) == {"rate_2", "rate_3"}, key
+    files = [Path(p) for p in res["files"]["csv"] + res["files"]["png"] + [res["files"]["json"]]]
+    assert all(p.is_file() and p.stat().st_size > 1000 for p in files)
+    assert json.loads(Path(res["files"]["json"]).read_text())["passed"] is True
+    py = run_demo(tmp_path / "py", backend="python", experiment=SHORT, progress=False, plots=False)
+    for mode in ("open_loop", "force_rebalance"):
+        for ax in ("rate_2", "rate_3"):
+            assert res["scale_factor_measured"][mode][ax] == pytest.approx(
+                py["scale_factor_measured"][mode][ax], rel=1e-9)
+    assert res["settling_time_s"] == pytest.approx(py["settling_time_s"], rel=1e-9)
+
+
+def _drive_unit(fmu_dir, **params):
+    return FmuUnit(fmu_dir / "DriveElectronics.fmu", DRIVE_INPUTS, DRIVE_OUTPUTS,
+                   parameters=params or None, instance_name="drive_test")
+
+
+def _sense_unit(fmu_dir, **params):
+    return FmuUnit(fmu_dir / "SenseElectronics.fmu", SENSE_INPUTS, SENSE_OUTPUTS,
+                   parameters=params or None, instance_name="sense_test")
+
+
+def _synthetic(k: int, h: float, f: float) -> tuple[float, float, float]:
+    phi = 2 * math.pi * f * k * h
+    return 0.01 * math.sin(phi + 0.05), 1e-6 * math.cos(phi), math.cos(phi)
+
+
+def test_fmu_state_restore_repeats_trajectory(fmu_dir):
+    f = float(paper_design()[0].natural_frequencies_hz[0])
+    h = 1 / (32 * f)
+    for make, inputs in ((_drive_unit, lambda k: [_synthetic(k, h, f)[0]]),
+                         (lambda d: _sense_unit(d, force_rebalance=1.0),
+                          lambda k: [0.0, _synthetic(k, h, f)[1], _synthetic(k, h, f)[2],
+                                     math.sin(2 * math.pi * f * k * h), f])):
+        u = make(fmu_dir)
+        try:
+            for k in range(300):
+                u.set_inputs(inputs(k))
+                u.do_step(k * h, h)
+            state = u.fmu.getFMUState()
+            blob = u.fmu.serializeFMUState(state)
+            run = []
+            for k in range(300, 500):
+                u.set_inputs(inputs(k))
+                u.do_step(k * h, h)
+                run.append(u.get_outputs())
+            for restore in (lambda: u.fmu.setFMUState(state),
+                            lambda: u.fmu.setFMUState(u.fmu.deserializeFMUState(blob))):
+                restore()
+                again = []
+                for k in range(300, 500):
+                    u.set_inputs(inputs(k))
+                    u.do_step(k * h, h)
+                    again.append(u.get_outputs())
+                assert np.array_equal(np.array(again), np.array(run))
+            assert np.ptp(np.array(run), axis=0).max() > 0
+            u.fmu.freeFMUState(state)
+        finally:
+            u.close()
+
+
+def test_nan_input_rejected_and_state_unchanged(fmu_dir):
+    for u, good in ((_drive_unit(fmu_dir), [1e-3]),
+                    (_sense_unit(fmu_dir), [1e-7, 1e-7, 1.0, 0.0, 14700.0])):
+        try:
+            for k in range(20):
+                u.set_inputs(good)
+                u.do_step(k * 1e-6, 1e-6)
+            before = u.get_outputs()
+            bad = list(good)
+            bad[0] = float("nan")
+            u.set_inputs(bad)
+            with pytest.raises(FMICallException):
+                u.do_step(20e-6, 1e-6)
+            assert u.get_outputs() == before
+            u.set_inputs(good)
+            u.do_step(20e-6, 1e-6)
+            assert u.get_outputs() != before
+        finally:
+            u.close()
+
+
+def test_two_drive_instances_with_different_parameters_are_independent(fmu_dir):
+    a = _drive_unit(fmu_dir, f_center=14000.0)
+    b = _drive_unit(fmu_dir, f_center=15000.0)
+    try:
+        for k in range(10):
+            for u in (a, b):
+                u.set_inputs([0.0])
+                u.do_step(k * 1e-6, 1e-6)
+        i = list(DRIVE_OUTPUTS).index("f_est")
+        assert a.get_outputs()[i] == 14000.0 and b.get_outputs()[i] == 15000.0
+    finally:
+        a.close()
+        b.close()
+
+
+BAD = [("DriveElectronics", "amplitude_setpoint", -0.01), ("DriveElectronics", "lpf_order", 2.5),
+       ("DriveElectronics", "torque_limit", 0.0), ("SenseElectronics", "force_rebalance", 2.0),
+       ("SenseElectronics", "scale_factor", float("inf")), ("SenseElectronics", "lpf_cutoff", -1.0)]
+
+
+def test_bad_parameter_fails_initialisation_naming_it(fmu_dir):
+    # in a subprocess: pythonfmu keeps the first instance's logger for the process
+    script = textwrap.dedent(f"""
+        from fmpy import simulate_fmu
+        for fmu, name, value in {BAD!r}:
+            try:
+                simulate_fmu({str(fmu_dir)!r} + "/" + fmu + ".fmu", start_values={{name: value}},
+                             debug_logging=True, stop_time=1e-4)
+                print("NO-ERROR", name)
+            except Exception as exc:
+                print("RAISED", name, exc)
+        print("ALIVE")
+    """).replace("inf)", "float('inf'))")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[-1] == "ALIVE" and not any(ln.startswith("NO-ERROR") for ln in lines), lines
+    for _, name, _ in BAD:
+        assert any(ln.startswith(f"RAISED {name} ") for ln in lines), name
+        assert any("initialisation failed" in ln and f"'{name}'" in ln for ln in lines), name
+
+
+def test_fmus_run_without_the_project(fmu_dir, tmp_path):
+    """All three FMUs co-simulate in a process where the project cannot be imported."""
+    script = textwrap.dedent(f"""
+        import importlib.abc, importlib.machinery, sys, tempfile
+        class Block(importlib.abc.MetaPathFinder):
+            def find_spec(self, name, path=None, target=None):
+                if name.split(".")[0] in ("reduced_order", "fmu_src", "system_examples", "control",
+                                           "matplotlib"):
+                    raise ImportError("blocked: " + name)
+                if name == "pythonfmu":  # only the copy shipped in an FMU's resources/
+                    spec = importlib.machinery.PathFinder.find_spec(name, path)
+                    if spec is None or "/resources/" not in (spec.origin or ""):
+                        raise ImportError("blocked: pythonfmu outside an FMU")
+        sys.meta_path.insert(0, Block())
+        sys.path = [p for p in sys.path if "work/main" not in p]
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        units = {{}}
+        for name in ("MemsGyro", "DriveElectronics", "SenseElectronics"):
+            path = {str(fmu_dir)!r} + "/" + name + ".fmu"
+            md = read_model_description(path)
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+            fmu.instantiate(); fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode(); fmu.exitInitializationMode()
+            units[name] = (fmu, {{v.name: v.valueReference for v in md.modelVariables}})
+        (g, gv), (d, dv), (s, sv) = units.values()
+        h = 1.0 / (32 * g.getReal([gv["f_drive"]])[0])
+        for k in range(4000):
+            th = g.getReal([gv["theta_1"], gv["theta_2"], gv["theta_3"]])
+            dy = d.getReal([dv["torque_1"], dv["ref_cos"], dv["ref_sin"], dv["f_est"]])
+            g.setReal([gv["torque_1"], gv["rate_2"]], [dy[0], 1.0])
+            d.setReal([dv["theta_1"]], [th[0]])
+            s.setReal([sv["theta_2"], sv["theta_3"], sv["ref_cos"], sv["ref_sin"], sv["f_est"]],
+                      [th[1], th[2], dy[1], dy[2], dy[3]])
+            for f in (g, d, s):
+                f.doStep(k * h, h)
+        amp = d.getReal([dv["amplitude_est"]])[0]
+        print("OK", amp, s.getReal([sv["theta_3_I"]])[0])
+        assert "reduced_order" not in sys.modules and "fmu_src" not in sys.modules
+        assert "/resources/" in sys.modules["pythonfmu"].__file__
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=300, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    tag, amp, th3 = out.stdout.split()
+    assert tag == "OK" and 0.009 < float(amp) < 0.0105 and float(th3) > 1e-7
+
+
+@pytest.mark.slow
+def test_gyro_fmu_demo_json(tmp_path):
+    """The full demo through the console entry point: JSON with the issue's keys, all passing."""
+    out = subprocess.run([sys.executable, "-m", "reduced_order.cli", "demo", "--out",
+                          str(tmp_path / "demo"), "--json"], capture_output=True, text=True,
+                         timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]
+    res = json.loads(out.stdout)
+    for key in ("f_drive_hz", "drive_frequency_hz", "amplitude_setpoint_rad", "drive_amplitude_rad",
+                "settling_time_s", "settling_time_predicted_s", "scale_factor_measured",
+                "scale_factor_predicted", "cross_axis_ratio", "bias_rad_s",
+                "bandwidth_hz_measured", "bandwidth_hz_predicted"):
+        assert key in res, key
+    assert_criteria(res)
+    assert set(k.split(".")[0] for k in res["checks"]) == set(CRITERIA)
+    assert "%" in out.stderr  # the progress bar
+    for f in ("drive.png", "sense_channels.png", "rate_estimates.png", "results.json",
+              "closed_loop_open_loop.csv", "closed_loop_force_rebalance.csv"):
+        assert (tmp_path / "demo" / f).is_file(), f
