@@ -1034,3 +1034,37 @@ def deviations_from_arrays(arrays: dict[str, np.ndarray], i: int) -> tuple[Tethe
     return tuple(TetherDeviation(**{k: float(np.asarray(arrays[k])[i, j]) for k in arrays})
                  for j in range(4))
 
+
+
+def imperfect_modal_model(device: ImperfectDevice, omega_ref: float | None = None):
+    """The reduced-order :class:`~reduced_order.rom.ModalModel` of an imperfect device.
+
+    The symmetric device gives :meth:`ModalModel.from_design` unchanged (bit-exact). Otherwise
+    the mass and stiffness are the full matrices of :func:`reduced_matrices` (their
+    off-diagonal parts become ``mass_coupling`` / ``stiffness_coupling``: elastic drive-tilt
+    coupling gives quadrature, tilt-tilt coupling turns the sense axes); damping, the gyroscopic
+    couplings g, g23 and the bounce participation mass are those of the nominal design.
+
+    Parameters
+    ----------
+    device : ImperfectDevice
+        The device.
+    omega_ref : float, optional
+        Condensation frequency [rad/s]; default the device's drive frequency.
+
+    Returns
+    -------
+    ModalModel
+    """
+    from .rom import ModalModel
+
+    nominal = ModalModel.from_design(device.design)
+    if all(d.is_zero() for d in device.deviations) and not np.any(device.extra_stiffness):
+        return nominal
+    red = reduced_matrices(device, omega_ref)
+    M, K = red["M"], red["K"]
+    return ModalModel(mass=np.diag(M).copy(), stiffness=np.diag(K).copy(),
+                      damping=nominal.damping, g=nominal.g, g23=nominal.g23,
+                      g_rigid=nominal.g_rigid, bounce_participation=nominal.bounce_participation,
+                      mass_coupling=M - np.diag(np.diag(M)),
+                      stiffness_coupling=K - np.diag(np.diag(K)))

@@ -105,6 +105,28 @@ class ModalModel:
         """Undamped natural frequencies of the (uncoupled) drive, tilt, tilt, bounce [Hz]."""
         return np.sqrt(self.stiffness / self.mass) / (2.0 * np.pi)
 
+    def coupled_frequencies_hz(self) -> np.ndarray:
+        """Undamped frequencies of the coupled (M, K) [Hz], ordered as the coordinates: each
+        eigenmode is assigned to the coordinate that dominates its kinetic energy (drive, the
+        lower and upper tilt mode, bounce); equals :attr:`natural_frequencies_hz` without
+        coupling."""
+        from scipy.linalg import eigh
+
+        M, K = self.mass_matrix(), self.stiffness_matrix()
+        w2, V = eigh(K, M)
+        share = V * (M @ V)  # kinetic-energy share of each coordinate in each mode
+        out = np.empty(4)
+        tilt = []
+        for k in np.argsort(w2):
+            i = int(np.argmax(np.abs(share[:, k])))
+            f = np.sqrt(w2[k]) / (2.0 * np.pi)
+            if i in (1, 2):
+                tilt.append(f)
+            else:
+                out[i] = f
+        out[1], out[2] = sorted(tilt)
+        return out
+
     @property
     def angular_gain(self) -> float:
         """``g / M_T``, the sense-mode angular gain [1] (about 2 for a flat rotor)."""
