@@ -21,7 +21,7 @@ __all__ = ["MEMS_GYRO_MODEL_MODULES", "build_mems_gyro", "build_all"]
 _REDUCED_ORDER_DIR = Path(__file__).resolve().parent.parent / "reduced_order"
 _TAG = __version__.replace(".", "_")
 #: reduced_order modules vendored into MemsGyro.fmu (numpy/scipy only)
-MEMS_GYRO_MODEL_MODULES = ("design", "tether", "modes", "coupling", "rom", "stepper")
+MEMS_GYRO_MODEL_MODULES = ("design", "tether", "modes", "coupling", "rom", "stepper", "imperfect")
 _DESIGN_PARAMETERS = ("attach_radius", "tether_length", "thickness", "tether_width",
                       "youngs_modulus", "poissons_ratio", "shear_modulus", "density",
                       "shear_factor", "rotor_outer_radius", "rotor_fill_factor", "Q_drive",

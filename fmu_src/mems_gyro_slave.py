@@ -2,7 +2,10 @@
 
 At initialisation the slave rebuilds the design from its parameters (validated: a bad value fails
 initialisation with a log message naming the parameter), solves the exact modal problem and
-assembles the modal equations with Coriolis coupling. Each communication step is the exact
+assembles the modal equations with Coriolis coupling. Non-zero per-tether deviations
+(``tether<j>_d_length`` ... ``tether<j>_skew``) switch to the six-degree-of-freedom model of the
+imperfect device (:mod:`reduced_order.imperfect`), whose elastic coupling produces quadrature and
+cross-axis sensitivity. Each communication step is the exact
 zero-order-hold map of those equations for the held inputs and rates (any step size, variable
 steps allowed). The state, the held inputs and the rates live in one array that the FMU state
 saves, so a restore repeats the trajectory.
@@ -19,6 +22,7 @@ import numpy as np
 
 from memsgyro_fmubase_0_1_0.slave_base import DefaultExperiment, GyroSlaveBase, ParameterError, Var
 from memsgyro_model_0_1_0.design import Design
+from memsgyro_model_0_1_0.imperfect import ImperfectDevice, TetherDeviation, imperfect_modal_model
 from memsgyro_model_0_1_0.rom import ModalModel
 from memsgyro_model_0_1_0.stepper import BUFFER, ExactStepper
 
@@ -40,6 +44,16 @@ _PARAMETERS = (
     ("Q_tilt", "1", "quality factor of the tilt modes"),
     ("Q_bounce", "1", "quality factor of the bounce mode"),
 )
+# per-tether fabrication deviations (issue 6): (suffix, TetherDeviation field, unit, description)
+_DEVIATION_KINDS = (
+    ("d_length", "length", "m", "change of the tether length"),
+    ("d_width", "width", "m", "change of the tether width"),
+    ("d_thickness", "thickness", "m", "change of the tether thickness"),
+    ("angle", "angle", "rad", "error of the tether's angular position about E1"),
+    ("skew", "skew", "rad", "sidewall skew of the tether section (parallelogram)"),
+)
+_DEVIATIONS = tuple((f"tether{j}_{suffix}", j, field, unit, f"tether {j}: {text}")
+                    for j in range(1, 5) for suffix, field, unit, text in _DEVIATION_KINDS)
 _INITIAL = (  # initial value of the buffer entry named without the prefix
     ("initial_theta_1", "rad", "theta_1 at the start time"),
     ("initial_theta_2", "rad", "theta_2 at the start time"),
@@ -72,6 +86,7 @@ _CALCULATED = (
     ("f_tilt", "Hz", "first tilt natural frequency"),
     ("f_bounce", "Hz", "first bounce natural frequency"),
     ("angular_gain", "1", "gyroscopic angular gain g / M_T"),
+    ("tilt_split", "Hz", "frequency split of the two tilt modes (zero for a symmetric device)"),
 )
 
 
@@ -87,6 +102,7 @@ class MemsGyro(GyroSlaveBase):
 
     variables = (
         tuple(Var(n, "parameter", u, d, start=float(_DEFAULTS[n])) for n, u, d in _PARAMETERS)
+        + tuple(Var(n, "parameter", u, d, start=0.0) for n, _, _, u, d in _DEVIATIONS)
         + tuple(Var(n, "parameter", u, d, start=0.0) for n, u, d in _INITIAL)
         + tuple(Var(n, "input", u, d, start=0.0, array="_buf", index=BUFFER.index(n))
                 for n, u, d in _INPUTS)
@@ -102,18 +118,38 @@ class MemsGyro(GyroSlaveBase):
     def _design(self) -> Design:
         return Design(**{name: float(getattr(self, name)) for name, _, _ in _PARAMETERS})
 
+    def _deviations(self, design: Design) -> tuple:
+        values = {j: {} for j in range(1, 5)}
+        for name, j, field, _, _ in _DEVIATIONS:
+            values[j][field] = float(getattr(self, name))
+        for name, j, field, _, _ in _DEVIATIONS:
+            if field in ("length", "width", "thickness"):
+                nominal = getattr(design, "tether_" + field if field != "thickness" else field)
+                if nominal + values[j][field] <= 0.0:
+                    raise ParameterError(name, f"leaves a non-positive tether {field}",
+                                         values[j][field])
+            if field == "skew" and abs(values[j][field]) >= 0.7:
+                raise ParameterError(name, "must be below 0.7 rad (40 deg)", values[j][field])
+        return tuple(TetherDeviation(**values[j]) for j in range(1, 5))
+
     def validate_parameters(self) -> None:
-        self._design()  # ValueError names the field (= the parameter)
+        self._deviations(self._design())  # ValueError names the field (= the parameter)
         for name, _, _ in _INITIAL:
             value = float(getattr(self, name))
             if abs(value) > 0.5:
                 raise ParameterError(name, "must be a small displacement (|value| <= 0.5)", value)
 
     def compute_initial(self) -> None:
-        model = ModalModel.from_design(self._design())
+        design = self._design()
+        deviations = self._deviations(design)
+        if all(d.is_zero() for d in deviations):
+            model = ModalModel.from_design(design)
+        else:
+            model = imperfect_modal_model(ImperfectDevice(design, deviations))
         self._stepper = ExactStepper(model)
-        f = model.natural_frequencies_hz
+        f = model.coupled_frequencies_hz()
         self.f_drive, self.f_tilt, self.f_bounce = float(f[0]), float(f[1]), float(f[3])
+        self.tilt_split = float(f[2] - f[1])
         self.angular_gain = float(model.angular_gain)
         for name, _, _ in _OUTPUTS:
             self._buf[BUFFER.index(name)] = 0.0

@@ -4,7 +4,8 @@ For inputs held constant over a step of length h, rates included, the state adva
 ``x(t + h) = Phi x(t) + Gamma u`` with ``[[Phi, Gamma], [0, I]] = expm(h [[A(W), B], [0, 0]])``
 (:func:`scipy.linalg.expm`): no stability limit, and the step may change from call to call. The
 bounce block (x_1, force_1, accel_1) does not depend on the rates and is cached per step size;
-the drive-tilt block (theta_1..3 and their rates, torque_1..3) does.
+the drive-tilt block (theta_1..3 and their rates, torque_1..3) does. (An imperfect device whose
+elastic coupling ties bounce to drive and tilt is stepped as one block.)
 
 Rates that change every step would cost one matrix exponential per step. Instead the drive-tilt
 map is expanded about an anchor rate ``W*`` (where it is an exact ``expm``) in ``d = W - W*``.
@@ -46,6 +47,7 @@ REMAINDER_TOLERANCE = 1e-14
 _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _DT_STATES = [0, 1, 2, 4, 5, 6]  # drive-tilt states in the ModalModel state vector
 _BO_STATES = [3, 7]
+_STATE_POS = [0, 1, 2, 6, 3, 4, 5, 7]  # buffer position of each ModalModel state
 _MONOMIALS = 10  # 1, d1, d2, d3, d1^2, d1 d2, d1 d3, d2^2, d2 d3, d3^2
 
 
@@ -63,18 +65,23 @@ class ExactStepper:
     def __init__(self, model: ModalModel, cache_size: int = 64) -> None:
         self.model = model
         A0, B = model.state_matrices()
-        self._gen_dt = np.zeros((9, 9))  # [[A, B], [0, 0]] of the drive-tilt block
-        self._gen_dt[:6, :6] = A0[np.ix_(_DT_STATES, _DT_STATES)]
-        self._gen_dt[:6, 6:] = B[_DT_STATES, :3]
-        self._gen_bo = np.zeros((4, 4))
-        self._gen_bo[:2, :2] = A0[np.ix_(_BO_STATES, _BO_STATES)]
-        self._gen_bo[:2, 2:] = B[_BO_STATES, 3:]
-        self._dgen = np.zeros((3, 9, 9))  # d(generator) / d(rate_i)
+        # generator [[A, B], [0, 0]] and its rate derivatives, in buffer coordinates
+        self._gen = np.zeros((13, 13))
+        self._gen[np.ix_(_STATE_POS, _STATE_POS)] = A0
+        self._gen[np.ix_(_STATE_POS, range(8, 13))] = B
+        self._dgen = np.zeros((3, 13, 13))
         for i in range(3):
             rates = np.zeros(3)
             rates[i] = 1.0
-            self._dgen[i, :6, :6] = (model.state_matrices(rates)[0] - A0)[
-                np.ix_(_DT_STATES, _DT_STATES)]
+            self._dgen[i][np.ix_(_STATE_POS, _STATE_POS)] = model.state_matrices(rates)[0] - A0
+        # blocks (state rows, z columns, rate dependent): the bounce block separates unless an
+        # imperfect device couples it to drive and tilt
+        dt_rows, bo_rows = list(range(6)), [6, 7]
+        coupled = (np.any(self._gen[np.ix_(dt_rows, _BO_Z)])
+                   or np.any(self._gen[np.ix_(bo_rows, _DT_Z)])
+                   or np.any(self._dgen[:, bo_rows, :]))
+        self._blocks = ([(list(range(8)), list(range(13)), True)] if coupled else
+                        [(dt_rows, _DT_Z, True), (bo_rows, _BO_Z, False)])
         gain = np.max(np.abs(self._dgen))  # largest g / M [1]
         self._reach = (6.0 * REMAINDER_TOLERANCE) ** (1.0 / 3.0) / max(gain, 1e-300)
         self._anchors: dict = {}
@@ -83,36 +90,38 @@ class ExactStepper:
         self.anchor_count = 0  #: anchors computed so far (benchmarks)
 
     def _generator(self, rates: tuple[float, float, float]) -> np.ndarray:
-        return self._gen_dt + np.tensordot(rates, self._dgen, axes=1)
+        return self._gen + np.tensordot(rates, self._dgen, axes=1)
 
     def _anchor(self, h: float, rates: tuple[float, float, float]) -> tuple:
-        """Exact drive-tilt map and its first and second rate derivatives at ``rates``."""
-        X = h * self._generator(rates)
-        E = h * self._dgen
-        n = 9
-
-        def van_loan(*blocks: np.ndarray) -> np.ndarray:
-            """Top-right block of expm of the block bidiagonal [[X, E1, ..], [0, X, E2 ..] ..]."""
-            k = len(blocks) + 1
-            big = np.zeros((k * n, k * n))
-            for m in range(k):
-                big[m * n:(m + 1) * n, m * n:(m + 1) * n] = X
-            for m, Em in enumerate(blocks):
-                big[m * n:(m + 1) * n, (m + 1) * n:(m + 2) * n] = Em
-            return expm(big)[:6, (k - 1) * n:]
-
-        first = [van_loan(E[i]) for i in range(3)]  # Frechet derivatives L_i
-        diag = [van_loan(E[i], E[i]) for i in range(3)]  # Q_ii
-        # d_i d_j (i != j) carries Q_ij + Q_ji = Q(Ei + Ej) - Q_ii - Q_jj (polarisation)
-        second = [diag[i] if i == j else van_loan(E[i] + E[j], E[i] + E[j]) - diag[i] - diag[j]
-                  for i, j in _PAIRS]
-        # one (10 x 8) x 13 stack acting on the whole buffer z = buf[:13]; the bounce block
-        # enters only the rate-independent term
+        """Exact map and its first and second rate derivatives at ``rates``, as one
+        (10 x 8) x 13 stack acting on ``buf[:13]`` (monomials 1, d1, ..., d3^2)."""
+        G = self._generator(rates)
         stack = np.zeros((_MONOMIALS, 8, 13))
-        stack[0][np.ix_(range(6), _DT_Z)] = expm(X)[:6]
-        stack[0][np.ix_([6, 7], _BO_Z)] = expm(h * self._gen_bo)[:2]
-        for k, coeff in enumerate(first + second, start=1):
-            stack[k][np.ix_(range(6), _DT_Z)] = coeff
+        for rows, cols, rate_dependent in self._blocks:
+            X = h * G[np.ix_(cols, cols)]
+            r, n = len(rows), len(cols)
+            stack[0][np.ix_(rows, cols)] = expm(X)[:r]
+            if not rate_dependent:
+                continue
+            E = h * self._dgen[:, cols][:, :, cols]
+
+            def van_loan(*blocks: np.ndarray) -> np.ndarray:
+                """Top-right block of expm of the block bidiagonal [[X, E1, ..], [0, X, ..] ..]."""
+                k = len(blocks) + 1
+                big = np.zeros((k * n, k * n))
+                for m in range(k):
+                    big[m * n:(m + 1) * n, m * n:(m + 1) * n] = X
+                for m, Em in enumerate(blocks):
+                    big[m * n:(m + 1) * n, (m + 1) * n:(m + 2) * n] = Em
+                return expm(big)[:r, (k - 1) * n:]
+
+            first = [van_loan(E[i]) for i in range(3)]  # Frechet derivatives L_i
+            diag = [van_loan(E[i], E[i]) for i in range(3)]  # Q_ii
+            # d_i d_j (i != j) carries Q_ij + Q_ji = Q(Ei + Ej) - Q_ii - Q_jj (polarisation)
+            second = [diag[i] if i == j else
+                      van_loan(E[i] + E[j], E[i] + E[j]) - diag[i] - diag[j] for i, j in _PAIRS]
+            for k, coeff in enumerate(first + second, start=1):
+                stack[k][np.ix_(rows, cols)] = coeff
         self.anchor_count += 1
         return rates, stack[0].copy(), stack.reshape(_MONOMIALS * 8, 13)
 
@@ -166,6 +175,6 @@ class ExactStepper:
         return x
 
     def exact_matrix(self, h: float, rates: tuple[float, float, float]) -> np.ndarray:
-        """Drive-tilt ``[Phi, Gamma]`` (6 x 9, acting on ``buf[_DT_Z]``) by a direct matrix
-        exponential (reference)."""
-        return expm(h * self._generator(rates))[:6]
+        """``[Phi, Gamma]`` (8 x 13, acting on ``buf[:13]``) by one direct matrix exponential
+        of the whole system (reference)."""
+        return expm(h * self._generator(rates))[:8]

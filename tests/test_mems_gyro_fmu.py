@@ -397,3 +397,43 @@ def test_runs_in_a_fresh_venv_with_only_fmpy_numpy_scipy(gyro_fmu, tmp_path):
     assert out.returncode == 0, out.stderr
     rows, peak = out.stdout.split()
     assert int(rows) > 100 and float(peak) == pytest.approx(1e-3, rel=1e-6)
+
+
+def test_imperfect_device_parameters_match_python_control(gyro_fmu):
+    from reduced_order.imperfect import ImperfectDevice, TetherDeviation, imperfect_modal_model
+
+    design = preset("paper")
+    start = {"tether1_d_width": -0.01 * design.tether_width, "tether2_angle": np.radians(0.3),
+             "tether3_skew": np.radians(0.01), "initial_theta_1": 1e-3}
+    devs = (TetherDeviation(width=start["tether1_d_width"]),
+            TetherDeviation(angle=start["tether2_angle"]),
+            TetherDeviation(skew=start["tether3_skew"]), TetherDeviation())
+    model = imperfect_modal_model(ImperfectDevice(design, devs))
+    r = Runner(gyro_fmu, name="imperfect", start=start)
+    f = r.fmu.getReal([r.vr[k] for k in ("f_drive", "f_tilt", "tilt_split")])
+    fc = model.coupled_frequencies_hz()
+    np.testing.assert_allclose(f, [fc[0], fc[1], fc[2] - fc[1]], rtol=1e-10)
+    assert f[2] > 10.0  # the width and angle errors split the tilt pair
+    h = T_DRIVE / 32
+    got = r.run(h, np.zeros((1500, 8)))
+    r.close()
+    t = h * np.arange(1501)
+    ref = control.initial_response(gyro_lti(model), T=t, X0=np.r_[1e-3, np.zeros(7)]).states.T
+    rotations = [0, 1, 2, 4, 5, 6]
+    assert rel_err(got[:, rotations], ref[:, rotations]) < 1e-6
+    # the skew couples drive and tilt elastically: the free drive vibration excites tilt
+    assert np.max(np.abs(got[:, 1])) > 1e-4 * 1e-3
+
+
+def test_bad_deviation_parameter_names_it(gyro_fmu):
+    script = textwrap.dedent(f"""
+        from fmpy import simulate_fmu
+        try:
+            simulate_fmu({str(gyro_fmu)!r}, start_values={{"tether2_d_width": -5e-6}},
+                         debug_logging=True)
+        except Exception as exc:
+            print("RAISED", exc)
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=300)
+    assert "RAISED" in out.stdout and "tether2_d_width" in out.stdout, out.stdout
