@@ -313,6 +313,9 @@ def test_fmus_run_without_the_project(fmu_dir, tmp_path):
         print("OK", amp, s.getReal([sv["theta_3_I"]])[0])
         assert "reduced_order" not in sys.modules and "fmu_src" not in sys.modules
         assert "/resources/" in sys.modules["pythonfmu"].__file__
+        for f in (g, d, s):
+            f.terminate()
+            f.freeInstance()
     """)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          timeout=300, cwd=tmp_path)
