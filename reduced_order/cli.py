@@ -156,13 +156,22 @@ def _parser() -> argparse.ArgumentParser:
                                    "co-simulation, print the results and write the plots.")
     d.add_argument("--out", default="out/demo", metavar="DIR", help="output folder")
     d.add_argument("--json", action="store_true", help="print the results as one JSON object")
+    d.add_argument("--perturb", nargs="+", action="extend", default=None, metavar="SPEC",
+                   help="tether deviations of the imperfect-device run, e.g. tether1.width=-0.5%% "
+                        "tether2.angle=0.3deg tether3.skew=0.005deg (grammar of 'gyro-fmu "
+                        "coupled'; default: the demo's set)")
+    d.add_argument("--no-imperfect", action="store_true",
+                   help="skip the imperfect-device run")
     d.set_defaults(func=_cmd_demo)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gyro-fmu`` console script; returns the exit status."""
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a bad argument (2, message already printed)
+        return int(exc.code or 0)
     try:
         return int(args.func(args) or 0)
     except ValueError as exc:

@@ -192,16 +192,11 @@ def test_cli_modes_plots(tmp_path, capsys):
     (["modes", "--preset", "nope"], "preset"),
 ])
 def test_cli_bad_arguments_one_line_exit_2(argv, needle, capsys):
-    with pytest.raises(SystemExit) if argv[1] == "--preset" else _no_raise():
-        code = main(argv)
-        assert code == 2
+    assert main(argv) == 2
     err = capsys.readouterr().err
     assert needle in err and err.count("\n") == 1 and "Traceback" not in err
 
 
-class _no_raise:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
+def test_cli_help_exits_0(capsys):
+    assert main(["modes", "--help"]) == 0
+    assert "--preset" in capsys.readouterr().out
