@@ -32,6 +32,15 @@ Closed forms used as predictions (and checked in ``tests/test_rom.py``)
   3 dB *below* the DC gain) lies *above* the split; the band over which the gain stays within
   +3 dB of its DC value (:func:`sense_flat_band_hz`) is about half the split.
 
+Imperfect devices (issue 6)
+---------------------------
+:func:`imperfect_sense_prediction` predicts the open-loop (or force-rebalance) sense outputs of
+the electronics for a coupled model (:func:`reduced_order.imperfect.imperfect_modal_model`):
+quadrature, in-phase zero-rate output, scale factors and cross-axis ratios, from
+:func:`control.evalfr` of :func:`~reduced_order.statespace.gyro_lti` at the PLL's lock frequency
+(:func:`drive_lock_frequency`) and the electronics' demodulation conventions
+(:func:`sense_chain_outputs`).
+
 Validity of the baseband model (measured in ``tests/test_rom.py``)
 -----------------------------------------------------------------
 * Its frequency response is what a demodulator measures in steady state for a sinusoidal rate,
@@ -72,6 +81,7 @@ __all__ = [
     "mode_split_hz", "mechanical_scale_factor", "sense_bandwidth_hz", "sense_flat_band_hz",
     "gyroscopic_pair_hz", "gyroscopic_shift_hz", "held_drive_system", "demodulate",
     "rom_summary", "bode_plots",
+    "SENSE_ESTIMATES", "drive_lock_frequency", "sense_chain_outputs", "imperfect_sense_prediction",
 ]
 
 #: drive amplitude setpoint of the electronics (SPEC 4) [rad]
@@ -584,3 +594,279 @@ def bode_plots(model: Model, out_dir: str | Path, rates: Sequence[float] = (0.0,
         paths.append(path)
     return paths
 
+
+
+# --------------------------------------------------------------------------- imperfect devices
+#: the open-loop estimates of the sense electronics (fmu_src.electronics.SenseElectronics)
+SENSE_ESTIMATES = ("rate_2_est", "rate_3_est", "quadrature_2_est", "quadrature_3_est")
+
+
+def drive_lock_frequency(model: Model, rates: Sequence[float] = (0.0, 0.0, 0.0)) -> float:
+    """Frequency at which the drive PLL locks: ``theta_1`` lags ``torque_1`` by 90 deg [Hz].
+
+    The drive electronics hold the torque in phase with ``cos(phi)`` and lock the pickoff to
+    ``theta_1 = a sin(phi)``; in steady state the NCO therefore runs where the phase of the
+    carrier-domain response ``torque_1 -> theta_1`` of :func:`~reduced_order.statespace.gyro_lti`
+    (all four coupled modes, the sense modes free) is -90 deg, i.e. ``Re H_11(j w) = 0``. For a
+    coupled (imperfect) device this is the coupled drive resonance (the sense modes' reaction
+    through the elastic coupling and, with a rate, the gyroscopic terms shift it); for the
+    symmetric device at zero rate it is the drive natural frequency.
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+    rates : sequence of 3 floats
+        Constant die rate [rad/s].
+
+    Returns
+    -------
+    float
+        Lock frequency [Hz].
+    """
+    mm = modal_model(model)
+    sys = gyro_lti(mm, _rates(rates))[["theta_1"], ["torque_1"]]
+    re = lambda w: float(np.real(control.evalfr(sys, 1j * w)))  # noqa: E731
+    w0 = 2.0 * np.pi * float(mm.coupled_frequencies_hz()[0])
+    q = _q(mm, 0)
+    half = w0 / (2.0 * q) if math.isfinite(q) else 1e-6 * w0  # half the half-power bandwidth
+    lo, hi = w0 - half, w0 + half
+    for _ in range(40):  # H_11 ~ 1/(K - M w^2 + j w C): Re > 0 below, < 0 above the resonance
+        if re(lo) > 0.0 > re(hi):
+            break
+        lo, hi = w0 - 2.0 * (w0 - lo), w0 + 2.0 * (hi - w0)
+    else:  # pragma: no cover - no drive resonance nearby
+        raise RuntimeError("no -90 deg point of torque_1 -> theta_1 near the drive resonance")
+    w = scipy.optimize.brentq(re, lo, hi, xtol=1e-12 * w0, rtol=4 * np.finfo(float).eps)
+    return float(w / (2.0 * np.pi))
+
+
+def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: float,
+                        rates: Sequence[float] = (0.0, 0.0, 0.0),
+                        frequency_hz: float | None = None, mode: str = "open_loop",
+                        rebalance_scale_factor: float | None = None) -> dict:
+    """Steady outputs of the open-loop sense chain at a constant rate, from python-control.
+
+    The drive runs at the PLL's lock frequency (:func:`drive_lock_frequency`, or
+    ``frequency_hz``) with ``theta_1 = a sin(phi)``. With the complex gains
+    ``H_k1 = control.evalfr(gyro_lti(model, rates), j w)`` from ``torque_1`` to ``theta_k``, the
+    torque ``Re(U e^{j phi})``, ``U = -j a / H_11``, gives ``theta_1 = a sin(phi)`` and the
+    steady phasors ``theta_k = Re(A_k e^{j phi})``, ``A_k = -j a H_k1 / H_11`` (k = 2, 3). The
+    demodulator of :class:`fmu_src.electronics.SenseElectronics` (``LPF[2 theta cos phi]``,
+    ``LPF[2 theta sin phi]``) returns in steady state
+
+        theta_k_I = Re A_k   (in phase with the drive velocity: Coriolis),
+        theta_k_Q = -Im A_k  (in phase with the drive displacement: quadrature),
+
+    and the open-loop estimates are ``rate_2_est = theta_3_I / SF``, ``rate_3_est = -theta_2_I /
+    SF``, ``quadrature_2_est = theta_3_Q / SF``, ``quadrature_3_est = -theta_2_Q / SF``.
+
+    Force rebalance (``mode="force_rebalance"``): the integrators null the four demodulated
+    channels, so in steady state ``theta_2 = theta_3 = 0`` at the carrier. The torques
+    ``[U, T_2, T_3] = H(j w)^-1 [-j a, 0, 0]`` (``H``: the 3 x 3 gains from ``torque_1..3`` to
+    ``theta_1..3``) give the rebalance channels ``u_jI = Re T_j``, ``u_jQ = -Im T_j``
+    (``torque_j = u_jI cos phi + u_jQ sin phi``) and the estimates ``rate_2_est = -u_3I / k``,
+    ``rate_3_est = u_2I / k``, ``quadrature_2_est = -u_3Q / k``, ``quadrature_3_est = u_2Q / k``
+    with ``k = rebalance_scale_factor``; the PLL locks where ``U`` is real (the drive torque in
+    phase with ``cos phi``).
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+        E.g. :func:`reduced_order.imperfect.imperfect_modal_model` of an imperfect device.
+    drive_amplitude : float
+        Drive amplitude ``a`` [rad].
+    scale_factor : float
+        The electronics' calibration ``scale_factor`` [rad per rad/s].
+    rates : sequence of 3 floats
+        Constant die rate [rad/s].
+    frequency_hz : float, optional
+        Drive frequency [Hz] (default: the lock frequency at ``rates``).
+    mode : {"open_loop", "force_rebalance"}
+        Sense mode of the electronics.
+    rebalance_scale_factor : float, optional
+        ``k`` of the force-rebalance estimates [N m s/rad] (needed for force rebalance).
+
+    Returns
+    -------
+    dict
+        ``rates``; ``frequency_hz``; ``theta_2``, ``theta_3`` (complex phasors ``A_k`` [rad]);
+        ``torque_1`` (``U`` [N m], complex); ``channels`` (``theta_2_I``, ``theta_2_Q``,
+        ``theta_3_I``, ``theta_3_Q`` [rad]); ``outputs`` (:data:`SENSE_ESTIMATES` [rad/s]);
+        with force rebalance also ``torques`` (``u_2I, u_2Q, u_3I, u_3Q`` [N m]).
+    """
+    if mode == "force_rebalance":
+        return _rebalanced_outputs(model, drive_amplitude, rebalance_scale_factor, rates,
+                                   frequency_hz)
+    if mode != "open_loop":
+        raise ValueError(f"mode must be 'open_loop' or 'force_rebalance', got {mode!r}")
+    mm = modal_model(model)
+    r = _rates(rates)
+    a = float(drive_amplitude)
+    if not (math.isfinite(a) and a > 0.0):
+        raise ValueError(f"drive_amplitude must be a finite positive number [rad], got {a!r}")
+    sf = float(scale_factor)
+    if not (math.isfinite(sf) and sf != 0.0):
+        raise ValueError(f"scale_factor must be a finite non-zero number, got {sf!r}")
+    f = drive_lock_frequency(mm, r) if frequency_hz is None else float(frequency_hz)
+    sys = gyro_lti(mm, r)[["theta_1", "theta_2", "theta_3"], ["torque_1"]]
+    H = np.asarray(control.evalfr(sys, 2j * np.pi * f)).reshape(-1)
+    U = -1j * a / H[0]
+    A2, A3 = complex(U * H[1]), complex(U * H[2])
+    ch = {"theta_2_I": A2.real, "theta_2_Q": -A2.imag, "theta_3_I": A3.real, "theta_3_Q": -A3.imag}
+    out = {"rate_2_est": ch["theta_3_I"] / sf, "rate_3_est": -ch["theta_2_I"] / sf,
+           "quadrature_2_est": ch["theta_3_Q"] / sf, "quadrature_3_est": -ch["theta_2_Q"] / sf}
+    return {"rates": r.tolist(), "frequency_hz": f, "theta_2": A2, "theta_3": A3,
+            "torque_1": complex(U), "channels": ch, "outputs": out}
+
+
+def _rebalanced_outputs(model: Model, drive_amplitude: float, k: float | None,
+                        rates: Sequence[float], frequency_hz: float | None) -> dict:
+    """Force-rebalance branch of :func:`sense_chain_outputs`."""
+    mm = modal_model(model)
+    r = _rates(rates)
+    a = float(drive_amplitude)
+    if not (math.isfinite(a) and a > 0.0):
+        raise ValueError(f"drive_amplitude must be a finite positive number [rad], got {a!r}")
+    if k is None or not (math.isfinite(float(k)) and float(k) != 0.0):
+        raise ValueError("force rebalance needs a finite non-zero rebalance_scale_factor, "
+                         f"got {k!r}")
+    k = float(k)
+    sys = gyro_lti(mm, r)[["theta_1", "theta_2", "theta_3"], ["torque_1", "torque_2", "torque_3"]]
+
+    def torques(w: float) -> np.ndarray:
+        H = np.asarray(control.evalfr(sys, 1j * w))
+        return np.linalg.solve(H, np.array([-1j * a, 0.0, 0.0]))
+
+    if frequency_hz is None:
+        w0 = 2.0 * np.pi * drive_lock_frequency(mm, r)  # open-loop lock: a close start
+        q = _q(mm, 0)
+        half = w0 / (2.0 * q) if math.isfinite(q) else 1e-6 * w0
+        im = lambda w: float(np.imag(torques(w)[0]))  # noqa: E731
+        lo, hi = w0 - half, w0 + half
+        for _ in range(40):
+            if im(lo) * im(hi) < 0.0:
+                break
+            lo, hi = w0 - 2.0 * (w0 - lo), w0 + 2.0 * (hi - w0)
+        else:  # pragma: no cover
+            raise RuntimeError("no force-rebalance lock frequency near the drive resonance")
+        w = scipy.optimize.brentq(im, lo, hi, xtol=1e-12 * w0, rtol=4 * np.finfo(float).eps)
+    else:
+        w = 2.0 * np.pi * float(frequency_hz)
+    U, T2, T3 = (complex(v) for v in torques(w))
+    u = {"u_2I": T2.real, "u_2Q": -T2.imag, "u_3I": T3.real, "u_3Q": -T3.imag}
+    out = {"rate_2_est": -u["u_3I"] / k, "rate_3_est": u["u_2I"] / k,
+           "quadrature_2_est": -u["u_3Q"] / k, "quadrature_3_est": u["u_2Q"] / k}
+    return {"rates": r.tolist(), "frequency_hz": float(w / (2.0 * np.pi)), "theta_2": 0j,
+            "theta_3": 0j, "torque_1": U, "torques": u,
+            "channels": {"theta_2_I": 0.0, "theta_2_Q": 0.0, "theta_3_I": 0.0, "theta_3_Q": 0.0},
+            "outputs": out}
+
+
+def imperfect_sense_prediction(model: Model, drive_amplitude: float = DEFAULT_DRIVE_AMPLITUDE,
+                               scale_factor: float | None = None, rate_step: float = 1.0,
+                               device=None, mode: str = "open_loop",
+                               rebalance_scale_factor: float | None = None) -> dict:
+    """python-control prediction of the open-loop sense outputs of an (imperfect) device.
+
+    The closed-loop experiment (:mod:`system_examples.experiment`) holds zero rate, steps
+    ``rate_2`` to ``W`` and then ``rate_3`` to ``W`` (``rate_2`` stays on). With
+    :func:`sense_chain_outputs` at the three constant rates ``(0, 0, 0)``, ``(0, W, 0)``,
+    ``(0, W, W)`` (the PLL re-locks at each, :func:`drive_lock_frequency`) this predicts
+
+    * at zero rate: the quadrature outputs ``quadrature_2_est``, ``quadrature_3_est`` and the
+      in-phase zero-rate outputs (bias) ``rate_2_est``, ``rate_3_est`` [rad/s];
+    * per step (``"rate_2"``: (0,0,0) -> (0,W,0); ``"rate_3"``: (0,W,0) -> (0,W,W)), with the
+      same definitions as :func:`system_examples.closed_loop.analyse`: ``scale_factor`` (change of
+      the stepped axis' estimate / W), ``cross_axis_ratio`` (change of the other axis' estimate
+      / W), ``quadrature_change`` (change of the stepped axis' quadrature estimate / W).
+
+    The central derivative at zero rate (``+-W/1000``) is returned as ``small_signal`` (the
+    steps differ from it only by the second-order gyroscopic terms). With ``device``
+    (:class:`reduced_order.imperfect.ImperfectDevice`) the figures of
+    :func:`reduced_order.imperfect.analyse` are returned alongside in ``imperfect_analyse``,
+    mapped onto the same outputs (``imperfect.analyse`` numbers the channels by pickoff: its
+    theta_2 channel measures ``rate_3``, its theta_3 channel ``rate_2``). Definitions differ:
+    ``analyse`` normalises by the complex direct response of the same channel (``cross / direct``
+    and ``Re(i r_q / S)``), the electronics by the single real calibration ``scale_factor``; so
+    ``quadrature_<k>_est`` ~ ``analyse`` quadrature x ``Re S_k / SF`` and
+    ``cross_axis_ratio`` ~ ``analyse`` cross-axis x (scale factor of the other axis).
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+        The reduced-order model (e.g. :func:`reduced_order.imperfect.imperfect_modal_model`).
+    drive_amplitude : float
+        Drive amplitude setpoint ``a`` [rad].
+    scale_factor : float, optional
+        Calibration of the sense electronics [rad per rad/s]; default the in-phase mechanical
+        scale factor the loop design uses (:func:`~reduced_order.baseband.coriolis_response`).
+    rate_step : float
+        W [rad/s].
+    device : ImperfectDevice, optional
+        Adds the :func:`reduced_order.imperfect.analyse` comparison.
+    mode : {"open_loop", "force_rebalance"}
+        Sense mode (:func:`sense_chain_outputs`).
+    rebalance_scale_factor : float, optional
+        Force rebalance: ``k`` of the estimates [N m s/rad]; default ``g a w`` at the lock
+        frequency (as :func:`reduced_order.loops.design_force_rebalance`, at the natural drive
+        frequency).
+
+    Returns
+    -------
+    dict
+        ``mode``, ``scale_factor`` (the calibration used), ``rebalance_scale_factor``,
+        ``drive_amplitude``, ``rate_step``,
+        ``lock_frequency_hz`` (zero rate), ``zero_rate`` (:data:`SENSE_ESTIMATES` [rad/s]),
+        ``channels_zero_rate`` [rad], ``axes`` (``"rate_2"``, ``"rate_3"``: ``scale_factor``,
+        ``cross_axis_ratio``, ``quadrature_change``, ``lock_frequency_hz`` after the step),
+        ``small_signal`` (the same per axis from the derivative), ``states`` (the outputs at each
+        rate) and optionally ``imperfect_analyse``.
+    """
+    mm = modal_model(model)
+    a = float(drive_amplitude)
+    sf = float(np.real(coriolis_response(mm, a))) if scale_factor is None else float(scale_factor)
+    W = float(rate_step)
+    if not (math.isfinite(W) and W != 0.0):
+        raise ValueError(f"rate_step must be a finite non-zero rate [rad/s], got {W!r}")
+    if mode == "force_rebalance" and rebalance_scale_factor is None:
+        rebalance_scale_factor = mm.g * a * 2.0 * np.pi * float(mm.natural_frequencies_hz[0])
+    out_at = lambda rates: sense_chain_outputs(  # noqa: E731
+        mm, a, sf, rates, mode=mode, rebalance_scale_factor=rebalance_scale_factor)
+    s0, s2, s23 = out_at((0.0, 0.0, 0.0)), out_at((0.0, W, 0.0)), out_at((0.0, W, W))
+
+    def step_figures(before: dict, after: dict, axis: int, size: float) -> dict:
+        own, other = f"rate_{axis}_est", f"rate_{5 - axis}_est"
+        quad = f"quadrature_{axis}_est"
+        d = {k: after["outputs"][k] - before["outputs"][k] for k in SENSE_ESTIMATES}
+        return {"scale_factor": d[own] / size, "cross_axis_ratio": d[other] / size,
+                "quadrature_change": d[quad] / size, "lock_frequency_hz": after["frequency_hz"]}
+
+    axes = {"rate_2": step_figures(s0, s2, 2, W), "rate_3": step_figures(s2, s23, 3, W)}
+    dw = 1e-3 * W
+    small = {}
+    for axis, vec in ((2, (0.0, 1.0, 0.0)), (3, (0.0, 0.0, 1.0))):
+        plus = out_at(tuple(dw * v for v in vec))
+        minus = out_at(tuple(-dw * v for v in vec))
+        small[f"rate_{axis}"] = step_figures(minus, plus, axis, 2.0 * dw)
+        small[f"rate_{axis}"].pop("lock_frequency_hz")
+    res = {"mode": mode, "scale_factor": sf, "rebalance_scale_factor": rebalance_scale_factor,
+           "drive_amplitude": a, "rate_step": W,
+           "lock_frequency_hz": s0["frequency_hz"], "zero_rate": dict(s0["outputs"]),
+           "channels_zero_rate": dict(s0["channels"]), "axes": axes, "small_signal": small,
+           "states": {"zero": s0["outputs"], "rate_2": s2["outputs"], "rate_2_3": s23["outputs"]}}
+    if device is not None:
+        from .imperfect import analyse as imperfect_analyse
+
+        an = imperfect_analyse(device)
+        q2ch, q3ch = an.quadrature_rate  # theta_2 channel (rate_3), theta_3 channel (rate_2)
+        c2ch, c3ch = an.cross_axis
+        z2ch, z3ch = an.zero_rate_output
+        res["imperfect_analyse"] = {
+            "drive_hz": an.drive_hz, "tilt_split_hz": an.tilt_split_hz,
+            "tilt_axis_deg": an.tilt_axis_deg,
+            "quadrature_rad_s": {"quadrature_2_est": q3ch, "quadrature_3_est": q2ch},
+            "zero_rate_output_rad_s": {"rate_2_est": z3ch, "rate_3_est": z2ch},
+            # cross_axis of the channel that reads the *other* axis' step
+            "cross_axis": {"rate_2": c2ch, "rate_3": c3ch},
+        }
+    return res

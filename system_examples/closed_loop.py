@@ -87,7 +87,10 @@ class PythonPlant:
         from reduced_order.stepper import ExactStepper
 
         self.model = model
-        self.f_drive = float(model.natural_frequencies_hz[0])
+        coupled = model.mass_coupling is not None or model.stiffness_coupling is not None
+        # the MemsGyro FMU's f_drive: the coupled drive frequency of an imperfect device
+        self.f_drive = float(model.coupled_frequencies_hz()[0] if coupled
+                             else model.natural_frequencies_hz[0])
         self._stepper = ExactStepper(model)
         self._x = np.zeros(8)
         self._u = np.zeros(5)
@@ -535,7 +538,8 @@ def analyse(result: SimResult, *, f_drive: float, amplitude_setpoint: float,
     -------
     dict
         ``drive``: lock frequency, amplitude, settling; ``axes``: per stepped axis (``"rate_2"``,
-        ``"rate_3"``) scale factor, cross-axis ratio, bias and bandwidth.
+        ``"rate_3"``) scale factor, cross-axis ratio, bias and bandwidth; ``zero_rate``: the
+        means of the four estimates and the demodulated channels over the zero-rate window.
     """
     t = result.time
     profile: RateProfile = result.meta["profile"]
@@ -569,6 +573,9 @@ def analyse(result: SimResult, *, f_drive: float, amplitude_setpoint: float,
     drive["nco_start_offset_hz"] = f0 - f_drive
     est = {2: result["rate_2_est"], 3: result["rate_3_est"]}
     bias = {a: _window_mean(t, est[a], lock_a, lock_b) for a in (2, 3)}
+    zero_rate = {k: _window_mean(t, result[k], lock_a, lock_b)
+                 for k in ("rate_2_est", "rate_3_est", "quadrature_2_est", "quadrature_3_est",
+                           "theta_2_I", "theta_2_Q", "theta_3_I", "theta_3_Q")}
     axes: dict[str, dict[str, float]] = {}
     bounds = [s.t0 for s in steps] + [t_end]
     for i, s in enumerate(steps):
@@ -598,7 +605,7 @@ def analyse(result: SimResult, *, f_drive: float, amplitude_setpoint: float,
         ch, sign = ("theta_3_I", 1.0) if s.axis == 2 else ("theta_2_I", -1.0)
         axes[f"rate_{s.axis}"]["mechanical_scale_factor_measured"] = sign * (
             _window_mean(t, result[ch], *win) - _window_mean(t, result[ch], *before)) / s.amplitude
-    out = {"drive": drive, "axes": axes, "wall_time_s": result.wall_time,
+    out = {"drive": drive, "axes": axes, "zero_rate": zero_rate, "wall_time_s": result.wall_time,
            "simulated_time_s": t_end, "speed_sim_s_per_wall_s": result.speed,
            "steps": len(t) - 1, "communication_step_s": result.step}
     if predictions:

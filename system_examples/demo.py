@@ -17,10 +17,25 @@ open-loop run; ``runs`` has both), and per mode and axis (``{"open_loop": {"rate
 "rate_3": ..}, "force_rebalance": {...}}``) ``scale_factor_measured``,
 ``scale_factor_predicted``, ``cross_axis_ratio``, ``bias_rad_s``, ``bandwidth_hz_measured``,
 ``bandwidth_hz_predicted``; plus ``checks``, ``passed``, ``designs``, ``runtime``, ``files``.
+
+Imperfect device (issue 6): unless ``perturbations`` is empty the demo also runs, in open loop,
+the device with the tether deviations :data:`~system_examples.experiment.DEFAULT_PERTURBATIONS`
+(``gyro-fmu demo --perturb SPEC ...`` to choose others, ``--no-imperfect`` to skip): MemsGyro.fmu
+with its ``tether<j>_...`` parameters, the electronics designed for and calibrated on that
+device's reduced-order model. ``res["imperfect"]`` holds per axis (``"rate_2"``, ``"rate_3"``)
+``quadrature_rad_s_measured/predicted`` (zero-rate ``quadrature_<k>_est``),
+``cross_axis_ratio_measured/predicted`` (change of the other axis' estimate per unit rate step),
+``bias_rad_s_measured/predicted`` (zero-rate in-phase output), ``scale_factor_measured/predicted``
+and their ``*_error_relative``, the python-control prediction
+(:func:`reduced_order.analysis.imperfect_sense_prediction`) and the
+:func:`reduced_order.imperfect.analyse` figures; the checks ``imperfect_quadrature.<axis>`` and
+``imperfect_cross_axis.<axis>`` require 10 % agreement. Files: ``closed_loop_imperfect.csv``,
+``imperfect.png``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -33,9 +48,11 @@ from typing import Any
 import numpy as np
 
 from .closed_loop import SimResult, true_amplitude
-from .experiment import MODES, Experiment, fmu_paths, paper_design, run_experiment
+from .experiment import (DEFAULT_PERTURBATIONS, IMPERFECT_EXPERIMENT, MODES, Experiment,
+                         fmu_paths, imperfect_setup, paper_design, run_experiment)
 
-__all__ = ["CRITERIA", "ensure_fmus", "run_demo", "results_table", "write_plots", "run_demo_cli"]
+__all__ = ["CRITERIA", "ensure_fmus", "run_demo", "results_table", "write_plots",
+           "write_imperfect_plot", "run_demo_cli"]
 
 #: the issue's acceptance criteria: name -> (description, limit)
 CRITERIA = {
@@ -46,6 +63,8 @@ CRITERIA = {
     "cross_axis": ("|cross-axis output / step|", 0.01),
     "bias": ("|zero-rate output / step|", 0.001),
     "bandwidth": ("|BW / BW_pred - 1|", 0.10),
+    "imperfect_quadrature": ("|Q / Q_pred - 1| (imperfect device, zero rate)", 0.10),
+    "imperfect_cross_axis": ("|cross-axis / cross-axis_pred - 1| (imperfect device)", 0.10),
 }
 
 
@@ -144,6 +163,40 @@ def _summary(analyses: dict[str, dict], design, experiment: Experiment, backend:
     return res
 
 
+def _imperfect_summary(an: dict[str, Any], experiment: Experiment) -> tuple[dict, dict]:
+    """(``res["imperfect"]``, checks) of the open-loop run of the imperfect device."""
+    cmp_ = an["imperfect"]
+    pred = an["predictions"]["imperfect"]
+    axes = cmp_["axes"]
+    keys = ("quadrature_rad_s", "cross_axis_ratio", "bias_rad_s", "scale_factor")
+    out: dict[str, Any] = {**an["device"]}
+    for k in keys:
+        for suffix in ("measured", "predicted", "error_relative"):
+            out[f"{k}_{suffix}"] = {ax: v[f"{k}_{suffix}"] for ax, v in axes.items()
+                                    if f"{k}_{suffix}" in v}
+    out["quadrature_change_measured"] = {ax: v["quadrature_change_measured"] for ax, v in axes.items()}
+    out["quadrature_change_predicted"] = {ax: v["quadrature_change_predicted"] for ax, v in axes.items()}
+    out["analyse"] = {**pred.get("imperfect_analyse", {}),
+                      "quadrature_rad_s_per_axis": {ax: v.get("quadrature_analyse_rad_s")
+                                                    for ax, v in axes.items()},
+                      "cross_axis_per_axis": {ax: v.get("cross_axis_analyse")
+                                              for ax, v in axes.items()}}
+    out["prediction"] = pred
+    out["lock_frequency_hz_measured"] = cmp_["lock_frequency_hz_measured"]
+    out["lock_frequency_hz_predicted"] = cmp_["lock_frequency_hz_predicted"]
+    out["scale_factor_calibration"] = cmp_["scale_factor_calibration"]
+    out["mode"] = "open_loop"
+    out["experiment"] = asdict(experiment)
+    out["drive"] = an["drive"]
+    checks = {}
+    for ax, v in axes.items():
+        checks[f"imperfect_quadrature.{ax}"] = _check(v["quadrature_rad_s_error_relative"],
+                                                      CRITERIA["imperfect_quadrature"][1])
+        checks[f"imperfect_cross_axis.{ax}"] = _check(v["cross_axis_ratio_error_relative"],
+                                                      CRITERIA["imperfect_cross_axis"][1])
+    return out, checks
+
+
 def _fmt(x: float, unit: str = "", digits: int = 6) -> str:
     if isinstance(x, float) and not math.isfinite(x):
         return str(x)
@@ -194,6 +247,40 @@ def results_table(res: dict[str, Any]) -> str:
         lines += ["", f"{'mechanical scale factor (open loop)':<38s} "
                   f"{_fmt(ms.get('rate_2', math.nan), 'rad/(rad/s)', 5):>16s} "
                   f"{_fmt(res['mechanical_scale_factor_predicted'], '', 5):>18s}  (theta_3_I per rate_2)"]
+    imp = res.get("imperfect")
+    if imp:
+        spec = ", ".join(imp["perturbations"]) or "given deviations"
+        lines += ["", f"imperfect device ({spec}): tilt split {imp['tilt_split_hz']:.4g} Hz, "
+                  f"f_drive {imp['f_drive_hz']:.4f} Hz; open loop, zero rate then rate steps of "
+                  f"{imp['experiment']['rate_step']:g} rad/s (python-control prediction):"]
+        for ax in ("rate_2", "rate_3"):
+            k = ax[-1]
+            qm, qp = imp["quadrature_rad_s_measured"][ax], imp["quadrature_rad_s_predicted"][ax]
+            cm, cp = imp["cross_axis_ratio_measured"][ax], imp["cross_axis_ratio_predicted"][ax]
+            other = f"rate_{5 - int(k)}_est"
+            lines += [
+                f"  {'quadrature_' + k + '_est (zero rate)':<36s} {_fmt(qm, 'rad/s', 6):>16s} "
+                f"{_fmt(qp, 'rad/s', 6):>18s}  {ok('imperfect_quadrature.' + ax)} "
+                f"({100 * ck['imperfect_quadrature.' + ax]['value']:+.3f} %)",
+                f"  {other + ' / ' + ax + ' step':<36s} {_fmt(cm, '', 5):>16s} {_fmt(cp, '', 5):>18s}  "
+                f"{ok('imperfect_cross_axis.' + ax)} "
+                f"({100 * ck['imperfect_cross_axis.' + ax]['value']:+.3f} %)",
+                f"  {'rate_' + k + '_est (zero rate, in phase)':<36s} "
+                f"{_fmt(imp['bias_rad_s_measured'][ax], 'rad/s', 4):>16s} "
+                f"{_fmt(imp['bias_rad_s_predicted'][ax], 'rad/s', 4):>18s}  "
+                f"({100 * imp['bias_rad_s_error_relative'][ax]:+.2f} %)",
+                f"  {ax + ' scale factor (est/true)':<36s} "
+                f"{_fmt(imp['scale_factor_measured'][ax], '', 6):>16s} "
+                f"{_fmt(imp['scale_factor_predicted'][ax], '', 6):>18s}  "
+                f"({100 * imp['scale_factor_error_relative'][ax]:+.4f} %)",
+            ]
+        an = imp["analyse"]
+        q = an.get("quadrature_rad_s_per_axis", {})
+        c = an.get("cross_axis_per_axis", {})
+        if q:
+            lines.append(f"  imperfect.analyse (per channel, normalised by its own complex scale "
+                         f"factor): quadrature {q['rate_2']:.5g} / {q['rate_3']:.5g} rad/s, "
+                         f"cross-axis {100 * c['rate_2']:.4g} / {100 * c['rate_3']:.4g} %")
     dz = res["designs"]
     lines += ["", "loop designs (python-control, averaged models):"]
     for key, label in (("pll", "PLL"), ("agc", "AGC"), ("force_rebalance", "force rebalance")):
@@ -206,8 +293,10 @@ def results_table(res: dict[str, Any]) -> str:
                  f"{sl['predictions']['attenuation_split_db']:.0f} dB at the mode split")
     lines += ["", "runtime:"]
     for mode, r in res["runtime"].items():
-        lines.append(f"  {mode:<16s} {r['steps']} steps in {r['wall_s']:.1f} s: {r['us_per_step']:.0f} us "
+        lines.append(f"  {mode:<20s} {r['steps']} steps in {r['wall_s']:.1f} s: {r['us_per_step']:.0f} us "
                      f"per step, {r['speed_sim_s_per_wall_s']:.4f} simulated s per wall s")
+    if "total_wall_s" in res:
+        lines.append(f"  {'total':<20s} {res['total_wall_s']:.1f} s (with build, designs, analysis, plots)")
     lines += ["", f"all criteria: {'PASS' if res['passed'] else 'FAIL'}"]
     return "\n".join(lines)
 
@@ -309,10 +398,78 @@ def write_plots(runs: dict[str, SimResult], res: dict[str, Any], out_dir: str | 
     return files
 
 
+def write_imperfect_plot(run: SimResult, res: dict[str, Any], out_dir: str | os.PathLike) -> Path:
+    """``imperfect.png``: quadrature and rate estimates of the imperfect device's open-loop run,
+    with the python-control steady levels (:func:`reduced_order.analysis.imperfect_sense_prediction`)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    imp = res["imperfect"]
+    pred = imp["prediction"]
+    exp = imp["experiment"]
+    t = run.time
+    # predicted steady levels over the three rate segments
+    seg = [(exp["t_first"] - exp["lock_window_s"], exp["t_first"], pred["states"]["zero"]),
+           (exp["t_first"] + exp["settle_s"], exp["t_second"], pred["states"]["rate_2"]),
+           (exp["t_second"] + exp["settle_s"], exp["t_end"], pred["states"]["rate_2_3"])]
+    fig, ax = plt.subplots(3, 1, figsize=(9, 9.5), sharex=True)
+    for a, names, unit in ((ax[0], ("quadrature_2_est", "quadrature_3_est"), "quadrature"),
+                           (ax[1], ("rate_2_est", "rate_3_est"), "rate")):
+        for i, name in enumerate(names):
+            a.plot(1e3 * t, run[name], lw=1.0, label=name)
+            for j, (t0, t1, st) in enumerate(seg):
+                a.plot([1e3 * t0, 1e3 * t1], [st[name]] * 2, ":", color="k", lw=1.5,
+                       label="python-control prediction" if (i == 0 and j == 0) else None)
+        a.set_ylabel(f"{unit} estimate [rad/s]")
+        a.legend(loc="center right", fontsize=8)
+    q = imp["quadrature_rad_s_measured"]
+    ax[0].set_ylim(0.0, 1.3 * max(abs(v) for v in q.values()))
+    ax[0].set_title(f"imperfect device, open loop:\n{' '.join(imp['perturbations']) or 'deviations'}"
+                    f"\nzero-rate quadrature {q['rate_2']:.5g} / {q['rate_3']:.5g} rad/s "
+                    f"(predicted {imp['quadrature_rad_s_predicted']['rate_2']:.5g} / "
+                    f"{imp['quadrature_rad_s_predicted']['rate_3']:.5g})", fontsize=10)
+    step = exp["rate_step"]
+    ax[1].set_ylim(-0.2, 1.3 * step)
+    ax[1].set_title(f"rate steps of {step:g} rad/s on rate_2 at {1e3 * exp['t_first']:g} ms and "
+                    f"rate_3 at {1e3 * exp['t_second']:g} ms", fontsize=10)
+    # cross-axis detail: the other axis' estimate across each step
+    a = ax[2]
+    sel3 = t < exp["t_second"]
+    sel2 = t >= exp["t_first"]
+    a.plot(1e3 * t[sel3], run["rate_3_est"][sel3], lw=1.0, color="C1", label="rate_3_est")
+    a.plot(1e3 * t[sel2], run["rate_2_est"][sel2] - step, lw=1.0, color="C0",
+           label=f"rate_2_est - {step:g} rad/s")
+    for j, (t0, t1, st) in enumerate(seg):
+        if j < 2:
+            a.plot([1e3 * t0, 1e3 * t1], [st["rate_3_est"]] * 2, ":", color="k", lw=1.5)
+        if j > 0:
+            a.plot([1e3 * t0, 1e3 * t1], [st["rate_2_est"] - step] * 2, ":", color="k", lw=1.5)
+    lv = ([st["rate_3_est"] for _, _, st in seg[:2]]
+          + [st["rate_2_est"] - step for _, _, st in seg[1:]])
+    lo, hi = min(lv), max(lv)
+    pad = 0.5 * (hi - lo) + 1e-6
+    a.set_ylim(lo - pad, hi + pad)
+    c, cp = imp["cross_axis_ratio_measured"], imp["cross_axis_ratio_predicted"]
+    a.set_title(f"cross-axis: rate_3_est per rate_2 {100 * c['rate_2']:.4g} % (predicted "
+                f"{100 * cp['rate_2']:.4g} %), rate_2_est per rate_3 {100 * c['rate_3']:.4g} % "
+                f"(predicted {100 * cp['rate_3']:.4g} %)", fontsize=10)
+    a.set_ylabel("rate estimate [rad/s]")
+    a.legend(loc="lower left", fontsize=8)
+    a.set_xlabel("time [ms]")
+    fig.tight_layout()
+    path = Path(out_dir) / "imperfect.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
              fmu_dir: str | os.PathLike | None = None, experiment: Experiment | None = None,
              modes=MODES, progress: bool = True, plots: bool = True, csv_every: int = 8,
-             log=None) -> dict[str, Any]:
+             log=None, perturbations=DEFAULT_PERTURBATIONS,
+             imperfect_experiment: Experiment | None = None) -> dict[str, Any]:
     """Run the demo and write its files; returns the results dict (see the module docstring).
 
     Parameters
@@ -334,6 +491,13 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         Decimation of the CSV time series.
     log : callable, optional
         ``log(message)`` for status lines (default: stderr when ``progress``).
+    perturbations : sequence of str or of 4 TetherDeviation, optional
+        Tether deviations of the imperfect device run in open loop after the symmetric runs
+        (:func:`~system_examples.experiment.imperfect_setup`); empty or ``None`` skips it.
+    imperfect_experiment : Experiment, optional
+        Timing of the imperfect run (default
+        :data:`~system_examples.experiment.IMPERFECT_EXPERIMENT`, with ``steps_per_period``,
+        ``rate_step`` and ``nco_offset`` of ``experiment`` when that is given).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -351,6 +515,26 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         r, an = run_experiment(mode, backend, exp, fmu_dir=fmu_dir, progress=progress)
         runs[mode], analyses[mode] = r, an
     res = _summary(analyses, design, exp, backend)
+    imp_run = None
+    if perturbations:
+        if imperfect_experiment is not None:
+            iexp = imperfect_experiment
+        elif experiment is not None:
+            iexp = dataclasses.replace(IMPERFECT_EXPERIMENT, steps_per_period=exp.steps_per_period,
+                                       rate_step=exp.rate_step, nco_offset=exp.nco_offset)
+        else:
+            iexp = IMPERFECT_EXPERIMENT
+        setup = imperfect_setup(perturbations, iexp.steps_per_period)
+        imp_run, ian = run_experiment("open_loop", backend, iexp, fmu_dir=fmu_dir,
+                                      progress=progress, imperfect=setup, label="imperfect")
+        res["imperfect"], ichecks = _imperfect_summary(ian, iexp)
+        res["checks"].update(ichecks)
+        res["passed"] = all(c["passed"] for c in res["checks"].values())
+        res["runtime"]["imperfect_open_loop"] = {
+            "wall_s": ian["wall_time_s"], "steps": ian["steps"],
+            "simulated_s": ian["simulated_time_s"],
+            "speed_sim_s_per_wall_s": ian["speed_sim_s_per_wall_s"],
+            "us_per_step": 1e6 * ian["wall_time_s"] / ian["steps"]}
     files = {"csv": [], "png": []}
     cols = [c for c in runs[next(iter(runs))].data]
     for mode, r in runs.items():
@@ -359,8 +543,15 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         r.data["drive_amplitude"] = amp
         r.to_csv(p, every=csv_every, columns=cols + ["drive_amplitude"])
         files["csv"].append(str(p))
+    if imp_run is not None:
+        p = out / "closed_loop_imperfect.csv"
+        imp_run.data["drive_amplitude"] = true_amplitude(imp_run, res["imperfect"]["f_drive_hz"])
+        imp_run.to_csv(p, every=csv_every, columns=cols + ["drive_amplitude"])
+        files["csv"].append(str(p))
     if plots:
         files["png"] = [str(p) for p in write_plots(runs, res, out)]
+        if imp_run is not None:
+            files["png"].append(str(write_imperfect_plot(imp_run, res, out)))
     res["files"] = files
     res["total_wall_s"] = time.perf_counter() - t0
     (out / "results.json").write_text(json.dumps(res, indent=1, default=float))
@@ -369,11 +560,22 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
 
 
 def run_demo_cli(args) -> int:
-    """Entry point of ``gyro-fmu demo [--out DIR] [--json]``; exit status 0 if all criteria pass."""
+    """Entry point of ``gyro-fmu demo [--out DIR] [--json] [--perturb SPEC ...] [--no-imperfect]``;
+    exit status 0 if all criteria pass."""
     out = getattr(args, "out", "out/demo")
     as_json = bool(getattr(args, "json", False))
+    specs = getattr(args, "perturb", None)
+    perturbations = () if getattr(args, "no_imperfect", False) else (
+        tuple(specs) if specs else DEFAULT_PERTURBATIONS)
+    if perturbations:  # bad specs fail before the (long) runs, as a one-line error
+        from reduced_order import preset
+        from reduced_order.cli_coupled import parse_perturbations
+
+        if all(d.is_zero() for d in parse_perturbations(perturbations, preset("paper"))):
+            raise ValueError("--perturb: the deviations are all zero (use --no-imperfect)")
     res = run_demo(out, backend=getattr(args, "backend", "fmu"),
-                   fmu_dir=getattr(args, "fmu_dir", None), progress=True)
+                   fmu_dir=getattr(args, "fmu_dir", None), progress=True,
+                   perturbations=perturbations)
     if as_json:
         print(json.dumps(res, default=float))
     else:

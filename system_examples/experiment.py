@@ -11,6 +11,22 @@ One run per sense mode (``"open_loop"``, ``"force_rebalance"``)::
 :func:`run_experiment` runs it with the FMUs (``backend="fmu"``) or with the same code
 in-process (``backend="python"``) and returns the record and its analysis
 (:func:`system_examples.closed_loop.analyse`) next to the python-control predictions.
+
+Imperfect device (issue 6): with ``imperfect=`` (:func:`imperfect_setup`: tether deviations,
+e.g. :data:`DEFAULT_PERTURBATIONS`) the plant is the reduced-order model of that device
+(:func:`reduced_order.imperfect.imperfect_modal_model`; MemsGyro.fmu gets the
+``tether<j>_...`` parameters), the electronics are designed for it
+(:func:`reduced_order.loops.design_electronics`, calibrated with its in-phase scale factor) and
+the run's zero-rate quadrature and in-phase outputs, scale factors and cross-axis ratios are
+compared with :func:`reduced_order.analysis.imperfect_sense_prediction` in the run's sense mode
+(``analysis["imperfect"]``; in force rebalance the predicted cross-axis ratio and in-phase bias
+are ~0: nulling the tilt motion removes the elastic tilt-tilt path, and the quadrature estimate
+becomes the rebalanced quadrature torque per ``g a w``).
+
+:data:`IMPERFECT_EXPERIMENT` starts the rate steps later (30 ms) than the default: with
+2.4 rad/s of quadrature, the PLL's decaying phase error (about 5e-5 rad at 15-20 ms, 1e-6 rad
+after 25 ms) would leak ``quadrature x phase error`` into the in-phase channels of the zero-rate
+window, a 2.6 % error of the 1.4 % cross-axis ratio.
 """
 
 from __future__ import annotations
@@ -27,7 +43,9 @@ from .closed_loop import (DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS, SENSE_INPUT
                           FmuUnit, PythonElectronics, PythonPlant, SimResult, analyse)
 from .profiles import step_pair
 
-__all__ = ["MODES", "FMU_NAMES", "Experiment", "paper_design", "fmu_paths", "run_experiment"]
+__all__ = ["MODES", "FMU_NAMES", "Experiment", "paper_design", "fmu_paths", "run_experiment",
+           "DEFAULT_PERTURBATIONS", "IMPERFECT_EXPERIMENT", "ImperfectSetup", "imperfect_setup",
+           "compare_imperfect"]
 
 MODES = ("open_loop", "force_rebalance")
 FMU_NAMES = {"plant": "MemsGyro.fmu", "drive": "DriveElectronics.fmu",
@@ -87,6 +105,15 @@ class Experiment:
         return Experiment(**d)
 
 
+#: default tether deviations of the demo's imperfect device (``gyro-fmu coupled --perturb``
+#: grammar): tilt split 45 Hz, principal axes at +32.5 deg, quadrature 1.42 / 2.42 rad/s
+#: (81 / 139 deg/s) on the rate_2 / rate_3 outputs, cross-axis -1.38 % both ways
+DEFAULT_PERTURBATIONS = ("tether1.width=-0.5%", "tether2.angle=0.3deg", "tether3.skew=0.005deg",
+                         "tether2.skew=0.003deg")
+#: the imperfect run: rate steps at 30 and 55 ms (PLL phase error settled, see the module
+#: docstring), end at 80 ms (the default run's length)
+IMPERFECT_EXPERIMENT = Experiment(t_first=0.030, t_second=0.055, t_end=0.080)
+
 _DESIGN_CACHE: dict[Any, Any] = {}
 
 
@@ -102,12 +129,163 @@ def paper_design(steps_per_period: int = 32):
     return _DESIGN_CACHE[key]
 
 
+@dataclass(frozen=True)
+class ImperfectSetup:
+    """An imperfect device, its reduced-order model and electronics designed for it.
+
+    Attributes
+    ----------
+    specs : tuple of str
+        The deviations as ``--perturb`` specs (empty if given as :class:`TetherDeviation`).
+    deviations : tuple of 4 TetherDeviation
+    device : reduced_order.imperfect.ImperfectDevice
+    model : reduced_order.ModalModel
+        :func:`~reduced_order.imperfect.imperfect_modal_model` of the device.
+    design : reduced_order.loops.ElectronicsDesign
+        :func:`~reduced_order.loops.design_electronics` of ``model`` at ``h = 1 / (steps f_drive)``.
+    f_drive : float
+        Coupled drive frequency [Hz] (MemsGyro.fmu's ``f_drive``).
+    """
+
+    specs: tuple[str, ...]
+    deviations: tuple
+    device: Any
+    model: Any
+    design: Any
+    f_drive: float
+
+    def plant_parameters(self) -> dict[str, float]:
+        """MemsGyro.fmu parameters ``tether<j>_d_length ... tether<j>_skew`` (SI, rad)."""
+        names = (("d_length", "length"), ("d_width", "width"), ("d_thickness", "thickness"),
+                 ("angle", "angle"), ("skew", "skew"))
+        return {f"tether{j}_{suffix}": float(getattr(d, field))
+                for j, d in enumerate(self.deviations, start=1) for suffix, field in names}
+
+    def prediction(self, scale_factor: float | None = None, rate_step: float = 1.0,
+                   mode: str = "open_loop", rebalance_scale_factor: float | None = None) -> dict:
+        """:func:`reduced_order.analysis.imperfect_sense_prediction` for this device (by
+        default with the calibrations of :attr:`design`)."""
+        from reduced_order.analysis import imperfect_sense_prediction
+
+        sp = self.design.sense_parameters()
+        sf = sp["scale_factor"] if scale_factor is None else scale_factor
+        k = (sp["rebalance_scale_factor"] if rebalance_scale_factor is None
+             else rebalance_scale_factor)
+        return imperfect_sense_prediction(self.model, self.design.amplitude, sf, rate_step,
+                                          device=self.device, mode=mode,
+                                          rebalance_scale_factor=k)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready description (specs, deviations, coupled frequencies)."""
+        f = self.model.coupled_frequencies_hz()
+        return {"perturbations": list(self.specs),
+                "deviations": [{"tether": j, **d.to_dict()}
+                               for j, d in enumerate(self.deviations, start=1)],
+                "f_drive_hz": self.f_drive, "tilt_low_hz": float(f[1]),
+                "tilt_high_hz": float(f[2]), "tilt_split_hz": float(f[2] - f[1])}
+
+
+_IMPERFECT_CACHE: dict[Any, ImperfectSetup] = {}
+
+
+def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS, steps_per_period: int = 32
+                    ) -> ImperfectSetup:
+    """The imperfect device of ``perturbations`` with electronics designed for it (cached).
+
+    Parameters
+    ----------
+    perturbations : sequence of str or of 4 TetherDeviation
+        ``--perturb`` specs (:func:`reduced_order.cli_coupled.parse_perturbations`, e.g.
+        :data:`DEFAULT_PERTURBATIONS`) or the four tethers' deviations.
+    steps_per_period : int
+        Communication steps per drive period (the designs' loop delay).
+    """
+    from reduced_order import preset
+    from reduced_order.cli_coupled import parse_perturbations
+    from reduced_order.imperfect import ImperfectDevice, TetherDeviation, imperfect_modal_model
+    from reduced_order.loops import design_electronics
+
+    items = tuple(perturbations or ())
+    design = preset("paper")
+    if items and all(isinstance(d, TetherDeviation) for d in items):
+        if len(items) != 4:
+            raise ValueError(f"need 4 TetherDeviation (one per tether), got {len(items)}")
+        specs, devs = (), items
+    else:
+        specs = tuple(str(s) for s in items)
+        devs = parse_perturbations(specs, design)
+    if all(d.is_zero() for d in devs):
+        raise ValueError("the perturbations leave the device symmetric (no quadrature, "
+                         "no cross-axis to compare)")
+    key = (devs, int(steps_per_period))
+    if key not in _IMPERFECT_CACHE:
+        device = ImperfectDevice(design, devs)
+        model = imperfect_modal_model(device)
+        f_drive = float(model.coupled_frequencies_hz()[0])
+        h = 1.0 / (int(steps_per_period) * f_drive)
+        _IMPERFECT_CACHE[key] = ImperfectSetup(specs, devs, device, model,
+                                               design_electronics(model, step=h), f_drive)
+    setup = _IMPERFECT_CACHE[key]
+    if setup.specs != specs:
+        setup = ImperfectSetup(specs, *(getattr(setup, k) for k in
+                                        ("deviations", "device", "model", "design", "f_drive")))
+    return setup
+
+
+def compare_imperfect(analysis: dict[str, Any], prediction: dict[str, Any]) -> dict[str, Any]:
+    """Measured vs predicted figures of a run of an imperfect device (either sense mode).
+
+    Per axis (``"rate_2"``, ``"rate_3"``): ``quadrature_rad_s_measured/predicted`` (zero-rate
+    window mean of ``quadrature_<k>_est``), ``bias_rad_s_measured/predicted`` (zero-rate
+    in-phase output ``rate_<k>_est``), ``scale_factor_measured/predicted`` and
+    ``cross_axis_ratio_measured/predicted`` (change of the other axis' estimate per unit step of
+    this axis), each with its ``*_error_relative`` and ``*_error_absolute``; and the
+    :func:`reduced_order.imperfect.analyse` figures mapped onto the outputs
+    (``quadrature_analyse_rad_s``, ``cross_axis_analyse``).
+    """
+    zr, ax_m = analysis["zero_rate"], analysis["axes"]
+    ia = prediction.get("imperfect_analyse")
+    rel = lambda m, p: m / p - 1.0 if p != 0.0 else math.nan  # noqa: E731
+    axes = {}
+    for ax in ("rate_2", "rate_3"):
+        k = ax[-1]
+        pa = prediction["axes"][ax]
+        row = {
+            "quadrature_rad_s_measured": zr[f"quadrature_{k}_est"],
+            "quadrature_rad_s_predicted": prediction["zero_rate"][f"quadrature_{k}_est"],
+            "bias_rad_s_measured": zr[f"rate_{k}_est"],
+            "bias_rad_s_predicted": prediction["zero_rate"][f"rate_{k}_est"],
+        }
+        if ax in ax_m:
+            row.update({
+                "scale_factor_measured": ax_m[ax]["scale_factor_measured"],
+                "scale_factor_predicted": pa["scale_factor"],
+                "cross_axis_ratio_measured": ax_m[ax]["cross_axis_ratio"],
+                "cross_axis_ratio_predicted": pa["cross_axis_ratio"],
+                "quadrature_change_measured": ax_m[ax]["quadrature_rad_s"] / ax_m[ax]["step_rad_s"],
+                "quadrature_change_predicted": pa["quadrature_change"],
+            })
+        for name in ("quadrature_rad_s", "bias_rad_s", "scale_factor", "cross_axis_ratio"):
+            if f"{name}_measured" in row:
+                m, p = row[f"{name}_measured"], row[f"{name}_predicted"]
+                row[f"{name}_error_relative"] = rel(m, p)
+                row[f"{name}_error_absolute"] = m - p
+        if ia is not None:
+            row["quadrature_analyse_rad_s"] = ia["quadrature_rad_s"][f"quadrature_{k}_est"]
+            row["cross_axis_analyse"] = ia["cross_axis"][ax]
+        axes[ax] = row
+    return {"axes": axes, "lock_frequency_hz_predicted": prediction["lock_frequency_hz"],
+            "lock_frequency_hz_measured": analysis["drive"]["drive_frequency_hz"],
+            "scale_factor_calibration": prediction["scale_factor"]}
+
+
 def fmu_paths(fmu_dir: str | os.PathLike) -> dict[str, Path]:
     """The three FMU files in ``fmu_dir`` by role."""
     return {k: Path(fmu_dir) / v for k, v in FMU_NAMES.items()}
 
 
-def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_dir):
+def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_dir,
+           imperfect: ImperfectSetup | None = None):
     fr = 1 if mode == "force_rebalance" else 0
     if backend == "python":
         plant = PythonPlant(model)
@@ -123,13 +301,24 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
     for p in paths.values():
         if not p.is_file():
             raise ValueError(f"missing FMU {p} (run 'gyro-fmu build --out {fmu_dir}')")
-    plant = FmuUnit(paths["plant"], PLANT_INPUTS, PLANT_OUTPUTS, instance_name="gyro")
+    plant = FmuUnit(paths["plant"], PLANT_INPUTS, PLANT_OUTPUTS, instance_name="gyro",
+                    parameters=imperfect.plant_parameters() if imperfect else None)
     try:
         f_drive = float(plant.get(["f_drive"])[0])
+        if imperfect is None:  # the FMUs' defaults are the symmetric design's
+            dpar = {"f_center": f_drive * (1.0 + experiment.nco_offset)}
+            spar = {"force_rebalance": float(fr)}
+        else:  # electronics designed for the imperfect device
+            if abs(f_drive / imperfect.f_drive - 1.0) > 1e-9:
+                raise RuntimeError(f"MemsGyro.fmu f_drive {f_drive!r} Hz differs from the "
+                                   f"imperfect model's {imperfect.f_drive!r} Hz")
+            dpar = {**design.drive_parameters(),
+                    "f_center": f_drive * (1.0 + experiment.nco_offset)}
+            spar = design.sense_parameters(fr)
         drive = FmuUnit(paths["drive"], DRIVE_INPUTS, DRIVE_OUTPUTS, instance_name="drive",
-                        parameters={"f_center": f_drive * (1.0 + experiment.nco_offset)})
+                        parameters=dpar)
         sense = FmuUnit(paths["sense"], SENSE_INPUTS, SENSE_OUTPUTS, instance_name="sense",
-                        parameters={"force_rebalance": float(fr)})
+                        parameters=spar)
     except Exception:
         plant.close()
         raise
@@ -139,7 +328,8 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
 
 
 def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | None = None,
-                   fmu_dir: str | os.PathLike | None = None, progress: bool = False
+                   fmu_dir: str | os.PathLike | None = None, progress: bool = False,
+                   imperfect: ImperfectSetup | None = None, label: str | None = None
                    ) -> tuple[SimResult, dict[str, Any]]:
     """Run the experiment in one sense mode.
 
@@ -154,6 +344,13 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
         Folder with MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu.
     progress : bool
         Show a progress bar on stderr.
+    imperfect : ImperfectSetup, optional
+        Run this imperfect device (:func:`imperfect_setup`) with electronics designed for it;
+        the analysis gets ``"imperfect"`` (:func:`compare_imperfect`) and
+        ``predictions["imperfect"]`` (:func:`reduced_order.analysis.imperfect_sense_prediction`
+        in the run's sense mode).
+    label : str, optional
+        Progress-bar label (default the mode).
 
     Returns
     -------
@@ -164,12 +361,22 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     exp = experiment or Experiment()
-    model, design = paper_design(exp.steps_per_period)
-    plant, drive, sense, f_drive, used = _units(backend, mode, exp, model, design, fmu_dir)
+    if imperfect is not None and not isinstance(imperfect, ImperfectSetup):
+        imperfect = imperfect_setup(imperfect, exp.steps_per_period)
+    if imperfect is None:
+        model, design = paper_design(exp.steps_per_period)
+    else:
+        model, design = imperfect.model, imperfect.design
+        if abs(design.step * exp.steps_per_period * imperfect.f_drive - 1.0) > 1e-9:
+            imperfect = imperfect_setup(imperfect.specs or imperfect.deviations,
+                                        exp.steps_per_period)
+            model, design = imperfect.model, imperfect.design
+    plant, drive, sense, f_drive, used = _units(backend, mode, exp, model, design, fmu_dir,
+                                                imperfect)
     try:
         h = 1.0 / (exp.steps_per_period * f_drive)
         loop = ClosedLoop(plant, drive, sense, exp.profile(), h)
-        result = loop.run(exp.t_end, progress=progress, label=f"{mode:>15s}")
+        result = loop.run(exp.t_end, progress=progress, label=f"{label or mode:>15s}")
     finally:
         for u in (sense, drive, plant):
             u.close()
@@ -185,4 +392,11 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
     analysis["mode"] = mode
     analysis["backend"] = backend
     analysis["parameters"] = used
+    if imperfect is not None:
+        result.meta["imperfect"] = imperfect.describe()
+        analysis["device"] = imperfect.describe()
+        pred = imperfect.prediction(used["sense"]["scale_factor"], exp.rate_step, mode,
+                                    used["sense"]["rebalance_scale_factor"])
+        analysis["predictions"]["imperfect"] = pred
+        analysis["imperfect"] = compare_imperfect(analysis, pred)
     return result, analysis
