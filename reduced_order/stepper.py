@@ -123,7 +123,8 @@ class ExactStepper:
             for k, coeff in enumerate(first + second, start=1):
                 stack[k][np.ix_(rows, cols)] = coeff
         self.anchor_count += 1
-        return rates, stack[0].copy(), stack.reshape(_MONOMIALS * 8, 13)
+        # (anchor rates, exact map, expansion stack, work array for the products)
+        return rates, stack[0].copy(), stack.reshape(_MONOMIALS * 8, 13), np.empty(_MONOMIALS * 8)
 
     def advance(self, buf: np.ndarray, h: float) -> None:
         """Advance ``buf`` (layout :data:`BUFFER`) in place by one step ``h`` [s].
@@ -131,20 +132,22 @@ class ExactStepper:
         The states are replaced by those after the step, with the inputs (N m, N, m/s^2) and
         rates (rad/s) in ``buf`` held over it. This is the FMU's hot path.
         """
-        rates = tuple(buf[13:16].tolist())
+        r1, r2, r3 = rates = tuple(buf[13:16].tolist())
         anchor = self._anchors.get(h)
         if anchor is not None:
-            a, phi, stack = anchor
+            a, phi, stack, work = anchor
             if rates == a:
-                buf[:8] = phi @ buf[:13]
+                np.dot(phi, buf[:13], out=work[:8])
+                buf[:8] = work[:8]
                 return
-            d1, d2, d3 = rates[0] - a[0], rates[1] - a[1], rates[2] - a[2]
+            d1, d2, d3 = r1 - a[0], r2 - a[1], r3 - a[2]
             held = rates == self._last_rates  # rates settled: anchor there for one product
             self._last_rates = rates
             if not held and h * (abs(d1) + abs(d2) + abs(d3)) <= self._reach:
                 mono = np.array((1.0, d1, d2, d3, d1 * d1, d1 * d2, d1 * d3, d2 * d2, d2 * d3,
                                  d3 * d3))
-                buf[:8] = mono @ (stack @ buf[:13]).reshape(_MONOMIALS, 8)
+                np.dot(stack, buf[:13], out=work)
+                np.dot(mono, work.reshape(_MONOMIALS, 8), out=buf[:8])
                 return
         if len(self._anchors) >= self._cache_size:
             self._anchors.clear()
