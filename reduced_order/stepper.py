@@ -17,7 +17,8 @@ has first- and second-order coefficients given exactly by matrix exponentials of
 upper-triangular matrices (Van Loan): ``expm([[X, E], [0, X]])`` holds ``L`` in its top-right
 block, ``expm([[X, E, 0], [0, X, F], [0, 0, X]])`` holds ``Q``. The remainder is bounded by
 ``(h a |d|_1)^3 / 6`` (``a`` the largest gyroscopic rate gain g / M, about 2), and a new anchor is
-taken before it exceeds :data:`REMAINDER_TOLERANCE` of the state, so every step is exact to
+taken before it exceeds :data:`REMAINDER_TOLERANCE` (1e-13) of the state, the size of the
+rounding error of the matrix exponential itself at these step sizes: every step is exact to
 rounding. Repeated (step, rate) pairs reuse the anchor: one matrix-vector product per step,
 and a rate that changes every step costs two small products.
 
@@ -43,7 +44,7 @@ BUFFER = ("theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta_
 _DT_Z = [0, 1, 2, 3, 4, 5, 8, 9, 10]  # drive-tilt states and inputs in the buffer
 _BO_Z = [6, 7, 11, 12]  # bounce state and inputs in the buffer
 #: relative size of the neglected third-order Dyson term, ``(h a |d|_1)^3 / 6``
-REMAINDER_TOLERANCE = 1e-14
+REMAINDER_TOLERANCE = 1e-13
 _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _DT_STATES = [0, 1, 2, 4, 5, 6]  # drive-tilt states in the ModalModel state vector
 _BO_STATES = [3, 7]
