@@ -10,7 +10,7 @@ import pytest
 
 from reduced_order import Design, RotorMassProperties, family, modal_analysis, preset
 from reduced_order.cli import main
-from reduced_order.tether import beam_basis, clamped_tip_matrices, tip_dynamic_stiffness
+from reduced_order.tether import clamped_tip_matrices, tip_dynamic_stiffness
 
 
 @pytest.fixture(scope="module")

@@ -311,7 +311,7 @@ def test_full_model_rate_step_is_the_baseband_step(model, rate_step):
 
 def test_bandwidth_from_full_model_rate_step(model, rate_step):
     """Frequency response of the demodulated full-model rate step vs control.bandwidth."""
-    t, W2 = rate_step["t"], rate_step["W2"]
+    t = rate_step["t"]
     w = drive_frequency(model)
     dI, _, lpf = demodulate(t, rate_step["theta_3"], w, cutoff_hz=6000.0)
     dt = t[1] - t[0]
