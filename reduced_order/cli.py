@@ -1,6 +1,6 @@
 """The ``gyro-fmu`` command line (SPEC 5).
 
-``gyro-fmu modes | rom | bode | coupled | build | demo``; every command has ``--help``. Bad arguments or a
+``gyro-fmu modes | rom | bode | coupled | montecarlo | build | demo``; every command has ``--help``. Bad arguments or a
 bad design print one line ``gyro-fmu: error: ...`` and exit with status 2.
 """
 
@@ -98,6 +98,12 @@ def _cmd_coupled(args: argparse.Namespace) -> int:
     return cmd_coupled(args)
 
 
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from .montecarlo import cmd_montecarlo
+
+    return cmd_montecarlo(args)
+
+
 def _cmd_build(args: argparse.Namespace) -> int:
     from fmu_src.build import build_all
 
@@ -145,6 +151,15 @@ def _parser() -> argparse.ArgumentParser:
                                    "tilt split, principal axes, quadrature, cross-axis.")
     add_coupled_arguments(c)
     c.set_defaults(func=_cmd_coupled)
+
+    from .montecarlo import add_montecarlo_arguments
+
+    mc = sub.add_parser("montecarlo", help="Monte Carlo over fabrication tolerances",
+                        description="Distributions of tilt split, quadrature and cross-axis "
+                                    "sensitivity over tether tolerances (vectorised), with "
+                                    "histograms.")
+    add_montecarlo_arguments(mc)
+    mc.set_defaults(func=_cmd_montecarlo)
 
     f = sub.add_parser("build", help="build MemsGyro.fmu and the electronics FMUs",
                        description="Build MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu.")

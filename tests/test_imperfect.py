@@ -519,3 +519,14 @@ def test_cmd_coupled_table_and_json(capsys):
     assert json.loads(capsys.readouterr().out)["tilt_axis_deg"] is None  # degenerate: null
     with pytest.raises(ValueError):
         cmd_coupled(argparse.Namespace(preset="nope", perturb=[], json=False))
+
+
+def test_cli_montecarlo_json_and_histograms(tmp_path, capsys):
+    from reduced_order.cli import main
+
+    assert main(["montecarlo", "--samples", "60", "--seed", "3", "--json", "--out",
+                 str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["n_samples"] == 60
+    assert list(tmp_path.glob("*.png"))
+    assert main(["montecarlo", "--samples", "0"]) == 2
