@@ -140,7 +140,22 @@ DRIVE_OUTPUTS = ("torque_1", "ref_cos", "ref_sin", "f_est", "amplitude_est", "ph
                  "torque_amplitude")
 
 
-class DriveElectronics:
+class _Parametrised:
+    """Construction from and export to a parameter dict (keys: the class's ``PARAMETERS``)."""
+
+    PARAMETERS: tuple[str, ...] = ()
+
+    @classmethod
+    def from_parameters(cls, params: dict):
+        """Build from a dict with the keys of :attr:`PARAMETERS` (extra keys ignored)."""
+        return cls(**{k: params[k] for k in cls.PARAMETERS if k in params})
+
+    def parameters(self) -> dict:
+        """The parameters as a dict (SI)."""
+        return {k: getattr(self, k) for k in self.PARAMETERS}
+
+
+class DriveElectronics(_Parametrised):
     """Drive loop: PLL (phase detector, PI loop filter, NCO) and AGC (PI on the amplitude).
 
     Per step, with ``theta_1(t_k)``:
@@ -210,15 +225,6 @@ class DriveElectronics:
         self.outputs = np.zeros(len(DRIVE_OUTPUTS))
         self._lpf = self.state[3:].reshape(2, n)  # view: rows I, Q
         self.reset()
-
-    @classmethod
-    def from_parameters(cls, params: dict) -> "DriveElectronics":
-        """Build from a dict with the keys of :attr:`PARAMETERS` (extra keys ignored)."""
-        return cls(**{k: params[k] for k in cls.PARAMETERS if k in params})
-
-    def parameters(self) -> dict:
-        """The parameters as a dict (SI)."""
-        return {k: getattr(self, k) for k in self.PARAMETERS}
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad parameter."""
@@ -314,7 +320,7 @@ SENSE_OUTPUTS = ("rate_2_est", "rate_3_est", "quadrature_2_est", "quadrature_3_e
                  "torque_2", "torque_3", "theta_2_I", "theta_2_Q", "theta_3_I", "theta_3_Q")
 
 
-class SenseElectronics:
+class SenseElectronics(_Parametrised):
     """Sense chain: synchronous demodulation, low-pass, calibrated rates, optional force rebalance.
 
     Per step, with ``theta_2, theta_3, ref_cos, ref_sin`` at ``t_k`` and the NCO frequency
@@ -384,15 +390,6 @@ class SenseElectronics:
         self._p = np.zeros(4)
         self._sign = np.array([1.0, 1.0, -1.0, -1.0])  # rate_3 from u_2, rate_2 from -u_3
         self.reset()
-
-    @classmethod
-    def from_parameters(cls, params: dict) -> "SenseElectronics":
-        """Build from a dict with the keys of :attr:`PARAMETERS` (extra keys ignored)."""
-        return cls(**{k: params[k] for k in cls.PARAMETERS if k in params})
-
-    def parameters(self) -> dict:
-        """The parameters as a dict (SI)."""
-        return {k: getattr(self, k) for k in self.PARAMETERS}
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad parameter."""
