@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from fmu_src.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS  # noqa: E402
+from reduced_order.models.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS
 from fmu_src.fmu_builder import build_null_fmu  # noqa: E402
 from system_examples.closed_loop import (DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS,  # noqa: E402
                                          SENSE_INPUTS, ClosedLoop, FmuUnit, PythonElectronics,
@@ -44,7 +44,7 @@ def _cycle_us(unit, n: int, h: float) -> float:
 
 def run(sim_ms: float = 20.0, fmu_dir: str | None = None, cycles: int = 5000) -> dict:
     """Time the closed loop and its parts; returns the figures (see the module docstring)."""
-    from fmu_src.electronics import DriveElectronics, SenseElectronics
+    from reduced_order.models.electronics import DriveElectronics, SenseElectronics
 
     model, design = paper_design()
     f_d = float(model.natural_frequencies_hz[0])

@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 
 from fmu_src.build import build_mems_gyro
 from fmu_src.fmu_builder import build_null_fmu
-from reduced_order import ModalModel, preset
+from reduced_order import symmetric_modal_model, preset
 
 INPUTS = ["rate_1", "rate_2", "rate_3", "torque_1", "torque_2", "torque_3", "force_1", "accel_1"]
 OUTPUTS = ["theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta_3_dot", "x_1",
@@ -64,7 +64,7 @@ def _cycle_us(path: Path, inputs: np.ndarray, h: float, name: str) -> float:
 def speed(gyro: Path, null: Path, n_steps: int, repeats: int = 5) -> dict:
     """Median us per cycle for NullGyro, MemsGyro at constant rates, MemsGyro with a new rate
     every step (a 200 Hz sine on rate_2 and a ramp on rate_3)."""
-    model = ModalModel.from_design(preset("paper"))
+    model = symmetric_modal_model(preset("paper"))
     h = 1.0 / model.natural_frequencies_hz[0] / 32
     t = h * np.arange(n_steps)
     const = np.zeros((n_steps, 8))
@@ -93,7 +93,7 @@ def speed(gyro: Path, null: Path, n_steps: int, repeats: int = 5) -> dict:
 def accuracy(gyro: Path) -> list[dict]:
     """Largest error of theta_1..3 against solve_ivp (DOP853, rtol 1e-12) after 40 drive periods
     with a torque and piecewise-constant rates on the T_drive/4 grid, relative to the amplitude."""
-    model = ModalModel.from_design(preset("paper"))
+    model = symmetric_modal_model(preset("paper"))
     T = 1.0 / model.natural_frequencies_hz[0]
     coarse = T / 4
     n = 160

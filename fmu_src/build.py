@@ -12,20 +12,19 @@ import os
 import tempfile
 from pathlib import Path
 
-from reduced_order import __version__, preset
+from reduced_order import Design, preset
 
-from .fmu_builder import FMU_SRC_DIR, build_fmu, vendor_base, vendor_package
+from .electronics_build import build_electronics
+from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
 
 __all__ = ["MEMS_GYRO_MODEL_MODULES", "build_mems_gyro", "build_all"]
 
-_REDUCED_ORDER_DIR = Path(__file__).resolve().parent.parent / "reduced_order"
-_TAG = __version__.replace(".", "_")
 #: reduced_order modules vendored into MemsGyro.fmu (numpy/scipy only)
-MEMS_GYRO_MODEL_MODULES = ("design", "tether", "modes", "coupling", "rom", "stepper", "imperfect")
-_DESIGN_PARAMETERS = ("attach_radius", "tether_length", "thickness", "tether_width",
-                      "youngs_modulus", "poissons_ratio", "shear_modulus", "density",
-                      "shear_factor", "rotor_outer_radius", "rotor_fill_factor", "Q_drive",
-                      "Q_tilt", "Q_bounce")
+MEMS_GYRO_MODEL_MODULES = (
+    "version", "signals", "constants", "physics.design", "physics.tether", "physics.modes",
+    "physics.coupling", "physics.imperfect_tethers", "physics.imperfect_device",
+    "models.modal_model", "models.reductors", "models.stepper",
+)
 
 
 def build_mems_gyro(out_dir: str | os.PathLike, preset_name: str = "paper") -> Path:
@@ -45,21 +44,15 @@ def build_mems_gyro(out_dir: str | os.PathLike, preset_name: str = "paper") -> P
     """
     design = preset(preset_name)
     with tempfile.TemporaryDirectory(prefix="memsgyro_build_") as tmp:
-        base = vendor_base(f"memsgyro_fmubase_{_TAG}", tmp)
-        model = vendor_package(_REDUCED_ORDER_DIR, MEMS_GYRO_MODEL_MODULES,
-                               f"memsgyro_model_{_TAG}", tmp)
+        base = vendor_base("memsgyro_base", tmp)
+        model = vendor_package(REDUCED_ORDER_DIR, MEMS_GYRO_MODEL_MODULES, "memsgyro_model", tmp)
         defaults = Path(tmp) / "memsgyro_defaults.json"
-        defaults.write_text(json.dumps({k: getattr(design, k) for k in _DESIGN_PARAMETERS},
-                                       indent=1))
+        defaults.write_text(json.dumps({p.name: getattr(design, p.name)
+                                        for p in Design.parameters()}, indent=1))
         return build_fmu(FMU_SRC_DIR / "mems_gyro_slave.py", out_dir, packages=[base, model],
                          resources=[defaults])
 
 
 def build_all(out_dir: str | os.PathLike = "out/fmus") -> list[Path]:
     """Build every FMU of the project into ``out_dir``; returns their paths."""
-    paths = [build_mems_gyro(out_dir)]
-    try:
-        from .electronics_build import build_electronics
-    except ImportError:  # pragma: no cover - electronics not present
-        return paths
-    return paths + list(build_electronics(out_dir))
+    return [build_mems_gyro(out_dir), *build_electronics(out_dir)]

@@ -1,9 +1,9 @@
 """Build ``DriveElectronics.fmu`` and ``SenseElectronics.fmu`` (called by :func:`fmu_src.build.build_all`).
 
 The parameter defaults of both FMUs are computed here, at build time, from the modal model of
-the preset and the python-control loop designs (:func:`reduced_order.loops.design_electronics`),
-and shipped as JSON in ``resources/``; the electronics code (:mod:`fmu_src.electronics`, numpy
-and scipy only) is vendored under package names unique to each FMU.
+the preset and the python-control loop designs (:func:`reduced_order.analysis.loops.design_electronics`),
+and shipped as JSON in ``resources/``; the electronics code (:mod:`reduced_order.models.electronics`,
+numpy and scipy only) is vendored under package names unique to each FMU.
 """
 
 from __future__ import annotations
@@ -13,31 +13,34 @@ import os
 import tempfile
 from pathlib import Path
 
-from reduced_order import ModalModel, __version__, preset
+from reduced_order import preset, symmetric_modal_model
+from reduced_order.analysis.loops import design_electronics
 
-from .fmu_builder import FMU_SRC_DIR, build_fmu, vendor_base, vendor_package
+from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
 
 __all__ = ["electronics_defaults", "build_drive_electronics", "build_sense_electronics",
            "build_electronics"]
 
-_TAG = __version__.replace(".", "_")
+#: reduced_order modules vendored into the electronics FMUs (numpy/scipy only)
+ELECTRONICS_MODULES = ("signals", "version", "models.electronics")
+#: the default experiment of both electronics FMUs (the step: the loop designs' step) [s]
+STOP_TIME = 0.02
 
 
 def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
     """(drive defaults, sense defaults, design report) for a preset, from the loop designs."""
-    from reduced_order.loops import design_electronics
-
-    model = ModalModel.from_design(preset(preset_name))
+    model = symmetric_modal_model(preset(preset_name))
     design = design_electronics(model)
-    step = {"_step_size": design.step, "_preset": preset_name}
+    step = {"_experiment": {"start_time": 0.0, "stop_time": STOP_TIME, "step_size": design.step,
+                            "tolerance": 1e-8}, "_preset": preset_name}
     return ({**design.drive_parameters(), **step}, {**design.sense_parameters(False), **step},
             design.to_dict())
 
 
 def _build(slave: str, stem: str, defaults: dict, report: dict, out_dir) -> Path:
     with tempfile.TemporaryDirectory(prefix=f"{stem}_build_") as tmp:
-        base = vendor_base(f"{stem}_fmubase_{_TAG}", tmp)
-        pkg = vendor_package(FMU_SRC_DIR, ["electronics"], f"{stem}_model_{_TAG}", tmp)
+        base = vendor_base(f"{stem}_base", tmp)
+        pkg = vendor_package(REDUCED_ORDER_DIR, ELECTRONICS_MODULES, f"{stem}_model", tmp)
         name = "drive_electronics" if stem.startswith("drive") else "sense_electronics"
         dfile = Path(tmp) / f"{name}_defaults.json"
         dfile.write_text(json.dumps(defaults, indent=1))

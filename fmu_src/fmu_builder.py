@@ -8,9 +8,10 @@ name clash (the second runs the first's code). Therefore
 
 * :func:`build_fmu` copies the slave script under a module name that carries a digest of the
   script and of everything vendored with it (``null_slave_1a2b3c4d5e``);
-* helper code goes in as packages with names unique to the FMU, made by
-  :func:`vendor_package` (``memsgyro_model_0_1_0``), and the slave script imports them by
-  those names. :func:`vendor_base` vendors :mod:`fmu_src.slave_base` the same way.
+* helper code goes in as packages with names unique to the FMU and version, made by
+  :func:`vendor_package` (``memsgyro_model_0_1_0``); the slave script imports them by their
+  alias (``memsgyro_model``) and :func:`build_fmu` rewrites those imports.
+  :func:`vendor_base` vendors :mod:`fmu_src.slave_base` the same way.
 
 The build runs in this process through pythonfmu's Python API; ``sys.path`` and
 ``sys.modules`` are restored afterwards so that an FMU later loaded in the same process
@@ -34,14 +35,18 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 from pythonfmu import FmuBuilder, __version__ as PYTHONFMU_VERSION
 from pythonfmu.builder import get_model_class
 
+from reduced_order.version import __version__
+
 from .model_description import patch_model_description
 
 __all__ = [
     "FMU_SRC_DIR",
+    "REDUCED_ORDER_DIR",
     "BASE_MODULES",
     "ALLOWED_IMPORTS",
     "NULL_SLAVE",
-    "NULL_BASE_PACKAGE",
+    "NULL_PACKAGES",
+    "fmu_package_name",
     "vendor_package",
     "vendor_base",
     "build_fmu",
@@ -49,13 +54,15 @@ __all__ = [
 ]
 
 FMU_SRC_DIR = Path(__file__).resolve().parent
+#: the physics package, whose numpy/scipy-only modules the FMUs vendor
+REDUCED_ORDER_DIR = FMU_SRC_DIR.parent / "reduced_order"
 #: modules of this package that a slave needs inside its FMU
 BASE_MODULES: tuple[str, ...] = ("slave_base",)
 #: third-party top-level packages an FMU may import (besides the standard library)
 ALLOWED_IMPORTS: frozenset[str] = frozenset({"numpy", "scipy", "pythonfmu"})
-#: the do-nothing benchmark slave and the package name its script imports the base from
+#: the do-nothing benchmark slave and the aliases of the packages it imports
 NULL_SLAVE = FMU_SRC_DIR / "null_slave.py"
-NULL_BASE_PACKAGE = "nullgyro_fmubase_0_1_0"
+NULL_PACKAGES = ("nullgyro_base", "nullgyro_model")
 
 _DEFAULT_OPTIONS = {
     "canHandleVariableCommunicationStepSize": True,
@@ -92,27 +99,49 @@ def _check_valid_name(name: str, what: str) -> None:
 
 
 # ---------------------------------------------------------------------------------- vendoring
+def fmu_package_name(alias: str) -> str:
+    """The name under which package ``alias`` ships inside an FMU: ``<alias>_<version>``.
+
+    Slave scripts import the alias (``from memsgyro_model.models.stepper import ...``);
+    :func:`build_fmu` rewrites those imports to this name, which carries the package version
+    (:data:`reduced_order.version.__version__`), so FMUs of different versions load side by side.
+
+    >>> fmu_package_name("memsgyro_model") == "memsgyro_model_" + __version__.replace(".", "_")
+    True
+    """
+    return f"{alias}_{__version__.replace('.', '_')}"
+
+
+def _resolve_relative(module_path: str, level: int, module: str) -> str | None:
+    """Dotted target of ``from <level dots><module> import`` in ``module_path`` (None: beyond)."""
+    package = module_path.split(".")[:-1]
+    if level - 1 > len(package):
+        return None
+    base = package[: len(package) - (level - 1)]
+    return ".".join(base + ([module] if module else []))
+
+
 def vendor_package(
-    src_dir: str | os.PathLike,
+    src_root: str | os.PathLike,
     modules: Sequence[str],
-    new_name: str,
+    alias: str,
     dest: str | os.PathLike | None = None,
     *,
     allowed_imports: Iterable[str] = ALLOWED_IMPORTS,
 ) -> Path:
-    """Copy selected modules into a new package with a name unique to one FMU.
+    """Copy selected modules, keeping their sub-package layout, into a package unique to one FMU.
 
     Parameters
     ----------
-    src_dir : path
-        Directory holding the modules (e.g. ``reduced_order/``).
+    src_root : path
+        Directory of the source package (e.g. ``reduced_order/``).
     modules : sequence of str
-        Module names without ``.py`` (``["design", "tether", "modes"]``). Among themselves they
-        may import only relatively (``from .design import Design``); otherwise only the standard
-        library and ``allowed_imports``.
-    new_name : str
-        Name of the new package, e.g. ``"memsgyro_model_0_1_0"``; make it unique to the FMU
-        (model name and version).
+        Dotted module paths below ``src_root`` (``["signals", "physics.design"]``). Among
+        themselves they may import only relatively (``from ..signals import Signal``); otherwise
+        only the standard library and ``allowed_imports``. Sub-packages get an empty
+        ``__init__.py`` (the source's ``__init__`` is not vendored).
+    alias : str
+        Name the slave script imports; the package is called :func:`fmu_package_name` ``(alias)``.
     dest : path, optional
         Directory in which the package directory is created (default: a new temporary
         directory, left for the caller to delete).
@@ -122,7 +151,7 @@ def vendor_package(
     Returns
     -------
     pathlib.Path
-        The package directory ``dest/new_name``.
+        The package directory ``dest/<alias>_<version>``.
 
     Raises
     ------
@@ -130,47 +159,66 @@ def vendor_package(
         If a module is missing, imports a project module absolutely, imports a module that is
         not selected, or imports a package outside ``allowed_imports``.
     """
-    src_dir = Path(src_dir)
+    src_root = Path(src_root)
+    new_name = fmu_package_name(alias)
     _check_valid_name(new_name, "package name")
     allowed = frozenset(allowed_imports)
     selected = list(dict.fromkeys(modules))
-    if "__init__" in selected:
-        raise ValueError("'__init__' cannot be vendored; the package gets its own __init__.py")
     for mod in selected:
-        path = src_dir / f"{mod}.py"
-        if not path.is_file():
-            raise ValueError(f"module {mod!r} not found in {src_dir}")
+        path = src_root.joinpath(*mod.split(".")).with_suffix(".py")
+        if mod.split(".")[-1] == "__init__" or not path.is_file():
+            raise ValueError(f"module {mod!r} not found in {src_root} (packages are not vendored)")
         for lineno, level, module, names in _imports(path):
             if level == 0:
                 _check_absolute(path, lineno, module, allowed)
-            elif level > 1:
+                continue
+            target = _resolve_relative(mod, level, module)
+            if target is None:
                 raise ValueError(f"{path.name}:{lineno}: relative import beyond the package")
-            else:
-                targets = [module.split(".")[0]] if module else list(names)
-                for target in targets:
-                    if target not in selected:
-                        raise ValueError(f"{path.name}:{lineno}: imports '.{target}', which is not "
-                                         f"among the vendored modules {selected}")
+            targets = [target] if module else [f"{target}.{n}".lstrip(".") for n in names]
+            for t in targets:
+                if t not in selected:
+                    raise ValueError(f"{path.name}:{lineno}: imports {t!r}, which is not among "
+                                     f"the vendored modules {selected}")
     parent = Path(dest) if dest is not None else Path(tempfile.mkdtemp(prefix="fmu_vendor_"))
     pkg = parent / new_name
     if pkg.exists():
         raise FileExistsError(f"{pkg} already exists")
-    pkg.mkdir(parents=True)
     for mod in selected:
-        shutil.copy2(src_dir / f"{mod}.py", pkg / f"{mod}.py")
-    (pkg / "__init__.py").write_text(
-        f'"""Vendored copy of {", ".join(selected)} from {src_dir.name}/ (generated; imports nothing)."""\n',
-        encoding="utf-8",
-    )
+        parts = mod.split(".")
+        for depth in range(len(parts)):
+            folder = pkg.joinpath(*parts[:depth])
+            folder.mkdir(parents=True, exist_ok=True)
+            init = folder / "__init__.py"
+            if not init.exists():
+                init.write_text(f'"""Vendored from {src_root.name}/ for one FMU (generated)."""\n',
+                                encoding="utf-8")
+        shutil.copy2(src_root.joinpath(*parts).with_suffix(".py"),
+                     pkg.joinpath(*parts).with_suffix(".py"))
     return pkg
 
 
-def vendor_base(new_name: str, dest: str | os.PathLike | None = None) -> Path:
-    """Vendor :data:`BASE_MODULES` (``slave_base``) as package ``new_name``.
+def vendor_base(alias: str, dest: str | os.PathLike | None = None) -> Path:
+    """Vendor :data:`BASE_MODULES` (``slave_base``) as package ``alias``.
 
-    The slave script then imports ``from <new_name>.slave_base import GyroSlaveBase, Var``.
+    The slave script then imports ``from <alias>.slave_base import GyroSlaveBase, Var``.
     """
-    return vendor_package(FMU_SRC_DIR, BASE_MODULES, new_name, dest)
+    return vendor_package(FMU_SRC_DIR, BASE_MODULES, alias, dest)
+
+
+def _rewrite_aliases(source: str, path: Path, aliases: Mapping[str, str]) -> str:
+    """``source`` with every absolute import of an alias renamed to its FMU package name."""
+    lines = source.splitlines(keepends=True)
+    for lineno, level, module, names in _imports(path):
+        top = module.split(".")[0]
+        if level == 0 and top in aliases:
+            line = lines[lineno - 1]
+            for keyword in ("from ", "import "):
+                old = f"{keyword}{top}"
+                if old + "." in line or old + " " in line:
+                    lines[lineno - 1] = line.replace(old, f"{keyword}{aliases[top]}", 1)
+                    break
+    return "".join(lines)
 
 
 # ---------------------------------------------------------------------------------- building
@@ -288,10 +336,12 @@ def build_fmu(
     module_name = module_name or f"{script.stem}_{_content_digest([script, *pkgs, *res])[:10]}"
     _check_valid_name(module_name, "module name")
     provided = {p.name for p in pkgs} | {r.stem for r in res if r.suffix == ".py"}
+    aliases = {p.name.removesuffix(fmu_package_name("")): p.name for p in pkgs
+               if p.name.endswith(fmu_package_name(""))}
     shipped = [module_name, "pythonfmu", *provided, *(r.name for r in res)]
     if len(set(shipped)) != len(shipped):
         raise ValueError(f"names clash inside resources/: {shipped}")
-    allowed = frozenset(allowed_imports) | provided
+    allowed = frozenset(allowed_imports) | provided | set(aliases)
     for lineno, level, module, _ in _imports(script):
         if level:
             raise ValueError(f"{script.name}:{lineno}: a slave script cannot use relative imports")
@@ -302,7 +352,8 @@ def build_fmu(
         stage = Path(tmp) / "stage"
         stage.mkdir()
         staged_script = stage / f"{module_name}.py"
-        shutil.copy2(script, staged_script)
+        staged_script.write_text(_rewrite_aliases(script.read_text(encoding="utf-8"), script, aliases),
+                                 encoding="utf-8")
         project_files = []
         for src in [*pkgs, *res]:
             target = stage / src.name
@@ -341,5 +392,6 @@ def build_null_fmu(out_dir: str | os.PathLike) -> Path:
         Path of ``NullGyro.fmu``.
     """
     with tempfile.TemporaryDirectory(prefix="fmu_vendor_") as tmp:
-        base = vendor_base(NULL_BASE_PACKAGE, tmp)
-        return build_fmu(NULL_SLAVE, out_dir, packages=[base])
+        base = vendor_base(NULL_PACKAGES[0], tmp)
+        model = vendor_package(REDUCED_ORDER_DIR, ("signals", "version"), NULL_PACKAGES[1], tmp)
+        return build_fmu(NULL_SLAVE, out_dir, packages=[base, model])

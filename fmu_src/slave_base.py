@@ -41,7 +41,7 @@ import operator
 import sys
 import traceback
 from dataclasses import dataclass
-from typing import Any, Callable, ClassVar
+from typing import Any, Callable, ClassVar, Iterable, Mapping
 
 import numpy as np
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
@@ -49,6 +49,8 @@ from pythonfmu.enums import Fmi2Status
 
 __all__ = [
     "Var",
+    "declare",
+    "AlgorithmSlave",
     "GyroSlaveBase",
     "ParameterError",
     "check_positive",
@@ -199,6 +201,35 @@ class Var:
             raise ValueError(f"variable {self.name!r}: index must be a non-negative int")
         if self.depends_on is not None and self.causality != "output":
             raise ValueError(f"variable {self.name!r}: depends_on is for outputs only")
+
+
+def declare(signals: Iterable[Any], causality: str, *, start: Any = None,
+            array: str | None = None, **kwargs: Any) -> tuple[Var, ...]:
+    """One :class:`Var` per declared signal (anything with ``name``, ``unit``, ``description``).
+
+    Parameters
+    ----------
+    signals : iterable
+        The signals, e.g. ``reduced_order.signals.MEMS_GYRO_INPUTS``.
+    causality : str
+        Their FMI causality.
+    start : float or mapping, optional
+        One start value for all, or a mapping from name to start value.
+    array : str, optional
+        The signals are ``array[0]``, ``array[1]``, ... in order; or give ``index`` as a mapping
+        from name to index in ``kwargs``.
+    **kwargs
+        Further :class:`Var` fields (``depends_on``, ``variability``, ``index`` as a mapping).
+    """
+    index = kwargs.pop("index", None)
+    out = []
+    for i, s in enumerate(signals):
+        value = start.get(s.name) if isinstance(start, Mapping) else start
+        idx = None if array is None else (index[s.name] if index is not None else i)
+        out.append(Var(s.name, causality, s.unit, s.description,
+                       start=None if value is None else float(value), array=array, index=idx,
+                       **kwargs))
+    return tuple(out)
 
 
 def _encode(value: Any) -> Any:
@@ -604,3 +635,93 @@ class GyroSlaveBase(Fmi2Slave):
                      "depends_on": v.depends_on, "start": v.start}
             for v in cls.variables
         }
+
+
+class AlgorithmSlave:
+    """A slave around a discrete-time algorithm object (the drive and sense electronics).
+
+    A mixin before :class:`GyroSlaveBase`. Subclasses define :meth:`make_algorithm` (it returns
+    an object with ``state`` and ``outputs`` arrays and ``step(h, *inputs)``) and set
+    ``parameter_signals``, ``input_signals`` and ``output_signals`` (declared signals, in the
+    algorithm's order), ``integer_parameters`` (names; the algorithm checks their range) and
+    ``defaults`` (parameter start values, and the default experiment's keyword arguments under
+    ``"_experiment"``); the variables and the default experiment are derived from them. The
+    algorithm's state and outputs are the FMU state; a step that produces non-finite values is
+    rejected and rolled back.
+
+    pythonfmu 0.7.0 re-executes the slave module for each instance and releases the previous
+    module: a slave class none of whose functions is defined in the slave module (so that
+    nothing keeps that module's globals alive) crashes the second ``fmi2Instantiate`` after a
+    ``fmi2FreeInstance``. :meth:`make_algorithm`, defined in the slave module, is that function.
+    """
+
+    parameter_signals: ClassVar[tuple[Any, ...]] = ()
+    input_signals: ClassVar[tuple[Any, ...]] = ()
+    output_signals: ClassVar[tuple[Any, ...]] = ()
+    integer_parameters: ClassVar[tuple[str, ...]] = ()
+    defaults: ClassVar[Mapping[str, Any]] = {}
+    state_attributes = ("_x",)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        if cls.parameter_signals:
+            cls.variables = (declare(cls.parameter_signals, "parameter", start=cls.defaults)
+                             + declare(cls.input_signals, "input", start=0.0, array="_u")
+                             + declare(cls.output_signals, "output", array="_y", depends_on=()))
+            cls.default_experiment = DefaultExperiment(**cls.defaults["_experiment"])
+        super().__init_subclass__(**kwargs)
+
+    def allocate(self) -> None:
+        self._u = np.zeros(len(self.input_signals))
+        self._y = np.zeros(len(self.output_signals))
+        self._x = np.zeros(0)
+        self._algorithm = None
+
+    def _make(self) -> Any:
+        p = {s.name: float(getattr(self, s.name)) for s in self.parameter_signals}
+        for name in self.integer_parameters:
+            if not p[name].is_integer():
+                raise ParameterError(name, "must be an integer", p[name])
+            p[name] = int(p[name])
+        return self.make_algorithm(p)  # ValueError names the parameter
+
+    def make_algorithm(self, parameters: dict[str, Any]) -> Any:
+        """The algorithm object for validated ``parameters`` (override in the slave)."""
+        raise NotImplementedError
+
+    def validate_parameters(self) -> None:
+        self._make()
+
+    def _link(self) -> None:
+        self._x = self._algorithm.state
+        self._y = self._algorithm.outputs
+
+    def compute_initial(self) -> None:
+        self._algorithm = self._make()
+        self._link()
+
+    def on_state_restored(self) -> None:
+        if not self._initialized:
+            return
+        x, y = np.array(self._x, dtype=float), np.array(self._y, dtype=float)
+        if self._algorithm is None:
+            self._algorithm = self._make()
+        if x.shape != self._algorithm.state.shape:
+            raise ValueError(f"FMU state has {x.size} internal states, "
+                             f"expected {self._algorithm.state.size}")
+        self._algorithm.state[...] = x
+        self._algorithm.outputs[...] = y
+        self._link()
+
+    def advance(self, current_time: float, step_size: float) -> bool:
+        x_save, y_save = self._x.copy(), self._y.copy()
+        try:
+            self._algorithm.step(step_size, *self._u)
+            ok = math.isfinite(float(self._y.sum()) + float(self._x.sum()))
+        except Exception:
+            self._x[...], self._y[...] = x_save, y_save
+            raise
+        if not ok:
+            self._x[...], self._y[...] = x_save, y_save
+            self._log_error(f"step at t={current_time!r} gave non-finite values; step rejected")
+            return False
+        return True

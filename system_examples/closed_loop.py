@@ -39,7 +39,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from fmu_src.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics
+from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics)
 
 from .profiles import RateProfile
 
@@ -84,10 +84,10 @@ class PythonPlant:
     outputs = PLANT_OUTPUTS
 
     def __init__(self, model) -> None:
-        from reduced_order.stepper import ExactStepper
+        from reduced_order.models.stepper import ExactStepper
 
         self.model = model
-        coupled = model.mass_coupling is not None or model.stiffness_coupling is not None
+        coupled = model.is_coupled
         # the MemsGyro FMU's f_drive: the coupled drive frequency of an imperfect device
         self.f_drive = float(model.coupled_frequencies_hz()[0] if coupled
                              else model.natural_frequencies_hz[0])

@@ -569,7 +569,7 @@ def run_demo_cli(args) -> int:
         tuple(specs) if specs else DEFAULT_PERTURBATIONS)
     if perturbations:  # bad specs fail before the (long) runs, as a one-line error
         from reduced_order import preset
-        from reduced_order.cli_coupled import parse_perturbations
+        from system_examples.cli.coupled_commands import parse_perturbations
 
         if all(d.is_zero() for d in parse_perturbations(perturbations, preset("paper"))):
             raise ValueError("--perturb: the deviations are all zero (use --no-imperfect)")

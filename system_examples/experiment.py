@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from fmu_src.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics
+from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics)
 
 from .closed_loop import (DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS, SENSE_INPUTS, ClosedLoop,
                           FmuUnit, PythonElectronics, PythonPlant, SimResult, analyse)
@@ -121,10 +121,10 @@ def paper_design(steps_per_period: int = 32):
     """(model, electronics design) of preset ``paper`` (cached; python-control)."""
     key = int(steps_per_period)
     if key not in _DESIGN_CACHE:
-        from reduced_order import ModalModel, preset
-        from reduced_order.loops import default_step, design_electronics
+        from reduced_order import symmetric_modal_model, preset
+        from reduced_order.analysis.loops import default_step, design_electronics
 
-        model = ModalModel.from_design(preset("paper"))
+        model = symmetric_modal_model(preset("paper"))
         _DESIGN_CACHE[key] = (model, design_electronics(model, step=default_step(model, key)))
     return _DESIGN_CACHE[key]
 
@@ -165,7 +165,7 @@ class ImperfectSetup:
                    mode: str = "open_loop", rebalance_scale_factor: float | None = None) -> dict:
         """:func:`reduced_order.analysis.imperfect_sense_prediction` for this device (by
         default with the calibrations of :attr:`design`)."""
-        from reduced_order.analysis import imperfect_sense_prediction
+        from reduced_order.analysis.responses import imperfect_sense_prediction
 
         sp = self.design.sense_parameters()
         sf = sp["scale_factor"] if scale_factor is None else scale_factor
@@ -201,9 +201,11 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS, steps_per_period: int =
         Communication steps per drive period (the designs' loop delay).
     """
     from reduced_order import preset
-    from reduced_order.cli_coupled import parse_perturbations
-    from reduced_order.imperfect import ImperfectDevice, TetherDeviation, imperfect_modal_model
-    from reduced_order.loops import design_electronics
+    from system_examples.cli.coupled_commands import parse_perturbations
+    from reduced_order.physics.imperfect_device import ImperfectDevice
+    from reduced_order.physics.imperfect_tethers import TetherDeviation
+    from reduced_order.models.reductors import imperfect_modal_model
+    from reduced_order.analysis.loops import design_electronics
 
     items = tuple(perturbations or ())
     design = preset("paper")

@@ -16,7 +16,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from fmu_src.checks import fmpy_validate, fmutool_check
-from fmu_src.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics
+from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics)
 from fmu_src.electronics_build import electronics_defaults
 from system_examples.closed_loop import (DRIVE_INPUTS, SENSE_INPUTS, FmuUnit, settling_time,
                                          sine_response, step_bandwidth)
@@ -327,7 +327,7 @@ def test_fmus_run_without_the_project(fmu_dir, tmp_path):
 @pytest.mark.slow
 def test_gyro_fmu_demo_json(tmp_path):
     """The full demo through the console entry point: JSON with the issue's keys, all passing."""
-    out = subprocess.run([sys.executable, "-m", "reduced_order.cli", "demo", "--out",
+    out = subprocess.run([sys.executable, "-m", "system_examples.cli", "demo", "--out",
                           str(tmp_path / "demo"), "--json"], capture_output=True, text=True,
                          timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]

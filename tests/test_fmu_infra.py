@@ -32,7 +32,8 @@ from fmpy.fmi2 import (  # noqa: E402
 )
 
 from fmu_src.checks import fmpy_validate, fmutool_check  # noqa: E402
-from fmu_src.fmu_builder import build_fmu, build_null_fmu, vendor_base, vendor_package  # noqa: E402
+from fmu_src.fmu_builder import (build_fmu, build_null_fmu, fmu_package_name, vendor_base,  # noqa: E402
+                                  vendor_package)
 from fmu_src.slave_base import GyroSlaveBase, ParameterError, Var, check_range  # noqa: E402
 from fmu_src.units import base_exponents  # noqa: E402
 
@@ -242,7 +243,7 @@ def test_module_names_unique_and_self_contained(lag_fmu, lag_fmu_b):
             module = z.read("resources/slavemodule.txt").decode().strip()
             files = z.namelist()
         assert module.startswith("lag_slave_") and f"resources/{module}.py" in files
-        assert f"resources/{BASE_PKG}/slave_base.py" in files
+        assert f"resources/{fmu_package_name(BASE_PKG)}/slave_base.py" in files
         assert not any("fmu_src" in f or "__pycache__" in f for f in files)
         names.append(module)
     assert names[0] != names[1]

@@ -26,18 +26,19 @@ import pytest
 import scipy.linalg
 from scipy.optimize import brentq
 
-from reduced_order import ModalModel, modal_analysis, preset
-from reduced_order.calibration import calibrate, model_frequencies_hz
-from reduced_order.cli_coupled import add_coupled_arguments, cmd_coupled, parse_perturbation, \
-    parse_perturbations
-from reduced_order.design import torsional_rigidity
-from reduced_order.electrostatics import Electrodes, electrostatic_stiffness, sector_moments
-from reduced_order.fem import timoshenko_element, torsion_element
-from reduced_order.imperfect import ImperfectDevice, TetherDeviation, analyse, reduced_matrices, \
-    skewed_section
-from reduced_order.modes import family
-from reduced_order.montecarlo import Tolerances, _solve_scalar, plot_histograms, run_monte_carlo
-from reduced_order.tether import tip_quadratic_scalar
+from reduced_order import symmetric_modal_model, modal_analysis, preset
+from reduced_order.studies.calibration import calibrate, model_frequencies_hz
+from system_examples.cli.coupled_commands import (add_coupled_arguments, cmd_coupled, parse_perturbation, parse_perturbations)
+from reduced_order.physics.design import torsional_rigidity
+from reduced_order.physics.electrostatics import (Electrodes, electrostatic_stiffness, sector_moments)
+from reduced_order.physics.fem import timoshenko_element, torsion_element
+from reduced_order.physics.imperfect_device import ImperfectDevice
+from reduced_order.physics.imperfect_tethers import TetherDeviation, skewed_section
+from reduced_order.analysis.coupled import analyse
+from reduced_order.models.reductors import reduced_matrices
+from reduced_order.physics.modes import family
+from reduced_order.studies.montecarlo import (Tolerances, _solve_scalar, plot_histograms, run_monte_carlo)
+from reduced_order.physics.tether import tip_quadratic_scalar
 
 Z = TetherDeviation()
 
@@ -85,7 +86,7 @@ def test_symmetric_device_reproduces_the_modal_analysis(name):
 
 def test_reduced_matrices_of_the_symmetric_device_match_the_modal_model(design):
     red = reduced_matrices(ImperfectDevice(design))
-    mm = ModalModel.from_design(design)
+    mm = symmetric_modal_model(design)
     assert red["coordinates"] == ("theta_1", "theta_2", "theta_3", "x_1")
     assert np.max(np.abs(np.diag(red["M"]) / mm.mass - 1)) < 1e-5  # measured 1.2e-6 (bounce)
     assert np.max(np.abs(np.diag(red["K"]) / mm.stiffness - 1)) < 1e-5  # 7.8e-7
@@ -372,7 +373,7 @@ def test_sense_metrics_agree_with_the_rom_gyroscopic_equations(design):
     r = analyse(device)
     red = reduced_matrices(device)
     wD = red["omega_ref"]
-    mm = ModalModel.from_design(design)
+    mm = symmetric_modal_model(design)
 
     def theta_s(rates):
         Zf = red["K"] - wD**2 * red["M"] + 1j * wD * (red["C"] + mm.gyroscopic(rates))
@@ -522,7 +523,7 @@ def test_cmd_coupled_table_and_json(capsys):
 
 
 def test_cli_montecarlo_json_and_histograms(tmp_path, capsys):
-    from reduced_order.cli import main
+    from system_examples.cli import main
 
     assert main(["montecarlo", "--samples", "60", "--seed", "3", "--json", "--out",
                  str(tmp_path)]) == 0

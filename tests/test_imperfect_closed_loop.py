@@ -10,11 +10,10 @@ import control
 import numpy as np
 import pytest
 
-from fmu_src.electronics import SenseElectronics
-from reduced_order.analysis import (SENSE_ESTIMATES, drive_lock_frequency,
-                                    imperfect_sense_prediction, sense_chain_outputs)
-from reduced_order.cli import main as cli_main
-from reduced_order.statespace import gyro_lti
+from reduced_order.models.electronics import SenseElectronics
+from reduced_order.analysis.responses import (SENSE_ESTIMATES, drive_lock_frequency, imperfect_sense_prediction, sense_chain_outputs)
+from system_examples.cli import main as cli_main
+from reduced_order.models.statespace import gyro_lti
 from system_examples.closed_loop import sine_response
 from system_examples.demo import CRITERIA, ensure_fmus, results_table, run_demo
 from system_examples.experiment import (DEFAULT_PERTURBATIONS, IMPERFECT_EXPERIMENT, Experiment,

@@ -21,10 +21,10 @@ from scipy.integrate import solve_ivp
 from fmu_src.build import build_mems_gyro
 from fmu_src.checks import fmpy_validate, fmutool_check
 from fmu_src.fmu_builder import build_null_fmu
-from reduced_order import ModalModel, preset
-from reduced_order.statespace import gyro_lti
+from reduced_order import symmetric_modal_model, preset
+from reduced_order.models.statespace import gyro_lti
 
-MODEL = ModalModel.from_design(preset("paper"))
+MODEL = symmetric_modal_model(preset("paper"))
 T_DRIVE = 1.0 / MODEL.natural_frequencies_hz[0]
 OUTPUTS = ["theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta_3_dot", "x_1",
            "x_1_dot"]
@@ -400,7 +400,9 @@ def test_runs_in_a_fresh_venv_with_only_fmpy_numpy_scipy(gyro_fmu, tmp_path):
 
 
 def test_imperfect_device_parameters_match_python_control(gyro_fmu):
-    from reduced_order.imperfect import ImperfectDevice, TetherDeviation, imperfect_modal_model
+    from reduced_order.physics.imperfect_device import ImperfectDevice
+    from reduced_order.physics.imperfect_tethers import TetherDeviation
+    from reduced_order.models.reductors import imperfect_modal_model
 
     design = preset("paper")
     start = {"tether1_d_width": -0.01 * design.tether_width, "tether2_angle": np.radians(0.3),

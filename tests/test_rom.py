@@ -16,15 +16,11 @@ import control
 import numpy as np
 import pytest
 
-from reduced_order import ModalModel, modal_analysis, preset
-from reduced_order.analysis import (
-    DEFAULT_DRIVE_AMPLITUDE, bode_plots, demodulate, drive_frequency, drive_response,
-    gyroscopic_pair_hz, gyroscopic_shift_hz, held_drive_system, mechanical_scale_factor,
-    mode_split_hz, rom_summary, sense_bandwidth_hz, sense_flat_band_hz, sense_response,
-)
-from reduced_order.baseband import sense_baseband
-from reduced_order.cli_rom import cmd_rom, parse_rates
-from reduced_order.statespace import gyro_lti, gyro_nonlinear
+from reduced_order import modal_model_from_analysis, symmetric_modal_model, modal_analysis, preset
+from reduced_order.analysis.responses import (DEFAULT_DRIVE_AMPLITUDE, bode_plots, demodulate, drive_frequency, drive_response, gyroscopic_pair_hz, gyroscopic_shift_hz, held_drive_system, mechanical_scale_factor, mode_split_hz, rom_summary, sense_bandwidth_hz, sense_flat_band_hz, sense_response)
+from reduced_order.models.baseband import sense_baseband
+from system_examples.cli.rom_commands import cmd_rom, parse_rates
+from reduced_order.models.statespace import gyro_lti, gyro_nonlinear
 
 A_DRIVE = DEFAULT_DRIVE_AMPLITUDE
 PTS_PER_CYCLE = 16
@@ -37,7 +33,7 @@ def design():
 
 @pytest.fixture(scope="module")
 def model(design):
-    return ModalModel.from_design(design)
+    return symmetric_modal_model(design)
 
 
 def _grid(model, duration, pts=PTS_PER_CYCLE):
@@ -66,7 +62,7 @@ def _steady_complex_amplitude(t, y, w, cycles=20):
 def test_zero_rate_poles_are_modal_frequencies_with_design_q(design):
     d = design.replace(Q_drive=500.0, Q_tilt=2000.0, Q_bounce=800.0)
     analysis = modal_analysis(d, n_modes=1)
-    model = ModalModel.from_analysis(analysis)
+    model = modal_model_from_analysis(analysis)
     expected = []
     for name, Q in (("drive", 500.0), ("tilt", 2000.0), ("tilt", 2000.0), ("bounce", 800.0)):
         w = 2 * np.pi * analysis.first(name).frequency_hz
@@ -87,7 +83,7 @@ def test_rate_shifts_drive_and_tilt_poles_as_gyroscopic_coupling_predicts(model,
     f0 = model.natural_frequencies_hz
     p0 = control.poles(gyro_lti(model)) / (2 * np.pi)
     p0 = np.sort(p0.imag[p0.imag > 0])  # damped zero-rate poles [Hz]
-    undamped = dataclasses.replace(model, damping=np.zeros(4))
+    undamped = dataclasses.replace(model, damping_matrix=np.zeros((4, 4)))
     split = f0[1] - f0[0]
     for W in (30.0, 100.0, 300.0, 1000.0, 3000.0):
         rates = np.zeros(3)
@@ -142,7 +138,7 @@ def test_nonlinear_system_at_constant_rate_equals_lti(model):
 
 
 def test_undamped_gyroscopic_terms_do_no_work(model):
-    undamped = dataclasses.replace(model, damping=np.zeros(4))
+    undamped = dataclasses.replace(model, damping_matrix=np.zeros((4, 4)))
     sys = gyro_nonlinear(undamped)
     M, K = undamped.mass, undamped.stiffness
     wD = drive_frequency(undamped)

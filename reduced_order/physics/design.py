@@ -6,16 +6,35 @@ mass or inertias, so a design carries its rotor either as a perforated flat annu
 The presets of SPEC 2.2 (``paper``, ``solid-annulus``) fit the annulus to the paper's computed
 frequencies; they live in :mod:`reduced_order.presets` because the fit needs the modal solver.
 
-This module depends on numpy only; it is vendored into the MemsGyro FMU.
+Standard library only; vendored into the MemsGyro FMU.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
-__all__ = ["RotorMassProperties", "Design", "SectionProperties", "section_properties"]
+from ..signals import Signal
+
+__all__ = ["RotorMassProperties", "Design", "SectionProperties", "section_properties",
+           "torsional_rigidity", "range_text", "check_in_range"]
+
+
+def range_text(spec: dict[str, Any]) -> str:
+    """``"in [1e-06, 0.01] m"``: the allowed range of a field as text (from its metadata)."""
+    (lo, hi), (lo_open, hi_open) = spec["bounds"], spec["open"]
+    unit = "" if spec["unit"] == "1" else f" {spec['unit']}"
+    return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{unit}"
+
+
+def check_in_range(name: str, value: Any, spec: dict[str, Any]) -> None:
+    """Raise ``ValueError`` naming ``name`` unless ``value`` is a finite number in its range."""
+    (lo, hi), (lo_open, hi_open) = spec["bounds"], spec["open"]
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+          and (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi))
+    if not ok:
+        raise ValueError(f"{name} must be a finite number {range_text(spec)}, got {value!r}")
 
 
 def _check_positive(obj: Any, names: tuple[str, ...]) -> None:
@@ -80,11 +99,22 @@ class RotorMassProperties:
         return cls(mass=m, J1=J1, J2=J2, J3=J2)
 
 
+def _spec(unit: str, description: str, low: float | None, high: float | None,
+          low_open: bool = False, high_open: bool = False) -> dict[str, Any]:
+    return {"unit": unit, "description": description, "bounds": (low, high),
+            "open": (low_open, high_open)}
+
+
 @dataclass(frozen=True)
 class Design:
     """Geometry, material and damping of the gyroscope (SI units; defaults = Table 1).
 
-    Field names are the FMU parameter names of SPEC 3.2.
+    Field names are the FMU parameter names of SPEC 3.2. Each numeric field declares its unit,
+    description and physically meaningful range in its metadata (:meth:`parameters`); the FMU
+    parameters and the CLI's ``--set`` take them from there. The ranges span MEMS practice
+    generously: lengths from 10 nm (films) to 10 mm (the largest MEMS dies), moduli from soft
+    polymers (1 MPa) to diamond (1.2 TPa), densities from aerogels to osmium, quality factors from
+    overdamped (0.1) to the best vacuum-packaged resonators (1e9).
 
     Parameters
     ----------
@@ -116,33 +146,42 @@ class Design:
         Quality factors of the first drive, tilt and bounce modes [1].
     """
 
-    attach_radius: float = 250e-6
-    tether_length: float = 120e-6
-    thickness: float = 2.3e-6
-    tether_width: float = 2.1e-6
-    youngs_modulus: float = 160e9
-    poissons_ratio: float = 0.3
-    shear_modulus: float = 61.5e9
-    density: float = 2300.0
-    shear_factor: float = 1.0
-    rotor_outer_radius: float | None = None
-    rotor_fill_factor: float = 1.0
+    attach_radius: float = field(default=250e-6, metadata=_spec(
+        "m", "radius R of the tether-rotor attachment", 1e-6, 1e-2))
+    tether_length: float = field(default=120e-6, metadata=_spec(
+        "m", "tether length L (anchors at radius R - L)", 1e-7, 1e-2))
+    thickness: float = field(default=2.3e-6, metadata=_spec(
+        "m", "tether and rotor thickness h", 1e-8, 1e-3))
+    tether_width: float = field(default=2.1e-6, metadata=_spec(
+        "m", "tether width w", 1e-8, 1e-3))
+    youngs_modulus: float = field(default=160e9, metadata=_spec(
+        "Pa", "Young's modulus E", 1e6, 1.2e12))
+    poissons_ratio: float = field(default=0.3, metadata=_spec(
+        "1", "Poisson's ratio nu", -1.0, 0.5, True, True))
+    shear_modulus: float = field(default=61.5e9, metadata=_spec(
+        "Pa", "shear modulus G", 3e5, 1.2e12))
+    density: float = field(default=2300.0, metadata=_spec(
+        "kg/m3", "density rho (down to 1e-6 for the massless-tether limit of SPEC 2.4)", 1e-6,
+        2.5e4))
+    shear_factor: float = field(default=1.0, metadata=_spec(
+        "1", "shear correction factor K", 0.1, 2.0))
+    rotor_outer_radius: float | None = field(default=None, metadata=_spec(
+        "m", "outer radius Ro of the annular rotor (> attach_radius)", 1e-6, 1e-2))
+    rotor_fill_factor: float = field(default=1.0, metadata=_spec(
+        "1", "areal fill factor of the perforated rotor", 0.0, 1.0, True, False))
     rotor: RotorMassProperties | None = None
-    Q_drive: float = 1000.0
-    Q_tilt: float = 1000.0
-    Q_bounce: float = 1000.0
+    Q_drive: float = field(default=1000.0, metadata=_spec(
+        "1", "quality factor of the drive mode", 0.1, 1e9))
+    Q_tilt: float = field(default=1000.0, metadata=_spec(
+        "1", "quality factor of the tilt modes", 0.1, 1e9))
+    Q_bounce: float = field(default=1000.0, metadata=_spec(
+        "1", "quality factor of the bounce mode", 0.1, 1e9))
 
     def __post_init__(self) -> None:
-        _check_positive(self, (
-            "attach_radius", "tether_length", "thickness", "tether_width", "youngs_modulus",
-            "shear_modulus", "density", "shear_factor", "Q_drive", "Q_tilt", "Q_bounce",
-        ))
-        nu = self.poissons_ratio
-        if not isinstance(nu, (int, float)) or not math.isfinite(nu) or not -1.0 < nu < 0.5:
-            raise ValueError(f"poissons_ratio must lie in (-1, 0.5), got {nu!r}")
-        phi = self.rotor_fill_factor
-        if not isinstance(phi, (int, float)) or not math.isfinite(phi) or not 0.0 < phi <= 1.0:
-            raise ValueError(f"rotor_fill_factor must lie in (0, 1], got {phi!r}")
+        for f in fields(self):
+            if "bounds" in f.metadata and not (f.name == "rotor_outer_radius" and
+                                               getattr(self, f.name) is None):
+                check_in_range(f.name, getattr(self, f.name), f.metadata)
         if self.tether_length >= self.attach_radius:
             raise ValueError(
                 f"tether_length ({self.tether_length!r} m) must be shorter than attach_radius "
@@ -155,11 +194,23 @@ class Design:
                     "rotor_outer_radius is required when no rotor mass properties are given "
                     "(or use reduced_order.preset('paper'))"
                 )
-            if not isinstance(Ro, (int, float)) or not math.isfinite(Ro) or Ro <= self.attach_radius:
+            if Ro <= self.attach_radius:
                 raise ValueError(
-                    f"rotor_outer_radius must be finite and larger than attach_radius "
+                    f"rotor_outer_radius must be larger than attach_radius "
                     f"({self.attach_radius!r} m), got {Ro!r}"
                 )
+
+    @classmethod
+    def parameters(cls) -> tuple[Signal, ...]:
+        """The numeric fields as :class:`~reduced_order.signals.Signal` (name, unit, description
+        with the allowed range): the FMU parameters of SPEC 3.2 and the CLI's ``--set`` fields.
+
+        >>> [p.name for p in Design.parameters()][:2]
+        ['attach_radius', 'tether_length']
+        """
+        return tuple(Signal(f.name, f.metadata["unit"],
+                            f"{f.metadata['description']}, {range_text(f.metadata)}")
+                     for f in fields(cls) if "unit" in f.metadata)
 
     @property
     def rotor_mass_properties(self) -> RotorMassProperties:

@@ -35,9 +35,11 @@ from functools import cached_property
 import numpy as np
 from scipy.optimize import brentq
 
+from ..constants import CLAMPED_CLAMPED_ROOT
 from .design import Design, section_properties
-from .tether import BeamProps, beam_basis, clamped_tip_matrices, tip_dynamic_stiffness, \
-    tip_matrices_scalar, tip_quadratic_scalar, torsion_tip_stiffness, torsion_wavenumber
+from .tether import (BeamProps, beam_basis, clamped_tip_matrices, tip_dynamic_stiffness,
+                     tip_matrices_scalar, tip_quadratic_scalar, torsion_tip_stiffness,
+                     torsion_wavenumber)
 
 __all__ = ["FAMILIES", "Family", "Mode", "ModalAnalysis", "family", "modal_analysis"]
 
@@ -136,7 +138,7 @@ class Family:
     def bending_pole_scale(self) -> float:
         """Euler-Bernoulli first clamped-clamped frequency of a bending tether [rad/s]."""
         b = self.beam
-        return 4.730040745**2 / b.L**2 * np.sqrt(b.EI / b.lam)
+        return CLAMPED_CLAMPED_ROOT**2 / b.L**2 * np.sqrt(b.EI / b.lam)
 
     def poles(self, count: int) -> np.ndarray:
         """The first ``count`` poles of ``f``: clamped-clamped tether frequencies [rad/s].
@@ -147,9 +149,9 @@ class Family:
         """
         w1 = self.bending_pole_scale()
         found: list[float] = []
-        beta_L = np.arange(0.5, 4.730040745 + np.pi * (count + 1), 0.05)  # beta L grid
+        beta_L = np.arange(0.5, CLAMPED_CLAMPED_ROOT + np.pi * (count + 1), 0.05)  # beta L grid
         while len(found) < count:
-            omegas = w1 * (beta_L / 4.730040745) ** 2
+            omegas = w1 * (beta_L / CLAMPED_CLAMPED_ROOT) ** 2
             det = np.linalg.det(clamped_tip_matrices(omegas, self.beam)[0])
             idx = np.nonzero(np.sign(det[:-1]) != np.sign(det[1:]))[0]
             found = [brentq(self._cc_determinant, omegas[i], omegas[i + 1],
@@ -270,7 +272,7 @@ class Mode:
             out["dpsi"] = q * np.cos(q * x) / s
         return {k: scale * v for k, v in out.items()}
 
-    def _integrate(self, integrand) -> float:
+    def integrate(self, integrand) -> float:
         L = self.family.beam.L
         x = 0.5 * L * (_GAUSS_X + 1.0)
         return 0.5 * L * float(_GAUSS_W @ integrand(self.shapes(x)))
@@ -279,9 +281,9 @@ class Mode:
     def tether_mass(self) -> float:
         """The tethers' share of the modal mass (unit rotor motion) [kg m^2 or kg]."""
         fam, b = self.family, self.family.beam
-        m = fam.n_bend * self._integrate(lambda s: b.lam * s["U"] ** 2 + b.rhoI * s["Delta"] ** 2)
+        m = fam.n_bend * self.integrate(lambda s: b.lam * s["U"] ** 2 + b.rhoI * s["Delta"] ** 2)
         if fam.n_torsion:
-            m += fam.n_torsion * self._integrate(lambda s: fam.rho_Ip * s["psi"] ** 2)
+            m += fam.n_torsion * self.integrate(lambda s: fam.rho_Ip * s["psi"] ** 2)
         return m
 
     @property
@@ -302,10 +304,10 @@ class Mode:
         stiffness for an exact mode (Rayleigh's quotient), an independent check.
         """
         fam, b = self.family, self.family.beam
-        k = fam.n_bend * self._integrate(
+        k = fam.n_bend * self.integrate(
             lambda s: b.EI * s["dDelta"] ** 2 + b.KGA * (s["dU"] + s["Delta"]) ** 2)
         if fam.n_torsion:
-            k += fam.n_torsion * self._integrate(lambda s: fam.D * s["dpsi"] ** 2)
+            k += fam.n_torsion * self.integrate(lambda s: fam.D * s["dpsi"] ** 2)
         return k
 
     def to_dict(self) -> dict[str, float]:

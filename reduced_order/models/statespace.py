@@ -16,8 +16,9 @@ from typing import Sequence
 import control
 import numpy as np
 
-from .design import Design
-from .rom import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
+from ..physics.design import Design
+from .modal_model import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
+from .reductors import symmetric_modal_model
 
 __all__ = ["modal_model", "gyro_lti", "gyro_nonlinear"]
 
@@ -27,7 +28,7 @@ def modal_model(design_or_model: Design | ModalModel) -> ModalModel:
     if isinstance(design_or_model, ModalModel):
         return design_or_model
     if isinstance(design_or_model, Design):
-        return ModalModel.from_design(design_or_model)
+        return symmetric_modal_model(design_or_model)
     raise TypeError(f"expected a Design or ModalModel, got {type(design_or_model).__name__}")
 
 
@@ -66,7 +67,7 @@ def gyro_nonlinear(design_or_model: Design | ModalModel,
     """
     model = modal_model(design_or_model)
     A0, B = model.state_matrices()
-    Minv = np.linalg.inv(model.mass_matrix())
+    Minv = np.linalg.inv(model.mass_matrix)
 
     def updfcn(t, x, u, params):
         x = np.asarray(x, dtype=float)

@@ -1,12 +1,12 @@
 """Digital drive and sense electronics of the gyroscope, sampled at the communication step.
 
-Pure numpy/scipy (no project import, no pythonfmu): this module is vendored into
+Pure numpy/scipy (and the signal declarations; no pythonfmu): this module is vendored into
 ``DriveElectronics.fmu`` and ``SenseElectronics.fmu`` and also runs directly in the pure-Python
 closed loop. Each class keeps its whole internal state in one flat float array ``state`` and its
 outputs in ``outputs`` (so an FMU can expose and save them), and advances with
 ``step(h, *inputs)`` over one communication step of length ``h`` [s].
 
-Phase convention (as :mod:`reduced_order.baseband`): the NCO phase is ``phi``; the drive is
+Phase convention (as :mod:`reduced_order.models.baseband`): the NCO phase is ``phi``; the drive is
 locked when ``theta_1 = a sin(phi)``, so the drive velocity ``a w cos(phi)`` is in phase with the
 *in-phase* reference ``ref_cos = cos(phi)``; ``ref_sin = sin(phi)`` is the quadrature reference.
 Synchronous demodulation of a signal ``y`` gives ``y_I = LPF[2 y cos(phi)]`` and
@@ -23,14 +23,18 @@ cached per step size) and updates its loop filters; the outputs it returns are t
 torque is compensated: its phase is advanced by ``w h / 2`` and its amplitude divided by
 ``sinc(w h / 2)``, so the fundamental of the staircase is exactly the intended
 ``u cos(phi(t))``. What remains is an envelope delay of about one step, included in the loop
-designs of :mod:`reduced_order.loops`.
+designs of :mod:`reduced_order.analysis.loops`.
 """
 
 from __future__ import annotations
 
 import math
+
 import numpy as np
 from scipy.linalg import expm
+
+from ..signals import (DRIVE_ELECTRONICS_OUTPUTS, DRIVE_ELECTRONICS_PARAMETERS,
+                       SENSE_ELECTRONICS_OUTPUTS, SENSE_ELECTRONICS_PARAMETERS, names)
 
 __all__ = [
     "butterworth_ss", "ZohFilter", "DriveElectronics", "SenseElectronics",
@@ -136,8 +140,7 @@ def _sinc_half(wh: float) -> float:
 
 
 # --------------------------------------------------------------------------- drive
-DRIVE_OUTPUTS = ("torque_1", "ref_cos", "ref_sin", "f_est", "amplitude_est", "phase_error",
-                 "torque_amplitude")
+DRIVE_OUTPUTS = names(DRIVE_ELECTRONICS_OUTPUTS)
 
 
 class _Parametrised:
@@ -202,8 +205,7 @@ class DriveElectronics(_Parametrised):
         Values of :data:`DRIVE_OUTPUTS` at the current time.
     """
 
-    PARAMETERS = ("f_center", "amplitude_setpoint", "pll_kp", "pll_ki", "pll_range", "agc_kp",
-                  "agc_ki", "torque_limit", "lpf_cutoff", "lpf_order")
+    PARAMETERS = names(DRIVE_ELECTRONICS_PARAMETERS)
 
     def __init__(self, f_center: float, amplitude_setpoint: float, pll_kp: float, pll_ki: float,
                  agc_kp: float, agc_ki: float, torque_limit: float, lpf_cutoff: float,
@@ -316,8 +318,7 @@ class DriveElectronics(_Parametrised):
 
 
 # --------------------------------------------------------------------------- sense
-SENSE_OUTPUTS = ("rate_2_est", "rate_3_est", "quadrature_2_est", "quadrature_3_est",
-                 "torque_2", "torque_3", "theta_2_I", "theta_2_Q", "theta_3_I", "theta_3_Q")
+SENSE_OUTPUTS = names(SENSE_ELECTRONICS_OUTPUTS)
 
 
 class SenseElectronics(_Parametrised):
@@ -366,8 +367,7 @@ class SenseElectronics(_Parametrised):
         Values of :data:`SENSE_OUTPUTS` at the current time.
     """
 
-    PARAMETERS = ("scale_factor", "rebalance_scale_factor", "force_rebalance", "fr_kp", "fr_ki",
-                  "torque_limit", "lpf_cutoff", "lpf_order")
+    PARAMETERS = names(SENSE_ELECTRONICS_PARAMETERS)
 
     def __init__(self, scale_factor: float, rebalance_scale_factor: float, lpf_cutoff: float,
                  lpf_order: int = 4, force_rebalance: int = 0, fr_kp: float = 0.0,

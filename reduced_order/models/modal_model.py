@@ -13,92 +13,93 @@ with ``C = omega M / Q``. The centrifugal terms (order ``W^2 J``) are omitted: r
 modal stiffness they are ``(W / omega)^2``, below 1e-6 for rates up to 90 rad/s (5000 deg/s).
 
 State vector ``x = (q, q')``; inputs ``u = (torque_1, torque_2, torque_3, force_1, accel_1)``.
-numpy only: vendored into the MemsGyro FMU.
+The model is built by the reductors of :mod:`reduced_order.models.reductors` (symmetric and
+imperfect device); it knows nothing of the design it came from (pyMOR's split of models and
+reductors). numpy and scipy only: vendored into the MemsGyro FMU.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
+from scipy.linalg import eigh
 
-from .coupling import gyroscopic_coefficients
-from .design import Design
-from .modes import ModalAnalysis, modal_analysis
+from ..signals import COORDINATES, MECHANICAL_INPUTS, RATES, STATES, names
 
-__all__ = ["STATE_NAMES", "STATE_UNITS", "INPUT_NAMES", "INPUT_UNITS", "RATE_NAMES", "ModalModel"]
+__all__ = ["COORDINATE_NAMES", "STATE_NAMES", "STATE_UNITS", "INPUT_NAMES", "INPUT_UNITS",
+           "RATE_NAMES", "ModalModel"]
 
-COORDINATES = ("theta_1", "theta_2", "theta_3", "x_1")
-STATE_NAMES = COORDINATES + tuple(f"{c}_dot" for c in COORDINATES)
-STATE_UNITS = ("rad", "rad", "rad", "m", "rad/s", "rad/s", "rad/s", "m/s")
-INPUT_NAMES = ("torque_1", "torque_2", "torque_3", "force_1", "accel_1")
-INPUT_UNITS = ("N.m", "N.m", "N.m", "N", "m/s2")
-RATE_NAMES = ("rate_1", "rate_2", "rate_3")
+COORDINATE_NAMES = names(COORDINATES)
+STATE_NAMES = names(STATES)
+STATE_UNITS = tuple(s.unit for s in STATES)
+INPUT_NAMES = names(MECHANICAL_INPUTS)
+INPUT_UNITS = tuple(s.unit for s in MECHANICAL_INPUTS)
+RATE_NAMES = names(RATES)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ModalModel:
-    """Modal masses, stiffnesses, damping and couplings of the four operating modes (SI).
+    """Second-order modal equations of the four operating modes with Coriolis coupling (SI).
+
+    ``M q'' + (C + G(Omega)) q' + K q = B u`` with ``q = COORDINATE_NAMES`` and
+    ``u = INPUT_NAMES``; units of the rows and columns: kg m^2 (rotations) and kg (bounce) for
+    ``M``, N m s/rad and N s/m for ``C``, N m/rad and N/m for ``K``.
 
     Attributes
     ----------
-    mass : ndarray, shape (4,)
-        Modal masses ``(M_D, M_T, M_T, M_B)`` [kg m^2, kg m^2, kg m^2, kg].
-    stiffness : ndarray, shape (4,)
-        Modal stiffnesses ``omega^2 M`` [N m/rad, ..., N/m].
-    damping : ndarray, shape (4,)
-        ``omega M / Q`` [N m s/rad, ..., N s/m].
+    mass_matrix : ndarray, shape (4, 4)
+        Symmetric positive-definite mass matrix ``M``; diagonal ``(M_D, M_T, M_T, M_B)`` for the
+        symmetric device, with inertial coupling for an imperfect one.
+    damping_matrix : ndarray, shape (4, 4)
+        Symmetric damping matrix ``C`` (``diag(omega M / Q)`` for modal damping).
+    stiffness_matrix : ndarray, shape (4, 4)
+        Symmetric stiffness matrix ``K``; its off-diagonal (elastic coupling of an imperfect
+        device) gives quadrature and cross-axis sensitivity.
     g, g23 : float
         Gyroscopic couplings drive-tilt and tilt-tilt, from the modal fields [kg m^2].
     g_rigid : float
         Rigid-rotor value ``J1 + J2 - J3`` [kg m^2].
     bounce_participation : float
         ``m_B*``, the bounce mode's participation mass for a die acceleration along E1 [kg].
-    mass_coupling, stiffness_coupling : ndarray, shape (4, 4), optional
-        Off-diagonal (symmetric) inertial and elastic coupling between the coordinates of an
-        imperfect device (:mod:`reduced_order.imperfect`); zero for the symmetric device.
     """
 
-    mass: np.ndarray
-    stiffness: np.ndarray
-    damping: np.ndarray
+    mass_matrix: np.ndarray
+    damping_matrix: np.ndarray
+    stiffness_matrix: np.ndarray
     g: float
     g23: float
     g_rigid: float
     bounce_participation: float
-    mass_coupling: np.ndarray | None = None
-    stiffness_coupling: np.ndarray | None = None
 
-    def mass_matrix(self) -> np.ndarray:
-        """Full 4 x 4 mass matrix [kg m^2 / kg]."""
-        M = np.diag(self.mass)
-        return M if self.mass_coupling is None else M + np.asarray(self.mass_coupling)
+    def __post_init__(self) -> None:
+        for f in ("mass_matrix", "damping_matrix", "stiffness_matrix"):
+            a = np.array(getattr(self, f), dtype=float)
+            if a.shape != (4, 4) or not np.all(np.isfinite(a)):
+                raise ValueError(f"{f} must be a finite 4 x 4 matrix, got shape {a.shape}")
+            a.setflags(write=False)
+            object.__setattr__(self, f, a)
 
-    def stiffness_matrix(self) -> np.ndarray:
-        """Full 4 x 4 stiffness matrix [N m/rad / N/m]."""
-        K = np.diag(self.stiffness)
-        return K if self.stiffness_coupling is None else K + np.asarray(self.stiffness_coupling)
+    @property
+    def mass(self) -> np.ndarray:
+        """Diagonal of the mass matrix ``(M_D, M_T, M_T, M_B)`` [kg m^2, ..., kg]."""
+        return np.diag(self.mass_matrix).copy()
 
-    @classmethod
-    def from_analysis(cls, analysis: ModalAnalysis) -> "ModalModel":
-        """Build the model from an exact modal analysis of a design."""
-        d = analysis.design
-        modes = [analysis.first(n) for n in ("drive", "tilt", "tilt", "bounce")]
-        M = np.array([m.modal_mass for m in modes])
-        w = np.array([m.omega for m in modes])
-        Q = np.array([d.Q_drive, d.Q_tilt, d.Q_tilt, d.Q_bounce])
-        c = gyroscopic_coefficients(analysis)
-        bounce = analysis.first("bounce")
-        lam = d.density * d.thickness * d.tether_width
-        m_star = d.rotor_mass_properties.mass + 4.0 * lam * bounce._integrate(lambda s: s["U"])
-        return cls(mass=M, stiffness=w**2 * M, damping=w * M / Q, g=float(c["g"]),
-                   g23=float(c["g23"]), g_rigid=float(c["g_rigid"]),
-                   bounce_participation=float(m_star))
+    @property
+    def damping(self) -> np.ndarray:
+        """Diagonal of the damping matrix [N m s/rad, ..., N s/m]."""
+        return np.diag(self.damping_matrix).copy()
 
-    @classmethod
-    def from_design(cls, design: Design) -> "ModalModel":
-        """Modal analysis (first modes only) followed by :meth:`from_analysis`."""
-        return cls.from_analysis(modal_analysis(design, n_modes=1))
+    @property
+    def stiffness(self) -> np.ndarray:
+        """Diagonal of the stiffness matrix ``omega^2 M`` [N m/rad, ..., N/m]."""
+        return np.diag(self.stiffness_matrix).copy()
+
+    @property
+    def is_coupled(self) -> bool:
+        """True when M or K has off-diagonal entries (an imperfect device)."""
+        off = ~np.eye(4, dtype=bool)
+        return bool(np.any(self.mass_matrix[off]) or np.any(self.stiffness_matrix[off]))
 
     @property
     def natural_frequencies_hz(self) -> np.ndarray:
@@ -110,9 +111,7 @@ class ModalModel:
         eigenmode is assigned to the coordinate that dominates its kinetic energy (drive, the
         lower and upper tilt mode, bounce); equals :attr:`natural_frequencies_hz` without
         coupling."""
-        from scipy.linalg import eigh
-
-        M, K = self.mass_matrix(), self.stiffness_matrix()
+        M, K = self.mass_matrix, self.stiffness_matrix
         w2, V = eigh(K, M)
         share = V * (M @ V)  # kinetic-energy share of each coordinate in each mode
         out = np.empty(4)
@@ -158,16 +157,16 @@ class ModalModel:
         A : ndarray, shape (8, 8)
         B : ndarray, shape (8, 5)
         """
-        Minv = np.linalg.inv(self.mass_matrix())
+        Minv = np.linalg.inv(self.mass_matrix)
         A = np.zeros((8, 8))
         A[:4, 4:] = np.eye(4)
-        A[4:, :4] = -Minv @ self.stiffness_matrix()
-        A[4:, 4:] = -Minv @ (np.diag(self.damping) + self.gyroscopic(rates))
+        A[4:, :4] = -Minv @ self.stiffness_matrix
+        A[4:, 4:] = -Minv @ (self.damping_matrix + self.gyroscopic(rates))
         B = np.zeros((8, 5))
         B[4:, :] = Minv @ self.input_matrix()
         return A, B
 
     def to_dict(self) -> dict:
         """JSON-ready dictionary (lists of floats)."""
-        return {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v)
-                for k, v in asdict(self).items()}
+        return {f.name: (v.tolist() if isinstance(v, np.ndarray) else v)
+                for f in fields(self) for v in (getattr(self, f.name),)}

@@ -19,7 +19,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from .rom import ModalModel
+from .modal_model import ModalModel
 from .statespace import gyro_lti
 
 __all__ = ["baseband_model", "sense_baseband", "coriolis_response", "drive_baseband"]

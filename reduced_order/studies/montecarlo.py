@@ -39,9 +39,11 @@ from typing import TextIO
 
 import numpy as np
 
-from .design import Design
-from .imperfect import (DEVIATION_FIELDS, ImperfectDevice, _TetherArrays, _condense, _damping,
-                        analyse, deviations_from_arrays, nominal_coupling, sense_metrics)
+from ..physics.design import Design
+from ..physics.imperfect_tethers import DEVIATION_FIELDS, TetherArrays, deviations_from_arrays
+from ..physics.imperfect_device import ImperfectDevice, condense_in_plane
+from ..models.reductors import modal_damping_matrix, nominal_coupling
+from ..analysis.coupled import analyse, sense_metrics
 
 __all__ = ["Tolerances", "sample_deviations", "MonteCarloResult", "run_monte_carlo",
            "plot_histograms", "main"]
@@ -105,7 +107,7 @@ class _Batch:
 
     def __init__(self, design: Design, dev: dict[str, np.ndarray]) -> None:
         self.design = design
-        self.arrays = _TetherArrays(design, dev)
+        self.arrays = TetherArrays(design, dev)
         r = design.rotor_mass_properties
         self.mass = np.array([r.mass, r.mass, r.mass, r.J1, r.J2, r.J3])
         self.scale = 1.0 / np.sqrt(self.mass)
@@ -319,8 +321,8 @@ def _solve_batch(design: Design, dev: dict[str, np.ndarray], guess: np.ndarray) 
     split = (safe[:, 2] - safe[:, 1]) / (2 * np.pi)
     axis = np.where(split > 1e-9 * safe[:, 1] / (2 * np.pi), axis, np.nan)
     wD = safe[:, 0]
-    Dc = _condense(b.dynamic(wD))
-    Z = Dc + 1j * wD[:, None, None] * _damping(design)
+    Dc = condense_in_plane(b.dynamic(wD))
+    Z = Dc + 1j * wD[:, None, None] * modal_damping_matrix(design)
     sm = sense_metrics(Z, nominal_coupling(design)["g"], wD)
     return {"f": safe / (2 * np.pi), "split": split, "axis": axis,
             "k": np.stack([Dc[:, 0, 1], Dc[:, 0, 2]], axis=1), "quad": sm["quadrature_rate"],
@@ -444,7 +446,7 @@ def plot_histograms(result: MonteCarloResult, out_dir: str | Path, bins: int = 4
 
 def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the Monte Carlo options (tolerances, samples, output) to ``p``."""
-    from .presets import PRESETS
+    from ..physics.presets import PRESETS
 
     p.add_argument("--preset", default="paper", choices=PRESETS, help="named design")
     p.add_argument("--samples", type=int, default=1000, help="number of devices (default 1000)")
@@ -464,7 +466,7 @@ def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentPar
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """Run a study from parsed arguments: print the table (or JSON), write histograms."""
-    from .presets import preset
+    from ..physics.presets import preset
 
     if args.samples < 1:
         raise ValueError(f"--samples must be at least 1, got {args.samples}")

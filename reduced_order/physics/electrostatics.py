@@ -38,12 +38,12 @@ from typing import Sequence
 
 import numpy as np
 
+from ..constants import ELECTRODE_GAP, EPSILON_0
 from .design import Design
 
 __all__ = ["EPSILON_0", "Electrodes", "electrostatic_stiffness", "sector_moments"]
 
 #: vacuum permittivity [F/m]
-EPSILON_0 = 8.8541878128e-12
 _QUADRANTS = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)
 
 
@@ -71,7 +71,7 @@ class Electrodes:
         Permittivity of the gap [F/m] (vacuum package: EPSILON_0).
     """
 
-    gap: float = 2.0e-6
+    gap: float = ELECTRODE_GAP
     bias: float | tuple[float, ...] = 0.0
     inner_radius: float | None = None
     outer_radius: float | None = None

@@ -70,10 +70,10 @@ import numpy as np
 import scipy.optimize
 import scipy.signal
 
-from .baseband import coriolis_response, sense_baseband
-from .design import Design
-from .rom import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
-from .statespace import gyro_lti, gyro_nonlinear, modal_model
+from ..models.baseband import coriolis_response, sense_baseband
+from ..physics.design import Design
+from ..models.modal_model import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
+from ..models.statespace import gyro_lti, gyro_nonlinear, modal_model
 
 __all__ = [
     "DEFAULT_DRIVE_AMPLITUDE", "ScaleFactor",
@@ -855,7 +855,7 @@ def imperfect_sense_prediction(model: Model, drive_amplitude: float = DEFAULT_DR
            "channels_zero_rate": dict(s0["channels"]), "axes": axes, "small_signal": small,
            "states": {"zero": s0["outputs"], "rate_2": s2["outputs"], "rate_2_3": s23["outputs"]}}
     if device is not None:
-        from .imperfect import analyse as imperfect_analyse
+        from .coupled import analyse as imperfect_analyse
 
         an = imperfect_analyse(device)
         q2ch, q3ch = an.quadrature_rate  # theta_2 channel (rate_3), theta_3 channel (rate_2)

@@ -23,8 +23,8 @@ import math
 import re
 from typing import Sequence
 
-from .design import Design
-from .imperfect import DEVIATION_FIELDS, TetherDeviation
+from reduced_order.physics.design import Design
+from reduced_order.physics.imperfect_tethers import DEVIATION_FIELDS, TetherDeviation
 
 __all__ = ["parse_perturbation", "parse_perturbations", "add_coupled_arguments", "cmd_coupled",
            "format_coupled_table"]
@@ -109,7 +109,7 @@ def parse_perturbations(specs: Sequence[str] | None, design: Design
 
 def add_coupled_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the ``coupled`` options to ``parser`` (its ``--preset`` choices are the presets)."""
-    from .presets import PRESETS
+    from reduced_order.physics.presets import PRESETS
 
     parser.add_argument("--preset", default="paper", choices=PRESETS,
                         help="named design (default: paper)")
@@ -170,9 +170,11 @@ def cmd_coupled(args: argparse.Namespace) -> int:
     ValueError
         Bad preset, SPEC or electrode values (one-line message).
     """
-    from .electrostatics import Electrodes, electrostatic_stiffness
-    from .imperfect import ImperfectDevice, analyse, reduced_matrices
-    from .presets import PRESETS, preset
+    from reduced_order.physics.electrostatics import Electrodes, electrostatic_stiffness
+    from reduced_order.physics.imperfect_device import ImperfectDevice
+    from reduced_order.analysis.coupled import analyse
+    from reduced_order.models.reductors import reduced_matrices
+    from reduced_order.physics.presets import PRESETS, preset
 
     name = getattr(args, "preset", None) or "paper"
     if name not in PRESETS:

@@ -42,7 +42,7 @@ def preset(name: str = "paper") -> Design:
     Design
         Table 1 tethers and the fitted annular rotor, Q factors 1000.
     """
-    table1 = Design(rotor_outer_radius=1.0)  # placeholder rotor: the tether families only
+    table1 = Design(rotor_outer_radius=1e-3)  # placeholder rotor: the tether families only
     R, h, rho = table1.attach_radius, table1.thickness, table1.density
     J1 = family(table1, "drive").inertia_for_frequency(PAPER_TARGETS_HZ["drive"])
     if name == "paper":

@@ -11,8 +11,8 @@ import json
 import sys
 from typing import Sequence
 
-from .design import Design
-from .presets import PRESETS, preset
+from reduced_order.physics.design import Design
+from reduced_order.physics.presets import PRESETS, preset
 
 __all__ = ["main", "design_from_args"]
 
@@ -49,8 +49,8 @@ def design_from_args(args: argparse.Namespace) -> Design:
 
 
 def _cmd_modes(args: argparse.Namespace) -> int:
-    from .coupling import gyroscopic_coefficients
-    from .modes import modal_analysis
+    from reduced_order.physics.coupling import gyroscopic_coefficients
+    from reduced_order.physics.modes import modal_analysis
 
     design = design_from_args(args)
     analysis = modal_analysis(design)
@@ -73,7 +73,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         print(f"coupling g = {c['g']:.6g} kg m^2 (rigid rotor J1+J2-J3 = {c['g_rigid']:.6g}, "
               f"ratio {c['g_ratio']:.5f}); angular gain g/M_T = {angular_gain:.5f}")
     if args.plot:
-        from .plots import plot_mode_shapes
+        from reduced_order.analysis.plots import plot_mode_shapes
 
         for path in plot_mode_shapes(analysis, args.plot):
             print(f"wrote {path}", file=sys.stderr)
@@ -81,25 +81,25 @@ def _cmd_modes(args: argparse.Namespace) -> int:
 
 
 def _cmd_rom(args: argparse.Namespace) -> int:
-    from .cli_rom import cmd_rom
+    from system_examples.cli.rom_commands import cmd_rom
 
     return cmd_rom(args)
 
 
 def _cmd_bode(args: argparse.Namespace) -> int:
-    from .cli_rom import cmd_bode
+    from system_examples.cli.rom_commands import cmd_bode
 
     return cmd_bode(args)
 
 
 def _cmd_coupled(args: argparse.Namespace) -> int:
-    from .cli_coupled import cmd_coupled
+    from system_examples.cli.coupled_commands import cmd_coupled
 
     return cmd_coupled(args)
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from .montecarlo import cmd_montecarlo
+    from reduced_order.studies.montecarlo import cmd_montecarlo
 
     return cmd_montecarlo(args)
 
@@ -144,7 +144,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="out/bode", metavar="DIR", help="output folder")
     b.set_defaults(func=_cmd_bode)
 
-    from .cli_coupled import add_coupled_arguments
+    from system_examples.cli.coupled_commands import add_coupled_arguments
 
     c = sub.add_parser("coupled", help="coupled modes of an imperfect device",
                        description="First coupled modes of a device with tether deviations: "
@@ -152,7 +152,7 @@ def _parser() -> argparse.ArgumentParser:
     add_coupled_arguments(c)
     c.set_defaults(func=_cmd_coupled)
 
-    from .montecarlo import add_montecarlo_arguments
+    from reduced_order.studies.montecarlo import add_montecarlo_arguments
 
     mc = sub.add_parser("montecarlo", help="Monte Carlo over fabrication tolerances",
                         description="Distributions of tilt split, quadrature and cross-axis "

@@ -41,13 +41,13 @@ def parse_rates(text: str | None) -> tuple[float, float, float]:
 
 def _design(args: argparse.Namespace):
     """The preset (and the front end's ``--set`` overrides, field ``overrides``, if present)."""
-    from .presets import PRESETS, preset
+    from reduced_order.physics.presets import PRESETS, preset
 
     name = getattr(args, "preset", None) or "paper"
     if name not in PRESETS:
         raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {name!r}")
     if getattr(args, "overrides", None):
-        from .cli import design_from_args
+        from system_examples.cli import design_from_args
 
         return name, design_from_args(args)
     return name, preset(name)
@@ -97,7 +97,7 @@ def cmd_rom(args: argparse.Namespace) -> int:
     """
     rates = parse_rates(getattr(args, "rate", None))
     name, design = _design(args)
-    from .analysis import rom_summary
+    from reduced_order.analysis.responses import rom_summary
 
     summary = {"preset": name, **rom_summary(design, rates)}
     if getattr(args, "overrides", None):
@@ -122,7 +122,7 @@ def cmd_bode(args: argparse.Namespace) -> int:
     if not out:
         raise ValueError("--out DIR is required for the Bode plots")
     name, design = _design(args)
-    from .analysis import bode_plots
+    from reduced_order.analysis.responses import bode_plots
 
     for path in bode_plots(design, out, rates=rates):
         print(path)

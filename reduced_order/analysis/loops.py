@@ -46,8 +46,8 @@ import control
 import numpy as np
 import scipy.signal
 
-from .baseband import coriolis_response, drive_baseband, sense_baseband
-from .rom import ModalModel
+from ..models.baseband import coriolis_response, drive_baseband, sense_baseband
+from ..models.modal_model import ModalModel
 
 __all__ = [
     "DEFAULT_AMPLITUDE", "DEFAULT_STEPS_PER_PERIOD",

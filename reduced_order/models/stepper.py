@@ -33,14 +33,14 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
-from .rom import ModalModel
+from ..signals import MECHANICAL_INPUTS, MEMS_GYRO_OUTPUTS, RATES, names
+from .modal_model import ModalModel
 
 __all__ = ["BUFFER", "REMAINDER_TOLERANCE", "ExactStepper"]
 
-#: layout of the stepper buffer: the 8 states, the 5 held inputs, the 3 rates
-BUFFER = ("theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta_3_dot",
-          "x_1", "x_1_dot", "torque_1", "torque_2", "torque_3", "force_1", "accel_1",
-          "rate_1", "rate_2", "rate_3")
+#: layout of the stepper buffer: the 8 states (in the FMU's output order), the 5 held inputs,
+#: the 3 rates
+BUFFER = names(MEMS_GYRO_OUTPUTS + MECHANICAL_INPUTS + RATES)
 _DT_Z = [0, 1, 2, 3, 4, 5, 8, 9, 10]  # drive-tilt states and inputs in the buffer
 _BO_Z = [6, 7, 11, 12]  # bounce state and inputs in the buffer
 #: relative size of the neglected third-order Dyson term, ``(h a |d|_1)^3 / 6``

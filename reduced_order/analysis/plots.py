@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .modes import ModalAnalysis
+from ..physics.modes import ModalAnalysis
 
 __all__ = ["plot_mode_shapes"]
 

@@ -46,10 +46,12 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from .design import Design
-from .electrostatics import Electrodes, electrostatic_stiffness
-from .imperfect import ImperfectDevice, TetherDeviation, analyse_frequencies
-from .presets import MEASURED_HZ, preset
+from ..constants import ELECTRODE_GAP
+from ..physics.design import Design
+from ..physics.electrostatics import Electrodes, electrostatic_stiffness
+from ..physics.imperfect_device import ImperfectDevice, analyse_frequencies
+from ..physics.imperfect_tethers import TetherDeviation
+from ..physics.presets import MEASURED_HZ, preset
 
 __all__ = ["CALIBRATION_PARAMETERS", "CalibrationResult", "calibrated_device",
            "model_frequencies_hz", "calibrate"]
@@ -59,7 +61,7 @@ CALIBRATION_PARAMETERS: dict[str, tuple[str, float, float, tuple[float, float]]]
     "width": ("m", 1e-7, 0.0, (-0.8e-6, 0.8e-6)),
     "thickness": ("m", 1e-7, 0.0, (-0.8e-6, 0.8e-6)),
     "bias": ("V", 1.0, 3.0, (0.0, 100.0)),
-    "gap": ("m", 1e-7, 2.0e-6, (0.3e-6, 10e-6)),
+    "gap": ("m", 1e-7, ELECTRODE_GAP, (0.3e-6, 10e-6)),
 }
 _FAMILIES = ("drive", "tilt", "bounce")
 

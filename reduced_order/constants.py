@@ -1,0 +1,30 @@
+"""Physical and numerical constants and limits, declared once (SI units).
+
+Standard library only: vendored into the FMUs.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = [
+    "CLAMPED_CLAMPED_ROOT", "EPSILON_0", "ELECTRODE_GAP", "MAX_SKEW_RAD",
+    "DRIVE_AMPLITUDE", "STEPS_PER_DRIVE_PERIOD", "MIN_STEPS_PER_DRIVE_PERIOD",
+]
+
+#: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
+#: Euler-Bernoulli beam, ``omega_1 = (beta L)^2 / L^2 sqrt(EI / lambda)`` [1]
+CLAMPED_CLAMPED_ROOT = 4.730040745
+#: vacuum permittivity [F/m] (CODATA 2018)
+EPSILON_0 = 8.8541878128e-12
+#: operating gap between the rotor's underside and the substrate electrodes [m]
+ELECTRODE_GAP = 2.0e-6
+#: largest sidewall skew of a tether section: the skewed-section model needs ``|s| < 45 deg``
+#: (the section degenerates at 45 deg) [rad]
+MAX_SKEW_RAD = 0.25 * math.pi
+#: drive amplitude: the AGC setpoint and the default of every analysis [rad]
+DRIVE_AMPLITUDE = 0.01
+#: communication steps per drive period of the carrier-level co-simulation [1]
+STEPS_PER_DRIVE_PERIOD = 32
+#: fewest steps per drive period the electronics' demodulation tolerates [1]
+MIN_STEPS_PER_DRIVE_PERIOD = 8

@@ -1,0 +1,179 @@
+"""Reductors: from the full-order device physics to the one reduced-order
+:class:`~reduced_order.models.modal_model.ModalModel` (pyMOR's split of models and reductors).
+
+* :func:`symmetric_modal_model` — the symmetric device: exact modal analysis, first modes
+  normalised to unit rotor motion, g from the modal fields;
+* :func:`imperfect_modal_model` — an imperfect device: the exact six-dof dynamic matrix condensed
+  onto the ROM coordinates at the operating frequency (:func:`reduced_matrices`).
+
+numpy and scipy only (vendored into MemsGyro.fmu).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from ..physics.coupling import gyroscopic_coefficients
+from ..physics.design import Design
+from ..physics.imperfect_device import ImperfectDevice, analyse_frequencies
+from ..physics.imperfect_tethers import ROM_COORDINATES
+from ..physics.modes import ModalAnalysis, modal_analysis
+from .modal_model import ModalModel
+
+__all__ = ["symmetric_modal_model", "modal_model_from_analysis", "nominal_coupling",
+           "modal_damping_matrix", "reduced_matrices", "imperfect_modal_model"]
+
+
+def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
+    """Reduce an exact modal analysis of the symmetric device to its :class:`ModalModel`.
+
+    The first drive, tilt (twice) and bounce modes at unit rotor motion; damping
+    ``C = diag(omega M / Q)`` from the design's quality factors; g and g23 from the modal fields
+    (:func:`~reduced_order.physics.coupling.gyroscopic_coefficients`); ``m_B*`` is the rotor mass
+    plus the tethers' ``int lambda U`` of the bounce shape.
+
+    Parameters
+    ----------
+    analysis : ModalAnalysis
+        Exact modal analysis of a design (:func:`~reduced_order.physics.modes.modal_analysis`).
+
+    Returns
+    -------
+    ModalModel
+    """
+    d = analysis.design
+    modes = [analysis.first(n) for n in ("drive", "tilt", "tilt", "bounce")]
+    M = np.array([m.modal_mass for m in modes])
+    w = np.array([m.omega for m in modes])
+    Q = np.array([d.Q_drive, d.Q_tilt, d.Q_tilt, d.Q_bounce])
+    c = gyroscopic_coefficients(analysis)
+    lam = d.density * d.thickness * d.tether_width
+    m_star = d.rotor_mass_properties.mass + 4.0 * lam * analysis.first("bounce").integrate(
+        lambda s: s["U"])
+    return ModalModel(mass_matrix=np.diag(M), damping_matrix=np.diag(w * M / Q),
+                      stiffness_matrix=np.diag(w**2 * M), g=float(c["g"]), g23=float(c["g23"]),
+                      g_rigid=float(c["g_rigid"]), bounce_participation=float(m_star))
+
+
+def symmetric_modal_model(design: Design) -> ModalModel:
+    """The :class:`ModalModel` of the symmetric device: modal analysis (first modes only) and
+    :func:`modal_model_from_analysis`.
+
+    >>> from reduced_order import preset
+    >>> round(symmetric_modal_model(preset("paper")).angular_gain, 3)
+    2.0
+    """
+    return modal_model_from_analysis(modal_analysis(design, n_modes=1))
+
+
+@lru_cache(maxsize=32)
+def nominal_coupling(design: Design) -> dict[str, float]:
+    """Gyroscopic coupling and modal data of the symmetric design (cached).
+
+    Returns
+    -------
+    dict
+        ``g`` [kg m^2] (from the modal fields, :mod:`reduced_order.coupling`), the nominal modal
+        masses ``M`` (4,) and frequencies ``omega`` (4,) of (drive, tilt, tilt, bounce), and ``Q``
+        (4,). Imperfections change ``g`` only at first order in the deviations (relative 1e-3 for
+        a 1 % deviation); it is taken from the symmetric design.
+    """
+
+    mm = symmetric_modal_model(design)
+    return {"g": float(mm.g), "g23": float(mm.g23), "M": tuple(map(float, mm.mass)),
+            "omega": tuple(map(float, 2 * np.pi * mm.natural_frequencies_hz)),
+            "Q": (design.Q_drive, design.Q_tilt, design.Q_tilt, design.Q_bounce)}
+
+
+def modal_damping_matrix(design: Design) -> np.ndarray:
+    """Modal damping ``diag(omega_i M_i / Q_i)`` of the nominal modes, ROM order (4, 4)."""
+    nc = nominal_coupling(design)
+    return np.diag(np.array(nc["omega"]) * np.array(nc["M"]) / np.array(nc["Q"]))
+
+
+def reduced_matrices(device: ImperfectDevice, omega_ref: float | None = None,
+                     rel_step: float = 2e-3) -> dict:
+    """Mass and stiffness matrices of the reduced-order model of an imperfect device.
+
+    The exact dynamic matrix is condensed onto the ROM coordinates ``(theta_1, theta_2, theta_3,
+    x_1)`` (unit rotor motion, as :class:`reduced_order.rom.ModalModel`) at the reference frequency
+    (the in-plane translations are eliminated exactly), then linearised in ``omega^2``:
+
+        M = -d D_red / d omega^2 (omega_ref),   K = D_red(omega_ref) + omega_ref^2 M,
+
+    so that ``K - omega^2 M`` equals the exact condensed dynamic matrix at ``omega_ref`` and agrees
+    with it to first order around it. ``M`` is the rotor's inertia plus the tethers' kinetic
+    energy of their exact shapes at ``omega_ref`` (for a symmetric device, the modal mass of
+    :mod:`reduced_order.modes` when ``omega_ref`` is the mode's frequency).
+
+    Accuracy: the error of ``K - omega^2 M`` is second order in ``omega^2 - omega_ref^2``; with
+    tethers much lighter than the rotor and all operating modes far below the first tether pole
+    (~1.2 MHz) it is ~1e-6 relative on the bounce entries at 25 kHz for ``omega_ref`` at the drive
+    frequency (``tests/test_imperfect.py`` measures the diagonal against ``ModalModel`` and the
+    reduced model's frequencies against the exact coupled ones).
+
+    Parameters
+    ----------
+    device : ImperfectDevice
+        The device.
+    omega_ref : float, optional
+        Reference circular frequency [rad/s]; default: the device's drive frequency (the
+        operating frequency, where quadrature and Coriolis forces act).
+    rel_step : float
+        Relative step in ``omega^2`` of the fourth-order central difference for ``M``.
+
+    Returns
+    -------
+    dict
+        ``coordinates``; ``omega_ref`` [rad/s]; ``M``, ``K`` (4, 4)
+        [kg m^2 ... kg, N m/rad ... N/m];
+        ``C`` (4, 4): modal damping ``omega_i M_i / Q_i`` of the nominal modes (diagonal);
+        ``D_ref``: the exact condensed dynamic matrix at ``omega_ref``; ``g``: the nominal
+        gyroscopic coupling [kg m^2].
+    """
+    if omega_ref is None:
+        omega_ref = analyse_frequencies(device)["drive"]
+    w2 = float(omega_ref) ** 2
+    if not math.isfinite(w2) or w2 <= 0.0:
+        raise ValueError(f"omega_ref must be a positive frequency, got {omega_ref!r}")
+    h = rel_step * w2
+    Ds = {k: device.condensed_dynamic_matrix(math.sqrt(w2 + k * h)) for k in (-2, -1, 0, 1, 2)}
+    dD = (Ds[-2] - 8.0 * Ds[-1] + 8.0 * Ds[1] - Ds[2]) / (12.0 * h)
+    M = -0.5 * (dD + dD.T)
+    K = Ds[0] + w2 * M
+    K = 0.5 * (K + K.T)
+    return {"coordinates": ROM_COORDINATES, "omega_ref": float(omega_ref), "M": M, "K": K,
+            "C": modal_damping_matrix(device.design), "D_ref": Ds[0],
+            "g": nominal_coupling(device.design)["g"]}
+
+
+def imperfect_modal_model(device: ImperfectDevice, omega_ref: float | None = None) -> ModalModel:
+    """The reduced-order :class:`~reduced_order.rom.ModalModel` of an imperfect device.
+
+    The symmetric device gives :func:`symmetric_modal_model` unchanged (bit-exact). Otherwise
+    the mass and stiffness are the full matrices of :func:`reduced_matrices` (their
+    off-diagonal parts become ``mass_coupling`` / ``stiffness_coupling``: elastic drive-tilt
+    coupling gives quadrature, tilt-tilt coupling turns the sense axes); damping, the gyroscopic
+    couplings g, g23 and the bounce participation mass are those of the nominal design.
+
+    Parameters
+    ----------
+    device : ImperfectDevice
+        The device.
+    omega_ref : float, optional
+        Condensation frequency [rad/s]; default the device's drive frequency.
+
+    Returns
+    -------
+    ModalModel
+    """
+
+    nominal = symmetric_modal_model(device.design)
+    if all(d.is_zero() for d in device.deviations) and not np.any(device.extra_stiffness):
+        return nominal
+    red = reduced_matrices(device, omega_ref)
+    return dataclasses.replace(nominal, mass_matrix=red["M"], stiffness_matrix=red["K"])

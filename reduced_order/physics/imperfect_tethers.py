@@ -1,0 +1,347 @@
+"""Tethers of an imperfect device: deviations, skewed sections, frames and the exact tip dynamic
+stiffness of four differing tethers, as arrays over a batch of devices (issue #6).
+
+See :mod:`reduced_order.physics.imperfect_device` for the model, its coordinates and the
+assumptions on the skewed section. numpy and scipy only (vendored into MemsGyro.fmu).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from ..constants import CLAMPED_CLAMPED_ROOT, MAX_SKEW_RAD
+from .design import Design, torsional_rigidity
+from .tether import BeamProps, beam_basis
+
+__all__ = [
+    "DOF_NAMES", "DOF_UNITS", "ROM_COORDINATES", "ROM_INDEX", "DEVIATION_FIELDS",
+    "TetherDeviation", "SkewedSection", "skewed_section", "TetherGeometry", "TetherArrays",
+    "tether_frames", "deviation_arrays", "deviations_from_arrays",
+]
+
+#: rotor degrees of freedom, in the order of every 6-vector and 6 x 6 matrix of this module
+DOF_NAMES = ("x_1", "x_2", "x_3", "theta_1", "theta_2", "theta_3")
+DOF_UNITS = ("m", "m", "m", "rad", "rad", "rad")
+#: coordinates of the reduced-order model (reduced_order.rom) and their indices in DOF_NAMES
+ROM_COORDINATES = ("theta_1", "theta_2", "theta_3", "x_1")
+ROM_INDEX = (3, 4, 5, 0)
+DEVIATION_FIELDS = ("length", "width", "thickness", "angle", "skew")
+
+_E = np.eye(3)
+#: nominal azimuth of tether j's radial direction A3 (paper eq. 2), measured about E1 from E3
+_NOMINAL_ANGLE = np.array([0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi])
+
+
+@dataclass(frozen=True)
+class TetherDeviation:
+    """Deviations of one tether from the nominal design (SI units).
+
+    Attributes
+    ----------
+    length : float
+        Change of the tether length [m] (the anchor moves; the attachment stays at radius R).
+    width : float
+        Change of the in-plane width w [m].
+    thickness : float
+        Change of the tether thickness h [m] (the rotor is unchanged).
+    angle : float
+        Rotation of the tether's angular position about E1, right-handed [rad].
+    skew : float
+        Sidewall skew of the section [rad]: the section is a parallelogram whose top face is
+        shifted by ``h tan(skew)`` towards the tether's +A2 direction (module docstring).
+    """
+
+    length: float = 0.0
+    width: float = 0.0
+    thickness: float = 0.0
+    angle: float = 0.0
+    skew: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in DEVIATION_FIELDS:
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"tether deviation {name} must be a finite number, got {value!r}")
+        if abs(self.skew) >= MAX_SKEW_RAD:
+            raise ValueError(f"tether skew must be smaller than {math.degrees(MAX_SKEW_RAD):g} deg "
+                             f"({MAX_SKEW_RAD:.4g} rad), got {self.skew!r} rad")
+
+    def is_zero(self) -> bool:
+        """True when every deviation is exactly zero."""
+        return all(getattr(self, n) == 0.0 for n in DEVIATION_FIELDS)
+
+    def to_dict(self) -> dict[str, float]:
+        """The deviations as a dictionary (SI units, angles in rad)."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class SkewedSection:
+    """Second moments of a parallelogram (skewed) tether section (module docstring).
+
+    Attributes
+    ----------
+    A : float
+        Area ``w h`` [m^2].
+    I11, I22, I12 : float
+        Centroidal second moments in the tether axes: ``int xi1^2``, ``int xi2^2``,
+        ``int xi1 xi2`` [m^4] (xi1 along A1 = E1, xi2 along A2).
+    beta : float
+        Rotation of the principal axes about A3 from (A1, A2) [rad].
+    I_B1, I_B2 : float
+        Principal second moments ``int (xi . B1)^2`` (bending with displacement along B1, near the
+        out-of-plane direction) and ``int (xi . B2)^2`` [m^4].
+    D : float
+        St Venant torsional rigidity (eq. 28 of the rectangle w x h) [N m^2].
+    """
+
+    A: float
+    I11: float
+    I22: float
+    I12: float
+    beta: float
+    I_B1: float
+    I_B2: float
+    D: float
+
+
+def _section_arrays(w, h, skew, G):
+    """Vectorised :func:`skewed_section`: arrays ``A, I11, I22, I12, beta, I_B1, I_B2, D``."""
+    w, h, skew = (np.asarray(v, dtype=float) for v in (w, h, skew))
+    t = np.tan(skew)
+    A = w * h
+    I11 = w * h**3 / 12.0
+    I22 = h * w**3 / 12.0 + t * t * I11
+    I12 = t * I11
+    diff = I11 - I22
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = np.where(I12 == 0.0, 0.0, 0.5 * np.arctan(2.0 * I12 / diff))
+    c, s = np.cos(beta), np.sin(beta)
+    I_B1 = c * c * I11 + 2.0 * s * c * I12 + s * s * I22
+    I_B2 = s * s * I11 - 2.0 * s * c * I12 + c * c * I22
+    a, b = np.minimum(w, h), np.maximum(w, h)
+    D = G * b * a**3 * (1.0 / 3.0 - 0.21 * (a / b) * (1.0 - a**4 / (12.0 * b**4)))
+    return A, I11, I22, I12, beta, I_B1, I_B2, D
+
+
+def skewed_section(width: float, thickness: float, skew: float, shear_modulus: float
+                   ) -> SkewedSection:
+    """Section properties of a parallelogram section of width w, thickness h and skew s.
+
+    Parameters
+    ----------
+    width, thickness : float
+        w (parallel to the die) and h [m].
+    skew : float
+        Sidewall skew angle s [rad].
+    shear_modulus : float
+        G [Pa], for the torsional rigidity.
+
+    Returns
+    -------
+    SkewedSection
+        Exact second moments; the torsional rigidity is that of the rectangle (w, h)
+        (eq. 28, :func:`reduced_order.design.torsional_rigidity`).
+    """
+    A, I11, I22, I12, beta, IB1, IB2, _ = _section_arrays(width, thickness, skew, shear_modulus)
+    return SkewedSection(A=float(A), I11=float(I11), I22=float(I22), I12=float(I12),
+                         beta=float(beta), I_B1=float(IB1), I_B2=float(IB2),
+                         D=torsional_rigidity(shear_modulus, width, thickness))
+
+
+@dataclass(frozen=True)
+class TetherGeometry:
+    """One tether of an imperfect device: dimensions, frames and section.
+
+    Attributes
+    ----------
+    index : int
+        1 ... 4.
+    length, width, thickness : float
+        L_j, w_j, h_j [m].
+    azimuth : float
+        Angle of the radial direction A3 about E1 from E3 [rad] (nominal (j - 1) 90 deg).
+    skew : float
+        Sidewall skew [rad].
+    frame : ndarray, shape (3, 3)
+        Rows A1, A2, A3 in die axes (eq. 2, turned by the angle deviation).
+    principal_frame : ndarray, shape (3, 3)
+        Rows B1, B2, B3 = A3: the section's principal axes.
+    attachment : ndarray, shape (3,)
+        ``P_j = R A3`` [m].
+    section : SkewedSection
+        Section properties.
+    """
+
+    index: int
+    length: float
+    width: float
+    thickness: float
+    azimuth: float
+    skew: float
+    frame: np.ndarray = field(repr=False)
+    principal_frame: np.ndarray = field(repr=False)
+    attachment: np.ndarray = field(repr=False)
+    section: SkewedSection = field(repr=False)
+
+
+def tether_frames(azimuth: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tether frames A (rows A1, A2, A3) and principal frames B, shape (..., 3, 3)."""
+    ca, sa = np.cos(azimuth), np.sin(azimuth)
+    z, o = np.zeros_like(ca), np.ones_like(ca)
+    A1 = np.stack([o, z, z], axis=-1)
+    A2 = np.stack([z, ca, sa], axis=-1)
+    A3 = np.stack([z, -sa, ca], axis=-1)
+    cb, sb = np.cos(beta)[..., None], np.sin(beta)[..., None]
+    B1 = cb * A1 + sb * A2
+    B2 = -sb * A1 + cb * A2
+    return np.stack([A1, A2, A3], axis=-2), np.stack([B1, B2, A3], axis=-2)
+
+
+class TetherArrays:
+    """Tether properties of a batch of devices as arrays of shape (n_devices, 4).
+
+    Attributes hold the two bending planes (1: displacement along B1, 2: along B2), extension and
+    torsion, and the maps ``T`` (n, 4, 6, 6) from the rotor dofs to each tether's tip coordinates
+    ``(U_B1, Delta_B1, U_B2, Delta_B2, U_B3, psi)``.
+    """
+
+    def __init__(self, design: Design, dev: dict[str, np.ndarray]) -> None:
+        d = design
+        shape = np.broadcast(*[np.asarray(dev[k]) for k in DEVIATION_FIELDS]).shape
+        if len(shape) != 2 or shape[1] != 4:
+            raise ValueError(f"deviation arrays must have shape (n, 4), got {shape}")
+        get = {k: np.broadcast_to(np.asarray(dev[k], dtype=float), shape) for k in DEVIATION_FIELDS}
+        self.L = d.tether_length + get["length"]
+        self.w = d.tether_width + get["width"]
+        self.h = d.thickness + get["thickness"]
+        self.skew = get["skew"].copy()
+        self.azimuth = _NOMINAL_ANGLE + get["angle"]
+        for name, arr in (("length", self.L), ("width", self.w), ("thickness", self.h)):
+            if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
+                raise ValueError(f"tether {name} must stay positive after the deviations")
+        if np.any(self.L >= d.attach_radius):
+            raise ValueError("tether length must stay shorter than attach_radius "
+                             "(anchor radius > 0)")
+        if np.any(np.abs(self.skew) >= MAX_SKEW_RAD):
+            raise ValueError(f"tether skew must be smaller than {math.degrees(MAX_SKEW_RAD):g} deg")
+        E, G, rho, K = d.youngs_modulus, d.shear_modulus, d.density, d.shear_factor
+        A, I11, I22, I12, beta, IB1, IB2, D = _section_arrays(self.w, self.h, self.skew, G)
+        self.A, self.I11, self.I22, self.I12, self.beta = A, I11, I22, I12, beta
+        self.EI1, self.EI2 = E * IB1, E * IB2
+        self.rhoI1, self.rhoI2 = rho * IB1, rho * IB2
+        self.KGA = K * G * A
+        self.lam = rho * A
+        self.EA = E * A
+        self.D = D
+        self.rho_Ip = rho * (I11 + I22)
+        self.rho, self.E = rho, E
+        self.frame, self.principal = tether_frames(self.azimuth, beta)
+        P = d.attach_radius * self.frame[..., 2, :]
+        self.P = P
+        B1, B2, B3 = (self.principal[..., i, :] for i in range(3))
+        n = shape[0]
+        T = np.zeros((n, 4, 6, 6))
+        T[..., 0, :3], T[..., 0, 3:] = B1, np.cross(P, B1)
+        T[..., 1, 3:] = -B2
+        T[..., 2, :3], T[..., 2, 3:] = B2, np.cross(P, B2)
+        T[..., 3, 3:] = B1
+        T[..., 4, :3], T[..., 4, 3:] = B3, np.cross(P, B3)
+        T[..., 5, 3:] = B3
+        self.T = T
+        self.n = n
+
+    def take(self, idx: np.ndarray) -> "TetherArrays":
+        """The sub-batch ``idx`` (a shallow copy with every per-device array sliced)."""
+        new = object.__new__(TetherArrays)
+        for k, v in self.__dict__.items():
+            new.__dict__[k] = v[idx] if isinstance(v, np.ndarray) and v.ndim >= 1 else v
+        new.n = len(np.arange(self.n)[idx])
+        return new
+
+    def local_stiffness(self, omega: np.ndarray) -> np.ndarray:
+        """Tip dynamic stiffness of every tether in its tip coordinates, shape (n, 4, 6, 6).
+
+        ``omega`` has shape (n,) [rad/s]. Units mix N/m, N, N m/rad like the coordinates.
+        """
+        w = np.broadcast_to(np.asarray(omega, dtype=float)[:, None], self.L.shape)
+        K = np.zeros(self.L.shape + (6, 6))
+        K[..., 0:2, 0:2] = _timoshenko_tip(w, self.EI1, self.KGA, self.lam, self.rhoI1, self.L)
+        K[..., 2:4, 2:4] = _timoshenko_tip(w, self.EI2, self.KGA, self.lam, self.rhoI2, self.L)
+        K[..., 4, 4] = _rod_tip(w * np.sqrt(self.rho / self.E), self.EA, self.L)
+        K[..., 5, 5] = _rod_tip(w * np.sqrt(self.rho_Ip / self.D), self.D, self.L)
+        return K
+
+    def dynamic_stiffness(self, omega: np.ndarray) -> np.ndarray:
+        """``K(omega) = sum_j T_j^T K_j T_j``, shape (n, 6, 6), dofs :data:`DOF_NAMES`."""
+        Kl = self.local_stiffness(omega)
+        return np.einsum("njai,njab,njbk->nik", self.T, Kl, self.T)
+
+    def static_stiffness(self) -> np.ndarray:
+        """Closed-form static stiffness ``K(0)``, shape (n, 6, 6).
+
+        Per bending plane the inverse of the clamped Timoshenko cantilever's tip flexibility
+        ``[[L^3/(3 EI) + L/KGA, -L^2/(2 EI)], [-L^2/(2 EI), L/EI]]`` (as
+        :meth:`reduced_order.modes.Family.static_stiffness`); ``EA / L`` and ``D / L``.
+        """
+        L = self.L
+        Kl = np.zeros(L.shape + (6, 6))
+        for sl, EI in ((slice(0, 2), self.EI1), (slice(2, 4), self.EI2)):
+            flex = np.empty(L.shape + (2, 2))
+            flex[..., 0, 0] = L**3 / (3.0 * EI) + L / self.KGA
+            flex[..., 0, 1] = flex[..., 1, 0] = -L**2 / (2.0 * EI)
+            flex[..., 1, 1] = L / EI
+            Kl[..., sl, sl] = np.linalg.inv(flex)
+        Kl[..., 4, 4] = self.EA / L
+        Kl[..., 5, 5] = self.D / L
+        return np.einsum("njai,njab,njbk->nik", self.T, Kl, self.T)
+
+    def first_pole_lower_bound(self) -> np.ndarray:
+        """A lower bound of each device's lowest clamped-clamped tether frequency [rad/s].
+
+        Half the smallest Euler-Bernoulli bending estimate ``4.73^2 / L^2 sqrt(EI / lam)``
+        (shear and rotary inertia lower it by well under a factor 2 for these slender tethers),
+        and the exact torsion and extension poles ``pi c / L``.
+        """
+        eb = CLAMPED_CLAMPED_ROOT**2 / self.L**2 * np.sqrt(np.minimum(self.EI1, self.EI2) / self.lam)
+        tor = np.pi / self.L * np.sqrt(self.D / self.rho_Ip)
+        ax = np.pi / self.L * np.sqrt(self.E / self.rho)
+        return np.min(np.minimum(0.5 * eb, np.minimum(tor, ax)), axis=1)
+
+
+def _timoshenko_tip(omega, EI, KGA, lam, rhoI, L) -> np.ndarray:
+    """Exact 2 x 2 tip dynamic stiffness of clamped Timoshenko beams, elementwise over arrays.
+
+    Same formulas as :func:`reduced_order.tether.tip_dynamic_stiffness` (``[n(L), m(L)] = K
+    [U(L), Delta(L)]``, ``n = KGA (Delta + U')``, ``m = EI Delta'``), with the properties given as
+    arrays broadcast against ``omega``.
+    """
+    t = beam_basis(omega, BeamProps(EI=EI, KGA=KGA, lam=lam, rhoI=rhoI, L=L), L)
+    P = np.stack([t["U"], t["D"]], axis=-2)
+    F = np.stack([KGA[..., None] * (t["D"] + t["dU"]), EI[..., None] * t["dD"]], axis=-2)
+    return F @ np.linalg.inv(P)
+
+
+def _rod_tip(k: np.ndarray, rigidity: np.ndarray, L: np.ndarray) -> np.ndarray:
+    """``rigidity k cot(k L)``: exact tip stiffness of a clamped rod (extension or torsion)."""
+    kL = k * L
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.abs(kL) > 1e-6, rigidity / L * kL / np.tan(kL),
+                        rigidity / L * (1.0 - kL**2 / 3.0))
+
+
+def deviation_arrays(deviations: Sequence[TetherDeviation]) -> dict[str, np.ndarray]:
+    return {k: np.array([[getattr(t, k) for t in deviations]], dtype=float)
+            for k in DEVIATION_FIELDS}
+
+
+def deviations_from_arrays(arrays: dict[str, np.ndarray], i: int) -> tuple[TetherDeviation, ...]:
+    """The four :class:`TetherDeviation` of sample ``i`` of deviation arrays of shape (n, 4)."""
+    return tuple(TetherDeviation(**{k: float(np.asarray(arrays[k])[i, j]) for k in arrays})
+                 for j in range(4))
+
+

@@ -1,0 +1,1 @@
+"""Studies over many designs or devices: calibration to measured frequencies, Monte Carlo."""
