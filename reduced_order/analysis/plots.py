@@ -1,14 +1,57 @@
-"""Mode-shape figures: the counterparts of the paper's Figures 2-4 (PNG, matplotlib Agg)."""
+"""Figures: mode shapes (the counterparts of the paper's Figures 2-4) and helpers for the rest.
+
+Figures are drawn with matplotlib's object API (:class:`matplotlib.figure.Figure` on a
+:class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`): no global backend is chosen and no
+pyplot state is touched, so the library can be called from notebooks and GUIs.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..physics.modes import ModalAnalysis
 
-__all__ = ["plot_mode_shapes"]
+__all__ = ["new_figure", "save_figure", "plot_mode_shapes"]
+
+#: resolution of the PNG files [dots per inch]
+DPI = 120
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float] = (8.0, 6.0),
+               **subplot_kw: Any) -> tuple[Any, np.ndarray]:
+    """A figure on its own Agg canvas and its axes, always as a 2-D array.
+
+    Parameters
+    ----------
+    nrows, ncols : int
+        Grid of axes.
+    figsize : tuple of float
+        Size [inch].
+    **subplot_kw
+        Passed to :meth:`matplotlib.figure.Figure.subplots` (``sharex=True``, ...).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : ndarray of Axes, shape (nrows, ncols)
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, squeeze=False, **subplot_kw)
+
+
+def save_figure(fig: Any, path: str | Path) -> Path:
+    """Write ``fig`` as PNG to ``path`` (its folder created) and return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    return path
 
 _PANELS = {
     "drive": (("U", r"$U_2$"), ("Delta", r"$\Delta_{23}$")),
@@ -36,19 +79,13 @@ def plot_mode_shapes(analysis: ModalAnalysis, out_dir: str | Path) -> list[Path]
     list of Path
         The files written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     L = analysis.design.tether_length
     x = np.linspace(0.0, L, 301)
     written = []
     for name, modes in analysis.families.items():
         panels = _PANELS[name]
-        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6), squeeze=False)
+        fig, axes = new_figure(1, len(panels), figsize=(4.2 * len(panels), 3.6))
         for ax, (key, label) in zip(axes[0], panels):
             for mode in modes:
                 y = mode.shapes(x)[key]
@@ -60,9 +97,5 @@ def plot_mode_shapes(analysis: ModalAnalysis, out_dir: str | Path) -> list[Path]
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=8)
         fig.suptitle(f"{name.capitalize()} modes (cf. the paper's {_FIGURE[name]})")
-        fig.tight_layout()
-        path = out / f"modes_{name}.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, out / f"modes_{name}.png"))
     return written

@@ -559,12 +559,10 @@ def bode_plots(model: Model, out_dir: str | Path, rates: Sequence[float] = (0.0,
     list of Path
         The written files.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from .plots import new_figure, save_figure
 
     mm = modal_model(model)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     f = mm.natural_frequencies_hz
     split = mode_split_hz(mm)
     bw = sense_bandwidth_hz(mm, drive_amplitude)
@@ -580,18 +578,14 @@ def bode_plots(model: Model, out_dir: str | Path, rates: Sequence[float] = (0.0,
     ]
     paths = []
     for fname, resp, title, unit, marks in jobs:
-        fig = Figure(figsize=(8, 6), layout="constrained")
-        FigureCanvasAgg(fig)
-        axs = fig.subplots(2, 1, sharex=True, squeeze=False)
+        fig, axs = new_figure(2, 1, sharex=True)
         control.bode_plot(resp, ax=axs, Hz=True, dB=True, deg=True, display_margins=False,
                           magnitude_label=f"Magnitude [dB {unit}]")
         fig.suptitle(title, fontsize=10)
         for ax in axs[:, 0]:
             for fm in marks:
                 ax.axvline(fm, color="0.6", ls=":", lw=0.8)
-        path = out / fname
-        fig.savefig(path, dpi=120)
-        paths.append(path)
+        paths.append(save_figure(fig, out / fname))
     return paths
 
 

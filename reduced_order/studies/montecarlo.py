@@ -399,22 +399,17 @@ def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerance
 
 
 def plot_histograms(result: MonteCarloResult, out_dir: str | Path, bins: int = 40) -> list[Path]:
-    """Histograms of tilt split, quadrature, cross-axis and tilt axis (PNG, matplotlib Agg).
+    """Histograms of tilt split, quadrature, cross-axis and tilt axis (PNG).
 
     Returns
     -------
     list of Path
         The written files (``montecarlo_histograms.png``).
     """
-    import matplotlib
+    from ..analysis.plots import new_figure, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     q = result.quantities()
-    fig, ax = plt.subplots(2, 2, figsize=(10, 7))
+    fig, ax = new_figure(2, 2, figsize=(10, 7))
     panels = [
         (ax[0, 0], [q["tilt_split_hz"]], ["split"], "tilt mode split [Hz]"),
         (ax[0, 1], [q["quadrature_deg_s_theta2"], q["quadrature_deg_s_theta3"]],
@@ -437,11 +432,7 @@ def plot_histograms(result: MonteCarloResult, out_dir: str | Path, bins: int = 4
                  + (f", length +-{t.length * 1e6:.3g} um" if t.length else "")
                  + (f", thickness +-{t.thickness * 1e6:.3g} um" if t.thickness else "")
                  + (f", angle +-{math.degrees(t.angle):.3g} deg" if t.angle else ""))
-    fig.tight_layout()
-    path = out / "montecarlo_histograms.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [path]
+    return [save_figure(fig, Path(out_dir) / "montecarlo_histograms.png")]
 
 
 def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
