@@ -20,19 +20,12 @@ from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, Driv
 from fmu_src.electronics_build import electronics_defaults
 from system_examples.closed_loop import (DRIVE_INPUTS, SENSE_INPUTS, FmuUnit, settling_time,
                                          sine_response, step_bandwidth)
-from system_examples.demo import CRITERIA, ensure_fmus, results_table, run_demo
+from system_examples.demo import CRITERIA, results_table, run_demo
 from system_examples.experiment import Experiment, paper_design, run_experiment
 from system_examples.profiles import Ramp, RateProfile, Sine, Step, parse_profile
 
 SHORT = Experiment().shortened(0.5)  # t_first 10 ms, steps at 10 and 25 ms, end 40 ms
 ELECTRONICS = ("DriveElectronics", "SenseElectronics")
-
-
-@pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("fmus")
-    ensure_fmus(d)
-    return d
 
 
 def assert_criteria(res: dict) -> None:

@@ -43,11 +43,6 @@ from reduced_order.physics.tether import tip_quadratic_scalar
 Z = TetherDeviation()
 
 
-@pytest.fixture(scope="module")
-def design():
-    return preset("paper")
-
-
 def _first(design, name):
     return family(design, name).natural_frequencies(1)[0]
 
@@ -84,9 +79,9 @@ def test_symmetric_device_reproduces_the_modal_analysis(name):
     assert abs(w[4] / w_inplane - 1) < 1e-9 and abs(w[5] / w_inplane - 1) < 1e-9
 
 
-def test_reduced_matrices_of_the_symmetric_device_match_the_modal_model(design):
-    red = reduced_matrices(ImperfectDevice(design))
-    mm = symmetric_modal_model(design)
+def test_reduced_matrices_of_the_symmetric_device_match_the_modal_model(paper_design):
+    red = reduced_matrices(ImperfectDevice(paper_design))
+    mm = symmetric_modal_model(paper_design)
     assert red["coordinates"] == ("theta_1", "theta_2", "theta_3", "x_1")
     assert np.max(np.abs(np.diag(red["M"]) / mm.mass - 1)) < 1e-5  # measured 1.2e-6 (bounce)
     assert np.max(np.abs(np.diag(red["K"]) / mm.stiffness - 1)) < 1e-5  # 7.8e-7
@@ -201,8 +196,8 @@ def test_polygon_section_moments_match_the_skewed_section():
     assert 5.5 < sec.beta / s < 6.5  # near-square section: beta ~ 6 x skew
 
 
-def test_whole_device_finite_elements_confirm_an_imperfect_case(design):
-    d = design
+def test_whole_device_finite_elements_confirm_an_imperfect_case(paper_design):
+    d = paper_design
     devs = (TetherDeviation(width=-0.01 * d.tether_width, skew=math.radians(0.3), length=1e-6),
             TetherDeviation(angle=math.radians(0.5), thickness=2e-8),
             TetherDeviation(skew=math.radians(-0.2), width=3e-8),
@@ -230,14 +225,14 @@ def test_whole_device_finite_elements_confirm_an_imperfect_case(design):
     assert np.allclose(vd[4:], exact.modes[0].vector[4:], rtol=1e-5, atol=1e-9)
 
 
-def test_symmetric_device_counts_tether_modes_at_the_poles(design):
+def test_symmetric_device_counts_tether_modes_at_the_poles(paper_design):
     """Four identical tethers share their clamped-clamped frequencies; with the rotor at rest
     4 - 3 = 1 mode sits exactly at the first in-plane pole (three dynamic-stiffness eigenvalues,
     drive and the two in-plane translations, pass through infinity there)."""
-    device = ImperfectDevice(design)
+    device = ImperfectDevice(paper_design)
     modes = device.modes(16)
     w = np.array([m.omega for m in modes])
-    w_fe, _ = _device_fe(design, (Z,) * 4, n_modes=16)
+    w_fe, _ = _device_fe(paper_design, (Z,) * 4, n_modes=16)
     assert np.all(w_fe / w - 1 > -1e-9) and np.max(w_fe / w - 1) < 1e-3
     at_rest = [m for m in modes if m.dominant == "none"]
     first_pole = device.poles(2 * w[-1])[0]
@@ -263,56 +258,56 @@ def _torsion_k(design, width, w):
     return D / design.tether_length * qL / math.tan(qL)
 
 
-def test_one_narrowed_tether_splits_the_tilt_modes_as_predicted(design):
+def test_one_narrowed_tether_splits_the_tilt_modes_as_predicted(paper_design):
     """First order: tether 1 bends in the theta2 tilt, twists in the theta3 tilt.
 
     Its out-of-plane tip dynamic stiffness is exactly proportional to w (EI2, KGA, lam, rhoI2
     all are), so the theta2 rotor equation changes by -1 % of one bending tether; the theta3 one
     by the change of the torsion stiffness D q cot(qL). ``d omega = -d f / f'``.
     """
-    ft, wT, fp = _tilt_derivative(design)
-    w0 = design.tether_width
+    ft, wT, fp = _tilt_derivative(paper_design)
+    w0 = paper_design.tether_width
     kb = tip_quadratic_scalar(wT, ft.beam, ft.tip)
-    dkt = (_torsion_k(design, w0 * (1 + 1e-4), wT) - _torsion_k(design, w0 * (1 - 1e-4), wT)) \
+    dkt = (_torsion_k(paper_design, w0 * (1 + 1e-4), wT) - _torsion_k(paper_design, w0 * (1 - 1e-4), wT)) \
         / (2e-4 * w0) * (-0.01 * w0)
     d_theta2, d_theta3 = 0.01 * kb / fp, -dkt / fp
     predicted = (d_theta3 - d_theta2) / (2 * np.pi)
-    r = analyse(ImperfectDevice(design, (TetherDeviation(width=-0.01 * w0), Z, Z, Z)))
+    r = analyse(ImperfectDevice(paper_design, (TetherDeviation(width=-0.01 * w0), Z, Z, Z)))
     assert 30.0 < predicted < 45.0
     assert abs(r.tilt_split_hz / predicted - 1) < 0.01  # measured 0.58 % (second order)
     assert abs(r.tilt_low_hz - (wT + d_theta2) / (2 * np.pi)) < 0.5  # lower mode: about E2
     assert abs(r.tilt_axis_deg) < 1e-6
 
 
-def test_a_displaced_tether_rotates_the_degenerate_tilt_axes_to_45_degrees(design):
+def test_a_displaced_tether_rotates_the_degenerate_tilt_axes_to_45_degrees(paper_design):
     """Tilt stiffness = sum_j [k_t I + (k_b - k_t) a_j a_j^T], a_j = A2_j in the theta2-theta3
     plane. Turning tether 1 by eps adds (k_b - k_t)(a a^T - E2 E2^T), eigenvalues
     +-(k_b - k_t) sin(eps) on the axes 45 deg + eps/2 and -45 deg + eps/2 (the softer one)."""
-    ft, wT, fp = _tilt_derivative(design)
+    ft, wT, fp = _tilt_derivative(paper_design)
     eps = math.radians(0.5)
     kb = tip_quadratic_scalar(wT, ft.beam, ft.tip)
-    kt = _torsion_k(design, design.tether_width, wT)
+    kt = _torsion_k(paper_design, paper_design.tether_width, wT)
     split = 2 * (kb - kt) * math.sin(eps) / abs(fp) / (2 * np.pi)
-    r = analyse(ImperfectDevice(design, (TetherDeviation(angle=eps), Z, Z, Z)))
+    r = analyse(ImperfectDevice(paper_design, (TetherDeviation(angle=eps), Z, Z, Z)))
     assert abs(r.tilt_split_hz / split - 1) < 1e-4  # measured 1.8e-6
     assert abs(r.tilt_axis_deg - (-45 + math.degrees(eps) / 2)) < 0.1  # measured 0.05 deg
 
 
-def test_a_displaced_tether_rotates_pre_split_tilt_axes_as_predicted(design):
+def test_a_displaced_tether_rotates_pre_split_tilt_axes_as_predicted(paper_design):
     """Tether 1 narrowed 1 % (split along E2/E3), tether 2 turned by 0.5 deg: the 2 x 2 first-order
     matrix diag(df2, df3) + (k_b - k_t)[[s^2, -sc], [-sc, -s^2]] gives split and axis."""
-    ft, wT, fp = _tilt_derivative(design)
-    w0, eps = design.tether_width, math.radians(0.5)
+    ft, wT, fp = _tilt_derivative(paper_design)
+    w0, eps = paper_design.tether_width, math.radians(0.5)
     kb = tip_quadratic_scalar(wT, ft.beam, ft.tip)
-    kt = _torsion_k(design, w0, wT)
-    dkt = (_torsion_k(design, w0 * (1 + 1e-4), wT) - _torsion_k(design, w0 * (1 - 1e-4), wT)) \
+    kt = _torsion_k(paper_design, w0, wT)
+    dkt = (_torsion_k(paper_design, w0 * (1 + 1e-4), wT) - _torsion_k(paper_design, w0 * (1 - 1e-4), wT)) \
         / (2e-4 * w0) * (-0.01 * w0)
     s, c = math.sin(eps), math.cos(eps)
     F = np.diag([-0.01 * kb, dkt]) + (kb - kt) * np.array([[s * s, -s * c], [-s * c, -s * s]])
     lam, V = np.linalg.eigh(F)
     axis = (math.degrees(math.atan2(V[1, 0], V[0, 0])) + 90) % 180 - 90
     split = (lam[1] - lam[0]) / abs(fp) / (2 * np.pi)
-    r = analyse(ImperfectDevice(design, (TetherDeviation(width=-0.01 * w0),
+    r = analyse(ImperfectDevice(paper_design, (TetherDeviation(width=-0.01 * w0),
                                          TetherDeviation(angle=eps), Z, Z)))
     assert abs(r.tilt_split_hz / split - 1) < 0.01  # measured 0.5 %
     assert abs(r.tilt_axis_deg - axis) < 0.3  # 30.55 predicted, 30.36 exact
@@ -324,16 +319,16 @@ def test_a_displaced_tether_rotates_pre_split_tilt_axes_as_predicted(design):
 
 
 @pytest.mark.parametrize("skew_deg", [0.5, -0.2])
-def test_sidewall_skew_couples_drive_and_tilt_with_the_predicted_sign_and_size(design, skew_deg):
+def test_sidewall_skew_couples_drive_and_tilt_with_the_predicted_sign_and_size(paper_design, skew_deg):
     """A skewed tether 1 couples in-plane and out-of-plane bending through I_12 = tan(s) I_11:
     in Euler-Bernoulli statics exactly K_12 = -(I_12 / I_11) k_out = -tan(s) k_out (Mohr), with
     k_out the out-of-plane stiffness of one tether on the tilt rotation."""
     s = math.radians(skew_deg)
-    ft = family(design, "tilt")
-    wD = _first(design, "drive")
+    ft = family(paper_design, "tilt")
+    wD = _first(paper_design, "drive")
     k_out = tip_quadratic_scalar(wD, ft.beam, ft.tip)
     predicted = -math.tan(s) * k_out
-    r = analyse(ImperfectDevice(design, (TetherDeviation(skew=s), Z, Z, Z)))
+    r = analyse(ImperfectDevice(paper_design, (TetherDeviation(skew=s), Z, Z, Z)))
     k12, k13 = r.drive_tilt_coupling
     assert np.sign(k12) == -np.sign(skew_deg)
     assert abs(k12 / predicted - 1) < 0.005  # measured 0.18 % (shear, dynamic corrections)
@@ -345,14 +340,14 @@ def test_sidewall_skew_couples_drive_and_tilt_with_the_predicted_sign_and_size(d
     q = k12 / (r.g * 2 * np.pi * r.drive_hz)
     assert abs(r.quadrature_rate[0] / q - 1) < 1e-3
     # skew on tether 3 (A2 = -E2) with the same local sign flips the coupling
-    r3 = analyse(ImperfectDevice(design, (Z, Z, TetherDeviation(skew=s), Z)))
+    r3 = analyse(ImperfectDevice(paper_design, (Z, Z, TetherDeviation(skew=s), Z)))
     assert abs(r3.drive_tilt_coupling[0] / -k12 - 1) < 1e-9
 
 
-def test_reduced_model_reproduces_the_coupled_frequencies(design):
+def test_reduced_model_reproduces_the_coupled_frequencies(paper_design):
     devs = (TetherDeviation(width=-2e-8, skew=0.004), TetherDeviation(angle=0.006),
             TetherDeviation(skew=-0.003), Z)
-    device = ImperfectDevice(design, devs)
+    device = ImperfectDevice(paper_design, devs)
     r = analyse(device)
     red = reduced_matrices(device)
     f = np.sqrt(scipy.linalg.eigh(red["K"], red["M"], eigvals_only=True)) / (2 * np.pi)
@@ -364,16 +359,16 @@ def test_reduced_model_reproduces_the_coupled_frequencies(design):
         < 1e-12 * abs(red["K"][0, 1])
 
 
-def test_sense_metrics_agree_with_the_rom_gyroscopic_equations(design):
+def test_sense_metrics_agree_with_the_rom_gyroscopic_equations(paper_design):
     """Cross-axis and quadrature from :func:`sense_metrics` equal a direct solve of the ROM
     equations of reduced_order.rom (gyroscopic matrix of ModalModel) with the drive held at
     theta1 = exp(i w t) and small rates, for a device with skew on tether 2 (theta3 coupling)."""
     devs = (TetherDeviation(width=-3e-8), TetherDeviation(skew=0.004, angle=0.003), Z, Z)
-    device = ImperfectDevice(design, devs)
+    device = ImperfectDevice(paper_design, devs)
     r = analyse(device)
     red = reduced_matrices(device)
     wD = red["omega_ref"]
-    mm = symmetric_modal_model(design)
+    mm = symmetric_modal_model(paper_design)
 
     def theta_s(rates):
         Zf = red["K"] - wD**2 * red["M"] + 1j * wD * (red["C"] + mm.gyroscopic(rates))
@@ -396,10 +391,10 @@ def test_sense_metrics_agree_with_the_rom_gyroscopic_equations(design):
 # --------------------------------------------------------------------------- electrostatics
 
 
-def test_electrostatic_stiffness_closed_forms_and_frequency_shift(design):
+def test_electrostatic_stiffness_closed_forms_and_frequency_shift(paper_design):
     el = Electrodes(bias=3.0, gap=2.0e-6)
-    es = electrostatic_stiffness(el, design)
-    R, Ro, phi = design.attach_radius, design.rotor_outer_radius, design.rotor_fill_factor
+    es = electrostatic_stiffness(el, paper_design)
+    R, Ro, phi = paper_design.attach_radius, paper_design.rotor_outer_radius, paper_design.rotor_fill_factor
     eps = el.permittivity * el.voltages[0] ** 2 * phi / el.gap**3
     area = 4 * el.span * (Ro**2 - R**2) / 2
     assert math.isclose(es["k_bounce"], -eps * area, rel_tol=1e-12)
@@ -411,29 +406,29 @@ def test_electrostatic_stiffness_closed_forms_and_frequency_shift(design):
     m = sector_moments(R, Ro, 0.0, 2 * math.pi)
     assert abs(m["X2"]) < 1e-20 and abs(m["X2X3"]) < 1e-25
     # exact bounce frequency with the extra stiffness: the bounce family residual + k_e = 0
-    fb = family(design, "bounce")
-    wb = brentq(lambda w: fb.rotor_residual(w) + es["k_bounce"], 0.5 * _first(design, "bounce"),
-                _first(design, "bounce"), xtol=1e-10, rtol=1e-15)
-    ft = family(design, "tilt")
-    wt = brentq(lambda w: ft.rotor_residual(w) + es["k_tilt"][0], 0.3 * _first(design, "tilt"),
-                _first(design, "tilt"), xtol=1e-10, rtol=1e-15)
-    r = analyse(ImperfectDevice(design, extra_stiffness=es["K6"]))
+    fb = family(paper_design, "bounce")
+    wb = brentq(lambda w: fb.rotor_residual(w) + es["k_bounce"], 0.5 * _first(paper_design, "bounce"),
+                _first(paper_design, "bounce"), xtol=1e-10, rtol=1e-15)
+    ft = family(paper_design, "tilt")
+    wt = brentq(lambda w: ft.rotor_residual(w) + es["k_tilt"][0], 0.3 * _first(paper_design, "tilt"),
+                _first(paper_design, "tilt"), xtol=1e-10, rtol=1e-15)
+    r = analyse(ImperfectDevice(paper_design, extra_stiffness=es["K6"]))
     assert abs(2 * np.pi * r.bounce_hz / wb - 1) < 1e-9
     assert abs(2 * np.pi * r.tilt_low_hz / wt - 1) < 1e-9
-    assert abs(2 * np.pi * r.drive_hz / _first(design, "drive") - 1) < 1e-9
+    assert abs(2 * np.pi * r.drive_hz / _first(paper_design, "drive") - 1) < 1e-9
     assert es["static_sag"] > 0 and es["pull_in_voltage"] > el.voltages[0]
     with pytest.raises(ValueError, match="unstable"):
-        ImperfectDevice(design, extra_stiffness=electrostatic_stiffness(
-            el.replace(bias=20.0), design)["K6"]).modes(6)
+        ImperfectDevice(paper_design, extra_stiffness=electrostatic_stiffness(
+            el.replace(bias=20.0), paper_design)["K6"]).modes(6)
 
 
 # --------------------------------------------------------------------------- calibration
 
 
-def test_calibration_reports_its_fit_and_residuals(design):
-    fit = calibrate(design)  # width + bias, three frequencies
+def test_calibration_reports_its_fit_and_residuals(paper_design):
+    fit = calibrate(paper_design)  # width + bias, three frequencies
     assert fit.success and set(fit.values) == {"width", "bias"}
-    again = model_frequencies_hz(design, fit.values)
+    again = model_frequencies_hz(paper_design, fit.values)
     for k in ("drive", "tilt", "bounce"):
         assert fit.model_hz[k] == pytest.approx(again[k], rel=1e-12)
         assert fit.residual_hz[k] == pytest.approx(fit.model_hz[k] - fit.measured_hz[k])
@@ -441,32 +436,32 @@ def test_calibration_reports_its_fit_and_residuals(design):
     assert fit.rms_relative > 0.05
     assert fit.residual_relative["bounce"] > 0.1
     # drive and tilt alone are fitted exactly; the bounce is then a (poor) prediction
-    dt = calibrate(design, weights={"bounce": 0.0})
+    dt = calibrate(paper_design, weights={"bounce": 0.0})
     assert abs(dt.residual_relative["drive"]) < 1e-6 and abs(dt.residual_relative["tilt"]) < 1e-6
     assert -0.2e-6 < dt.values["width"] < 0.0 and 0.5 < dt.values["bias"] < 10.0
     assert dt.model_hz["bounce"] > 20e3
     with pytest.raises(ValueError, match="V\\^2"):
-        calibrate(design, parameters=("bias", "gap"))
+        calibrate(paper_design, parameters=("bias", "gap"))
 
 
 # --------------------------------------------------------------------------- Monte Carlo
 
 
-def test_monte_carlo_is_vectorised_exact_and_reproducible(design, tmp_path):
+def test_monte_carlo_is_vectorised_exact_and_reproducible(paper_design, tmp_path):
     tol = Tolerances(width=0.1e-6, skew=math.radians(0.5), angle=math.radians(0.2))
     stream = io.StringIO()
-    res = run_monte_carlo(design, 24, tol, seed=3, batch_size=10, progress=stream)
+    res = run_monte_carlo(paper_design, 24, tol, seed=3, batch_size=10, progress=stream)
     assert "24/24" in stream.getvalue()
     assert res.n_samples == 24 and res.n_fallback == 0
     for i in (0, 13):
-        s = _solve_scalar(design, res.deviations, i)
+        s = _solve_scalar(paper_design, res.deviations, i)
         f = np.array([res.drive_hz[i], res.tilt_low_hz[i], res.tilt_high_hz[i], res.bounce_hz[i]])
         assert np.max(np.abs(s["f"] / f - 1)) < 1e-10
         assert abs(s["split"] - res.tilt_split_hz[i]) < 1e-6
         assert abs(s["axis"] - res.tilt_axis_deg[i]) < 1e-5
         assert np.allclose(s["quad"], res.quadrature_rate[i], rtol=1e-8)
         assert np.allclose(s["cross"], res.cross_axis[i], rtol=1e-5, atol=1e-12)
-    again = run_monte_carlo(design, 24, tol, seed=3, batch_size=7, progress=False)
+    again = run_monte_carlo(paper_design, 24, tol, seed=3, batch_size=7, progress=False)
     assert np.allclose(again.tilt_split_hz, res.tilt_split_hz, rtol=1e-9, atol=1e-7)
     summary = res.summary()
     assert summary["tilt_split_hz"]["n"] == 24 and summary["tilt_split_hz"]["min"] >= 0
@@ -479,7 +474,8 @@ def test_monte_carlo_is_vectorised_exact_and_reproducible(design, tmp_path):
 # --------------------------------------------------------------------------- CLI
 
 
-def test_perturbation_specs(design):
+def test_perturbation_specs(paper_design):
+    design = paper_design
     assert parse_perturbation("tether1.width=-1%", design) == (1, "width",
                                                                 pytest.approx(-0.021e-6))
     assert parse_perturbation("tether2.angle=0.5deg", design)[2] == pytest.approx(

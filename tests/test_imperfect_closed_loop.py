@@ -15,7 +15,7 @@ from reduced_order.analysis.responses import (SENSE_ESTIMATES, drive_lock_freque
 from system_examples.cli import main as cli_main
 from reduced_order.models.statespace import gyro_lti
 from system_examples.closed_loop import sine_response
-from system_examples.demo import CRITERIA, ensure_fmus, results_table, run_demo
+from system_examples.demo import CRITERIA, results_table, run_demo
 from system_examples.experiment import (DEFAULT_PERTURBATIONS, IMPERFECT_EXPERIMENT, Experiment,
                                         imperfect_setup, run_experiment)
 
@@ -143,10 +143,8 @@ def test_force_rebalance_nulls_the_cross_axis_and_keeps_the_quadrature(setup):
         assert v["scale_factor_measured"] == pytest.approx(1.0, abs=1e-3), ax
 
 
-def test_fmu_closed_loop_matches_the_prediction_and_the_python_loop(tmp_path, setup,
+def test_fmu_closed_loop_matches_the_prediction_and_the_python_loop(fmu_dir, setup,
                                                                     python_open_loop):
-    fmu_dir = tmp_path / "fmus"
-    ensure_fmus(fmu_dir)
     r, an = run_experiment("open_loop", "fmu", IMPERFECT_EXPERIMENT, fmu_dir=fmu_dir,
                            imperfect=setup)
     assert an["parameters"]["sense"]["scale_factor"] == pytest.approx(

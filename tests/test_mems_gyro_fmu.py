@@ -18,7 +18,6 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from scipy.integrate import solve_ivp
 
-from fmu_src.build import build_mems_gyro
 from fmu_src.checks import fmpy_validate, fmutool_check
 from fmu_src.fmu_builder import build_null_fmu
 from reduced_order import symmetric_modal_model, preset
@@ -31,11 +30,6 @@ OUTPUTS = ["theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta
 INPUTS = ["rate_1", "rate_2", "rate_3", "torque_1", "torque_2", "torque_3", "force_1", "accel_1"]
 # FMU output order -> python-control state order (theta_1..3, x_1, dots)
 TO_STATE = [0, 1, 2, 4, 5, 6, 3, 7]
-
-
-@pytest.fixture(scope="module")
-def gyro_fmu(tmp_path_factory) -> Path:
-    return build_mems_gyro(tmp_path_factory.mktemp("fmu"))
 
 
 class Runner:

@@ -16,7 +16,7 @@ import control
 import numpy as np
 import pytest
 
-from reduced_order import modal_model_from_analysis, symmetric_modal_model, modal_analysis, preset
+from reduced_order import modal_model_from_analysis, modal_analysis
 from reduced_order.analysis.responses import (DEFAULT_DRIVE_AMPLITUDE, bode_plots, demodulate, drive_frequency, drive_response, gyroscopic_pair_hz, gyroscopic_shift_hz, held_drive_system, mechanical_scale_factor, mode_split_hz, rom_summary, sense_bandwidth_hz, sense_flat_band_hz, sense_response)
 from reduced_order.models.baseband import sense_baseband
 from system_examples.cli.rom_commands import cmd_rom, parse_rates
@@ -24,16 +24,6 @@ from reduced_order.models.statespace import gyro_lti, gyro_nonlinear
 
 A_DRIVE = DEFAULT_DRIVE_AMPLITUDE
 PTS_PER_CYCLE = 16
-
-
-@pytest.fixture(scope="module")
-def design():
-    return preset("paper")
-
-
-@pytest.fixture(scope="module")
-def model(design):
-    return symmetric_modal_model(design)
 
 
 def _grid(model, duration, pts=PTS_PER_CYCLE):
@@ -59,8 +49,8 @@ def _steady_complex_amplitude(t, y, w, cycles=20):
 # --------------------------------------------------------------------------- poles
 
 
-def test_zero_rate_poles_are_modal_frequencies_with_design_q(design):
-    d = design.replace(Q_drive=500.0, Q_tilt=2000.0, Q_bounce=800.0)
+def test_zero_rate_poles_are_modal_frequencies_with_design_q(paper_design):
+    d = paper_design.replace(Q_drive=500.0, Q_tilt=2000.0, Q_bounce=800.0)
     analysis = modal_analysis(d, n_modes=1)
     model = modal_model_from_analysis(analysis)
     expected = []
@@ -78,17 +68,17 @@ def test_zero_rate_poles_are_modal_frequencies_with_design_q(design):
 
 
 @pytest.mark.parametrize("axis", [2, 3])
-def test_rate_shifts_drive_and_tilt_poles_as_gyroscopic_coupling_predicts(model, axis):
+def test_rate_shifts_drive_and_tilt_poles_as_gyroscopic_coupling_predicts(paper_model, axis):
     """A rate about E3 couples drive and tilt-2 with g (E2: drive and tilt-3); they repel."""
-    f0 = model.natural_frequencies_hz
-    p0 = control.poles(gyro_lti(model)) / (2 * np.pi)
+    f0 = paper_model.natural_frequencies_hz
+    p0 = control.poles(gyro_lti(paper_model)) / (2 * np.pi)
     p0 = np.sort(p0.imag[p0.imag > 0])  # damped zero-rate poles [Hz]
-    undamped = dataclasses.replace(model, damping_matrix=np.zeros((4, 4)))
+    undamped = dataclasses.replace(paper_model, damping_matrix=np.zeros((4, 4)))
     split = f0[1] - f0[0]
     for W in (30.0, 100.0, 300.0, 1000.0, 3000.0):
         rates = np.zeros(3)
         rates[axis - 1] = W
-        fD, fT = gyroscopic_pair_hz(model, W)  # closed form, undamped 2-dof problem
+        fD, fT = gyroscopic_pair_hz(paper_model, W)  # closed form, undamped 2-dof problem
         # undamped LTI: eigenvalues exactly the closed form
         pu = control.poles(gyro_lti(undamped, rates)) / (2 * np.pi)
         assert np.max(np.abs(pu.real)) < 1e-9 * np.max(np.abs(pu))  # conservative: on the axis
@@ -97,7 +87,7 @@ def test_rate_shifts_drive_and_tilt_poles_as_gyroscopic_coupling_predicts(model,
         assert abs(pu[2] - fT) < 1e-9 * fT
         assert abs(pu[1] - f0[1]) < 1e-9 * f0[1]  # the other tilt mode is untouched
         # damped LTI (Q = 1000): the shifts of the damped poles are the undamped closed form's
-        p = control.poles(gyro_lti(model, rates))
+        p = control.poles(gyro_lti(paper_model, rates))
         p = np.sort(p.imag[p.imag > 0]) / (2 * np.pi)
         shift_D, shift_T = p[0] - p0[0], p[2] - p0[2]
         assert shift_D < 0.0 < shift_T
@@ -105,26 +95,26 @@ def test_rate_shifts_drive_and_tilt_poles_as_gyroscopic_coupling_predicts(model,
         assert shift_T == pytest.approx(fT - f0[1], rel=1e-5)
         assert abs(p[1] - p0[1]) < 1e-9 * f0[1]
         # second-order perturbation: accurate to O((shift / split))
-        eD, eT = gyroscopic_shift_hz(model, W)
+        eD, eT = gyroscopic_shift_hz(paper_model, W)
         tol = 3.0 * abs(fT - fD - split) / split + 1e-9
         assert eD == pytest.approx(fD - f0[0], rel=tol)
         assert eT == pytest.approx(fT - f0[1], rel=tol)
     # at 1000 rad/s the drive drops by 7.72 Hz (perturbation estimate 7.76 Hz), tilt rises 8.6 Hz
-    assert gyroscopic_pair_hz(model, 1000.0)[0] - f0[0] == pytest.approx(-7.72, abs=0.005)
-    assert gyroscopic_shift_hz(model, 1000.0)[0] == pytest.approx(-7.76, abs=0.005)
+    assert gyroscopic_pair_hz(paper_model, 1000.0)[0] - f0[0] == pytest.approx(-7.72, abs=0.005)
+    assert gyroscopic_shift_hz(paper_model, 1000.0)[0] == pytest.approx(-7.76, abs=0.005)
 
 
 # ------------------------------------------------------- nonlinear system vs LTI
 
 
-def test_nonlinear_system_at_constant_rate_equals_lti(model):
+def test_nonlinear_system_at_constant_rate_equals_lti(paper_model):
     rates = np.array([30.0, 100.0, -70.0])  # all three couplings active
-    lti, x0 = held_drive_system(model, A_DRIVE, rates)
-    nl, x0n = held_drive_system(model, A_DRIVE, None)
+    lti, x0 = held_drive_system(paper_model, A_DRIVE, rates)
+    nl, x0n = held_drive_system(paper_model, A_DRIVE, None)
     assert np.array_equal(x0, x0n)
     x0 = x0.copy()
     x0[1], x0[6], x0[3] = 2e-4, -5.0, 1e-9  # tilt-2 angle, tilt-3 rate, bounce offset
-    t = _grid(model, 1.0e-3, pts=32)
+    t = _grid(paper_model, 1.0e-3, pts=32)
     r_lin = control.forced_response(lti, t, np.zeros((lti.ninputs, t.size)), X0=x0)
     U = np.zeros((nl.ninputs, t.size))
     U[:3] = rates[:, None]
@@ -137,8 +127,8 @@ def test_nonlinear_system_at_constant_rate_equals_lti(model):
         assert np.max(np.abs(r_nl.outputs[i] - r_lin.outputs[i])) < 1e-7 * scale, name
 
 
-def test_undamped_gyroscopic_terms_do_no_work(model):
-    undamped = dataclasses.replace(model, damping_matrix=np.zeros((4, 4)))
+def test_undamped_gyroscopic_terms_do_no_work(paper_model):
+    undamped = dataclasses.replace(paper_model, damping_matrix=np.zeros((4, 4)))
     sys = gyro_nonlinear(undamped)
     M, K = undamped.mass, undamped.stiffness
     wD = drive_frequency(undamped)
@@ -166,32 +156,32 @@ def test_undamped_gyroscopic_terms_do_no_work(model):
 
 
 @pytest.fixture(scope="module")
-def steady_runs(model):
+def steady_runs(paper_model):
     """Drive held at resonance, rate about E2 or E3 (+- 1 rad/s), run to steady state.
 
     Returns the complex amplitudes ``y = Re(Y e^{j w_D t})`` of theta_1..3 per (axis, sign).
     (The Coriolis reaction on the drive detunes it by ~1e-6 W^2 rad of phase, W in rad/s: see
     :func:`test_coriolis_reaction_detunes_the_drive_as_the_pole_shift_predicts`.)
     """
-    t = _grid(model, 0.3)  # 15 tilt decay times 2 Q / w_T
-    w = drive_frequency(model)
+    t = _grid(paper_model, 0.3)  # 15 tilt decay times 2 Q / w_T
+    w = drive_frequency(paper_model)
     out = {}
     for axis in (2, 3):
         for sign in (1.0, -1.0):
             rates = np.zeros(3)
             rates[axis - 1] = sign
-            sys, x0 = held_drive_system(model, A_DRIVE, rates)
+            sys, x0 = held_drive_system(paper_model, A_DRIVE, rates)
             y = control.forced_response(sys, t, np.zeros((sys.ninputs, t.size)), X0=x0).outputs
             out[axis, sign] = {name: _steady_complex_amplitude(t, y[i], w)
                                for i, name in enumerate(sys.output_labels[:3])}
     return out
 
 
-def test_steady_sense_amplitude_matches_closed_form(model, design, steady_runs):
-    S_ref = _closed_form_S(model, design)
+def test_steady_sense_amplitude_matches_closed_form(paper_model, paper_design, steady_runs):
+    S_ref = _closed_form_S(paper_model, paper_design)
     S_sim = steady_runs[2, 1.0]["theta_3"]  # per rad/s
     assert abs(S_sim - S_ref) < 1e-5 * abs(S_ref)  # SPEC: 0.1 %; measured 1.1e-6
-    sf = mechanical_scale_factor(model, A_DRIVE)
+    sf = mechanical_scale_factor(paper_model, A_DRIVE)
     assert sf.amplitude == pytest.approx(abs(S_ref), rel=1e-12)
     assert sf.in_phase == pytest.approx(S_ref.real, rel=1e-12)
     # ~0.975 urad per rad/s at 0.01 rad (angular gain 2, split 1.55 kHz), nearly in phase
@@ -211,23 +201,23 @@ def test_reversing_the_rate_reverses_the_sense_phase(steady_runs):
         assert abs(abs(dphi) - 180.0) < 1e-3
 
 
-def test_coriolis_reaction_detunes_the_drive_as_the_pole_shift_predicts(model):
+def test_coriolis_reaction_detunes_the_drive_as_the_pole_shift_predicts(paper_model):
     """The reaction torque ``g W2 theta_3'`` on the drive is the gyroscopic frequency shift:
     a drive torque held at the zero-rate resonance then lags by ``2 Q_D |df_D| / f_D``."""
     W = 30.0
-    t = _grid(model, 0.3)
-    sys, x0 = held_drive_system(model, A_DRIVE, (0.0, W, 0.0))
+    t = _grid(paper_model, 0.3)
+    sys, x0 = held_drive_system(paper_model, A_DRIVE, (0.0, W, 0.0))
     y = control.forced_response(sys, t, np.zeros((sys.ninputs, t.size)), X0=x0).outputs
-    Y1 = _steady_complex_amplitude(t, y[0], drive_frequency(model)) / (-1j * A_DRIVE)
-    df_D = gyroscopic_pair_hz(model, W)[0] - model.natural_frequencies_hz[0]
-    Q_D = math.sqrt(model.stiffness[0] * model.mass[0]) / model.damping[0]
-    lag = 2.0 * Q_D * df_D / model.natural_frequencies_hz[0]  # negative: drive lags
+    Y1 = _steady_complex_amplitude(t, y[0], drive_frequency(paper_model)) / (-1j * A_DRIVE)
+    df_D = gyroscopic_pair_hz(paper_model, W)[0] - paper_model.natural_frequencies_hz[0]
+    Q_D = math.sqrt(paper_model.stiffness[0] * paper_model.mass[0]) / paper_model.damping[0]
+    lag = 2.0 * Q_D * df_D / paper_model.natural_frequencies_hz[0]  # negative: drive lags
     assert np.angle(Y1) == pytest.approx(lag, rel=1e-3)  # -9.50e-4 rad
     assert abs(Y1) == pytest.approx(1.0, abs=1e-5)
 
 
-def test_rate_about_e2_drives_tilt_about_e3_and_vice_versa(model, design, steady_runs):
-    S = _closed_form_S(model, design)  # at 1 rad/s
+def test_rate_about_e2_drives_tilt_about_e3_and_vice_versa(paper_model, paper_design, steady_runs):
+    S = _closed_form_S(paper_model, paper_design)  # at 1 rad/s
     e2, e3 = steady_runs[2, 1.0], steady_runs[3, 1.0]
     assert abs(e2["theta_3"] - S) < 1e-5 * abs(S)  # rate_2 -> +theta_3
     assert abs(e3["theta_2"] + S) < 1e-5 * abs(S)  # rate_3 -> -theta_2 (g W3 theta_1' on th2)
@@ -252,7 +242,7 @@ def _ramp(t, W):
 
 
 @pytest.fixture(scope="module")
-def rate_step(model):
+def rate_step(paper_model):
     """Full model, drive held at resonance, rate_2 ramped from 0 to 1 rad/s in 0.5 ms.
 
     The nonlinear model (rates as inputs) runs the ramp; the LTI model at the final rate
@@ -260,27 +250,27 @@ def rate_step(model):
     the Coriolis reaction ``g W2 theta_3'`` perturbs the drive by ~6e-7 W2^2 relative.
     """
     W2 = 1.0
-    t = _grid(model, 0.3)  # 15 decay times of the split-frequency ringing
+    t = _grid(paper_model, 0.3)  # 15 decay times of the split-frequency ringing
     k = int(np.searchsorted(t, RAMP))
-    nl, x0 = held_drive_system(model, A_DRIVE, None)
+    nl, x0 = held_drive_system(paper_model, A_DRIVE, None)
     U = np.zeros((nl.ninputs, k + 1))
     U[1] = _ramp(t[:k + 1], W2)
     r1 = control.input_output_response(nl, t[:k + 1], U, X0=x0, solve_ivp_method="DOP853",
                                        solve_ivp_kwargs={"rtol": 1e-11, "atol": 1e-20})
-    lti, _ = held_drive_system(model, A_DRIVE, (0.0, W2, 0.0))
+    lti, _ = held_drive_system(paper_model, A_DRIVE, (0.0, W2, 0.0))
     assert list(lti.state_labels) == list(nl.state_labels)
     r2 = control.forced_response(lti, t[k:] - t[k], np.zeros((lti.ninputs, t.size - k)),
                                  X0=r1.states[:, -1])
     y = np.concatenate([r1.outputs[:, :-1], r2.outputs], axis=1)
-    bb = sense_baseband(model, A_DRIVE)
+    bb = sense_baseband(paper_model, A_DRIVE)
     rb = control.forced_response(bb, t, np.vstack([_ramp(t, W2), np.zeros_like(t)]))
     return {"t": t, "W2": W2, "rate": _ramp(t, W2), "theta_3": y[2], "theta_2": y[1],
             "theta_1": y[0], "bb": bb, "bb_I": rb.outputs[2], "bb_Q": rb.outputs[3]}
 
 
-def test_full_model_rate_step_is_the_baseband_step(model, rate_step):
+def test_full_model_rate_step_is_the_baseband_step(paper_model, rate_step):
     t, W2, th3 = rate_step["t"], rate_step["W2"], rate_step["theta_3"]
-    w = drive_frequency(model)
+    w = drive_frequency(paper_model)
     n = t <= 0.05
     yI, yQ = rate_step["bb_I"][n], rate_step["bb_Q"][n]
     # the carrier signal rebuilt from the two baseband channels is the full model's theta_3
@@ -294,21 +284,21 @@ def test_full_model_rate_step_is_the_baseband_step(model, rate_step):
     assert np.max(np.abs(dI - pI)) < 1e-3 * scale
     assert np.max(np.abs(dQ - pQ)) < 1e-3 * scale
     # the demodulated step rings at the mode split around the in-phase scale factor
-    sf = mechanical_scale_factor(model)
+    sf = mechanical_scale_factor(paper_model)
     assert np.mean(dI[t[n] > 0.04]) == pytest.approx(W2 * sf.in_phase, rel=0.05)
     assert np.max(dI) > 1.4 * W2 * sf.in_phase  # 1.51: overshoot of the lightly damped split
     ring = dI[t[n] > 0.01] - W2 * sf.in_phase
     crossings = np.count_nonzero(np.diff(np.sign(ring)) != 0) / 2.0
     f_ring = crossings / (t[n][-1] - 0.01)
-    assert f_ring == pytest.approx(mode_split_hz(model), rel=0.02)
+    assert f_ring == pytest.approx(mode_split_hz(paper_model), rel=0.02)
     # the cross axis stays at rest
     assert np.max(np.abs(rate_step["theta_2"])) == 0.0
 
 
-def test_bandwidth_from_full_model_rate_step(model, rate_step):
+def test_bandwidth_from_full_model_rate_step(paper_model, rate_step):
     """Frequency response of the demodulated full-model rate step vs control.bandwidth."""
     t = rate_step["t"]
-    w = drive_frequency(model)
+    w = drive_frequency(paper_model)
     dI, _, lpf = demodulate(t, rate_step["theta_3"], w, cutoff_hz=6000.0)
     dt = t[1] - t[0]
     tail = t > t[-1] - 0.01
@@ -322,25 +312,25 @@ def test_bandwidth_from_full_model_rate_step(model, rate_step):
         nu = 2 * np.pi * f_hz
         return transform(dI, nu) / transform(rate_step["rate"], nu) / lpf(1j * nu)
 
-    sf = mechanical_scale_factor(model)
+    sf = mechanical_scale_factor(paper_model)
     dc = abs(H(0.0))
     assert dc == pytest.approx(sf.in_phase, rel=1e-4)
-    f_bw = sense_bandwidth_hz(model)
+    f_bw = sense_bandwidth_hz(paper_model)
     assert 2200.0 < f_bw < 2450.0  # above the 1550 Hz split (peaked response)
     assert abs(H(f_bw)) / dc == pytest.approx(10 ** (-3 / 20), rel=1e-3)
     # locate the -3 dB crossing of the measured response itself
     from scipy.optimize import brentq
-    split = mode_split_hz(model)
+    split = mode_split_hz(paper_model)
     f_meas = brentq(lambda f: abs(H(f)) / dc - 10 ** (-3 / 20), 1.2 * split, 3.0 * split,
                     xtol=1e-3)
     assert f_meas == pytest.approx(f_bw, rel=5e-4)
     # the +3 dB flat band and the split resonance, too
-    f_flat = sense_flat_band_hz(model)
+    f_flat = sense_flat_band_hz(paper_model)
     assert abs(H(f_flat)) / dc == pytest.approx(10 ** (3 / 20), rel=1e-3)
     # the whole measured response up to the bandwidth is the baseband model's (the ramp's
     # spectrum has its first zero at 3 / (2 RAMP) = 3 kHz: stay below)
     f = np.array([100.0, 500.0, 1000.0, 1400.0, split, 1700.0, 2000.0, f_bw])
-    resp = sense_response(model, A_DRIVE, omega=2 * np.pi * f)
+    resp = sense_response(paper_model, A_DRIVE, omega=2 * np.pi * f)
     assert np.allclose(resp.omega, 2 * np.pi * f)
     measured = np.array([abs(H(x)) for x in f])
     assert np.max(np.abs(measured / resp.magnitude.ravel() - 1.0)) < 1e-3
@@ -349,9 +339,9 @@ def test_bandwidth_from_full_model_rate_step(model, rate_step):
 # ----------------------------------------------------------- summary, CLI, plots
 
 
-def test_rom_summary_and_cli(model, capsys, tmp_path):
-    s = rom_summary(model, (0.0, 0.0, 100.0))
-    assert s["states"] == s["outputs"] == list(gyro_lti(model).state_labels)
+def test_rom_summary_and_cli(paper_model, capsys, tmp_path):
+    s = rom_summary(paper_model, (0.0, 0.0, 100.0))
+    assert s["states"] == s["outputs"] == list(gyro_lti(paper_model).state_labels)
     assert s["inputs"] == ["torque_1", "torque_2", "torque_3", "force_1", "accel_1"]
     poles = np.array([complex(*p) for p in s["poles_hz"]])
     assert poles.size == 8 and np.all(poles.real < 0)
@@ -359,12 +349,12 @@ def test_rom_summary_and_cli(model, capsys, tmp_path):
     assert s["coupling"] / s["coupling_rigid"] == pytest.approx(1.0, abs=0.01)
     assert s["angular_gain"] == pytest.approx(2.0, rel=1e-3)
     assert s["scale_factor_rad_per_rad_s"] == pytest.approx(9.7525e-7, rel=1e-4)
-    assert s["bandwidth_hz"] == pytest.approx(sense_bandwidth_hz(model), rel=1e-12)
+    assert s["bandwidth_hz"] == pytest.approx(sense_bandwidth_hz(paper_model), rel=1e-12)
     assert 0.5 < s["flat_band_hz"] / s["mode_split_hz"] < 0.6
     # drive resonance peak: |H| = Q / K_D at f_D
-    wD = drive_frequency(model)
-    peak = drive_response(model, omega=np.array([wD])).magnitude.ravel()[0]
-    assert peak == pytest.approx(1000.0 / model.stiffness[0], rel=1e-6)
+    wD = drive_frequency(paper_model)
+    peak = drive_response(paper_model, omega=np.array([wD])).magnitude.ravel()[0]
+    assert peak == pytest.approx(1000.0 / paper_model.stiffness[0], rel=1e-6)
     rc = cmd_rom(argparse.Namespace(preset="paper", rate="0,0,100", json=True, out=None))
     assert rc == 0
     js = json.loads(capsys.readouterr().out)
@@ -372,7 +362,7 @@ def test_rom_summary_and_cli(model, capsys, tmp_path):
     for bad in ("1,2", "1,2,3,4", "a,b,c", "1,inf,0", "1,,2"):
         with pytest.raises(ValueError, match="--rate must be three"):
             parse_rates(bad)
-    paths = bode_plots(model, tmp_path)
+    paths = bode_plots(paper_model, tmp_path)
     assert [p.name for p in paths] == ["bode_drive.png", "bode_sense_carrier.png",
                                        "bode_sense_baseband.png"]
     for p in paths:

@@ -1,0 +1,48 @@
+"""Session fixtures shared by the test modules.
+
+* ``paper_design`` -- ``reduced_order.preset("paper")`` (a frozen dataclass: safe to share).
+* ``paper_model`` -- ``reduced_order.symmetric_modal_model(paper_design)`` (frozen too).
+* ``fmu_dir`` -- one build of every project FMU (``fmu_src.build.build_all``: MemsGyro,
+  DriveElectronics, SenseElectronics) per test session, in a session temporary folder. Tests
+  must not write into it; tests that need a *different* FMU (infrastructure test slaves,
+  NullGyro) build their own.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from reduced_order import preset, symmetric_modal_model
+
+FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics")
+
+
+@pytest.fixture(scope="session")
+def paper_design():
+    """The paper preset design."""
+    return preset("paper")
+
+
+@pytest.fixture(scope="session")
+def paper_model(paper_design):
+    """Modal model of the symmetric paper device."""
+    return symmetric_modal_model(paper_design)
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory) -> Path:
+    """Folder holding MemsGyro.fmu, DriveElectronics.fmu and SenseElectronics.fmu (built once)."""
+    from fmu_src.build import build_all
+
+    d = tmp_path_factory.mktemp("fmus")
+    paths = build_all(d)
+    assert sorted(p.name for p in paths) == sorted(f"{n}.fmu" for n in FMU_NAMES), paths
+    return d
+
+
+@pytest.fixture(scope="session")
+def gyro_fmu(fmu_dir) -> Path:
+    """The session's MemsGyro.fmu."""
+    return fmu_dir / "MemsGyro.fmu"
