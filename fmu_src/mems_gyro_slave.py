@@ -45,7 +45,6 @@ class MemsGyro(GyroSlaveBase):
 
     description = ("Dual-axis MEMS gyroscope (rigid rotor on four Green-Naghdi rod tethers): "
                    "first drive, tilt and bounce modes with Coriolis coupling, exact ZOH stepping")
-    author = "mems-gyro-fmu"
     version = __version__
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.01, step_size=2e-6,
                                            tolerance=1e-8)

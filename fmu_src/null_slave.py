@@ -17,7 +17,6 @@ class NullGyro(GyroSlaveBase):
     """Do-nothing slave with the MemsGyro inputs and outputs."""
 
     description = "Do-nothing FMU with the MemsGyro interface (benchmark baseline)"
-    author = "mems-gyro-fmu"
     version = __version__
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1e-3, step_size=1e-6,
                                            tolerance=1e-8)

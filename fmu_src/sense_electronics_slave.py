@@ -11,24 +11,12 @@ from pathlib import Path
 
 from senseelec_base.slave_base import AlgorithmSlave, GyroSlaveBase
 from senseelec_model.models.electronics import SenseElectronics as SenseAlgorithm
-from senseelec_model.signals import (SENSE_ELECTRONICS_INPUTS, SENSE_ELECTRONICS_OUTPUTS,
-                                     SENSE_ELECTRONICS_PARAMETERS)
 from senseelec_model.version import __version__
 
 
 class SenseElectronics(AlgorithmSlave, GyroSlaveBase):
     """Sense chain: synchronous demodulation, low-pass, calibrated rates, force rebalance."""
 
-    description = ("Gyroscope sense electronics: synchronous demodulation of the tilt pickoffs "
-                   "into Coriolis and quadrature channels, low-pass filtering, calibrated rate "
-                   "estimates, optional force rebalance")
-    author = "mems-gyro-fmu"
     version = __version__
-    parameter_signals = SENSE_ELECTRONICS_PARAMETERS
-    input_signals = SENSE_ELECTRONICS_INPUTS
-    output_signals = SENSE_ELECTRONICS_OUTPUTS
-    integer_parameters = ("lpf_order", "force_rebalance")
+    algorithm_class = SenseAlgorithm
     defaults = json.loads(Path(__file__).with_name("sense_electronics_defaults.json").read_text())
-
-    def make_algorithm(self, parameters: dict) -> SenseAlgorithm:
-        return SenseAlgorithm.from_parameters(parameters)

@@ -307,6 +307,7 @@ class GyroSlaveBase(Fmi2Slave):
         Passed by the pythonfmu wrapper (``instance_name``, ``resources``, ...).
     """
 
+    author = "mems-gyro-fmu"
     variables: ClassVar[tuple[Var, ...]] = ()
     state_attributes: ClassVar[tuple[str, ...]] = ()
     default_experiment: ClassVar[DefaultExperiment | None] = None
@@ -336,6 +337,10 @@ class GyroSlaveBase(Fmi2Slave):
                     raise ValueError(f"{cls.__name__}: {var.name} depends_on {dep!r}, which is not an input")
         arrays = tuple(dict.fromkeys(v.array for v in cls.variables if v.array is not None))
         cls._var_by_name = names
+        # pythonfmu 0.7.0 re-executes the slave module for each instance and releases the
+        # previous module object: a second fmi2Instantiate after fmi2FreeInstance crashes unless
+        # the class keeps its module's namespace alive
+        cls._module_namespace = vars(sys.modules[cls.__module__])
         cls._state_attrs = tuple(dict.fromkeys(arrays + tuple(cls.state_attributes)))
 
     # ------------------------------------------------------------------ construction
@@ -640,53 +645,44 @@ class GyroSlaveBase(Fmi2Slave):
 class AlgorithmSlave:
     """A slave around a discrete-time algorithm object (the drive and sense electronics).
 
-    A mixin before :class:`GyroSlaveBase`. Subclasses define :meth:`make_algorithm` (it returns
-    an object with ``state`` and ``outputs`` arrays and ``step(h, *inputs)``) and set
-    ``parameter_signals``, ``input_signals`` and ``output_signals`` (declared signals, in the
-    algorithm's order), ``integer_parameters`` (names; the algorithm checks their range) and
-    ``defaults`` (parameter start values, and the default experiment's keyword arguments under
-    ``"_experiment"``); the variables and the default experiment are derived from them. The
-    algorithm's state and outputs are the FMU state; a step that produces non-finite values is
-    rejected and rolled back.
-
-    pythonfmu 0.7.0 re-executes the slave module for each instance and releases the previous
-    module: a slave class none of whose functions is defined in the slave module (so that
-    nothing keeps that module's globals alive) crashes the second ``fmi2Instantiate`` after a
-    ``fmi2FreeInstance``. :meth:`make_algorithm`, defined in the slave module, is that function.
+    A mixin before :class:`GyroSlaveBase`. Subclasses set ``algorithm_class``: a class with
+    ``INTERFACE`` (a ``reduced_order.signals.Interface``: description, parameters, inputs and
+    outputs in the algorithm's order), ``INTEGER_PARAMETERS`` (names; the algorithm checks their
+    range) and ``from_parameters(dict)`` returning an object with ``state`` and ``outputs``
+    arrays and ``step(h, *inputs)``; and ``defaults``: parameter start values, and the default
+    experiment's keyword arguments under ``"_experiment"``. The description, the variables and
+    the default experiment are derived from them. The algorithm's state and outputs are the FMU
+    state; a step that produces non-finite values is rejected and rolled back.
     """
 
-    parameter_signals: ClassVar[tuple[Any, ...]] = ()
-    input_signals: ClassVar[tuple[Any, ...]] = ()
-    output_signals: ClassVar[tuple[Any, ...]] = ()
-    integer_parameters: ClassVar[tuple[str, ...]] = ()
+    algorithm_class: ClassVar[Any] = None
     defaults: ClassVar[Mapping[str, Any]] = {}
     state_attributes = ("_x",)
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
-        if cls.parameter_signals:
-            cls.variables = (declare(cls.parameter_signals, "parameter", start=cls.defaults)
-                             + declare(cls.input_signals, "input", start=0.0, array="_u")
-                             + declare(cls.output_signals, "output", array="_y", depends_on=()))
+        if cls.algorithm_class is not None:
+            interface = cls.algorithm_class.INTERFACE
+            cls.description = interface.description
+            cls.variables = (declare(interface.parameters, "parameter", start=cls.defaults)
+                             + declare(interface.inputs, "input", start=0.0, array="_u")
+                             + declare(interface.outputs, "output", array="_y", depends_on=()))
             cls.default_experiment = DefaultExperiment(**cls.defaults["_experiment"])
         super().__init_subclass__(**kwargs)
 
     def allocate(self) -> None:
-        self._u = np.zeros(len(self.input_signals))
-        self._y = np.zeros(len(self.output_signals))
+        interface = self.algorithm_class.INTERFACE
+        self._u = np.zeros(len(interface.inputs))
+        self._y = np.zeros(len(interface.outputs))
         self._x = np.zeros(0)
         self._algorithm = None
 
     def _make(self) -> Any:
-        p = {s.name: float(getattr(self, s.name)) for s in self.parameter_signals}
-        for name in self.integer_parameters:
+        p = {name: float(getattr(self, name)) for name in self.algorithm_class.PARAMETERS}
+        for name in self.algorithm_class.INTEGER_PARAMETERS:
             if not p[name].is_integer():
                 raise ParameterError(name, "must be an integer", p[name])
             p[name] = int(p[name])
-        return self.make_algorithm(p)  # ValueError names the parameter
-
-    def make_algorithm(self, parameters: dict[str, Any]) -> Any:
-        """The algorithm object for validated ``parameters`` (override in the slave)."""
-        raise NotImplementedError
+        return self.algorithm_class.from_parameters(p)  # ValueError names the parameter
 
     def validate_parameters(self) -> None:
         self._make()

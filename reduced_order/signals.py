@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Iterable
 
 __all__ = [
-    "Signal", "names", "signal",
+    "Signal", "Interface", "names", "signal", "DRIVE_ELECTRONICS", "SENSE_ELECTRONICS",
     "RATES", "MECHANICAL_INPUTS", "COORDINATES", "STATES", "MEMS_GYRO_INPUTS",
     "MEMS_GYRO_OUTPUTS", "MEMS_GYRO_CALCULATED", "INITIAL_CONDITIONS", "DEVIATION_KINDS",
     "TETHER_DEVIATIONS",
@@ -49,6 +49,24 @@ class Signal:
     name: str
     unit: str
     description: str
+
+
+@dataclass(frozen=True)
+class Interface:
+    """The signals of one simulation unit (an FMU or a python-control system).
+
+    Attributes
+    ----------
+    description : str
+        One line: what the unit is (the FMU's description).
+    parameters, inputs, outputs : tuple of Signal
+        In value order (the unit's arrays follow it).
+    """
+
+    description: str
+    parameters: tuple[Signal, ...]
+    inputs: tuple[Signal, ...]
+    outputs: tuple[Signal, ...]
 
 
 def names(signals: Iterable[Signal]) -> tuple[str, ...]:
@@ -172,6 +190,15 @@ SENSE_ELECTRONICS_PARAMETERS = (
 ) + _LPF
 
 # later groups win: a device signal keeps its device meaning where an electronics unit reads it
+DRIVE_ELECTRONICS = Interface(
+    "Gyroscope drive electronics: PLL (phase detector, PI loop filter, NCO) locked onto the drive "
+    "resonance and AGC holding the drive amplitude; loop gains from python-control designs",
+    DRIVE_ELECTRONICS_PARAMETERS, DRIVE_ELECTRONICS_INPUTS, DRIVE_ELECTRONICS_OUTPUTS)
+SENSE_ELECTRONICS = Interface(
+    "Gyroscope sense electronics: synchronous demodulation of the tilt pickoffs into Coriolis and "
+    "quadrature channels, low-pass filtering, calibrated rate estimates, optional force "
+    "rebalance", SENSE_ELECTRONICS_PARAMETERS, SENSE_ELECTRONICS_INPUTS, SENSE_ELECTRONICS_OUTPUTS)
+
 _ALL = {s.name: s for group in (DRIVE_ELECTRONICS_OUTPUTS, SENSE_ELECTRONICS_INPUTS,
                                 SENSE_ELECTRONICS_OUTPUTS, MEMS_GYRO_CALCULATED, MEMS_GYRO_INPUTS,
                                 STATES) for s in group}

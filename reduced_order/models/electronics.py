@@ -33,8 +33,7 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from ..signals import (DRIVE_ELECTRONICS_OUTPUTS, DRIVE_ELECTRONICS_PARAMETERS,
-                       SENSE_ELECTRONICS_OUTPUTS, SENSE_ELECTRONICS_PARAMETERS, names)
+from ..signals import DRIVE_ELECTRONICS, SENSE_ELECTRONICS, names
 
 __all__ = [
     "butterworth_ss", "ZohFilter", "DriveElectronics", "SenseElectronics",
@@ -140,7 +139,7 @@ def _sinc_half(wh: float) -> float:
 
 
 # --------------------------------------------------------------------------- drive
-DRIVE_OUTPUTS = names(DRIVE_ELECTRONICS_OUTPUTS)
+DRIVE_OUTPUTS = names(DRIVE_ELECTRONICS.outputs)
 
 
 class _Parametrised:
@@ -205,7 +204,9 @@ class DriveElectronics(_Parametrised):
         Values of :data:`DRIVE_OUTPUTS` at the current time.
     """
 
-    PARAMETERS = names(DRIVE_ELECTRONICS_PARAMETERS)
+    INTERFACE = DRIVE_ELECTRONICS
+    PARAMETERS = names(INTERFACE.parameters)
+    INTEGER_PARAMETERS = ("lpf_order",)
 
     def __init__(self, f_center: float, amplitude_setpoint: float, pll_kp: float, pll_ki: float,
                  agc_kp: float, agc_ki: float, torque_limit: float, lpf_cutoff: float,
@@ -318,7 +319,7 @@ class DriveElectronics(_Parametrised):
 
 
 # --------------------------------------------------------------------------- sense
-SENSE_OUTPUTS = names(SENSE_ELECTRONICS_OUTPUTS)
+SENSE_OUTPUTS = names(SENSE_ELECTRONICS.outputs)
 
 
 class SenseElectronics(_Parametrised):
@@ -367,7 +368,9 @@ class SenseElectronics(_Parametrised):
         Values of :data:`SENSE_OUTPUTS` at the current time.
     """
 
-    PARAMETERS = names(SENSE_ELECTRONICS_PARAMETERS)
+    INTERFACE = SENSE_ELECTRONICS
+    PARAMETERS = names(INTERFACE.parameters)
+    INTEGER_PARAMETERS = ("lpf_order", "force_rebalance")
 
     def __init__(self, scale_factor: float, rebalance_scale_factor: float, lpf_cutoff: float,
                  lpf_order: int = 4, force_rebalance: int = 0, fr_kp: float = 0.0,
