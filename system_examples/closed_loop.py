@@ -31,7 +31,9 @@ from __future__ import annotations
 import csv
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -398,24 +400,41 @@ class ClosedLoop:
         p_set, p_step, p_get = plant.set_inputs, plant.do_step, plant.get_outputs
         d_set, d_step, d_get = drive.set_inputs, drive.do_step, drive.get_outputs
         s_set, s_step, s_get = sense.set_inputs, sense.do_step, sense.get_outputs
+        # Ctrl-C (SIGINT) while stepping: the handler only records it, and the loop stops
+        # between two communication steps with KeyboardInterrupt, so that no FMU is interrupted
+        # inside doStep (pythonfmu slaves run Python code on this interpreter) and the caller's
+        # ``finally`` frees the units in a consistent state.
+        interrupted: list[int] = []
+        installed = threading.current_thread() is threading.main_thread()
+        if installed:
+            previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
         t0 = time.perf_counter()
-        for k in range(n + 1):
-            t = k * h
-            yp = p_get()
-            yd = d_get()
-            ys = s_get()
-            r = rates(t)
-            rec[k] = (*r, *yp, *yd, *ys)
-            if k == n:
-                break
-            p_set((r[0], r[1], r[2], yd[i_t1], ys[i_t2], ys[i_t3]))
-            d_set((yp[i_th1],))
-            s_set((yp[i_th2], yp[i_th3], yd[i_c], yd[i_s], yd[i_f]))
-            p_step(t, h)
-            d_step(t, h)
-            s_step(t, h)
-            if progress and k % every == 0:
-                progress(k, t)
+        try:
+            for k in range(n + 1):
+                t = k * h
+                yp = p_get()
+                yd = d_get()
+                ys = s_get()
+                r = rates(t)
+                rec[k] = (*r, *yp, *yd, *ys)
+                if k == n:
+                    break
+                if interrupted:
+                    raise KeyboardInterrupt(f"interrupted at t = {t!r} s (step {k} of {n})")
+                p_set((r[0], r[1], r[2], yd[i_t1], ys[i_t2], ys[i_t3]))
+                d_set((yp[i_th1],))
+                s_set((yp[i_th2], yp[i_th3], yd[i_c], yd[i_s], yd[i_f]))
+                p_step(t, h)
+                d_step(t, h)
+                s_step(t, h)
+                if progress and k % every == 0:
+                    progress(k, t)
+        finally:
+            if installed:
+                signal.signal(signal.SIGINT, signal.default_int_handler if previous is None
+                              else previous)
+        if interrupted:  # arrived during the last step
+            raise KeyboardInterrupt(f"interrupted at t = {n * h!r} s (end of the run)")
         wall = time.perf_counter() - t0
         if progress:
             progress(n, n * h)

@@ -52,7 +52,7 @@ from .experiment import (DEFAULT_PERTURBATIONS, IMPERFECT_EXPERIMENT, MODES, Exp
                          fmu_paths, imperfect_setup, paper_design, run_experiment)
 
 __all__ = ["CRITERIA", "ensure_fmus", "run_demo", "results_table", "write_plots",
-           "write_imperfect_plot", "run_demo_cli"]
+           "write_imperfect_plot", "json_ready", "json_text", "write_atomic"]
 
 #: the issue's acceptance criteria: name -> (description, limit)
 CRITERIA = {
@@ -66,6 +66,104 @@ CRITERIA = {
     "imperfect_quadrature": ("|Q / Q_pred - 1| (imperfect device, zero rate)", 0.10),
     "imperfect_cross_axis": ("|cross-axis / cross-axis_pred - 1| (imperfect device)", 0.10),
 }
+
+
+def json_ready(obj: Any, notes: bool = True) -> Any:
+    """``obj`` as plain JSON types: objects with ``to_dict()`` through it, numpy scalars and
+    arrays as numbers and lists, tuples as lists, paths as strings, and every non-finite float as
+    ``None``; with ``notes``, a dictionary entry ``key`` that became (or holds) null gets a
+    neighbour ``key_note`` saying why (``"not finite: nan"``).
+
+    Parameters
+    ----------
+    obj : any
+        Dictionaries, sequences, numbers, strings, numpy values, paths, dataclasses and objects
+        with ``to_dict()``.
+    notes : bool
+        Add the ``key_note`` entries.
+
+    Raises
+    ------
+    TypeError
+        For any other type.
+    """
+    if hasattr(obj, "to_dict") and callable(obj.to_dict):
+        return json_ready(obj.to_dict(), notes)
+    if isinstance(obj, np.ndarray):
+        return json_ready(obj.tolist(), notes)
+    if isinstance(obj, np.generic):
+        return json_ready(obj.item(), notes)
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if obj is None or isinstance(obj, (bool, int, str)):
+        return obj
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if isinstance(obj, dict):
+        out: dict[str, Any] = {}
+        for k, v in obj.items():
+            out[str(k)] = json_ready(v, notes)
+            why = _non_finite(v) if notes else None
+            if why and f"{k}_note" not in obj:
+                out[f"{k}_note"] = why
+        return out
+    if isinstance(obj, (list, tuple, set, frozenset)):
+        return [json_ready(v, notes) for v in obj]
+    if isinstance(obj, complex):
+        return json_ready([obj.real, obj.imag], notes)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return json_ready(asdict(obj), notes)
+    raise TypeError(f"cannot write {type(obj).__name__} as JSON")
+
+
+def _non_finite(v: Any) -> str | None:
+    """Why ``v`` (a number or a flat sequence of numbers) is written with nulls, or None."""
+    if isinstance(v, (float, np.floating)) and not math.isfinite(v):
+        return f"not finite: {float(v)!r}"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            return None
+        bad = int(a.size - np.count_nonzero(np.isfinite(a)))
+        if bad:
+            return f"{bad} of {a.size} values not finite (written as null)"
+    return None
+
+
+def json_text(obj: Any, indent: int | None = None) -> str:
+    """Strict JSON text of ``obj`` (:func:`json_ready`; never ``NaN`` or ``Infinity``).
+
+    Parameters
+    ----------
+    obj : any
+        See :func:`json_ready`.
+    indent : int or None
+        As :func:`json.dumps`.
+    """
+    return json.dumps(json_ready(obj), indent=indent, allow_nan=False)
+
+
+def write_atomic(path: str | os.PathLike, write) -> Path:
+    """Create ``path`` through ``write(tmp_path)`` and ``os.replace``: an interrupted run leaves
+    either the previous file or the complete new one, never a truncated one.
+
+    Parameters
+    ----------
+    path : path
+        The file to create or replace.
+    write : callable
+        ``write(tmp)`` writes the complete content to the path ``tmp`` (same folder).
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
 
 
 def ensure_fmus(fmu_dir: str | os.PathLike, rebuild: bool = False, log=None) -> dict[str, Path]:
@@ -541,12 +639,14 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         p = out / f"closed_loop_{mode}.csv"
         amp = true_amplitude(r, res["f_drive_hz"])
         r.data["drive_amplitude"] = amp
-        r.to_csv(p, every=csv_every, columns=cols + ["drive_amplitude"])
+        write_atomic(p, lambda tmp, r=r: r.to_csv(tmp, every=csv_every,
+                                                  columns=cols + ["drive_amplitude"]))
         files["csv"].append(str(p))
     if imp_run is not None:
         p = out / "closed_loop_imperfect.csv"
         imp_run.data["drive_amplitude"] = true_amplitude(imp_run, res["imperfect"]["f_drive_hz"])
-        imp_run.to_csv(p, every=csv_every, columns=cols + ["drive_amplitude"])
+        write_atomic(p, lambda tmp: imp_run.to_csv(tmp, every=csv_every,
+                                                   columns=cols + ["drive_amplitude"]))
         files["csv"].append(str(p))
     if plots:
         files["png"] = [str(p) for p in write_plots(runs, res, out)]
@@ -554,31 +654,8 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
             files["png"].append(str(write_imperfect_plot(imp_run, res, out)))
     res["files"] = files
     res["total_wall_s"] = time.perf_counter() - t0
-    (out / "results.json").write_text(json.dumps(res, indent=1, default=float))
+    text = json_text(res, indent=1)
+    write_atomic(out / "results.json", lambda tmp: Path(tmp).write_text(text))
     res["files"]["json"] = str(out / "results.json")
     return res
 
-
-def run_demo_cli(args) -> int:
-    """Entry point of ``gyro-fmu demo [--out DIR] [--json] [--perturb SPEC ...] [--no-imperfect]``;
-    exit status 0 if all criteria pass."""
-    out = getattr(args, "out", "out/demo")
-    as_json = bool(getattr(args, "json", False))
-    specs = getattr(args, "perturb", None)
-    perturbations = () if getattr(args, "no_imperfect", False) else (
-        tuple(specs) if specs else DEFAULT_PERTURBATIONS)
-    if perturbations:  # bad specs fail before the (long) runs, as a one-line error
-        from reduced_order import preset
-        from system_examples.cli.coupled_commands import parse_perturbations
-
-        if all(d.is_zero() for d in parse_perturbations(perturbations, preset("paper"))):
-            raise ValueError("--perturb: the deviations are all zero (use --no-imperfect)")
-    res = run_demo(out, backend=getattr(args, "backend", "fmu"),
-                   fmu_dir=getattr(args, "fmu_dir", None), progress=True,
-                   perturbations=perturbations)
-    if as_json:
-        print(json.dumps(res, default=float))
-    else:
-        print(results_table(res))
-        print("\nwrote " + ", ".join(res["files"]["csv"] + res["files"]["png"] + [res["files"]["json"]]))
-    return 0 if res["passed"] else 1

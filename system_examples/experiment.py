@@ -195,15 +195,14 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS, steps_per_period: int =
     Parameters
     ----------
     perturbations : sequence of str or of 4 TetherDeviation
-        ``--perturb`` specs (:func:`reduced_order.cli_coupled.parse_perturbations`, e.g.
+        ``--perturb`` specs (:func:`reduced_order.physics.imperfect_tethers.parse_perturbations`, e.g.
         :data:`DEFAULT_PERTURBATIONS`) or the four tethers' deviations.
     steps_per_period : int
         Communication steps per drive period (the designs' loop delay).
     """
     from reduced_order import preset
-    from system_examples.cli.coupled_commands import parse_perturbations
     from reduced_order.physics.imperfect_device import ImperfectDevice
-    from reduced_order.physics.imperfect_tethers import TetherDeviation
+    from reduced_order.physics.imperfect_tethers import TetherDeviation, parse_perturbations
     from reduced_order.models.reductors import imperfect_modal_model
     from reduced_order.analysis.loops import design_electronics
 
@@ -247,7 +246,22 @@ def compare_imperfect(analysis: dict[str, Any], prediction: dict[str, Any]) -> d
     """
     zr, ax_m = analysis["zero_rate"], analysis["axes"]
     ia = prediction.get("imperfect_analyse")
-    rel = lambda m, p: m / p - 1.0 if p != 0.0 else math.nan  # noqa: E731
+    # Relative error m / p - 1, except where the prediction is near zero: a deviation set that
+    # keeps a mirror symmetry (e.g. tether1.width=-1% tether3.width=-1%) predicts zero
+    # quadrature and cross-axis, and m / p - 1 would be 0/0 (NaN) or a ratio of round-off
+    # residues. Below a floor the error is taken relative to the floor, (m - p) / floor, i.e. an
+    # absolute tolerance of limit * floor. The floors are what the experiment resolves:
+    # 1e-3 of the rate step for the zero-rate outputs [rad/s] (the demo's bias criterion, the
+    # level of the symmetric device's zero-rate residue) and 1e-3 for the dimensionless ratios
+    # (ten times finer than the symmetric device's 1 % cross-axis criterion).
+    step = next((float(v["step_rad_s"]) for v in ax_m.values() if "step_rad_s" in v), 1.0)
+    floors = {"quadrature_rad_s": 1e-3 * abs(step), "bias_rad_s": 1e-3 * abs(step),
+              "scale_factor": 1e-3, "cross_axis_ratio": 1e-3}
+
+    def rel(name: str, m: float, p: float) -> float:
+        floor = floors[name]
+        return m / p - 1.0 if abs(p) >= floor else (m - p) / floor
+
     axes = {}
     for ax in ("rate_2", "rate_3"):
         k = ax[-1]
@@ -270,7 +284,7 @@ def compare_imperfect(analysis: dict[str, Any], prediction: dict[str, Any]) -> d
         for name in ("quadrature_rad_s", "bias_rad_s", "scale_factor", "cross_axis_ratio"):
             if f"{name}_measured" in row:
                 m, p = row[f"{name}_measured"], row[f"{name}_predicted"]
-                row[f"{name}_error_relative"] = rel(m, p)
+                row[f"{name}_error_relative"] = rel(name, m, p)
                 row[f"{name}_error_absolute"] = m - p
         if ia is not None:
             row["quadrature_analyse_rad_s"] = ia["quadrature_rad_s"][f"quadrature_{k}_est"]

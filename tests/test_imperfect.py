@@ -28,7 +28,8 @@ from scipy.optimize import brentq
 
 from reduced_order import symmetric_modal_model, modal_analysis, preset
 from reduced_order.studies.calibration import calibrate, model_frequencies_hz
-from system_examples.cli.coupled_commands import (add_coupled_arguments, cmd_coupled, parse_perturbation, parse_perturbations)
+from system_examples.cli.coupled_commands import cmd_coupled, coupled_parser
+from reduced_order.physics.imperfect_tethers import parse_perturbation, parse_perturbations
 from reduced_order.physics.design import torsional_rigidity
 from reduced_order.physics.electrostatics import (Electrodes, electrostatic_stiffness, sector_moments)
 from reduced_order.physics.fem import timoshenko_element, torsion_element
@@ -497,25 +498,23 @@ def test_perturbation_specs(paper_design):
 
 
 def test_cmd_coupled_table_and_json(capsys):
-    p = argparse.ArgumentParser()
-    add_coupled_arguments(p)
+    p = coupled_parser()
     args = p.parse_args(["--perturb", "tether1.width=-1%", "tether2.angle=0.5deg",
                          "--perturb", "tether3.skew=0.2deg"])
     assert args.perturb == ["tether1.width=-1%", "tether2.angle=0.5deg", "tether3.skew=0.2deg"]
     assert cmd_coupled(args) == 0
     out = capsys.readouterr().out
     assert "tilt split" in out and "drive (rotation about E1)" in out and "quadrature" in out
-    assert cmd_coupled(argparse.Namespace(preset="paper", perturb=["tether1.width=-1%"],
-                                          json=True)) == 0
+    assert cmd_coupled(p.parse_args(["--perturb", "tether1.width=-1%", "--json"])) == 0
     data = json.loads(capsys.readouterr().out)
     assert len(data["modes"]) == 6 and data["modes"][0]["dominant"] == "theta_1"
     assert data["tilt_split_hz"] == pytest.approx(38.377, abs=0.01)
     assert abs(data["tilt_axis_deg"]) < 1e-6
     assert np.array(data["reduced_matrices"]["K"]).shape == (4, 4)
-    assert cmd_coupled(argparse.Namespace(preset="paper", perturb=[], json=True)) == 0
+    assert cmd_coupled(p.parse_args(["--json"])) == 0
     assert json.loads(capsys.readouterr().out)["tilt_axis_deg"] is None  # degenerate: null
     with pytest.raises(ValueError):
-        cmd_coupled(argparse.Namespace(preset="nope", perturb=[], json=False))
+        cmd_coupled(argparse.Namespace(**{**vars(p.parse_args([])), "preset": "nope"}))
 
 
 def test_cli_montecarlo_json_and_histograms(tmp_path, capsys):

@@ -7,7 +7,6 @@ closed-form Coriolis response, and the baseband model of the sense path.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -19,7 +18,8 @@ import pytest
 from reduced_order import modal_model_from_analysis, modal_analysis
 from reduced_order.analysis.responses import (DEFAULT_DRIVE_AMPLITUDE, bode_plots, demodulate, drive_frequency, drive_response, gyroscopic_pair_hz, gyroscopic_shift_hz, held_drive_system, mechanical_scale_factor, mode_split_hz, rom_summary, sense_bandwidth_hz, sense_flat_band_hz, sense_response)
 from reduced_order.models.baseband import sense_baseband
-from system_examples.cli.rom_commands import cmd_rom, parse_rates
+from system_examples.cli import main as cli_main
+from system_examples.cli.rom_commands import parse_rates
 from reduced_order.models.statespace import gyro_lti, gyro_nonlinear
 
 A_DRIVE = DEFAULT_DRIVE_AMPLITUDE
@@ -355,7 +355,7 @@ def test_rom_summary_and_cli(paper_model, capsys, tmp_path):
     wD = drive_frequency(paper_model)
     peak = drive_response(paper_model, omega=np.array([wD])).magnitude.ravel()[0]
     assert peak == pytest.approx(1000.0 / paper_model.stiffness[0], rel=1e-6)
-    rc = cmd_rom(argparse.Namespace(preset="paper", rate="0,0,100", json=True, out=None))
+    rc = cli_main(["rom", "--rate", "0,0,100", "--json"])
     assert rc == 0
     js = json.loads(capsys.readouterr().out)
     assert np.allclose(js["poles_hz"], s["poles_hz"], rtol=1e-9, atol=0.0)

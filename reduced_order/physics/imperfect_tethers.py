@@ -8,6 +8,7 @@ assumptions on the skewed section. numpy and scipy only (vendored into MemsGyro.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import asdict, dataclass, field
 from typing import Sequence
 
@@ -20,7 +21,8 @@ from .tether import BeamProps, beam_basis
 __all__ = [
     "DOF_NAMES", "DOF_UNITS", "ROM_COORDINATES", "ROM_INDEX", "DEVIATION_FIELDS",
     "TetherDeviation", "SkewedSection", "skewed_section", "TetherGeometry", "TetherArrays",
-    "tether_frames", "deviation_arrays", "deviations_from_arrays",
+    "tether_frames", "deviation_arrays", "deviations_from_arrays", "parse_perturbation",
+    "parse_perturbations",
 ]
 
 #: rotor degrees of freedom, in the order of every 6-vector and 6 x 6 matrix of this module
@@ -345,3 +347,102 @@ def deviations_from_arrays(arrays: dict[str, np.ndarray], i: int) -> tuple[Tethe
                  for j in range(4))
 
 
+
+
+# ------------------------------------------------------------------ perturbation specs (text)
+_SPEC = re.compile(
+    r"^\s*tether(?P<j>\d+)\.(?P<field>[a-z]+)\s*=\s*"
+    r"(?P<value>[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)\s*"
+    r"(?P<unit>%|um|\u00b5m|nm|deg|rad)?\s*$")
+_LENGTH_UNITS = {"um": 1e-6, "\u00b5m": 1e-6, "nm": 1e-9}
+_ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
+SPEC_GRAMMAR = ("tether<1-4>.<length|width|thickness|angle|skew>=<value><unit> with unit %, um "
+                "or nm (length, width, thickness) or deg, rad (angle, skew)")
+
+
+def parse_perturbation(spec: str, design: Design) -> tuple[int, str, float]:
+    """Parse one perturbation spec into ``(tether index 1..4, field, SI value)``.
+
+    Grammar :data:`SPEC_GRAMMAR`, e.g. ``"tether1.width=-1%"`` (``%`` of the nominal length,
+    width or thickness of ``design``), ``"tether2.angle=0.5deg"``, ``"tether4.length=+0.3um"``.
+
+    Parameters
+    ----------
+    spec : str
+        One perturbation, e.g. ``"tether1.width=-1%"``.
+    design : Design
+        Nominal design (for ``%`` of the nominal dimension).
+
+    Returns
+    -------
+    tuple
+        ``(j, field, value)``: tether index 1..4, a :data:`DEVIATION_FIELDS` name, SI value.
+
+    Raises
+    ------
+    ValueError
+        One-line message naming the bad part.
+    """
+    m = _SPEC.match(str(spec))
+    if m is None:
+        raise ValueError(f"bad perturbation {spec!r}: expected {SPEC_GRAMMAR}")
+    j, name, unit = int(m["j"]), m["field"], m["unit"]
+    if not 1 <= j <= 4:
+        raise ValueError(f"bad perturbation {spec!r}: the tether index must be 1 to 4")
+    if name not in DEVIATION_FIELDS:
+        raise ValueError(f"bad perturbation {spec!r}: the field must be one of "
+                         f"{', '.join(DEVIATION_FIELDS)}")
+    value = float(m["value"])
+    if not math.isfinite(value):
+        raise ValueError(f"bad perturbation {spec!r}: the value must be finite")
+    if unit is None:
+        raise ValueError(f"bad perturbation {spec!r}: a unit is required ({SPEC_GRAMMAR})")
+    if name in ("angle", "skew"):
+        if unit not in _ANGLE_UNITS:
+            raise ValueError(f"bad perturbation {spec!r}: {name} takes deg or rad, not {unit}")
+        return j, name, value * _ANGLE_UNITS[unit]
+    if unit in _ANGLE_UNITS:
+        raise ValueError(f"bad perturbation {spec!r}: {name} takes %, um or nm, not {unit}")
+    if unit == "%":
+        nominal = {"length": design.tether_length, "width": design.tether_width,
+                   "thickness": design.thickness}[name]
+        return j, name, 0.01 * value * nominal
+    return j, name, value * _LENGTH_UNITS[unit]
+
+
+def parse_perturbations(specs: Sequence[str] | None, design: Design
+                        ) -> tuple[TetherDeviation, ...]:
+    """The four tethers' deviations from perturbation specs (each field at most once).
+
+    Parameters
+    ----------
+    specs : sequence of str or None
+        Perturbation specs (:func:`parse_perturbation`); ``None`` or empty: no deviation.
+    design : Design
+        Nominal design.
+
+    Returns
+    -------
+    tuple of TetherDeviation
+        One per tether (four).
+
+    Raises
+    ------
+    ValueError
+        For a bad spec, a field given twice, or a deviation that makes a tether invalid.
+    """
+    values: list[dict[str, float]] = [{} for _ in range(4)]
+    for spec in specs or ():
+        j, name, v = parse_perturbation(spec, design)
+        if name in values[j - 1]:
+            raise ValueError(f"bad perturbation {spec!r}: tether{j}.{name} is given twice")
+        values[j - 1][name] = v
+    devs = tuple(TetherDeviation(**v) for v in values)
+    for j, d in enumerate(devs, start=1):
+        for name, nominal in (("length", design.tether_length), ("width", design.tether_width),
+                              ("thickness", design.thickness)):
+            if nominal + getattr(d, name) <= 0.0:
+                raise ValueError(f"perturbation: tether{j}.{name} would not be positive")
+        if design.tether_length + d.length >= design.attach_radius:
+            raise ValueError(f"perturbation: tether{j}.length would reach the rotor centre")
+    return devs

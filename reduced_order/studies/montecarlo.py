@@ -22,14 +22,11 @@ Sampling: ``distribution="uniform"`` draws each deviation uniformly in ``[-tol, 
 ``"normal"`` draws it with standard deviation ``tol``. A :class:`numpy.random.Generator` with the
 given seed makes the study reproducible.
 
-Run ``python -m reduced_order.montecarlo --samples 1000 --out out/montecarlo`` for the table and
-histograms.
+Run ``gyro-fmu montecarlo --samples 1000 --out out/montecarlo`` for the table and histograms.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import sys
 import time
@@ -46,7 +43,7 @@ from ..models.reductors import modal_damping_matrix, nominal_coupling
 from ..analysis.coupled import analyse, sense_metrics
 
 __all__ = ["Tolerances", "sample_deviations", "MonteCarloResult", "run_monte_carlo",
-           "plot_histograms", "main"]
+           "plot_histograms"]
 
 
 @dataclass(frozen=True)
@@ -434,55 +431,3 @@ def plot_histograms(result: MonteCarloResult, out_dir: str | Path, bins: int = 4
                  + (f", angle +-{math.degrees(t.angle):.3g} deg" if t.angle else ""))
     return [save_figure(fig, Path(out_dir) / "montecarlo_histograms.png")]
 
-
-def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the Monte Carlo options (tolerances, samples, output) to ``p``."""
-    from ..physics.presets import PRESETS
-
-    p.add_argument("--preset", default="paper", choices=PRESETS, help="named design")
-    p.add_argument("--samples", type=int, default=1000, help="number of devices (default 1000)")
-    p.add_argument("--seed", type=int, default=0, help="random seed")
-    p.add_argument("--width-um", type=float, default=0.1, help="width tolerance [um]")
-    p.add_argument("--skew-deg", type=float, default=0.5, help="sidewall skew tolerance [deg]")
-    p.add_argument("--length-um", type=float, default=0.0, help="length tolerance [um]")
-    p.add_argument("--thickness-um", type=float, default=0.0, help="thickness tolerance [um]")
-    p.add_argument("--angle-deg", type=float, default=0.0,
-                   help="angular-position tolerance [deg]")
-    p.add_argument("--distribution", choices=("uniform", "normal"), default="uniform",
-                   help="uniform in +-tolerance, or normal with the tolerance as sigma")
-    p.add_argument("--out", default=None, metavar="DIR", help="write histograms to DIR")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    return p
-
-
-def cmd_montecarlo(args: argparse.Namespace) -> int:
-    """Run a study from parsed arguments: print the table (or JSON), write histograms."""
-    from ..physics.presets import preset
-
-    if args.samples < 1:
-        raise ValueError(f"--samples must be at least 1, got {args.samples}")
-    tol = Tolerances(width=args.width_um * 1e-6, skew=math.radians(args.skew_deg),
-                     length=args.length_um * 1e-6, thickness=args.thickness_um * 1e-6,
-                     angle=math.radians(args.angle_deg), distribution=args.distribution)
-    res = run_monte_carlo(preset(args.preset), args.samples, tol, seed=args.seed)
-    if args.json:
-        print(json.dumps(res.to_dict(), indent=2))
-    else:
-        print(res.table())
-        print(f"{res.n_samples} samples in {res.wall_time_s:.2f} s "
-              f"({res.n_fallback} solved by the scalar fallback)")
-    if args.out:
-        for path in plot_histograms(res, args.out):
-            print(f"wrote {path}", file=sys.stderr)
-    return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m reduced_order.montecarlo`` (also ``gyro-fmu montecarlo``)."""
-    p = argparse.ArgumentParser(prog="python -m reduced_order.montecarlo",
-                                description="Monte Carlo over tether fabrication tolerances.")
-    return cmd_montecarlo(add_montecarlo_arguments(p).parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

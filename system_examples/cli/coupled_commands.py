@@ -1,129 +1,64 @@
 """``gyro-fmu coupled``: coupled modes of an imperfect device (issue #6).
 
-``gyro-fmu coupled [--preset P] [--perturb SPEC ...] [--json]`` prints the first six coupled
-modes (frequency and dominant motion), the tilt split, the principal-axis angle of the tilt pair,
-the drive-tilt coupling, quadrature and cross-axis figures (:func:`reduced_order.imperfect.analyse`)
-as a table, or as JSON with the reduced-order matrices.
+``gyro-fmu coupled [--preset P] [--set FIELD=VALUE ...] [--perturb SPEC ...] [--modes N]
+[--bias V] [--gap M] [--json]`` prints the first coupled modes (frequency and dominant motion),
+the tilt split, the principal-axis angle of the tilt pair, the drive-tilt coupling, quadrature and
+cross-axis figures (:func:`reduced_order.analysis.coupled.analyse`) as a table, or as JSON with
+the reduced-order matrices.
 
-SPEC grammar: ``tether<1-4>.<length|width|thickness|angle|skew>=<value><unit>``, e.g.
-``tether1.width=-1%``, ``tether2.angle=0.5deg``, ``tether3.skew=0.2deg``,
-``tether4.length=+0.3um``. Units: ``%`` (of the nominal length, width or thickness), ``um``,
-``nm`` for length, width and thickness; ``deg``, ``rad`` for angle and skew.
-
-:func:`cmd_coupled` takes an :class:`argparse.Namespace` (fields ``preset``, ``perturb``, ``json``;
-optional ``modes``, ``bias``, ``gap``) and returns an exit code; bad values raise
-:class:`ValueError` with a one-line message for the front end to print.
+SPEC grammar (:func:`reduced_order.physics.imperfect_tethers.parse_perturbation`):
+``tether<1-4>.<length|width|thickness|angle|skew>=<value><unit>``, e.g. ``tether1.width=-1%``,
+``tether2.angle=0.5deg``, ``tether3.skew=0.2deg``, ``tether4.length=+0.3um``. Units: ``%`` (of
+the nominal length, width or thickness), ``um``, ``nm`` for length, width and thickness;
+``deg``, ``rad`` for angle and skew.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import re
 from typing import Sequence
 
-from reduced_order.physics.design import Design
-from reduced_order.physics.imperfect_tethers import DEVIATION_FIELDS, TetherDeviation
+from reduced_order.constants import ELECTRODE_GAP
+from reduced_order.physics.imperfect_tethers import SPEC_GRAMMAR, parse_perturbations
 
-__all__ = ["parse_perturbation", "parse_perturbations", "add_coupled_arguments", "cmd_coupled",
-           "format_coupled_table"]
+from .options import DESIGN, JSON, design_from_args, integer_type, number_type
+from .output import print_json
 
-_SPEC = re.compile(
-    r"^\s*tether(?P<j>\d+)\.(?P<field>[a-z]+)\s*=\s*"
-    r"(?P<value>[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)\s*"
-    r"(?P<unit>%|um|µm|nm|deg|rad)?\s*$")
-_LENGTH_UNITS = {"um": 1e-6, "µm": 1e-6, "nm": 1e-9}
-_ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
-_GRAMMAR = ("tether<1-4>.<length|width|thickness|angle|skew>=<value><unit> with unit %, um or nm "
-            "(length, width, thickness) or deg, rad (angle, skew)")
+__all__ = ["add_coupled_arguments", "cmd_coupled", "coupled_analysis", "format_coupled_table",
+           "MAX_MODES"]
 
-
-def parse_perturbation(spec: str, design: Design) -> tuple[int, str, float]:
-    """Parse one SPEC into ``(tether index 1..4, field, SI value)``.
-
-    Parameters
-    ----------
-    spec : str
-        E.g. ``"tether1.width=-1%"``.
-    design : Design
-        Nominal design (for ``%`` of the nominal dimension).
-
-    Raises
-    ------
-    ValueError
-        One-line message naming the bad part.
-    """
-    m = _SPEC.match(str(spec))
-    if m is None:
-        raise ValueError(f"bad --perturb {spec!r}: expected {_GRAMMAR}")
-    j, name, unit = int(m["j"]), m["field"], m["unit"]
-    if not 1 <= j <= 4:
-        raise ValueError(f"bad --perturb {spec!r}: the tether index must be 1 to 4")
-    if name not in DEVIATION_FIELDS:
-        raise ValueError(f"bad --perturb {spec!r}: the field must be one of "
-                         f"{', '.join(DEVIATION_FIELDS)}")
-    value = float(m["value"])
-    if not math.isfinite(value):
-        raise ValueError(f"bad --perturb {spec!r}: the value must be finite")
-    if unit is None:
-        raise ValueError(f"bad --perturb {spec!r}: a unit is required ({_GRAMMAR})")
-    if name in ("angle", "skew"):
-        if unit not in _ANGLE_UNITS:
-            raise ValueError(f"bad --perturb {spec!r}: {name} takes deg or rad, not {unit}")
-        return j, name, value * _ANGLE_UNITS[unit]
-    if unit in _ANGLE_UNITS:
-        raise ValueError(f"bad --perturb {spec!r}: {name} takes %, um or nm, not {unit}")
-    if unit == "%":
-        nominal = {"length": design.tether_length, "width": design.tether_width,
-                   "thickness": design.thickness}[name]
-        return j, name, 0.01 * value * nominal
-    return j, name, value * _LENGTH_UNITS[unit]
-
-
-def parse_perturbations(specs: Sequence[str] | None, design: Design
-                        ) -> tuple[TetherDeviation, ...]:
-    """The four tethers' deviations from a list of SPEC strings (each field at most once).
-
-    Raises
-    ------
-    ValueError
-        For a bad SPEC, a field given twice, or a deviation that makes a tether invalid.
-    """
-    values: list[dict[str, float]] = [{} for _ in range(4)]
-    for spec in specs or ():
-        j, name, v = parse_perturbation(spec, design)
-        if name in values[j - 1]:
-            raise ValueError(f"bad --perturb {spec!r}: tether{j}.{name} is given twice")
-        values[j - 1][name] = v
-    devs = tuple(TetherDeviation(**v) for v in values)
-    for j, d in enumerate(devs, start=1):
-        for name, nominal in (("length", design.tether_length), ("width", design.tether_width),
-                              ("thickness", design.thickness)):
-            if nominal + getattr(d, name) <= 0.0:
-                raise ValueError(f"--perturb: tether{j}.{name} would not be positive")
-        if design.tether_length + d.length >= design.attach_radius:
-            raise ValueError(f"--perturb: tether{j}.length would reach the rotor centre")
-    return devs
+#: largest --modes (the coupled solver's cost grows with it; 4 are needed for the tilt pair)
+MAX_MODES = 60
+#: largest --gap [m] (a sense gap of a millimetre is far outside MEMS practice)
+MAX_GAP = 1e-3
+#: largest |--bias| [V]
+MAX_BIAS = 1e3
 
 
 def add_coupled_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``coupled`` options to ``parser`` (its ``--preset`` choices are the presets)."""
-    from reduced_order.physics.presets import PRESETS
-
-    parser.add_argument("--preset", default="paper", choices=PRESETS,
-                        help="named design (default: paper)")
+    """Add the ``coupled``-only options to ``parser`` (the shared ones come from the parents
+    :data:`~system_examples.cli.options.DESIGN` and :data:`~system_examples.cli.options.JSON`)."""
     parser.add_argument("--perturb", nargs="+", action="extend", default=[], metavar="SPEC",
-                        help="tether deviation, e.g. tether1.width=-1%% tether2.angle=0.5deg "
-                             "tether3.skew=0.2deg (units %%, um, nm, deg, rad; repeatable)")
-    parser.add_argument("--json", action="store_true", help="print JSON")
-    parser.add_argument("--modes", type=int, default=6, metavar="N",
-                        help="number of coupled modes (default 6, at least 4)")
-    parser.add_argument("--bias", type=float, default=0.0, metavar="V",
-                        help="DC bias of the four quadrant sense electrodes [V] (default 0)")
-    parser.add_argument("--gap", type=float, default=2.0e-6, metavar="M",
-                        help="electrode gap [m] (default 2e-6)")
+                        help="tether deviation (repeatable), "
+                             + SPEC_GRAMMAR.replace("%", "%%")
+                             + ", e.g. tether1.width=-1%% tether2.angle=0.5deg")
+    parser.add_argument("--modes", type=integer_type(4, MAX_MODES), default=6, metavar="N",
+                        help=f"number of coupled modes, 4 to {MAX_MODES} (default 6)")
+    parser.add_argument("--bias", type=number_type(-MAX_BIAS, MAX_BIAS), default=0.0,
+                        metavar="V", help="DC bias of the four quadrant sense electrodes [V] "
+                                          f"(|V| <= {MAX_BIAS:g}; default 0)")
+    parser.add_argument("--gap", type=number_type(0.0, MAX_GAP, low_open=True),
+                        default=ELECTRODE_GAP, metavar="M",
+                        help=f"electrode gap [m], > 0 and <= {MAX_GAP:g} "
+                             f"(default {ELECTRODE_GAP:g})")
     return parser
+
+
+def coupled_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    """A stand-alone parser of the ``coupled`` options (shared parents included)."""
+    p = parser or argparse.ArgumentParser(prog="gyro-fmu coupled", parents=[DESIGN, JSON])
+    return add_coupled_arguments(p)
 
 
 def format_coupled_table(result, specs: Sequence[str], preset_name: str) -> str:
@@ -151,15 +86,19 @@ def format_coupled_table(result, specs: Sequence[str], preset_name: str) -> str:
     return "\n".join(lines)
 
 
-def _json_safe(obj):
-    """NaN and infinities become null (strict JSON)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
+def coupled_analysis(design, specs: Sequence[str], n_modes: int, bias: float, gap: float):
+    """``(device, deviations, CoupledAnalysis)`` of ``design`` with the ``specs`` deviations,
+    the electrodes' stiffness at ``bias`` [V] and ``gap`` [m] included when ``bias`` is not 0."""
+    from reduced_order.analysis.coupled import analyse
+    from reduced_order.physics.electrostatics import Electrodes, electrostatic_stiffness
+    from reduced_order.physics.imperfect_device import ImperfectDevice
+
+    devs = parse_perturbations(specs, design)
+    extra = None
+    if bias != 0.0:
+        extra = electrostatic_stiffness(Electrodes(bias=bias, gap=gap), design)["K6"]
+    device = ImperfectDevice(design, devs, extra_stiffness=extra)
+    return device, devs, analyse(device, n_modes)
 
 
 def cmd_coupled(args: argparse.Namespace) -> int:
@@ -168,39 +107,23 @@ def cmd_coupled(args: argparse.Namespace) -> int:
     Raises
     ------
     ValueError
-        Bad preset, SPEC or electrode values (one-line message).
+        Bad SPEC or design values (one-line message).
     """
-    from reduced_order.physics.electrostatics import Electrodes, electrostatic_stiffness
-    from reduced_order.physics.imperfect_device import ImperfectDevice
-    from reduced_order.analysis.coupled import analyse
     from reduced_order.models.reductors import reduced_matrices
-    from reduced_order.physics.presets import PRESETS, preset
 
-    name = getattr(args, "preset", None) or "paper"
-    if name not in PRESETS:
-        raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {name!r}")
-    design = preset(name)
-    specs = list(getattr(args, "perturb", None) or [])
-    devs = parse_perturbations(specs, design)
-    n_modes = int(getattr(args, "modes", 6) or 6)
-    if n_modes < 4:
-        raise ValueError(f"--modes must be at least 4, got {n_modes}")
-    bias = float(getattr(args, "bias", 0.0) or 0.0)
-    extra = None
-    if bias:
-        el = Electrodes(bias=bias, gap=float(getattr(args, "gap", 2.0e-6) or 2.0e-6))
-        extra = electrostatic_stiffness(el, design)["K6"]
-    device = ImperfectDevice(design, devs, extra_stiffness=extra)
-    result = analyse(device, n_modes)
-    if getattr(args, "json", False):
+    design = design_from_args(args.preset, args.overrides)
+    specs = list(args.perturb)
+    device, devs, result = coupled_analysis(design, specs, n_modes=args.modes, bias=args.bias,
+                                            gap=args.gap)
+    if args.json:
         red = reduced_matrices(device, omega_ref=2 * math.pi * result.drive_hz)
-        out = {"preset": name, "perturbations": specs,
-               "deviations": [{"tether": j + 1, **d.to_dict()} for j, d in enumerate(devs)],
-               "electrode_bias": bias, **result.to_dict(),
-               "reduced_matrices": {"coordinates": list(red["coordinates"]),
-                                    "omega_ref": red["omega_ref"], "M": red["M"].tolist(),
-                                    "K": red["K"].tolist(), "C": red["C"].tolist()}}
-        print(json.dumps(_json_safe(out), indent=2))
+        print_json({"preset": args.preset, "overrides": dict(args.overrides),
+                    "perturbations": specs,
+                    "deviations": [{"tether": j + 1, **d.to_dict()} for j, d in enumerate(devs)],
+                    "electrode_bias": args.bias, "electrode_gap": args.gap, **result.to_dict(),
+                    "reduced_matrices": {"coordinates": list(red["coordinates"]),
+                                         "omega_ref": red["omega_ref"], "M": red["M"],
+                                         "K": red["K"], "C": red["C"]}})
     else:
-        print(format_coupled_table(result, specs, name))
+        print(format_coupled_table(result, specs, args.preset))
     return 0

@@ -1,19 +1,23 @@
 """``gyro-fmu rom`` and ``gyro-fmu bode`` (SPEC 5): the reduced-order model and its Bode plots.
 
-The functions take an :class:`argparse.Namespace` and return an exit code; the ``gyro-fmu``
-argparse front end wires them in. Expected fields: ``preset`` (str, default ``paper``),
-``rate`` (str ``"W1,W2,W3"`` in rad/s, or None), ``json`` (bool), ``out`` (str directory, bode),
-and optionally ``overrides`` (the front end's ``--set FIELD=VALUE`` list).
-Bad values raise :class:`ValueError` with a one-line message for the front end to print.
+Both take the shared design options (``--preset``, ``--set``) and ``--rate W1,W2,W3`` [rad/s];
+``rom`` prints the model summary (:func:`reduced_order.analysis.responses.rom_summary`) as a
+table or strict JSON, ``bode`` writes the PNGs (:func:`reduced_order.analysis.responses.bode_plots`)
+into ``--out``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
-__all__ = ["parse_rates", "cmd_rom", "cmd_bode", "format_rom_table"]
+from .options import UserError, design_from_args, number, out_dir
+from .output import print_json
+
+__all__ = ["parse_rates", "add_rate_argument", "cmd_rom", "cmd_bode", "format_rom_table"]
+
+#: largest |rate| accepted by --rate [rad/s] (1e6 rad/s is far beyond any die's motion)
+MAX_RATE = 1e6
 
 
 def parse_rates(text: str | None) -> tuple[float, float, float]:
@@ -22,35 +26,29 @@ def parse_rates(text: str | None) -> tuple[float, float, float]:
     Raises
     ------
     ValueError
-        Unless the text is three comma-separated finite numbers.
+        Unless the text is three comma-separated finite decimal numbers, each within
+        ``+-MAX_RATE``.
     """
     if text is None or not str(text).strip():
         return (0.0, 0.0, 0.0)
-    parts = [p.strip() for p in str(text).split(",")]
-    msg = f"--rate must be three comma-separated finite numbers W1,W2,W3 in rad/s, got {text!r}"
+    parts = str(text).split(",")
+    msg = (f"--rate must be three comma-separated finite numbers W1,W2,W3 in rad/s "
+           f"(|W| <= {MAX_RATE:g}), got {text!r}")
     if len(parts) != 3:
-        raise ValueError(msg)
+        raise UserError(msg)
     try:
-        values = tuple(float(p) for p in parts)
-    except ValueError:
-        raise ValueError(msg) from None
-    if not all(math.isfinite(v) for v in values):
-        raise ValueError(msg)
+        values = tuple(number(p, "--rate", -MAX_RATE, MAX_RATE) for p in parts)
+    except UserError:
+        raise UserError(msg) from None
     return values  # type: ignore[return-value]
 
 
-def _design(args: argparse.Namespace):
-    """The preset (and the front end's ``--set`` overrides, field ``overrides``, if present)."""
-    from reduced_order.physics.presets import PRESETS, preset
-
-    name = getattr(args, "preset", None) or "paper"
-    if name not in PRESETS:
-        raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {name!r}")
-    if getattr(args, "overrides", None):
-        from system_examples.cli import design_from_args
-
-        return name, design_from_args(args)
-    return name, preset(name)
+def add_rate_argument(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``--rate W1,W2,W3`` (rom, bode)."""
+    parser.add_argument("--rate", default="0,0,0", metavar="W1,W2,W3",
+                        help=f"die rate about E1,E2,E3 [rad/s], each |W| <= {MAX_RATE:g} "
+                             "(default 0,0,0)")
+    return parser
 
 
 def _q(re: float, im: float) -> float:
@@ -88,42 +86,28 @@ def format_rom_table(summary: dict) -> str:
 
 
 def cmd_rom(args: argparse.Namespace) -> int:
-    """``gyro-fmu rom [--preset P] [--rate W1,W2,W3] [--json]``: print the model summary.
-
-    Returns
-    -------
-    int
-        0 on success (bad arguments raise ValueError).
-    """
-    rates = parse_rates(getattr(args, "rate", None))
-    name, design = _design(args)
+    """``gyro-fmu rom [--preset P] [--set FIELD=VALUE] [--rate W1,W2,W3] [--json]``."""
     from reduced_order.analysis.responses import rom_summary
 
-    summary = {"preset": name, **rom_summary(design, rates)}
-    if getattr(args, "overrides", None):
-        summary["overrides"] = list(args.overrides)
-    if getattr(args, "json", False):
-        print(json.dumps(summary, indent=2))
+    rates = parse_rates(args.rate)
+    design = design_from_args(args.preset, args.overrides)
+    summary = {"preset": args.preset, **rom_summary(design, rates)}
+    if args.overrides:
+        summary["overrides"] = dict(args.overrides)
+    if args.json:
+        print_json(summary)
     else:
         print(format_rom_table(summary))
     return 0
 
 
 def cmd_bode(args: argparse.Namespace) -> int:
-    """``gyro-fmu bode --out DIR [--preset P] [--rate W1,W2,W3]``: write the Bode plots (PNG).
-
-    Returns
-    -------
-    int
-        0 on success (bad arguments raise ValueError).
-    """
-    rates = parse_rates(getattr(args, "rate", None))
-    out = getattr(args, "out", None)
-    if not out:
-        raise ValueError("--out DIR is required for the Bode plots")
-    name, design = _design(args)
+    """``gyro-fmu bode [--out DIR] [--preset P] [--set FIELD=VALUE] [--rate W1,W2,W3]``."""
     from reduced_order.analysis.responses import bode_plots
 
+    out = out_dir(args, "out/bode")
+    rates = parse_rates(args.rate)
+    design = design_from_args(args.preset, args.overrides)
     for path in bode_plots(design, out, rates=rates):
         print(path)
     return 0

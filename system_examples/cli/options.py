@@ -1,0 +1,180 @@
+"""The options shared by the ``gyro-fmu`` commands, defined once as argparse parent parsers.
+
+* :data:`DESIGN` -- ``--preset NAME`` and ``--set FIELD=VALUE`` (repeatable; the fields, units and
+  ranges come from :meth:`reduced_order.physics.design.Design.parameters`);
+* :data:`JSON` -- ``--json``;
+* :data:`OUT` -- ``--out DIR`` (each command states its default, see :func:`out_dir`).
+
+Numbers are parsed strictly (:func:`number`): a decimal literal such as ``2.1e-6``, never
+``1_000``, ``nan``, ``inf`` or ``0x10``, which Python's ``float()``/``int()`` alone would accept.
+Bad values raise :class:`argparse.ArgumentTypeError` (inside argparse) or :class:`UserError`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+from pathlib import Path
+
+from reduced_order.physics.design import Design
+from reduced_order.physics.presets import PRESETS
+
+__all__ = ["UserError", "number", "integer", "number_type", "integer_type", "DESIGN", "JSON",
+           "OUT", "design_from_args", "out_dir", "check_out_dir"]
+
+_FLOAT = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_INT = re.compile(r"[+-]?[0-9]+")
+
+
+class UserError(ValueError):
+    """A bad command-line value (printed as one line, exit status 2)."""
+
+
+def number(text: str, what: str, low: float | None = None, high: float | None = None,
+           low_open: bool = False) -> float:
+    """``text`` as a finite float (decimal literal only) in ``[low, high]``.
+
+    ``low_open`` excludes ``low`` itself (e.g. a gap must be > 0).
+    """
+    s = str(text).strip()
+    if not _FLOAT.fullmatch(s):
+        raise UserError(f"{what}: {text!r} is not a decimal number (e.g. 2.1e-6)")
+    value = float(s)
+    if not math.isfinite(value):
+        raise UserError(f"{what}: {text!r} is out of the floating-point range")
+    if low is not None and (value < low or (low_open and value == low)):
+        raise UserError(f"{what} must be {'>' if low_open else '>='} {low:g}, got {text}")
+    if high is not None and value > high:
+        raise UserError(f"{what} must be <= {high:g}, got {text}")
+    return value
+
+
+def integer(text: str, what: str, low: int | None = None, high: int | None = None) -> int:
+    """``text`` as an int (decimal digits only) in ``[low, high]``."""
+    s = str(text).strip()
+    if not _INT.fullmatch(s):
+        raise UserError(f"{what}: {text!r} is not a whole number")
+    value = int(s)
+    if low is not None and value < low:
+        raise UserError(f"{what} must be at least {low}, got {value}")
+    if high is not None and value > high:
+        raise UserError(f"{what} must be at most {high:g}, got {value}")
+    return value
+
+
+def _argparse_type(parse, *bounds, **kw):
+    def convert(text: str):
+        try:
+            return parse(text, "value", *bounds, **kw)
+        except UserError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    convert.__name__ = parse.__name__  # argparse names the type in its messages
+    return convert
+
+
+def number_type(low: float | None = None, high: float | None = None, low_open: bool = False):
+    """An argparse ``type=`` for :func:`number`."""
+    return _argparse_type(number, low, high, low_open=low_open)
+
+
+def integer_type(low: int | None = None, high: int | None = None):
+    """An argparse ``type=`` for :func:`integer`."""
+    return _argparse_type(integer, low, high)
+
+
+_FIELDS = {p.name: p for p in Design.parameters()}
+
+
+def _override(text: str) -> tuple[str, float]:
+    """``FIELD=VALUE`` of ``--set`` as ``(field, float)``."""
+    key, sep, value = str(text).partition("=")
+    key = key.strip()
+    if not sep or key not in _FIELDS:
+        raise argparse.ArgumentTypeError(
+            f"expected FIELD=VALUE with FIELD one of {', '.join(_FIELDS)}; got {text!r}")
+    try:
+        return key, number(value, key)
+    except UserError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+_override.__name__ = "FIELD=VALUE"
+
+
+def _set_help() -> str:
+    rows = "; ".join(f"{p.name} [{p.unit}]: {p.description}" for p in _FIELDS.values())
+    return (f"override a design field in SI units (repeatable), e.g. --set tether_width=2.0e-6. "
+            f"Fields: {rows}").replace("%", "%%")
+
+
+def _parent() -> argparse.ArgumentParser:
+    return argparse.ArgumentParser(add_help=False)
+
+
+#: ``--preset`` and ``--set`` (every command that takes a design)
+DESIGN = _parent()
+DESIGN.add_argument("--preset", default="paper", choices=PRESETS,
+                    help="named design (default: paper)")
+DESIGN.add_argument("--set", dest="overrides", action="append", default=[], type=_override,
+                    metavar="FIELD=VALUE", help=_set_help())
+
+#: ``--json``
+JSON = _parent()
+JSON.add_argument("--json", action="store_true",
+                  help="print one strict JSON object (non-finite numbers as null, with a note)")
+
+#: ``--out DIR`` (default None: the command's own default, see :func:`out_dir`)
+OUT = _parent()
+OUT.add_argument("--out", default=None, metavar="DIR",
+                 help="output folder (created; must not be a file or lie under one)")
+
+
+def design_from_args(preset_name: str, overrides: list[tuple[str, float]]) -> Design:
+    """The preset with the ``--set`` overrides applied (validated by :class:`Design`).
+
+    Raises
+    ------
+    ValueError
+        A value outside its range (the message names the field) or a field given twice.
+    """
+    from reduced_order.physics.presets import preset
+
+    changes: dict[str, float] = {}
+    for key, value in overrides:
+        if key in changes:
+            raise UserError(f"--set {key} is given twice")
+        changes[key] = value
+    design = preset(preset_name)
+    return design.replace(**changes) if changes else design
+
+
+def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
+    """``path`` if it can be an output folder: not empty, not an existing non-directory
+    (``/dev/null``, a file), not under a file, and its nearest existing parent writable.
+
+    Raises
+    ------
+    UserError
+        Before any work is done.
+    """
+    text = os.fspath(path)
+    if not str(text).strip():
+        raise UserError(f"{option} must name a folder, got {text!r}")
+    p = Path(text).expanduser()
+    if p.exists() and not p.is_dir():
+        raise UserError(f"{option} {text!r} exists and is not a folder")
+    parent = p.absolute()
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{option} {text!r} lies under {str(parent)!r}, which is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{option} {text!r}: {str(parent)!r} is not writable")
+    return p
+
+
+def out_dir(args: argparse.Namespace, default: str) -> Path:
+    """The checked ``--out`` folder of a command, or its ``default``."""
+    return check_out_dir(default if args.out is None else args.out)
