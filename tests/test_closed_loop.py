@@ -265,7 +265,7 @@ def test_bad_parameter_fails_initialisation_naming_it(fmu_dir):
         assert any("initialisation failed" in ln and f"'{name}'" in ln for ln in lines), name
 
 
-def test_fmus_run_without_the_project(fmu_dir, tmp_path):
+def test_fmus_run_without_the_project(fmu_dir, paper_model, tmp_path):
     """All three FMUs co-simulate in a process where the project cannot be imported."""
     script = textwrap.dedent(f"""
         import importlib.abc, importlib.machinery, sys, tempfile
@@ -314,7 +314,35 @@ def test_fmus_run_without_the_project(fmu_dir, tmp_path):
                          timeout=300, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     tag, amp, th3 = out.stdout.split()
-    assert tag == "OK" and 0.009 < float(amp) < 0.0105 and float(th3) > 1e-7
+    assert tag == "OK"
+    # the same 4000 steps (8.5 ms) in-process with the Python electronics and the exact
+    # stepper: 0.0099983 rad and 9.783e-7. The FMUs run the same code on the same parameter
+    # defaults (written with repr, exact), so only floating-point reassociation can differ: 1e-9
+    ref_amp, ref_th3 = _python_reference_of_the_fmu_loop(paper_model, 4000)
+    assert float(amp) == pytest.approx(ref_amp, rel=1e-9)
+    assert float(th3) == pytest.approx(ref_th3, rel=1e-9)
+    # and the AGC has settled to its 0.01 rad set point within its 1 % band by then
+    assert ref_amp == pytest.approx(0.01, rel=0.01)
+
+
+def _python_reference_of_the_fmu_loop(model, n_steps: int) -> tuple[float, float]:
+    """amplitude_est and theta_3_I after the loop of test_fmus_run_without_the_project."""
+    from reduced_order.models.stepper import ExactStepper
+
+    dp, sp, _ = electronics_defaults()
+    drive = DriveElectronics.from_parameters({k: v for k, v in dp.items() if k[0] != "_"})
+    sense = SenseElectronics.from_parameters({k: v for k, v in sp.items() if k[0] != "_"})
+    stepper, x, u = ExactStepper(model), np.zeros(8), np.zeros(5)
+    h = 1.0 / (32 * float(model.natural_frequencies_hz[0]))
+    D = {n: i for i, n in enumerate(DRIVE_OUTPUTS)}
+    for _ in range(n_steps):
+        th, dy = x[:3].copy(), drive.outputs.copy()
+        u[0] = dy[D["torque_1"]]
+        drive.step(h, th[0])
+        sense.step(h, th[1], th[2], dy[D["ref_cos"]], dy[D["ref_sin"]], dy[D["f_est"]])
+        x = stepper.step(x, h, (0.0, 1.0, 0.0), u)
+    return (float(drive.outputs[D["amplitude_est"]]),
+            float(sense.outputs[list(SENSE_OUTPUTS).index("theta_3_I")]))
 
 
 @pytest.mark.slow

@@ -83,10 +83,10 @@ def test_symmetric_device_reproduces_the_modal_analysis(name):
 def test_reduced_matrices_of_the_symmetric_device_match_the_modal_model(paper_design):
     red = reduced_matrices(ImperfectDevice(paper_design))
     mm = symmetric_modal_model(paper_design)
-    assert red["coordinates"] == ("theta_1", "theta_2", "theta_3", "x_1")
-    assert np.max(np.abs(np.diag(red["M"]) / mm.mass - 1)) < 1e-5  # measured 1.2e-6 (bounce)
-    assert np.max(np.abs(np.diag(red["K"]) / mm.stiffness - 1)) < 1e-5  # 7.8e-7
-    off = red["K"] - np.diag(np.diag(red["K"]))
+    assert red.coordinates == ("theta_1", "theta_2", "theta_3", "x_1")
+    assert np.max(np.abs(np.diag(red.M) / mm.mass - 1)) < 1e-5  # measured 1.2e-6 (bounce)
+    assert np.max(np.abs(np.diag(red.K) / mm.stiffness - 1)) < 1e-5  # 7.8e-7
+    off = red.K - np.diag(np.diag(red.K))
     assert np.max(np.abs(off) / np.sqrt(np.outer(mm.stiffness, mm.stiffness))) < 1e-9
 
 
@@ -274,7 +274,10 @@ def test_one_narrowed_tether_splits_the_tilt_modes_as_predicted(paper_design):
     d_theta2, d_theta3 = 0.01 * kb / fp, -dkt / fp
     predicted = (d_theta3 - d_theta2) / (2 * np.pi)
     r = analyse(ImperfectDevice(paper_design, (TetherDeviation(width=-0.01 * w0), Z, Z, Z)))
-    assert 30.0 < predicted < 45.0
+    # the first-order prediction, 38.155 Hz (-39.74 Hz bending, -1.59 Hz torsion): closed
+    # forms and central differences with relative steps 1e-4 / 1e-6, truncation ~1e-8;
+    # pinned at 1e-6. The coupled analysis is then checked against it below (2nd order 0.58 %)
+    assert predicted == pytest.approx(38.15545, rel=1e-6)
     assert abs(r.tilt_split_hz / predicted - 1) < 0.01  # measured 0.58 % (second order)
     assert abs(r.tilt_low_hz - (wT + d_theta2) / (2 * np.pi)) < 0.5  # lower mode: about E2
     assert abs(r.tilt_axis_deg) < 1e-6
@@ -351,13 +354,13 @@ def test_reduced_model_reproduces_the_coupled_frequencies(paper_design):
     device = ImperfectDevice(paper_design, devs)
     r = analyse(device)
     red = reduced_matrices(device)
-    f = np.sqrt(scipy.linalg.eigh(red["K"], red["M"], eigvals_only=True)) / (2 * np.pi)
+    f = np.sqrt(scipy.linalg.eigh(red.K, red.M, eigvals_only=True)) / (2 * np.pi)
     exact = np.array([r.drive_hz, r.tilt_low_hz, r.tilt_high_hz, r.bounce_hz])
     assert abs(f[0] / exact[0] - 1) < 1e-10  # at the reference frequency
     assert np.max(np.abs(f / exact - 1)) < 1e-6  # bounce, furthest from it: 2e-7
-    assert np.allclose(red["K"], red["K"].T) and np.allclose(red["M"], red["M"].T)
-    assert abs(red["K"][0, 1] - red["D_ref"][0, 1] - red["omega_ref"] ** 2 * red["M"][0, 1]) \
-        < 1e-12 * abs(red["K"][0, 1])
+    assert np.allclose(red.K, red.K.T) and np.allclose(red.M, red.M.T)
+    assert abs(red.K[0, 1] - red.D_ref[0, 1] - red.omega_ref ** 2 * red.M[0, 1]) \
+        < 1e-12 * abs(red.K[0, 1])
 
 
 def test_sense_metrics_agree_with_the_rom_gyroscopic_equations(paper_design):
@@ -368,11 +371,11 @@ def test_sense_metrics_agree_with_the_rom_gyroscopic_equations(paper_design):
     device = ImperfectDevice(paper_design, devs)
     r = analyse(device)
     red = reduced_matrices(device)
-    wD = red["omega_ref"]
+    wD = red.omega_ref
     mm = symmetric_modal_model(paper_design)
 
     def theta_s(rates):
-        Zf = red["K"] - wD**2 * red["M"] + 1j * wD * (red["C"] + mm.gyroscopic(rates))
+        Zf = red.K - wD**2 * red.M + 1j * wD * (red.C + mm.gyroscopic(rates))
         return np.linalg.solve(Zf[1:, 1:], -Zf[1:, 0])
 
     eps = 1e-3
@@ -439,7 +442,12 @@ def test_calibration_reports_its_fit_and_residuals(paper_design):
     # drive and tilt alone are fitted exactly; the bounce is then a (poor) prediction
     dt = calibrate(paper_design, weights={"bounce": 0.0})
     assert abs(dt.residual_relative["drive"]) < 1e-6 and abs(dt.residual_relative["tilt"]) < 1e-6
-    assert -0.2e-6 < dt.values["width"] < 0.0 and 0.5 < dt.values["bias"] < 10.0
+    # two parameters, two frequencies fitted to < 1e-6 (1e-12 measured): the solution is
+    # determined to ~1e-6 relative. The drive (in-plane) does not see the out-of-plane
+    # electrostatic spring, so the width (-96.49 nm) is fixed by the drive alone and the bias
+    # (2.386 V) by the tilt.
+    assert dt.values["width"] == pytest.approx(-96.494e-9, rel=1e-5)
+    assert dt.values["bias"] == pytest.approx(2.38569, rel=1e-5)
     assert dt.model_hz["bounce"] > 20e3
     with pytest.raises(ValueError, match="V\\^2"):
         calibrate(paper_design, parameters=("bias", "gap"))

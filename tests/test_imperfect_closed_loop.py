@@ -92,9 +92,12 @@ def test_prediction_agrees_with_imperfect_analyse(setup):
         # the steps of the experiment are the small-signal figures (second order in the rate)
         for key in ("scale_factor", "cross_axis_ratio"):
             assert p["axes"][ax][key] == pytest.approx(ss[key], rel=1e-4)
-    # clearly measurable, far from saturating the sense path: 1-3 rad/s quadrature, 1.4 % cross
+    # clearly measurable, far from saturating the sense path: 1.42 and 2.42 rad/s quadrature,
+    # 1.38 % cross-axis. The prediction is a linear-algebra evaluation (checked against
+    # analyse above to 1e-5): pinned at 1e-5
     q = p["zero_rate"]
-    assert 1.0 < q["quadrature_2_est"] < 3.0 and 1.0 < q["quadrature_3_est"] < 3.0
+    assert q["quadrature_2_est"] == pytest.approx(1.41864, rel=1e-5)
+    assert q["quadrature_3_est"] == pytest.approx(2.42394, rel=1e-5)
     assert all(0.005 < abs(p["axes"][ax]["cross_axis_ratio"]) < 0.05 for ax in ("rate_2", "rate_3"))
 
 

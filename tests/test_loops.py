@@ -116,8 +116,14 @@ def test_pll_design(design):
     assert pll.gains["pll_ki"] / pll.gains["pll_kp"] == pytest.approx(2 * math.pi * 60.0, rel=1e-9)
     # type-1 loop on the NCO frequency: it follows the resonance with unit DC gain
     assert float(np.real(gain(pll.closed_loop, 0.0))) == pytest.approx(1.0, rel=1e-9)
-    assert 300.0 < pll.predictions["closed_loop_bandwidth_hz"] < 800.0
-    assert 0 < pll.predictions["lock_time_s"] < 0.015
+    # pinned to the design's values (529.31 Hz, 7.597 ms), deterministic outputs of the linear
+    # design: the bandwidth is control.bandwidth's root of |T| = -3 dB (converged far below
+    # 1e-6); the lock time is read on a 20001-point grid over 40 / (2 pi 60 Hz) = 106 ms, so
+    # it is known to one sample, 5.3 us = 7e-4 of it. (The closed-loop co-simulation checks
+    # the drive settling against these predictions, test_closed_loop.)
+    assert pll.predictions["closed_loop_bandwidth_hz"] == pytest.approx(529.314, rel=1e-5)
+    ts_grid = 40.0 / (2 * math.pi * 60.0) / 20000
+    assert pll.predictions["lock_time_s"] == pytest.approx(7.597e-3, abs=ts_grid)
 
 
 def test_sense_filter_and_open_loop_path(design):
@@ -128,8 +134,11 @@ def test_sense_filter_and_open_loop_path(design):
     assert p["scale_factor"] == pytest.approx(1.0, rel=1e-9)
     assert p["mechanical_scale_factor"] == pytest.approx(coriolis_response(MODEL, 0.01).real)
     assert p["mechanical_scale_factor"] == pytest.approx(0.975e-6, rel=2e-3)
-    # the mechanics is flat well below the mode split: the bandwidth is the filter's, slightly raised
-    assert 250.0 < p["bandwidth_hz"] < 260.0
+    # the mechanics is flat well below the mode split: the bandwidth is the filter's, slightly
+    # raised by the mechanical response's rise towards the 1550 Hz split (+3.0 Hz = 1.2 %).
+    # Pinned to the design value 253.014 Hz (control.bandwidth root, deterministic: 1e-5)
+    assert p["bandwidth_hz"] == pytest.approx(253.014, rel=1e-5)
+    assert p["filter_bandwidth_hz"] == 250.0
     for ax in ("rate_2", "rate_3"):
         assert sf.axes[ax]["bandwidth_hz"] == pytest.approx(p["bandwidth_hz"], rel=1e-9)
         assert sf.axes[ax]["scale_factor"] == pytest.approx(1.0, rel=1e-9)
@@ -144,7 +153,11 @@ def test_force_rebalance_design(design):
         a = fr.axes[ax]
         assert a["scale_factor"] == pytest.approx(1.0, rel=1e-9)
         assert abs(a["cross_axis_dc"]) < 1e-9
-        assert 60.0 < a["bandwidth_hz"] < 120.0
+        # pinned to the design's closed-loop rate -> estimate bandwidth, 80.368 Hz (a
+        # control.bandwidth root of the linear loop, deterministic: 1e-5); both axes of the
+        # symmetric device are the same loop to rounding
+        assert a["bandwidth_hz"] == pytest.approx(80.368, rel=1e-5)
+        assert a["bandwidth_hz"] == pytest.approx(fr.axes["rate_2"]["bandwidth_hz"], rel=1e-12)
     # a 1 rad/s rate needs a rebalance torque well inside the limit
     assert g["rebalance_scale_factor"] < 0.1 * g["torque_limit"]
 
@@ -164,7 +177,9 @@ def test_designs_adapt_to_other_choices():
     assert agc.predictions["settling_time_s"] > 0.006  # slower loop, longer settling
     assert sf.predictions["mechanical_scale_factor"] == pytest.approx(
         coriolis_response(MODEL, 0.005).real)
-    assert 150.0 < sf.predictions["bandwidth_hz"] < 160.0
+    # the 150 Hz third-order filter, raised 0.5 % by the mechanics' rise (less than the
+    # 1.2 % at 250 Hz); design value 150.783 Hz (control.bandwidth root, deterministic: 1e-5)
+    assert sf.predictions["bandwidth_hz"] == pytest.approx(150.783, rel=1e-5)
 
 
 def test_electronics_parameters_from_design(design):

@@ -316,7 +316,10 @@ def test_bandwidth_from_full_model_rate_step(paper_model, rate_step):
     dc = abs(H(0.0))
     assert dc == pytest.approx(sf.in_phase, rel=1e-4)
     f_bw = sense_bandwidth_hz(paper_model)
-    assert 2200.0 < f_bw < 2450.0  # above the 1550 Hz split (peaked response)
+    # above the 1550 Hz split (peaked response): the baseband model's -3 dB point, 2330.28 Hz
+    # (README: 2330 Hz), a control.bandwidth root (deterministic: 1e-6); the measured
+    # response's own crossing is compared with it below (5e-4)
+    assert f_bw == pytest.approx(2330.284, rel=1e-6)
     assert abs(H(f_bw)) / dc == pytest.approx(10 ** (-3 / 20), rel=1e-3)
     # locate the -3 dB crossing of the measured response itself
     from scipy.optimize import brentq
