@@ -11,7 +11,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..models.reductors import modal_damping_matrix, nominal_coupling
+from ..models.reductors import symmetric_modal_model
 from ..physics.imperfect_device import CoupledMode, ImperfectDevice, identify_modes
 
 __all__ = ["sense_metrics", "CoupledAnalysis", "analyse"]
@@ -147,14 +147,14 @@ def analyse(device: ImperfectDevice, n_modes: int = 6) -> CoupledAnalysis:
     axis = lo.tilt_axis_deg if split > 1e-9 * lo.frequency_hz else float("nan")
     wD = md.omega
     Dc = device.condensed_dynamic_matrix(wD)
-    nc = nominal_coupling(device.design)
-    Z = Dc + 1j * wD * modal_damping_matrix(device.design)
-    sm = sense_metrics(Z, nc["g"], np.asarray(wD))
+    nominal = symmetric_modal_model(device.design)
+    Z = Dc + 1j * wD * nominal.damping_matrix
+    sm = sense_metrics(Z, nominal.g, np.asarray(wD))
     pair = lambda a: (float(a[0]), float(a[1]))  # noqa: E731
     return CoupledAnalysis(
         modes=modes, drive_hz=md.frequency_hz, tilt_low_hz=lo.frequency_hz,
         tilt_high_hz=hi.frequency_hz, bounce_hz=mb.frequency_hz, tilt_split_hz=split,
         tilt_axis_deg=axis, drive_tilt_coupling=(float(Dc[0, 1]), float(Dc[0, 2])),
         quadrature_rate=pair(sm["quadrature_rate"]), cross_axis=pair(sm["cross_axis"]),
-        zero_rate_output=pair(sm["zero_rate_output"]), g=nc["g"])
+        zero_rate_output=pair(sm["zero_rate_output"]), g=nominal.g)
 

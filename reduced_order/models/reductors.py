@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -24,8 +25,8 @@ from ..physics.imperfect_tethers import ROM_COORDINATES
 from ..physics.modes import ModalAnalysis, modal_analysis
 from .modal_model import ModalModel
 
-__all__ = ["symmetric_modal_model", "modal_model_from_analysis", "nominal_coupling",
-           "modal_damping_matrix", "reduced_matrices", "imperfect_modal_model"]
+__all__ = ["symmetric_modal_model", "modal_model_from_analysis", "ReducedMatrices",
+           "reduced_matrices", "imperfect_modal_model"]
 
 
 def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
@@ -59,9 +60,19 @@ def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
                       g_rigid=float(c["g_rigid"]), bounce_participation=float(m_star))
 
 
+@lru_cache(maxsize=64)
 def symmetric_modal_model(design: Design) -> ModalModel:
     """The :class:`ModalModel` of the symmetric device: modal analysis (first modes only) and
-    :func:`modal_model_from_analysis`.
+    :func:`modal_model_from_analysis` (cached per design; the model is immutable).
+
+    Parameters
+    ----------
+    design : Design
+        The device.
+
+    Returns
+    -------
+    ModalModel
 
     >>> from reduced_order import preset
     >>> round(symmetric_modal_model(preset("paper")).angular_gain, 3)
@@ -70,37 +81,48 @@ def symmetric_modal_model(design: Design) -> ModalModel:
     return modal_model_from_analysis(modal_analysis(design, n_modes=1))
 
 
-@lru_cache(maxsize=32)
-def nominal_coupling(design: Design) -> dict[str, float]:
-    """Gyroscopic coupling and modal data of the symmetric design (cached).
+@dataclass(frozen=True, eq=False)
+class ReducedMatrices:
+    """The reduced-order matrices of an imperfect device, in the ROM coordinates.
 
-    Returns
-    -------
-    dict
-        ``g`` [kg m^2] (from the modal fields, :mod:`reduced_order.coupling`), the nominal modal
-        masses ``M`` (4,) and frequencies ``omega`` (4,) of (drive, tilt, tilt, bounce), and ``Q``
-        (4,). Imperfections change ``g`` only at first order in the deviations (relative 1e-3 for
-        a 1 % deviation); it is taken from the symmetric design.
+    Attributes
+    ----------
+    coordinates : tuple of str
+        ``(theta_1, theta_2, theta_3, x_1)``.
+    omega_ref : float
+        Condensation frequency [rad/s].
+    M, K : ndarray, shape (4, 4)
+        Mass [kg m^2 ... kg] and stiffness [N m/rad ... N/m] matrices.
+    C : ndarray, shape (4, 4)
+        Damping of the nominal (symmetric) model, ``diag(omega_i M_i / Q_i)`` [N m s/rad ...].
+    D_ref : ndarray, shape (4, 4)
+        The exact condensed dynamic matrix at ``omega_ref``.
+    g : float
+        Gyroscopic coupling of the nominal model [kg m^2]: imperfections change it only at first
+        order in the deviations (relative 1e-3 for a 1 % deviation).
     """
 
-    mm = symmetric_modal_model(design)
-    return {"g": float(mm.g), "g23": float(mm.g23), "M": tuple(map(float, mm.mass)),
-            "omega": tuple(map(float, 2 * np.pi * mm.natural_frequencies_hz)),
-            "Q": (design.Q_drive, design.Q_tilt, design.Q_tilt, design.Q_bounce)}
+    coordinates: tuple[str, ...]
+    omega_ref: float
+    M: np.ndarray
+    K: np.ndarray
+    C: np.ndarray
+    D_ref: np.ndarray
+    g: float
 
-
-def modal_damping_matrix(design: Design) -> np.ndarray:
-    """Modal damping ``diag(omega_i M_i / Q_i)`` of the nominal modes, ROM order (4, 4)."""
-    nc = nominal_coupling(design)
-    return np.diag(np.array(nc["omega"]) * np.array(nc["M"]) / np.array(nc["Q"]))
+    def to_dict(self) -> dict:
+        """JSON-ready dictionary (lists of floats, SI units)."""
+        return {f.name: (v.tolist() if isinstance(v, np.ndarray) else
+                         list(v) if isinstance(v, tuple) else v)
+                for f in dataclasses.fields(self) for v in (getattr(self, f.name),)}
 
 
 def reduced_matrices(device: ImperfectDevice, omega_ref: float | None = None,
-                     rel_step: float = 2e-3) -> dict:
+                     rel_step: float = 2e-3) -> ReducedMatrices:
     """Mass and stiffness matrices of the reduced-order model of an imperfect device.
 
     The exact dynamic matrix is condensed onto the ROM coordinates ``(theta_1, theta_2, theta_3,
-    x_1)`` (unit rotor motion, as :class:`reduced_order.rom.ModalModel`) at the reference frequency
+    x_1)`` (unit rotor motion, as :class:`ModalModel`) at the reference frequency
     (the in-plane translations are eliminated exactly), then linearised in ``omega^2``:
 
         M = -d D_red / d omega^2 (omega_ref),   K = D_red(omega_ref) + omega_ref^2 M,
@@ -108,7 +130,7 @@ def reduced_matrices(device: ImperfectDevice, omega_ref: float | None = None,
     so that ``K - omega^2 M`` equals the exact condensed dynamic matrix at ``omega_ref`` and agrees
     with it to first order around it. ``M`` is the rotor's inertia plus the tethers' kinetic
     energy of their exact shapes at ``omega_ref`` (for a symmetric device, the modal mass of
-    :mod:`reduced_order.modes` when ``omega_ref`` is the mode's frequency).
+    :mod:`reduced_order.physics.modes` when ``omega_ref`` is the mode's frequency).
 
     Accuracy: the error of ``K - omega^2 M`` is second order in ``omega^2 - omega_ref^2``; with
     tethers much lighter than the rotor and all operating modes far below the first tether pole
@@ -128,12 +150,7 @@ def reduced_matrices(device: ImperfectDevice, omega_ref: float | None = None,
 
     Returns
     -------
-    dict
-        ``coordinates``; ``omega_ref`` [rad/s]; ``M``, ``K`` (4, 4)
-        [kg m^2 ... kg, N m/rad ... N/m];
-        ``C`` (4, 4): modal damping ``omega_i M_i / Q_i`` of the nominal modes (diagonal);
-        ``D_ref``: the exact condensed dynamic matrix at ``omega_ref``; ``g``: the nominal
-        gyroscopic coupling [kg m^2].
+    ReducedMatrices
     """
     if omega_ref is None:
         omega_ref = analyse_frequencies(device)["drive"]
@@ -146,9 +163,9 @@ def reduced_matrices(device: ImperfectDevice, omega_ref: float | None = None,
     M = -0.5 * (dD + dD.T)
     K = Ds[0] + w2 * M
     K = 0.5 * (K + K.T)
-    return {"coordinates": ROM_COORDINATES, "omega_ref": float(omega_ref), "M": M, "K": K,
-            "C": modal_damping_matrix(device.design), "D_ref": Ds[0],
-            "g": nominal_coupling(device.design)["g"]}
+    nominal = symmetric_modal_model(device.design)
+    return ReducedMatrices(coordinates=ROM_COORDINATES, omega_ref=float(omega_ref), M=M, K=K,
+                           C=nominal.damping_matrix, D_ref=Ds[0], g=nominal.g)
 
 
 def imperfect_modal_model(device: ImperfectDevice, omega_ref: float | None = None) -> ModalModel:
@@ -176,4 +193,4 @@ def imperfect_modal_model(device: ImperfectDevice, omega_ref: float | None = Non
     if all(d.is_zero() for d in device.deviations) and not np.any(device.extra_stiffness):
         return nominal
     red = reduced_matrices(device, omega_ref)
-    return dataclasses.replace(nominal, mass_matrix=red["M"], stiffness_matrix=red["K"])
+    return dataclasses.replace(nominal, mass_matrix=red.M, stiffness_matrix=red.K)

@@ -12,7 +12,7 @@ solver (:mod:`reduced_order.imperfect`):
   iteration in ``omega^2``, converged to 1e-13 relative;
 * the tilt axis is the (theta2, theta3) direction of the lower tilt mode's null vector;
 * quadrature and cross-axis follow from the condensed dynamic matrix at each sample's drive
-  frequency, i.e. the reduced model (:func:`reduced_order.imperfect.reduced_matrices`) evaluated
+  frequency, i.e. the reduced model (:func:`reduced_order.models.reductors.reduced_matrices`) evaluated
   at its reference frequency, through :func:`reduced_order.imperfect.sense_metrics`.
 
 Samples whose first modes are not, in order, drive, tilt, tilt, bounce (identified by their
@@ -39,7 +39,7 @@ import numpy as np
 from ..physics.design import Design
 from ..physics.imperfect_tethers import DEVIATION_FIELDS, TetherArrays, deviations_from_arrays
 from ..physics.imperfect_device import ImperfectDevice, condense_in_plane
-from ..models.reductors import modal_damping_matrix, nominal_coupling
+from ..models.reductors import symmetric_modal_model
 from ..analysis.coupled import analyse, sense_metrics
 
 __all__ = ["Tolerances", "sample_deviations", "MonteCarloResult", "run_monte_carlo",
@@ -319,8 +319,9 @@ def _solve_batch(design: Design, dev: dict[str, np.ndarray], guess: np.ndarray) 
     axis = np.where(split > 1e-9 * safe[:, 1] / (2 * np.pi), axis, np.nan)
     wD = safe[:, 0]
     Dc = condense_in_plane(b.dynamic(wD))
-    Z = Dc + 1j * wD[:, None, None] * modal_damping_matrix(design)
-    sm = sense_metrics(Z, nominal_coupling(design)["g"], wD)
+    nominal = symmetric_modal_model(design)
+    Z = Dc + 1j * wD[:, None, None] * nominal.damping_matrix
+    sm = sense_metrics(Z, nominal.g, wD)
     return {"f": safe / (2 * np.pi), "split": split, "axis": axis,
             "k": np.stack([Dc[:, 0, 1], Dc[:, 0, 2]], axis=1), "quad": sm["quadrature_rate"],
             "cross": sm["cross_axis"], "zro": sm["zero_rate_output"], "failed": failed}
@@ -366,8 +367,7 @@ def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerance
     stream = sys.stderr if progress is True else (progress or None)
     rng = np.random.default_rng(seed)
     dev = sample_deviations(int(n_samples), tol, rng)
-    nc = nominal_coupling(design)
-    guess = np.array(nc["omega"])
+    guess = 2.0 * np.pi * symmetric_modal_model(design).natural_frequencies_hz
     t0 = time.perf_counter()
     n = int(n_samples)
     f = np.empty((n, 4))

@@ -121,9 +121,7 @@ def cmd_coupled(args: argparse.Namespace) -> int:
                     "perturbations": specs,
                     "deviations": [{"tether": j + 1, **d.to_dict()} for j, d in enumerate(devs)],
                     "electrode_bias": args.bias, "electrode_gap": args.gap, **result.to_dict(),
-                    "reduced_matrices": {"coordinates": list(red["coordinates"]),
-                                         "omega_ref": red["omega_ref"], "M": red["M"],
-                                         "K": red["K"], "C": red["C"]}})
+                    "reduced_matrices": red.to_dict()})
     else:
         print(format_coupled_table(result, specs, args.preset))
     return 0
