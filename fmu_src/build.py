@@ -54,5 +54,16 @@ def build_mems_gyro(out_dir: str | os.PathLike, preset_name: str = "paper") -> P
 
 
 def build_all(out_dir: str | os.PathLike = "out/fmus") -> list[Path]:
-    """Build every FMU of the project into ``out_dir``; returns their paths."""
+    """Build every FMU of the project into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The FMU files: ``MemsGyro.fmu`` first, then the electronics FMUs.
+    """
     return [build_mems_gyro(out_dir), *build_electronics(out_dir)]

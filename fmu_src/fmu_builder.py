@@ -106,6 +106,18 @@ def fmu_package_name(alias: str) -> str:
     :func:`build_fmu` rewrites those imports to this name, which carries the package version
     (:data:`reduced_order.version.__version__`), so FMUs of different versions load side by side.
 
+    Parameters
+    ----------
+    alias : str
+        Package name the slave script imports (``"memsgyro_model"``).
+
+    Returns
+    -------
+    str
+        ``<alias>_<version>``, the version's dots replaced by underscores.
+
+    Examples
+    --------
     >>> fmu_package_name("memsgyro_model") == "memsgyro_model_" + __version__.replace(".", "_")
     True
     """
@@ -202,6 +214,19 @@ def vendor_base(alias: str, dest: str | os.PathLike | None = None) -> Path:
     """Vendor :data:`BASE_MODULES` (``slave_base``) as package ``alias``.
 
     The slave script then imports ``from <alias>.slave_base import GyroSlaveBase, Var``.
+
+    Parameters
+    ----------
+    alias : str
+        Name the slave script imports; see :func:`vendor_package`.
+    dest : path, optional
+        Directory in which the package directory is created (default: a new temporary
+        directory, left for the caller to delete).
+
+    Returns
+    -------
+    pathlib.Path
+        The package directory ``dest/<alias>_<version>``.
     """
     return vendor_package(FMU_SRC_DIR, BASE_MODULES, alias, dest)
 

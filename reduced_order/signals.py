@@ -70,7 +70,18 @@ class Interface:
 
 
 def names(signals: Iterable[Signal]) -> tuple[str, ...]:
-    """The names of ``signals``, in order."""
+    """The names of ``signals``, in order.
+
+    Parameters
+    ----------
+    signals : iterable of Signal
+        Declared signals.
+
+    Returns
+    -------
+    tuple of str
+        Their names.
+    """
     return tuple(s.name for s in signals)
 
 
@@ -206,6 +217,16 @@ _ALL = {s.name: s for group in (DRIVE_ELECTRONICS_OUTPUTS, SENSE_ELECTRONICS_INP
 
 def signal(name: str) -> Signal:
     """The declared :class:`Signal` called ``name`` (inputs, outputs and states of any unit).
+
+    Parameters
+    ----------
+    name : str
+        Signal name, e.g. ``"theta_1"``.
+
+    Returns
+    -------
+    Signal
+        Its declaration (name, unit, description).
 
     Raises
     ------

@@ -69,8 +69,20 @@ def _tilt_lti(model: ModalModel) -> control.StateSpace:
 
 
 def drive_baseband(model: ModalModel, carrier: float | None = None) -> control.StateSpace:
-    """Baseband model of the drive mode: ``torque_1_I/Q -> theta_1_I/Q`` at ``carrier`` [rad/s]
-    (default: the drive natural frequency)."""
+    """Baseband model of the drive mode: ``torque_1_I/Q -> theta_1_I/Q``.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device's four-mode model.
+    carrier : float, optional
+        Carrier circular frequency [rad/s] (default: the drive natural frequency).
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``torque_1_I, torque_1_Q`` [N m]; outputs ``theta_1_I, theta_1_Q`` [rad].
+    """
     w = 2 * np.pi * model.natural_frequencies_hz[0] if carrier is None else carrier
     drive = control.ss(gyro_lti(model))[["theta_1"], ["torque_1"]]
     return baseband_model(drive, w, name="drive_bb")
@@ -87,10 +99,11 @@ def sense_baseband(model: ModalModel, drive_amplitude: float, carrier: float | N
     Parameters
     ----------
     model : ModalModel
+        The device's four-mode model.
     drive_amplitude : float
         Drive amplitude a [rad].
     carrier : float, optional
-        Drive circular frequency [rad/s].
+        Drive circular frequency [rad/s] (default: the drive natural frequency).
     with_torque : bool
         Also expose the baseband rebalance torques ``torque_2_I, torque_2_Q, torque_3_I,
         torque_3_Q`` [N m] as inputs (force-rebalance design).
@@ -127,6 +140,20 @@ def coriolis_response(model: ModalModel, drive_amplitude: float, carrier: float 
     ``theta_3 = Re(S e^{j w t})`` with ``S = g a w H_T(j w)``: its in-phase part ``Re S`` is the
     mechanical scale factor seen by a demodulator locked to the drive velocity, ``|S|`` the
     sense amplitude. Equals ``(g / M_T) w a / (w_T^2 - w^2 + j w w_T / Q_T)`` (closed form).
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device's four-mode model.
+    drive_amplitude : float
+        Drive amplitude a [rad].
+    carrier : float, optional
+        Drive circular frequency w [rad/s] (default: the drive natural frequency).
+
+    Returns
+    -------
+    complex
+        S [rad/(rad/s)].
     """
     w = 2 * np.pi * model.natural_frequencies_hz[0] if carrier is None else carrier
     H = 1.0 / (model.stiffness[2] - model.mass[2] * w**2 + 1j * w * model.damping[2])

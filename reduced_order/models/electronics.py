@@ -117,7 +117,20 @@ class ZohFilter:
         self._cache_size = cache_size
 
     def matrices(self, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(Phi^T, Gamma)`` for the step ``h`` [s] (transposed for row-stacked channel states)."""
+        """``(Phi^T, Gamma)`` for one step, transposed for row-stacked channel states.
+
+        Parameters
+        ----------
+        h : float
+            Step size [s].
+
+        Returns
+        -------
+        PhiT : ndarray, shape (n, n)
+            Transposed state-transition matrix ``Phi^T``.
+        Gamma : ndarray, shape (n,)
+            Response of the state to the held unit input.
+        """
         hit = self._cache.get(h)
         if hit is None:
             n = self.order
@@ -173,8 +186,8 @@ class DriveElectronics(_Parametrised):
     5. drive torque ``torque_1 = u cos(phi)``, in phase with the drive velocity when locked
        (ZOH-compensated, see the module docstring).
 
-    Parameters (SI)
-    ---------------
+    Parameters
+    ----------
     f_center : float
         NCO free-running frequency [Hz].
     amplitude_setpoint : float
@@ -182,9 +195,9 @@ class DriveElectronics(_Parametrised):
     pll_kp : float
         PLL proportional gain [rad/s per rad = 1/s].
     pll_ki : float
-        PLL integral gain [rad/s^2 per rad = 1/s2].
-    pll_range : float
-        Largest frequency correction [Hz].
+        PLL integral gain [rad/s^2 per rad = 1/s^2].
+    pll_range : float, optional
+        Largest frequency correction [Hz] (default: 5 % of ``f_center``).
     agc_kp : float
         AGC proportional gain [N m/rad].
     agc_ki : float
@@ -194,7 +207,7 @@ class DriveElectronics(_Parametrised):
     lpf_cutoff : float
         Demodulator low-pass cut-off [Hz].
     lpf_order : int
-        Demodulator low-pass order.
+        Demodulator low-pass (Butterworth) order, 1 to 8.
 
     Attributes
     ----------
@@ -340,14 +353,14 @@ class SenseElectronics(_Parametrised):
        from the rebalance torques: ``rate_2_est = -u_3I / rebalance_scale_factor``,
        ``rate_3_est = u_2I / rebalance_scale_factor`` with ``rebalance_scale_factor = g a w``.
 
-    Parameters (SI)
-    ---------------
+    Parameters
+    ----------
     scale_factor : float
         In-phase mechanical scale factor ``Re S`` [rad per rad/s = s].
     rebalance_scale_factor : float
         Coriolis torque amplitude per unit rate ``g a w`` [N m s/rad].
     force_rebalance : int
-        0 open loop, 1 force rebalance.
+        0 open loop (default), 1 force rebalance.
     fr_kp : float
         Rebalance proportional gain [N m/rad].
     fr_ki : float
@@ -357,7 +370,7 @@ class SenseElectronics(_Parametrised):
     lpf_cutoff : float
         Demodulator low-pass cut-off [Hz].
     lpf_order : int
-        Demodulator low-pass order.
+        Demodulator low-pass (Butterworth) order, 1 to 8.
 
     Attributes
     ----------

@@ -132,7 +132,18 @@ class ModalModel:
         return self.g / self.mass[1]
 
     def gyroscopic(self, rates: np.ndarray) -> np.ndarray:
-        """The 4 x 4 gyroscopic matrix ``G(Omega)`` [kg m^2/s] for rates ``(W1, W2, W3)`` [rad/s]."""
+        """The 4 x 4 gyroscopic matrix ``G(Omega)`` [kg m^2/s].
+
+        Parameters
+        ----------
+        rates : array_like, shape (3,)
+            Die angular rate ``(W1, W2, W3)`` about E1, E2, E3 [rad/s].
+
+        Returns
+        -------
+        ndarray, shape (4, 4)
+            Skew-symmetric ``G``, rows and columns ordered as ``COORDINATE_NAMES``.
+        """
         W1, W2, W3 = (float(r) for r in rates)
         g, g23 = self.g, self.g23
         return np.array([
@@ -151,6 +162,11 @@ class ModalModel:
 
     def state_matrices(self, rates: np.ndarray = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
         """First-order form ``x' = A x + B u`` for constant rates.
+
+        Parameters
+        ----------
+        rates : array_like, shape (3,)
+            Constant die angular rate ``(W1, W2, W3)`` about E1, E2, E3 [rad/s].
 
         Returns
         -------

@@ -24,7 +24,24 @@ __all__ = ["modal_model", "gyro_lti", "gyro_nonlinear"]
 
 
 def modal_model(design_or_model: Design | ModalModel) -> ModalModel:
-    """Accept a :class:`Design` (analysed here) or a ready :class:`ModalModel`."""
+    """Accept a :class:`Design` (analysed here) or a ready :class:`ModalModel`.
+
+    Parameters
+    ----------
+    design_or_model : Design or ModalModel
+        The device; a :class:`Design` is reduced with
+        :func:`~reduced_order.models.reductors.symmetric_modal_model`.
+
+    Returns
+    -------
+    ModalModel
+        ``design_or_model`` itself if it is a :class:`ModalModel`.
+
+    Raises
+    ------
+    TypeError
+        If ``design_or_model`` is neither.
+    """
     if isinstance(design_or_model, ModalModel):
         return design_or_model
     if isinstance(design_or_model, Design):
@@ -64,6 +81,18 @@ def gyro_nonlinear(design_or_model: Design | ModalModel,
 
     Inputs are ``rate_1, rate_2, rate_3`` [rad/s] followed by the five inputs of
     :func:`gyro_lti`; states and outputs as there.
+
+    Parameters
+    ----------
+    design_or_model : Design or ModalModel
+        The device.
+    name : str
+        System name for :func:`control.interconnect`.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        8 states, 8 inputs, 8 outputs (the states).
     """
     model = modal_model(design_or_model)
     A0, B = model.state_matrices()

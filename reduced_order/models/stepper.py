@@ -132,6 +132,14 @@ class ExactStepper:
 
         The states are replaced by those after the step, with the inputs (N m, N, m/s^2) and
         rates (rad/s) in ``buf`` held over it. This is the FMU's hot path.
+
+        Parameters
+        ----------
+        buf : ndarray, shape (16,)
+            States, held inputs and rates in the order of :data:`BUFFER` (SI units); its first
+            8 entries are overwritten.
+        h : float
+            Step size [s].
         """
         r1, r2, r3 = rates = tuple(buf[13:16].tolist())
         anchor = self._anchors.get(h)
@@ -157,22 +165,64 @@ class ExactStepper:
 
     def step(self, x: np.ndarray, h: float, rates: tuple[float, float, float],
              inputs: np.ndarray) -> np.ndarray:
-        """State (ModalModel order) after a step ``h`` [s] with held ``rates`` [rad/s] and
-        ``inputs`` (torque_1..3 [N m], force_1 [N], accel_1 [m/s^2]); ``x`` is not modified."""
+        """State after one step with held rates and inputs; ``x`` is not modified.
+
+        Parameters
+        ----------
+        x : ndarray, shape (8,)
+            State in ModalModel order ``(theta_1..3 [rad], x_1 [m], their rates [rad/s, m/s])``.
+        h : float
+            Step size [s].
+        rates : tuple of 3 floats
+            Die angular rate ``(W1, W2, W3)`` [rad/s], held over the step.
+        inputs : ndarray, shape (5,)
+            torque_1..3 [N m], force_1 [N], accel_1 [m/s^2], held over the step.
+
+        Returns
+        -------
+        ndarray, shape (8,)
+            The state after the step (ModalModel order).
+        """
         buf = self.pack(x, inputs, rates)
         self.advance(buf, h)
         return self.unpack(buf)
 
     @staticmethod
     def pack(x: np.ndarray, inputs: np.ndarray, rates) -> np.ndarray:
-        """Buffer (:data:`BUFFER`) from a ModalModel state, the 5 inputs and the 3 rates."""
+        """Buffer (:data:`BUFFER`) from a ModalModel state, the 5 inputs and the 3 rates.
+
+        Parameters
+        ----------
+        x : ndarray, shape (8,)
+            State in ModalModel order (theta_1..3 [rad], x_1 [m], their rates [rad/s, m/s]).
+        inputs : ndarray, shape (5,)
+            torque_1..3 [N m], force_1 [N], accel_1 [m/s^2].
+        rates : array_like, shape (3,)
+            Die angular rate ``(W1, W2, W3)`` [rad/s].
+
+        Returns
+        -------
+        ndarray, shape (16,)
+            The buffer.
+        """
         x = np.asarray(x, dtype=float)
         return np.concatenate((x[_DT_STATES], x[_BO_STATES], np.asarray(inputs, float),
                                np.asarray(rates, float)))
 
     @staticmethod
     def unpack(buf: np.ndarray) -> np.ndarray:
-        """ModalModel state (theta_1..3, x_1, their rates) from a buffer."""
+        """ModalModel state (theta_1..3, x_1, their rates) from a buffer.
+
+        Parameters
+        ----------
+        buf : ndarray, shape (16,)
+            Buffer in the layout of :data:`BUFFER` (only its first 8 entries are read).
+
+        Returns
+        -------
+        ndarray, shape (8,)
+            State in ModalModel order (theta_1..3 [rad], x_1 [m], their rates [rad/s, m/s]).
+        """
         x = np.empty(8)
         x[_DT_STATES] = buf[:6]
         x[_BO_STATES] = buf[6:8]
@@ -180,5 +230,18 @@ class ExactStepper:
 
     def exact_matrix(self, h: float, rates: tuple[float, float, float]) -> np.ndarray:
         """``[Phi, Gamma]`` (8 x 13, acting on ``buf[:13]``) by one direct matrix exponential
-        of the whole system (reference)."""
+        of the whole system (reference).
+
+        Parameters
+        ----------
+        h : float
+            Step size [s].
+        rates : tuple of 3 floats
+            Die angular rate ``(W1, W2, W3)`` [rad/s], held over the step.
+
+        Returns
+        -------
+        ndarray, shape (8, 13)
+            Rows: the states in buffer order; columns: ``buf[:13]`` (states, then inputs).
+        """
         return expm(h * self._generator(rates))[:8]

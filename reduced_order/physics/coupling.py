@@ -112,6 +112,11 @@ def gyroscopic_matrix(analysis: ModalAnalysis, axis: np.ndarray) -> np.ndarray:
 def gyroscopic_coefficients(analysis: ModalAnalysis) -> dict[str, float]:
     """The coupling coefficients of SPEC 2.5 from the fields, and the rigid-rotor values.
 
+    Parameters
+    ----------
+    analysis : ModalAnalysis
+        Modal analysis of the symmetric design (first drive and tilt modes are used).
+
     Returns
     -------
     dict

@@ -22,14 +22,41 @@ __all__ = ["RotorMassProperties", "Design", "SectionProperties", "section_proper
 
 
 def range_text(spec: dict[str, Any]) -> str:
-    """``"in [1e-06, 0.01] m"``: the allowed range of a field as text (from its metadata)."""
+    """``"in [1e-06, 0.01] m"``: the allowed range of a field as text (from its metadata).
+
+    Parameters
+    ----------
+    spec : dict
+        Field metadata of :class:`Design`: ``unit`` (``"1"``: none), ``bounds`` ``(low, high)``
+        and ``open`` ``(low_open, high_open)``.
+
+    Returns
+    -------
+    str
+        The interval, ``(`` / ``)`` for open ends, followed by the unit.
+    """
     (lo, hi), (lo_open, hi_open) = spec["bounds"], spec["open"]
     unit = "" if spec["unit"] == "1" else f" {spec['unit']}"
     return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{unit}"
 
 
 def check_in_range(name: str, value: Any, spec: dict[str, Any]) -> None:
-    """Raise ``ValueError`` naming ``name`` unless ``value`` is a finite number in its range."""
+    """Raise ``ValueError`` naming ``name`` unless ``value`` is a finite number in its range.
+
+    Parameters
+    ----------
+    name : str
+        Field name, for the error message.
+    value : object
+        Value to check, in the field's unit (booleans are rejected).
+    spec : dict
+        Field metadata with ``bounds`` and ``open``, as for :func:`range_text`.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not a finite real number within the bounds.
+    """
     (lo, hi), (lo_open, hi_open) = spec["bounds"], spec["open"]
     ok = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
           and (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi))
@@ -279,13 +306,36 @@ def torsional_rigidity(shear_modulus: float, width: float, thickness: float) -> 
 
     ``D = G b a^3 (1/3 - 0.21 (a/b) (1 - a^4 / (12 b^4)))`` with a the smaller and b the larger
     side (the paper writes w for a and h for b; Table 1 has w < h).
+
+    Parameters
+    ----------
+    shear_modulus : float
+        Shear modulus G [Pa].
+    width, thickness : float
+        Sides of the rectangle [m] (either order).
+
+    Returns
+    -------
+    float
+        Torsional rigidity D [N m^2].
     """
     a, b = sorted((width, thickness))
     return shear_modulus * b * a**3 * (1.0 / 3.0 - 0.21 * (a / b) * (1.0 - a**4 / (12.0 * b**4)))
 
 
 def section_properties(design: Design) -> SectionProperties:
-    """Section properties of the (identical) tethers of ``design`` (SPEC 2.1)."""
+    """Section properties of the (identical) tethers of ``design`` (SPEC 2.1).
+
+    Parameters
+    ----------
+    design : Design
+        The device (tether width and thickness, material).
+
+    Returns
+    -------
+    SectionProperties
+        Areas, inertias and rigidities of the tether section (SI).
+    """
     h, w = design.thickness, design.tether_width
     A = h * w
     I1 = h * w**3 / 12.0

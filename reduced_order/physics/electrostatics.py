@@ -116,6 +116,13 @@ class Electrodes:
 def sector_moments(r1: float, r2: float, phi_a: float, phi_b: float) -> dict[str, float]:
     """Area moments of the annular sector ``r1 <= rho <= r2``, ``phi_a <= phi <= phi_b``.
 
+    Parameters
+    ----------
+    r1, r2 : float
+        Inner and outer radius of the sector [m].
+    phi_a, phi_b : float
+        Start and end azimuth about E1, from E2 towards E3 [rad].
+
     Returns
     -------
     dict

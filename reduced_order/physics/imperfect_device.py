@@ -270,7 +270,18 @@ class ImperfectDevice:
         return 0.5 * (K + K.T) + self.extra_stiffness
 
     def dynamic_matrix(self, omega: float) -> np.ndarray:
-        """``K(omega) - omega^2 M_R``: zero determinant at the natural frequencies, (6, 6)."""
+        """``K(omega) - omega^2 M_R``: zero determinant at the natural frequencies, (6, 6).
+
+        Parameters
+        ----------
+        omega : float
+            Circular frequency [rad/s].
+
+        Returns
+        -------
+        ndarray, shape (6, 6)
+            Rows and columns the rotor dofs :data:`DOF_NAMES` [N/m, N, N m/rad].
+        """
         return self.dynamic_stiffness(omega) - omega**2 * self.mass_matrix
 
     def _scaled_eig(self, omega: float) -> tuple[np.ndarray, np.ndarray]:
@@ -292,6 +303,16 @@ class ImperfectDevice:
         Each tether contributes the clamped-clamped spectra of its two bending planes
         (:meth:`reduced_order.modes.Family.poles`), of torsion and of extension; the result is
         sorted, with repetitions (identical tethers share poles).
+
+        Parameters
+        ----------
+        omega_max : float
+            Largest circular frequency [rad/s].
+
+        Returns
+        -------
+        ndarray
+            The poles ``<= omega_max``, ascending [rad/s].
         """
         if self._poles_cache is not None and self._poles_cache[0] >= omega_max:
             p = self._poles_cache[1]
@@ -321,6 +342,16 @@ class ImperfectDevice:
         """Wittrick-Williams count: the number of natural frequencies below ``omega``.
 
         ``N = sum_j J0_j(omega) + s{K(omega) - omega^2 M_R}``; undefined exactly on a pole.
+
+        Parameters
+        ----------
+        omega : float
+            Circular frequency [rad/s].
+
+        Returns
+        -------
+        int
+            Number of natural frequencies below ``omega``, with multiplicity.
         """
         return int(np.sum(self.poles(omega) < omega)) + self._negative_count(omega)
 
@@ -442,12 +473,33 @@ class ImperfectDevice:
 
         The in-plane translations x2, x3 are eliminated exactly at ``omega`` (dynamic
         condensation, a Schur complement); the rows and columns are :data:`ROM_COORDINATES`.
+
+        Parameters
+        ----------
+        omega : float
+            Circular frequency [rad/s].
+
+        Returns
+        -------
+        ndarray, shape (4, 4)
+            Condensed dynamic matrix [N/m, N, N m/rad].
         """
         return condense_in_plane(self.dynamic_matrix(omega)[None])[0]
 
 
 def condense_in_plane(D: np.ndarray) -> np.ndarray:
-    """Schur complement of the (x2, x3) block of a batch of 6 x 6 dynamic matrices, (n, 4, 4)."""
+    """Schur complement of the (x2, x3) block of a batch of 6 x 6 dynamic matrices.
+
+    Parameters
+    ----------
+    D : ndarray, shape (n, 6, 6)
+        Dynamic matrices on the rotor dofs :data:`DOF_NAMES` [N/m, N, N m/rad].
+
+    Returns
+    -------
+    ndarray, shape (n, 4, 4)
+        Symmetrised condensed matrices; rows and columns :data:`ROM_COORDINATES`.
+    """
     r, c = list(ROM_INDEX), list(CONDENSED_DOFS)
     Drr = D[:, r][:, :, r]
     Drc = D[:, r][:, :, c]
@@ -461,6 +513,17 @@ def identify_modes(modes: Sequence[CoupledMode]) -> dict[str, int]:
 
     Greedy on the kinetic-energy shares: the drive has the largest theta1 share, the tilt pair the
     two largest theta2 + theta3 shares among the rest, the bounce the largest x1 share.
+
+    Parameters
+    ----------
+    modes : sequence of CoupledMode
+        Modes of an :class:`ImperfectDevice` (their ``energy_fractions`` and ``omega``).
+
+    Returns
+    -------
+    dict
+        ``drive``, ``tilt``, ``tilt_2``, ``bounce``, and (when both tilts are found)
+        ``tilt_low``, ``tilt_high`` (the tilt pair by frequency).
     """
     F = np.array([m.energy_fractions for m in modes])
     left = set(range(len(modes)))
@@ -479,7 +542,21 @@ def identify_modes(modes: Sequence[CoupledMode]) -> dict[str, int]:
 
 
 def analyse_frequencies(device: ImperfectDevice, n_modes: int = 6) -> dict[str, float]:
-    """Circular frequencies of the drive, the two tilt and the bounce modes [rad/s]."""
+    """Circular frequencies of the drive, the two tilt and the bounce modes [rad/s].
+
+    Parameters
+    ----------
+    device : ImperfectDevice
+        The device.
+    n_modes : int
+        Number of lowest modes computed, among which the four are identified
+        (:func:`identify_modes`).
+
+    Returns
+    -------
+    dict
+        ``drive``, ``tilt_low``, ``tilt_high``, ``bounce`` [rad/s].
+    """
     modes = device.modes(n_modes)
     ids = identify_modes(modes)
     return {"drive": modes[ids["drive"]].omega, "tilt_low": modes[ids["tilt_low"]].omega,

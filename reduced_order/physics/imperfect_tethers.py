@@ -192,7 +192,21 @@ class TetherGeometry:
 
 
 def tether_frames(azimuth: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Tether frames A (rows A1, A2, A3) and principal frames B, shape (..., 3, 3)."""
+    """Tether frames A (rows A1, A2, A3) and principal frames B, shape (..., 3, 3).
+
+    Parameters
+    ----------
+    azimuth : ndarray
+        Angle of each tether's radial direction A3 about E1 from E3 [rad].
+    beta : ndarray
+        Rotation of each section's principal axes about A3 from (A1, A2) [rad]; broadcast
+        against ``azimuth``.
+
+    Returns
+    -------
+    A, B : ndarray, shape (..., 3, 3)
+        Rows A1, A2, A3 and B1, B2, B3 = A3, in die axes.
+    """
     ca, sa = np.cos(azimuth), np.sin(azimuth)
     z, o = np.zeros_like(ca), np.ones_like(ca)
     A1 = np.stack([o, z, z], axis=-1)
@@ -210,6 +224,14 @@ class TetherArrays:
     Attributes hold the two bending planes (1: displacement along B1, 2: along B2), extension and
     torsion, and the maps ``T`` (n, 4, 6, 6) from the rotor dofs to each tether's tip coordinates
     ``(U_B1, Delta_B1, U_B2, Delta_B2, U_B3, psi)``.
+
+    Parameters
+    ----------
+    design : Design
+        The nominal device (tethers, rotor attachment radius, material).
+    dev : dict of ndarray
+        Deviations per :data:`DEVIATION_FIELDS` key (length, width, thickness [m]; angle,
+        skew [rad]), each broadcastable to shape (n_devices, 4).
     """
 
     def __init__(self, design: Design, dev: dict[str, np.ndarray]) -> None:
@@ -258,7 +280,18 @@ class TetherArrays:
         self.n = n
 
     def take(self, idx: np.ndarray) -> "TetherArrays":
-        """The sub-batch ``idx`` (a shallow copy with every per-device array sliced)."""
+        """The sub-batch ``idx`` (a shallow copy with every per-device array sliced).
+
+        Parameters
+        ----------
+        idx : ndarray or slice
+            Index of the devices to keep (integer or boolean array, or slice).
+
+        Returns
+        -------
+        TetherArrays
+            The selected devices.
+        """
         new = object.__new__(TetherArrays)
         for k, v in self.__dict__.items():
             new.__dict__[k] = v[idx] if isinstance(v, np.ndarray) and v.ndim >= 1 else v
@@ -268,7 +301,12 @@ class TetherArrays:
     def local_stiffness(self, omega: np.ndarray) -> np.ndarray:
         """Tip dynamic stiffness of every tether in its tip coordinates, shape (n, 4, 6, 6).
 
-        ``omega`` has shape (n,) [rad/s]. Units mix N/m, N, N m/rad like the coordinates.
+        Units mix N/m, N, N m/rad like the coordinates.
+
+        Parameters
+        ----------
+        omega : ndarray, shape (n,)
+            Circular frequency of each device [rad/s].
         """
         w = np.broadcast_to(np.asarray(omega, dtype=float)[:, None], self.L.shape)
         K = np.zeros(self.L.shape + (6, 6))
@@ -279,7 +317,13 @@ class TetherArrays:
         return K
 
     def dynamic_stiffness(self, omega: np.ndarray) -> np.ndarray:
-        """``K(omega) = sum_j T_j^T K_j T_j``, shape (n, 6, 6), dofs :data:`DOF_NAMES`."""
+        """``K(omega) = sum_j T_j^T K_j T_j``, shape (n, 6, 6), dofs :data:`DOF_NAMES`.
+
+        Parameters
+        ----------
+        omega : ndarray, shape (n,)
+            Circular frequency of each device [rad/s].
+        """
         Kl = self.local_stiffness(omega)
         return np.einsum("njai,njab,njbk->nik", self.T, Kl, self.T)
 
@@ -337,12 +381,37 @@ def _rod_tip(k: np.ndarray, rigidity: np.ndarray, L: np.ndarray) -> np.ndarray:
 
 
 def deviation_arrays(deviations: Sequence[TetherDeviation]) -> dict[str, np.ndarray]:
+    """Deviation arrays of shape (1, 4) for one device (the input of :class:`TetherArrays`).
+
+    Parameters
+    ----------
+    deviations : sequence of 4 TetherDeviation
+        Deviations of tethers 1 ... 4.
+
+    Returns
+    -------
+    dict of ndarray
+        One array per :data:`DEVIATION_FIELDS` key (SI: m, rad).
+    """
     return {k: np.array([[getattr(t, k) for t in deviations]], dtype=float)
             for k in DEVIATION_FIELDS}
 
 
 def deviations_from_arrays(arrays: dict[str, np.ndarray], i: int) -> tuple[TetherDeviation, ...]:
-    """The four :class:`TetherDeviation` of sample ``i`` of deviation arrays of shape (n, 4)."""
+    """The four :class:`TetherDeviation` of sample ``i`` of deviation arrays of shape (n, 4).
+
+    Parameters
+    ----------
+    arrays : dict of ndarray
+        Deviation arrays of shape (n, 4), keys among :data:`DEVIATION_FIELDS` (SI: m, rad).
+    i : int
+        Sample index.
+
+    Returns
+    -------
+    tuple of TetherDeviation
+        One per tether (four).
+    """
     return tuple(TetherDeviation(**{k: float(np.asarray(arrays[k])[i, j]) for k in arrays})
                  for j in range(4))
 

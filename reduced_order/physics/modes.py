@@ -85,6 +85,11 @@ class Family:
         """The tethers' exact dynamic stiffness on the rotor coordinate, ``sum e^T K_tip e``.
 
         Units N m/rad (drive, tilt) or N/m (bounce); tends to the static stiffness as omega -> 0.
+
+        Parameters
+        ----------
+        omega : array_like
+            Circular frequency [rad/s].
         """
         if np.ndim(omega) == 0:  # fast scalar path for the root finders
             w = float(omega)
@@ -106,6 +111,11 @@ class Family:
         """``f(omega)``: tether dynamic stiffness minus rotor inertia times omega^2.
 
         Units N m/rad (drive, tilt) or N/m (bounce). Zero at the natural frequencies.
+
+        Parameters
+        ----------
+        omega : array_like
+            Circular frequency [rad/s].
         """
         omega = np.asarray(omega, dtype=float)
         return self.tether_stiffness(omega) - self.inertia * omega**2
@@ -115,6 +125,11 @@ class Family:
 
         ``f(omega) = 0`` is linear in the inertia: ``J = K_tethers(omega) / omega^2`` [kg m^2 or
         kg]. Valid below the first pole (the target must be a first mode).
+
+        Parameters
+        ----------
+        frequency_hz : float
+            Target frequency of the first mode [Hz].
         """
         omega = 2.0 * np.pi * frequency_hz
         if not 0.0 < omega < self.poles(1)[0]:
@@ -146,6 +161,11 @@ class Family:
         Bending poles are the sign changes of ``det P`` (:func:`clamped_tip_matrices`) on a grid
         uniform in sqrt(omega) (the clamped-clamped roots are about pi apart in beta L), refined
         with brentq; torsion poles are ``q L = n pi``.
+
+        Parameters
+        ----------
+        count : int
+            Number of poles.
         """
         w1 = self.bending_pole_scale()
         found: list[float] = []
@@ -176,7 +196,13 @@ class Family:
         return a
 
     def natural_frequencies(self, count: int = 3) -> np.ndarray:
-        """The first ``count`` natural circular frequencies [rad/s], one per pole interval."""
+        """The first ``count`` natural circular frequencies [rad/s], one per pole interval.
+
+        Parameters
+        ----------
+        count : int
+            Number of frequencies.
+        """
         poles = self.poles(count)
         lo_edges = np.concatenate([[0.0], poles[:-1]])
         roots = []
@@ -200,7 +226,20 @@ class Family:
 
 
 def family(design: Design, name: str) -> Family:
-    """The rotor equation of family ``name`` for ``design`` (see the module docstring)."""
+    """The rotor equation of family ``name`` for ``design`` (see the module docstring).
+
+    Parameters
+    ----------
+    design : Design
+        The device.
+    name : str
+        One of :data:`FAMILIES`: ``"drive"``, ``"tilt"``, ``"bounce"``.
+
+    Returns
+    -------
+    Family
+        Tethers, tip vector and rotor inertia of the family.
+    """
     sec = section_properties(design)
     rotor = design.rotor_mass_properties
     L, R = design.tether_length, design.attach_radius
@@ -228,6 +267,9 @@ class Mode:
         1, 2, 3, ... within the family.
     omega : float
         Natural circular frequency [rad/s].
+    coefficients : ndarray, shape (2,)
+        Coefficients of the clamped-base solutions ``(phi1, phi2)`` of
+        :func:`~reduced_order.physics.tether.beam_basis` for unit rotor motion.
     """
 
     family: Family
@@ -273,6 +315,19 @@ class Mode:
         return {k: scale * v for k, v in out.items()}
 
     def integrate(self, integrand) -> float:
+        """Integral along a tether, ``int_0^L integrand(shapes(x)) dx`` (48-point Gauss).
+
+        Parameters
+        ----------
+        integrand : callable
+            Maps the dict of :meth:`shapes` (unit rotor motion) at the quadrature points to an
+            array of values there.
+
+        Returns
+        -------
+        float
+            The integral (the integrand's unit times m).
+        """
         L = self.family.beam.L
         x = 0.5 * L * (_GAUSS_X + 1.0)
         return 0.5 * L * float(_GAUSS_W @ integrand(self.shapes(x)))
@@ -342,7 +397,13 @@ class ModalAnalysis:
         return {k: [m.frequency_hz for m in v] for k, v in self.families.items()}
 
     def first(self, name: str) -> Mode:
-        """The first (operating) mode of family ``name``."""
+        """The first (operating) mode of family ``name``.
+
+        Parameters
+        ----------
+        name : str
+            ``"drive"``, ``"tilt"`` or ``"bounce"``.
+        """
         return self.families[name][0]
 
 

@@ -60,6 +60,13 @@ class BeamProps:
 def beam_roots(omega: np.ndarray, b: BeamProps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Roots ``s = k^2`` of the Timoshenko dispersion relation and ``mu = lam omega^2 / KGA``.
 
+    Parameters
+    ----------
+    omega : array_like
+        Circular frequency [rad/s].
+    b : BeamProps
+        Beam properties.
+
     Returns
     -------
     s_minus, s_plus, mu : ndarray
@@ -127,6 +134,13 @@ def beam_basis(omega: np.ndarray, b: BeamProps, x: np.ndarray) -> dict[str, np.n
 def clamped_tip_matrices(omega: np.ndarray, b: BeamProps) -> tuple[np.ndarray, np.ndarray]:
     """Tip displacement and tip force matrices of the clamped-base beam.
 
+    Parameters
+    ----------
+    omega : array_like
+        Circular frequency [rad/s].
+    b : BeamProps
+        Beam properties.
+
     Returns
     -------
     P : ndarray, shape (..., 2, 2)
@@ -143,6 +157,13 @@ def clamped_tip_matrices(omega: np.ndarray, b: BeamProps) -> tuple[np.ndarray, n
 
 def tip_dynamic_stiffness(omega: np.ndarray, b: BeamProps) -> np.ndarray:
     """Exact dynamic stiffness of a tether clamped at its anchor, at its tip.
+
+    Parameters
+    ----------
+    omega : array_like
+        Circular frequency [rad/s].
+    b : BeamProps
+        Beam properties.
 
     Returns
     -------
@@ -213,6 +234,17 @@ def torsion_tip_stiffness(omega: np.ndarray, D: float, rho_Ip: float, L: float) 
 
     The twist is ``psi(x) = psi(L) sin(q x) / sin(q L)``; the moment on the rotor is
     ``-D psi'(L)``. It tends to ``D / L`` as omega -> 0; poles at ``q L = n pi``.
+
+    Parameters
+    ----------
+    omega : array_like
+        Circular frequency [rad/s].
+    D : float
+        St Venant torsional rigidity [N m^2].
+    rho_Ip : float
+        Polar rotary inertia per unit length ``rho (I1 + I2)`` [kg m].
+    L : float
+        Tether length [m].
     """
     qL = torsion_wavenumber(omega, D, rho_Ip) * L
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -99,7 +99,23 @@ def calibrated_device(design: Design, values: Mapping[str, float],
 
 def model_frequencies_hz(design: Design, values: Mapping[str, float],
                          electrodes: Electrodes | None = None) -> dict[str, float]:
-    """First drive, tilt (mean of the pair) and bounce frequencies of the calibrated device [Hz]."""
+    """First drive, tilt (mean of the pair) and bounce frequencies of the calibrated device [Hz].
+
+    Parameters
+    ----------
+    design : Design
+        Nominal design.
+    values : mapping
+        Calibration parameters, as for :func:`calibrated_device` (``width``, ``thickness`` [m],
+        ``bias`` [V], ``gap`` [m]).
+    electrodes : Electrodes, optional
+        Electrode geometry (default :class:`Electrodes` ()).
+
+    Returns
+    -------
+    dict
+        ``drive``, ``tilt``, ``bounce`` [Hz].
+    """
     f = analyse_frequencies(calibrated_device(design, values, electrodes))
     return {"drive": f["drive"] / (2 * math.pi),
             "tilt": 0.5 * (f["tilt_low"] + f["tilt_high"]) / (2 * math.pi),
