@@ -27,7 +27,7 @@ device's reduced-order model. ``res["imperfect"]`` holds per axis (``"rate_2"``,
 ``cross_axis_ratio_measured/predicted`` (change of the other axis' estimate per unit rate step),
 ``bias_rad_s_measured/predicted`` (zero-rate in-phase output), ``scale_factor_measured/predicted``
 and their ``*_error_relative``, the python-control prediction
-(:func:`reduced_order.analysis.imperfect_sense_prediction`) and the
+(:func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction`) and the
 :func:`reduced_order.imperfect.analyse` figures; the checks ``imperfect_quadrature.<axis>`` and
 ``imperfect_cross_axis.<axis>`` require 10 % agreement. Files: ``closed_loop_imperfect.csv``,
 ``imperfect.png``.
@@ -274,12 +274,12 @@ def _imperfect_summary(an: dict[str, Any], experiment: Experiment) -> tuple[dict
                                     if f"{k}_{suffix}" in v}
     out["quadrature_change_measured"] = {ax: v["quadrature_change_measured"] for ax, v in axes.items()}
     out["quadrature_change_predicted"] = {ax: v["quadrature_change_predicted"] for ax, v in axes.items()}
-    out["analyse"] = {**pred.get("imperfect_analyse", {}),
+    out["analyse"] = {**(pred.imperfect_analyse.to_dict() if pred.imperfect_analyse else {}),
                       "quadrature_rad_s_per_axis": {ax: v.get("quadrature_analyse_rad_s")
                                                     for ax, v in axes.items()},
                       "cross_axis_per_axis": {ax: v.get("cross_axis_analyse")
                                               for ax, v in axes.items()}}
-    out["prediction"] = pred
+    out["prediction"] = pred.to_dict()
     out["lock_frequency_hz_measured"] = cmp_["lock_frequency_hz_measured"]
     out["lock_frequency_hz_predicted"] = cmp_["lock_frequency_hz_predicted"]
     out["scale_factor_calibration"] = cmp_["scale_factor_calibration"]
@@ -498,7 +498,7 @@ def write_plots(runs: dict[str, SimResult], res: dict[str, Any], out_dir: str | 
 
 def write_imperfect_plot(run: SimResult, res: dict[str, Any], out_dir: str | os.PathLike) -> Path:
     """``imperfect.png``: quadrature and rate estimates of the imperfect device's open-loop run,
-    with the python-control steady levels (:func:`reduced_order.analysis.imperfect_sense_prediction`)."""
+    with the python-control steady levels (:func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction`)."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -18,7 +18,7 @@ e.g. :data:`DEFAULT_PERTURBATIONS`) the plant is the reduced-order model of that
 ``tether<j>_...`` parameters), the electronics are designed for it
 (:func:`reduced_order.loops.design_electronics`, calibrated with its in-phase scale factor) and
 the run's zero-rate quadrature and in-phase outputs, scale factors and cross-axis ratios are
-compared with :func:`reduced_order.analysis.imperfect_sense_prediction` in the run's sense mode
+compared with :func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction` in the run's sense mode
 (``analysis["imperfect"]``; in force rebalance the predicted cross-axis ratio and in-phase bias
 are ~0: nulling the tilt motion removes the elastic tilt-tilt path, and the quadrature estimate
 becomes the rebalanced quadrature torque per ``g a w``).
@@ -37,7 +37,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics)
+from reduced_order.analysis.sense_chain import SensePrediction, imperfect_sense_prediction
+from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics,
+                                              SenseElectronics)
+from reduced_order.constants import MIN_STEPS_PER_DRIVE_PERIOD, STEPS_PER_DRIVE_PERIOD
+from reduced_order.signals import DEVIATION_KINDS
 
 from .closed_loop import (DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS, SENSE_INPUTS, ClosedLoop,
                           FmuUnit, PythonElectronics, PythonPlant, SimResult, analyse)
@@ -78,7 +82,7 @@ class Experiment:
     t_end: float = 0.080
     rate_step: float = 1.0
     nco_offset: float = 0.002
-    steps_per_period: int = 32
+    steps_per_period: int = STEPS_PER_DRIVE_PERIOD
     settle_s: float = 0.015
     lock_window_s: float = 0.005
 
@@ -91,8 +95,9 @@ class Experiment:
             raise ValueError("rate_step must be a non-zero finite rate [rad/s]")
         if not abs(self.nco_offset) < 0.02:
             raise ValueError("nco_offset must be below 2 % (the PLL's pull-in range)")
-        if int(self.steps_per_period) != self.steps_per_period or self.steps_per_period < 8:
-            raise ValueError("steps_per_period must be an integer >= 8")
+        if (int(self.steps_per_period) != self.steps_per_period
+                or self.steps_per_period < MIN_STEPS_PER_DRIVE_PERIOD):
+            raise ValueError(f"steps_per_period must be an integer >= {MIN_STEPS_PER_DRIVE_PERIOD}")
 
     def profile(self):
         return step_pair(self.t_first, self.t_second, self.rate_step)
@@ -117,7 +122,7 @@ IMPERFECT_EXPERIMENT = Experiment(t_first=0.030, t_second=0.055, t_end=0.080)
 _DESIGN_CACHE: dict[Any, Any] = {}
 
 
-def paper_design(steps_per_period: int = 32):
+def paper_design(steps_per_period: int = STEPS_PER_DRIVE_PERIOD):
     """(model, electronics design) of preset ``paper`` (cached; python-control)."""
     key = int(steps_per_period)
     if key not in _DESIGN_CACHE:
@@ -156,17 +161,15 @@ class ImperfectSetup:
 
     def plant_parameters(self) -> dict[str, float]:
         """MemsGyro.fmu parameters ``tether<j>_d_length ... tether<j>_skew`` (SI, rad)."""
-        names = (("d_length", "length"), ("d_width", "width"), ("d_thickness", "thickness"),
-                 ("angle", "angle"), ("skew", "skew"))
         return {f"tether{j}_{suffix}": float(getattr(d, field))
-                for j, d in enumerate(self.deviations, start=1) for suffix, field in names}
+                for j, d in enumerate(self.deviations, start=1)
+                for suffix, field, _, _ in DEVIATION_KINDS}
 
     def prediction(self, scale_factor: float | None = None, rate_step: float = 1.0,
-                   mode: str = "open_loop", rebalance_scale_factor: float | None = None) -> dict:
-        """:func:`reduced_order.analysis.imperfect_sense_prediction` for this device (by
-        default with the calibrations of :attr:`design`)."""
-        from reduced_order.analysis.responses import imperfect_sense_prediction
-
+                   mode: str = "open_loop", rebalance_scale_factor: float | None = None
+                   ) -> SensePrediction:
+        """:func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction` for this device
+        (by default with the calibrations of :attr:`design`)."""
         sp = self.design.sense_parameters()
         sf = sp["scale_factor"] if scale_factor is None else scale_factor
         k = (sp["rebalance_scale_factor"] if rebalance_scale_factor is None
@@ -188,7 +191,8 @@ class ImperfectSetup:
 _IMPERFECT_CACHE: dict[Any, ImperfectSetup] = {}
 
 
-def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS, steps_per_period: int = 32
+def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
+                    steps_per_period: int = STEPS_PER_DRIVE_PERIOD
                     ) -> ImperfectSetup:
     """The imperfect device of ``perturbations`` with electronics designed for it (cached).
 
@@ -233,7 +237,7 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS, steps_per_period: int =
     return setup
 
 
-def compare_imperfect(analysis: dict[str, Any], prediction: dict[str, Any]) -> dict[str, Any]:
+def compare_imperfect(analysis: dict[str, Any], prediction: SensePrediction) -> dict[str, Any]:
     """Measured vs predicted figures of a run of an imperfect device (either sense mode).
 
     Per axis (``"rate_2"``, ``"rate_3"``): ``quadrature_rad_s_measured/predicted`` (zero-rate
@@ -245,7 +249,7 @@ def compare_imperfect(analysis: dict[str, Any], prediction: dict[str, Any]) -> d
     (``quadrature_analyse_rad_s``, ``cross_axis_analyse``).
     """
     zr, ax_m = analysis["zero_rate"], analysis["axes"]
-    ia = prediction.get("imperfect_analyse")
+    ia = prediction.imperfect_analyse
     # Relative error m / p - 1, except where the prediction is near zero: a deviation set that
     # keeps a mirror symmetry (e.g. tether1.width=-1% tether3.width=-1%) predicts zero
     # quadrature and cross-axis, and m / p - 1 would be 0/0 (NaN) or a ratio of round-off
@@ -265,21 +269,21 @@ def compare_imperfect(analysis: dict[str, Any], prediction: dict[str, Any]) -> d
     axes = {}
     for ax in ("rate_2", "rate_3"):
         k = ax[-1]
-        pa = prediction["axes"][ax]
+        pa = prediction.axes[ax]
         row = {
             "quadrature_rad_s_measured": zr[f"quadrature_{k}_est"],
-            "quadrature_rad_s_predicted": prediction["zero_rate"][f"quadrature_{k}_est"],
+            "quadrature_rad_s_predicted": prediction.zero_rate[f"quadrature_{k}_est"],
             "bias_rad_s_measured": zr[f"rate_{k}_est"],
-            "bias_rad_s_predicted": prediction["zero_rate"][f"rate_{k}_est"],
+            "bias_rad_s_predicted": prediction.zero_rate[f"rate_{k}_est"],
         }
         if ax in ax_m:
             row.update({
                 "scale_factor_measured": ax_m[ax]["scale_factor_measured"],
-                "scale_factor_predicted": pa["scale_factor"],
+                "scale_factor_predicted": pa.scale_factor,
                 "cross_axis_ratio_measured": ax_m[ax]["cross_axis_ratio"],
-                "cross_axis_ratio_predicted": pa["cross_axis_ratio"],
+                "cross_axis_ratio_predicted": pa.cross_axis_ratio,
                 "quadrature_change_measured": ax_m[ax]["quadrature_rad_s"] / ax_m[ax]["step_rad_s"],
-                "quadrature_change_predicted": pa["quadrature_change"],
+                "quadrature_change_predicted": pa.quadrature_change,
             })
         for name in ("quadrature_rad_s", "bias_rad_s", "scale_factor", "cross_axis_ratio"):
             if f"{name}_measured" in row:
@@ -287,12 +291,12 @@ def compare_imperfect(analysis: dict[str, Any], prediction: dict[str, Any]) -> d
                 row[f"{name}_error_relative"] = rel(name, m, p)
                 row[f"{name}_error_absolute"] = m - p
         if ia is not None:
-            row["quadrature_analyse_rad_s"] = ia["quadrature_rad_s"][f"quadrature_{k}_est"]
-            row["cross_axis_analyse"] = ia["cross_axis"][ax]
+            row["quadrature_analyse_rad_s"] = ia.quadrature_rad_s[f"quadrature_{k}_est"]
+            row["cross_axis_analyse"] = ia.cross_axis[ax]
         axes[ax] = row
-    return {"axes": axes, "lock_frequency_hz_predicted": prediction["lock_frequency_hz"],
+    return {"axes": axes, "lock_frequency_hz_predicted": prediction.lock_frequency_hz,
             "lock_frequency_hz_measured": analysis["drive"]["drive_frequency_hz"],
-            "scale_factor_calibration": prediction["scale_factor"]}
+            "scale_factor_calibration": prediction.scale_factor}
 
 
 def fmu_paths(fmu_dir: str | os.PathLike) -> dict[str, Path]:
@@ -363,7 +367,7 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
     imperfect : ImperfectSetup, optional
         Run this imperfect device (:func:`imperfect_setup`) with electronics designed for it;
         the analysis gets ``"imperfect"`` (:func:`compare_imperfect`) and
-        ``predictions["imperfect"]`` (:func:`reduced_order.analysis.imperfect_sense_prediction`
+        ``predictions["imperfect"]`` (:func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction`
         in the run's sense mode).
     label : str, optional
         Progress-bar label (default the mode).

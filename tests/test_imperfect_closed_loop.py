@@ -11,7 +11,11 @@ import numpy as np
 import pytest
 
 from reduced_order.models.electronics import SenseElectronics
-from reduced_order.analysis.responses import (SENSE_ESTIMATES, drive_lock_frequency, imperfect_sense_prediction, sense_chain_outputs)
+from reduced_order.analysis.sense_chain import (drive_lock_frequency, imperfect_sense_prediction,
+                                                sense_chain_outputs)
+from reduced_order.signals import SENSE_ESTIMATES, names
+
+SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
 from system_examples.cli import main as cli_main
 from reduced_order.models.statespace import gyro_lti
 from system_examples.closed_loop import sine_response
@@ -41,7 +45,7 @@ def test_prediction_matches_a_python_control_time_simulation(setup):
     sf = setup.design.sense_parameters()["scale_factor"]
     rates = (0.0, 0.5, -0.3)
     pred = sense_chain_outputs(model, a, sf, rates)
-    f = pred["frequency_hz"]
+    f = pred.frequency_hz
     w = 2 * math.pi * f
     h = 1.0 / (16 * f)
     t = np.arange(int(round(0.25 / h))) * h  # 12 tilt time constants: transients < 1e-5
@@ -49,7 +53,7 @@ def test_prediction_matches_a_python_control_time_simulation(setup):
     # forced_response interpolates the input linearly between samples: a sinusoid's fundamental
     # comes out scaled by sinc^2(w h / 2) (0.987 at 16 samples per period), with no phase shift
     foh = (math.sin(w * h / 2) / (w * h / 2)) ** 2
-    u[0] = np.real(pred["torque_1"] * np.exp(1j * w * t)) / foh
+    u[0] = np.real(pred.torque_1 * np.exp(1j * w * t)) / foh
     x0 = np.zeros(8)
     x0[4] = a * w  # the drive on its orbit, the sense modes at rest
     y = control.forced_response(gyro_lti(model, rates), t, u, X0=x0).outputs
@@ -60,8 +64,8 @@ def test_prediction_matches_a_python_control_time_simulation(setup):
     for k in range(t.size):
         out = sense.step(h, y[1][k], y[2][k], math.cos(w * t[k]), math.sin(w * t[k]), f)
     got = dict(zip(("rate_2_est", "rate_3_est", "quadrature_2_est", "quadrature_3_est"), out[:4]))
-    for name in SENSE_ESTIMATES:
-        assert got[name] == pytest.approx(pred["outputs"][name], abs=1e-6), name
+    for name in SENSE_ESTIMATE_NAMES:
+        assert got[name] == pytest.approx(pred.outputs[name], abs=1e-6), name
     # the Coriolis part dominates the in-phase outputs, the quadrature the Q outputs
     assert got["rate_2_est"] == pytest.approx(0.5, rel=0.03)
     assert got["rate_3_est"] == pytest.approx(-0.3, rel=0.1)
@@ -72,33 +76,33 @@ def test_prediction_agrees_with_imperfect_analyse(setup):
     electronics by one real calibration SF: with s_k = SF (scale factor + j quadrature change)
     the prediction must be analyse's figures rotated and scaled by s_k (module docstring)."""
     p = setup.prediction()
-    ia = p["imperfect_analyse"]
-    assert p["lock_frequency_hz"] == pytest.approx(ia["drive_hz"], rel=1e-9)
+    ia = p.imperfect_analyse
+    assert p.lock_frequency_hz == pytest.approx(ia.drive_hz, rel=1e-9)
     assert drive_lock_frequency(setup.model) == pytest.approx(
         setup.model.coupled_frequencies_hz()[0], rel=1e-8)
     for ax in ("rate_2", "rate_3"):
         k = ax[-1]
-        ss = p["small_signal"][ax]
-        sfk, qck = ss["scale_factor"], ss["quadrature_change"]
-        qa = ia["quadrature_rad_s"][f"quadrature_{k}_est"]
-        za = ia["zero_rate_output_rad_s"][f"rate_{k}_est"]
-        assert p["zero_rate"][f"quadrature_{k}_est"] == pytest.approx(sfk * qa + qck * za, rel=1e-5)
-        assert p["zero_rate"][f"rate_{k}_est"] == pytest.approx(sfk * za - qck * qa, rel=1e-4)
+        ss = p.small_signal[ax]
+        sfk, qck = ss.scale_factor, ss.quadrature_change
+        qa = ia.quadrature_rad_s[f"quadrature_{k}_est"]
+        za = ia.zero_rate_output_rad_s[f"rate_{k}_est"]
+        assert p.zero_rate[f"quadrature_{k}_est"] == pytest.approx(sfk * qa + qck * za, rel=1e-5)
+        assert p.zero_rate[f"rate_{k}_est"] == pytest.approx(sfk * za - qck * qa, rel=1e-4)
         # cross-axis: analyse's ratio (in the reading channel) times that channel's scale factor
         other = "rate_3" if ax == "rate_2" else "rate_2"
-        sf_other = p["small_signal"][other]["scale_factor"]
-        assert p["axes"][ax]["cross_axis_ratio"] == pytest.approx(
-            ia["cross_axis"][ax] * sf_other, rel=1e-2)
+        sf_other = p.small_signal[other].scale_factor
+        assert p.axes[ax].cross_axis_ratio == pytest.approx(
+            ia.cross_axis[ax] * sf_other, rel=1e-2)
         # the steps of the experiment are the small-signal figures (second order in the rate)
         for key in ("scale_factor", "cross_axis_ratio"):
-            assert p["axes"][ax][key] == pytest.approx(ss[key], rel=1e-4)
+            assert getattr(p.axes[ax], key) == pytest.approx(getattr(ss, key), rel=1e-4)
     # clearly measurable, far from saturating the sense path: 1.42 and 2.42 rad/s quadrature,
     # 1.38 % cross-axis. The prediction is a linear-algebra evaluation (checked against
     # analyse above to 1e-5): pinned at 1e-5
-    q = p["zero_rate"]
+    q = p.zero_rate
     assert q["quadrature_2_est"] == pytest.approx(1.41864, rel=1e-5)
     assert q["quadrature_3_est"] == pytest.approx(2.42394, rel=1e-5)
-    assert all(0.005 < abs(p["axes"][ax]["cross_axis_ratio"]) < 0.05 for ax in ("rate_2", "rate_3"))
+    assert all(0.005 < abs(p.axes[ax].cross_axis_ratio) < 0.05 for ax in ("rate_2", "rate_3"))
 
 
 def test_symmetric_device_predicts_no_quadrature_and_no_cross_axis():
@@ -107,12 +111,12 @@ def test_symmetric_device_predicts_no_quadrature_and_no_cross_axis():
     model, design = paper_design()
     sf = design.sense_parameters()["scale_factor"]
     p = imperfect_sense_prediction(model, design.amplitude, sf)
-    assert p["lock_frequency_hz"] == pytest.approx(model.natural_frequencies_hz[0], rel=1e-12)
-    for name in SENSE_ESTIMATES:
-        assert abs(p["zero_rate"][name]) < 1e-9, name
+    assert p.lock_frequency_hz == pytest.approx(model.natural_frequencies_hz[0], rel=1e-12)
+    for name in SENSE_ESTIMATE_NAMES:
+        assert abs(p.zero_rate[name]) < 1e-9, name
     for ax in ("rate_2", "rate_3"):
-        assert abs(p["axes"][ax]["cross_axis_ratio"]) < 1e-6
-        assert p["axes"][ax]["scale_factor"] == pytest.approx(1.0, abs=1e-5)
+        assert abs(p.axes[ax].cross_axis_ratio) < 1e-6
+        assert p.axes[ax].scale_factor == pytest.approx(1.0, abs=1e-5)
 
 
 # ----------------------------------------------------------------------------- closed loop

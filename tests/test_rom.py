@@ -16,13 +16,20 @@ import numpy as np
 import pytest
 
 from reduced_order import modal_model_from_analysis, modal_analysis
-from reduced_order.analysis.responses import (DEFAULT_DRIVE_AMPLITUDE, bode_plots, demodulate, drive_frequency, drive_response, gyroscopic_pair_hz, gyroscopic_shift_hz, held_drive_system, mechanical_scale_factor, mode_split_hz, rom_summary, sense_bandwidth_hz, sense_flat_band_hz, sense_response)
+from reduced_order.analysis.plots import bode_plots
+from reduced_order.analysis.responses import (demodulate, drive_frequency, drive_response,
+                                              gyroscopic_pair_hz, gyroscopic_shift_hz,
+                                              held_drive_system, mechanical_scale_factor,
+                                              mode_split_hz, sense_bandwidth_hz,
+                                              sense_flat_band_hz, sense_response)
+from reduced_order.analysis.summary import rom_summary
+from reduced_order.constants import DRIVE_AMPLITUDE
 from reduced_order.models.baseband import sense_baseband
 from system_examples.cli import main as cli_main
 from system_examples.cli.rom_commands import parse_rates
 from reduced_order.models.statespace import gyro_lti, gyro_nonlinear
 
-A_DRIVE = DEFAULT_DRIVE_AMPLITUDE
+A_DRIVE = DRIVE_AMPLITUDE
 PTS_PER_CYCLE = 16
 
 
@@ -343,7 +350,7 @@ def test_bandwidth_from_full_model_rate_step(paper_model, rate_step):
 
 
 def test_rom_summary_and_cli(paper_model, capsys, tmp_path):
-    s = rom_summary(paper_model, (0.0, 0.0, 100.0))
+    s = rom_summary(paper_model, (0.0, 0.0, 100.0)).to_dict()  # the JSON of gyro-fmu rom
     assert s["states"] == s["outputs"] == list(gyro_lti(paper_model).state_labels)
     assert s["inputs"] == ["torque_1", "torque_2", "torque_3", "force_1", "accel_1"]
     poles = np.array([complex(*p) for p in s["poles_hz"]])

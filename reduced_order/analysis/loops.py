@@ -12,7 +12,7 @@ Models
   (:func:`drive_envelope`: locked at the drive natural frequency the response
   ``theta_1 = a sin(phi)`` is all in the Q channel), the first-order lag ``K / (tau s + 1)``,
   ``tau = 2 Q_D / w_D``, that is the dominant part of the exact baseband model
-  :func:`~reduced_order.baseband.drive_baseband`. PI controller with its zero on the envelope
+  :func:`~reduced_order.models.baseband.drive_baseband`. PI controller with its zero on the envelope
   pole (``ki/kp = 1/tau``), so the loop is ``~ w_c / s`` below the filter: a well-damped
   first-order-like response whose 1 % settling time (:func:`control.step_info`) is the
   prediction.
@@ -47,20 +47,15 @@ import numpy as np
 import scipy.signal
 
 from ..models.baseband import coriolis_response, drive_baseband, sense_baseband
+from ..constants import DRIVE_AMPLITUDE, STEPS_PER_DRIVE_PERIOD
 from ..models.modal_model import ModalModel
 
 __all__ = [
-    "DEFAULT_AMPLITUDE", "DEFAULT_STEPS_PER_PERIOD",
     "LoopDesign", "FilterDesign", "ElectronicsDesign",
     "butterworth_filter", "pade_delay", "margins", "default_step", "drive_envelope",
     "design_agc", "design_pll", "design_sense_filter", "design_force_rebalance",
     "design_electronics",
 ]
-
-#: drive amplitude setpoint [rad] (SPEC 4)
-DEFAULT_AMPLITUDE = 0.01
-#: communication steps per drive period assumed by the designs and used by the demo
-DEFAULT_STEPS_PER_PERIOD = 32
 
 TWO_PI = 2.0 * math.pi
 
@@ -72,6 +67,13 @@ def butterworth_filter(order: int, cutoff_hz: float) -> control.StateSpace:
     The poles are those of :func:`scipy.signal.butter` (``analog=True``); the filter is returned
     as a state space cascade of first/second-order sections (well scaled, unlike the
     transfer-function coefficients ``w^n``).
+
+    Parameters
+    ----------
+    order : int
+        Filter order [1].
+    cutoff_hz : float
+        -3 dB frequency [Hz].
     """
     n = int(order)
     _, p, _ = scipy.signal.butter(n, TWO_PI * cutoff_hz, analog=True, output="zpk")
@@ -90,14 +92,28 @@ def butterworth_filter(order: int, cutoff_hz: float) -> control.StateSpace:
 
 
 def pade_delay(delay: float) -> control.StateSpace:
-    """First-order Padé approximant of ``exp(-s delay)`` (unity if ``delay == 0``)."""
+    """First-order Padé approximant of ``exp(-s delay)`` (unity if ``delay == 0``).
+
+    Parameters
+    ----------
+    delay : float
+        Pure delay [s].
+    """
     if delay <= 0.0:
         return control.ss([], [], [], [[1.0]])
     return control.ss([[-2.0 / delay]], [[1.0]], [[4.0 / delay]], [[-1.0]])
 
 
-def default_step(model: ModalModel, steps_per_period: int = DEFAULT_STEPS_PER_PERIOD) -> float:
-    """Communication step ``1 / (steps_per_period f_drive)`` [s]."""
+def default_step(model: ModalModel, steps_per_period: int = STEPS_PER_DRIVE_PERIOD) -> float:
+    """Communication step ``1 / (steps_per_period f_drive)`` [s].
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device (its drive natural frequency).
+    steps_per_period : int
+        Communication steps per drive period [1].
+    """
     return 1.0 / (steps_per_period * float(model.natural_frequencies_hz[0]))
 
 
@@ -110,6 +126,13 @@ def margins(loop: control.LTI, omega: np.ndarray | None = None) -> dict[str, flo
 
     Computed by :func:`control.stability_margins` on a dense frequency response (robust for the
     stiff, high-order loops here, where the polynomial method loses accuracy).
+
+    Parameters
+    ----------
+    loop : control.LTI
+        Loop transfer function ``L``.
+    omega : ndarray, optional
+        Frequency grid [rad/s] (default: 3000 points, 0.1 Hz to 2 MHz).
 
     Returns
     -------
@@ -225,8 +248,10 @@ class FilterDesign:
     axes: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (filter, predictions, per-axis predictions)."""
         return {"name": "sense_lpf", "order": self.order, "cutoff_hz": self.cutoff_hz,
-                "predictions": dict(self.predictions), "axes": {k: dict(v) for k, v in self.axes.items()}}
+                "predictions": dict(self.predictions),
+                "axes": {k: dict(v) for k, v in self.axes.items()}}
 
 
 def _axis_predictions(path: control.LTI, t_end: float) -> dict[str, float]:
@@ -257,11 +282,16 @@ def drive_envelope(model: ModalModel) -> control.StateSpace:
     """Averaged drive envelope ``torque_1_I -> theta_1_Q``: ``K / (tau s + 1)``.
 
     The dominant-pole part of the exact drive baseband model
-    (:func:`~reduced_order.baseband.drive_baseband` at the drive natural frequency): its DC gain
+    (:func:`~reduced_order.models.baseband.drive_baseband` at the drive natural frequency): its DC gain
     ``K = 1 / (w_D C_D)`` [rad/(N m)] and its slow pole ``-1/tau`` (``tau = 2 M_D / C_D``). The
     baseband model's other pole pair, the image at ``-j 2 w_D``, only produces ``2 w_D`` terms
     in the unfiltered envelope that the demodulator removes; it is left out so that the
     predicted amplitude transient is the one a demodulator (or the true envelope) shows.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device.
     """
     exact = control.ss(drive_baseband(model)[["theta_1_Q"], ["torque_1_I"]])
     K = float(np.real(_gain_at(exact, 0.0)))
@@ -271,7 +301,7 @@ def drive_envelope(model: ModalModel) -> control.StateSpace:
                       outputs=["theta_1_Q"], name="drive_envelope")
 
 
-def design_agc(model: ModalModel, amplitude: float = DEFAULT_AMPLITUDE, crossover_hz: float = 150.0,
+def design_agc(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, crossover_hz: float = 150.0,
                lpf_order: int = 4, lpf_cutoff_hz: float = 2500.0, step: float | None = None,
                torque_headroom: float = 100.0) -> LoopDesign:
     """AGC: PI on the demodulated drive amplitude, designed on the exact drive baseband model.
@@ -367,9 +397,20 @@ def _tilt_split_hz(model: ModalModel) -> float:
     return float(f[1] - f[0])
 
 
-def design_sense_filter(model: ModalModel, amplitude: float = DEFAULT_AMPLITUDE, order: int = 4,
+def design_sense_filter(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, order: int = 4,
                         cutoff_hz: float = 250.0) -> FilterDesign:
     """Sense demodulator low-pass and the open-loop (calibrated) sense path.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device.
+    amplitude : float
+        Drive amplitude [rad].
+    order : int
+        Order of the Butterworth demodulator filters [1].
+    cutoff_hz : float
+        Their -3 dB frequency [Hz].
 
     Returns
     -------
@@ -431,7 +472,7 @@ def _fr_blocks(model: ModalModel, amplitude: float, F: control.StateSpace, h: fl
     return blocks, C
 
 
-def design_force_rebalance(model: ModalModel, amplitude: float = DEFAULT_AMPLITUDE,
+def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
                            crossover_hz: float = 40.0, zero_ratio: float = 0.0,
                            lpf_order: int = 4, lpf_cutoff_hz: float = 250.0,
                            step: float | None = None, rate_range: float = 10.0) -> LoopDesign:
@@ -516,7 +557,25 @@ def design_force_rebalance(model: ModalModel, amplitude: float = DEFAULT_AMPLITU
 # --------------------------------------------------------------------------- all together
 @dataclass
 class ElectronicsDesign:
-    """The four designs and the electronics parameters they define."""
+    """The four designs and the electronics parameters they define.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device the loops are designed for.
+    amplitude : float
+        Drive amplitude setpoint [rad].
+    pll, agc : LoopDesign
+        Drive loops: phase lock and amplitude control.
+    sense_filter : FilterDesign
+        Sense demodulator low-pass (open loop).
+    force_rebalance : LoopDesign
+        Sense force-rebalance loop.
+    drive_lpf : tuple of (int, float)
+        Order and cut-off [Hz] of the drive demodulator filters.
+    step : float
+        Communication step the designs assume [s].
+    """
 
     model: ModalModel
     amplitude: float
@@ -528,7 +587,7 @@ class ElectronicsDesign:
     step: float
 
     def drive_parameters(self) -> dict[str, float]:
-        """Parameters of :class:`fmu_src.electronics.DriveElectronics` (SI)."""
+        """Parameters of :class:`reduced_order.models.electronics.DriveElectronics` (SI)."""
         f_d = float(self.model.natural_frequencies_hz[0])
         return {
             "f_center": f_d,
@@ -544,7 +603,13 @@ class ElectronicsDesign:
         }
 
     def sense_parameters(self, force_rebalance: bool = False) -> dict[str, float]:
-        """Parameters of :class:`fmu_src.electronics.SenseElectronics` (SI)."""
+        """Parameters of :class:`reduced_order.models.electronics.SenseElectronics` (SI).
+
+        Parameters
+        ----------
+        force_rebalance : bool
+            Sense mode: open loop (False) or force rebalance (True).
+        """
         fr = self.force_rebalance.gains
         return {
             "scale_factor": self.sense_filter.predictions["mechanical_scale_factor"],
@@ -571,8 +636,13 @@ class ElectronicsDesign:
         }
 
     def sense_predictions(self, mode: str) -> dict[str, dict[str, float]]:
-        """Per-axis predictions ``{"rate_2": {"scale_factor", "bandwidth_hz", ...}, "rate_3": ...}``
-        for ``mode`` = ``"open_loop"`` or ``"force_rebalance"``."""
+        """Per-axis predictions ``{"rate_2": {"scale_factor", "bandwidth_hz", ...}, "rate_3": ...}``.
+
+        Parameters
+        ----------
+        mode : {"open_loop", "force_rebalance"}
+            Sense mode.
+        """
         if mode == "open_loop":
             return {k: dict(v) for k, v in self.sense_filter.axes.items()}
         if mode == "force_rebalance":
@@ -591,7 +661,7 @@ class ElectronicsDesign:
                 "sense_parameters": self.sense_parameters()}
 
 
-def design_electronics(model: ModalModel, amplitude: float = DEFAULT_AMPLITUDE,
+def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
                        step: float | None = None, *, pll_crossover_hz: float = 300.0,
                        agc_crossover_hz: float = 150.0, drive_lpf: tuple[int, float] = (4, 2500.0),
                        sense_lpf: tuple[int, float] = (4, 250.0),

@@ -8,13 +8,19 @@ pyplot state is touched, so the library can be called from notebooks and GUIs.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
+
+import control
 
 import numpy as np
 
+from ..constants import DRIVE_AMPLITUDE
+from ..models.statespace import modal_model
 from ..physics.modes import ModalAnalysis
+from .responses import (Model, drive_response, mode_split_hz, sense_bandwidth_hz, sense_response,
+                        tilt_response)
 
-__all__ = ["new_figure", "save_figure", "plot_mode_shapes"]
+__all__ = ["new_figure", "save_figure", "plot_mode_shapes", "bode_plots"]
 
 #: resolution of the PNG files [dots per inch]
 DPI = 120
@@ -47,7 +53,15 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float] =
 
 
 def save_figure(fig: Any, path: str | Path) -> Path:
-    """Write ``fig`` as PNG to ``path`` (its folder created) and return the path."""
+    """Write ``fig`` as PNG to ``path`` (its folder created) and return the path.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (:func:`new_figure`).
+    path : str or Path
+        The PNG file.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
@@ -99,3 +113,55 @@ def plot_mode_shapes(analysis: ModalAnalysis, out_dir: str | Path) -> list[Path]
         fig.suptitle(f"{name.capitalize()} modes (cf. the paper's {_FIGURE[name]})")
         written.append(save_figure(fig, out / f"modes_{name}.png"))
     return written
+
+
+def bode_plots(model: Model, out_dir: str | Path, rates: Sequence[float] = (0.0, 0.0, 0.0),
+               drive_amplitude: float = DRIVE_AMPLITUDE) -> list[Path]:
+    """Write PNG Bode plots of the drive and sense paths (:func:`control.bode_plot`, Agg canvas).
+
+    Files: ``bode_drive.png`` (``torque_1 -> theta_1``), ``bode_sense_carrier.png``
+    (``torque_3 -> theta_3`` at the carrier) and ``bode_sense_baseband.png`` (``rate_2 ->
+    theta_3_I``, the demodulated rate response, with the mode split and the -3 dB bandwidth
+    marked).
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+    out_dir : str or Path
+        Output directory (created).
+    rates : sequence of 3 floats
+        Die rate of the carrier-domain LTI model [rad/s].
+    drive_amplitude : float
+        Drive amplitude for the baseband rate response [rad].
+
+    Returns
+    -------
+    list of Path
+        The written files.
+    """
+    mm = modal_model(model)
+    out = Path(out_dir)
+    f = mm.natural_frequencies_hz
+    split = mode_split_hz(mm)
+    bw = sense_bandwidth_hz(mm, drive_amplitude)
+    jobs = [
+        ("bode_drive.png", drive_response(mm, rates=rates),
+         f"Drive path torque_1 -> theta_1 (f_D = {f[0] / 1e3:.3f} kHz)", "rad/(N m)", [f[0]]),
+        ("bode_sense_carrier.png", tilt_response(mm, rates=rates),
+         f"Sense mode torque_3 -> theta_3 (f_T = {f[2] / 1e3:.3f} kHz)", "rad/(N m)",
+         [f[0], f[2]]),
+        ("bode_sense_baseband.png", sense_response(mm, drive_amplitude),
+         f"Rate -> demodulated sense angle rate_2 -> theta_3_I (a = {drive_amplitude:g} rad): "
+         f"split {split:.0f} Hz, -3 dB bandwidth {bw:.0f} Hz", "rad/(rad/s)", [split, bw]),
+    ]
+    paths = []
+    for fname, resp, title, unit, marks in jobs:
+        fig, axs = new_figure(2, 1, sharex=True)
+        control.bode_plot(resp, ax=axs, Hz=True, dB=True, deg=True, display_margins=False,
+                          magnitude_label=f"Magnitude [dB {unit}]")
+        fig.suptitle(title, fontsize=10)
+        for ax in axs[:, 0]:
+            for fm in marks:
+                ax.axvline(fm, color="0.6", ls=":", lw=0.8)
+        paths.append(save_figure(fig, out / fname))
+    return paths

@@ -75,7 +75,7 @@ def symmetric_modal_model(design: Design) -> ModalModel:
     ModalModel
 
     >>> from reduced_order import preset
-    >>> round(symmetric_modal_model(preset("paper")).angular_gain, 3)
+    >>> round(float(symmetric_modal_model(preset("paper")).angular_gain), 3)
     2.0
     """
     return modal_model_from_analysis(modal_analysis(design, n_modes=1))

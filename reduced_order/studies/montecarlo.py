@@ -81,11 +81,20 @@ def sample_deviations(n: int, tolerances: Tolerances, rng: np.random.Generator
                       ) -> dict[str, np.ndarray]:
     """Independent deviations of the four tethers of ``n`` devices.
 
+    Parameters
+    ----------
+    n : int
+        Number of devices.
+    tolerances : Tolerances
+        The distributions' half-widths (or standard deviations).
+    rng : numpy.random.Generator
+        The random source.
+
     Returns
     -------
     dict
         ``{field: ndarray (n, 4)}`` for every field of
-        :class:`~reduced_order.imperfect.TetherDeviation` [m or rad].
+        :class:`~reduced_order.physics.imperfect_tethers.TetherDeviation` [m or rad].
     """
     out = {}
     for name in DEVIATION_FIELDS:
@@ -271,7 +280,13 @@ class MonteCarloResult:
         return "\n".join(lines)
 
     def to_dict(self, samples: bool = False) -> dict:
-        """JSON-ready dictionary: tolerances, summary, and optionally every sample."""
+        """JSON-ready dictionary: tolerances, summary, and optionally every sample.
+
+        Parameters
+        ----------
+        samples : bool
+            Include every sample's figures.
+        """
         out = {"n_samples": self.n_samples, "seed": self.seed,
                "tolerances": asdict(self.tolerances), "summary": self.summary(),
                "n_fallback": self.n_fallback, "wall_time_s": self.wall_time_s}
@@ -397,6 +412,15 @@ def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerance
 
 def plot_histograms(result: MonteCarloResult, out_dir: str | Path, bins: int = 40) -> list[Path]:
     """Histograms of tilt split, quadrature, cross-axis and tilt axis (PNG).
+
+    Parameters
+    ----------
+    result : MonteCarloResult
+        The study.
+    out_dir : str or Path
+        Folder for ``montecarlo_histograms.png`` (created).
+    bins : int
+        Bins per histogram.
 
     Returns
     -------

@@ -1,8 +1,8 @@
 """``gyro-fmu rom`` and ``gyro-fmu bode`` (SPEC 5): the reduced-order model and its Bode plots.
 
 Both take the shared design options (``--preset``, ``--set``) and ``--rate W1,W2,W3`` [rad/s];
-``rom`` prints the model summary (:func:`reduced_order.analysis.responses.rom_summary`) as a
-table or strict JSON, ``bode`` writes the PNGs (:func:`reduced_order.analysis.responses.bode_plots`)
+``rom`` prints the model summary (:func:`reduced_order.analysis.summary.rom_summary`) as a
+table or strict JSON, ``bode`` writes the PNGs (:func:`reduced_order.analysis.plots.bode_plots`)
 into ``--out``.
 """
 
@@ -56,7 +56,7 @@ def _q(re: float, im: float) -> float:
 
 
 def format_rom_table(summary: dict) -> str:
-    """Readable text of a :func:`~reduced_order.analysis.rom_summary` dictionary."""
+    """Readable text of a :func:`~reduced_order.analysis.summary.rom_summary` dictionary."""
     f = summary["natural_frequencies_hz"]
     W = summary["rates_rad_s"]
     lines = [
@@ -87,11 +87,11 @@ def format_rom_table(summary: dict) -> str:
 
 def cmd_rom(args: argparse.Namespace) -> int:
     """``gyro-fmu rom [--preset P] [--set FIELD=VALUE] [--rate W1,W2,W3] [--json]``."""
-    from reduced_order.analysis.responses import rom_summary
+    from reduced_order.analysis.summary import rom_summary
 
     rates = parse_rates(args.rate)
     design = design_from_args(args.preset, args.overrides)
-    summary = {"preset": args.preset, **rom_summary(design, rates)}
+    summary = {"preset": args.preset, **rom_summary(design, rates).to_dict()}
     if args.overrides:
         summary["overrides"] = dict(args.overrides)
     if args.json:
@@ -103,7 +103,7 @@ def cmd_rom(args: argparse.Namespace) -> int:
 
 def cmd_bode(args: argparse.Namespace) -> int:
     """``gyro-fmu bode [--out DIR] [--preset P] [--set FIELD=VALUE] [--rate W1,W2,W3]``."""
-    from reduced_order.analysis.responses import bode_plots
+    from reduced_order.analysis.plots import bode_plots
 
     out = out_dir(args, "out/bode")
     rates = parse_rates(args.rate)

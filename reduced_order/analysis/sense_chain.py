@@ -1,0 +1,447 @@
+"""What the sense electronics will read: the python-control prediction of the steady outputs of
+the sense chain, for any (imperfect) reduced model.
+
+:func:`imperfect_sense_prediction` predicts the open-loop (or force-rebalance) sense outputs of
+the electronics for a coupled model (:func:`reduced_order.models.reductors.imperfect_modal_model`):
+quadrature, in-phase zero-rate output, scale factors and cross-axis ratios, from
+:func:`control.evalfr` of :func:`~reduced_order.models.statespace.gyro_lti` at the PLL's lock
+frequency (:func:`drive_lock_frequency`) and the electronics' demodulation conventions
+(:func:`sense_chain_outputs`). The results are typed (:class:`SenseChainOutputs`,
+:class:`SensePrediction`), each with ``to_dict()`` for JSON.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import control
+import numpy as np
+import scipy.optimize
+
+from ..constants import DRIVE_AMPLITUDE
+from ..models.baseband import coriolis_response
+from ..models.statespace import gyro_lti, modal_model
+from ..signals import SENSE_ESTIMATES, names
+from .responses import Model, quality_factor, rate_vector
+
+__all__ = ["SenseChainOutputs", "StepFigures", "AnalyseFigures", "SensePrediction",
+           "drive_lock_frequency", "sense_chain_outputs", "imperfect_sense_prediction"]
+
+SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
+MODES = ("open_loop", "force_rebalance")
+
+
+def _jsonable(value: Any) -> Any:
+    """Dataclasses, dicts, tuples and complex numbers as JSON-ready data (complex: [re, im])."""
+    if dataclasses.is_dataclass(value):
+        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, complex):
+        return [value.real, value.imag]
+    return value
+
+
+class _Result:
+    """``to_dict()`` for the frozen result dataclasses of this module."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (SI units; complex phasors as ``[real, imag]``)."""
+        return _jsonable(self)
+
+
+@dataclass(frozen=True)
+class SenseChainOutputs(_Result):
+    """Steady outputs of the sense chain at one constant rate (:func:`sense_chain_outputs`).
+
+    Attributes
+    ----------
+    rates : tuple of float
+        The die rate (W1, W2, W3) [rad/s].
+    frequency_hz : float
+        Drive (lock) frequency [Hz].
+    theta_2, theta_3 : complex
+        Phasors ``A_k`` of the tilt pickoffs, ``theta_k = Re(A_k e^{j phi})`` [rad] (zero in
+        force rebalance).
+    torque_1 : complex
+        Drive torque phasor ``U`` [N m].
+    channels : dict of str to float
+        ``theta_2_I``, ``theta_2_Q``, ``theta_3_I``, ``theta_3_Q`` [rad].
+    outputs : dict of str to float
+        The estimates ``rate_2_est``, ``rate_3_est``, ``quadrature_2_est``, ``quadrature_3_est``
+        [rad/s].
+    torques : dict of str to float or None
+        Force rebalance: the rebalance channels ``u_2I, u_2Q, u_3I, u_3Q`` [N m].
+    """
+
+    rates: tuple[float, float, float]
+    frequency_hz: float
+    theta_2: complex
+    theta_3: complex
+    torque_1: complex
+    channels: dict[str, float]
+    outputs: dict[str, float]
+    torques: dict[str, float] | None = None
+
+
+@dataclass(frozen=True)
+class StepFigures(_Result):
+    """What a rate step on one axis does to the sense outputs (per unit rate).
+
+    Attributes
+    ----------
+    scale_factor : float
+        Change of the stepped axis' estimate / step [1].
+    cross_axis_ratio : float
+        Change of the other axis' estimate / step [1].
+    quadrature_change : float
+        Change of the stepped axis' quadrature estimate / step [1].
+    lock_frequency_hz : float or None
+        Drive lock frequency after the step [Hz] (None for the small-signal derivative).
+    """
+
+    scale_factor: float
+    cross_axis_ratio: float
+    quadrature_change: float
+    lock_frequency_hz: float | None = None
+
+
+@dataclass(frozen=True)
+class AnalyseFigures(_Result):
+    """The :func:`reduced_order.analysis.coupled.analyse` figures mapped onto the outputs.
+
+    Attributes
+    ----------
+    drive_hz, tilt_split_hz : float
+        Drive frequency and tilt split [Hz].
+    tilt_axis_deg : float
+        Principal-axis angle of the tilt pair [deg] (NaN when degenerate).
+    quadrature_rad_s : dict of str to float
+        ``quadrature_2_est``, ``quadrature_3_est`` [rad/s].
+    zero_rate_output_rad_s : dict of str to float
+        ``rate_2_est``, ``rate_3_est`` [rad/s].
+    cross_axis : dict of str to float
+        Per stepped axis ``rate_2``, ``rate_3``: the cross-axis of the channel that reads the
+        other axis [1].
+    """
+
+    drive_hz: float
+    tilt_split_hz: float
+    tilt_axis_deg: float
+    quadrature_rad_s: dict[str, float]
+    zero_rate_output_rad_s: dict[str, float]
+    cross_axis: dict[str, float]
+
+
+@dataclass(frozen=True)
+class SensePrediction(_Result):
+    """python-control prediction of the sense outputs of a rate-step experiment
+    (:func:`imperfect_sense_prediction`).
+
+    Attributes
+    ----------
+    mode : str
+        ``"open_loop"`` or ``"force_rebalance"``.
+    scale_factor : float
+        The electronics' calibration [rad per rad/s].
+    rebalance_scale_factor : float or None
+        ``k`` of the force-rebalance estimates [N m s/rad].
+    drive_amplitude : float
+        Drive amplitude [rad].
+    rate_step : float
+        Size W of the rate steps [rad/s].
+    lock_frequency_hz : float
+        PLL lock frequency at zero rate [Hz].
+    zero_rate : dict of str to float
+        The estimates at zero rate [rad/s] (quadrature and in-phase zero-rate output).
+    channels_zero_rate : dict of str to float
+        The demodulated channels at zero rate [rad].
+    axes : dict of str to StepFigures
+        ``"rate_2"``: (0,0,0) -> (0,W,0); ``"rate_3"``: (0,W,0) -> (0,W,W).
+    small_signal : dict of str to StepFigures
+        The same from the central derivative at zero rate.
+    states : dict of str to dict
+        The estimates at each rate: ``"zero"``, ``"rate_2"``, ``"rate_2_3"`` [rad/s].
+    imperfect_analyse : AnalyseFigures or None
+        With ``device``: the :func:`~reduced_order.analysis.coupled.analyse` comparison.
+    """
+
+    mode: str
+    scale_factor: float
+    rebalance_scale_factor: float | None
+    drive_amplitude: float
+    rate_step: float
+    lock_frequency_hz: float
+    zero_rate: dict[str, float]
+    channels_zero_rate: dict[str, float]
+    axes: dict[str, StepFigures]
+    small_signal: dict[str, StepFigures]
+    states: dict[str, dict[str, float]]
+    imperfect_analyse: AnalyseFigures | None = None
+
+
+def drive_lock_frequency(model: Model, rates: Sequence[float] = (0.0, 0.0, 0.0)) -> float:
+    """Frequency at which the drive PLL locks: ``theta_1`` lags ``torque_1`` by 90 deg [Hz].
+
+    The drive electronics hold the torque in phase with ``cos(phi)`` and lock the pickoff to
+    ``theta_1 = a sin(phi)``; in steady state the NCO therefore runs where the phase of the
+    carrier-domain response ``torque_1 -> theta_1`` of :func:`~reduced_order.models.statespace.gyro_lti`
+    (all four coupled modes, the sense modes free) is -90 deg, i.e. ``Re H_11(j w) = 0``. For a
+    coupled (imperfect) device this is the coupled drive resonance (the sense modes' reaction
+    through the elastic coupling and, with a rate, the gyroscopic terms shift it); for the
+    symmetric device at zero rate it is the drive natural frequency.
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+    rates : sequence of 3 floats
+        Constant die rate [rad/s].
+
+    Returns
+    -------
+    float
+        Lock frequency [Hz].
+    """
+    mm = modal_model(model)
+    sys = gyro_lti(mm, rate_vector(rates))[["theta_1"], ["torque_1"]]
+    re = lambda w: float(np.real(control.evalfr(sys, 1j * w)))  # noqa: E731
+    w0 = 2.0 * np.pi * float(mm.coupled_frequencies_hz()[0])
+    q = quality_factor(mm, 0)
+    half = w0 / (2.0 * q) if math.isfinite(q) else 1e-6 * w0  # half the half-power bandwidth
+    lo, hi = w0 - half, w0 + half
+    for _ in range(40):  # H_11 ~ 1/(K - M w^2 + j w C): Re > 0 below, < 0 above the resonance
+        if re(lo) > 0.0 > re(hi):
+            break
+        lo, hi = w0 - 2.0 * (w0 - lo), w0 + 2.0 * (hi - w0)
+    else:  # pragma: no cover - no drive resonance nearby
+        raise RuntimeError("no -90 deg point of torque_1 -> theta_1 near the drive resonance")
+    w = scipy.optimize.brentq(re, lo, hi, xtol=1e-12 * w0, rtol=4 * np.finfo(float).eps)
+    return float(w / (2.0 * np.pi))
+
+
+def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: float,
+                        rates: Sequence[float] = (0.0, 0.0, 0.0),
+                        frequency_hz: float | None = None, mode: str = "open_loop",
+                        rebalance_scale_factor: float | None = None) -> SenseChainOutputs:
+    """Steady outputs of the open-loop sense chain at a constant rate, from python-control.
+
+    The drive runs at the PLL's lock frequency (:func:`drive_lock_frequency`, or
+    ``frequency_hz``) with ``theta_1 = a sin(phi)``. With the complex gains
+    ``H_k1 = control.evalfr(gyro_lti(model, rates), j w)`` from ``torque_1`` to ``theta_k``, the
+    torque ``Re(U e^{j phi})``, ``U = -j a / H_11``, gives ``theta_1 = a sin(phi)`` and the
+    steady phasors ``theta_k = Re(A_k e^{j phi})``, ``A_k = -j a H_k1 / H_11`` (k = 2, 3). The
+    demodulator of :class:`reduced_order.models.electronics.SenseElectronics` (``LPF[2 theta cos phi]``,
+    ``LPF[2 theta sin phi]``) returns in steady state
+
+        theta_k_I = Re A_k   (in phase with the drive velocity: Coriolis),
+        theta_k_Q = -Im A_k  (in phase with the drive displacement: quadrature),
+
+    and the open-loop estimates are ``rate_2_est = theta_3_I / SF``, ``rate_3_est = -theta_2_I /
+    SF``, ``quadrature_2_est = theta_3_Q / SF``, ``quadrature_3_est = -theta_2_Q / SF``.
+
+    Force rebalance (``mode="force_rebalance"``): the integrators null the four demodulated
+    channels, so in steady state ``theta_2 = theta_3 = 0`` at the carrier. The torques
+    ``[U, T_2, T_3] = H(j w)^-1 [-j a, 0, 0]`` (``H``: the 3 x 3 gains from ``torque_1..3`` to
+    ``theta_1..3``) give the rebalance channels ``u_jI = Re T_j``, ``u_jQ = -Im T_j``
+    (``torque_j = u_jI cos phi + u_jQ sin phi``) and the estimates ``rate_2_est = -u_3I / k``,
+    ``rate_3_est = u_2I / k``, ``quadrature_2_est = -u_3Q / k``, ``quadrature_3_est = u_2Q / k``
+    with ``k = rebalance_scale_factor``; the PLL locks where ``U`` is real (the drive torque in
+    phase with ``cos phi``).
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+        E.g. :func:`reduced_order.models.reductors.imperfect_modal_model` of an imperfect device.
+    drive_amplitude : float
+        Drive amplitude ``a`` [rad].
+    scale_factor : float
+        The electronics' calibration ``scale_factor`` [rad per rad/s].
+    rates : sequence of 3 floats
+        Constant die rate [rad/s].
+    frequency_hz : float, optional
+        Drive frequency [Hz] (default: the lock frequency at ``rates``).
+    mode : {"open_loop", "force_rebalance"}
+        Sense mode of the electronics.
+    rebalance_scale_factor : float, optional
+        ``k`` of the force-rebalance estimates [N m s/rad] (needed for force rebalance).
+
+    Returns
+    -------
+    SenseChainOutputs
+    """
+    if mode == "force_rebalance":
+        return _rebalanced_outputs(model, drive_amplitude, rebalance_scale_factor, rates,
+                                   frequency_hz)
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    mm = modal_model(model)
+    r = rate_vector(rates)
+    a = float(drive_amplitude)
+    if not (math.isfinite(a) and a > 0.0):
+        raise ValueError(f"drive_amplitude must be a finite positive number [rad], got {a!r}")
+    sf = float(scale_factor)
+    if not (math.isfinite(sf) and sf != 0.0):
+        raise ValueError(f"scale_factor must be a finite non-zero number, got {sf!r}")
+    f = drive_lock_frequency(mm, r) if frequency_hz is None else float(frequency_hz)
+    sys = gyro_lti(mm, r)[["theta_1", "theta_2", "theta_3"], ["torque_1"]]
+    H = np.asarray(control.evalfr(sys, 2j * np.pi * f)).reshape(-1)
+    U = -1j * a / H[0]
+    A2, A3 = complex(U * H[1]), complex(U * H[2])
+    ch = {"theta_2_I": A2.real, "theta_2_Q": -A2.imag, "theta_3_I": A3.real, "theta_3_Q": -A3.imag}
+    out = {"rate_2_est": ch["theta_3_I"] / sf, "rate_3_est": -ch["theta_2_I"] / sf,
+           "quadrature_2_est": ch["theta_3_Q"] / sf, "quadrature_3_est": -ch["theta_2_Q"] / sf}
+    return SenseChainOutputs(rates=tuple(r.tolist()), frequency_hz=f, theta_2=A2, theta_3=A3,
+                             torque_1=complex(U), channels=ch, outputs=out)
+
+
+def _rebalanced_outputs(model: Model, drive_amplitude: float, k: float | None,
+                        rates: Sequence[float], frequency_hz: float | None
+                        ) -> SenseChainOutputs:
+    """Force-rebalance branch of :func:`sense_chain_outputs`."""
+    mm = modal_model(model)
+    r = rate_vector(rates)
+    a = float(drive_amplitude)
+    if not (math.isfinite(a) and a > 0.0):
+        raise ValueError(f"drive_amplitude must be a finite positive number [rad], got {a!r}")
+    if k is None or not (math.isfinite(float(k)) and float(k) != 0.0):
+        raise ValueError("force rebalance needs a finite non-zero rebalance_scale_factor, "
+                         f"got {k!r}")
+    k = float(k)
+    sys = gyro_lti(mm, r)[["theta_1", "theta_2", "theta_3"], ["torque_1", "torque_2", "torque_3"]]
+
+    def torques(w: float) -> np.ndarray:
+        H = np.asarray(control.evalfr(sys, 1j * w))
+        return np.linalg.solve(H, np.array([-1j * a, 0.0, 0.0]))
+
+    if frequency_hz is None:
+        w0 = 2.0 * np.pi * drive_lock_frequency(mm, r)  # open-loop lock: a close start
+        q = quality_factor(mm, 0)
+        half = w0 / (2.0 * q) if math.isfinite(q) else 1e-6 * w0
+        im = lambda w: float(np.imag(torques(w)[0]))  # noqa: E731
+        lo, hi = w0 - half, w0 + half
+        for _ in range(40):
+            if im(lo) * im(hi) < 0.0:
+                break
+            lo, hi = w0 - 2.0 * (w0 - lo), w0 + 2.0 * (hi - w0)
+        else:  # pragma: no cover
+            raise RuntimeError("no force-rebalance lock frequency near the drive resonance")
+        w = scipy.optimize.brentq(im, lo, hi, xtol=1e-12 * w0, rtol=4 * np.finfo(float).eps)
+    else:
+        w = 2.0 * np.pi * float(frequency_hz)
+    U, T2, T3 = (complex(v) for v in torques(w))
+    u = {"u_2I": T2.real, "u_2Q": -T2.imag, "u_3I": T3.real, "u_3Q": -T3.imag}
+    out = {"rate_2_est": -u["u_3I"] / k, "rate_3_est": u["u_2I"] / k,
+           "quadrature_2_est": -u["u_3Q"] / k, "quadrature_3_est": u["u_2Q"] / k}
+    return SenseChainOutputs(
+        rates=tuple(r.tolist()), frequency_hz=float(w / (2.0 * np.pi)), theta_2=0j, theta_3=0j,
+        torque_1=U, channels={"theta_2_I": 0.0, "theta_2_Q": 0.0, "theta_3_I": 0.0,
+                              "theta_3_Q": 0.0}, outputs=out, torques=u)
+
+
+def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPLITUDE,
+                               scale_factor: float | None = None, rate_step: float = 1.0,
+                               device=None, mode: str = "open_loop",
+                               rebalance_scale_factor: float | None = None) -> SensePrediction:
+    """python-control prediction of the open-loop sense outputs of an (imperfect) device.
+
+    The closed-loop experiment (:mod:`system_examples.experiment`) holds zero rate, steps
+    ``rate_2`` to ``W`` and then ``rate_3`` to ``W`` (``rate_2`` stays on). With
+    :func:`sense_chain_outputs` at the three constant rates ``(0, 0, 0)``, ``(0, W, 0)``,
+    ``(0, W, W)`` (the PLL re-locks at each, :func:`drive_lock_frequency`) this predicts
+
+    * at zero rate: the quadrature outputs ``quadrature_2_est``, ``quadrature_3_est`` and the
+      in-phase zero-rate outputs (bias) ``rate_2_est``, ``rate_3_est`` [rad/s];
+    * per step (``"rate_2"``: (0,0,0) -> (0,W,0); ``"rate_3"``: (0,W,0) -> (0,W,W)), with the
+      same definitions as :func:`system_examples.closed_loop.analyse`: ``scale_factor`` (change of
+      the stepped axis' estimate / W), ``cross_axis_ratio`` (change of the other axis' estimate
+      / W), ``quadrature_change`` (change of the stepped axis' quadrature estimate / W).
+
+    The central derivative at zero rate (``+-W/1000``) is returned as ``small_signal`` (the
+    steps differ from it only by the second-order gyroscopic terms). With ``device``
+    (:class:`reduced_order.physics.imperfect_device.ImperfectDevice`) the figures of
+    :func:`reduced_order.analysis.coupled.analyse` are returned alongside in ``imperfect_analyse``,
+    mapped onto the same outputs (``analyse`` numbers the channels by pickoff: its
+    theta_2 channel measures ``rate_3``, its theta_3 channel ``rate_2``). Definitions differ:
+    ``analyse`` normalises by the complex direct response of the same channel (``cross / direct``
+    and ``Re(i r_q / S)``), the electronics by the single real calibration ``scale_factor``; so
+    ``quadrature_<k>_est`` ~ ``analyse`` quadrature x ``Re S_k / SF`` and
+    ``cross_axis_ratio`` ~ ``analyse`` cross-axis x (scale factor of the other axis).
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+        The reduced-order model (e.g. :func:`reduced_order.models.reductors.imperfect_modal_model`).
+    drive_amplitude : float
+        Drive amplitude setpoint ``a`` [rad].
+    scale_factor : float, optional
+        Calibration of the sense electronics [rad per rad/s]; default the in-phase mechanical
+        scale factor the loop design uses (:func:`~reduced_order.models.baseband.coriolis_response`).
+    rate_step : float
+        W [rad/s].
+    device : ImperfectDevice, optional
+        Adds the :func:`reduced_order.analysis.coupled.analyse` comparison.
+    mode : {"open_loop", "force_rebalance"}
+        Sense mode (:func:`sense_chain_outputs`).
+    rebalance_scale_factor : float, optional
+        Force rebalance: ``k`` of the estimates [N m s/rad]; default ``g a w`` at the lock
+        frequency (as :func:`reduced_order.analysis.loops.design_force_rebalance`, at the natural drive
+        frequency).
+
+    Returns
+    -------
+    SensePrediction
+    """
+    mm = modal_model(model)
+    a = float(drive_amplitude)
+    sf = float(np.real(coriolis_response(mm, a))) if scale_factor is None else float(scale_factor)
+    W = float(rate_step)
+    if not (math.isfinite(W) and W != 0.0):
+        raise ValueError(f"rate_step must be a finite non-zero rate [rad/s], got {W!r}")
+    if mode == "force_rebalance" and rebalance_scale_factor is None:
+        rebalance_scale_factor = mm.g * a * 2.0 * np.pi * float(mm.natural_frequencies_hz[0])
+    out_at = lambda rates: sense_chain_outputs(  # noqa: E731
+        mm, a, sf, rates, mode=mode, rebalance_scale_factor=rebalance_scale_factor)
+    s0, s2, s23 = out_at((0.0, 0.0, 0.0)), out_at((0.0, W, 0.0)), out_at((0.0, W, W))
+
+    def step_figures(before: SenseChainOutputs, after: SenseChainOutputs, axis: int, size: float,
+                     lock: bool = True) -> StepFigures:
+        own, other = f"rate_{axis}_est", f"rate_{5 - axis}_est"
+        quad = f"quadrature_{axis}_est"
+        d = {k: after.outputs[k] - before.outputs[k] for k in SENSE_ESTIMATE_NAMES}
+        return StepFigures(scale_factor=d[own] / size, cross_axis_ratio=d[other] / size,
+                           quadrature_change=d[quad] / size,
+                           lock_frequency_hz=after.frequency_hz if lock else None)
+
+    axes = {"rate_2": step_figures(s0, s2, 2, W), "rate_3": step_figures(s2, s23, 3, W)}
+    dw = 1e-3 * W
+    small = {}
+    for axis, vec in ((2, (0.0, 1.0, 0.0)), (3, (0.0, 0.0, 1.0))):
+        plus = out_at(tuple(dw * v for v in vec))
+        minus = out_at(tuple(-dw * v for v in vec))
+        small[f"rate_{axis}"] = step_figures(minus, plus, axis, 2.0 * dw, lock=False)
+    figures = None
+    if device is not None:
+        from .coupled import analyse as imperfect_analyse
+
+        an = imperfect_analyse(device)
+        q2ch, q3ch = an.quadrature_rate  # theta_2 channel (rate_3), theta_3 channel (rate_2)
+        c2ch, c3ch = an.cross_axis
+        z2ch, z3ch = an.zero_rate_output
+        figures = AnalyseFigures(
+            drive_hz=an.drive_hz, tilt_split_hz=an.tilt_split_hz, tilt_axis_deg=an.tilt_axis_deg,
+            quadrature_rad_s={"quadrature_2_est": q3ch, "quadrature_3_est": q2ch},
+            zero_rate_output_rad_s={"rate_2_est": z3ch, "rate_3_est": z2ch},
+            # cross_axis of the channel that reads the *other* axis' step
+            cross_axis={"rate_2": c2ch, "rate_3": c3ch})
+    return SensePrediction(
+        mode=mode, scale_factor=sf, rebalance_scale_factor=rebalance_scale_factor,
+        drive_amplitude=a, rate_step=W, lock_frequency_hz=s0.frequency_hz,
+        zero_rate=dict(s0.outputs), channels_zero_rate=dict(s0.channels), axes=axes,
+        small_signal=small, states={"zero": s0.outputs, "rate_2": s2.outputs,
+                                    "rate_2_3": s23.outputs},
+        imperfect_analyse=figures)

@@ -1,0 +1,109 @@
+"""The summary of a reduced-order model: its signals, poles and sense figures (``gyro-fmu rom``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any, Sequence
+
+import control
+import numpy as np
+
+from ..constants import DRIVE_AMPLITUDE
+from ..models.statespace import gyro_lti, modal_model
+from .responses import (Model, mechanical_scale_factor, mode_split_hz, rate_vector,
+                        sense_bandwidth_hz, sense_flat_band_hz)
+
+__all__ = ["RomSummary", "rom_summary"]
+
+
+@dataclass(frozen=True)
+class RomSummary:
+    """The signals, poles and small-signal sense figures of a reduced-order model.
+
+    Attributes
+    ----------
+    states, inputs, outputs : tuple of str
+        Signal names of the LTI model (:func:`~reduced_order.models.statespace.gyro_lti`).
+    rates_rad_s : tuple of float
+        The constant die rate of the LTI model [rad/s].
+    poles_hz : tuple of complex
+        Eigenvalues / 2 pi [Hz], sorted by imaginary part.
+    natural_frequencies_hz : tuple of float
+        Drive, tilt, tilt, bounce [Hz].
+    coupling, coupling_rigid : float
+        g from the modal fields and the rigid-rotor J1 + J2 - J3 [kg m^2].
+    angular_gain : float
+        g / M_T [1].
+    drive_amplitude_rad : float
+        Drive amplitude of the scale factor [rad].
+    scale_factor_rad_per_rad_s, scale_factor_in_phase_rad_per_rad_s : float
+        ``|S|`` and ``Re S`` of the mechanical scale factor [rad per rad/s].
+    mode_split_hz : float
+        Tilt minus drive frequency [Hz].
+    bandwidth_hz : float
+        Open-loop rate bandwidth (-3 dB, :func:`~.responses.sense_bandwidth_hz`) [Hz]; inf
+        when the response never falls 3 dB below its DC gain.
+    flat_band_hz : float
+        Band within +3 dB of the DC gain (:func:`~.responses.sense_flat_band_hz`) [Hz].
+    """
+
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    rates_rad_s: tuple[float, float, float]
+    poles_hz: tuple[complex, ...]
+    natural_frequencies_hz: tuple[float, ...]
+    coupling: float
+    coupling_rigid: float
+    angular_gain: float
+    drive_amplitude_rad: float
+    scale_factor_rad_per_rad_s: float
+    scale_factor_in_phase_rad_per_rad_s: float
+    mode_split_hz: float
+    bandwidth_hz: float
+    flat_band_hz: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary: tuples as lists, poles as ``[real, imag]`` pairs [Hz]."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = ([[p.real, p.imag] for p in v] if f.name == "poles_hz" else
+                           list(v) if isinstance(v, tuple) else v)
+        return out
+
+
+def rom_summary(design: Model, rates: Sequence[float] = (0.0, 0.0, 0.0),
+                drive_amplitude: float = DRIVE_AMPLITUDE) -> RomSummary:
+    """The summary of ``gyro-fmu rom``: the LTI model's signals and poles and the sense figures.
+
+    Parameters
+    ----------
+    design : Design or ModalModel
+        The device.
+    rates : sequence of 3 floats
+        Constant die rate of the LTI model [rad/s] (affects the poles only: the scale factor,
+        mode split and bandwidth are small-signal figures at zero rate).
+    drive_amplitude : float
+        Drive amplitude [rad] for the scale factor.
+
+    Returns
+    -------
+    RomSummary
+    """
+    mm = modal_model(design)
+    r = rate_vector(rates)
+    sys = gyro_lti(mm, r)
+    poles = np.asarray(control.poles(sys)) / (2 * np.pi)
+    poles = poles[np.lexsort((poles.real, poles.imag))]
+    sf = mechanical_scale_factor(mm, drive_amplitude)
+    return RomSummary(
+        states=tuple(sys.state_labels), inputs=tuple(sys.input_labels),
+        outputs=tuple(sys.output_labels), rates_rad_s=tuple(r.tolist()),
+        poles_hz=tuple(complex(p) for p in poles),
+        natural_frequencies_hz=tuple(mm.natural_frequencies_hz.tolist()),
+        coupling=float(mm.g), coupling_rigid=float(mm.g_rigid),
+        angular_gain=float(mm.angular_gain), drive_amplitude_rad=float(drive_amplitude),
+        scale_factor_rad_per_rad_s=sf.amplitude, scale_factor_in_phase_rad_per_rad_s=sf.in_phase,
+        mode_split_hz=mode_split_hz(mm), bandwidth_hz=sense_bandwidth_hz(mm, drive_amplitude),
+        flat_band_hz=sense_flat_band_hz(mm, drive_amplitude))
