@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import csv
 import math
+import operator
 import os
 import signal
 import sys
@@ -41,7 +42,10 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics)
+from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics,
+                                              SenseElectronics)
+from reduced_order.signals import (DRIVE_ELECTRONICS_INPUTS, MECHANICAL_INPUTS, MEMS_GYRO_OUTPUTS,
+                                   RATES, SENSE_ELECTRONICS_INPUTS, names)
 
 from .profiles import RateProfile
 
@@ -52,15 +56,18 @@ __all__ = [
     "sine_response", "analyse",
 ]
 
-PLANT_INPUTS = ("rate_1", "rate_2", "rate_3", "torque_1", "torque_2", "torque_3")
-PLANT_OUTPUTS = ("theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta_3_dot")
-DRIVE_INPUTS = ("theta_1",)
-SENSE_INPUTS = ("theta_2", "theta_3", "ref_cos", "ref_sin", "f_est")
-#: (source unit, output) -> (destination unit, input); "table" is the rate table
+#: the MemsGyro inputs and outputs the loop uses (rates, drive and rebalance torques; pickoffs)
+PLANT_INPUTS = names(RATES + MECHANICAL_INPUTS[:3])
+PLANT_OUTPUTS = names(MEMS_GYRO_OUTPUTS[:6])
+DRIVE_INPUTS = names(DRIVE_ELECTRONICS_INPUTS)
+SENSE_INPUTS = names(SENSE_ELECTRONICS_INPUTS)
+#: the units of the loop in the order of a recorded row; "table" is the rate table (its outputs
+#: are the rates)
+UNITS = ("table", "plant", "drive", "sense")
+#: (source unit, output) -> (destination unit, input): every input of every unit is fed by one
+#: output, wired by name as :func:`control.interconnect` does
 CONNECTIONS = (
-    (("table", "rate_1"), ("plant", "rate_1")),
-    (("table", "rate_2"), ("plant", "rate_2")),
-    (("table", "rate_3"), ("plant", "rate_3")),
+    *((("table", r), ("plant", r)) for r in names(RATES)),
     (("drive", "torque_1"), ("plant", "torque_1")),
     (("sense", "torque_2"), ("plant", "torque_2")),
     (("sense", "torque_3"), ("plant", "torque_3")),
@@ -71,6 +78,14 @@ CONNECTIONS = (
     (("drive", "ref_sin"), ("sense", "ref_sin")),
     (("drive", "f_est"), ("sense", "f_est")),
 )
+
+
+def _row_getter(positions: Sequence[int]) -> Callable[[Sequence[float]], tuple[float, ...]]:
+    """A fast ``row -> tuple(row[i] for i in positions)``."""
+    if len(positions) == 1:
+        i = positions[0]
+        return lambda row: (row[i],)
+    return operator.itemgetter(*positions)
 
 
 # --------------------------------------------------------------------------- units
@@ -352,23 +367,29 @@ class ClosedLoop:
     def __init__(self, plant, drive, sense, profile: RateProfile, step: float) -> None:
         if not (step > 0 and math.isfinite(step)):
             raise ValueError(f"communication step must be > 0, got {step!r}")
-        for unit, ins in ((plant, PLANT_INPUTS), (drive, DRIVE_INPUTS), (sense, SENSE_INPUTS)):
-            if tuple(unit.inputs) != ins:
-                raise ValueError(f"unit inputs {unit.inputs} != expected {ins}")
         self.plant, self.drive, self.sense = plant, drive, sense
         self.profile = profile
         self.step = float(step)
-        po, do, so = list(plant.outputs), list(drive.outputs), list(sense.outputs)
-        self._idx = {
-            "theta_1": po.index("theta_1"), "theta_2": po.index("theta_2"),
-            "theta_3": po.index("theta_3"), "torque_1": do.index("torque_1"),
-            "ref_cos": do.index("ref_cos"), "ref_sin": do.index("ref_sin"),
-            "f_est": do.index("f_est"), "torque_2": so.index("torque_2"),
-            "torque_3": so.index("torque_3"),
-        }
-        self.columns = ["rate_1", "rate_2", "rate_3", *po, *do, *so]
+        outputs = {"table": names(RATES), "plant": tuple(plant.outputs),
+                   "drive": tuple(drive.outputs), "sense": tuple(sense.outputs)}
+        self.columns = [name for u in UNITS for name in outputs[u]]
         if len(set(self.columns)) != len(self.columns):
             raise ValueError(f"signal names are not unique: {self.columns}")
+        # position in a recorded row of each unit's output
+        offset = dict(zip(UNITS, np.cumsum([0] + [len(outputs[u]) for u in UNITS])))
+        source = {dst: src for src, dst in CONNECTIONS}
+        self._inputs_from_row = {}
+        for role, unit in (("plant", plant), ("drive", drive), ("sense", sense)):
+            positions = []
+            for name in unit.inputs:
+                if (role, name) not in source:
+                    raise ValueError(f"{role} input {name!r} is not connected (CONNECTIONS)")
+                src_unit, src_name = source[(role, name)]
+                if src_name not in outputs[src_unit]:
+                    raise ValueError(f"{role} input {name!r} needs {src_unit} output "
+                                     f"{src_name!r}, which it does not have")
+                positions.append(int(offset[src_unit]) + outputs[src_unit].index(src_name))
+            self._inputs_from_row[role] = _row_getter(positions)
 
     def run(self, t_end: float, progress: Callable[[int, float], None] | bool | None = None,
             label: str = "") -> SimResult:
@@ -391,10 +412,8 @@ class ClosedLoop:
             progress = Progress(n, label)
         every = max(n // 100, 1)
         plant, drive, sense = self.plant, self.drive, self.sense
-        ix = self._idx
-        i_t1, i_t2, i_t3 = ix["torque_1"], ix["torque_2"], ix["torque_3"]
-        i_th1, i_th2, i_th3 = ix["theta_1"], ix["theta_2"], ix["theta_3"]
-        i_c, i_s, i_f = ix["ref_cos"], ix["ref_sin"], ix["f_est"]
+        to_plant, to_drive, to_sense = (self._inputs_from_row[u] for u in ("plant", "drive",
+                                                                           "sense"))
         rates = self.profile.rates
         rec = np.empty((n + 1, len(self.columns)))
         p_set, p_step, p_get = plant.set_inputs, plant.do_step, plant.get_outputs
@@ -416,14 +435,15 @@ class ClosedLoop:
                 yd = d_get()
                 ys = s_get()
                 r = rates(t)
-                rec[k] = (*r, *yp, *yd, *ys)
+                row = (*r, *yp, *yd, *ys)
+                rec[k] = row
                 if k == n:
                     break
                 if interrupted:
                     raise KeyboardInterrupt(f"interrupted at t = {t!r} s (step {k} of {n})")
-                p_set((r[0], r[1], r[2], yd[i_t1], ys[i_t2], ys[i_t3]))
-                d_set((yp[i_th1],))
-                s_set((yp[i_th2], yp[i_th3], yd[i_c], yd[i_s], yd[i_f]))
+                p_set(to_plant(row))
+                d_set(to_drive(row))
+                s_set(to_sense(row))
                 p_step(t, h)
                 d_step(t, h)
                 s_step(t, h)

@@ -368,3 +368,48 @@ def test_gyro_fmu_demo_json(tmp_path):
     for f in ("drive.png", "sense_channels.png", "rate_estimates.png", "results.json",
               "closed_loop_open_loop.csv", "closed_loop_force_rebalance.csv"):
         assert (tmp_path / "demo" / f).is_file(), f
+
+
+class _Reordered:
+    """A unit whose outputs are presented in reverse order (same values, other layout)."""
+
+    def __init__(self, unit) -> None:
+        self.unit, self.inputs, self.outputs = unit, unit.inputs, tuple(reversed(unit.outputs))
+
+    def set_inputs(self, values):
+        self.unit.set_inputs(values)
+
+    def do_step(self, t, h):
+        self.unit.do_step(t, h)
+
+    def get_outputs(self):
+        return list(reversed(self.unit.get_outputs()))
+
+
+def test_closed_loop_wires_units_by_signal_name():
+    """The master connects outputs to inputs by name (CONNECTIONS), like control.interconnect:
+    electronics that list their outputs in another order give the same trajectory, bit for bit;
+    a unit that lacks a connected output is refused."""
+    from system_examples.closed_loop import ClosedLoop, PythonElectronics, PythonPlant
+
+    model, design = paper_design()
+    profile = RateProfile((Step(2, 1e-4, 1.0),))
+
+    def loop(wrap):
+        drive = PythonElectronics(DriveElectronics.from_parameters(design.drive_parameters()))
+        sense = PythonElectronics(SenseElectronics.from_parameters(design.sense_parameters()))
+        return ClosedLoop(PythonPlant(model), wrap(drive), wrap(sense), profile, design.step)
+
+    a = loop(lambda u: u).run(400 * design.step)
+    b = loop(_Reordered).run(400 * design.step)
+    for name in ("theta_2", "torque_1", "rate_2_est", "f_est"):
+        assert np.array_equal(a[name], b[name]), name
+    assert np.max(np.abs(a["theta_1"])) > 1e-4  # the drive loop really ran
+
+    class NoRefs(_Reordered):
+        def __init__(self, unit):
+            super().__init__(unit)
+            self.outputs = tuple(n for n in self.outputs if n != "ref_cos")
+
+    with pytest.raises(ValueError, match="ref_cos"):
+        loop(NoRefs)
