@@ -44,6 +44,7 @@ import numpy as np
 
 from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics,
                                               SenseElectronics)
+from reduced_order.models.modal_model import STATE_NAMES
 from reduced_order.signals import (DRIVE_ELECTRONICS_INPUTS, MECHANICAL_INPUTS, MEMS_GYRO_OUTPUTS,
                                    RATES, SENSE_ELECTRONICS_INPUTS, names)
 
@@ -89,16 +90,60 @@ def _row_getter(positions: Sequence[int]) -> Callable[[Sequence[float]], tuple[f
 
 
 # --------------------------------------------------------------------------- units
-class PythonPlant:
+class Unit:
+    """What the master steps: named inputs and outputs, set, step, get, close.
+
+    Attributes
+    ----------
+    inputs, outputs : tuple of str
+        Signal names, in the order of :meth:`set_inputs` and :meth:`get_outputs`.
+    """
+
+    inputs: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
+
+    def set_inputs(self, values: Sequence[float]) -> None:
+        """Hold ``values`` (ordered as :attr:`inputs`, SI units) over the next step.
+
+        Parameters
+        ----------
+        values : sequence of float
+            One value per input.
+        """
+        raise NotImplementedError
+
+    def do_step(self, t: float, h: float) -> None:
+        """Advance from ``t`` to ``t + h``.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step [s].
+        """
+        raise NotImplementedError
+
+    def get_outputs(self) -> list[float]:
+        """The outputs at the current communication point, ordered as :attr:`outputs`."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release the unit (an FMU instance is terminated and freed); idempotent."""
+
+
+class PythonPlant(Unit):
     """The reduced-order model stepped exactly in-process (the MemsGyro FMU's integrator).
 
     Parameters
     ----------
     model : reduced_order.ModalModel
+        The reduced model (symmetric or imperfect device).
     """
 
     inputs = PLANT_INPUTS
     outputs = PLANT_OUTPUTS
+    _OUTPUT_STATES = [STATE_NAMES.index(n) for n in PLANT_OUTPUTS]
 
     def __init__(self, model) -> None:
         from reduced_order.models.stepper import ExactStepper
@@ -123,15 +168,17 @@ class PythonPlant:
         self._x = self._stepper.step(self._x, h, self._rates, self._u)
 
     def get_outputs(self) -> list[float]:
-        x = self._x
-        return [x[0], x[1], x[2], x[4], x[5], x[6]]
-
-    def close(self) -> None:
-        pass
+        return self._x[self._OUTPUT_STATES].tolist()
 
 
-class PythonElectronics:
-    """A :class:`~fmu_src.electronics.DriveElectronics` or ``SenseElectronics`` as a unit."""
+class PythonElectronics(Unit):
+    """The discrete-time drive or sense electronics run in-process as a unit.
+
+    Parameters
+    ----------
+    electronics : DriveElectronics or SenseElectronics
+        The algorithm (:mod:`reduced_order.models.electronics`).
+    """
 
     def __init__(self, electronics: DriveElectronics | SenseElectronics) -> None:
         self.electronics = electronics
@@ -150,9 +197,6 @@ class PythonElectronics:
 
     def get_outputs(self) -> list[float]:
         return self.electronics.outputs.tolist()
-
-    def close(self) -> None:
-        pass
 
 
 _EXTRACTED: dict[tuple[str, int, int], str] = {}
@@ -179,7 +223,7 @@ def _extracted(path: Path) -> str:
     return d
 
 
-class FmuUnit:
+class FmuUnit(Unit):
     """An FMI 2.0 co-simulation FMU driven through fmpy's ``FMU2Slave``.
 
     Parameters
@@ -242,7 +286,13 @@ class FmuUnit:
         self._do = fmu.fmi2DoStep
 
     def get(self, names: Sequence[str]) -> list[float]:
-        """Current values of any variables (parameters, calculated parameters, outputs)."""
+        """Current values of any variables (parameters, calculated parameters, outputs).
+
+        Parameters
+        ----------
+        names : sequence of str
+            FMU variable names.
+        """
         return self.fmu.getReal([self.vr[n] for n in names])
 
     def set_inputs(self, values: Sequence[float]) -> None:
@@ -272,6 +322,17 @@ class Progress:
 
     On a terminal the bar is redrawn in place about 100 times; otherwise one line is written
     every 10 %.
+
+    Parameters
+    ----------
+    total : int
+        Number of steps of the run.
+    label : str
+        Text before the bar.
+    stream : file, optional
+        Where to write (default: stderr).
+    width : int
+        Bar width [characters].
     """
 
     def __init__(self, total: int, label: str = "", stream=None, width: int = 30) -> None:
@@ -337,7 +398,17 @@ class SimResult:
 
     def to_csv(self, path: str | os.PathLike, every: int = 1,
                columns: Sequence[str] | None = None) -> Path:
-        """Write the time series (every ``every``-th point) as CSV with a unit-less header."""
+        """Write the time series (every ``every``-th point) as CSV with a unit-less header.
+
+        Parameters
+        ----------
+        path : str or Path
+            The CSV file.
+        every : int
+            Keep every ``every``-th communication point.
+        columns : sequence of str, optional
+            Signals to write (default: all).
+        """
         path = Path(path)
         cols = list(columns) if columns is not None else list(self.data)
         sel = slice(None, None, max(int(every), 1))
@@ -464,13 +535,33 @@ class ClosedLoop:
 
 # --------------------------------------------------------------------------- analysis
 def true_amplitude(result: SimResult, f_drive: float) -> np.ndarray:
-    """Drive amplitude from the plant state, ``hypot(theta_1, theta_1_dot / w_D)`` [rad]."""
+    """Drive amplitude from the plant state, ``hypot(theta_1, theta_1_dot / w_D)`` [rad].
+
+    Parameters
+    ----------
+    result : SimResult
+        A run with ``theta_1`` and ``theta_1_dot``.
+    f_drive : float
+        Drive frequency [Hz].
+    """
     return np.hypot(result["theta_1"], result["theta_1_dot"] / (2.0 * math.pi * f_drive))
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, target: float, tol: float = 0.01,
                   t_max: float | None = None) -> float:
-    """First time after which ``|y / target - 1| <= tol`` up to ``t_max`` [s] (nan if never)."""
+    """First time after which ``|y / target - 1| <= tol`` up to ``t_max`` [s] (nan if never).
+
+    Parameters
+    ----------
+    t, y : ndarray
+        Time [s] and signal.
+    target : float
+        Final value (same unit as ``y``).
+    tol : float
+        Relative band [1].
+    t_max : float, optional
+        End of the window [s].
+    """
     sel = np.ones_like(t, dtype=bool) if t_max is None else (t < t_max)
     tt, yy = t[sel], y[sel]
     out = np.abs(yy / target - 1.0) > tol
@@ -491,6 +582,18 @@ def step_frequency_response(t: np.ndarray, y: np.ndarray, amplitude: float
 
     ``dy_n`` are the increments of the sampled step response (the impulse response times the
     step), ``t`` relative to the step; exact for a record that has settled at its end.
+
+    Parameters
+    ----------
+    t, y : ndarray
+        Time [s] (from the step on) and the sampled step response.
+    amplitude : float
+        Size of the input step (unit of the input).
+
+    Returns
+    -------
+    callable
+        ``H(f)`` for frequencies ``f`` [Hz].
     """
     g = np.diff(y) / amplitude
     tn = t[1:] - t[0]
@@ -539,7 +642,15 @@ def step_bandwidth(t: np.ndarray, y: np.ndarray, amplitude: float, f_max: float 
 
 def sine_response(t: np.ndarray, y: np.ndarray, frequency_hz: float) -> complex:
     """Least-squares fit ``y = Re(G e^{j w t}) + c`` over the record: the complex amplitude ``G``
-    (gain ``|G|`` per unit input amplitude if the input was ``sin``: divide by ``-1j``)."""
+    (gain ``|G|`` per unit input amplitude if the input was ``sin``: divide by ``-1j``).
+
+    Parameters
+    ----------
+    t, y : ndarray
+        Time [s] and signal.
+    frequency_hz : float
+        Frequency of the sine [Hz].
+    """
     w = 2.0 * math.pi * frequency_hz
     M = np.column_stack([np.cos(w * t), -np.sin(w * t), np.ones_like(t)])
     (a, b, _), *_ = np.linalg.lstsq(M, y, rcond=None)

@@ -45,7 +45,7 @@ from reduced_order.signals import DEVIATION_KINDS
 
 from .closed_loop import (DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS, SENSE_INPUTS, ClosedLoop,
                           FmuUnit, PythonElectronics, PythonPlant, SimResult, analyse)
-from .profiles import step_pair
+from .profiles import RateProfile, step_pair
 
 __all__ = ["MODES", "FMU_NAMES", "Experiment", "paper_design", "fmu_paths", "run_experiment",
            "DEFAULT_PERTURBATIONS", "IMPERFECT_EXPERIMENT", "ImperfectSetup", "imperfect_setup",
@@ -99,11 +99,18 @@ class Experiment:
                 or self.steps_per_period < MIN_STEPS_PER_DRIVE_PERIOD):
             raise ValueError(f"steps_per_period must be an integer >= {MIN_STEPS_PER_DRIVE_PERIOD}")
 
-    def profile(self):
+    def profile(self) -> RateProfile:
+        """The rate-table profile: steps of :attr:`rate_step` on E2, then on E3."""
         return step_pair(self.t_first, self.t_second, self.rate_step)
 
     def shortened(self, factor: float) -> "Experiment":
-        """The same experiment with every time scaled by ``factor``."""
+        """The same experiment with every time scaled by ``factor``.
+
+        Parameters
+        ----------
+        factor : float
+            Scale of the times [1].
+        """
         d = asdict(self)
         for k in ("t_first", "t_second", "t_end", "settle_s", "lock_window_s"):
             d[k] = d[k] * factor
@@ -123,7 +130,13 @@ _DESIGN_CACHE: dict[Any, Any] = {}
 
 
 def paper_design(steps_per_period: int = STEPS_PER_DRIVE_PERIOD):
-    """(model, electronics design) of preset ``paper`` (cached; python-control)."""
+    """(model, electronics design) of preset ``paper`` (cached; python-control).
+
+    Parameters
+    ----------
+    steps_per_period : int
+        Communication steps per drive period of the loop designs [1].
+    """
     key = int(steps_per_period)
     if key not in _DESIGN_CACHE:
         from reduced_order import symmetric_modal_model, preset
@@ -168,8 +181,19 @@ class ImperfectSetup:
     def prediction(self, scale_factor: float | None = None, rate_step: float = 1.0,
                    mode: str = "open_loop", rebalance_scale_factor: float | None = None
                    ) -> SensePrediction:
-        """:func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction` for this device
-        (by default with the calibrations of :attr:`design`)."""
+        """:func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction` for this device.
+
+        Parameters
+        ----------
+        scale_factor : float, optional
+            Calibration of the sense electronics [rad per rad/s] (default: :attr:`design`'s).
+        rate_step : float
+            Size of the rate steps [rad/s].
+        mode : {"open_loop", "force_rebalance"}
+            Sense mode.
+        rebalance_scale_factor : float, optional
+            Force-rebalance calibration [N m s/rad] (default: :attr:`design`'s).
+        """
         sp = self.design.sense_parameters()
         sf = sp["scale_factor"] if scale_factor is None else scale_factor
         k = (sp["rebalance_scale_factor"] if rebalance_scale_factor is None
@@ -247,6 +271,13 @@ def compare_imperfect(analysis: dict[str, Any], prediction: SensePrediction) -> 
     this axis), each with its ``*_error_relative`` and ``*_error_absolute``; and the
     :func:`reduced_order.imperfect.analyse` figures mapped onto the outputs
     (``quadrature_analyse_rad_s``, ``cross_axis_analyse``).
+
+    Parameters
+    ----------
+    analysis : dict
+        The run's :func:`~system_examples.closed_loop.analyse` figures.
+    prediction : SensePrediction
+        The python-control prediction for the same device and sense mode.
     """
     zr, ax_m = analysis["zero_rate"], analysis["axes"]
     ia = prediction.imperfect_analyse
@@ -300,7 +331,13 @@ def compare_imperfect(analysis: dict[str, Any], prediction: SensePrediction) -> 
 
 
 def fmu_paths(fmu_dir: str | os.PathLike) -> dict[str, Path]:
-    """The three FMU files in ``fmu_dir`` by role."""
+    """The three FMU files in ``fmu_dir`` by role.
+
+    Parameters
+    ----------
+    fmu_dir : str or Path
+        Folder with MemsGyro.fmu, DriveElectronics.fmu and SenseElectronics.fmu.
+    """
     return {k: Path(fmu_dir) / v for k, v in FMU_NAMES.items()}
 
 

@@ -36,7 +36,17 @@ def _finite(name: str, value: float) -> float:
 
 @dataclass(frozen=True)
 class Step:
-    """``amplitude`` [rad/s] on ``axis`` from ``t0`` [s] on."""
+    """``amplitude`` [rad/s] on ``axis`` from ``t0`` [s] on.
+
+    Parameters
+    ----------
+    axis : int
+        Rate axis 1, 2 or 3 (E1, E2, E3).
+    t0 : float
+        Time of the step [s].
+    amplitude : float
+        Rate after the step [rad/s].
+    """
 
     axis: int
     t0: float
@@ -48,10 +58,18 @@ class Step:
         _finite("amplitude", self.amplitude)
 
     def value(self, t: float) -> float:
+        """The rate at time ``t`` [s] [rad/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         return self.amplitude if t >= self.t0 else 0.0
 
     @property
     def breakpoints(self) -> tuple[float, ...]:
+        """Times where the rate or its slope jumps [s]."""
         return (self.t0,)
 
     piecewise_constant = True
@@ -59,7 +77,17 @@ class Step:
 
 @dataclass(frozen=True)
 class Ramp:
-    """Linear from 0 at ``t0`` to ``amplitude`` [rad/s] at ``t1`` [s], then held."""
+    """Linear from 0 at ``t0`` to ``amplitude`` [rad/s] at ``t1`` [s], then held.
+
+    Parameters
+    ----------
+    axis : int
+        Rate axis 1, 2 or 3 (E1, E2, E3).
+    t0, t1 : float
+        Start and end of the ramp [s].
+    amplitude : float
+        Rate at and after ``t1`` [rad/s].
+    """
 
     axis: int
     t0: float
@@ -73,6 +101,13 @@ class Ramp:
         _finite("amplitude", self.amplitude)
 
     def value(self, t: float) -> float:
+        """The rate at time ``t`` [s] [rad/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         if t <= self.t0:
             return 0.0
         if t >= self.t1:
@@ -81,6 +116,7 @@ class Ramp:
 
     @property
     def breakpoints(self) -> tuple[float, ...]:
+        """Times where the rate or its slope jumps [s]."""
         return (self.t0, self.t1)
 
     piecewise_constant = False
@@ -88,7 +124,19 @@ class Ramp:
 
 @dataclass(frozen=True)
 class Sine:
-    """``amplitude sin(2 pi frequency_hz (t - t0))`` [rad/s] for ``t >= t0``."""
+    """``amplitude sin(2 pi frequency_hz (t - t0))`` [rad/s] for ``t >= t0``.
+
+    Parameters
+    ----------
+    axis : int
+        Rate axis 1, 2 or 3 (E1, E2, E3).
+    amplitude : float
+        Rate amplitude [rad/s].
+    frequency_hz : float
+        Frequency of the rate [Hz].
+    t0 : float
+        Start time [s].
+    """
 
     axis: int
     amplitude: float
@@ -103,12 +151,20 @@ class Sine:
         _finite("t0", self.t0)
 
     def value(self, t: float) -> float:
+        """The rate at time ``t`` [s] [rad/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         if t < self.t0:
             return 0.0
         return self.amplitude * math.sin(2.0 * math.pi * self.frequency_hz * (t - self.t0))
 
     @property
     def breakpoints(self) -> tuple[float, ...]:
+        """Times where the rate or its slope jumps [s]."""
         return (self.t0,)
 
     piecewise_constant = False
@@ -123,6 +179,7 @@ class RateProfile:
     Parameters
     ----------
     components : iterable of Step, Ramp, Sine
+        The components, summed per axis.
     """
 
     def __init__(self, components: Iterable[Component] = ()) -> None:
@@ -133,7 +190,13 @@ class RateProfile:
         self._by_axis = tuple(tuple(c for c in self.components if c.axis == a) for a in (1, 2, 3))
 
     def rates(self, t: float) -> tuple[float, float, float]:
-        """Die rates about E1, E2, E3 at time ``t`` [rad/s]."""
+        """Die rates about E1, E2, E3 at time ``t`` [rad/s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
         a1, a2, a3 = self._by_axis
         return (sum(c.value(t) for c in a1), sum(c.value(t) for c in a2),
                 sum(c.value(t) for c in a3))
@@ -167,7 +230,20 @@ class RateProfile:
 
 
 def parse_profile(text: str) -> RateProfile:
-    """Parse the text syntax of the module docstring (``"zero"`` or ``""`` for no rate)."""
+    """Parse the text syntax of the module docstring (``"zero"`` or ``""`` for no rate).
+
+    Parameters
+    ----------
+    text : str
+        E.g. ``"step:2:0.015:1.0+sine:3:0.5:200"``.
+
+    Returns
+    -------
+    RateProfile
+
+    >>> parse_profile("step:2:0.015:1.0").rates(0.02)
+    (0.0, 1.0, 0.0)
+    """
     text = text.strip()
     if text in ("", "zero", "0"):
         return RateProfile()
@@ -195,5 +271,13 @@ def parse_profile(text: str) -> RateProfile:
 
 def step_pair(t_first: float, t_second: float, amplitude: float) -> RateProfile:
     """The demo profile: a step of ``amplitude`` on E2 at ``t_first``, then on E3 at
-    ``t_second`` (the E2 rate stays on, so the E3 step's cross-axis output is clean)."""
+    ``t_second`` (the E2 rate stays on, so the E3 step's cross-axis output is clean).
+
+    Parameters
+    ----------
+    t_first, t_second : float
+        Times of the two steps [s].
+    amplitude : float
+        Size of both steps [rad/s].
+    """
     return RateProfile([Step(2, t_first, amplitude), Step(3, t_second, amplitude)])

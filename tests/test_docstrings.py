@@ -9,7 +9,9 @@ class itself, not inherited) needs a docstring, and every parameter of its signa
 class's constructor parameters may be documented in the class docstring (numpydoc style;
 ``Attributes`` counts too, for dataclass fields) or in ``__init__``'s docstring. A name
 re-exported by several modules is checked once, under the module that defines it. Properties
-need a docstring only.
+need a docstring only. A method without a docstring that overrides a documented method of one of
+our base classes (same name, same parameters) inherits its documentation, as Sphinx's autodoc
+does.
 """
 
 from __future__ import annotations
@@ -62,8 +64,20 @@ def public_objects() -> dict[str, object]:
                     if isinstance(member, (staticmethod, classmethod)):
                         member = member.__func__
                     if inspect.isfunction(member) or isinstance(member, property):
-                        out[f"{key}.{mname}"] = member
+                        out[f"{key}.{mname}"] = _documented_override(obj, mname, member)
     return out
+
+
+def _documented_override(cls, name: str, member):
+    """``member``, or the documented method of a base class it overrides unchanged in signature."""
+    if member.__doc__ or not inspect.isfunction(member):
+        return member
+    for base in cls.__mro__[1:]:
+        parent = vars(base).get(name)
+        if (inspect.isfunction(parent) and parent.__doc__ and _ours(base)
+                and inspect.signature(parent) == inspect.signature(member)):
+            return parent
+    return member
 
 
 SECTION = re.compile(r"^(\S[^\n]*)\n-{3,}[ \t]*$", re.M)
