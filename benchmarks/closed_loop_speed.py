@@ -22,11 +22,18 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from reduced_order.models.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS
 from fmu_src.fmu_builder import build_null_fmu  # noqa: E402
-from system_examples.closed_loop import (DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS,  # noqa: E402
-                                         SENSE_INPUTS, ClosedLoop, FmuUnit, PythonElectronics,
-                                         PythonPlant)
+from reduced_order.models.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS
+from system_examples.closed_loop import (  # noqa: E402
+    DRIVE_INPUTS,
+    PLANT_INPUTS,
+    PLANT_OUTPUTS,
+    SENSE_INPUTS,
+    ClosedLoop,
+    FmuUnit,
+    PythonElectronics,
+    PythonPlant,
+)
 from system_examples.demo import ensure_fmus  # noqa: E402
 from system_examples.experiment import fmu_paths, paper_design  # noqa: E402
 from system_examples.profiles import step_pair  # noqa: E402

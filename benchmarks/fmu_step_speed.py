@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 
 from fmu_src.build import build_mems_gyro
 from fmu_src.fmu_builder import build_null_fmu
-from reduced_order import symmetric_modal_model, preset
+from reduced_order import preset, symmetric_modal_model
 
 INPUTS = ["rate_1", "rate_2", "rate_3", "torque_1", "torque_2", "torque_3", "force_1", "accel_1"]
 OUTPUTS = ["theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta_3_dot", "x_1",

@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 from reduced_order import preset
-from reduced_order.physics.imperfect_device import ImperfectDevice
 from reduced_order.analysis.coupled import analyse
+from reduced_order.physics.imperfect_device import ImperfectDevice
 from reduced_order.physics.imperfect_tethers import deviations_from_arrays
 from reduced_order.studies.montecarlo import Tolerances, run_monte_carlo
 

@@ -29,10 +29,12 @@ import shutil
 import sys
 import tempfile
 import zipfile
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any
 
-from pythonfmu import FmuBuilder, __version__ as PYTHONFMU_VERSION
+from pythonfmu import FmuBuilder
+from pythonfmu import __version__ as PYTHONFMU_VERSION
 from pythonfmu.builder import get_model_class
 
 from reduced_order.version import __version__

@@ -20,7 +20,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-
 from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, ParameterError, declare
 from memsgyro_model.constants import MAX_SKEW_RAD
 from memsgyro_model.models.reductors import imperfect_modal_model, symmetric_modal_model
@@ -28,8 +27,14 @@ from memsgyro_model.models.stepper import BUFFER, ExactStepper
 from memsgyro_model.physics.design import Design
 from memsgyro_model.physics.imperfect_device import ImperfectDevice
 from memsgyro_model.physics.imperfect_tethers import TetherDeviation
-from memsgyro_model.signals import (DEVIATION_KINDS, INITIAL_CONDITIONS, MEMS_GYRO_CALCULATED,
-                                    MEMS_GYRO_INPUTS, MEMS_GYRO_OUTPUTS, TETHER_DEVIATIONS)
+from memsgyro_model.signals import (
+    DEVIATION_KINDS,
+    INITIAL_CONDITIONS,
+    MEMS_GYRO_CALCULATED,
+    MEMS_GYRO_INPUTS,
+    MEMS_GYRO_OUTPUTS,
+    TETHER_DEVIATIONS,
+)
 from memsgyro_model.version import __version__
 
 _DEFAULTS = json.loads(Path(__file__).with_name("memsgyro_defaults.json").read_text())

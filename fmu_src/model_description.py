@@ -9,7 +9,8 @@ the elements in the order of the FMI 2.0 schema.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from .units import base_exponents
 

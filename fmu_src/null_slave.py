@@ -7,7 +7,6 @@ through the same :class:`GyroSlaveBase` checks, and its outputs stay at zero. Bu
 """
 
 import numpy as np
-
 from nullgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, declare
 from nullgyro_model.signals import MEMS_GYRO_INPUTS, MEMS_GYRO_OUTPUTS
 from nullgyro_model.version import __version__

@@ -20,7 +20,11 @@ numpy/scipy-only core; the python-control layers are imported where they are use
 """
 
 from .models.modal_model import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
-from .models.reductors import imperfect_modal_model, modal_model_from_analysis, symmetric_modal_model
+from .models.reductors import (
+    imperfect_modal_model,
+    modal_model_from_analysis,
+    symmetric_modal_model,
+)
 from .physics.design import Design, RotorMassProperties, SectionProperties, section_properties
 from .physics.modes import FAMILIES, ModalAnalysis, Mode, family, modal_analysis
 from .physics.presets import MEASURED_HZ, PRESETS, preset

@@ -16,10 +16,21 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from fmu_src.checks import fmpy_validate, fmutool_check
-from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics, SenseElectronics)
 from fmu_src.electronics_build import electronics_defaults
-from system_examples.closed_loop import (DRIVE_INPUTS, SENSE_INPUTS, FmuUnit, settling_time,
-                                         sine_response, step_bandwidth)
+from reduced_order.models.electronics import (
+    DRIVE_OUTPUTS,
+    SENSE_OUTPUTS,
+    DriveElectronics,
+    SenseElectronics,
+)
+from system_examples.closed_loop import (
+    DRIVE_INPUTS,
+    SENSE_INPUTS,
+    FmuUnit,
+    settling_time,
+    sine_response,
+    step_bandwidth,
+)
 from system_examples.demo import CRITERIA, results_table, run_demo
 from system_examples.experiment import Experiment, paper_design, run_experiment
 from system_examples.profiles import Ramp, RateProfile, Sine, Step, parse_profile

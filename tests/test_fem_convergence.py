@@ -15,7 +15,17 @@ import numpy as np
 import pytest
 
 from reduced_order.physics.design import Design, RotorMassProperties, section_properties
-from reduced_order.physics.fem import (_lagrange, clamped_clamped_frequencies, fe_family, fem_frequencies, fem_matrices, fem_modes, iie_timoshenko_element, timoshenko_element, torsion_element)
+from reduced_order.physics.fem import (
+    _lagrange,
+    clamped_clamped_frequencies,
+    fe_family,
+    fem_frequencies,
+    fem_matrices,
+    fem_modes,
+    iie_timoshenko_element,
+    timoshenko_element,
+    torsion_element,
+)
 from reduced_order.physics.modes import FAMILIES, family, modal_analysis
 
 DESIGN = Design(rotor_outer_radius=347.4e-6, rotor_fill_factor=0.388)

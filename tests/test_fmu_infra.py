@@ -32,8 +32,13 @@ from fmpy.fmi2 import (  # noqa: E402
 )
 
 from fmu_src.checks import fmpy_validate, fmutool_check  # noqa: E402
-from fmu_src.fmu_builder import (build_fmu, build_null_fmu, fmu_package_name, vendor_base,  # noqa: E402
-                                  vendor_package)
+from fmu_src.fmu_builder import (  # noqa: E402
+    build_fmu,
+    build_null_fmu,
+    fmu_package_name,
+    vendor_base,
+    vendor_package,
+)
 from fmu_src.slave_base import GyroSlaveBase, ParameterError, Var, check_range  # noqa: E402
 from fmu_src.units import base_exponents  # noqa: E402
 

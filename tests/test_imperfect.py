@@ -26,20 +26,29 @@ import pytest
 import scipy.linalg
 from scipy.optimize import brentq
 
-from reduced_order import symmetric_modal_model, modal_analysis, preset
-from reduced_order.studies.calibration import calibrate, model_frequencies_hz
-from system_examples.cli.coupled_commands import cmd_coupled, coupled_parser
-from reduced_order.physics.imperfect_tethers import parse_perturbation, parse_perturbations
-from reduced_order.physics.design import torsional_rigidity
-from reduced_order.physics.electrostatics import (Electrodes, electrostatic_stiffness, sector_moments)
-from reduced_order.physics.fem import timoshenko_element, torsion_element
-from reduced_order.physics.imperfect_device import ImperfectDevice
-from reduced_order.physics.imperfect_tethers import TetherDeviation, skewed_section
+from reduced_order import modal_analysis, preset, symmetric_modal_model
 from reduced_order.analysis.coupled import analyse
 from reduced_order.models.reductors import reduced_matrices
+from reduced_order.physics.design import torsional_rigidity
+from reduced_order.physics.electrostatics import Electrodes, electrostatic_stiffness, sector_moments
+from reduced_order.physics.fem import timoshenko_element, torsion_element
+from reduced_order.physics.imperfect_device import ImperfectDevice
+from reduced_order.physics.imperfect_tethers import (
+    TetherDeviation,
+    parse_perturbation,
+    parse_perturbations,
+    skewed_section,
+)
 from reduced_order.physics.modes import family
-from reduced_order.studies.montecarlo import (Tolerances, _solve_scalar, plot_histograms, run_monte_carlo)
 from reduced_order.physics.tether import tip_quadratic_scalar
+from reduced_order.studies.calibration import calibrate, model_frequencies_hz
+from reduced_order.studies.montecarlo import (
+    Tolerances,
+    _solve_scalar,
+    plot_histograms,
+    run_monte_carlo,
+)
+from system_examples.cli.coupled_commands import cmd_coupled, coupled_parser
 
 Z = TetherDeviation()
 

@@ -10,18 +10,26 @@ import control
 import numpy as np
 import pytest
 
+from reduced_order.analysis.sense_chain import (
+    drive_lock_frequency,
+    imperfect_sense_prediction,
+    sense_chain_outputs,
+)
 from reduced_order.models.electronics import SenseElectronics
-from reduced_order.analysis.sense_chain import (drive_lock_frequency, imperfect_sense_prediction,
-                                                sense_chain_outputs)
 from reduced_order.signals import SENSE_ESTIMATES, names
 
 SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
-from system_examples.cli import main as cli_main
 from reduced_order.models.statespace import gyro_lti
+from system_examples.cli import main as cli_main
 from system_examples.closed_loop import sine_response
 from system_examples.demo import CRITERIA, results_table, run_demo
-from system_examples.experiment import (DEFAULT_PERTURBATIONS, IMPERFECT_EXPERIMENT, Experiment,
-                                        imperfect_setup, run_experiment)
+from system_examples.experiment import (
+    DEFAULT_PERTURBATIONS,
+    IMPERFECT_EXPERIMENT,
+    Experiment,
+    imperfect_setup,
+    run_experiment,
+)
 
 SHORT = Experiment().shortened(0.5)  # the symmetric runs of run_demo, shortened
 

@@ -9,10 +9,27 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from reduced_order.models.electronics import (DriveElectronics, SenseElectronics, ZohFilter, butterworth_ss, _sinc_half)
-from reduced_order import symmetric_modal_model, preset
+from reduced_order import preset, symmetric_modal_model
+from reduced_order.analysis.loops import (
+    butterworth_filter,
+    default_step,
+    design_agc,
+    design_electronics,
+    design_force_rebalance,
+    design_pll,
+    design_sense_filter,
+    drive_envelope,
+    margins,
+    pade_delay,
+)
 from reduced_order.models.baseband import coriolis_response, drive_baseband
-from reduced_order.analysis.loops import (butterworth_filter, default_step, design_agc, design_electronics, design_force_rebalance, design_pll, design_sense_filter, drive_envelope, margins, pade_delay)
+from reduced_order.models.electronics import (
+    DriveElectronics,
+    SenseElectronics,
+    ZohFilter,
+    _sinc_half,
+    butterworth_ss,
+)
 
 MODEL = symmetric_modal_model(preset("paper"))
 F_D = float(MODEL.natural_frequencies_hz[0])

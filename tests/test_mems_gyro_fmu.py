@@ -20,7 +20,7 @@ from scipy.integrate import solve_ivp
 
 from fmu_src.checks import fmpy_validate, fmutool_check
 from fmu_src.fmu_builder import build_null_fmu
-from reduced_order import symmetric_modal_model, preset
+from reduced_order import preset, symmetric_modal_model
 from reduced_order.models.statespace import gyro_lti
 
 MODEL = symmetric_modal_model(preset("paper"))
@@ -394,9 +394,9 @@ def test_runs_in_a_fresh_venv_with_only_fmpy_numpy_scipy(gyro_fmu, tmp_path):
 
 
 def test_imperfect_device_parameters_match_python_control(gyro_fmu):
+    from reduced_order.models.reductors import imperfect_modal_model
     from reduced_order.physics.imperfect_device import ImperfectDevice
     from reduced_order.physics.imperfect_tethers import TetherDeviation
-    from reduced_order.models.reductors import imperfect_modal_model
 
     design = preset("paper")
     start = {"tether1_d_width": -0.01 * design.tether_width, "tether2_angle": np.radians(0.3),

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from reduced_order import Design, RotorMassProperties, family, modal_analysis, preset
-from system_examples.cli import main
 from reduced_order.physics.tether import clamped_tip_matrices, tip_dynamic_stiffness
+from system_examples.cli import main
 
 
 @pytest.fixture(scope="module")

@@ -15,19 +15,27 @@ import control
 import numpy as np
 import pytest
 
-from reduced_order import modal_model_from_analysis, modal_analysis
+from reduced_order import modal_analysis, modal_model_from_analysis
 from reduced_order.analysis.plots import bode_plots
-from reduced_order.analysis.responses import (demodulate, drive_frequency, drive_response,
-                                              gyroscopic_pair_hz, gyroscopic_shift_hz,
-                                              held_drive_system, mechanical_scale_factor,
-                                              mode_split_hz, sense_bandwidth_hz,
-                                              sense_flat_band_hz, sense_response)
+from reduced_order.analysis.responses import (
+    demodulate,
+    drive_frequency,
+    drive_response,
+    gyroscopic_pair_hz,
+    gyroscopic_shift_hz,
+    held_drive_system,
+    mechanical_scale_factor,
+    mode_split_hz,
+    sense_bandwidth_hz,
+    sense_flat_band_hz,
+    sense_response,
+)
 from reduced_order.analysis.summary import rom_summary
 from reduced_order.constants import DRIVE_AMPLITUDE
 from reduced_order.models.baseband import sense_baseband
+from reduced_order.models.statespace import gyro_lti, gyro_nonlinear
 from system_examples.cli import main as cli_main
 from system_examples.cli.rom_commands import parse_rates
-from reduced_order.models.statespace import gyro_lti, gyro_nonlinear
 
 A_DRIVE = DRIVE_AMPLITUDE
 PTS_PER_CYCLE = 16

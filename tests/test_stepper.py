@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reduced_order import symmetric_modal_model, preset
+from reduced_order import preset, symmetric_modal_model
 from reduced_order.models.stepper import ExactStepper
 
 MODEL = symmetric_modal_model(preset("paper"))
@@ -53,9 +53,9 @@ def test_pack_unpack_round_trip():
 
 
 def test_imperfect_device_is_stepped_as_one_coupled_block():
+    from reduced_order.models.reductors import imperfect_modal_model
     from reduced_order.physics.imperfect_device import ImperfectDevice
     from reduced_order.physics.imperfect_tethers import TetherDeviation
-    from reduced_order.models.reductors import imperfect_modal_model
 
     d = preset("paper")
     devs = (TetherDeviation(width=-0.01 * d.tether_width), TetherDeviation(angle=0.005),

@@ -46,8 +46,8 @@ import control
 import numpy as np
 import scipy.signal
 
-from ..models.baseband import coriolis_response, drive_baseband, sense_baseband
 from ..constants import DRIVE_AMPLITUDE, STEPS_PER_DRIVE_PERIOD
+from ..models.baseband import coriolis_response, drive_baseband, sense_baseband
 from ..models.modal_model import ModalModel
 
 __all__ = [

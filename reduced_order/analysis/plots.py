@@ -7,18 +7,24 @@ pyplot state is touched, so the library can be called from notebooks and GUIs.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import control
-
 import numpy as np
 
 from ..constants import DRIVE_AMPLITUDE
 from ..models.statespace import modal_model
 from ..physics.modes import ModalAnalysis
-from .responses import (Model, drive_response, mode_split_hz, sense_bandwidth_hz, sense_response,
-                        tilt_response)
+from .responses import (
+    Model,
+    drive_response,
+    mode_split_hz,
+    sense_bandwidth_hz,
+    sense_response,
+    tilt_response,
+)
 
 __all__ = ["new_figure", "save_figure", "plot_mode_shapes", "bode_plots"]
 

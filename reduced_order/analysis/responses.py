@@ -52,8 +52,8 @@ Validity of the baseband model (measured in ``tests/test_rom.py``)
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import control
 import numpy as np
@@ -62,9 +62,9 @@ import scipy.signal
 
 from ..constants import DRIVE_AMPLITUDE
 from ..models.baseband import coriolis_response, sense_baseband
-from ..physics.design import Design
 from ..models.modal_model import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
 from ..models.statespace import gyro_lti, gyro_nonlinear, modal_model
+from ..physics.design import Design
 
 __all__ = [
     "Model", "ScaleFactor",

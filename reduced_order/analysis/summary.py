@@ -2,16 +2,23 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Any, Sequence
+from typing import Any
 
 import control
 import numpy as np
 
 from ..constants import DRIVE_AMPLITUDE
 from ..models.statespace import gyro_lti, modal_model
-from .responses import (Model, mechanical_scale_factor, mode_split_hz, rate_vector,
-                        sense_bandwidth_hz, sense_flat_band_hz)
+from .responses import (
+    Model,
+    mechanical_scale_factor,
+    mode_split_hz,
+    rate_vector,
+    sense_bandwidth_hz,
+    sense_flat_band_hz,
+)
 
 __all__ = ["RomSummary", "rom_summary"]
 

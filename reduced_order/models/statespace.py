@@ -11,7 +11,7 @@ Both wire by name with :func:`control.interconnect`.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import control
 import numpy as np

@@ -103,7 +103,7 @@ class RotorMassProperties:
     def annulus(
         cls, inner_radius: float, outer_radius: float, thickness: float, density: float,
         fill_factor: float = 1.0,
-    ) -> "RotorMassProperties":
+    ) -> RotorMassProperties:
         """Mass properties of a flat perforated annulus (SPEC 2.2).
 
         ``m = phi rho h pi (Ro^2 - R^2)``, ``J1 = m (Ro^2 + R^2) / 2``,
@@ -249,7 +249,7 @@ class Design:
             self.rotor_fill_factor,
         )
 
-    def replace(self, **changes: Any) -> "Design":
+    def replace(self, **changes: Any) -> Design:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)
 

@@ -33,8 +33,8 @@ stiffness).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -106,7 +106,7 @@ class Electrodes:
             raise ValueError(f"{len(self.bias)} bias voltages for {len(self.centres)} electrodes")
         return tuple(float(v) for v in self.bias)
 
-    def replace(self, **changes) -> "Electrodes":
+    def replace(self, **changes) -> Electrodes:
         """A copy with some fields changed."""
         from dataclasses import replace
 

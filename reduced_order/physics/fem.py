@@ -84,7 +84,7 @@ error of order machine precision, where the stiffness form would lose several di
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import scipy.linalg
@@ -167,7 +167,7 @@ def fe_family(design: Design, name: str) -> FEFamily:
     raise ValueError(f"family must be one of {FAMILIES}, got {name!r}")
 
 
-@lru_cache(maxsize=None)
+@cache
 def _lagrange(order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Lagrange basis of degree ``order`` on Gauss-Lobatto nodes of [0, 1], at Gauss points.
 

@@ -101,17 +101,24 @@ numpy and scipy only.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 from scipy.optimize import brentq
 
 from .design import Design
-from .imperfect_tethers import (DOF_NAMES, ROM_INDEX, SkewedSection, TetherArrays, TetherDeviation,
-                                TetherGeometry, deviation_arrays)
-from .tether import BeamProps
+from .imperfect_tethers import (
+    DOF_NAMES,
+    ROM_INDEX,
+    SkewedSection,
+    TetherArrays,
+    TetherDeviation,
+    TetherGeometry,
+    deviation_arrays,
+)
 from .modes import Family
+from .tether import BeamProps
 
 __all__ = ["ImperfectDevice", "CoupledMode", "condense_in_plane", "identify_modes",
            "analyse_frequencies"]

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -279,7 +279,7 @@ class TetherArrays:
         self.T = T
         self.n = n
 
-    def take(self, idx: np.ndarray) -> "TetherArrays":
+    def take(self, idx: np.ndarray) -> TetherArrays:
         """The sub-batch ``idx`` (a shallow copy with every per-device array sliced).
 
         Parameters

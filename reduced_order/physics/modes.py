@@ -37,9 +37,16 @@ from scipy.optimize import brentq
 
 from ..constants import CLAMPED_CLAMPED_ROOT
 from .design import Design, section_properties
-from .tether import (BeamProps, beam_basis, clamped_tip_matrices, tip_dynamic_stiffness,
-                     tip_matrices_scalar, tip_quadratic_scalar, torsion_tip_stiffness,
-                     torsion_wavenumber)
+from .tether import (
+    BeamProps,
+    beam_basis,
+    clamped_tip_matrices,
+    tip_dynamic_stiffness,
+    tip_matrices_scalar,
+    tip_quadratic_scalar,
+    torsion_tip_stiffness,
+    torsion_wavenumber,
+)
 
 __all__ = ["FAMILIES", "Family", "Mode", "ModalAnalysis", "family", "modal_analysis"]
 

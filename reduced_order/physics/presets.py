@@ -15,7 +15,7 @@ rotor inertia, the inertia that puts a first mode at a target frequency is exact
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cache
 
 from .design import Design
 from .modes import family
@@ -29,7 +29,7 @@ MEASURED_HZ = {"drive": 13.7e3, "tilt": 15.0e3, "bounce": 17.4e3}
 PRESETS = ("paper", "solid-annulus")
 
 
-@lru_cache(maxsize=None)
+@cache
 def preset(name: str = "paper") -> Design:
     """The named design of SPEC 2.2, with its rotor fitted (computed, not typed in).
 

@@ -40,8 +40,8 @@ frequency together with the tilt one: the residuals are reported as they are.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
 from scipy.optimize import least_squares

@@ -36,11 +36,11 @@ from typing import TextIO
 
 import numpy as np
 
-from ..physics.design import Design
-from ..physics.imperfect_tethers import DEVIATION_FIELDS, TetherArrays, deviations_from_arrays
-from ..physics.imperfect_device import ImperfectDevice, condense_in_plane
-from ..models.reductors import symmetric_modal_model
 from ..analysis.coupled import analyse, sense_metrics
+from ..models.reductors import symmetric_modal_model
+from ..physics.design import Design
+from ..physics.imperfect_device import ImperfectDevice, condense_in_plane
+from ..physics.imperfect_tethers import DEVIATION_FIELDS, TetherArrays, deviations_from_arrays
 
 __all__ = ["Tolerances", "sample_deviations", "MonteCarloResult", "run_monte_carlo",
            "plot_histograms"]
