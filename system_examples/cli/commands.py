@@ -48,9 +48,14 @@ def cmd_modes(args: argparse.Namespace) -> int:
     if plot_dir is not None:
         from reduced_order.analysis.plots import plot_mode_shapes
 
-        for path in plot_mode_shapes(analysis, plot_dir):
-            print(f"wrote {path}", file=sys.stderr)
+        _wrote(plot_mode_shapes(analysis, plot_dir))
     return 0
+
+
+def _wrote(paths) -> None:
+    """Name the written files on stderr (stdout keeps the table or JSON)."""
+    for path in paths:
+        print(f"wrote {path}", file=sys.stderr)
 
 
 # ------------------------------------------------------------------------------ montecarlo
@@ -90,8 +95,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         print(f"{res.n_samples} samples in {res.wall_time_s:.2f} s "
               f"({res.n_fallback} solved by the scalar fallback)")
     if out is not None:
-        for path in plot_histograms(res, out):
-            print(f"wrote {path}", file=sys.stderr)
+        _wrote(plot_histograms(res, out))
     return 0
 
 

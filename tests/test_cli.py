@@ -1,0 +1,239 @@
+"""The ``gyro-fmu`` command line as a user meets it: ``python -m system_examples.cli`` runs.
+
+* bad inputs of every command exit with status 2 and exactly one stderr line
+  ``gyro-fmu: error: ...``, never a traceback, and before any work (no output folder created);
+* every ``--json`` output is strict JSON (no ``NaN``/``Infinity``);
+* a closed stdout (``gyro-fmu modes | head -1``) ends quietly;
+* Ctrl-C during ``gyro-fmu demo`` ends with status 130, one line, freed FMUs and consistent files.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+CLI = [sys.executable, "-m", "system_examples.cli"]
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"}
+
+
+def gyro_fmu(*argv: str, timeout: float = 120, cwd: Path | None = None
+             ) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *argv], capture_output=True, text=True, timeout=timeout,
+                          env=ENV, cwd=cwd)
+
+
+def strict_json(text: str):
+    def reject(constant: str):
+        raise AssertionError(f"non-strict JSON constant {constant}")
+    return json.loads(text, parse_constant=reject)
+
+
+@pytest.fixture(scope="module")
+def a_file(tmp_path_factory) -> Path:
+    """An existing regular file (for ``--out FILE`` and ``--out FILE/sub``)."""
+    p = tmp_path_factory.mktemp("cli") / "FILE"
+    p.write_text("not a folder\n")
+    return p
+
+
+# (argv, text the message must contain); FILE is replaced by an existing regular file
+BAD_INPUTS = [
+    # modes: --set out of range, malformed, unknown
+    (["modes", "--set", "youngs_modulus=1e30"], "youngs_modulus"),
+    (["modes", "--set", "tether_length=1e-12"], "tether_length"),
+    (["modes", "--set", "thickness=1"], "thickness"),
+    (["modes", "--set", "shear_factor=1e-20"], "shear_factor"),
+    (["modes", "--set", "rotor_outer_radius=1"], "rotor_outer_radius"),
+    (["modes", "--set", "tether_width=1e308"], "tether_width"),
+    (["modes", "--set", "tether_width=1_000"], "not a decimal number"),
+    (["modes", "--set", "tether_width=nan"], "not a decimal number"),
+    (["modes", "--set", "tether_width=inf"], "not a decimal number"),
+    (["modes", "--set", "tether_width=0x10"], "not a decimal number"),
+    (["modes", "--set", "tether_width=1e400"], "floating-point range"),
+    (["modes", "--set", "tether_width=-2e-6"], "tether_width"),
+    (["modes", "--set", "tether_width"], "FIELD=VALUE"),
+    (["modes", "--set", "colour=3"], "FIELD=VALUE"),
+    (["modes", "--set", "x=nan"], "FIELD=VALUE"),
+    (["modes", "--set", "rotor=1"], "FIELD=VALUE"),
+    (["modes", "--set", "tether_length=3e-4"], "attach_radius"),
+    (["modes", "--set", "tether_width=2e-6", "--set", "tether_width=3e-6"], "twice"),
+    (["modes", "--preset", "nope"], "preset"),
+    (["modes", "--set", "tether_width=1e-8"], "tilt mode"),  # in range: solver failure
+    (["modes", "--plot", "FILE/sub"], "not a folder"),
+    (["modes", "--plot", ""], "must name a folder"),
+    (["modes", "--bogus"], "unrecognized"),
+    # rom and bode
+    (["rom", "--set", "Q_tilt=1e-30"], "Q_tilt"),
+    (["rom", "--set", "Q_drive=-1"], "Q_drive"),
+    (["rom", "--rate", "1,2"], "--rate must be three"),
+    (["rom", "--rate", "a,b,c"], "--rate must be three"),
+    (["rom", "--rate", "1,nan,0"], "--rate must be three"),
+    (["rom", "--rate", "1,1e300,0"], "--rate must be three"),
+    (["bode", "--rate", "1,,2"], "--rate must be three"),
+    (["bode", "--out", "FILE/sub"], "not a folder"),
+    (["bode", "--out", "/dev/null"], "not a folder"),
+    # coupled
+    (["coupled", "--modes", "0"], "--modes"),
+    (["coupled", "--modes", "3"], "--modes"),
+    (["coupled", "--modes", "1e3"], "--modes"),
+    (["coupled", "--bias", "3", "--gap", "0"], "--gap"),
+    (["coupled", "--gap", "-1e-6"], "--gap"),
+    (["coupled", "--bias", "nan"], "--bias"),
+    (["coupled", "--bias", "1000", "--gap", "1e-8"], "pull-in"),  # in range: unstable
+    (["coupled", "--set", "thickness=1"], "thickness"),
+    (["coupled", "--perturb", "tether5.width=1%"], "tether index"),
+    (["coupled", "--perturb", "tether1.width=1"], "unit is required"),
+    (["coupled", "--perturb", "tether1.width=-100%"], "positive"),
+    (["coupled", "--perturb", "tether1.width=1%", "tether1.width=2nm"], "twice"),
+    (["coupled", "--perturb", "width=1%"], "expected"),
+    # montecarlo
+    (["montecarlo", "--samples", "1000000000"], "--samples"),
+    (["montecarlo", "--samples", "0"], "--samples"),
+    (["montecarlo", "--samples", "1_000"], "--samples"),
+    (["montecarlo", "--seed", "-1"], "--seed"),
+    (["montecarlo", "--width-um", "-0.1"], "--width-um"),
+    (["montecarlo", "--distribution", "cauchy"], "--distribution"),
+    (["montecarlo", "--set", "youngs_modulus=1e30"], "youngs_modulus"),
+    (["montecarlo", "--out", "FILE/sub"], "not a folder"),
+    # build
+    (["build", "--out", "/dev/null"], "not a folder"),
+    (["build", "--out", ""], "must name a folder"),
+    (["build", "--out", "FILE"], "not a folder"),
+    (["build", "--out", "FILE/sub"], "not a folder"),
+    # demo
+    (["demo", "--out", "FILE/sub"], "not a folder"),
+    (["demo", "--fmu-dir", "FILE"], "not a folder"),
+    (["demo", "--perturb", "tether1.width=-0.5"], "unit is required"),
+    (["demo", "--perturb", "tether1.width=0%"], "all zero"),
+    (["demo", "--no-imperfect", "--perturb", "tether1.width=1%"], "exclude"),
+    # the command itself
+    ([], "required"),
+    (["frobnicate"], "invalid choice"),
+]
+
+
+def _bad_argv(argv: list[str], a_file: Path, out: Path) -> list[str]:
+    argv = [a.replace("FILE", str(a_file)) for a in argv]
+    if argv[:1] in (["demo"], ["bode"], ["build"]) and "--out" not in argv:
+        argv += ["--out", str(out)]  # nothing may be written before the error
+    return argv
+
+
+@pytest.fixture(scope="module")
+def bad_runs(a_file, tmp_path_factory) -> dict:
+    """Every :data:`BAD_INPUTS` run, four subprocesses at a time (each mostly imports)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def run(i: int):
+        cwd = tmp_path_factory.mktemp(f"bad{i}")
+        out = gyro_fmu(*_bad_argv(BAD_INPUTS[i][0], a_file, cwd / "out"), cwd=cwd)
+        return i, out, cwd
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        return {i: (out, cwd) for i, out, cwd in pool.map(run, range(len(BAD_INPUTS)))}
+
+
+@pytest.mark.parametrize("index", range(len(BAD_INPUTS)),
+                         ids=[" ".join(a) or "(none)" for a, _ in BAD_INPUTS])
+def test_bad_input_one_line_exit_2(index, bad_runs):
+    needle = BAD_INPUTS[index][1]
+    out, cwd = bad_runs[index]
+    assert out.returncode == 2, (out.returncode, out.stderr)
+    lines = out.stderr.splitlines()
+    assert len(lines) == 1 and out.stderr.endswith("\n"), out.stderr
+    assert lines[0].startswith("gyro-fmu: error: "), lines
+    assert needle in lines[0], lines
+    assert "Traceback" not in out.stderr and out.stdout == ""
+    assert not (cwd / "out").exists() and not list(cwd.iterdir())  # no work was done
+
+
+def test_bad_input_table_covers_every_command():
+    assert len(BAD_INPUTS) >= 40
+    commands = {a[0] for a, _ in BAD_INPUTS if a}
+    assert commands >= {"modes", "rom", "bode", "coupled", "montecarlo", "build", "demo"}
+
+
+@pytest.mark.parametrize("argv", [
+    ["modes", "--json"],
+    ["modes", "--json", "--set", "tether_width=2.0e-6"],
+    ["rom", "--json", "--rate", "0,0,100"],
+    ["rom", "--json", "--set", "Q_tilt=10"],
+    ["rom", "--json", "--set", "thickness=1.5e-6"],
+    ["coupled", "--json"],
+    ["coupled", "--json", "--perturb", "tether1.width=-1%", "--set", "Q_tilt=2000"],
+    ["montecarlo", "--json", "--samples", "8", "--seed", "1"],
+], ids=" ".join)
+def test_json_outputs_are_strict(argv):
+    out = gyro_fmu(*argv)
+    assert out.returncode == 0, out.stderr
+    data = strict_json(out.stdout)
+    assert isinstance(data, dict) and data
+    for key, value in data.items():  # a null says why
+        if value is None and not key.endswith("_note"):
+            assert f"{key}_note" in data, key
+
+
+def test_json_null_notes():
+    data = strict_json(gyro_fmu("rom", "--json", "--set", "thickness=1.5e-6").stdout)
+    assert data["bandwidth_hz"] is None and "not finite" in data["bandwidth_hz_note"]
+    coupled = strict_json(gyro_fmu("coupled", "--json").stdout)
+    assert coupled["tilt_axis_deg"] is None and coupled["tilt_axis_deg_note"]
+
+
+def test_set_help_lists_fields_with_units_and_ranges():
+    out = gyro_fmu("coupled", "--help")
+    assert out.returncode == 0
+    text = " ".join(out.stdout.split())
+    for needle in ("--set FIELD=VALUE", "tether_width [m]", "in [1e-08, 0.001] m", "Q_tilt [1]",
+                   "--modes", "--gap"):
+        assert needle in text, needle
+    assert "--set FIELD=VALUE" in gyro_fmu("montecarlo", "--help").stdout
+    assert "1 to 1e+06" in " ".join(gyro_fmu("montecarlo", "--help").stdout.split())
+
+
+@pytest.mark.parametrize("lines_read", [1, 0])
+def test_broken_pipe_is_quiet(lines_read):
+    """``gyro-fmu modes | head -1``; with 0 lines the reader is gone before the first write, so
+    the write surely fails with EPIPE."""
+    proc = subprocess.Popen([*CLI, "modes"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=ENV)
+    first = [proc.stdout.readline() for _ in range(lines_read)]
+    proc.stdout.close()  # the reader goes away
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    rc = proc.wait(timeout=60)
+    assert all(line.startswith(b"preset paper") for line in first)
+    assert rc in (0, 141) and "Traceback" not in err and "BrokenPipe" not in err, (rc, err)
+    assert err == "", err
+
+
+def test_python_m_montecarlo_entry_point_is_gone():
+    out = subprocess.run([sys.executable, "-m", "reduced_order.studies.montecarlo", "--help"],
+                         capture_output=True, text=True, timeout=60)
+    assert "usage" not in out.stdout
+
+
+# --------------------------------------------------------------------------- Ctrl-C in the demo
+@pytest.mark.slow
+@pytest.mark.parametrize("delay_s", [1.0, 3.0, 6.0, 10.0])
+def test_demo_sigint(delay_s, fmu_dir, tmp_path):
+    out = tmp_path / "demo"
+    proc = subprocess.Popen([*CLI, "demo", "--out", str(out), "--fmu-dir", str(fmu_dir)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, stderr[-2000:])
+    assert "Traceback" not in stderr and "Segmentation fault" not in stderr, stderr[-2000:]
+    assert stderr.rstrip("\n").splitlines()[-1] == "gyro-fmu: interrupted", stderr[-2000:]
+    assert stderr.count("gyro-fmu:") == 1
+    if (out / "results.json").exists():
+        strict_json((out / "results.json").read_text())
+    assert not list(out.glob(".*.tmp")) if out.exists() else True
