@@ -523,7 +523,9 @@ def write_imperfect_plot(run: SimResult, res: dict[str, Any], out_dir: str | os.
         a.set_ylabel(f"{unit} estimate [rad/s]")
         a.legend(loc="center right", fontsize=8)
     q = imp["quadrature_rad_s_measured"]
-    ax[0].set_ylim(0.0, 1.3 * max(abs(v) for v in q.values()))
+    top = 1.3 * max(abs(v) for v in q.values())
+    if top > 0.0:  # a mirror-symmetric deviation set has no quadrature: keep the automatic limits
+        ax[0].set_ylim(0.0, top)
     ax[0].set_title(f"imperfect device, open loop:\n{' '.join(imp['perturbations']) or 'deviations'}"
                     f"\nzero-rate quadrature {q['rate_2']:.5g} / {q['rate_3']:.5g} rad/s "
                     f"(predicted {imp['quadrature_rad_s_predicted']['rate_2']:.5g} / "
