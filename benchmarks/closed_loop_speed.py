@@ -1,4 +1,5 @@
-"""Benchmark: closed-loop simulation speed of MemsGyro.fmu + DriveElectronics.fmu + SenseElectronics.fmu.
+"""Benchmark: closed-loop simulation speed of MemsGyro.fmu + DriveElectronics.fmu +
+SenseElectronics.fmu.
 
 Run: ``python benchmarks/closed_loop_speed.py [--sim-ms 20] [--fmu-dir out/fmus] [--json]``.
 
@@ -13,18 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from fmu_src.fmu_builder import build_null_fmu  # noqa: E402
+from fmu_src.fmu_builder import build_null_fmu
 from reduced_order.models.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS
-from system_examples.closed_loop import (  # noqa: E402
+from system_examples.closed_loop import (
     DRIVE_INPUTS,
     PLANT_INPUTS,
     PLANT_OUTPUTS,
@@ -34,9 +30,9 @@ from system_examples.closed_loop import (  # noqa: E402
     PythonElectronics,
     PythonPlant,
 )
-from system_examples.demo import ensure_fmus  # noqa: E402
-from system_examples.experiment import fmu_paths, paper_design  # noqa: E402
-from system_examples.profiles import step_pair  # noqa: E402
+from system_examples.demo import ensure_fmus
+from system_examples.experiment import fmu_paths, paper_design
+from system_examples.profiles import step_pair
 
 
 def _cycle_us(unit, n: int, h: float) -> float:
@@ -84,7 +80,8 @@ def run(sim_ms: float = 20.0, fmu_dir: str | None = None, cycles: int = 5000) ->
                                    "us_per_step": 1e6 * r.wall_time / (len(r.time) - 1)}
     out["closed_loop"] = loops
     parts = {}
-    for role, ins, outs in (("plant", PLANT_INPUTS, PLANT_OUTPUTS), ("drive", DRIVE_INPUTS, DRIVE_OUTPUTS),
+    for role, ins, outs in (("plant", PLANT_INPUTS, PLANT_OUTPUTS),
+                            ("drive", DRIVE_INPUTS, DRIVE_OUTPUTS),
                             ("sense", SENSE_INPUTS, SENSE_OUTPUTS)):
         u = FmuUnit(paths[role], ins, outs, instance_name=f"bench_{role}")
         try:

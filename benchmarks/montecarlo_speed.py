@@ -56,7 +56,8 @@ def main() -> None:
     if args.json:
         print(json.dumps(r, indent=2))
         return
-    print(f"one imperfect device (6 coupled modes + figures): {r['scalar_device_ms_median']:.1f} ms")
+    print(f"one imperfect device (6 coupled modes + figures): "
+          f"{r['scalar_device_ms_median']:.1f} ms")
     print(f"vectorised Monte Carlo: {r['vectorised_samples_per_second']:.0f} samples/s "
           f"({r['vectorised_ms_per_sample']:.2f} ms per sample, {r['vectorised_samples']} samples, "
           f"speed-up {r['speedup']:.0f}x, {r['fallback_samples']} scalar fallbacks)")

@@ -43,7 +43,8 @@ def _fmutool_command() -> list[str]:
     found = shutil.which("fmutool")
     if found:
         return [found]
-    return [sys.executable, "-c", "from fmu_manipulation_toolbox.cli.fmutool import fmutool; fmutool()"]
+    return [sys.executable, "-c",
+            "from fmu_manipulation_toolbox.cli.fmutool import fmutool; fmutool()"]
 
 
 def fmutool_check(fmu_path: str | os.PathLike, timeout: float = 120.0) -> tuple[bool, str]:

@@ -1,9 +1,11 @@
-"""Build ``DriveElectronics.fmu`` and ``SenseElectronics.fmu`` (called by :func:`fmu_src.build.build_all`).
+"""Build ``DriveElectronics.fmu`` and ``SenseElectronics.fmu`` (called by
+:func:`fmu_src.build.build_all`).
 
 The parameter defaults of both FMUs are computed here, at build time, from the modal model of
-the preset and the python-control loop designs (:func:`reduced_order.analysis.loops.design_electronics`),
-and shipped as JSON in ``resources/``; the electronics code (:mod:`reduced_order.models.electronics`,
-numpy and scipy only) is vendored under package names unique to each FMU.
+the preset and the python-control loop designs
+(:func:`reduced_order.analysis.loops.design_electronics`), and shipped as JSON in
+``resources/``; the electronics code (:mod:`reduced_order.models.electronics`, numpy and scipy
+only) is vendored under package names unique to each FMU.
 """
 
 from __future__ import annotations
@@ -46,7 +48,8 @@ def _build(slave: str, stem: str, defaults: dict, report: dict, out_dir) -> Path
         dfile.write_text(json.dumps(defaults, indent=1))
         rfile = Path(tmp) / f"{name}_design.json"
         rfile.write_text(json.dumps(report, indent=1, default=float))
-        return build_fmu(FMU_SRC_DIR / slave, out_dir, packages=[base, pkg], resources=[dfile, rfile])
+        return build_fmu(FMU_SRC_DIR / slave, out_dir, packages=[base, pkg],
+                         resources=[dfile, rfile])
 
 
 def build_drive_electronics(out_dir: str | os.PathLike, preset_name: str = "paper",

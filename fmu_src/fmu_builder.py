@@ -236,7 +236,7 @@ def vendor_base(alias: str, dest: str | os.PathLike | None = None) -> Path:
 def _rewrite_aliases(source: str, path: Path, aliases: Mapping[str, str]) -> str:
     """``source`` with every absolute import of an alias renamed to its FMU package name."""
     lines = source.splitlines(keepends=True)
-    for lineno, level, module, names in _imports(path):
+    for lineno, level, module, _names in _imports(path):
         top = module.split(".")[0]
         if level == 0 and top in aliases:
             line = lines[lineno - 1]
@@ -253,7 +253,8 @@ def _files_of(path: Path) -> list[Path]:
     if path.is_file():
         return [path]
     return sorted(p for p in path.rglob("*")
-                  if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo"))
+                  if p.is_file() and "__pycache__" not in p.parts
+                  and p.suffix not in (".pyc", ".pyo"))
 
 
 def _content_digest(paths: Iterable[Path]) -> str:
@@ -379,7 +380,8 @@ def build_fmu(
         stage = Path(tmp) / "stage"
         stage.mkdir()
         staged_script = stage / f"{module_name}.py"
-        staged_script.write_text(_rewrite_aliases(script.read_text(encoding="utf-8"), script, aliases),
+        staged_script.write_text(_rewrite_aliases(script.read_text(encoding="utf-8"), script,
+                                                  aliases),
                                  encoding="utf-8")
         project_files = []
         for src in [*pkgs, *res]:
@@ -390,7 +392,8 @@ def build_fmu(
                 shutil.copy2(src, target)
             project_files.append(target)
         with _isolated_imports(stage, [module_name, *provided]):
-            built = FmuBuilder.build_FMU(staged_script, dest=Path(tmp) / "out", project_files=project_files,
+            built = FmuBuilder.build_FMU(staged_script, dest=Path(tmp) / "out",
+                                         project_files=project_files,
                                          documentation_folder=documentation, **options)
             slave_class = get_model_class(staged_script)
             metadata = slave_class.fmu_metadata() if hasattr(slave_class, "fmu_metadata") else None

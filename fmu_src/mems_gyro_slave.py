@@ -4,8 +4,8 @@ At initialisation the slave rebuilds the design from its parameters (validated: 
 initialisation with a log message naming the parameter), solves the exact modal problem and
 assembles the modal equations with Coriolis coupling. Non-zero per-tether deviations
 (``tether<j>_d_length`` ... ``tether<j>_skew``) switch to the six-degree-of-freedom model of the
-imperfect device (:mod:`reduced_order.physics.imperfect_device`), whose elastic coupling produces quadrature and
-cross-axis sensitivity. Each communication step is the exact
+imperfect device (:mod:`reduced_order.physics.imperfect_device`), whose elastic coupling
+produces quadrature and cross-axis sensitivity. Each communication step is the exact
 zero-order-hold map of those equations for the held inputs and rates (any step size, variable
 steps allowed). The state, the held inputs and the rates live in one array that the FMU state
 saves, so a restore repeats the trajectory.

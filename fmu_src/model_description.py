@@ -17,12 +17,13 @@ from .units import base_exponents
 __all__ = ["patch_model_description"]
 
 # FMI 2.0 fmiModelDescription children, in schema order
-_ROOT_ORDER = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions", "LogCategories",
-               "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure")
+_ROOT_ORDER = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions",
+               "LogCategories", "DefaultExperiment", "VendorAnnotations", "ModelVariables",
+               "ModelStructure")
 _SV_ATTR_ORDER = ("name", "valueReference", "description", "causality", "variability", "initial",
                   "canHandleMultipleSetPerTimeInstant")
-_REAL_ATTR_ORDER = ("declaredType", "quantity", "unit", "displayUnit", "relativeQuantity", "min", "max",
-                    "nominal", "unbounded", "start", "derivative", "reinit")
+_REAL_ATTR_ORDER = ("declaredType", "quantity", "unit", "displayUnit", "relativeQuantity", "min",
+                    "max", "nominal", "unbounded", "start", "derivative", "reinit")
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
 
@@ -141,7 +142,8 @@ def patch_model_description(
             ET.SubElement(node, "Unknown", attrib)
     initial_unknowns = [
         sv for sv in svs
-        if (sv.get("causality") == "output" and sv.get("initial", "calculated") in ("approx", "calculated"))
+        if (sv.get("causality") == "output"
+            and sv.get("initial", "calculated") in ("approx", "calculated"))
         or sv.get("causality") == "calculatedParameter"
     ]
     if initial_unknowns:

@@ -186,25 +186,31 @@ class Var:
 
     def check(self) -> None:
         """Raise ``TypeError``/``ValueError`` if the declaration is inconsistent."""
-        if not (isinstance(self.name, str) and self.name.isidentifier() and not self.name.startswith("_")):
-            raise ValueError(f"variable name {self.name!r} must be an identifier not starting with '_'")
+        if not (isinstance(self.name, str) and self.name.isidentifier()
+                and not self.name.startswith("_")):
+            raise ValueError(f"variable name {self.name!r} must be an identifier "
+                             "not starting with '_'")
         if self.causality not in _CAUSALITIES:
             raise ValueError(f"variable {self.name!r}: unknown causality {self.causality!r}")
         if not isinstance(self.unit, str) or not self.unit:
             raise ValueError(f"variable {self.name!r}: a unit string is required")
         if not isinstance(self.description, str) or not self.description.strip():
             raise ValueError(f"variable {self.name!r}: a description is required")
-        needs_start = self.causality in ("parameter", "input") or self.initial in ("exact", "approx")
+        needs_start = (self.causality in ("parameter", "input")
+                       or self.initial in ("exact", "approx"))
         if needs_start and self.start is None:
             raise ValueError(f"variable {self.name!r}: a start value is required")
         if not needs_start and self.start is not None:
-            raise ValueError(f"variable {self.name!r}: a start value is not allowed (initial=calculated)")
+            raise ValueError(f"variable {self.name!r}: a start value is not allowed "
+                             "(initial=calculated)")
         if self.start is not None and not math.isfinite(float(self.start)):
             raise ValueError(f"variable {self.name!r}: start value must be finite")
         if (self.array is None) != (self.index is None):
             raise ValueError(f"variable {self.name!r}: give both array and index, or neither")
-        if self.array is not None and not all(part.isidentifier() for part in self.array.split(".")):
-            raise ValueError(f"variable {self.name!r}: array must be an attribute path, got {self.array!r}")
+        if self.array is not None and not all(part.isidentifier()
+                                              for part in self.array.split(".")):
+            raise ValueError(f"variable {self.name!r}: array must be an attribute path, "
+                             f"got {self.array!r}")
         if self.array is not None and not (isinstance(self.index, int) and self.index >= 0):
             raise ValueError(f"variable {self.name!r}: index must be a non-negative int")
         if self.depends_on is not None and self.causality != "output":
@@ -337,12 +343,14 @@ class GyroSlaveBase(Fmi2Slave):
             if var.name in names:
                 raise ValueError(f"{cls.__name__}: duplicate variable name {var.name!r}")
             if var.array is None and var.name in reserved:
-                raise ValueError(f"{cls.__name__}: variable name {var.name!r} clashes with an attribute")
+                raise ValueError(f"{cls.__name__}: variable name {var.name!r} "
+                                 "clashes with an attribute")
             names[var.name] = var
         for var in cls.variables:
             for dep in var.depends_on or ():
                 if dep not in names or names[dep].causality != "input":
-                    raise ValueError(f"{cls.__name__}: {var.name} depends_on {dep!r}, which is not an input")
+                    raise ValueError(f"{cls.__name__}: {var.name} depends_on {dep!r}, "
+                                     "which is not an input")
         arrays = tuple(dict.fromkeys(v.array for v in cls.variables if v.array is not None))
         cls._var_by_name = names
         # pythonfmu 0.7.0 re-executes the slave module for each instance and releases the
@@ -421,7 +429,8 @@ class GyroSlaveBase(Fmi2Slave):
         if var.causality == "parameter" and var.fmi_variability == "fixed":
             def set_fixed(v: float) -> None:
                 if self._initialized:
-                    self._log_error(f"cannot set fixed parameter '{name}' after initialisation; value ignored")
+                    self._log_error(f"cannot set fixed parameter '{name}' after "
+                                    "initialisation; value ignored")
                 else:
                     store(v)
             return get, store, set_fixed
@@ -508,7 +517,8 @@ class GyroSlaveBase(Fmi2Slave):
             return False
         if self._bad_inputs:
             names = ", ".join(sorted(self._bad_inputs))
-            self._log_error(f"non-finite input(s) {names} at t={current_time!r}; step rejected, state unchanged")
+            self._log_error(f"non-finite input(s) {names} at t={current_time!r}; "
+                            "step rejected, state unchanged")
             return False
         if not (step_size > 0.0 and step_size - step_size == 0.0):
             self._log_error(f"invalid communication step size {step_size!r}; step rejected")
@@ -519,7 +529,8 @@ class GyroSlaveBase(Fmi2Slave):
             self._log_error(f"step at t={current_time!r} failed with {type(exc).__name__}: {exc}")
             return False
         if not ok:
-            self._log_error(f"step at t={current_time!r} rejected by the model (advance returned {ok!r})")
+            self._log_error(f"step at t={current_time!r} rejected by the model "
+                            f"(advance returned {ok!r})")
             return False
         self._time = current_time + step_size
         return True
@@ -579,7 +590,8 @@ class GyroSlaveBase(Fmi2Slave):
                 "model": type(self).__name__,
                 "vars": {k: float(x) for k, x in plain.items()},
                 "attrs": attrs,
-                "base": {"initialized": self._initialized, "failed": self._failed, "time": self._time},
+                "base": {"initialized": self._initialized, "failed": self._failed,
+                         "time": self._time},
             }
         except Exception as exc:
             self._fatal(f"fmi2GetFMUstate failed: {type(exc).__name__}: {exc}")

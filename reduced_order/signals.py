@@ -122,7 +122,8 @@ MEMS_GYRO_CALCULATED = (
     Signal("f_tilt", "Hz", "first tilt natural frequency"),
     Signal("f_bounce", "Hz", "first bounce natural frequency"),
     Signal("angular_gain", "1", "gyroscopic angular gain g / M_T"),
-    Signal("tilt_split", "Hz", "frequency split of the two tilt modes (zero for a symmetric device)"),
+    Signal("tilt_split", "Hz",
+           "frequency split of the two tilt modes (zero for a symmetric device)"),
 )
 #: per-tether fabrication deviations of MemsGyro.fmu: (parameter suffix, TetherDeviation field,
 #: unit, meaning); parameter ``tether<j>_<suffix>`` for tether j = 1..4
@@ -142,7 +143,8 @@ INITIAL_CONDITIONS = tuple(Signal(f"initial_{c.name}", c.unit, f"{c.name} at the
 # ------------------------------------------------------------------------------- electronics
 DRIVE_ELECTRONICS_INPUTS = (Signal("theta_1", "rad", "drive pickoff: rotor rotation about E1"),)
 DRIVE_ELECTRONICS_OUTPUTS = (
-    Signal("torque_1", "N.m", "drive torque about E1, in phase with the drive velocity when locked"),
+    Signal("torque_1", "N.m",
+           "drive torque about E1, in phase with the drive velocity when locked"),
     Signal("ref_cos", "1", "in-phase reference cos(phi) of the NCO (drive velocity phase)"),
     Signal("ref_sin", "1", "quadrature reference sin(phi) of the NCO (drive displacement phase)"),
     Signal("f_est", "Hz", "estimated drive frequency (NCO frequency)"),
@@ -161,7 +163,8 @@ DRIVE_ELECTRONICS_PARAMETERS = (
            "PLL proportional gain: NCO frequency correction [rad/s] per rad of phase error"),
     Signal("pll_ki", "1/s2", "PLL integral gain [rad/s2 per rad of phase error]"),
     Signal("pll_range", "Hz", "largest NCO frequency correction"),
-    Signal("agc_kp", "N.m/rad", "AGC proportional gain: torque amplitude per rad of amplitude error"),
+    Signal("agc_kp", "N.m/rad",
+           "AGC proportional gain: torque amplitude per rad of amplitude error"),
     Signal("agc_ki", "N.m/(rad.s)", "AGC integral gain"),
     Signal("torque_limit", "N.m",
            "largest drive torque amplitude (AGC output clamp, with anti-windup)"),

@@ -125,7 +125,8 @@ def test_model_description_contract(fmu_dir, name):
         real = sv.find("Real")
         assert sv.get("description"), sv.get("name")
         assert real.get("unit") in units, sv.get("name")
-    inputs, outputs = (DRIVE_INPUTS, DRIVE_OUTPUTS) if name.startswith("Drive") else (SENSE_INPUTS, SENSE_OUTPUTS)
+    inputs, outputs = ((DRIVE_INPUTS, DRIVE_OUTPUTS) if name.startswith("Drive")
+                       else (SENSE_INPUTS, SENSE_OUTPUTS))
     assert [n for n, sv in variables.items() if sv.get("causality") == "input"] == list(inputs)
     assert [n for n, sv in variables.items() if sv.get("causality") == "output"] == list(outputs)
     ms = root.find("ModelStructure")
@@ -140,7 +141,8 @@ def test_model_description_contract(fmu_dir, name):
     defaults = drive if name.startswith("Drive") else sense
     cls = DriveElectronics if name.startswith("Drive") else SenseElectronics
     for p in cls.PARAMETERS:
-        assert float(variables[p].find("Real").get("start")) == pytest.approx(defaults[p], rel=1e-15), p
+        assert (float(variables[p].find("Real").get("start"))
+                == pytest.approx(defaults[p], rel=1e-15)), p
     assert any(n.endswith("/electronics.py") and "_model_" in n for n in names)
 
 
@@ -271,7 +273,8 @@ def test_bad_parameter_fails_initialisation_naming_it(fmu_dir):
                 print("RAISED", name, exc)
         print("ALIVE")
     """).replace("inf)", "float('inf'))")
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=300)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[-1] == "ALIVE" and not any(ln.startswith("NO-ERROR") for ln in lines), lines

@@ -56,7 +56,8 @@ from {base}.slave_base import DefaultExperiment, GyroSlaveBase, Var, check_posit
 
 class Lag(GyroSlaveBase):
     description = "first-order lag (infrastructure test slave)"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.2, step_size=1e-3, tolerance=1e-8)
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.2, step_size=1e-3,
+                                           tolerance=1e-8)
     variables = (
         Var("tau", "parameter", "s", "time constant", start=0.05),
         Var("gain", "parameter", "m/N", "static compliance", start={gain}),
@@ -95,7 +96,8 @@ md = read_model_description(path)
 unzip = extract(path)
 vr = {v.name: v.valueReference for v in md.modelVariables}
 for k in range(8):
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="Lag", instanceName=f"bad{k}")
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="Lag",
+                    instanceName=f"bad{k}")
     fmu.instantiate(loggingOn=False)
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
@@ -168,7 +170,8 @@ class Instance:
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
         self._cb = cb
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=name)
         self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
 
     def _log(self, env, instance, status, category, message) -> None:
@@ -235,9 +238,11 @@ def test_model_description_units_structure_experiment(lag_fmu):
     assert md.outputs[0].dependencies == []  # no direct feedthrough
     assert {u.variable.name for u in md.initialUnknowns} == {"y", "f_corner"}
     de = md.defaultExperiment
-    assert [float(x) for x in (de.startTime, de.stopTime, de.stepSize, de.tolerance)] == [0.0, 0.2, 1e-3, 1e-8]
+    assert ([float(x) for x in (de.startTime, de.stopTime, de.stepSize, de.tolerance)]
+            == [0.0, 0.2, 1e-3, 1e-8])
     cs = md.coSimulation
-    assert cs.canHandleVariableCommunicationStepSize and cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+    assert (cs.canHandleVariableCommunicationStepSize and cs.canGetAndSetFMUstate
+            and cs.canSerializeFMUstate)
     assert by_name["gain"].start == "2.0"
 
 
@@ -380,7 +385,8 @@ def test_null_fmu_has_memsgyro_interface(null_fmu):
     md = read_model_description(str(null_fmu))
     ins = [v.name for v in md.modelVariables if v.causality == "input"]
     outs = [v.name for v in md.modelVariables if v.causality == "output"]
-    assert ins == ["rate_1", "rate_2", "rate_3", "torque_1", "torque_2", "torque_3", "force_1", "accel_1"]
+    assert ins == ["rate_1", "rate_2", "rate_3", "torque_1", "torque_2", "torque_3", "force_1",
+                   "accel_1"]
     assert outs == ["theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta_3_dot",
                     "x_1", "x_1_dot"]
     inst = Instance(null_fmu)
@@ -414,7 +420,8 @@ def test_var_declarations_are_checked():
     with pytest.raises(ValueError, match="duplicate"):
         type("P", (GyroSlaveBase,), {"variables": (Var("a", "input", "1", "x", start=0.0),) * 2})
     with pytest.raises(ValueError, match="not an input"):
-        type("P", (GyroSlaveBase,), {"variables": (Var("y", "output", "1", "out", depends_on=("q",)),)})
+        type("P", (GyroSlaveBase,),
+             {"variables": (Var("y", "output", "1", "out", depends_on=("q",)),)})
     with pytest.raises(ParameterError, match="'nu'"):
         check_range("nu", 0.5, -1.0, 0.5)
 

@@ -178,7 +178,7 @@ def _device_fe(design, devs, n_el=8, order=3, n_modes=6):
     KG, MG = np.zeros((ndof, ndof)), np.zeros((ndof, ndof))
     MG[-6:, -6:] = np.diag([r.mass, r.mass, r.mass, r.J1, r.J2, r.J3])
     off = 0
-    for (K, M, Ttip, nn), ni in zip(blocks, n_int):
+    for (K, M, Ttip, _nn), ni in zip(blocks, n_int):
         T = np.zeros((K.shape[0], ndof))
         T[6:6 + ni, off:off + ni] = np.eye(ni)  # anchor node (first 6 dofs) clamped
         T[-6:, -6:] = Ttip
@@ -278,8 +278,9 @@ def test_one_narrowed_tether_splits_the_tilt_modes_as_predicted(paper_design):
     ft, wT, fp = _tilt_derivative(paper_design)
     w0 = paper_design.tether_width
     kb = tip_quadratic_scalar(wT, ft.beam, ft.tip)
-    dkt = (_torsion_k(paper_design, w0 * (1 + 1e-4), wT) - _torsion_k(paper_design, w0 * (1 - 1e-4), wT)) \
-        / (2e-4 * w0) * (-0.01 * w0)
+    dkt = ((_torsion_k(paper_design, w0 * (1 + 1e-4), wT)
+            - _torsion_k(paper_design, w0 * (1 - 1e-4), wT))
+           / (2e-4 * w0) * (-0.01 * w0))
     d_theta2, d_theta3 = 0.01 * kb / fp, -dkt / fp
     predicted = (d_theta3 - d_theta2) / (2 * np.pi)
     r = analyse(ImperfectDevice(paper_design, (TetherDeviation(width=-0.01 * w0), Z, Z, Z)))
@@ -313,8 +314,9 @@ def test_a_displaced_tether_rotates_pre_split_tilt_axes_as_predicted(paper_desig
     w0, eps = paper_design.tether_width, math.radians(0.5)
     kb = tip_quadratic_scalar(wT, ft.beam, ft.tip)
     kt = _torsion_k(paper_design, w0, wT)
-    dkt = (_torsion_k(paper_design, w0 * (1 + 1e-4), wT) - _torsion_k(paper_design, w0 * (1 - 1e-4), wT)) \
-        / (2e-4 * w0) * (-0.01 * w0)
+    dkt = ((_torsion_k(paper_design, w0 * (1 + 1e-4), wT)
+            - _torsion_k(paper_design, w0 * (1 - 1e-4), wT))
+           / (2e-4 * w0) * (-0.01 * w0))
     s, c = math.sin(eps), math.cos(eps)
     F = np.diag([-0.01 * kb, dkt]) + (kb - kt) * np.array([[s * s, -s * c], [-s * c, -s * s]])
     lam, V = np.linalg.eigh(F)
@@ -332,7 +334,8 @@ def test_a_displaced_tether_rotates_pre_split_tilt_axes_as_predicted(paper_desig
 
 
 @pytest.mark.parametrize("skew_deg", [0.5, -0.2])
-def test_sidewall_skew_couples_drive_and_tilt_with_the_predicted_sign_and_size(paper_design, skew_deg):
+def test_sidewall_skew_couples_drive_and_tilt_with_the_predicted_sign_and_size(paper_design,
+                                                                                 skew_deg):
     """A skewed tether 1 couples in-plane and out-of-plane bending through I_12 = tan(s) I_11:
     in Euler-Bernoulli statics exactly K_12 = -(I_12 / I_11) k_out = -tan(s) k_out (Mohr), with
     k_out the out-of-plane stiffness of one tether on the tilt rotation."""
@@ -407,7 +410,8 @@ def test_sense_metrics_agree_with_the_rom_gyroscopic_equations(paper_design):
 def test_electrostatic_stiffness_closed_forms_and_frequency_shift(paper_design):
     el = Electrodes(bias=3.0, gap=2.0e-6)
     es = electrostatic_stiffness(el, paper_design)
-    R, Ro, phi = paper_design.attach_radius, paper_design.rotor_outer_radius, paper_design.rotor_fill_factor
+    R, Ro, phi = (paper_design.attach_radius, paper_design.rotor_outer_radius,
+                  paper_design.rotor_fill_factor)
     eps = el.permittivity * el.voltages[0] ** 2 * phi / el.gap**3
     area = 4 * el.span * (Ro**2 - R**2) / 2
     assert math.isclose(es["k_bounce"], -eps * area, rel_tol=1e-12)
@@ -420,11 +424,13 @@ def test_electrostatic_stiffness_closed_forms_and_frequency_shift(paper_design):
     assert abs(m["X2"]) < 1e-20 and abs(m["X2X3"]) < 1e-25
     # exact bounce frequency with the extra stiffness: the bounce family residual + k_e = 0
     fb = family(paper_design, "bounce")
-    wb = brentq(lambda w: fb.rotor_residual(w) + es["k_bounce"], 0.5 * _first(paper_design, "bounce"),
-                _first(paper_design, "bounce"), xtol=1e-10, rtol=1e-15)
+    wb = brentq(lambda w: fb.rotor_residual(w) + es["k_bounce"],
+                0.5 * _first(paper_design, "bounce"), _first(paper_design, "bounce"),
+                xtol=1e-10, rtol=1e-15)
     ft = family(paper_design, "tilt")
-    wt = brentq(lambda w: ft.rotor_residual(w) + es["k_tilt"][0], 0.3 * _first(paper_design, "tilt"),
-                _first(paper_design, "tilt"), xtol=1e-10, rtol=1e-15)
+    wt = brentq(lambda w: ft.rotor_residual(w) + es["k_tilt"][0],
+                0.3 * _first(paper_design, "tilt"), _first(paper_design, "tilt"),
+                xtol=1e-10, rtol=1e-15)
     r = analyse(ImperfectDevice(paper_design, extra_stiffness=es["K6"]))
     assert abs(2 * np.pi * r.bounce_hz / wb - 1) < 1e-9
     assert abs(2 * np.pi * r.tilt_low_hz / wt - 1) < 1e-9

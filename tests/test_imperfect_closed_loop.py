@@ -16,10 +16,8 @@ from reduced_order.analysis.sense_chain import (
     sense_chain_outputs,
 )
 from reduced_order.models.electronics import SenseElectronics
-from reduced_order.signals import SENSE_ESTIMATES, names
-
-SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
 from reduced_order.models.statespace import gyro_lti
+from reduced_order.signals import SENSE_ESTIMATES, names
 from system_examples.cli import main as cli_main
 from system_examples.closed_loop import sine_response
 from system_examples.demo import CRITERIA, results_table, run_demo
@@ -31,6 +29,7 @@ from system_examples.experiment import (
     run_experiment,
 )
 
+SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
 SHORT = Experiment().shortened(0.5)  # the symmetric runs of run_demo, shortened
 
 

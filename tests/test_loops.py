@@ -43,7 +43,8 @@ def design():
 
 
 def gain(sys, f_hz):
-    return complex(np.asarray(control.frequency_response(sys, [2 * math.pi * f_hz]).complex).ravel()[0])
+    response = control.frequency_response(sys, [2 * math.pi * f_hz])
+    return complex(np.asarray(response.complex).ravel()[0])
 
 
 # ----------------------------------------------------------------------------- building blocks
@@ -243,7 +244,7 @@ def test_drive_torque_staircase_has_the_intended_fundamental():
     h = 1 / (n * F_D)
     d.step(h, 0.0)  # the outputs before the first step cannot know h (no compensation yet)
     samples = []
-    for k in range(n):
+    for _ in range(n):
         samples.append(d.outputs[0])
         d.step(h, 0.0)
     phi0 = W_D * h

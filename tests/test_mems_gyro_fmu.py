@@ -121,7 +121,8 @@ def test_model_description_contract(gyro_fmu):
     assert {o.variable.name for o in md.outputs} == set(OUTPUTS)
     assert md.defaultExperiment.stopTime and md.defaultExperiment.stepSize
     d = preset("paper")
-    assert float(byname["rotor_outer_radius"].start) == pytest.approx(d.rotor_outer_radius, rel=1e-15)
+    assert (float(byname["rotor_outer_radius"].start)
+            == pytest.approx(d.rotor_outer_radius, rel=1e-15))
     with zipfile.ZipFile(gyro_fmu) as z:
         names = z.namelist()
         root = ET.fromstring(z.read("modelDescription.xml"))

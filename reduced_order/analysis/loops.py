@@ -17,13 +17,14 @@ Models
   first-order-like response whose 1 % settling time (:func:`control.step_info`) is the
   prediction.
 * **PLL**: linearised about lock, the phase of the drive response relative to the NCO obeys
-  ``e' = (w_r - w_nco) - e / tau`` (the drive envelope's complex pole at ``-1/tau + j(w_r - w_nco)``),
-  i.e. ``P(s) = tau / (tau s + 1)`` [rad per rad/s] from NCO detuning to phase error; with the
-  demodulator filter, the delay and a PI loop filter ``kp + ki/s`` acting on the NCO frequency.
+  ``e' = (w_r - w_nco) - e / tau`` (the drive envelope's complex pole at
+  ``-1/tau + j(w_r - w_nco)``), i.e. ``P(s) = tau / (tau s + 1)`` [rad per rad/s] from NCO
+  detuning to phase error; with the demodulator filter, the delay and a PI loop filter
+  ``kp + ki/s`` acting on the NCO frequency.
 * **Sense low-pass**: Butterworth (:func:`scipy.signal.butter`, analog); the open-loop sense path
-  is the exact baseband model :func:`~reduced_order.baseband.sense_baseband` ``rate_2 -> theta_3_I``,
-  the filter and the calibration ``1 / Re S``; its -3 dB bandwidth (:func:`control.bandwidth`) is
-  the open-loop prediction.
+  is the exact baseband model :func:`~reduced_order.baseband.sense_baseband`
+  ``rate_2 -> theta_3_I``, the filter and the calibration ``1 / Re S``; its -3 dB bandwidth
+  (:func:`control.bandwidth`) is the open-loop prediction.
 * **Force rebalance**: :func:`~reduced_order.baseband.sense_baseband` with the rebalance torques
   as inputs, the filter on each of the four channels (theta_2_I/Q, theta_3_I/Q), an integral
   (default) or PI controller per channel and the delay; margins with the loop broken at
@@ -282,8 +283,9 @@ def drive_envelope(model: ModalModel) -> control.StateSpace:
     """Averaged drive envelope ``torque_1_I -> theta_1_Q``: ``K / (tau s + 1)``.
 
     The dominant-pole part of the exact drive baseband model
-    (:func:`~reduced_order.models.baseband.drive_baseband` at the drive natural frequency): its DC gain
-    ``K = 1 / (w_D C_D)`` [rad/(N m)] and its slow pole ``-1/tau`` (``tau = 2 M_D / C_D``). The
+    (:func:`~reduced_order.models.baseband.drive_baseband` at the drive natural frequency): its
+    DC gain ``K = 1 / (w_D C_D)`` [rad/(N m)] and its slow pole ``-1/tau``
+    (``tau = 2 M_D / C_D``). The
     baseband model's other pole pair, the image at ``-j 2 w_D``, only produces ``2 w_D`` terms
     in the unfiltered envelope that the demodulator removes; it is left out so that the
     predicted amplitude transient is the one a demodulator (or the true envelope) shows.
@@ -629,14 +631,19 @@ class ElectronicsDesign:
             "amplitude_setpoint_rad": self.amplitude,
             "settling_time_predicted_s": self.agc.predictions["settling_time_s"],
             "scale_factor_predicted_open_loop": self.sense_filter.predictions["scale_factor"],
-            "scale_factor_predicted_force_rebalance": self.force_rebalance.predictions["scale_factor"],
-            "mechanical_scale_factor_predicted": self.sense_filter.predictions["mechanical_scale_factor"],
+            "scale_factor_predicted_force_rebalance":
+                self.force_rebalance.predictions["scale_factor"],
+            "mechanical_scale_factor_predicted":
+                self.sense_filter.predictions["mechanical_scale_factor"],
             "bandwidth_hz_predicted_open_loop": self.sense_filter.predictions["bandwidth_hz"],
-            "bandwidth_hz_predicted_force_rebalance": self.force_rebalance.predictions["bandwidth_hz"],
+            "bandwidth_hz_predicted_force_rebalance":
+                self.force_rebalance.predictions["bandwidth_hz"],
         }
 
     def sense_predictions(self, mode: str) -> dict[str, dict[str, float]]:
-        """Per-axis predictions ``{"rate_2": {"scale_factor", "bandwidth_hz", ...}, "rate_3": ...}``.
+        """Per-axis predictions of a sense mode.
+
+        ``{"rate_2": {"scale_factor", "bandwidth_hz", ...}, "rate_3": ...}``.
 
         Parameters
         ----------

@@ -75,7 +75,8 @@ def save_figure(fig: Any, path: str | Path) -> Path:
 
 _PANELS = {
     "drive": (("U", r"$U_2$"), ("Delta", r"$\Delta_{23}$")),
-    "tilt": (("U", r"$U_1$"), ("Delta", r"$\Delta_{13}$"), ("psi", r"$\Delta_{12} = -\Delta_{21}$")),
+    "tilt": (("U", r"$U_1$"), ("Delta", r"$\Delta_{13}$"),
+             ("psi", r"$\Delta_{12} = -\Delta_{21}$")),
     "bounce": (("U", r"$U_1$"), ("Delta", r"$\Delta_{13}$")),
 }
 _FIGURE = {"drive": "Figure 2", "tilt": "Figure 3", "bounce": "Figure 4"}

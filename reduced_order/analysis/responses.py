@@ -7,9 +7,10 @@ Paths and the models they use
   :func:`~reduced_order.models.statespace.gyro_lti`;
 * tilt (sense) path at the carrier ``torque_3 -> theta_3``: the same LTI;
 * rate -> sense angle ``rate_2 -> theta_3_I``: the exact baseband model
-  :func:`~reduced_order.models.baseband.sense_baseband` with the drive held at ``theta_1 = a sin(w_D t)``
-  (``a`` the drive amplitude, ``w_D`` the drive natural frequency). ``theta_3_I`` is the output of a
-  synchronous demodulator referenced to the drive velocity (``LPF[2 theta_3 cos(w_D t)]``).
+  :func:`~reduced_order.models.baseband.sense_baseband` with the drive held at
+  ``theta_1 = a sin(w_D t)`` (``a`` the drive amplitude, ``w_D`` the drive natural frequency).
+  ``theta_3_I`` is the output of a synchronous demodulator referenced to the drive velocity
+  (``LPF[2 theta_3 cos(w_D t)]``).
 
 Closed forms used as predictions (and checked in ``tests/test_rom.py``)
 -----------------------------------------------------------------------

@@ -191,8 +191,9 @@ def drive_lock_frequency(model: Model, rates: Sequence[float] = (0.0, 0.0, 0.0))
 
     The drive electronics hold the torque in phase with ``cos(phi)`` and lock the pickoff to
     ``theta_1 = a sin(phi)``; in steady state the NCO therefore runs where the phase of the
-    carrier-domain response ``torque_1 -> theta_1`` of :func:`~reduced_order.models.statespace.gyro_lti`
-    (all four coupled modes, the sense modes free) is -90 deg, i.e. ``Re H_11(j w) = 0``. For a
+    carrier-domain response ``torque_1 -> theta_1`` of
+    :func:`~reduced_order.models.statespace.gyro_lti` (all four coupled modes, the sense modes
+    free) is -90 deg, i.e. ``Re H_11(j w) = 0``. For a
     coupled (imperfect) device this is the coupled drive resonance (the sense modes' reaction
     through the elastic coupling and, with a rate, the gyroscopic terms shift it); for the
     symmetric device at zero rate it is the drive natural frequency.
@@ -236,8 +237,8 @@ def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: floa
     ``H_k1 = control.evalfr(gyro_lti(model, rates), j w)`` from ``torque_1`` to ``theta_k``, the
     torque ``Re(U e^{j phi})``, ``U = -j a / H_11``, gives ``theta_1 = a sin(phi)`` and the
     steady phasors ``theta_k = Re(A_k e^{j phi})``, ``A_k = -j a H_k1 / H_11`` (k = 2, 3). The
-    demodulator of :class:`reduced_order.models.electronics.SenseElectronics` (``LPF[2 theta cos phi]``,
-    ``LPF[2 theta sin phi]``) returns in steady state
+    demodulator of :class:`reduced_order.models.electronics.SenseElectronics`
+    (``LPF[2 theta cos phi]``, ``LPF[2 theta sin phi]``) returns in steady state
 
         theta_k_I = Re A_k   (in phase with the drive velocity: Coriolis),
         theta_k_Q = -Im A_k  (in phase with the drive displacement: quadrature),
@@ -381,7 +382,8 @@ def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPL
         Drive amplitude setpoint ``a`` [rad].
     scale_factor : float, optional
         Calibration of the sense electronics [rad per rad/s]; default the in-phase mechanical
-        scale factor the loop design uses (:func:`~reduced_order.models.baseband.coriolis_response`).
+        scale factor the loop design uses
+        (:func:`~reduced_order.models.baseband.coriolis_response`).
     rate_step : float
         W [rad/s].
     device : ImperfectDevice, optional
@@ -390,8 +392,8 @@ def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPL
         Sense mode (:func:`sense_chain_outputs`).
     rebalance_scale_factor : float, optional
         Force rebalance: ``k`` of the estimates [N m s/rad]; default ``g a w`` at the lock
-        frequency (as :func:`reduced_order.analysis.loops.design_force_rebalance`, at the natural drive
-        frequency).
+        frequency (as :func:`reduced_order.analysis.loops.design_force_rebalance`, at the natural
+        drive frequency).
 
     Returns
     -------

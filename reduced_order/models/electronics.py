@@ -97,8 +97,8 @@ class ZohFilter:
     """A SISO continuous filter applied to several channels, discretised exactly per step size.
 
     ``x_{k+1} = Phi x_k + Gamma u_k`` for the input ``u_k`` held over the step (zero-order hold);
-    ``y_{k+1} = C x_{k+1}``. The discretisation ``[[Phi, Gamma], [0, 1]] = expm([[A, B], [0, 0]] h)``
-    is cached for the last few step sizes.
+    ``y_{k+1} = C x_{k+1}``. The discretisation
+    ``[[Phi, Gamma], [0, 1]] = expm([[A, B], [0, 0]] h)`` is cached for the last few step sizes.
 
     Parameters
     ----------
@@ -253,7 +253,8 @@ class DriveElectronics(_Parametrised):
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"parameter '{name}' must be a finite number >= 0 (got {v!r})")
         if not 1 <= self.lpf_order <= 8:
-            raise ValueError(f"parameter 'lpf_order' must be an integer in 1..8 (got {self.lpf_order!r})")
+            raise ValueError("parameter 'lpf_order' must be an integer in 1..8 "
+                             f"(got {self.lpf_order!r})")
 
     def reset(self) -> None:
         """Initial state: NCO at phase 0 and ``f_center``, integrators and filters empty."""
@@ -418,9 +419,11 @@ class SenseElectronics(_Parametrised):
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"parameter '{name}' must be a finite number >= 0 (got {v!r})")
         if self.force_rebalance not in (0, 1):
-            raise ValueError(f"parameter 'force_rebalance' must be 0 or 1 (got {self.force_rebalance!r})")
+            raise ValueError("parameter 'force_rebalance' must be 0 or 1 "
+                             f"(got {self.force_rebalance!r})")
         if not 1 <= self.lpf_order <= 8:
-            raise ValueError(f"parameter 'lpf_order' must be an integer in 1..8 (got {self.lpf_order!r})")
+            raise ValueError("parameter 'lpf_order' must be an integer in 1..8 "
+                             f"(got {self.lpf_order!r})")
 
     def reset(self) -> None:
         """Empty filters and integrators; all outputs zero."""

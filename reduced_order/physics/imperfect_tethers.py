@@ -353,7 +353,8 @@ class TetherArrays:
         (shear and rotary inertia lower it by well under a factor 2 for these slender tethers),
         and the exact torsion and extension poles ``pi c / L``.
         """
-        eb = CLAMPED_CLAMPED_ROOT**2 / self.L**2 * np.sqrt(np.minimum(self.EI1, self.EI2) / self.lam)
+        eb = (CLAMPED_CLAMPED_ROOT**2 / self.L**2
+              * np.sqrt(np.minimum(self.EI1, self.EI2) / self.lam))
         tor = np.pi / self.L * np.sqrt(self.D / self.rho_Ip)
         ax = np.pi / self.L * np.sqrt(self.E / self.rho)
         return np.min(np.minimum(0.5 * eb, np.minimum(tor, ax)), axis=1)

@@ -12,8 +12,8 @@ solver (:mod:`reduced_order.imperfect`):
   iteration in ``omega^2``, converged to 1e-13 relative;
 * the tilt axis is the (theta2, theta3) direction of the lower tilt mode's null vector;
 * quadrature and cross-axis follow from the condensed dynamic matrix at each sample's drive
-  frequency, i.e. the reduced model (:func:`reduced_order.models.reductors.reduced_matrices`) evaluated
-  at its reference frequency, through :func:`reduced_order.imperfect.sense_metrics`.
+  frequency, i.e. the reduced model (:func:`reduced_order.models.reductors.reduced_matrices`)
+  evaluated at its reference frequency, through :func:`reduced_order.imperfect.sense_metrics`.
 
 Samples whose first modes are not, in order, drive, tilt, tilt, bounce (identified by their
 kinetic-energy shares), or whose brackets fail, are solved again with the scalar solver.
