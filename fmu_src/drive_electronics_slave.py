@@ -3,20 +3,17 @@
 The algorithm is :class:`reduced_order.models.electronics.DriveElectronics`, vendored into
 ``resources/`` with the signal declarations; the parameter defaults are the python-control loop
 designs of the preset (:func:`reduced_order.analysis.loops.design_electronics`), computed at build
-time and read from ``resources/drive_electronics_defaults.json``.
+time and read from ``resources/DriveElectronics_defaults.json``.
 """
-
-import json
-from pathlib import Path
 
 from driveelec_base.slave_base import AlgorithmSlave, GyroSlaveBase
 from driveelec_model.models.electronics import DriveElectronics as DriveAlgorithm
-from driveelec_model.version import __version__
 
 
 class DriveElectronics(AlgorithmSlave, GyroSlaveBase):
     """Drive loop electronics: PLL locked onto the drive resonance, AGC on the amplitude."""
 
-    version = __version__
     algorithm_class = DriveAlgorithm
-    defaults = json.loads(Path(__file__).with_name("drive_electronics_defaults.json").read_text())
+
+    def make_algorithm(self, parameters: dict) -> DriveAlgorithm:  # defined here: see AlgorithmSlave
+        return DriveAlgorithm.from_parameters(parameters)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from reduced_order import preset, symmetric_modal_model
 from reduced_order.analysis.loops import design_electronics
+from reduced_order.version import __version__
 
 from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
 
@@ -34,19 +35,19 @@ def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
     model = symmetric_modal_model(preset(preset_name))
     design = design_electronics(model)
     step = {"_experiment": {"start_time": 0.0, "stop_time": STOP_TIME, "step_size": design.step,
-                            "tolerance": 1e-8}, "_preset": preset_name}
+                            "tolerance": 1e-8}, "_preset": preset_name, "_version": __version__}
     return ({**design.drive_parameters(), **step}, {**design.sense_parameters(False), **step},
             design.to_dict())
 
 
-def _build(slave: str, stem: str, defaults: dict, report: dict, out_dir) -> Path:
+def _build(slave: str, stem: str, model_name: str, defaults: dict, report: dict, out_dir
+           ) -> Path:
     with tempfile.TemporaryDirectory(prefix=f"{stem}_build_") as tmp:
         base = vendor_base(f"{stem}_base", tmp)
         pkg = vendor_package(REDUCED_ORDER_DIR, ELECTRONICS_MODULES, f"{stem}_model", tmp)
-        name = "drive_electronics" if stem.startswith("drive") else "sense_electronics"
-        dfile = Path(tmp) / f"{name}_defaults.json"
+        dfile = Path(tmp) / f"{model_name}_defaults.json"  # read by fmu_src.slave_base.AlgorithmSlave
         dfile.write_text(json.dumps(defaults, indent=1))
-        rfile = Path(tmp) / f"{name}_design.json"
+        rfile = Path(tmp) / f"{model_name}_design.json"
         rfile.write_text(json.dumps(report, indent=1, default=float))
         return build_fmu(FMU_SRC_DIR / slave, out_dir, packages=[base, pkg],
                          resources=[dfile, rfile])
@@ -56,14 +57,16 @@ def build_drive_electronics(out_dir: str | os.PathLike, preset_name: str = "pape
                             _defaults=None) -> Path:
     """Build ``DriveElectronics.fmu`` into ``out_dir``; returns its path."""
     drive, _, report = _defaults or electronics_defaults(preset_name)
-    return _build("drive_electronics_slave.py", "driveelec", drive, report, out_dir)
+    return _build("drive_electronics_slave.py", "driveelec", "DriveElectronics", drive, report,
+                  out_dir)
 
 
 def build_sense_electronics(out_dir: str | os.PathLike, preset_name: str = "paper",
                             _defaults=None) -> Path:
     """Build ``SenseElectronics.fmu`` into ``out_dir``; returns its path."""
     _, sense, report = _defaults or electronics_defaults(preset_name)
-    return _build("sense_electronics_slave.py", "senseelec", sense, report, out_dir)
+    return _build("sense_electronics_slave.py", "senseelec", "SenseElectronics", sense, report,
+                  out_dir)
 
 
 def build_electronics(out_dir: str | os.PathLike = "out/fmus", preset_name: str = "paper"

@@ -42,6 +42,7 @@ import sys
 import traceback
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -353,10 +354,6 @@ class GyroSlaveBase(Fmi2Slave):
                                      "which is not an input")
         arrays = tuple(dict.fromkeys(v.array for v in cls.variables if v.array is not None))
         cls._var_by_name = names
-        # pythonfmu 0.7.0 re-executes the slave module for each instance and releases the
-        # previous module object: a second fmi2Instantiate after fmi2FreeInstance crashes unless
-        # the class keeps its module's namespace alive
-        cls._module_namespace = vars(sys.modules[cls.__module__])
         cls._state_attrs = tuple(dict.fromkeys(arrays + tuple(cls.state_attributes)))
 
     # ------------------------------------------------------------------ construction
@@ -669,10 +666,11 @@ class AlgorithmSlave:
     ``INTERFACE`` (a ``reduced_order.signals.Interface``: description, parameters, inputs and
     outputs in the algorithm's order), ``INTEGER_PARAMETERS`` (names; the algorithm checks their
     range) and ``from_parameters(dict)`` returning an object with ``state`` and ``outputs``
-    arrays and ``step(h, *inputs)``; and ``defaults``: parameter start values, and the default
-    experiment's keyword arguments under ``"_experiment"``. The description, the variables and
-    the default experiment are derived from them. The algorithm's state and outputs are the FMU
-    state; a step that produces non-finite values is rejected and rolled back.
+    arrays and ``step(h, *inputs)``. The build ships ``<ClassName>_defaults.json`` beside the
+    slave module: the parameter start values, ``"_experiment"`` (the default experiment's
+    keyword arguments) and ``"_version"``. The description, the variables, the default
+    experiment and the version are derived from these. The algorithm's state and outputs are the
+    FMU state; a step that produces non-finite values is rejected and rolled back.
     """
 
     algorithm_class: ClassVar[Any] = None
@@ -681,8 +679,12 @@ class AlgorithmSlave:
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         if cls.algorithm_class is not None:
+            module_file = Path(sys.modules[cls.__module__].__file__)
+            cls.defaults = json.loads(
+                module_file.with_name(f"{cls.__name__}_defaults.json").read_text())
             interface = cls.algorithm_class.INTERFACE
             cls.description = interface.description
+            cls.version = cls.defaults["_version"]
             cls.variables = (declare(interface.parameters, "parameter", start=cls.defaults)
                              + declare(interface.inputs, "input", start=0.0, array="_u")
                              + declare(interface.outputs, "output", array="_y", depends_on=()))
@@ -702,7 +704,24 @@ class AlgorithmSlave:
             if not p[name].is_integer():
                 raise ParameterError(name, "must be an integer", p[name])
             p[name] = int(p[name])
-        return self.algorithm_class.from_parameters(p)  # ValueError names the parameter
+        return self.make_algorithm(p)  # ValueError names the parameter
+
+    def make_algorithm(self, parameters: dict[str, Any]) -> Any:
+        """The algorithm for ``parameters``: ``algorithm_class.from_parameters(parameters)``.
+
+        Each slave defines this method itself (a one-line call). pythonfmu 0.7.0 re-executes the
+        slave module for every instance and releases the previous module object: a slave class
+        with no function of its own in the slave module crashes the second ``fmi2Instantiate``
+        after a ``fmi2FreeInstance`` (a function defined there keeps the module's namespace
+        alive; holding the namespace explicitly from the class corrupts the heap at interpreter
+        exit instead).
+
+        Parameters
+        ----------
+        parameters : dict of str to float
+            Validated parameter values (integers converted).
+        """
+        return self.algorithm_class.from_parameters(parameters)
 
     def validate_parameters(self) -> None:
         self._make()

@@ -29,6 +29,7 @@ python-control predictions of :mod:`reduced_order.loops`.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import operator
 import os
@@ -36,25 +37,36 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
-from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics,
-                                              SenseElectronics)
+from reduced_order.models.electronics import (
+    DRIVE_OUTPUTS,
+    SENSE_OUTPUTS,
+    DriveElectronics,
+    SenseElectronics,
+)
 from reduced_order.models.modal_model import STATE_NAMES
-from reduced_order.signals import (DRIVE_ELECTRONICS_INPUTS, MECHANICAL_INPUTS, MEMS_GYRO_OUTPUTS,
-                                   RATES, SENSE_ELECTRONICS_INPUTS, names)
+from reduced_order.signals import (
+    DRIVE_ELECTRONICS_INPUTS,
+    MECHANICAL_INPUTS,
+    MEMS_GYRO_OUTPUTS,
+    RATES,
+    SENSE_ELECTRONICS_INPUTS,
+    names,
+)
 
 from .profiles import RateProfile
 
 __all__ = [
     "PLANT_INPUTS", "PLANT_OUTPUTS", "DRIVE_INPUTS", "SENSE_INPUTS", "CONNECTIONS",
-    "PythonPlant", "PythonElectronics", "FmuUnit", "ClosedLoop", "SimResult", "Progress",
+    "Unit", "PythonPlant", "PythonElectronics", "FmuUnit", "ClosedLoop", "SimResult", "Progress",
     "true_amplitude", "settling_time", "step_frequency_response", "step_bandwidth",
-    "sine_response", "analyse",
+    "sine_response", "LoopAnalysis", "analyse",
 ]
 
 #: the MemsGyro inputs and outputs the loop uses (rates, drive and rebalance torques; pickoffs)
@@ -664,9 +676,51 @@ def _window_mean(t: np.ndarray, y: np.ndarray, a: float, b: float) -> float:
     return float(np.mean(y[sel]))
 
 
+@dataclass(frozen=True)
+class LoopAnalysis:
+    """Figures of one closed-loop run (:func:`analyse`), SI units.
+
+    Attributes
+    ----------
+    drive : dict of str to float
+        ``f_drive_hz``, ``drive_frequency_hz`` (PLL lock), ``lock_error_relative``,
+        ``amplitude_setpoint_rad``, ``drive_amplitude_rad`` (plant), ``..._estimate_rad``
+        (AGC), ``amplitude_error_relative``, ``settling_time_s`` (plant and estimate),
+        ``lock_time_s``, ``nco_start_offset_hz``.
+    axes : dict of str to dict
+        Per stepped axis (``"rate_2"``, ``"rate_3"``): ``step_time_s``, ``step_rad_s``,
+        ``scale_factor_measured``, ``cross_axis_ratio``, ``bias_rad_s``, ``bias_ratio``,
+        ``bandwidth_hz_measured``, ``quadrature_rad_s``, ``mechanical_scale_factor_measured``.
+    zero_rate : dict of str to float
+        Means of the four estimates [rad/s] and the demodulated channels [rad] over the
+        zero-rate window before the first step.
+    wall_time_s, simulated_time_s : float
+        Duration of the run [s].
+    speed_sim_s_per_wall_s : float
+        Simulated seconds per wall-clock second.
+    steps : int
+        Communication steps.
+    communication_step_s : float
+        The communication step [s].
+    """
+
+    drive: dict[str, float]
+    axes: dict[str, dict[str, float]]
+    zero_rate: dict[str, float]
+    wall_time_s: float
+    simulated_time_s: float
+    speed_sim_s_per_wall_s: float
+    steps: int
+    communication_step_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (copies of the figure dictionaries)."""
+        return {f.name: (dict(v) if isinstance(v, dict) else v)
+                for f in dataclasses.fields(self) for v in (getattr(self, f.name),)}
+
+
 def analyse(result: SimResult, *, f_drive: float, amplitude_setpoint: float,
-            settle_s: float = 0.010, lock_window_s: float = 0.005,
-            predictions: Mapping[str, Any] | None = None) -> dict[str, Any]:
+            settle_s: float = 0.010, lock_window_s: float = 0.005) -> LoopAnalysis:
     """Figures of one run whose rate profile is a sequence of steps (:func:`~.profiles.step_pair`).
 
     Parameters
@@ -681,15 +735,10 @@ def analyse(result: SimResult, *, f_drive: float, amplitude_setpoint: float,
         Time after each rate step before the scale-factor window starts [s].
     lock_window_s : float
         Length of the zero-rate window before the first step (lock, amplitude, bias) [s].
-    predictions : mapping, optional
-        Passed through into the result (``"scale_factor"``, ``"bandwidth_hz"`` per axis).
 
     Returns
     -------
-    dict
-        ``drive``: lock frequency, amplitude, settling; ``axes``: per stepped axis (``"rate_2"``,
-        ``"rate_3"``) scale factor, cross-axis ratio, bias and bandwidth; ``zero_rate``: the
-        means of the four estimates and the demodulated channels over the zero-rate window.
+    LoopAnalysis
     """
     t = result.time
     profile: RateProfile = result.meta["profile"]
@@ -755,9 +804,6 @@ def analyse(result: SimResult, *, f_drive: float, amplitude_setpoint: float,
         ch, sign = ("theta_3_I", 1.0) if s.axis == 2 else ("theta_2_I", -1.0)
         axes[f"rate_{s.axis}"]["mechanical_scale_factor_measured"] = sign * (
             _window_mean(t, result[ch], *win) - _window_mean(t, result[ch], *before)) / s.amplitude
-    out = {"drive": drive, "axes": axes, "zero_rate": zero_rate, "wall_time_s": result.wall_time,
-           "simulated_time_s": t_end, "speed_sim_s_per_wall_s": result.speed,
-           "steps": len(t) - 1, "communication_step_s": result.step}
-    if predictions:
-        out["predictions"] = dict(predictions)
-    return out
+    return LoopAnalysis(drive=drive, axes=axes, zero_rate=zero_rate, wall_time_s=result.wall_time,
+                        simulated_time_s=t_end, speed_sim_s_per_wall_s=result.speed,
+                        steps=len(t) - 1, communication_step_s=result.step)

@@ -38,13 +38,27 @@ from pathlib import Path
 from typing import Any
 
 from reduced_order.analysis.sense_chain import SensePrediction, imperfect_sense_prediction
-from reduced_order.models.electronics import (DRIVE_OUTPUTS, SENSE_OUTPUTS, DriveElectronics,
-                                              SenseElectronics)
 from reduced_order.constants import MIN_STEPS_PER_DRIVE_PERIOD, STEPS_PER_DRIVE_PERIOD
+from reduced_order.models.electronics import (
+    DRIVE_OUTPUTS,
+    SENSE_OUTPUTS,
+    DriveElectronics,
+    SenseElectronics,
+)
 from reduced_order.signals import DEVIATION_KINDS
 
-from .closed_loop import (DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS, SENSE_INPUTS, ClosedLoop,
-                          FmuUnit, PythonElectronics, PythonPlant, SimResult, analyse)
+from .closed_loop import (
+    DRIVE_INPUTS,
+    PLANT_INPUTS,
+    PLANT_OUTPUTS,
+    SENSE_INPUTS,
+    ClosedLoop,
+    FmuUnit,
+    PythonElectronics,
+    PythonPlant,
+    SimResult,
+    analyse,
+)
 from .profiles import RateProfile, step_pair
 
 __all__ = ["MODES", "FMU_NAMES", "Experiment", "paper_design", "fmu_paths", "run_experiment",
@@ -103,7 +117,7 @@ class Experiment:
         """The rate-table profile: steps of :attr:`rate_step` on E2, then on E3."""
         return step_pair(self.t_first, self.t_second, self.rate_step)
 
-    def shortened(self, factor: float) -> "Experiment":
+    def shortened(self, factor: float) -> Experiment:
         """The same experiment with every time scaled by ``factor``.
 
         Parameters
@@ -139,7 +153,7 @@ def paper_design(steps_per_period: int = STEPS_PER_DRIVE_PERIOD):
     """
     key = int(steps_per_period)
     if key not in _DESIGN_CACHE:
-        from reduced_order import symmetric_modal_model, preset
+        from reduced_order import preset, symmetric_modal_model
         from reduced_order.analysis.loops import default_step, design_electronics
 
         model = symmetric_modal_model(preset("paper"))
@@ -229,10 +243,10 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
         Communication steps per drive period (the designs' loop delay).
     """
     from reduced_order import preset
+    from reduced_order.analysis.loops import design_electronics
+    from reduced_order.models.reductors import imperfect_modal_model
     from reduced_order.physics.imperfect_device import ImperfectDevice
     from reduced_order.physics.imperfect_tethers import TetherDeviation, parse_perturbations
-    from reduced_order.models.reductors import imperfect_modal_model
-    from reduced_order.analysis.loops import design_electronics
 
     items = tuple(perturbations or ())
     design = preset("paper")
@@ -445,7 +459,8 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
         "axes": design.sense_predictions(mode),
     }
     analysis = analyse(result, f_drive=f_drive, amplitude_setpoint=design.amplitude,
-                       settle_s=exp.settle_s, lock_window_s=exp.lock_window_s, predictions=preds)
+                       settle_s=exp.settle_s, lock_window_s=exp.lock_window_s).to_dict()
+    analysis["predictions"] = preds
     analysis["mode"] = mode
     analysis["backend"] = backend
     analysis["parameters"] = used

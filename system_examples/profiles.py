@@ -16,8 +16,8 @@ Profiles can also be written as text (command line), components joined by ``+``:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable
 
 __all__ = ["Step", "Ramp", "Sine", "RateProfile", "parse_profile", "step_pair"]
 
@@ -210,7 +210,7 @@ class RateProfile:
         """True if the profile only has steps (rates change only at breakpoints)."""
         return all(c.piecewise_constant for c in self.components)
 
-    def __add__(self, other: "RateProfile") -> "RateProfile":
+    def __add__(self, other: RateProfile) -> RateProfile:
         return RateProfile(self.components + other.components)
 
     def __repr__(self) -> str:

@@ -31,9 +31,10 @@ from system_examples.closed_loop import (
     sine_response,
     step_bandwidth,
 )
-from system_examples.demo import CRITERIA, results_table, run_demo
+from system_examples.demo import CRITERIA, run_demo
 from system_examples.experiment import Experiment, paper_design, run_experiment
 from system_examples.profiles import Ramp, RateProfile, Sine, Step, parse_profile
+from system_examples.report import results_table
 
 SHORT = Experiment().shortened(0.5)  # t_first 10 ms, steps at 10 and 25 ms, end 40 ms
 ELECTRONICS = ("DriveElectronics", "SenseElectronics")
@@ -77,7 +78,8 @@ def test_step_bandwidth_and_settling_of_known_systems():
 
 # ----------------------------------------------------------------------------- pure python loop
 def test_python_closed_loop_meets_criteria(tmp_path):
-    res = run_demo(tmp_path, backend="python", experiment=SHORT, progress=False, plots=False)
+    result = run_demo(tmp_path, backend="python", experiment=SHORT, progress=False, plots=False)
+    res = result.to_dict()  # the JSON of results.json
     assert_criteria(res)
     assert abs(res["lock_error_relative"]) < 1e-4
     assert res["settling_time_s"] == pytest.approx(res["settling_time_predicted_s"], rel=0.05)
@@ -85,7 +87,7 @@ def test_python_closed_loop_meets_criteria(tmp_path):
         for ax in ("rate_2", "rate_3"):
             assert res["bandwidth_hz_measured"][mode][ax] == pytest.approx(
                 res["bandwidth_hz_predicted"][mode][ax], rel=0.02)
-    assert "PASS" in results_table(res)
+    assert "PASS" in results_table(result) and result.passed
 
 
 def test_python_loop_follows_the_linear_prediction():
@@ -149,7 +151,7 @@ def test_model_description_contract(fmu_dir, name):
 @pytest.mark.slow
 def test_fmu_closed_loop_meets_criteria_and_matches_python(tmp_path, fmu_dir):
     res = run_demo(tmp_path / "demo", backend="fmu", fmu_dir=fmu_dir, experiment=SHORT,
-                   progress=False, plots=True)
+                   progress=False, plots=True).to_dict()
     assert_criteria(res)
     for key in ("f_drive_hz", "drive_frequency_hz", "amplitude_setpoint_rad", "drive_amplitude_rad",
                 "settling_time_s", "settling_time_predicted_s"):
@@ -162,7 +164,8 @@ def test_fmu_closed_loop_meets_criteria_and_matches_python(tmp_path, fmu_dir):
     files = [Path(p) for p in res["files"]["csv"] + res["files"]["png"] + [res["files"]["json"]]]
     assert all(p.is_file() and p.stat().st_size > 1000 for p in files)
     assert json.loads(Path(res["files"]["json"]).read_text())["passed"] is True
-    py = run_demo(tmp_path / "py", backend="python", experiment=SHORT, progress=False, plots=False)
+    py = run_demo(tmp_path / "py", backend="python", experiment=SHORT, progress=False,
+                  plots=False).to_dict()
     for mode in ("open_loop", "force_rebalance"):
         for ax in ("rate_2", "rate_3"):
             assert res["scale_factor_measured"][mode][ax] == pytest.approx(

@@ -20,7 +20,7 @@ from reduced_order.models.statespace import gyro_lti
 from reduced_order.signals import SENSE_ESTIMATES, names
 from system_examples.cli import main as cli_main
 from system_examples.closed_loop import sine_response
-from system_examples.demo import CRITERIA, results_table, run_demo
+from system_examples.demo import CRITERIA, run_demo
 from system_examples.experiment import (
     DEFAULT_PERTURBATIONS,
     IMPERFECT_EXPERIMENT,
@@ -28,6 +28,7 @@ from system_examples.experiment import (
     imperfect_setup,
     run_experiment,
 )
+from system_examples.report import results_table
 
 SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
 SHORT = Experiment().shortened(0.5)  # the symmetric runs of run_demo, shortened
@@ -172,8 +173,9 @@ def test_fmu_closed_loop_matches_the_prediction_and_the_python_loop(fmu_dir, set
 
 
 def test_demo_reports_the_imperfect_run(tmp_path):
-    res = run_demo(tmp_path, backend="python", experiment=SHORT, modes=("open_loop",),
-                   progress=False, plots=True)
+    result = run_demo(tmp_path, backend="python", experiment=SHORT, modes=("open_loop",),
+                      progress=False, plots=True)
+    res = result.to_dict()  # the JSON of results.json
     imp = res["imperfect"]
     assert imp["perturbations"] == list(DEFAULT_PERTURBATIONS)
     for key in ("quadrature_rad_s_measured", "quadrature_rad_s_predicted",
@@ -184,11 +186,11 @@ def test_demo_reports_the_imperfect_run(tmp_path):
         for name in ("imperfect_quadrature", "imperfect_cross_axis"):
             assert res["checks"][f"{name}.{ax}"]["passed"], (name, ax)
     assert {k.split(".")[0] for k in res["checks"]} == set(CRITERIA) and res["passed"]
-    assert "quadrature_2_est (zero rate)" in results_table(res)
+    assert "quadrature_2_est (zero rate)" in results_table(result) and result.passed
     assert (tmp_path / "imperfect.png").stat().st_size > 1000
     assert (tmp_path / "closed_loop_imperfect.csv").stat().st_size > 1000
     off = run_demo(tmp_path / "off", backend="python", experiment=SHORT, modes=("open_loop",),
-                   progress=False, plots=False, perturbations=())
+                   progress=False, plots=False, perturbations=()).to_dict()
     assert "imperfect" not in off and not any(k.startswith("imperfect") for k in off["checks"])
 
 

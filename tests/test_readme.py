@@ -4,9 +4,12 @@ How it works
 ------------
 * Every fenced block opened with exactly ```` ```python ```` in each file of ``READMES`` is
   extracted (other languages -- ``bash``, plain fences -- are not run).
-* The blocks of one file run in order, in one temporary working directory (so a block may read
-  a file that an earlier block wrote), each in a *fresh* namespace (``exec`` with only
-  ``__name__ = "__readme__"``): a block must carry its own imports.
+* The blocks of one file run in order in a fresh Python process (as a reader would run them,
+  and so that a block's FMU instances cannot disturb the test process: pythonfmu 0.7.0 crashes a
+  process that instantiates an FMU again after an earlier extraction of it was deleted), in one
+  temporary working directory (so a block may read a file that an earlier block wrote), each in
+  a *fresh* namespace (``exec`` with only ``__name__ = "__readme__"``): a block must carry its
+  own imports.
 * **FMUs:** a block that needs the project's FMUs refers to them as the CLI writes them,
   ``out/fmus/<Name>.fmu`` (``MemsGyro.fmu``, ``DriveElectronics.fmu``,
   ``SenseElectronics.fmu``), relative to the working directory. If any block of the file
@@ -20,11 +23,11 @@ How it works
 
 from __future__ import annotations
 
-import contextlib
-import io
+import json
 import os
 import re
-import traceback
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -61,13 +64,25 @@ def test_readme_python_blocks_run(readme, tmp_path, monkeypatch, request):
         fmu_dir = request.getfixturevalue("fmu_dir")
         (tmp_path / "out").mkdir()
         os.symlink(fmu_dir, tmp_path / "out" / "fmus", target_is_directory=True)
-    failures = []
-    for line, code in blocks:
-        namespace = {"__name__": "__readme__"}
-        try:
-            with contextlib.redirect_stdout(io.StringIO()):
-                exec(compile(code, f"{readme}:{line}", "exec"), namespace)  # noqa: S102
-        except Exception:  # noqa: BLE001 -- every failing block is reported
-            failures.append(f"--- {readme}, block at line {line}:\n{code}\n"
-                            + traceback.format_exc(limit=-3))
+    (tmp_path / "blocks.json").write_text(json.dumps(blocks))
+    out = subprocess.run([sys.executable, "-c", RUNNER, readme], capture_output=True, text=True,
+                         timeout=600, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    failures = json.loads(out.stdout.splitlines()[-1])
     assert not failures, "\n".join(failures)
+
+
+#: runs blocks.json's blocks in order, each in a fresh namespace; prints the failures as JSON
+RUNNER = """
+import contextlib, io, json, sys, traceback
+failures = []
+for line, code in json.load(open("blocks.json")):
+    namespace = {"__name__": "__readme__"}
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            exec(compile(code, f"{sys.argv[1]}:{line}", "exec"), namespace)
+    except Exception:
+        failures.append(f"--- {sys.argv[1]}, block at line {line}:\\n{code}\\n"
+                        + traceback.format_exc(limit=-3))
+print(json.dumps(failures))
+"""

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,6 +24,7 @@ import scipy.optimize
 
 from ..constants import DRIVE_AMPLITUDE
 from ..models.baseband import coriolis_response
+from ..models.modal_model import ModalModel
 from ..models.statespace import gyro_lti, modal_model
 from ..signals import SENSE_ESTIMATES, names
 from .responses import Model, quality_factor, rate_vector
@@ -211,19 +212,35 @@ def drive_lock_frequency(model: Model, rates: Sequence[float] = (0.0, 0.0, 0.0))
     """
     mm = modal_model(model)
     sys = gyro_lti(mm, rate_vector(rates))[["theta_1"], ["torque_1"]]
-    re = lambda w: float(np.real(control.evalfr(sys, 1j * w)))  # noqa: E731
-    w0 = 2.0 * np.pi * float(mm.coupled_frequencies_hz()[0])
-    q = quality_factor(mm, 0)
-    half = w0 / (2.0 * q) if math.isfinite(q) else 1e-6 * w0  # half the half-power bandwidth
+    # H_11 ~ 1/(K - M w^2 + j w C): Re > 0 below, < 0 above the resonance
+    w = _root_near_drive(lambda w: float(np.real(control.evalfr(sys, 1j * w))), mm,
+                         2.0 * np.pi * float(mm.coupled_frequencies_hz()[0]),
+                         "-90 deg point of torque_1 -> theta_1")
+    return float(w / (2.0 * np.pi))
+
+
+def _root_near_drive(func: Callable[[float], float], model: ModalModel, w0: float,
+                     what: str) -> float:
+    """The zero of ``func`` [rad/s] in the smallest interval ``w0 -+ d`` with a sign change,
+    ``d`` doubling from half the drive's half-power bandwidth."""
+    q = quality_factor(model, 0)
+    half = w0 / (2.0 * q) if math.isfinite(q) else 1e-6 * w0
     lo, hi = w0 - half, w0 + half
-    for _ in range(40):  # H_11 ~ 1/(K - M w^2 + j w C): Re > 0 below, < 0 above the resonance
-        if re(lo) > 0.0 > re(hi):
+    for _ in range(40):
+        if func(lo) * func(hi) < 0.0:
             break
         lo, hi = w0 - 2.0 * (w0 - lo), w0 + 2.0 * (hi - w0)
     else:  # pragma: no cover - no drive resonance nearby
-        raise RuntimeError("no -90 deg point of torque_1 -> theta_1 near the drive resonance")
-    w = scipy.optimize.brentq(re, lo, hi, xtol=1e-12 * w0, rtol=4 * np.finfo(float).eps)
-    return float(w / (2.0 * np.pi))
+        raise RuntimeError(f"no {what} near the drive resonance")
+    return scipy.optimize.brentq(func, lo, hi, xtol=1e-12 * w0, rtol=4 * np.finfo(float).eps)
+
+
+def _drive_amplitude(value: float) -> float:
+    """``value`` as a drive amplitude [rad]; ``ValueError`` unless finite and positive."""
+    a = float(value)
+    if not (math.isfinite(a) and a > 0.0):
+        raise ValueError(f"drive_amplitude must be a finite positive number [rad], got {a!r}")
+    return a
 
 
 def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: float,
@@ -283,9 +300,7 @@ def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: floa
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     mm = modal_model(model)
     r = rate_vector(rates)
-    a = float(drive_amplitude)
-    if not (math.isfinite(a) and a > 0.0):
-        raise ValueError(f"drive_amplitude must be a finite positive number [rad], got {a!r}")
+    a = _drive_amplitude(drive_amplitude)
     sf = float(scale_factor)
     if not (math.isfinite(sf) and sf != 0.0):
         raise ValueError(f"scale_factor must be a finite non-zero number, got {sf!r}")
@@ -307,9 +322,7 @@ def _rebalanced_outputs(model: Model, drive_amplitude: float, k: float | None,
     """Force-rebalance branch of :func:`sense_chain_outputs`."""
     mm = modal_model(model)
     r = rate_vector(rates)
-    a = float(drive_amplitude)
-    if not (math.isfinite(a) and a > 0.0):
-        raise ValueError(f"drive_amplitude must be a finite positive number [rad], got {a!r}")
+    a = _drive_amplitude(drive_amplitude)
     if k is None or not (math.isfinite(float(k)) and float(k) != 0.0):
         raise ValueError("force rebalance needs a finite non-zero rebalance_scale_factor, "
                          f"got {k!r}")
@@ -320,19 +333,10 @@ def _rebalanced_outputs(model: Model, drive_amplitude: float, k: float | None,
         H = np.asarray(control.evalfr(sys, 1j * w))
         return np.linalg.solve(H, np.array([-1j * a, 0.0, 0.0]))
 
-    if frequency_hz is None:
-        w0 = 2.0 * np.pi * drive_lock_frequency(mm, r)  # open-loop lock: a close start
-        q = quality_factor(mm, 0)
-        half = w0 / (2.0 * q) if math.isfinite(q) else 1e-6 * w0
-        im = lambda w: float(np.imag(torques(w)[0]))  # noqa: E731
-        lo, hi = w0 - half, w0 + half
-        for _ in range(40):
-            if im(lo) * im(hi) < 0.0:
-                break
-            lo, hi = w0 - 2.0 * (w0 - lo), w0 + 2.0 * (hi - w0)
-        else:  # pragma: no cover
-            raise RuntimeError("no force-rebalance lock frequency near the drive resonance")
-        w = scipy.optimize.brentq(im, lo, hi, xtol=1e-12 * w0, rtol=4 * np.finfo(float).eps)
+    if frequency_hz is None:  # the PLL locks where the drive torque is real
+        w = _root_near_drive(lambda w: float(np.imag(torques(w)[0])), mm,
+                             2.0 * np.pi * drive_lock_frequency(mm, r),  # a close start
+                             "force-rebalance lock frequency")
     else:
         w = 2.0 * np.pi * float(frequency_hz)
     U, T2, T3 = (complex(v) for v in torques(w))

@@ -126,8 +126,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """``gyro-fmu demo``: exit status 0 if every criterion passes, 1 if one fails."""
     from reduced_order.physics.imperfect_tethers import parse_perturbations
     from reduced_order.physics.presets import preset
-    from system_examples.demo import results_table, run_demo
+    from system_examples.demo import run_demo
     from system_examples.experiment import DEFAULT_PERTURBATIONS
+    from system_examples.report import results_table
 
     out = out_dir(args, "out/demo")
     fmu_dir = check_out_dir(args.fmu_dir, "--fmu-dir") if args.fmu_dir is not None else None
@@ -145,6 +146,5 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print_json(res, indent=None)
     else:
         print(results_table(res))
-        print("\nwrote " + ", ".join(res["files"]["csv"] + res["files"]["png"]
-                                     + [res["files"]["json"]]))
-    return 0 if res["passed"] else 1
+        print("\nwrote " + ", ".join(res.files["csv"] + res.files["png"] + [res.files["json"]]))
+    return 0 if res.passed else 1

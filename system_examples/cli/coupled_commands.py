@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 from reduced_order.constants import ELECTRODE_GAP
 from reduced_order.physics.imperfect_tethers import SPEC_GRAMMAR, parse_perturbations

@@ -1,6 +1,6 @@
 """The one JSON writer of the ``gyro-fmu`` commands: strict JSON on stdout.
 
-:func:`system_examples.demo.json_text` (also the writer of the demo's ``results.json``): objects
+:func:`system_examples.jsonio.json_text` (also the writer of the demo's ``results.json``): objects
 with ``to_dict()`` through it, numpy scalars and arrays converted, non-finite floats as ``null``
 with a neighbouring ``"<key>_note": "not finite: ..."``, and ``allow_nan=False``.
 """
@@ -14,6 +14,6 @@ __all__ = ["print_json"]
 
 def print_json(obj: Any, indent: int | None = 2) -> None:
     """Print ``obj`` as strict JSON on stdout."""
-    from system_examples.demo import json_text
+    from system_examples.jsonio import json_text
 
     print(json_text(obj, indent=indent))
