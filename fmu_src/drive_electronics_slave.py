@@ -15,5 +15,6 @@ class DriveElectronics(AlgorithmSlave, GyroSlaveBase):
 
     algorithm_class = DriveAlgorithm
 
-    def make_algorithm(self, parameters: dict) -> DriveAlgorithm:  # defined here: see AlgorithmSlave
+    # defined here: see AlgorithmSlave
+    def make_algorithm(self, parameters: dict) -> DriveAlgorithm:
         return DriveAlgorithm.from_parameters(parameters)

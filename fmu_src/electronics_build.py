@@ -45,7 +45,8 @@ def _build(slave: str, stem: str, model_name: str, defaults: dict, report: dict,
     with tempfile.TemporaryDirectory(prefix=f"{stem}_build_") as tmp:
         base = vendor_base(f"{stem}_base", tmp)
         pkg = vendor_package(REDUCED_ORDER_DIR, ELECTRONICS_MODULES, f"{stem}_model", tmp)
-        dfile = Path(tmp) / f"{model_name}_defaults.json"  # read by fmu_src.slave_base.AlgorithmSlave
+        # read by fmu_src.slave_base.AlgorithmSlave
+        dfile = Path(tmp) / f"{model_name}_defaults.json"
         dfile.write_text(json.dumps(defaults, indent=1))
         rfile = Path(tmp) / f"{model_name}_design.json"
         rfile.write_text(json.dumps(report, indent=1, default=float))

@@ -15,5 +15,6 @@ class SenseElectronics(AlgorithmSlave, GyroSlaveBase):
 
     algorithm_class = SenseAlgorithm
 
-    def make_algorithm(self, parameters: dict) -> SenseAlgorithm:  # defined here: see AlgorithmSlave
+    # defined here: see AlgorithmSlave
+    def make_algorithm(self, parameters: dict) -> SenseAlgorithm:
         return SenseAlgorithm.from_parameters(parameters)

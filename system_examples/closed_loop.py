@@ -406,7 +406,8 @@ class SimResult:
     @property
     def speed(self) -> float:
         """Simulated seconds per wall-clock second."""
-        return float(self.time[-1] - self.time[0]) / self.wall_time if self.wall_time > 0 else math.inf
+        return (float(self.time[-1] - self.time[0]) / self.wall_time if self.wall_time > 0
+                else math.inf)
 
     def to_csv(self, path: str | os.PathLike, every: int = 1,
                columns: Sequence[str] | None = None) -> Path:
@@ -509,7 +510,8 @@ class ClosedLoop:
         interrupted: list[int] = []
         installed = threading.current_thread() is threading.main_thread()
         if installed:
-            previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+            previous = signal.signal(signal.SIGINT,
+                                     lambda signum, frame: interrupted.append(signum))
         t0 = time.perf_counter()
         try:
             for k in range(n + 1):

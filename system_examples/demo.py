@@ -145,7 +145,8 @@ def _summary(analyses: dict[str, dict], design, experiment: Experiment
         "mechanical_scale_factor_measured": {
             ax: v["mechanical_scale_factor_measured"]
             for ax, v in analyses.get("open_loop", {"axes": {}})["axes"].items()},
-        "mechanical_scale_factor_predicted": design.sense_filter.predictions["mechanical_scale_factor"],
+        "mechanical_scale_factor_predicted":
+            design.sense_filter.predictions["mechanical_scale_factor"],
         "rate_step_rad_s": experiment.rate_step,
     }
     checks: dict[str, Any] = {
@@ -158,12 +159,12 @@ def _summary(analyses: dict[str, dict], design, experiment: Experiment
         for ax, v in an["axes"].items():
             p = an["predictions"]["axes"][ax]
             tag = f"{mode}.{ax}"
-            checks[f"scale_factor.{tag}"] = _check(v["scale_factor_measured"] / p["scale_factor"] - 1.0,
-                                                   CRITERIA["scale_factor"][1])
+            checks[f"scale_factor.{tag}"] = _check(
+                v["scale_factor_measured"] / p["scale_factor"] - 1.0, CRITERIA["scale_factor"][1])
             checks[f"cross_axis.{tag}"] = _check(v["cross_axis_ratio"], CRITERIA["cross_axis"][1])
             checks[f"bias.{tag}"] = _check(v["bias_ratio"], CRITERIA["bias"][1])
-            checks[f"bandwidth.{tag}"] = _check(v["bandwidth_hz_measured"] / p["bandwidth_hz"] - 1.0,
-                                                CRITERIA["bandwidth"][1])
+            checks[f"bandwidth.{tag}"] = _check(
+                v["bandwidth_hz_measured"] / p["bandwidth_hz"] - 1.0, CRITERIA["bandwidth"][1])
     designs = {
         "pll": design.pll.to_dict(), "agc": design.agc.to_dict(),
         "sense_lpf": design.sense_filter.to_dict(),
@@ -196,8 +197,10 @@ def _imperfect_summary(an: dict[str, Any], experiment: Experiment) -> tuple[dict
         for suffix in ("measured", "predicted", "error_relative"):
             out[f"{k}_{suffix}"] = {ax: v[f"{k}_{suffix}"] for ax, v in axes.items()
                                     if f"{k}_{suffix}" in v}
-    out["quadrature_change_measured"] = {ax: v["quadrature_change_measured"] for ax, v in axes.items()}
-    out["quadrature_change_predicted"] = {ax: v["quadrature_change_predicted"] for ax, v in axes.items()}
+    out["quadrature_change_measured"] = {ax: v["quadrature_change_measured"]
+                                         for ax, v in axes.items()}
+    out["quadrature_change_predicted"] = {ax: v["quadrature_change_predicted"]
+                                          for ax, v in axes.items()}
     out["analyse"] = {**(pred.imperfect_analyse.to_dict() if pred.imperfect_analyse else {}),
                       "quadrature_rad_s_per_axis": {ax: v.get("quadrature_analyse_rad_s")
                                                     for ax, v in axes.items()},

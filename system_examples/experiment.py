@@ -1,4 +1,5 @@
-"""The closed-loop experiment of the demo: drive start-up, lock, then a rate step on each sense axis.
+"""The closed-loop experiment of the demo: drive start-up, lock, then a rate step on each sense
+axis.
 
 One run per sense mode (``"open_loop"``, ``"force_rebalance"``)::
 
@@ -18,10 +19,10 @@ e.g. :data:`DEFAULT_PERTURBATIONS`) the plant is the reduced-order model of that
 ``tether<j>_...`` parameters), the electronics are designed for it
 (:func:`reduced_order.loops.design_electronics`, calibrated with its in-phase scale factor) and
 the run's zero-rate quadrature and in-phase outputs, scale factors and cross-axis ratios are
-compared with :func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction` in the run's sense mode
-(``analysis["imperfect"]``; in force rebalance the predicted cross-axis ratio and in-phase bias
-are ~0: nulling the tilt motion removes the elastic tilt-tilt path, and the quadrature estimate
-becomes the rebalanced quadrature torque per ``g a w``).
+compared with :func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction` in the run's
+sense mode (``analysis["imperfect"]``; in force rebalance the predicted cross-axis ratio and
+in-phase bias are ~0: nulling the tilt motion removes the elastic tilt-tilt path, and the quadrature
+estimate becomes the rebalanced quadrature torque per ``g a w``).
 
 :data:`IMPERFECT_EXPERIMENT` starts the rate steps later (30 ms) than the default: with
 2.4 rad/s of quadrature, the PLL's decaying phase error (about 5e-5 rad at 15-20 ms, 1e-6 rad
@@ -103,7 +104,8 @@ class Experiment:
     def __post_init__(self) -> None:
         if not 0.0 < self.lock_window_s < self.t_first < self.t_second < self.t_end:
             raise ValueError("need 0 < lock_window_s < t_first < t_second < t_end")
-        if not (self.t_second - self.t_first > self.settle_s and self.t_end - self.t_second > self.settle_s):
+        if not (self.t_second - self.t_first > self.settle_s
+                and self.t_end - self.t_second > self.settle_s):
             raise ValueError("each step segment must be longer than settle_s")
         if not (math.isfinite(self.rate_step) and self.rate_step != 0.0):
             raise ValueError("rate_step must be a non-zero finite rate [rad/s]")
@@ -237,8 +239,8 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
     Parameters
     ----------
     perturbations : sequence of str or of 4 TetherDeviation
-        ``--perturb`` specs (:func:`reduced_order.physics.imperfect_tethers.parse_perturbations`, e.g.
-        :data:`DEFAULT_PERTURBATIONS`) or the four tethers' deviations.
+        ``--perturb`` specs (:func:`reduced_order.physics.imperfect_tethers.parse_perturbations`,
+        e.g. :data:`DEFAULT_PERTURBATIONS`) or the four tethers' deviations.
     steps_per_period : int
         Communication steps per drive period (the designs' loop delay).
     """
@@ -418,8 +420,9 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
     imperfect : ImperfectSetup, optional
         Run this imperfect device (:func:`imperfect_setup`) with electronics designed for it;
         the analysis gets ``"imperfect"`` (:func:`compare_imperfect`) and
-        ``predictions["imperfect"]`` (:func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction`
-        in the run's sense mode).
+        ``predictions["imperfect"]``
+        (:func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction` in the run's
+        sense mode).
     label : str, optional
         Progress-bar label (default the mode).
 

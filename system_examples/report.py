@@ -47,12 +47,14 @@ def results_table(result: DemoResult) -> str:
         f"{'drive resonance f_drive':<38s} {_fmt(res['f_drive_hz'], 'Hz', 8):>16s}",
         f"{'PLL frequency after lock':<38s} {_fmt(res['drive_frequency_hz'], 'Hz', 8):>16s} "
         f"{'< 0.05 % off':>18s}  {ok('pll_lock')} ({100 * res['lock_error_relative']:+.2e} %)",
-        f"{'PLL lock time (1 % of start offset)':<38s} {_fmt(1e3 * res['lock_time_s'], 'ms', 4):>16s} "
+        f"{'PLL lock time (1 % of start offset)':<38s} "
+        f"{_fmt(1e3 * res['lock_time_s'], 'ms', 4):>16s} "
         f"{_fmt(1e3 * res['lock_time_predicted_s'], 'ms', 4):>18s}",
         f"{'drive amplitude':<38s} {_fmt(res['drive_amplitude_rad'], 'rad', 6):>16s} "
         f"{_fmt(res['amplitude_setpoint_rad'], 'rad', 6):>18s}  {ok('amplitude')} "
         f"({100 * res['amplitude_error_relative']:+.2e} %)",
-        f"{'amplitude settling time (1 %)':<38s} {_fmt(1e3 * res['settling_time_s'], 'ms', 4):>16s} "
+        f"{'amplitude settling time (1 %)':<38s} "
+        f"{_fmt(1e3 * res['settling_time_s'], 'ms', 4):>16s} "
         f"{_fmt(1e3 * res['settling_time_predicted_s'], 'ms', 4):>18s}  {ok('settling_time')} "
         f"({100 * ck['settling_time']['value']:+.1f} %)",
     ]
@@ -61,23 +63,30 @@ def results_table(result: DemoResult) -> str:
         lines += ["", f"sense, {mode.replace('_', ' ')} (rate steps of {step:g} rad/s):"]
         for ax in res["scale_factor_measured"][mode]:
             tag = f"{mode}.{ax}"
-            sf, sfp = res["scale_factor_measured"][mode][ax], res["scale_factor_predicted"][mode][ax]
-            bw, bwp = res["bandwidth_hz_measured"][mode][ax], res["bandwidth_hz_predicted"][mode][ax]
+            sf, sfp = (res["scale_factor_measured"][mode][ax],
+                       res["scale_factor_predicted"][mode][ax])
+            bw, bwp = (res["bandwidth_hz_measured"][mode][ax],
+                       res["bandwidth_hz_predicted"][mode][ax])
             lines += [
-                f"  {ax + ' scale factor (est/true)':<36s} {_fmt(sf, '', 6):>16s} {_fmt(sfp, '', 6):>18s}  "
+                f"  {ax + ' scale factor (est/true)':<36s} {_fmt(sf, '', 6):>16s} "
+                f"{_fmt(sfp, '', 6):>18s}  "
                 f"{ok('scale_factor.' + tag)} ({100 * ck['scale_factor.' + tag]['value']:+.3f} %)",
-                f"  {ax + ' cross-axis output / step':<36s} {_fmt(res['cross_axis_ratio'][mode][ax], '', 3):>16s} "
+                f"  {ax + ' cross-axis output / step':<36s} "
+                f"{_fmt(res['cross_axis_ratio'][mode][ax], '', 3):>16s} "
                 f"{'< 1 %':>18s}  {ok('cross_axis.' + tag)}",
-                f"  {ax + ' zero-rate bias':<36s} {_fmt(res['bias_rad_s'][mode][ax], 'rad/s', 3):>16s} "
+                f"  {ax + ' zero-rate bias':<36s} "
+                f"{_fmt(res['bias_rad_s'][mode][ax], 'rad/s', 3):>16s} "
                 f"{'< 0.1 % of step':>18s}  {ok('bias.' + tag)}",
-                f"  {ax + ' bandwidth (-3 dB)':<36s} {_fmt(bw, 'Hz', 5):>16s} {_fmt(bwp, 'Hz', 5):>18s}  "
+                f"  {ax + ' bandwidth (-3 dB)':<36s} {_fmt(bw, 'Hz', 5):>16s} "
+                f"{_fmt(bwp, 'Hz', 5):>18s}  "
                 f"{ok('bandwidth.' + tag)} ({100 * ck['bandwidth.' + tag]['value']:+.2f} %)",
             ]
     if res["mechanical_scale_factor_measured"]:
         ms = res["mechanical_scale_factor_measured"]
         lines += ["", f"{'mechanical scale factor (open loop)':<38s} "
                   f"{_fmt(ms.get('rate_2', math.nan), 'rad/(rad/s)', 5):>16s} "
-                  f"{_fmt(res['mechanical_scale_factor_predicted'], '', 5):>18s}  (theta_3_I per rate_2)"]
+                  f"{_fmt(res['mechanical_scale_factor_predicted'], '', 5):>18s}  "
+                  "(theta_3_I per rate_2)"]
     imp = res.get("imperfect")
     if imp:
         spec = ", ".join(imp["perturbations"]) or "given deviations"
@@ -93,7 +102,8 @@ def results_table(result: DemoResult) -> str:
                 f"  {'quadrature_' + k + '_est (zero rate)':<36s} {_fmt(qm, 'rad/s', 6):>16s} "
                 f"{_fmt(qp, 'rad/s', 6):>18s}  {ok('imperfect_quadrature.' + ax)} "
                 f"({100 * ck['imperfect_quadrature.' + ax]['value']:+.3f} %)",
-                f"  {other + ' / ' + ax + ' step':<36s} {_fmt(cm, '', 5):>16s} {_fmt(cp, '', 5):>18s}  "
+                f"  {other + ' / ' + ax + ' step':<36s} {_fmt(cm, '', 5):>16s} "
+                f"{_fmt(cp, '', 5):>18s}  "
                 f"{ok('imperfect_cross_axis.' + ax)} "
                 f"({100 * ck['imperfect_cross_axis.' + ax]['value']:+.3f} %)",
                 f"  {'rate_' + k + '_est (zero rate, in phase)':<36s} "
@@ -119,15 +129,18 @@ def results_table(result: DemoResult) -> str:
         lines.append(f"  {label:<16s} crossover {m['crossover_hz']:7.1f} Hz  phase margin "
                      f"{m['phase_margin_deg']:5.1f} deg  gain margin {m['gain_margin_db']:5.1f} dB")
     sl = dz["sense_lpf"]
-    lines.append(f"  {'sense low-pass':<16s} Butterworth order {sl['order']}, {sl['cutoff_hz']:g} Hz, "
+    lines.append(f"  {'sense low-pass':<16s} Butterworth order {sl['order']}, "
+                 f"{sl['cutoff_hz']:g} Hz, "
                  f"{sl['predictions']['attenuation_2f_db']:.0f} dB at 2 f_drive, "
                  f"{sl['predictions']['attenuation_split_db']:.0f} dB at the mode split")
     lines += ["", "runtime:"]
     for mode, r in res["runtime"].items():
-        lines.append(f"  {mode:<20s} {r['steps']} steps in {r['wall_s']:.1f} s: {r['us_per_step']:.0f} us "
+        lines.append(f"  {mode:<20s} {r['steps']} steps in {r['wall_s']:.1f} s: "
+                     f"{r['us_per_step']:.0f} us "
                      f"per step, {r['speed_sim_s_per_wall_s']:.4f} simulated s per wall s")
     if "total_wall_s" in res:
-        lines.append(f"  {'total':<20s} {res['total_wall_s']:.1f} s (with build, designs, analysis, plots)")
+        lines.append(f"  {'total':<20s} {res['total_wall_s']:.1f} s "
+                     "(with build, designs, analysis, plots)")
     lines += ["", f"all criteria: {'PASS' if res['passed'] else 'FAIL'}"]
     return "\n".join(lines)
 
@@ -165,7 +178,8 @@ def write_plots(runs: dict[str, SimResult], result: DemoResult, out_dir: str | o
     ax[0].plot(1e3 * t, 1e3 * amp, label="drive amplitude (plant)")
     ax[0].plot(1e3 * t, 1e3 * first["amplitude_est"], "--", label="AGC estimate (demodulated)")
     ax[0].plot(1e3 * tp, 1e3 * pred, ":", color="k", label="python-control prediction")
-    ax[0].axhspan(1e3 * a_set * 0.99, 1e3 * a_set * 1.01, color="g", alpha=0.15, label="setpoint +-1 %")
+    ax[0].axhspan(1e3 * a_set * 0.99, 1e3 * a_set * 1.01, color="g", alpha=0.15,
+                  label="setpoint +-1 %")
     ax[0].axvline(1e3 * res["settling_time_s"], color="g", lw=0.8)
     ax[0].set_ylabel("amplitude [mrad]")
     ax[0].set_title(f"drive start-up: settling {1e3 * res['settling_time_s']:.2f} ms "
@@ -268,7 +282,8 @@ def write_imperfect_plot(run: SimResult, result: DemoResult, out_dir: str | os.P
     top = 1.3 * max(abs(v) for v in q.values())
     if top > 0.0:  # a mirror-symmetric deviation set has no quadrature: keep the automatic limits
         ax[0].set_ylim(0.0, top)
-    ax[0].set_title(f"imperfect device, open loop:\n{' '.join(imp['perturbations']) or 'deviations'}"
+    ax[0].set_title("imperfect device, open loop:\n"
+                    f"{' '.join(imp['perturbations']) or 'deviations'}"
                     f"\nzero-rate quadrature {q['rate_2']:.5g} / {q['rate_3']:.5g} rad/s "
                     f"(predicted {imp['quadrature_rad_s_predicted']['rate_2']:.5g} / "
                     f"{imp['quadrature_rad_s_predicted']['rate_3']:.5g})", fontsize=10)
