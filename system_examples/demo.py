@@ -68,7 +68,11 @@ CRITERIA = {
     "settling_time": ("|t_s / t_s,pred - 1|", 0.20),
     "scale_factor": ("|SF / SF_pred - 1|", 0.01),
     "cross_axis": ("|cross-axis output / step|", 0.01),
-    "bias": ("|zero-rate output / step|", 0.001),
+    # the symmetric device has no quadrature or coupling source: its zero-rate output is zero
+    # by construction, so this is a symmetry check of the co-simulation (signs, wiring, timing),
+    # not a bias measurement (the imperfect device's zero-rate output is compared with its
+    # prediction in res["imperfect"])
+    "zero_rate_symmetry": ("|zero-rate output / step| (symmetry check)", 0.001),
     "bandwidth": ("|BW / BW_pred - 1|", 0.10),
     "imperfect_quadrature": ("|Q / Q_pred - 1| (imperfect device, zero rate)", 0.10),
     "imperfect_cross_axis": ("|cross-axis / cross-axis_pred - 1| (imperfect device)", 0.10),
@@ -162,7 +166,8 @@ def _summary(analyses: dict[str, dict], design, experiment: Experiment
             checks[f"scale_factor.{tag}"] = _check(
                 v["scale_factor_measured"] / p["scale_factor"] - 1.0, CRITERIA["scale_factor"][1])
             checks[f"cross_axis.{tag}"] = _check(v["cross_axis_ratio"], CRITERIA["cross_axis"][1])
-            checks[f"bias.{tag}"] = _check(v["bias_ratio"], CRITERIA["bias"][1])
+            checks[f"zero_rate_symmetry.{tag}"] = _check(v["bias_ratio"],
+                                                         CRITERIA["zero_rate_symmetry"][1])
             checks[f"bandwidth.{tag}"] = _check(
                 v["bandwidth_hz_measured"] / p["bandwidth_hz"] - 1.0, CRITERIA["bandwidth"][1])
     designs = {

@@ -74,9 +74,9 @@ def results_table(result: DemoResult) -> str:
                 f"  {ax + ' cross-axis output / step':<36s} "
                 f"{_fmt(res['cross_axis_ratio'][mode][ax], '', 3):>16s} "
                 f"{'< 1 %':>18s}  {ok('cross_axis.' + tag)}",
-                f"  {ax + ' zero-rate bias':<36s} "
+                f"  {ax + ' zero-rate output (symmetry)':<36s} "
                 f"{_fmt(res['bias_rad_s'][mode][ax], 'rad/s', 3):>16s} "
-                f"{'< 0.1 % of step':>18s}  {ok('bias.' + tag)}",
+                f"{'< 0.1 % of step':>18s}  {ok('zero_rate_symmetry.' + tag)}",
                 f"  {ax + ' bandwidth (-3 dB)':<36s} {_fmt(bw, 'Hz', 5):>16s} "
                 f"{_fmt(bwp, 'Hz', 5):>18s}  "
                 f"{ok('bandwidth.' + tag)} ({100 * ck['bandwidth.' + tag]['value']:+.2f} %)",

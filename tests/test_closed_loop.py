@@ -41,7 +41,7 @@ ELECTRONICS = ("DriveElectronics", "SenseElectronics")
 
 
 def assert_criteria(res: dict) -> None:
-    # Note: the demo's "bias" criterion (|zero-rate output / step| < 0.1 %, CRITERIA["bias"])
+    # Note: the demo's "zero_rate_symmetry" criterion (|zero-rate output / step| < 0.1 %)
     # is, for the symmetric device, zero by construction (no quadrature or coupling source):
     # it is a symmetry check of the co-simulation, not a bias measurement. The imperfect
     # device's zero-rate output is compared with its prediction in test_imperfect_closed_loop.
