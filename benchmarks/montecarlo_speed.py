@@ -1,7 +1,8 @@
 """Benchmark: imperfect-device solves, scalar (one device) vs vectorised Monte Carlo (issue 6).
 
 Run: ``python benchmarks/montecarlo_speed.py [--samples N] [--json]``. Reports the wall time of
-one :func:`reduced_order.imperfect.analyse` (six coupled modes and the imperfection figures), the
+one :func:`reduced_order.analysis.coupled.analyse` (six coupled modes and the imperfection
+figures), the
 vectorised Monte Carlo throughput, and the largest difference between the two on a few samples.
 """
 

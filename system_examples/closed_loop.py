@@ -5,9 +5,9 @@ Three units are coupled by a fixed-step Jacobi master (:class:`ClosedLoop`):
 * the plant, ``MemsGyro.fmu`` (:class:`FmuUnit`) or the same exact ZOH stepper in-process
   (:class:`PythonPlant`);
 * the drive electronics, ``DriveElectronics.fmu`` or :class:`PythonElectronics` around
-  :class:`fmu_src.electronics.DriveElectronics`;
+  :class:`reduced_order.models.electronics.DriveElectronics`;
 * the sense electronics, ``SenseElectronics.fmu`` or :class:`PythonElectronics` around
-  :class:`fmu_src.electronics.SenseElectronics`.
+  :class:`reduced_order.models.electronics.SenseElectronics`.
 
 Connections (:data:`CONNECTIONS`)::
 
@@ -23,7 +23,7 @@ fmpy's :class:`fmpy.fmi2.FMU2Slave` with preallocated ctypes buffers.
 
 :func:`run_closed_loop` runs one experiment and :func:`analyse` turns its record into the figures
 the issue asks for (lock, settling, scale factor, cross-axis, bias, bandwidth), next to the
-python-control predictions of :mod:`reduced_order.loops`.
+python-control predictions of :mod:`reduced_order.analysis.loops`.
 """
 
 from __future__ import annotations

@@ -28,7 +28,8 @@ device's reduced-order model. ``res["imperfect"]`` holds per axis (``"rate_2"``,
 ``bias_rad_s_measured/predicted`` (zero-rate in-phase output), ``scale_factor_measured/predicted``
 and their ``*_error_relative``, the python-control prediction
 (:func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction`) and the
-:func:`reduced_order.imperfect.analyse` figures; the checks ``imperfect_quadrature.<axis>`` and
+:func:`reduced_order.analysis.coupled.analyse` figures; the checks ``imperfect_quadrature.<axis>``
+and
 ``imperfect_cross_axis.<axis>`` require 10 % agreement. Files: ``closed_loop_imperfect.csv``,
 ``imperfect.png``.
 """

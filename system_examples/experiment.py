@@ -15,9 +15,10 @@ in-process (``backend="python"``) and returns the record and its analysis
 
 Imperfect device (issue 6): with ``imperfect=`` (:func:`imperfect_setup`: tether deviations,
 e.g. :data:`DEFAULT_PERTURBATIONS`) the plant is the reduced-order model of that device
-(:func:`reduced_order.imperfect.imperfect_modal_model`; MemsGyro.fmu gets the
+(:func:`reduced_order.models.reductors.imperfect_modal_model`; MemsGyro.fmu gets the
 ``tether<j>_...`` parameters), the electronics are designed for it
-(:func:`reduced_order.loops.design_electronics`, calibrated with its in-phase scale factor) and
+(:func:`reduced_order.analysis.loops.design_electronics`, calibrated with its in-phase scale
+factor) and
 the run's zero-rate quadrature and in-phase outputs, scale factors and cross-axis ratios are
 compared with :func:`reduced_order.analysis.sense_chain.imperfect_sense_prediction` in the run's
 sense mode (``analysis["imperfect"]``; in force rebalance the predicted cross-axis ratio and
@@ -172,11 +173,12 @@ class ImperfectSetup:
     specs : tuple of str
         The deviations as ``--perturb`` specs (empty if given as :class:`TetherDeviation`).
     deviations : tuple of 4 TetherDeviation
-    device : reduced_order.imperfect.ImperfectDevice
+    device : reduced_order.physics.imperfect_device.ImperfectDevice
     model : reduced_order.ModalModel
-        :func:`~reduced_order.imperfect.imperfect_modal_model` of the device.
-    design : reduced_order.loops.ElectronicsDesign
-        :func:`~reduced_order.loops.design_electronics` of ``model`` at ``h = 1 / (steps f_drive)``.
+        :func:`~reduced_order.models.reductors.imperfect_modal_model` of the device.
+    design : reduced_order.analysis.loops.ElectronicsDesign
+        :func:`~reduced_order.analysis.loops.design_electronics` of ``model`` at
+        ``h = 1 / (steps f_drive)``.
     f_drive : float
         Coupled drive frequency [Hz] (MemsGyro.fmu's ``f_drive``).
     """
@@ -285,7 +287,7 @@ def compare_imperfect(analysis: dict[str, Any], prediction: SensePrediction) -> 
     in-phase output ``rate_<k>_est``), ``scale_factor_measured/predicted`` and
     ``cross_axis_ratio_measured/predicted`` (change of the other axis' estimate per unit step of
     this axis), each with its ``*_error_relative`` and ``*_error_absolute``; and the
-    :func:`reduced_order.imperfect.analyse` figures mapped onto the outputs
+    :func:`reduced_order.analysis.coupled.analyse` figures mapped onto the outputs
     (``quadrature_analyse_rad_s``, ``cross_axis_analyse``).
 
     Parameters

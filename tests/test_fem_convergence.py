@@ -1,7 +1,8 @@
 """Independent verification of the exact roots (SPEC 2.4).
 
-* A Timoshenko finite-element model (:mod:`reduced_order.fem`) converges to the exact roots of
-  :mod:`reduced_order.modes` for all three families, at the expected order, from above.
+* A Timoshenko finite-element model (:mod:`reduced_order.physics.fem`) converges to the exact roots
+of
+  :mod:`reduced_order.physics.modes` for all three families, at the expected order, from above.
 * The Euler-Bernoulli rigid-rotor limit of the exact solver: shear-rigid (G -> infinity) and
   massless tethers give ``sqrt(k_EB / J)`` with the static stiffnesses of SPEC 2.4, and each limit
   alone shows its trend (to the Rayleigh beam; to the Timoshenko static stiffness).

@@ -3,13 +3,14 @@ calibration, Monte Carlo and the ``coupled`` command.
 
 Independent checks:
 
-* the symmetric device against the family solver of :mod:`reduced_order.modes` (1e-9), and its
+* the symmetric device against the family solver of :mod:`reduced_order.physics.modes` (1e-9), and
+its
   in-plane translations against a separately written one-line rotor equation;
 * a whole-device finite-element model written here (fem.py elements for both bending planes,
   with the section's full second-moment tensor from the polygon formula instead of principal
   axes, torsion and extension; tip kinematics restated from the paper's eq. (7));
 * first-order perturbation estimates built from the one-tether dynamic stiffnesses of
-  :mod:`reduced_order.tether` and the family residuals: the tilt split of a narrowed tether,
+  :mod:`reduced_order.physics.tether` and the family residuals: the tilt split of a narrowed tether,
   the axis rotation of a displaced tether (degenerate and pre-split pairs), and the sign and size
   of the skew-induced drive-tilt coupling (Euler-Bernoulli/Mohr estimate ``-tan(s) k_tether``).
 """
@@ -185,7 +186,7 @@ def _device_fe(design, devs, n_el=8, order=3, n_modes=6):
         KG += T.T @ K @ T
         MG += T.T @ M @ T
         off += ni
-    s = 1 / np.sqrt(np.diag(MG))  # flexibility form, as reduced_order.fem
+    s = 1 / np.sqrt(np.diag(MG))  # flexibility form, as reduced_order.physics.fem
     mu, V = scipy.linalg.eigh(MG * np.outer(s, s), KG * np.outer(s, s), driver="gvd")
     o = np.argsort(mu)[::-1][:n_modes]
     return np.sqrt(1 / mu[o]), (V[:, o] * s[:, None])[-6:]
@@ -377,7 +378,8 @@ def test_reduced_model_reproduces_the_coupled_frequencies(paper_design):
 
 def test_sense_metrics_agree_with_the_rom_gyroscopic_equations(paper_design):
     """Cross-axis and quadrature from :func:`sense_metrics` equal a direct solve of the ROM
-    equations of reduced_order.rom (gyroscopic matrix of ModalModel) with the drive held at
+    equations of reduced_order.models.modal_model (gyroscopic matrix of ModalModel) with the drive
+    held at
     theta1 = exp(i w t) and small rates, for a device with skew on tether 2 (theta3 coupling)."""
     devs = (TetherDeviation(width=-3e-8), TetherDeviation(skew=0.004, angle=0.003), Z, Z)
     device = ImperfectDevice(paper_design, devs)

@@ -1,6 +1,6 @@
 """Imperfect device in the closed loop (issue 6): quadrature and cross-axis output of the
 co-simulation vs the python-control prediction
-(reduced_order.analysis.imperfect_sense_prediction)."""
+(reduced_order.analysis.sense_chain.imperfect_sense_prediction)."""
 
 from __future__ import annotations
 

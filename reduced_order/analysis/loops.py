@@ -22,10 +22,11 @@ Models
   detuning to phase error; with the demodulator filter, the delay and a PI loop filter
   ``kp + ki/s`` acting on the NCO frequency.
 * **Sense low-pass**: Butterworth (:func:`scipy.signal.butter`, analog); the open-loop sense path
-  is the exact baseband model :func:`~reduced_order.baseband.sense_baseband`
+  is the exact baseband model :func:`~reduced_order.models.baseband.sense_baseband`
   ``rate_2 -> theta_3_I``, the filter and the calibration ``1 / Re S``; its -3 dB bandwidth
   (:func:`control.bandwidth`) is the open-loop prediction.
-* **Force rebalance**: :func:`~reduced_order.baseband.sense_baseband` with the rebalance torques
+* **Force rebalance**: :func:`~reduced_order.models.baseband.sense_baseband` with the rebalance
+torques
   as inputs, the filter on each of the four channels (theta_2_I/Q, theta_3_I/Q), an integral
   (default) or PI controller per channel and the delay; margins with the loop broken at
   ``torque_3_I`` (all other loops closed); the bandwidth of ``rate_2 -> rate_2_est`` is the
@@ -33,7 +34,8 @@ Models
 
 Delay: the electronics see the plant outputs of the same communication point and their outputs
 are held by the plant over the next step; with the carrier timing compensated in the
-electronics (:mod:`fmu_src.electronics`) the envelope is delayed by about one step ``h``, included
+electronics (:mod:`reduced_order.models.electronics`) the envelope is delayed by about one step
+``h``, included
 as a first-order Padé approximant.
 """
 

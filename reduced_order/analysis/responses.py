@@ -442,7 +442,7 @@ def held_drive_system(model: Model, drive_amplitude: float = DRIVE_AMPLITUDE,
         Drive amplitude ``a`` [rad].
     rates : sequence of 3 floats or None
         Constant die rate [rad/s] for the LTI model; ``None`` builds the nonlinear model of
-        :func:`~reduced_order.statespace.gyro_nonlinear` with ``rate_1..3`` as inputs.
+        :func:`~reduced_order.models.statespace.gyro_nonlinear` with ``rate_1..3`` as inputs.
     carrier : float, optional
         Drive circular frequency [rad/s] (default the drive natural frequency; away from it the
         drive is not on its steady orbit at t = 0).

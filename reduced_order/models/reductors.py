@@ -169,7 +169,8 @@ def reduced_matrices(device: ImperfectDevice, omega_ref: float | None = None,
 
 
 def imperfect_modal_model(device: ImperfectDevice, omega_ref: float | None = None) -> ModalModel:
-    """The reduced-order :class:`~reduced_order.rom.ModalModel` of an imperfect device.
+    """The reduced-order :class:`~reduced_order.models.modal_model.ModalModel` of an imperfect
+    device.
 
     The symmetric device gives :func:`symmetric_modal_model` unchanged (bit-exact). Otherwise
     the mass and stiffness are the full matrices of :func:`reduced_matrices` (their

@@ -53,7 +53,7 @@ _MONOMIALS = 10  # 1, d1, d2, d3, d1^2, d1 d2, d1 d3, d2^2, d2 d3, d3^2
 
 
 class ExactStepper:
-    """Exact ZOH discretisation of :class:`~reduced_order.rom.ModalModel`.
+    """Exact ZOH discretisation of :class:`~reduced_order.models.modal_model.ModalModel`.
 
     Parameters
     ----------

@@ -4,7 +4,8 @@ The defaults of :class:`Design` are Table 1 of the paper. The paper does not giv
 mass or inertias, so a design carries its rotor either as a perforated flat annulus
 (``rotor_outer_radius``, ``rotor_fill_factor``) or directly as :class:`RotorMassProperties`.
 The presets of SPEC 2.2 (``paper``, ``solid-annulus``) fit the annulus to the paper's computed
-frequencies; they live in :mod:`reduced_order.presets` because the fit needs the modal solver.
+frequencies; they live in :mod:`reduced_order.physics.presets` because the fit needs the modal
+solver.
 
 Standard library only; vendored into the MemsGyro FMU.
 """

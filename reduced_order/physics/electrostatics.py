@@ -6,7 +6,8 @@ Electrodes on the substrate lie a gap ``g0`` below the rotor's underside. Each e
 an annular sector: radii ``r1 <= rho <= r2``, azimuth ``phi`` within ``span / 2`` of its centre
 ``phi_k`` (azimuth measured about E1 from E2 towards E3: ``X2 = rho cos(phi)``,
 ``X3 = rho sin(phi)``), held at the bias ``V_k`` against the rotor. The rotor's small motion
-``q = (x1, x2, x3, theta1, theta2, theta3)`` (dofs of :mod:`reduced_order.imperfect`, E1 pointing
+``q = (x1, x2, x3, theta1, theta2, theta3)`` (dofs of
+:mod:`reduced_order.physics.imperfect_device`, E1 pointing
 away from the substrate) changes the local gap to
 
     g = g0 + w,   w(X2, X3) = x1 + theta2 X3 - theta3 X2,

@@ -1,6 +1,7 @@
 """Finite-element model of the drive, tilt and bounce families: an independent check (SPEC 2.4).
 
-The exact solver (:mod:`reduced_order.modes`) finds the roots of the rotor equation built from the
+The exact solver (:mod:`reduced_order.physics.modes`) finds the roots of the rotor equation built
+from the
 tethers' exact dynamic stiffness. This module discretises the same energies of SPEC 2.3 instead,
 
     V = sum 1/2 int [EI delta'^2 + KGA (u' + delta)^2] dx + sum 1/2 int D psi'^2 dx,
@@ -8,7 +9,8 @@ tethers' exact dynamic stiffness. This module discretises the same energies of S
 
 (shear force ``n = KGA (delta + u')``, moment ``m = EI delta'``), and solves the generalised
 eigenvalue problem ``K v = omega^2 M v`` with :func:`scipy.linalg.eigh`. Only the section
-properties (:func:`reduced_order.design.section_properties`) and the rotor's mass properties are
+properties (:func:`reduced_order.physics.design.section_properties`) and the rotor's mass
+properties are
 shared with the exact solver; the tip kinematics are restated here from SPEC 2.3:
 
 * drive: four tethers bending in plane (EI1, rho I1), ``u(L) = -R theta1``, ``delta(L) = theta1``,
@@ -472,7 +474,7 @@ class FEModes:
         Natural frequencies [Hz], ascending.
     modal_mass : ndarray
         ``v^T M v`` of each mode normalised to unit rotor motion (``q = 1``) [kg m^2 or kg];
-        compare :attr:`reduced_order.modes.Mode.modal_mass`.
+        compare :attr:`reduced_order.physics.modes.Mode.modal_mass`.
     modal_stiffness : ndarray
         ``v^T K v`` of the same vectors [N m/rad or N/m] (``= omega^2 modal_mass``).
     vectors : ndarray, shape (ndof, n_modes)
@@ -542,7 +544,7 @@ def fem_frequencies(design: Design | FEFamily, name: str | None, n_elements: int
     -------
     ndarray
         Frequencies in Hz, ascending. They are upper bounds of the exact ones and converge to
-        the roots of :meth:`reduced_order.modes.Family.natural_frequencies` as ``h^(2p)``
+        the roots of :meth:`reduced_order.physics.modes.Family.natural_frequencies` as ``h^(2p)``
         (Lagrange elements of degree p).
     """
     if n_modes < 1:

@@ -4,7 +4,8 @@ may each differ (issue #6).
 Model
 -----
 The rotor is rigid, with mass ``m`` and principal inertias ``J1, J2, J3`` about the die axes
-(:attr:`reduced_order.design.Design.rotor_mass_properties`). Its six degrees of freedom are, in
+(:attr:`reduced_order.physics.design.Design.rotor_mass_properties`). Its six degrees of freedom
+are, in
 this order (:data:`DOF_NAMES`),
 
     q = (x1, x2, x3, theta1, theta2, theta3)   [m, m, m, rad, rad, rad],
@@ -51,7 +52,8 @@ Exact tip dynamic stiffness of one tether
 In its principal frame ``(B1, B2, B3 = A3)`` the tether carries, with no coupling between them,
 
 * bending with displacement along B1: Timoshenko, ``E I_B1``, ``rho I_B1``
-  (:func:`reduced_order.tether.beam_basis`), coordinates ``(U_B1, Delta_B1) = (u.B1, -theta.B2)``
+  (:func:`reduced_order.physics.tether.beam_basis`), coordinates
+  ``(U_B1, Delta_B1) = (u.B1, -theta.B2)``
   (the analogue of ``(u1, delta13)``);
 * bending with displacement along B2: ``E I_B2``, ``rho I_B2``, ``(U_B2, Delta_B2) =
   (u.B2, theta.B1)`` (the analogue of ``(u2, delta23)``);
@@ -61,7 +63,7 @@ In its principal frame ``(B1, B2, B3 = A3)`` the tether carries, with no couplin
 With ``T_j`` the 6 x 6 map from ``q`` to these tip coordinates, the rotor's dynamic stiffness is
 ``K(omega) = sum_j T_j^T blockdiag(K_B1, K_B2, k_ax, k_t) T_j`` (+ a constant extra stiffness, e.g.
 electrostatic) and the natural frequencies are the roots of ``det(K(omega) - omega^2 M_R) = 0``.
-For the symmetric device this is exactly the three families of :mod:`reduced_order.modes`
+For the symmetric device this is exactly the three families of :mod:`reduced_order.physics.modes`
 (drive, tilt twice, bounce) plus two in-plane translations (carried mainly by tether extension).
 
 Root finding (Wittrick-Williams)
@@ -91,7 +93,8 @@ Imperfection figures (:func:`analyse`)
   drive frequency (:func:`sense_metrics`). ``g`` is the symmetric design's coupling.
 
 Reduced-order model (:func:`reduced_matrices`): 4 x 4 mass and stiffness matrices in the
-coordinates of :mod:`reduced_order.rom`, with the elastic (and tether-inertia) off-diagonal
+coordinates of :mod:`reduced_order.models.modal_model`, with the elastic (and tether-inertia)
+off-diagonal
 coupling, by exact dynamic condensation at the operating frequency.
 
 numpy and scipy only.
@@ -214,7 +217,8 @@ class ImperfectDevice:
         Deviations of tethers 1 ... 4 (default: none: the symmetric device).
     extra_stiffness : array_like, shape (6, 6), optional
         A frequency-independent symmetric stiffness added on the rotor dofs (e.g. the electrostatic
-        stiffness of :func:`reduced_order.electrostatics.electrostatic_stiffness`, key ``"K6"``)
+        stiffness of :func:`reduced_order.physics.electrostatics.electrostatic_stiffness`, key
+        ``"K6"``)
         [N/m, N, N m/rad].
 
     Notes
@@ -308,7 +312,8 @@ class ImperfectDevice:
         """Clamped-clamped frequencies of the four tethers up to ``omega_max`` [rad/s].
 
         Each tether contributes the clamped-clamped spectra of its two bending planes
-        (:meth:`reduced_order.modes.Family.poles`), of torsion and of extension; the result is
+        (:meth:`reduced_order.physics.modes.Family.poles`), of torsion and of extension; the result
+        is
         sorted, with repetitions (identical tethers share poles).
 
         Parameters

@@ -28,7 +28,8 @@ __all__ = [
 #: rotor degrees of freedom, in the order of every 6-vector and 6 x 6 matrix of this module
 DOF_NAMES = ("x_1", "x_2", "x_3", "theta_1", "theta_2", "theta_3")
 DOF_UNITS = ("m", "m", "m", "rad", "rad", "rad")
-#: coordinates of the reduced-order model (reduced_order.rom) and their indices in DOF_NAMES
+#: coordinates of the reduced-order model (reduced_order.models.modal_model) and their indices in
+#: DOF_NAMES
 ROM_COORDINATES = ("theta_1", "theta_2", "theta_3", "x_1")
 ROM_INDEX = (3, 4, 5, 0)
 DEVIATION_FIELDS = ("length", "width", "thickness", "angle", "skew")
@@ -147,7 +148,7 @@ def skewed_section(width: float, thickness: float, skew: float, shear_modulus: f
     -------
     SkewedSection
         Exact second moments; the torsional rigidity is that of the rectangle (w, h)
-        (eq. 28, :func:`reduced_order.design.torsional_rigidity`).
+        (eq. 28, :func:`reduced_order.physics.design.torsional_rigidity`).
     """
     A, I11, I22, I12, beta, IB1, IB2, _ = _section_arrays(width, thickness, skew, shear_modulus)
     return SkewedSection(A=float(A), I11=float(I11), I22=float(I22), I12=float(I12),
@@ -332,7 +333,7 @@ class TetherArrays:
 
         Per bending plane the inverse of the clamped Timoshenko cantilever's tip flexibility
         ``[[L^3/(3 EI) + L/KGA, -L^2/(2 EI)], [-L^2/(2 EI), L/EI]]`` (as
-        :meth:`reduced_order.modes.Family.static_stiffness`); ``EA / L`` and ``D / L``.
+        :meth:`reduced_order.physics.modes.Family.static_stiffness`); ``EA / L`` and ``D / L``.
         """
         L = self.L
         Kl = np.zeros(L.shape + (6, 6))
@@ -363,7 +364,7 @@ class TetherArrays:
 def _timoshenko_tip(omega, EI, KGA, lam, rhoI, L) -> np.ndarray:
     """Exact 2 x 2 tip dynamic stiffness of clamped Timoshenko beams, elementwise over arrays.
 
-    Same formulas as :func:`reduced_order.tether.tip_dynamic_stiffness` (``[n(L), m(L)] = K
+    Same formulas as :func:`reduced_order.physics.tether.tip_dynamic_stiffness` (``[n(L), m(L)] = K
     [U(L), Delta(L)]``, ``n = KGA (Delta + U')``, ``m = EI Delta'``), with the properties given as
     arrays broadcast against ``omega``.
     """

@@ -1,7 +1,7 @@
 """Exact natural frequencies, mode shapes and modal masses of the drive, tilt and bounce families.
 
 Each family of SPEC 2.3 reduces to one rotor equation once the tethers' exact tip dynamic
-stiffness (:mod:`reduced_order.tether`) is substituted:
+stiffness (:mod:`reduced_order.physics.tether`) is substituted:
 
     f(omega) = sum_tethers e^T K_tip(omega) e + (torsion tethers) K_t(omega) - J omega^2 = 0,
 

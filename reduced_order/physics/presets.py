@@ -2,7 +2,7 @@
 
 The paper gives no rotor mass or inertia. Because a family's rotor equation is linear in the
 rotor inertia, the inertia that puts a first mode at a target frequency is exact and closed-form
-(:meth:`reduced_order.modes.Family.inertia_for_frequency`); the annulus follows from it:
+(:meth:`reduced_order.physics.modes.Family.inertia_for_frequency`); the annulus follows from it:
 
 * ``paper``: the bounce target (25.200 kHz) fixes the rotor mass m and the drive target
   (14.700 kHz) fixes J1; ``J1 = m (Ro^2 + R^2) / 2`` gives Ro and ``m = phi rho h pi (Ro^2 - R^2)``

@@ -1,13 +1,14 @@
 """Calibration of the model against the measured device (13.7 / 15.0 / 17.4 kHz; issue #6).
 
 A few physical parameters are fitted with :func:`scipy.optimize.least_squares` to the measured
-first drive, tilt and bounce frequencies (:data:`reduced_order.presets.MEASURED_HZ`), minimising
+first drive, tilt and bounce frequencies (:data:`reduced_order.physics.presets.MEASURED_HZ`),
+minimising
 the relative residuals ``f_model / f_measured - 1``:
 
 * ``width``: a uniform change of all four tethers' width [m] (an over-etch of ``-width / 2`` per
   sidewall; the rotor is left unchanged);
 * ``thickness``: a uniform change of the tethers' thickness [m];
-* ``bias``: the DC bias of the sense electrodes [V] (:mod:`reduced_order.electrostatics`);
+* ``bias``: the DC bias of the sense electrodes [V] (:mod:`reduced_order.physics.electrostatics`);
 * ``gap``: the electrode gap [m].
 
 In the linear parallel-plate model the electrostatic stiffness depends on bias and gap only

@@ -1,9 +1,10 @@
 """Monte Carlo study of fabrication tolerances: tilt split, quadrature and cross-axis (issue #6).
 
-Every sample is an :class:`~reduced_order.imperfect.ImperfectDevice` whose four tethers deviate
+Every sample is an :class:`~reduced_order.physics.imperfect_device.ImperfectDevice` whose four
+tethers deviate
 independently (width, sidewall skew, and optionally length, thickness and angular position).
 The samples are solved in batches with numpy, with the same exact dynamic stiffness as the scalar
-solver (:mod:`reduced_order.imperfect`):
+solver (:mod:`reduced_order.physics.imperfect_device`):
 
 * the first four natural frequencies (drive, tilt, tilt, bounce) lie below every tether pole, so
   the ``k``-th is the unique zero of the ``k``-th sorted eigenvalue of the mass-scaled dynamic
@@ -13,7 +14,8 @@ solver (:mod:`reduced_order.imperfect`):
 * the tilt axis is the (theta2, theta3) direction of the lower tilt mode's null vector;
 * quadrature and cross-axis follow from the condensed dynamic matrix at each sample's drive
   frequency, i.e. the reduced model (:func:`reduced_order.models.reductors.reduced_matrices`)
-  evaluated at its reference frequency, through :func:`reduced_order.imperfect.sense_metrics`.
+  evaluated at its reference frequency, through
+  :func:`reduced_order.physics.imperfect_device.sense_metrics`.
 
 Samples whose first modes are not, in order, drive, tilt, tilt, bounce (identified by their
 kinetic-energy shares), or whose brackets fail, are solved again with the scalar solver.

@@ -62,7 +62,7 @@ def coupled_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Ar
 
 
 def format_coupled_table(result, specs: Sequence[str], preset_name: str) -> str:
-    """Text table of a :class:`reduced_order.imperfect.CoupledAnalysis`."""
+    """Text table of a :class:`reduced_order.analysis.coupled.CoupledAnalysis`."""
     lines = [f"preset {preset_name}; perturbations: {', '.join(specs) if specs else 'none'}",
              f"{'mode':>4}  {'frequency [Hz]':>16}  dominant motion"]
     for m in result.modes:
