@@ -9,7 +9,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
@@ -18,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from strict_json import loads as strict_json
 
 CLI = [sys.executable, "-m", "system_examples.cli"]
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"}
@@ -29,10 +29,6 @@ def gyro_fmu(*argv: str, timeout: float = 120, cwd: Path | None = None
                           env=ENV, cwd=cwd)
 
 
-def strict_json(text: str):
-    def reject(constant: str):
-        raise AssertionError(f"non-strict JSON constant {constant}")
-    return json.loads(text, parse_constant=reject)
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import subprocess
 import sys
@@ -13,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import strict_json
 from fmpy.fmi1 import FMICallException
 
 from fmu_src.checks import fmpy_validate, fmutool_check
@@ -163,7 +163,7 @@ def test_fmu_closed_loop_meets_criteria_and_matches_python(tmp_path, fmu_dir):
             assert set(mode) == {"rate_2", "rate_3"}, key
     files = [Path(p) for p in res["files"]["csv"] + res["files"]["png"] + [res["files"]["json"]]]
     assert all(p.is_file() and p.stat().st_size > 1000 for p in files)
-    assert json.loads(Path(res["files"]["json"]).read_text())["passed"] is True
+    assert strict_json.loads(Path(res["files"]["json"]).read_text())["passed"] is True
     py = run_demo(tmp_path / "py", backend="python", experiment=SHORT, progress=False,
                   plots=False).to_dict()
     for mode in ("open_loop", "force_rebalance"):
@@ -373,7 +373,7 @@ def test_gyro_fmu_demo_json(tmp_path):
                           str(tmp_path / "demo"), "--json"], capture_output=True, text=True,
                          timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
-    res = json.loads(out.stdout)
+    res = strict_json.loads(out.stdout)
     for key in ("f_drive_hz", "drive_frequency_hz", "amplitude_setpoint_rad", "drive_amplitude_rad",
                 "settling_time_s", "settling_time_predicted_s", "scale_factor_measured",
                 "scale_factor_predicted", "cross_axis_ratio", "bias_rad_s",

@@ -25,6 +25,7 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+import strict_json
 from scipy.optimize import brentq
 
 from reduced_order import modal_analysis, preset, symmetric_modal_model
@@ -531,13 +532,13 @@ def test_cmd_coupled_table_and_json(capsys):
     out = capsys.readouterr().out
     assert "tilt split" in out and "drive (rotation about E1)" in out and "quadrature" in out
     assert cmd_coupled(p.parse_args(["--perturb", "tether1.width=-1%", "--json"])) == 0
-    data = json.loads(capsys.readouterr().out)
+    data = strict_json.loads(capsys.readouterr().out)
     assert len(data["modes"]) == 6 and data["modes"][0]["dominant"] == "theta_1"
     assert data["tilt_split_hz"] == pytest.approx(38.377, abs=0.01)
     assert abs(data["tilt_axis_deg"]) < 1e-6
     assert np.array(data["reduced_matrices"]["K"]).shape == (4, 4)
     assert cmd_coupled(p.parse_args(["--json"])) == 0
-    assert json.loads(capsys.readouterr().out)["tilt_axis_deg"] is None  # degenerate: null
+    assert strict_json.loads(capsys.readouterr().out)["tilt_axis_deg"] is None  # degenerate: null
     with pytest.raises(ValueError):
         cmd_coupled(argparse.Namespace(**{**vars(p.parse_args([])), "preset": "nope"}))
 
@@ -547,7 +548,7 @@ def test_cli_montecarlo_json_and_histograms(tmp_path, capsys):
 
     assert main(["montecarlo", "--samples", "60", "--seed", "3", "--json", "--out",
                  str(tmp_path)]) == 0
-    out = json.loads(capsys.readouterr().out)
+    out = strict_json.loads(capsys.readouterr().out)
     assert out["n_samples"] == 60
     assert list(tmp_path.glob("*.png"))
     assert main(["montecarlo", "--samples", "0"]) == 2

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 import pytest
+import strict_json
 
 from reduced_order import Design, RotorMassProperties, family, modal_analysis, preset
 from reduced_order.physics.tether import clamped_tip_matrices, tip_dynamic_stiffness
@@ -167,7 +167,7 @@ def test_rotor_given_by_mass_properties():
 
 def test_cli_modes_json(capsys):
     assert main(["modes", "--preset", "paper", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
+    out = strict_json.loads(capsys.readouterr().out)
     assert out["preset"] == "paper"
     assert set(out["families"]) == {"drive", "tilt", "bounce"}
     for modes in out["families"].values():

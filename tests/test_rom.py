@@ -8,12 +8,12 @@ closed-form Coriolis response, and the baseband model of the sense path.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 
 import control
 import numpy as np
 import pytest
+import strict_json
 
 from reduced_order import modal_analysis, modal_model_from_analysis
 from reduced_order.analysis.plots import bode_plots
@@ -375,7 +375,7 @@ def test_rom_summary_and_cli(paper_model, capsys, tmp_path):
     assert peak == pytest.approx(1000.0 / paper_model.stiffness[0], rel=1e-6)
     rc = cli_main(["rom", "--rate", "0,0,100", "--json"])
     assert rc == 0
-    js = json.loads(capsys.readouterr().out)
+    js = strict_json.loads(capsys.readouterr().out)
     assert np.allclose(js["poles_hz"], s["poles_hz"], rtol=1e-9, atol=0.0)
     for bad in ("1,2", "1,2,3,4", "a,b,c", "1,inf,0", "1,,2"):
         with pytest.raises(ValueError, match="--rate must be three"):
