@@ -11,7 +11,8 @@ Sub-packages, each importing only from the ones before it (``docs/architecture.m
 
 Beside them, declared once: :mod:`~reduced_order.signals` (every signal interface),
 :mod:`~reduced_order.constants` and :mod:`~reduced_order.version`. This top level re-exports the
-numpy/scipy-only core; the python-control layers are imported where they are used.
+numpy/scipy-only core, each name imported on first use; the python-control layers are imported
+where they are used.
 
 >>> from reduced_order import preset, symmetric_modal_model
 >>> model = symmetric_modal_model(preset("paper"))
@@ -19,22 +20,34 @@ numpy/scipy-only core; the python-control layers are imported where they are use
 [14700, 16250, 16250, 25200]
 """
 
-from .models.modal_model import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
-from .models.reductors import (
-    imperfect_modal_model,
-    modal_model_from_analysis,
-    symmetric_modal_model,
-)
-from .physics.design import Design, RotorMassProperties, SectionProperties, section_properties
-from .physics.modes import FAMILIES, ModalAnalysis, Mode, family, modal_analysis
-from .physics.presets import MEASURED_HZ, PRESETS, preset
+import importlib
+from typing import Any
+
 from .version import __version__
 
-__all__ = [
-    "__version__",
-    "Design", "RotorMassProperties", "SectionProperties", "section_properties",
-    "FAMILIES", "ModalAnalysis", "Mode", "family", "modal_analysis",
-    "MEASURED_HZ", "PRESETS", "preset",
-    "INPUT_NAMES", "RATE_NAMES", "STATE_NAMES", "ModalModel",
-    "symmetric_modal_model", "modal_model_from_analysis", "imperfect_modal_model",
-]
+#: the re-exported names and the module each comes from, imported on first use (PEP 562), so
+#: that ``import reduced_order.physics.design`` (the CLI's option parser) does not load scipy
+_EXPORTS = {
+    **dict.fromkeys(("INPUT_NAMES", "RATE_NAMES", "STATE_NAMES", "ModalModel"),
+                    "models.modal_model"),
+    **dict.fromkeys(("imperfect_modal_model", "modal_model_from_analysis",
+                     "symmetric_modal_model"), "models.reductors"),
+    **dict.fromkeys(("Design", "RotorMassProperties", "SectionProperties",
+                     "section_properties"), "physics.design"),
+    **dict.fromkeys(("FAMILIES", "ModalAnalysis", "Mode", "family", "modal_analysis"),
+                    "physics.modes"),
+    **dict.fromkeys(("MEASURED_HZ", "PRESETS", "preset"), "physics.presets"),
+}
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

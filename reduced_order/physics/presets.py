@@ -18,7 +18,6 @@ import math
 from functools import cache
 
 from .design import Design
-from .modes import family
 
 __all__ = ["PRESETS", "PAPER_TARGETS_HZ", "MEASURED_HZ", "preset"]
 
@@ -42,6 +41,10 @@ def preset(name: str = "paper") -> Design:
     Design
         Table 1 tethers and the fitted annular rotor, Q factors 1000.
     """
+    # the modal solver loads scipy: imported here, so that the preset names (the CLI's choices)
+    # cost nothing to import
+    from .modes import family
+
     table1 = Design(rotor_outer_radius=1e-3)  # placeholder rotor: the tether families only
     R, h, rho = table1.attach_radius, table1.thickness, table1.density
     J1 = family(table1, "drive").inertia_for_frequency(PAPER_TARGETS_HZ["drive"])
