@@ -200,3 +200,16 @@ def test_cli_bad_arguments_one_line_exit_2(argv, needle, capsys):
 def test_cli_help_exits_0(capsys):
     assert main(["modes", "--help"]) == 0
     assert "--preset" in capsys.readouterr().out
+
+
+def test_gyroscopic_coupling_from_the_fields(paper_design):
+    """SPEC 2.5: g from the modal fields within 1 % of the rigid rotor's J1 + J2 - J3 (the
+    tethers add their kinetic energy: measured +0.31 %); the same coupling for a rate about E2
+    (by the four-fold symmetry of the device, to rounding); g23 of a flat rotor small against g
+    (J2 + J3 - J1 = m h^2 / 6 for the annulus: a relative 2e-5)."""
+    from reduced_order.physics.coupling import gyroscopic_coefficients
+
+    c = gyroscopic_coefficients(modal_analysis(paper_design, n_modes=1))
+    assert c.ratio == pytest.approx(1.00314, abs=5e-5)
+    assert c.g_E2 == pytest.approx(c.g, rel=1e-12)
+    assert abs(c.g23) < 1e-3 * c.g and abs(c.g23_rigid) < 1e-4 * c.g_rigid

@@ -56,8 +56,8 @@ def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
     m_star = d.rotor_mass_properties.mass + 4.0 * lam * analysis.first("bounce").integrate(
         lambda s: s["U"])
     return ModalModel(mass_matrix=np.diag(M), damping_matrix=np.diag(w * M / Q),
-                      stiffness_matrix=np.diag(w**2 * M), g=float(c["g"]), g23=float(c["g23"]),
-                      g_rigid=float(c["g_rigid"]), bounce_participation=float(m_star))
+                      stiffness_matrix=np.diag(w**2 * M), g=c.g, g23=c.g23,
+                      g_rigid=c.g_rigid, bounce_participation=float(m_star))
 
 
 @lru_cache(maxsize=64)

@@ -22,12 +22,14 @@ numpy only; vendored into the MemsGyro FMU.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .design import section_properties
 from .modes import ModalAnalysis
 
-__all__ = ["TETHER_FRAMES", "gyroscopic_matrix", "gyroscopic_coefficients"]
+__all__ = ["TETHER_FRAMES", "gyroscopic_matrix", "GyroscopicCoupling", "gyroscopic_coefficients"]
 
 _E = np.eye(3)
 #: eq. (2): the frames (A1, A2, A3) of tethers 1..4 as rows; A3 points radially outward
@@ -109,7 +111,35 @@ def gyroscopic_matrix(analysis: ModalAnalysis, axis: np.ndarray) -> np.ndarray:
     return G
 
 
-def gyroscopic_coefficients(analysis: ModalAnalysis) -> dict[str, float]:
+@dataclass(frozen=True)
+class GyroscopicCoupling:
+    """The coupling coefficients of SPEC 2.5 from the modal fields, beside the rigid rotor's.
+
+    Attributes
+    ----------
+    g : float
+        Drive-tilt coupling for a rate about E3, from the fields [kg m^2].
+    g_E2 : float
+        The same for a rate about E2 (equal to ``g`` by symmetry) [kg m^2].
+    g23 : float
+        Tilt-tilt coupling for a rate about E1, from the fields [kg m^2].
+    g_rigid, g23_rigid : float
+        Rigid-rotor values ``J1 + J2 - J3`` and ``J2 + J3 - J1`` [kg m^2].
+    """
+
+    g: float
+    g_E2: float
+    g23: float
+    g_rigid: float
+    g23_rigid: float
+
+    @property
+    def ratio(self) -> float:
+        """``g / g_rigid`` [1] (SPEC 2.5: within 1 % of 1)."""
+        return self.g / self.g_rigid
+
+
+def gyroscopic_coefficients(analysis: ModalAnalysis) -> GyroscopicCoupling:
     """The coupling coefficients of SPEC 2.5 from the fields, and the rigid-rotor values.
 
     Parameters
@@ -119,15 +149,11 @@ def gyroscopic_coefficients(analysis: ModalAnalysis) -> dict[str, float]:
 
     Returns
     -------
-    dict
-        ``g`` and ``g23`` from the fields [kg m^2], ``g_rigid = J1 + J2 - J3`` and
-        ``g23_rigid = J2 + J3 - J1`` [kg m^2], ``g_ratio = g / g_rigid``, and ``g_E2`` (the same
-        coupling evaluated for a rate about E2, equal to ``g`` by symmetry).
+    GyroscopicCoupling
     """
     r = analysis.design.rotor_mass_properties
     g = -gyroscopic_matrix(analysis, _E[2])[0, 1]
     g_E2 = gyroscopic_matrix(analysis, _E[1])[0, 2]
     g23 = -gyroscopic_matrix(analysis, _E[0])[1, 2]
-    g_rigid = r.J1 + r.J2 - r.J3
-    return {"g": g, "g_E2": g_E2, "g23": g23, "g_rigid": g_rigid,
-            "g23_rigid": r.J2 + r.J3 - r.J1, "g_ratio": g / g_rigid}
+    return GyroscopicCoupling(g=float(g), g_E2=float(g_E2), g23=float(g23),
+                              g_rigid=r.J1 + r.J2 - r.J3, g23_rigid=r.J2 + r.J3 - r.J1)

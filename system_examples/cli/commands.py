@@ -27,11 +27,11 @@ def cmd_modes(args: argparse.Namespace) -> int:
     design = design_from_args(args.preset, args.overrides)
     analysis = modal_analysis(design)
     c = gyroscopic_coefficients(analysis)
-    angular_gain = c["g"] / analysis.first("tilt").modal_mass
+    angular_gain = c.g / analysis.first("tilt").modal_mass
     if args.json:
         print_json({"preset": args.preset, "design": design,
                     "families": {k: list(v) for k, v in analysis.families.items()},
-                    "coupling": c["g"], "coupling_rigid": c["g_rigid"],
+                    "coupling": c.g, "coupling_rigid": c.g_rigid,
                     "angular_gain": angular_gain})
     else:
         print(f"preset {args.preset}: Ro = {design.rotor_outer_radius * 1e6:.2f} um, "
@@ -43,8 +43,8 @@ def cmd_modes(args: argparse.Namespace) -> int:
             for m in modes:
                 print(f"{name:<8}{m.index:>5}{m.frequency_hz:>18.6g}{m.modal_mass:>16.5g}"
                       f"{m.modal_stiffness:>18.5g}   [{unit_m}, {unit_k}]")
-        print(f"coupling g = {c['g']:.6g} kg m^2 (rigid rotor J1+J2-J3 = {c['g_rigid']:.6g}, "
-              f"ratio {c['g_ratio']:.5f}); angular gain g/M_T = {angular_gain:.5f}")
+        print(f"coupling g = {c.g:.6g} kg m^2 (rigid rotor J1+J2-J3 = {c.g_rigid:.6g}, "
+              f"ratio {c.ratio:.5f}); angular gain g/M_T = {angular_gain:.5f}")
     if plot_dir is not None:
         from reduced_order.analysis.plots import plot_mode_shapes
 
