@@ -20,19 +20,19 @@ from pathlib import Path
 
 from fmu_src.fmu_builder import build_null_fmu
 from reduced_order.models.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS
-from system_examples.closed_loop import (
+from system_examples.closed_loop import ClosedLoop
+from system_examples.demo import ensure_fmus
+from system_examples.experiment import fmu_paths, paper_design
+from system_examples.profiles import step_pair
+from system_examples.units import (
     DRIVE_INPUTS,
     PLANT_INPUTS,
     PLANT_OUTPUTS,
     SENSE_INPUTS,
-    ClosedLoop,
     FmuUnit,
     PythonElectronics,
     PythonPlant,
 )
-from system_examples.demo import ensure_fmus
-from system_examples.experiment import fmu_paths, paper_design
-from system_examples.profiles import step_pair
 
 
 def _cycle_us(unit, n: int, h: float) -> float:

@@ -45,7 +45,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from .closed_loop import SimResult, true_amplitude
+from .closed_loop import SimResult
 from .experiment import (
     DEFAULT_PERTURBATIONS,
     IMPERFECT_EXPERIMENT,
@@ -57,6 +57,7 @@ from .experiment import (
     run_experiment,
 )
 from .jsonio import json_text, write_atomic
+from .loop_analysis import true_amplitude
 from .report import write_imperfect_plot, write_plots
 from .results import Check, DemoResult
 
@@ -185,7 +186,7 @@ def _summary(analyses: dict[str, dict], design, experiment: Experiment
 
 
 def _runtime(an: dict[str, Any]) -> dict[str, float]:
-    """Wall time and speed of one run (its :func:`~system_examples.closed_loop.analyse`)."""
+    """Wall time and speed of one run (its :func:`~system_examples.loop_analysis.analyse`)."""
     return {"wall_s": an["wall_time_s"], "steps": an["steps"],
             "simulated_s": an["simulated_time_s"],
             "speed_sim_s_per_wall_s": an["speed_sim_s_per_wall_s"],

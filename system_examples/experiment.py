@@ -11,7 +11,7 @@ One run per sense mode (``"open_loop"``, ``"force_rebalance"``)::
 
 :func:`run_experiment` runs it with the FMUs (``backend="fmu"``) or with the same code
 in-process (``backend="python"``) and returns the record and its analysis
-(:func:`system_examples.closed_loop.analyse`) next to the python-control predictions.
+(:func:`system_examples.loop_analysis.analyse`) next to the python-control predictions.
 
 Imperfect device (issue 6): with ``imperfect=`` (:func:`imperfect_setup`: tether deviations,
 e.g. :data:`DEFAULT_PERTURBATIONS`) the plant is the reduced-order model of that device
@@ -49,19 +49,18 @@ from reduced_order.models.electronics import (
 )
 from reduced_order.signals import DEVIATION_KINDS
 
-from .closed_loop import (
+from .closed_loop import ClosedLoop, SimResult
+from .loop_analysis import analyse
+from .profiles import RateProfile, step_pair
+from .units import (
     DRIVE_INPUTS,
     PLANT_INPUTS,
     PLANT_OUTPUTS,
     SENSE_INPUTS,
-    ClosedLoop,
     FmuUnit,
     PythonElectronics,
     PythonPlant,
-    SimResult,
-    analyse,
 )
-from .profiles import RateProfile, step_pair
 
 __all__ = ["MODES", "FMU_NAMES", "Experiment", "paper_design", "fmu_paths", "run_experiment",
            "DEFAULT_PERTURBATIONS", "IMPERFECT_EXPERIMENT", "ImperfectSetup", "imperfect_setup",
@@ -293,7 +292,7 @@ def compare_imperfect(analysis: dict[str, Any], prediction: SensePrediction) -> 
     Parameters
     ----------
     analysis : dict
-        The run's :func:`~system_examples.closed_loop.analyse` figures.
+        The run's :func:`~system_examples.loop_analysis.analyse` figures.
     prediction : SensePrediction
         The python-control prediction for the same device and sense mode.
     """
@@ -431,7 +430,7 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
     Returns
     -------
     (SimResult, dict)
-        The record and :func:`~system_examples.closed_loop.analyse` of it, with the
+        The record and :func:`~system_examples.loop_analysis.analyse` of it, with the
         ``predictions`` of the loop designs and the parameters used.
     """
     if mode not in MODES:

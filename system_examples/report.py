@@ -14,8 +14,9 @@ import numpy as np
 
 from reduced_order.analysis.plots import new_figure, save_figure
 
-from .closed_loop import SimResult, true_amplitude
+from .closed_loop import SimResult
 from .experiment import paper_design
+from .loop_analysis import true_amplitude
 from .results import DemoResult
 
 __all__ = ["results_table", "write_plots", "write_imperfect_plot"]

@@ -51,7 +51,7 @@ class DemoResult:
     designs : dict
         The python-control loop designs with their margins.
     runs : dict of str to dict
-        The full figures of each symmetric run (:func:`~system_examples.closed_loop.analyse`).
+        The full figures of each symmetric run (:func:`~system_examples.loop_analysis.analyse`).
     runtime : dict of str to dict
         Wall time and speed of each run.
     experiment : Experiment

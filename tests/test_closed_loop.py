@@ -23,18 +23,12 @@ from reduced_order.models.electronics import (
     DriveElectronics,
     SenseElectronics,
 )
-from system_examples.closed_loop import (
-    DRIVE_INPUTS,
-    SENSE_INPUTS,
-    FmuUnit,
-    settling_time,
-    sine_response,
-    step_bandwidth,
-)
 from system_examples.demo import CRITERIA, run_demo
 from system_examples.experiment import Experiment, paper_design, run_experiment
+from system_examples.loop_analysis import settling_time, sine_response, step_bandwidth
 from system_examples.profiles import Ramp, RateProfile, Sine, Step, parse_profile
 from system_examples.report import results_table
+from system_examples.units import DRIVE_INPUTS, SENSE_INPUTS, FmuUnit
 
 SHORT = Experiment().shortened(0.5)  # t_first 10 ms, steps at 10 and 25 ms, end 40 ms
 ELECTRONICS = ("DriveElectronics", "SenseElectronics")
@@ -407,7 +401,8 @@ def test_closed_loop_wires_units_by_signal_name():
     """The master connects outputs to inputs by name (CONNECTIONS), like control.interconnect:
     electronics that list their outputs in another order give the same trajectory, bit for bit;
     a unit that lacks a connected output is refused."""
-    from system_examples.closed_loop import ClosedLoop, PythonElectronics, PythonPlant
+    from system_examples.closed_loop import ClosedLoop
+    from system_examples.units import PythonElectronics, PythonPlant
 
     model, design = paper_design()
     profile = RateProfile((Step(2, 1e-4, 1.0),))

@@ -28,7 +28,8 @@ import reduced_order
 
 EXTRA_MODULES = ("fmu_src.build", "fmu_src.fmu_builder", "system_examples.closed_loop",
                  "system_examples.experiment", "system_examples.demo", "system_examples.profiles",
-                 "system_examples.results", "system_examples.report", "system_examples.jsonio")
+                 "system_examples.results", "system_examples.report", "system_examples.jsonio",
+                 "system_examples.units", "system_examples.loop_analysis")
 OUR_PACKAGES = ("reduced_order", "fmu_src", "system_examples")
 
 

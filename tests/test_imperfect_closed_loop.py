@@ -19,7 +19,6 @@ from reduced_order.models.electronics import SenseElectronics
 from reduced_order.models.statespace import gyro_lti
 from reduced_order.signals import SENSE_ESTIMATES, names
 from system_examples.cli import main as cli_main
-from system_examples.closed_loop import sine_response
 from system_examples.demo import CRITERIA, run_demo
 from system_examples.experiment import (
     DEFAULT_PERTURBATIONS,
@@ -28,6 +27,7 @@ from system_examples.experiment import (
     imperfect_setup,
     run_experiment,
 )
+from system_examples.loop_analysis import sine_response
 from system_examples.report import results_table
 
 SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)

@@ -363,7 +363,7 @@ def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPL
     * at zero rate: the quadrature outputs ``quadrature_2_est``, ``quadrature_3_est`` and the
       in-phase zero-rate outputs (bias) ``rate_2_est``, ``rate_3_est`` [rad/s];
     * per step (``"rate_2"``: (0,0,0) -> (0,W,0); ``"rate_3"``: (0,W,0) -> (0,W,W)), with the
-      same definitions as :func:`system_examples.closed_loop.analyse`: ``scale_factor`` (change of
+      same definitions as :func:`system_examples.loop_analysis.analyse`: ``scale_factor`` (change of
       the stepped axis' estimate / W), ``cross_axis_ratio`` (change of the other axis' estimate
       / W), ``quadrature_change`` (change of the stepped axis' quadrature estimate / W).
 

@@ -1,0 +1,268 @@
+"""The units of the co-simulation: what the master steps.
+
+* :class:`Unit` -- the protocol: named inputs and outputs, ``set_inputs``, ``do_step``,
+  ``get_outputs``, ``close``;
+* :class:`FmuUnit` -- an FMI 2.0 co-simulation FMU through fmpy's :class:`fmpy.fmi2.FMU2Slave`
+  with preallocated ctypes buffers;
+* :class:`PythonPlant`, :class:`PythonElectronics` -- the same plant stepper and electronics
+  in-process (the FMUs carry copies of that code).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from reduced_order.models.electronics import (
+    DRIVE_OUTPUTS,
+    SENSE_OUTPUTS,
+    DriveElectronics,
+    SenseElectronics,
+)
+from reduced_order.models.modal_model import STATE_NAMES
+from reduced_order.signals import (
+    DRIVE_ELECTRONICS_INPUTS,
+    MECHANICAL_INPUTS,
+    MEMS_GYRO_OUTPUTS,
+    RATES,
+    SENSE_ELECTRONICS_INPUTS,
+    names,
+)
+
+__all__ = ["PLANT_INPUTS", "PLANT_OUTPUTS", "DRIVE_INPUTS", "SENSE_INPUTS", "Unit", "PythonPlant",
+           "PythonElectronics", "FmuUnit"]
+
+#: the MemsGyro inputs and outputs the loop uses (rates, drive and rebalance torques; pickoffs)
+PLANT_INPUTS = names(RATES + MECHANICAL_INPUTS[:3])
+PLANT_OUTPUTS = names(MEMS_GYRO_OUTPUTS[:6])
+DRIVE_INPUTS = names(DRIVE_ELECTRONICS_INPUTS)
+SENSE_INPUTS = names(SENSE_ELECTRONICS_INPUTS)
+
+
+class Unit:
+    """What the master steps: named inputs and outputs, set, step, get, close.
+
+    Attributes
+    ----------
+    inputs, outputs : tuple of str
+        Signal names, in the order of :meth:`set_inputs` and :meth:`get_outputs`.
+    """
+
+    inputs: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
+
+    def set_inputs(self, values: Sequence[float]) -> None:
+        """Hold ``values`` (ordered as :attr:`inputs`, SI units) over the next step.
+
+        Parameters
+        ----------
+        values : sequence of float
+            One value per input.
+        """
+        raise NotImplementedError
+
+    def do_step(self, t: float, h: float) -> None:
+        """Advance from ``t`` to ``t + h``.
+
+        Parameters
+        ----------
+        t : float
+            Current communication point [s].
+        h : float
+            Communication step [s].
+        """
+        raise NotImplementedError
+
+    def get_outputs(self) -> list[float]:
+        """The outputs at the current communication point, ordered as :attr:`outputs`."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release the unit (an FMU instance is terminated and freed); idempotent."""
+
+
+class PythonPlant(Unit):
+    """The reduced-order model stepped exactly in-process (the MemsGyro FMU's integrator).
+
+    Parameters
+    ----------
+    model : reduced_order.ModalModel
+        The reduced model (symmetric or imperfect device).
+    """
+
+    inputs = PLANT_INPUTS
+    outputs = PLANT_OUTPUTS
+    _OUTPUT_STATES = [STATE_NAMES.index(n) for n in PLANT_OUTPUTS]
+
+    def __init__(self, model) -> None:
+        from reduced_order.models.stepper import ExactStepper
+
+        self.model = model
+        coupled = model.is_coupled
+        # the MemsGyro FMU's f_drive: the coupled drive frequency of an imperfect device
+        self.f_drive = float(model.coupled_frequencies_hz()[0] if coupled
+                             else model.natural_frequencies_hz[0])
+        self._stepper = ExactStepper(model)
+        self._x = np.zeros(8)
+        self._u = np.zeros(5)
+        self._rates = (0.0, 0.0, 0.0)
+
+    def set_inputs(self, values: Sequence[float]) -> None:
+        self._rates = (values[0], values[1], values[2])
+        self._u[0] = values[3]
+        self._u[1] = values[4]
+        self._u[2] = values[5]
+
+    def do_step(self, t: float, h: float) -> None:
+        self._x = self._stepper.step(self._x, h, self._rates, self._u)
+
+    def get_outputs(self) -> list[float]:
+        return self._x[self._OUTPUT_STATES].tolist()
+
+
+class PythonElectronics(Unit):
+    """The discrete-time drive or sense electronics run in-process as a unit.
+
+    Parameters
+    ----------
+    electronics : DriveElectronics or SenseElectronics
+        The algorithm (:mod:`reduced_order.models.electronics`).
+    """
+
+    def __init__(self, electronics: DriveElectronics | SenseElectronics) -> None:
+        self.electronics = electronics
+        if isinstance(electronics, DriveElectronics):
+            self.inputs, self.outputs = DRIVE_INPUTS, DRIVE_OUTPUTS
+        else:
+            self.inputs, self.outputs = SENSE_INPUTS, SENSE_OUTPUTS
+        self._u: Sequence[float] = (0.0,) * len(self.inputs)
+        self._step = electronics.step
+
+    def set_inputs(self, values: Sequence[float]) -> None:
+        self._u = values
+
+    def do_step(self, t: float, h: float) -> None:
+        self._step(h, *self._u)
+
+    def get_outputs(self) -> list[float]:
+        return self.electronics.outputs.tolist()
+
+
+_EXTRACTED: dict[tuple[str, int, int], str] = {}
+
+
+def _extracted(path: Path) -> str:
+    """Extract an FMU once per process and reuse the folder (removed at exit).
+
+    pythonfmu 0.7.0 FMUs crash the process (segfault in ``fmi2Instantiate``) when an FMU is
+    instantiated after an earlier extraction of it was deleted, so extracted folders live as
+    long as the process.
+    """
+    import atexit
+    import shutil
+
+    from fmpy import extract
+
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    d = _EXTRACTED.get(key)
+    if d is None or not Path(d).is_dir():
+        d = _EXTRACTED[key] = extract(str(path))
+        atexit.register(shutil.rmtree, d, True)
+    return d
+
+
+class FmuUnit(Unit):
+    """An FMI 2.0 co-simulation FMU driven through fmpy's ``FMU2Slave``.
+
+    Parameters
+    ----------
+    path : path
+        The ``.fmu`` file.
+    inputs, outputs : sequence of str
+        The variables the master sets / reads each step, in that order.
+    parameters : mapping, optional
+        Start values to set before initialisation ``{name: value}``.
+    instance_name : str, optional
+    unzip_dir : path, optional
+        An extracted copy of the FMU to use (default: extracted once per process into a
+        temporary folder that is removed at exit, see :func:`_extracted`).
+    """
+
+    def __init__(self, path: str | os.PathLike, inputs: Sequence[str], outputs: Sequence[str],
+                 parameters: Mapping[str, float] | None = None, instance_name: str | None = None,
+                 unzip_dir: str | os.PathLike | None = None) -> None:
+        from fmpy import read_model_description
+        from fmpy.fmi2 import FMU2Slave, fmi2Real, fmi2ValueReference
+
+        self.path = Path(path)
+        self.md = read_model_description(str(self.path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        missing = [n for n in (*inputs, *outputs, *(parameters or {})) if n not in self.vr]
+        if missing:
+            raise ValueError(f"{self.path.name} has no variable(s) {missing}")
+        self.unzip_dir = str(unzip_dir) if unzip_dir is not None else _extracted(self.path)
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=instance_name or self.path.stem)
+        self.inputs = tuple(inputs)
+        self.outputs = tuple(outputs)
+        self._in_vr = (fmi2ValueReference * len(inputs))(*(self.vr[n] for n in inputs))
+        self._in_val = (fmi2Real * len(inputs))()
+        self._out_vr = (fmi2ValueReference * len(outputs))(*(self.vr[n] for n in outputs))
+        self._out_val = (fmi2Real * len(outputs))()
+        self._n_in, self._n_out = len(inputs), len(outputs)
+        fmu = self.fmu
+        fmu.instantiate(loggingOn=False)
+        self._alive = True
+        try:
+            fmu.setupExperiment(startTime=0.0)
+            if parameters:
+                names = list(parameters)
+                fmu.setReal([self.vr[n] for n in names], [float(parameters[n]) for n in names])
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+        except Exception as exc:
+            self._alive = False
+            try:
+                fmu.freeInstance()
+            except Exception:  # pragma: no cover - best effort
+                pass
+            raise RuntimeError(f"{self.path.name}: initialisation failed ({exc})") from exc
+        self._comp = fmu.component
+        self._set = fmu.fmi2SetReal
+        self._get = fmu.fmi2GetReal
+        self._do = fmu.fmi2DoStep
+
+    def get(self, names: Sequence[str]) -> list[float]:
+        """Current values of any variables (parameters, calculated parameters, outputs).
+
+        Parameters
+        ----------
+        names : sequence of str
+            FMU variable names.
+        """
+        return self.fmu.getReal([self.vr[n] for n in names])
+
+    def set_inputs(self, values: Sequence[float]) -> None:
+        self._in_val[:] = values
+        self._set(self._comp, self._in_vr, self._n_in, self._in_val)
+
+    def do_step(self, t: float, h: float) -> None:
+        self._do(self._comp, t, h, 1)
+
+    def get_outputs(self) -> list[float]:
+        self._get(self._comp, self._out_vr, self._n_out, self._out_val)
+        return self._out_val[:]
+
+    def close(self) -> None:
+        """Terminate and free the instance (the extracted folder stays, see :func:`_extracted`)."""
+        if self._alive:
+            self._alive = False
+            try:
+                self.fmu.terminate()
+            finally:
+                self.fmu.freeInstance()
