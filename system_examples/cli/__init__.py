@@ -40,6 +40,10 @@ SOLVER_ERRORS = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgErro
                  MemoryError)
 
 
+#: environment variable that lets an internal error (a bug, exit status 1) show its traceback
+DEBUG_VARIABLE = "GYRO_FMU_DEBUG"
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, not usage + traceback
         raise _UsageError(message)
@@ -154,8 +158,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             except SOLVER_ERRORS as exc:
                 _fail(stderr, f"error: {exc}")
                 return 2
-            except Exception as exc:  # a bug: still one line, no traceback
-                _fail(stderr, f"error: internal error ({type(exc).__name__}: {exc})")
+            except Exception as exc:  # a bug: one line, the traceback only on request
+                if os.environ.get(DEBUG_VARIABLE):
+                    raise
+                _fail(stderr, f"error: internal error ({type(exc).__name__}: {exc}); "
+                              f"{DEBUG_VARIABLE}=1 shows the traceback")
                 return 1
         # numerical warnings of a successful run, one line each (after the output)
         for w in {f"{w.category.__name__}: {w.message}" for w in caught}:
