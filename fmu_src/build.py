@@ -21,8 +21,8 @@ __all__ = ["MEMS_GYRO_MODEL_MODULES", "build_mems_gyro", "build_all"]
 
 #: reduced_order modules vendored into MemsGyro.fmu (numpy/scipy only)
 MEMS_GYRO_MODEL_MODULES = (
-    "version", "signals", "constants", "physics.design", "physics.tether", "physics.modes",
-    "physics.coupling", "physics.imperfect_tethers", "physics.imperfect_device",
+    "version", "signals", "constants", "results", "physics.design", "physics.tether",
+    "physics.modes", "physics.coupling", "physics.imperfect_tethers", "physics.imperfect_device",
     "models.modal_model", "models.reductors", "models.stepper",
 )
 

@@ -28,20 +28,17 @@ from memsgyro_model.physics.design import Design
 from memsgyro_model.physics.imperfect_device import ImperfectDevice
 from memsgyro_model.physics.imperfect_tethers import TetherDeviation
 from memsgyro_model.signals import (
-    DEVIATION_KINDS,
     INITIAL_CONDITIONS,
     MEMS_GYRO_CALCULATED,
     MEMS_GYRO_INPUTS,
     MEMS_GYRO_OUTPUTS,
+    TETHER_DEVIATION_FIELDS,
     TETHER_DEVIATIONS,
 )
 from memsgyro_model.version import __version__
 
 _DEFAULTS = json.loads(Path(__file__).with_name("memsgyro_defaults.json").read_text())
 _PARAMETERS = Design.parameters()
-#: (parameter name, tether j, TetherDeviation field), in the order of TETHER_DEVIATIONS
-_DEVIATIONS = tuple((f"tether{j}_{suffix}", j, field)
-                    for j in range(1, 5) for suffix, field, _, _ in DEVIATION_KINDS)
 _BUFFER_INDEX = {name: i for i, name in enumerate(BUFFER)}
 
 
@@ -72,9 +69,9 @@ class MemsGyro(GyroSlaveBase):
 
     def _deviations(self, design: Design) -> tuple:
         values = {j: {} for j in range(1, 5)}
-        for name, j, field in _DEVIATIONS:
+        for name, j, field in TETHER_DEVIATION_FIELDS:
             values[j][field] = float(getattr(self, name))
-        for name, j, field in _DEVIATIONS:
+        for name, j, field in TETHER_DEVIATION_FIELDS:
             if field in ("length", "width", "thickness"):
                 nominal = getattr(design, "tether_" + field if field != "thickness" else field)
                 if nominal + values[j][field] <= 0.0:

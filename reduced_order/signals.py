@@ -25,7 +25,7 @@ __all__ = [
     "Signal", "Interface", "names", "signal", "DRIVE_ELECTRONICS", "SENSE_ELECTRONICS",
     "RATES", "MECHANICAL_INPUTS", "COORDINATES", "STATES", "MEMS_GYRO_INPUTS",
     "MEMS_GYRO_OUTPUTS", "MEMS_GYRO_CALCULATED", "INITIAL_CONDITIONS", "DEVIATION_KINDS",
-    "TETHER_DEVIATIONS",
+    "TETHER_DEVIATIONS", "TETHER_DEVIATION_FIELDS",
     "DRIVE_ELECTRONICS_INPUTS", "DRIVE_ELECTRONICS_OUTPUTS", "DRIVE_ELECTRONICS_PARAMETERS",
     "SENSE_ELECTRONICS_INPUTS", "SENSE_ELECTRONICS_OUTPUTS", "SENSE_ELECTRONICS_PARAMETERS",
     "SENSE_ESTIMATES",
@@ -134,8 +134,12 @@ DEVIATION_KINDS = (
     ("angle", "angle", "rad", "error of the tether's angular position about E1"),
     ("skew", "skew", "rad", "sidewall skew of the tether section (parallelogram), below 45 deg"),
 )
-TETHER_DEVIATIONS = tuple(Signal(f"tether{j}_{suffix}", unit, f"tether {j}: {text}")
-                          for j in range(1, 5) for suffix, _, unit, text in DEVIATION_KINDS)
+#: (parameter name, tether j, TetherDeviation field) of every deviation parameter
+TETHER_DEVIATION_FIELDS = tuple((f"tether{j}_{suffix}", j, field)
+                                for j in range(1, 5) for suffix, field, _, _ in DEVIATION_KINDS)
+TETHER_DEVIATIONS = tuple(Signal(name, unit, f"tether {j}: {text}")
+                          for (name, j, _), (_, _, unit, text)
+                          in zip(TETHER_DEVIATION_FIELDS, DEVIATION_KINDS * 4))
 #: parameters of MemsGyro.fmu for the initial state: ``initial_<coordinate>``
 INITIAL_CONDITIONS = tuple(Signal(f"initial_{c.name}", c.unit, f"{c.name} at the start time")
                            for c in COORDINATES)

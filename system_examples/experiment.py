@@ -47,7 +47,7 @@ from reduced_order.models.electronics import (
     DriveElectronics,
     SenseElectronics,
 )
-from reduced_order.signals import DEVIATION_KINDS
+from reduced_order.signals import TETHER_DEVIATION_FIELDS
 
 from .closed_loop import ClosedLoop, SimResult
 from .loop_analysis import analyse
@@ -191,9 +191,8 @@ class ImperfectSetup:
 
     def plant_parameters(self) -> dict[str, float]:
         """MemsGyro.fmu parameters ``tether<j>_d_length ... tether<j>_skew`` (SI, rad)."""
-        return {f"tether{j}_{suffix}": float(getattr(d, field))
-                for j, d in enumerate(self.deviations, start=1)
-                for suffix, field, _, _ in DEVIATION_KINDS}
+        return {name: float(getattr(self.deviations[j - 1], field))
+                for name, j, field in TETHER_DEVIATION_FIELDS}
 
     def prediction(self, scale_factor: float | None = None, rate_step: float = 1.0,
                    mode: str = "open_loop", rebalance_scale_factor: float | None = None

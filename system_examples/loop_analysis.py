@@ -5,13 +5,13 @@ processing they use (settling time, frequency response from a step, sine fit).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
+
+from reduced_order.results import Result
 
 from .closed_loop import SimResult
 from .profiles import RateProfile
@@ -151,7 +151,7 @@ def _window_mean(t: np.ndarray, y: np.ndarray, a: float, b: float) -> float:
 
 
 @dataclass(frozen=True)
-class LoopAnalysis:
+class LoopAnalysis(Result):
     """Figures of one closed-loop run (:func:`analyse`), SI units.
 
     Attributes
@@ -186,11 +186,6 @@ class LoopAnalysis:
     speed_sim_s_per_wall_s: float
     steps: int
     communication_step_s: float
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (copies of the figure dictionaries)."""
-        return {f.name: (dict(v) if isinstance(v, dict) else v)
-                for f in dataclasses.fields(self) for v in (getattr(self, f.name),)}
 
 
 def analyse(result: SimResult, *, f_drive: float, amplitude_setpoint: float,

@@ -4,7 +4,8 @@ Every ``import`` and ``from ... import`` of the project's own modules is read wi
 those inside functions included, and resolved to the module it names. The layers, lowest first
 (``docs/architecture.md``):
 
-0. ``reduced_order.version``, ``.constants``, ``.signals`` — declarations (standard library only)
+0. ``reduced_order.version``, ``.constants``, ``.signals`` — declarations; ``.results`` — the
+   ``to_dict()`` of the result dataclasses
 1. ``reduced_order.physics`` — the full-order device
 2. ``reduced_order.models`` and the package ``reduced_order`` itself (which re-exports the core)
 3. ``reduced_order.analysis`` — python-control analysis and loop design
@@ -29,6 +30,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("reduced_order", "fmu_src", "system_examples")
 LAYERS = (  # (module prefix, layer); the longest matching prefix wins
     ("reduced_order.version", 0), ("reduced_order.constants", 0), ("reduced_order.signals", 0),
+    ("reduced_order.results", 0),
     ("reduced_order.physics", 1), ("reduced_order.models", 2), ("reduced_order", 2),
     ("reduced_order.analysis", 3), ("reduced_order.studies", 4), ("fmu_src", 5),
     ("system_examples", 6), ("system_examples.cli", 7),

@@ -12,11 +12,9 @@ frequency (:func:`drive_lock_frequency`) and the electronics' demodulation conve
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import control
 import numpy as np
@@ -26,6 +24,7 @@ from ..constants import DRIVE_AMPLITUDE
 from ..models.baseband import coriolis_response
 from ..models.modal_model import ModalModel
 from ..models.statespace import gyro_lti, modal_model
+from ..results import Result
 from ..signals import SENSE_ESTIMATES, names
 from .responses import Model, quality_factor, rate_vector
 
@@ -36,29 +35,8 @@ SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
 MODES = ("open_loop", "force_rebalance")
 
 
-def _jsonable(value: Any) -> Any:
-    """Dataclasses, dicts, tuples and complex numbers as JSON-ready data (complex: [re, im])."""
-    if dataclasses.is_dataclass(value):
-        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, complex):
-        return [value.real, value.imag]
-    return value
-
-
-class _Result:
-    """``to_dict()`` for the frozen result dataclasses of this module."""
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (SI units; complex phasors as ``[real, imag]``)."""
-        return _jsonable(self)
-
-
 @dataclass(frozen=True)
-class SenseChainOutputs(_Result):
+class SenseChainOutputs(Result):
     """Steady outputs of the sense chain at one constant rate (:func:`sense_chain_outputs`).
 
     Attributes
@@ -92,7 +70,7 @@ class SenseChainOutputs(_Result):
 
 
 @dataclass(frozen=True)
-class StepFigures(_Result):
+class StepFigures(Result):
     """What a rate step on one axis does to the sense outputs (per unit rate).
 
     Attributes
@@ -114,7 +92,7 @@ class StepFigures(_Result):
 
 
 @dataclass(frozen=True)
-class AnalyseFigures(_Result):
+class AnalyseFigures(Result):
     """The :func:`reduced_order.analysis.coupled.analyse` figures mapped onto the outputs.
 
     Attributes
@@ -141,7 +119,7 @@ class AnalyseFigures(_Result):
 
 
 @dataclass(frozen=True)
-class SensePrediction(_Result):
+class SensePrediction(Result):
     """python-control prediction of the sense outputs of a rate-step experiment
     (:func:`imperfect_sense_prediction`).
 

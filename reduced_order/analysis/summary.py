@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
 import control
 import numpy as np
 
 from ..constants import DRIVE_AMPLITUDE
 from ..models.statespace import gyro_lti, modal_model
+from ..results import Result
 from .responses import (
     Model,
     mechanical_scale_factor,
@@ -24,7 +24,7 @@ __all__ = ["RomSummary", "rom_summary"]
 
 
 @dataclass(frozen=True)
-class RomSummary:
+class RomSummary(Result):
     """The signals, poles and small-signal sense figures of a reduced-order model.
 
     Attributes
@@ -34,7 +34,8 @@ class RomSummary:
     rates_rad_s : tuple of float
         The constant die rate of the LTI model [rad/s].
     poles_hz : tuple of complex
-        Eigenvalues / 2 pi [Hz], sorted by imaginary part.
+        Eigenvalues / 2 pi [Hz], sorted by imaginary part (``[real, imag]`` pairs in
+        ``to_dict()``).
     natural_frequencies_hz : tuple of float
         Drive, tilt, tilt, bounce [Hz].
     coupling, coupling_rigid : float
@@ -69,15 +70,6 @@ class RomSummary:
     mode_split_hz: float
     bandwidth_hz: float
     flat_band_hz: float
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary: tuples as lists, poles as ``[real, imag]`` pairs [Hz]."""
-        out: dict[str, Any] = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            out[f.name] = ([[p.real, p.imag] for p in v] if f.name == "poles_hz" else
-                           list(v) if isinstance(v, tuple) else v)
-        return out
 
 
 def rom_summary(design: Model, rates: Sequence[float] = (0.0, 0.0, 0.0),

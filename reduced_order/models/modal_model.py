@@ -20,11 +20,12 @@ reductors). numpy and scipy only: vendored into the MemsGyro FMU.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import eigh
 
+from ..results import Result
 from ..signals import COORDINATES, MECHANICAL_INPUTS, RATES, STATES, names
 
 __all__ = ["COORDINATE_NAMES", "STATE_NAMES", "STATE_UNITS", "INPUT_NAMES", "INPUT_UNITS",
@@ -39,7 +40,7 @@ RATE_NAMES = names(RATES)
 
 
 @dataclass(frozen=True, eq=False)
-class ModalModel:
+class ModalModel(Result):
     """Second-order modal equations of the four operating modes with Coriolis coupling (SI).
 
     ``M q'' + (C + G(Omega)) q' + K q = B u`` with ``q = COORDINATE_NAMES`` and
@@ -181,8 +182,3 @@ class ModalModel:
         B = np.zeros((8, 5))
         B[4:, :] = Minv @ self.input_matrix()
         return A, B
-
-    def to_dict(self) -> dict:
-        """JSON-ready dictionary (lists of floats)."""
-        return {f.name: (v.tolist() if isinstance(v, np.ndarray) else v)
-                for f in fields(self) for v in (getattr(self, f.name),)}

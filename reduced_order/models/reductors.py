@@ -23,6 +23,7 @@ from ..physics.design import Design
 from ..physics.imperfect_device import ImperfectDevice, analyse_frequencies
 from ..physics.imperfect_tethers import ROM_COORDINATES
 from ..physics.modes import ModalAnalysis, modal_analysis
+from ..results import Result
 from .modal_model import ModalModel
 
 __all__ = ["symmetric_modal_model", "modal_model_from_analysis", "ReducedMatrices",
@@ -82,7 +83,7 @@ def symmetric_modal_model(design: Design) -> ModalModel:
 
 
 @dataclass(frozen=True, eq=False)
-class ReducedMatrices:
+class ReducedMatrices(Result):
     """The reduced-order matrices of an imperfect device, in the ROM coordinates.
 
     Attributes
@@ -109,12 +110,6 @@ class ReducedMatrices:
     C: np.ndarray
     D_ref: np.ndarray
     g: float
-
-    def to_dict(self) -> dict:
-        """JSON-ready dictionary (lists of floats, SI units)."""
-        return {f.name: (v.tolist() if isinstance(v, np.ndarray) else
-                         list(v) if isinstance(v, tuple) else v)
-                for f in dataclasses.fields(self) for v in (getattr(self, f.name),)}
 
 
 def reduced_matrices(device: ImperfectDevice, omega_ref: float | None = None,
