@@ -233,3 +233,22 @@ def test_demo_sigint(delay_s, fmu_dir, tmp_path):
     if (out / "results.json").exists():
         strict_json((out / "results.json").read_text())
     assert not list(out.glob(".*.tmp")) if out.exists() else True
+
+
+def test_ctrl_c_swallowed_inside_an_fmu_is_still_an_interruption(monkeypatch, capsys):
+    """Ctrl-C that arrives while an FMU runs its own Python code (instantiation) comes back as the
+    FMU's failure, not as KeyboardInterrupt: the CLI reports the interruption (130), not an
+    internal error (the CI failure of test_demo_sigint[3.0])."""
+    from system_examples import cli
+
+    def instantiate_interrupted(args):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)  # the handler runs here
+        except KeyboardInterrupt:
+            raise RuntimeError("Failed to instantiate model") from None  # as fmpy reports it
+
+    monkeypatch.setattr(cli, "cmd_modes", instantiate_interrupted)
+    assert cli.main(["modes"]) == 130
+    assert capsys.readouterr().err == "gyro-fmu: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

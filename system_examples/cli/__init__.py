@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 
@@ -132,11 +134,35 @@ def _quiet_broken_pipe() -> int:
     return 141
 
 
+class _CtrlC:
+    """SIGINT raises KeyboardInterrupt as usual and is remembered: an FMU interrupted inside its
+    own Python code (e.g. while instantiating) reports a failure, not KeyboardInterrupt, and that
+    failure is then the interruption (exit 130), not an internal error."""
+
+    def __init__(self) -> None:
+        self.received = False
+        self._previous = None
+
+    def __enter__(self) -> _CtrlC:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.received = True
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gyro-fmu`` console script; returns the exit status."""
     stderr = _LineTracker(sys.stderr)
     saved = sys.stderr
     sys.stderr = stderr
+    ctrl_c = _CtrlC()
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -148,17 +174,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             except SystemExit as exc:  # --help, --version
                 return int(exc.code or 0)
             try:
-                status = int(args.func(args) or 0)
+                with ctrl_c:
+                    status = int(args.func(args) or 0)
                 sys.stdout.flush()
             except BrokenPipeError:
                 return _quiet_broken_pipe()
             except KeyboardInterrupt:
                 _fail(stderr, "interrupted")
                 return 130
-            except SOLVER_ERRORS as exc:
-                _fail(stderr, f"error: {exc}")
-                return 2
-            except Exception as exc:  # a bug: one line, the traceback only on request
+            except Exception as exc:
+                if ctrl_c.received:  # the failure of an FMU interrupted in its own code
+                    _fail(stderr, "interrupted")
+                    return 130
+                if isinstance(exc, SOLVER_ERRORS):
+                    _fail(stderr, f"error: {exc}")
+                    return 2
+                # a bug: one line, the traceback only on request
                 if os.environ.get(DEBUG_VARIABLE):
                     raise
                 _fail(stderr, f"error: internal error ({type(exc).__name__}: {exc}); "
