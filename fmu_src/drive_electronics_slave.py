@@ -15,6 +15,3 @@ class DriveElectronics(AlgorithmSlave, GyroSlaveBase):
 
     algorithm_class = DriveAlgorithm
 
-    # defined here: see AlgorithmSlave
-    def make_algorithm(self, parameters: dict) -> DriveAlgorithm:
-        return DriveAlgorithm.from_parameters(parameters)

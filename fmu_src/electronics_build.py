@@ -17,6 +17,7 @@ from pathlib import Path
 
 from reduced_order import preset, symmetric_modal_model
 from reduced_order.analysis.loops import design_electronics
+from reduced_order.constants import FMU_STEP_SIZE, FMU_STOP_TIME
 from reduced_order.version import __version__
 
 from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
@@ -26,16 +27,15 @@ __all__ = ["electronics_defaults", "build_drive_electronics", "build_sense_elect
 
 #: reduced_order modules vendored into the electronics FMUs (numpy/scipy only)
 ELECTRONICS_MODULES = ("signals", "version", "models.electronics")
-#: the default experiment of both electronics FMUs (the step: the loop designs' step) [s]
-STOP_TIME = 0.02
 
 
 def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
     """(drive defaults, sense defaults, design report) for a preset, from the loop designs."""
     model = symmetric_modal_model(preset(preset_name))
     design = design_electronics(model)
-    step = {"_experiment": {"start_time": 0.0, "stop_time": STOP_TIME, "step_size": design.step,
-                            "tolerance": 1e-8}, "_preset": preset_name, "_version": __version__}
+    step = {"_experiment": {"start_time": 0.0, "stop_time": FMU_STOP_TIME,
+                            "step_size": FMU_STEP_SIZE}, "_preset": preset_name,
+            "_version": __version__}
     return ({**design.drive_parameters(), **step}, {**design.sense_parameters(False), **step},
             design.to_dict())
 

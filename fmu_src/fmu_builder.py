@@ -1,21 +1,24 @@
-"""Build pythonfmu FMUs whose module names are unique, then complete their modelDescription.xml.
+"""Build the project's FMUs: FMI 2.0 co-simulation archives around a Python slave class.
+
+:func:`build_fmu` writes ``modelDescription.xml`` from the slave's declarations
+(:mod:`fmu_src.model_description`), puts the project's own FMI binary into ``binaries/linux64/``
+(:mod:`fmu_src.runtime`, compiled from C source) and the slave module with everything it imports
+into ``resources/``.
 
 Module naming (SPEC 3.2): inside a Python importer all FMUs share one interpreter and one
-``sys.modules``; the pythonfmu wrapper puts each FMU's ``resources/`` at the front of
-``sys.path`` and imports the slave module named in ``resources/slavemodule.txt``. A module or
-package name that is already imported is *not* imported again, so two FMUs whose modules share a
-name clash (the second runs the first's code). Therefore
+``sys.modules``, and a module name that is already imported is not imported again, so two FMUs
+whose modules share a name would clash. Therefore
 
-* :func:`build_fmu` copies the slave script under a module name that carries a digest of the
-  script and of everything vendored with it (``null_slave_1a2b3c4d5e``);
+* the slave script ships under a module name that carries a digest of the script, of everything
+  vendored with it and of the runtime (``null_slave_1a2b3c4d5e``); the same digest gives the
+  GUID;
 * helper code goes in as packages with names unique to the FMU and version, made by
   :func:`vendor_package` (``memsgyro_model_0_1_0``); the slave script imports them by their
   alias (``memsgyro_model``) and :func:`build_fmu` rewrites those imports.
   :func:`vendor_base` vendors :mod:`fmu_src.slave_base` the same way.
 
-The build runs in this process through pythonfmu's Python API; ``sys.path`` and
-``sys.modules`` are restored afterwards so that an FMU later loaded in the same process
-imports its own copy from its ``resources/``.
+The build imports the staged slave once in this process to read its declarations; ``sys.path``
+and ``sys.modules`` are restored afterwards.
 """
 
 from __future__ import annotations
@@ -24,22 +27,29 @@ import ast
 import contextlib
 import hashlib
 import importlib
+import json
 import os
 import shutil
 import sys
 import tempfile
+import uuid
 import zipfile
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from pythonfmu import FmuBuilder
-from pythonfmu import __version__ as PYTHONFMU_VERSION
-from pythonfmu.builder import get_model_class
-
 from reduced_order.version import __version__
 
-from .model_description import patch_model_description
+from .model_description import model_description
+from .runtime import (
+    BOOTSTRAP_FILE,
+    BRIDGE_FILE,
+    CONFIG_FILE,
+    RUNTIME_DIR,
+    SLAVE_SPEC_FILE,
+    compile_runtime,
+    python_config_text,
+)
 
 __all__ = [
     "FMU_SRC_DIR",
@@ -61,16 +71,13 @@ REDUCED_ORDER_DIR = FMU_SRC_DIR.parent / "reduced_order"
 #: modules of this package that a slave needs inside its FMU
 BASE_MODULES: tuple[str, ...] = ("slave_base",)
 #: third-party top-level packages an FMU may import (besides the standard library)
-ALLOWED_IMPORTS: frozenset[str] = frozenset({"numpy", "scipy", "pythonfmu"})
+ALLOWED_IMPORTS: frozenset[str] = frozenset({"numpy", "scipy"})
 #: the do-nothing benchmark slave and the aliases of the packages it imports
 NULL_SLAVE = FMU_SRC_DIR / "null_slave.py"
 NULL_PACKAGES = ("nullgyro_base", "nullgyro_model")
 
-_DEFAULT_OPTIONS = {
-    "canHandleVariableCommunicationStepSize": True,
-    "canGetAndSetFMUstate": True,
-    "canSerializeFMUstate": True,
-}
+#: the platform folder of the binaries (the only platform built here)
+PLATFORM = "linux64"
 _IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo")
 
 
@@ -258,7 +265,7 @@ def _files_of(path: Path) -> list[Path]:
 
 
 def _content_digest(paths: Iterable[Path]) -> str:
-    h = hashlib.sha256(f"pythonfmu {PYTHONFMU_VERSION}".encode())
+    h = hashlib.sha256(f"mems-gyro-fmu {__version__}".encode())
     for top in paths:
         for f in _files_of(top):
             rel = f.name if top.is_file() else f"{top.name}/{f.relative_to(top).as_posix()}"
@@ -291,14 +298,15 @@ def _isolated_imports(stage: Path, names: Iterable[str]) -> Iterator[None]:
         importlib.invalidate_caches()
 
 
-def _rewrite_zip(src: Path, dest: Path, xml: bytes) -> None:
-    tmp = dest.with_name(dest.name + ".part")
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-        zout.writestr("modelDescription.xml", xml)
-        for info in zin.infolist():
-            if info.filename != "modelDescription.xml":
-                zout.writestr(info.filename, zin.read(info), compress_type=zipfile.ZIP_DEFLATED)
-    os.replace(tmp, dest)
+def _slave_class(module: Any) -> type:
+    """The one slave class defined in a slave module (it has ``variables``)."""
+    found = [obj for obj in vars(module).values()
+             if isinstance(obj, type) and obj.__module__ == module.__name__
+             and getattr(obj, "variables", None)]
+    if len(found) != 1:
+        raise ValueError(f"{module.__name__} must define exactly one slave class "
+                         f"(found {[c.__name__ for c in found]})")
+    return found[0]
 
 
 def build_fmu(
@@ -308,18 +316,16 @@ def build_fmu(
     resources: Sequence[str | os.PathLike] = (),
     *,
     module_name: str | None = None,
-    model_options: Mapping[str, Any] | None = None,
     allowed_imports: Iterable[str] = ALLOWED_IMPORTS,
     documentation: str | os.PathLike | None = None,
 ) -> Path:
-    """Build an FMI 2.0 co-simulation FMU with pythonfmu and complete its modelDescription.xml.
+    """Build an FMI 2.0 co-simulation FMU around one slave class.
 
     Parameters
     ----------
     slave_script : path
-        Python file defining one :class:`~fmu_src.slave_base.GyroSlaveBase` subclass (or any
-        pythonfmu ``Fmi2Slave``). It may import only the standard library,
-        ``allowed_imports`` and the ``packages``.
+        Python file defining one :class:`~fmu_src.slave_base.GyroSlaveBase` subclass. It may
+        import only the standard library, ``allowed_imports`` and the ``packages``.
     out_dir : path
         Directory for the FMU, named ``<ClassName>.fmu`` (created if missing; overwritten).
     packages : sequence of path
@@ -329,11 +335,7 @@ def build_fmu(
         Extra data files or directories copied into ``resources/``.
     module_name : str, optional
         Module name of the slave inside the FMU; default ``<script stem>_<digest>``, where the
-        digest covers the script, the packages and the resources.
-    model_options : mapping, optional
-        CoSimulation capability flags passed to pythonfmu; the defaults set
-        ``canHandleVariableCommunicationStepSize``, ``canGetAndSetFMUstate`` and
-        ``canSerializeFMUstate`` to true.
+        digest covers the script, the packages, the resources and the runtime sources.
     allowed_imports : iterable of str
         Third-party top-level packages the slave script may import.
     documentation : path, optional
@@ -347,8 +349,10 @@ def build_fmu(
     Raises
     ------
     ValueError
-        On a forbidden import, a clashing name, bad variable metadata or units, or a
-        :class:`GyroSlaveBase` slave without a ``default_experiment``.
+        On a forbidden import, a clashing name, bad variable metadata or units, or a slave
+        without a ``default_experiment``.
+    RuntimeError
+        If the runtime cannot be compiled (no C compiler or headers).
     """
     script = Path(slave_script).resolve()
     out_dir = Path(out_dir).resolve()
@@ -361,12 +365,15 @@ def build_fmu(
     for r in res:
         if not r.exists():
             raise ValueError(f"resource {r} does not exist")
-    module_name = module_name or f"{script.stem}_{_content_digest([script, *pkgs, *res])[:10]}"
+    runtime_sources = sorted(RUNTIME_DIR.glob("*.[ch]")) + [RUNTIME_DIR / BOOTSTRAP_FILE]
+    digest = _content_digest([script, *pkgs, *res, *runtime_sources])
+    module_name = module_name or f"{script.stem}_{digest[:10]}"
     _check_valid_name(module_name, "module name")
     provided = {p.name for p in pkgs} | {r.stem for r in res if r.suffix == ".py"}
     aliases = {p.name.removesuffix(fmu_package_name("")): p.name for p in pkgs
                if p.name.endswith(fmu_package_name(""))}
-    shipped = [module_name, "pythonfmu", *provided, *(r.name for r in res)]
+    shipped = [module_name, *provided, *(r.name for r in res), BOOTSTRAP_FILE, SLAVE_SPEC_FILE,
+               CONFIG_FILE]
     if len(set(shipped)) != len(shipped):
         raise ValueError(f"names clash inside resources/: {shipped}")
     allowed = frozenset(allowed_imports) | provided | set(aliases)
@@ -374,37 +381,45 @@ def build_fmu(
         if level:
             raise ValueError(f"{script.name}:{lineno}: a slave script cannot use relative imports")
         _check_absolute(script, lineno, module, allowed)
+    binaries = compile_runtime()
+    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
 
-    options = {**_DEFAULT_OPTIONS, **(model_options or {})}
     with tempfile.TemporaryDirectory(prefix="fmu_stage_") as tmp:
-        stage = Path(tmp) / "stage"
+        stage = Path(tmp) / "resources"
         stage.mkdir()
         staged_script = stage / f"{module_name}.py"
         staged_script.write_text(_rewrite_aliases(script.read_text(encoding="utf-8"), script,
-                                                  aliases),
-                                 encoding="utf-8")
-        project_files = []
+                                                  aliases), encoding="utf-8")
         for src in [*pkgs, *res]:
-            target = stage / src.name
             if src.is_dir():
-                shutil.copytree(src, target, ignore=_IGNORE)
+                shutil.copytree(src, stage / src.name, ignore=_IGNORE)
             else:
-                shutil.copy2(src, target)
-            project_files.append(target)
+                shutil.copy2(src, stage / src.name)
         with _isolated_imports(stage, [module_name, *provided]):
-            built = FmuBuilder.build_FMU(staged_script, dest=Path(tmp) / "out",
-                                         project_files=project_files,
-                                         documentation_folder=documentation, **options)
-            slave_class = get_model_class(staged_script)
-            metadata = slave_class.fmu_metadata() if hasattr(slave_class, "fmu_metadata") else None
-            experiment = getattr(slave_class, "default_experiment", None)
-        if metadata is not None and experiment is None:
-            raise ValueError(f"{slave_class.__name__} must define default_experiment")
-        with zipfile.ZipFile(built) as z:
-            xml = patch_model_description(z.read("modelDescription.xml"), metadata, experiment)
+            slave_class = _slave_class(importlib.import_module(module_name))
+            identifier = slave_class.__name__
+            xml = model_description(slave_class, identifier, guid)
+        shutil.copy2(RUNTIME_DIR / BOOTSTRAP_FILE, stage / BOOTSTRAP_FILE)
+        (stage / SLAVE_SPEC_FILE).write_text(json.dumps(
+            {"module": module_name, "class": identifier, "guid": guid}, indent=1))
+        (stage / CONFIG_FILE).write_text(python_config_text())
+        members: list[tuple[str, Path]] = [
+            (f"binaries/{PLATFORM}/{identifier}.so", binaries.loader),
+            (f"binaries/{PLATFORM}/{BRIDGE_FILE}", binaries.bridge),
+            *((f"resources/{f.relative_to(stage).as_posix()}", f) for f in _files_of(stage)),
+        ]
+        if documentation is not None:
+            doc = Path(documentation)
+            members += [(f"documentation/{f.relative_to(doc).as_posix()}", f)
+                        for f in _files_of(doc)]
         out_dir.mkdir(parents=True, exist_ok=True)
-        dest = out_dir / Path(built).name
-        _rewrite_zip(Path(built), dest, xml)
+        dest = out_dir / f"{identifier}.fmu"
+        part = dest.with_name(dest.name + ".part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", xml)
+            for name, path in members:
+                z.write(path, name)
+        os.replace(part, dest)
     return dest
 
 
@@ -423,5 +438,6 @@ def build_null_fmu(out_dir: str | os.PathLike) -> Path:
     """
     with tempfile.TemporaryDirectory(prefix="fmu_vendor_") as tmp:
         base = vendor_base(NULL_PACKAGES[0], tmp)
-        model = vendor_package(REDUCED_ORDER_DIR, ("signals", "version"), NULL_PACKAGES[1], tmp)
+        model = vendor_package(REDUCED_ORDER_DIR, ("signals", "version", "constants"),
+                               NULL_PACKAGES[1], tmp)
         return build_fmu(NULL_SLAVE, out_dir, packages=[base, model])

@@ -12,7 +12,8 @@ saves, so a restore repeats the trajectory.
 
 Runs with numpy and scipy only: the model code is vendored into ``resources/`` as
 ``memsgyro_model`` and the parameter defaults (preset ``paper``, fitted at build time) are
-read from ``resources/memsgyro_defaults.json``.
+read from ``resources/memsgyro_defaults.json``. The slave runs on the project's FMI runtime
+(:mod:`fmu_src.slave_base`): the buffer ``_buf`` is a view of the FMU's Real variables.
 """
 
 import json
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, ParameterError, declare
-from memsgyro_model.constants import MAX_SKEW_RAD
+from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME, MAX_SKEW_RAD
 from memsgyro_model.models.reductors import imperfect_modal_model, symmetric_modal_model
 from memsgyro_model.models.stepper import BUFFER, ExactStepper
 from memsgyro_model.physics.design import Design
@@ -48,8 +49,7 @@ class MemsGyro(GyroSlaveBase):
     description = ("Dual-axis MEMS gyroscope (rigid rotor on four Green-Naghdi rod tethers): "
                    "first drive, tilt and bounce modes with Coriolis coupling, exact ZOH stepping")
     version = __version__
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.01, step_size=2e-6,
-                                           tolerance=1e-8)
+    default_experiment = DefaultExperiment(0.0, FMU_STOP_TIME, FMU_STEP_SIZE)
 
     variables = (
         declare(_PARAMETERS, "parameter", start=_DEFAULTS)
@@ -61,8 +61,9 @@ class MemsGyro(GyroSlaveBase):
     )
 
     def allocate(self) -> None:
-        self._buf = np.zeros(len(BUFFER))  # states, held inputs and rates (stepper.BUFFER)
+        # self._buf: states, held inputs and rates (stepper.BUFFER), a view of the Real table
         self._stepper = None
+        self._state_bound = np.zeros(8)
 
     def _design(self) -> Design:
         return Design(**{p.name: float(getattr(self, p.name)) for p in _PARAMETERS})
@@ -107,10 +108,30 @@ class MemsGyro(GyroSlaveBase):
         for p in INITIAL_CONDITIONS:
             self._buf[_BUFFER_INDEX[p.name.removeprefix("initial_")]] = float(getattr(self, p.name))
 
+        # plausibility bound of a restored state: displacements as the initial conditions
+        # (0.5 rad or m), rates of change 0.5 times the highest modal angular frequency
+        omega = 2.0 * math.pi * float(np.max(f))
+        self._state_bound[:] = [0.5, 0.5, 0.5, 0.5 * omega, 0.5 * omega, 0.5 * omega, 0.5,
+                                0.5 * omega]
+
+    def discard_step(self) -> None:
+        self._stepper.restore_decision_snapshot(self._decision)
+
+    def extra_state(self) -> dict:
+        # which step sizes the stepper expands about anchors: it decides how a step rounds
+        return self._stepper.decision_state()
+
+    def restore_extra_state(self, values: dict) -> None:
+        self._stepper.restore_decision_state(values)
+
     def on_state_restored(self) -> None:
-        if self._stepper is None and self._initialized:
-            self.compute_initial()
+        bad = np.flatnonzero(~(np.abs(self._buf[:8]) <= self._state_bound))
+        if bad.size:
+            k = int(bad[0])
+            raise ValueError(f"the FMU state's {BUFFER[k]} = {self._buf[k]!r} is beyond the "
+                             f"plausible {self._state_bound[k]:.3g}")
 
     def advance(self, current_time: float, step_size: float) -> bool:
+        self._decision = self._stepper.decision_snapshot()
         self._stepper.advance(self._buf, step_size)
         return True

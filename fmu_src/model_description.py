@@ -1,160 +1,129 @@
-"""Post-processing of the modelDescription.xml written by pythonfmu 0.7.0.
+"""modelDescription.xml of an FMU, written from the slave class's declarations.
 
-pythonfmu writes no units, no ``<UnitDefinitions>`` and no ``<InitialUnknowns>``.
-:func:`patch_model_description` adds them from the slave class metadata
-(:meth:`fmu_src.slave_base.GyroSlaveBase.fmu_metadata`), rebuilds ``<ModelStructure>`` and puts
-the elements in the order of the FMI 2.0 schema.
+Every variable comes from :attr:`fmu_src.slave_base.GyroSlaveBase.variables` (name, value
+reference, type, causality, variability, unit, description, start), with ``<UnitDefinitions>``
+(:mod:`fmu_src.units`), the DefaultExperiment, the log categories of the runtime and a complete
+``<ModelStructure>`` (Outputs with their dependencies, InitialUnknowns); the elements follow the
+order of the FMI 2.0 schema.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping
 from typing import Any
+
+from reduced_order.version import __version__
 
 from .units import base_exponents
 
-__all__ = ["patch_model_description"]
+__all__ = ["LOG_CATEGORIES", "model_description"]
 
-# FMI 2.0 fmiModelDescription children, in schema order
-_ROOT_ORDER = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions",
-               "LogCategories", "DefaultExperiment", "VendorAnnotations", "ModelVariables",
-               "ModelStructure")
-_SV_ATTR_ORDER = ("name", "valueReference", "description", "causality", "variability", "initial",
-                  "canHandleMultipleSetPerTimeInstant")
-_REAL_ATTR_ORDER = ("declaredType", "quantity", "unit", "displayUnit", "relativeQuantity", "min",
-                    "max", "nominal", "unbounded", "start", "derivative", "reinit")
-_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
-
-
-def _reorder(attrib: Mapping[str, str], order: tuple[str, ...]) -> dict[str, str]:
-    known = {k: attrib[k] for k in order if k in attrib}
-    known.update({k: v for k, v in attrib.items() if k not in known})
-    return known
-
-
-def _set_attrib(elem: ET.Element, attrib: dict[str, str]) -> None:
-    elem.attrib.clear()
-    elem.attrib.update(attrib)
+#: the categories the runtime logs under (fmu_src/runtime/fmi2_bridge.c)
+LOG_CATEGORIES = {
+    "logStatusError": "errors: a call returned fmi2Error",
+    "logStatusWarning": "warnings: e.g. a rejected step (fmi2Discard)",
+    "logAll": "informative messages (with debug logging on)",
+}
+_CO_SIMULATION = {
+    "needsExecutionTool": "false",
+    "canHandleVariableCommunicationStepSize": "true",
+    "canInterpolateInputs": "false",
+    "maxOutputDerivativeOrder": "0",
+    "canRunAsynchronuously": "false",
+    "canBeInstantiatedOnlyOncePerProcess": "false",
+    "canNotUseMemoryManagementFunctions": "false",
+    "canGetAndSetFMUstate": "true",
+    "canSerializeFMUstate": "true",
+    "providesDirectionalDerivative": "false",
+}
 
 
-def _unit_definitions(units: set[str]) -> ET.Element:
-    defs = ET.Element("UnitDefinitions")
-    for name in sorted(units):
-        unit = ET.SubElement(defs, "Unit", {"name": name})
-        ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in base_exponents(name).items()})
-    return defs
+def _number(value: float, kind: str) -> str:
+    if kind == "Integer":
+        return str(int(value))
+    if kind == "Boolean":
+        return "true" if value else "false"
+    return repr(float(value))  # shortest exact round trip
 
 
-def _default_experiment(experiment: Any) -> ET.Element:
-    attrib = {}
-    for attr, key in (("start_time", "startTime"), ("stop_time", "stopTime"),
-                      ("tolerance", "tolerance"), ("step_size", "stepSize")):
-        value = getattr(experiment, attr, None)
-        if value is not None:
-            attrib[key] = repr(float(value))
-    return ET.Element("DefaultExperiment", attrib)
-
-
-def patch_model_description(
-    xml: bytes,
-    metadata: Mapping[str, Mapping[str, Any]] | None = None,
-    default_experiment: Any = None,
-) -> bytes:
-    """Add units, descriptions, UnitDefinitions and a complete ModelStructure.
+def model_description(slave_class: Any, model_identifier: str, guid: str) -> bytes:
+    """modelDescription.xml for a :class:`~fmu_src.slave_base.GyroSlaveBase` subclass.
 
     Parameters
     ----------
-    xml : bytes
-        modelDescription.xml as written by pythonfmu.
-    metadata : mapping, optional
-        ``{variable name: {"unit", "description", "causality", "depends_on", "start"}}``
-        (:meth:`~fmu_src.slave_base.GyroSlaveBase.fmu_metadata`). Without it only the
-        ModelStructure is completed.
-    default_experiment : pythonfmu.DefaultExperiment, optional
-        Written when the XML has no ``<DefaultExperiment>`` yet.
+    slave_class : type
+        The slave class (its ``variables``, ``description``, ``author``, ``version``,
+        ``default_experiment`` and value references).
+    model_identifier : str
+        The CoSimulation modelIdentifier (the binary's name).
+    guid : str
+        The FMU's GUID.
 
     Returns
     -------
     bytes
-        The patched modelDescription.xml (UTF-8, with XML declaration).
+        The XML document (UTF-8, with declaration).
 
     Raises
     ------
     ValueError
-        If the metadata and the XML disagree (unknown or missing variable, causality mismatch)
-        or a unit string cannot be parsed.
+        If a unit string cannot be parsed or there is no default experiment.
     """
-    root = ET.fromstring(xml)
-    model_vars = root.find("ModelVariables")
-    if model_vars is None:
-        raise ValueError("modelDescription.xml has no <ModelVariables>")
-    svs = list(model_vars.findall("ScalarVariable"))
-    index_of = {sv.get("name"): i + 1 for i, sv in enumerate(svs)}
-
-    if metadata is not None:
-        missing = set(metadata) - set(index_of)
-        extra = set(index_of) - set(metadata)
-        if missing or extra:
-            raise ValueError(f"metadata/XML mismatch: missing in XML {sorted(missing)}, "
-                             f"without metadata {sorted(extra)}")
-    units: set[str] = set()
-    for sv in svs:
-        meta = metadata.get(sv.get("name")) if metadata is not None else None
-        type_elem = next((c for c in sv if c.tag in _TYPES), None)
-        if meta is not None:
-            if sv.get("causality", "local") != meta["causality"]:
-                raise ValueError(f"variable {sv.get('name')!r}: causality {sv.get('causality')!r} "
-                                 f"in XML, {meta['causality']!r} in metadata")
-            attrib = dict(sv.attrib)
-            attrib["description"] = meta["description"]
-            _set_attrib(sv, _reorder(attrib, _SV_ATTR_ORDER))
-            if type_elem is not None and type_elem.tag == "Real":
-                real = dict(type_elem.attrib)
-                base_exponents(meta["unit"])  # raises on a bad unit string
-                real["unit"] = meta["unit"]
-                if meta.get("start") is not None:
-                    real["start"] = repr(float(meta["start"]))  # shortest exact round trip
-                _set_attrib(type_elem, _reorder(real, _REAL_ATTR_ORDER))
-        if type_elem is not None and type_elem.get("unit"):
-            units.add(type_elem.get("unit"))
-
-    for old in root.findall("UnitDefinitions"):
-        root.remove(old)
-    if units:
-        root.append(_unit_definitions(units))
-    if root.find("DefaultExperiment") is None and default_experiment is not None:
-        root.append(_default_experiment(default_experiment))
-
-    # ModelStructure: Outputs and InitialUnknowns, in ascending variable index
-    for old in root.findall("ModelStructure"):
-        root.remove(old)
+    experiment = slave_class.default_experiment
+    if experiment is None:
+        raise ValueError(f"{slave_class.__name__} must define default_experiment")
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": slave_class.__name__, "guid": guid,
+        "description": slave_class.description, "author": slave_class.author,
+        "version": slave_class.version, "generationTool": f"mems-gyro-fmu {__version__}",
+        "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
+    ET.SubElement(root, "CoSimulation", {"modelIdentifier": model_identifier, **_CO_SIMULATION})
+    units = sorted({v.unit for v in slave_class.variables if v.type == "Real"})
+    defs = ET.SubElement(root, "UnitDefinitions")
+    for name in units:
+        unit = ET.SubElement(defs, "Unit", {"name": name})
+        ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in base_exponents(name).items()})
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        ET.SubElement(categories, "Category", {"name": name, "description": text})
+    ET.SubElement(root, "DefaultExperiment", {
+        "startTime": repr(float(experiment.start_time)),
+        "stopTime": repr(float(experiment.stop_time)),
+        "tolerance": repr(float(experiment.tolerance)),
+        "stepSize": repr(float(experiment.step_size))})
+    model_vars = ET.SubElement(root, "ModelVariables")
+    index = {}
+    for i, var in enumerate(slave_class.variables, start=1):
+        index[var.name] = i
+        attrib = {"name": var.name, "valueReference": str(slave_class.value_reference(var.name)),
+                  "description": var.description, "causality": var.causality,
+                  "variability": var.fmi_variability}
+        if var.initial is not None:
+            attrib["initial"] = var.initial
+        sv = ET.SubElement(model_vars, "ScalarVariable", attrib)
+        typed: dict[str, str] = {}
+        if var.type == "Real":
+            typed["unit"] = var.unit
+        if var.start is not None:
+            typed["start"] = _number(var.start, var.type)
+        ET.SubElement(sv, var.type, typed)
     structure = ET.SubElement(root, "ModelStructure")
-    outputs = [sv for sv in svs if sv.get("causality") == "output"]
+    outputs = [v for v in slave_class.variables if v.causality == "output"]
     if outputs:
         node = ET.SubElement(structure, "Outputs")
-        for sv in outputs:
-            attrib = {"index": str(index_of[sv.get("name")])}
-            meta = metadata.get(sv.get("name")) if metadata is not None else None
-            if meta is not None and meta.get("depends_on") is not None:
-                attrib["dependencies"] = " ".join(str(index_of[d]) for d in sorted(
-                    meta["depends_on"], key=index_of.__getitem__))
+        for var in outputs:
+            attrib = {"index": str(index[var.name])}
+            if var.depends_on is not None:
+                attrib["dependencies"] = " ".join(
+                    str(index[d]) for d in sorted(var.depends_on, key=index.__getitem__))
             ET.SubElement(node, "Unknown", attrib)
-    initial_unknowns = [
-        sv for sv in svs
-        if (sv.get("causality") == "output"
-            and sv.get("initial", "calculated") in ("approx", "calculated"))
-        or sv.get("causality") == "calculatedParameter"
-    ]
-    if initial_unknowns:
+    unknowns = [v for v in slave_class.variables
+                if (v.causality == "output" and v.initial in (None, "approx", "calculated"))
+                or v.causality == "calculatedParameter"]
+    if unknowns:
         node = ET.SubElement(structure, "InitialUnknowns")
-        for sv in initial_unknowns:
-            ET.SubElement(node, "Unknown", {"index": str(index_of[sv.get("name")])})
-
-    children = sorted(root, key=lambda c: _ROOT_ORDER.index(c.tag) if c.tag in _ROOT_ORDER else 99)
-    for child in list(root):
-        root.remove(child)
-    root.extend(children)
+        for var in unknowns:
+            ET.SubElement(node, "Unknown", {"index": str(index[var.name])})
     ET.indent(root, space="  ")
-    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8",
-                                                                     xml_declaration=False) + b"\n"
+    return (b'<?xml version="1.0" encoding="UTF-8"?>\n'
+            + ET.tostring(root, encoding="utf-8", xml_declaration=False) + b"\n")

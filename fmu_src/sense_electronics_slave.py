@@ -15,6 +15,3 @@ class SenseElectronics(AlgorithmSlave, GyroSlaveBase):
 
     algorithm_class = SenseAlgorithm
 
-    # defined here: see AlgorithmSlave
-    def make_algorithm(self, parameters: dict) -> SenseAlgorithm:
-        return SenseAlgorithm.from_parameters(parameters)

@@ -1,36 +1,31 @@
-"""Base class for the project's pythonfmu co-simulation slaves.
+"""The Python side of the project's FMI 2.0 runtime: the base class of every FMU slave.
 
-A slave declares each FMI variable once, as a :class:`Var` in the class attribute
-``variables``; :class:`GyroSlaveBase` registers them with pythonfmu, keeps the unit and
-description metadata on the class for the builder (:mod:`fmu_src.fmu_builder`), saves the full
-internal state in the FMU state, and guards every FMI entry point.
+A slave declares each FMI variable once, as a :class:`Var` in the class attribute ``variables``,
+and overrides a few hooks (:meth:`GyroSlaveBase.allocate`, ``validate_parameters``,
+``compute_initial``, ``advance``). The project's FMI binary (``fmu_src/runtime/*.c``, SPEC 7)
+drives it:
 
-pythonfmu 0.7.0 behaviour this module designs around (measured on the shipped linux64 binary;
-``tests/test_fmu_infra.py`` checks the consequences):
+* **Values in tables.** Each instance owns three arrays indexed by value reference: Real
+  (float64), Integer and Boolean (int32). ``fmi2Get*``/``fmi2Set*`` copy to and from them in C,
+  checking per-variable access flags (:attr:`GyroSlaveBase._fmi_access`); no Python call per
+  value. A variable declared with ``array="_buf"`` lives in the table too: ``self._buf`` is a
+  view of its slots, so the model steps the FMU's variables in place. Other variables are
+  properties that read and write their slot.
+* **Calls.** The binary calls the ``_fmi_*`` methods below for the mode changes, ``fmi2DoStep``
+  and the FMU state; an exception becomes ``fmi2Error`` with its message in the instance's log
+  (:class:`ParameterError` names the parameter). Messages queue in ``_fmi_log`` and the binary
+  hands them to the instance's own FMI logger.
+* **Steps.** A step that returns ``False`` or leaves a non-finite value gives ``fmi2Discard``
+  with every table entry as before the step.
+* **FMU state.** :meth:`GyroSlaveBase._fmi_get_state` writes the tables, the declared
+  ``state_attributes`` and :meth:`GyroSlaveBase.extra_state` into one byte string (a JSON header
+  and the raw arrays: a restore is bit-exact). :meth:`GyroSlaveBase._fmi_set_state` validates it
+  completely (format, model, dtypes, shapes, finite values, parameters) before it changes
+  anything, builds the model when the instance was only instantiated, and restores the previous
+  state if anything fails.
 
-* A Python exception raised from any FMI call becomes ``fmi2Fatal``; the exception text is
-  *not* forwarded (the log says "unknown error"), and the C wrapper then drops one reference to
-  the slave instance, its class and its log queue. Later calls (``fmi2FreeInstance`` at the
-  latest) use the freed objects and the host process segfaults. :meth:`GyroSlaveBase._fatal`
-  therefore logs the reason first and pins one extra reference to each of the three before it
-  raises, so an initialisation failure is reported and survived.
-* There is no way for Python code to make ``fmi2ExitInitializationMode`` return ``fmi2Error``:
-  it returns ``fmi2OK`` or, on an exception, ``fmi2Fatal``. Bad parameters give ``fmi2Fatal``.
-* ``do_step`` returning a false value gives ``fmi2Discard`` (``fmi2LastSuccessfulTime`` stays at
-  the step start); that is how non-finite inputs and failed steps are reported.
-* Log messages reach the importer only when it turned debug logging on (``loggingOn`` at
-  instantiation or ``fmi2SetDebugLogging``).
-* The FMU state is the Python object returned by ``_get_fmu_state``; it is serialised with
-  ``_fmu_state_to_bytes`` (JSON). This class puts every variable and the declared internal
-  arrays in it, so a restore repeats the trajectory.
-* The builder instantiates the class at build time and the wrapper re-executes the slave
-  module's source at every instantiation: ``__init__`` and module-level code must be cheap
-  and free of side effects.
-* Every instantiation prepends the FMU's ``resources/`` to ``sys.path`` (never removed);
-  ``__init__`` drops the repeats so that ``sys.path`` does not grow per instance.
-
-This module imports only the standard library, numpy and pythonfmu: it is vendored into each
-FMU under a package name unique to that FMU (:func:`fmu_src.fmu_builder.vendor_package`).
+Standard library and numpy only: vendored into each FMU under a package name unique to that FMU
+(:func:`fmu_src.fmu_builder.vendor_package`).
 """
 
 from __future__ import annotations
@@ -38,36 +33,30 @@ from __future__ import annotations
 import json
 import math
 import operator
-import sys
-import traceback
-from collections.abc import Callable, Iterable, Mapping
+import struct
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from pythonfmu import (
-    DefaultExperiment,
-    Fmi2Causality,
-    Fmi2Initial,
-    Fmi2Slave,
-    Fmi2Variability,
-    Real,
-)
-from pythonfmu.enums import Fmi2Status
 
 __all__ = [
     "Var",
     "declare",
+    "DefaultExperiment",
     "AlgorithmSlave",
     "GyroSlaveBase",
     "ParameterError",
     "check_positive",
     "check_range",
-    "DefaultExperiment",
+    "FMI_STATUS",
 ]
 
+#: FMI 2.0 status codes used in the log queue and returned by ``_fmi_do_step``
+FMI_STATUS = {"ok": 0, "warning": 1, "discard": 2, "error": 3, "fatal": 4}
 _CAUSALITIES = ("parameter", "calculatedParameter", "input", "output", "local")
+_TYPES = ("Real", "Integer", "Boolean")
 _DEFAULT_VARIABILITY = {
     "parameter": "fixed",
     "calculatedParameter": "fixed",
@@ -75,10 +64,13 @@ _DEFAULT_VARIABILITY = {
     "output": "continuous",
     "local": "continuous",
 }
+# access flags of fmu_src/runtime/fmi2_bridge.c
+_EXISTS, _SET_BEFORE_STEP, _SET_STEPPING, _INPUT = 8, 1, 2, 4
+_STATE_MAGIC = b"GYROFMU-STATE\x00\x01\x00"
 _STATE_FORMAT = 1
-
-#: objects kept alive on purpose after a fatal error (see :meth:`GyroSlaveBase._fatal`)
-_PINNED: list[Any] = []
+_TABLE_DTYPES = (np.dtype("<f8"), np.dtype("<i4"), np.dtype("<i4"))
+_TABLE_NAMES = ("real", "integer", "boolean")
+_MODES = ("Instantiated", "Initialization", "Step", "Terminated")
 
 
 class ParameterError(ValueError):
@@ -138,8 +130,28 @@ def check_range(
 
 
 @dataclass(frozen=True)
+class DefaultExperiment:
+    """The FMU's DefaultExperiment (modelDescription.xml).
+
+    Parameters
+    ----------
+    start_time, stop_time : float
+        Start and stop time [s]; ``stop_time / step_size`` should be an integer.
+    step_size : float
+        Communication step [s].
+    tolerance : float
+        Relative tolerance (informative: the FMUs step exactly).
+    """
+
+    start_time: float
+    stop_time: float
+    step_size: float
+    tolerance: float = 1e-8
+
+
+@dataclass(frozen=True)
 class Var:
-    """Declaration of one FMI 2.0 Real variable.
+    """Declaration of one FMI 2.0 variable.
 
     Parameters
     ----------
@@ -148,17 +160,19 @@ class Var:
     causality : str
         ``"parameter"``, ``"calculatedParameter"``, ``"input"``, ``"output"`` or ``"local"``.
     unit : str
-        SI unit string (``"rad"``, ``"rad/s"``, ``"N.m"``, ``"m/s2"``, ``"1"``, ...).
+        SI unit string (``"rad"``, ``"rad/s"``, ``"N.m"``, ``"m/s2"``, ``"1"``, ...); written for
+        Real variables only.
     description : str
         One-line description written into modelDescription.xml.
     start : float, optional
         Start value; required for parameters and inputs, not allowed for calculated values.
     variability : str, optional
-        FMI variability; default ``fixed`` for (calculated) parameters, else ``continuous``.
+        FMI variability; default ``fixed`` for (calculated) parameters, else ``continuous``
+        (``discrete`` for Integer and Boolean inputs and outputs).
     array : str, optional
-        Attribute path of the numpy array that holds the value (``"_x"``, or a dotted path
-        such as ``"_drive.state"``); the value is ``array[index]``. Without it the value is
-        the attribute ``name``.
+        Real variables only: name of the array attribute that holds the value (``"_buf"``);
+        the value is ``array[index]``. The array is a view of the instance's Real table, so its
+        slots must be ``0 .. n-1`` without gaps. Without it the value is the attribute ``name``.
     index : int, optional
         Index into ``array``.
     depends_on : tuple of str, optional
@@ -167,6 +181,8 @@ class Var:
         omits the attribute, which FMI reads as "depends on all inputs".
     initial : str, optional
         FMI ``initial`` attribute when it differs from the default of the causality.
+    type : str
+        ``"Real"`` (default), ``"Integer"`` or ``"Boolean"``.
     """
 
     name: str
@@ -179,11 +195,16 @@ class Var:
     index: int | None = None
     depends_on: tuple[str, ...] | None = None
     initial: str | None = None
+    type: str = "Real"
 
     @property
     def fmi_variability(self) -> str:
         """The effective FMI variability."""
-        return self.variability or _DEFAULT_VARIABILITY[self.causality]
+        if self.variability:
+            return self.variability
+        if self.type != "Real" and self.causality in ("input", "output", "local"):
+            return "discrete"
+        return _DEFAULT_VARIABILITY[self.causality]
 
     def check(self) -> None:
         """Raise ``TypeError``/``ValueError`` if the declaration is inconsistent."""
@@ -193,6 +214,8 @@ class Var:
                              "not starting with '_'")
         if self.causality not in _CAUSALITIES:
             raise ValueError(f"variable {self.name!r}: unknown causality {self.causality!r}")
+        if self.type not in _TYPES:
+            raise ValueError(f"variable {self.name!r}: unknown type {self.type!r}")
         if not isinstance(self.unit, str) or not self.unit:
             raise ValueError(f"variable {self.name!r}: a unit string is required")
         if not isinstance(self.description, str) or not self.description.strip():
@@ -206,21 +229,39 @@ class Var:
                              "(initial=calculated)")
         if self.start is not None and not math.isfinite(float(self.start)):
             raise ValueError(f"variable {self.name!r}: start value must be finite")
+        if self.type == "Integer" and self.start is not None and not float(
+                self.start).is_integer():
+            raise ValueError(f"variable {self.name!r}: Integer start value must be an integer")
+        if self.type == "Boolean" and self.start is not None and float(self.start) not in (0, 1):
+            raise ValueError(f"variable {self.name!r}: Boolean start value must be 0 or 1")
         if (self.array is None) != (self.index is None):
             raise ValueError(f"variable {self.name!r}: give both array and index, or neither")
-        if self.array is not None and not all(part.isidentifier()
-                                              for part in self.array.split(".")):
-            raise ValueError(f"variable {self.name!r}: array must be an attribute path, "
-                             f"got {self.array!r}")
+        if self.array is not None and (self.type != "Real" or not self.array.isidentifier()):
+            raise ValueError(f"variable {self.name!r}: array must be an attribute name of a "
+                             f"Real array, got {self.array!r}")
         if self.array is not None and not (isinstance(self.index, int) and self.index >= 0):
             raise ValueError(f"variable {self.name!r}: index must be a non-negative int")
         if self.depends_on is not None and self.causality != "output":
             raise ValueError(f"variable {self.name!r}: depends_on is for outputs only")
 
+    def access(self) -> int:
+        """The access flags of the FMI binary: when may a host set this variable."""
+        flags = _EXISTS
+        if self.causality == "input":
+            flags |= _SET_BEFORE_STEP | _SET_STEPPING | (_INPUT if self.type == "Real" else 0)
+        elif self.causality == "parameter":
+            flags |= _SET_BEFORE_STEP
+            if self.fmi_variability == "tunable":
+                flags |= _SET_STEPPING
+        elif self.initial in ("exact", "approx"):
+            flags |= _SET_BEFORE_STEP
+        return flags
+
 
 def declare(signals: Iterable[Any], causality: str, *, start: Any = None,
             array: str | None = None, **kwargs: Any) -> tuple[Var, ...]:
-    """One :class:`Var` per declared signal (anything with ``name``, ``unit``, ``description``).
+    """One :class:`Var` per declared signal (anything with ``name``, ``unit``, ``description``
+    and optionally ``type``).
 
     Parameters
     ----------
@@ -243,205 +284,159 @@ def declare(signals: Iterable[Any], causality: str, *, start: Any = None,
         idx = None if array is None else (index[s.name] if index is not None else i)
         out.append(Var(s.name, causality, s.unit, s.description,
                        start=None if value is None else float(value), array=array, index=idx,
-                       **kwargs))
+                       type=getattr(s, "type", "Real"), **kwargs))
     return tuple(out)
 
 
-def _encode(value: Any) -> Any:
-    """Turn a state attribute into JSON-native data (ndarrays tagged with dtype/shape)."""
-    if isinstance(value, np.ndarray):
-        if np.iscomplexobj(value):
-            return {"__ndarray__": value.real.tolist(), "imag": value.imag.tolist(),
-                    "dtype": value.dtype.str, "shape": list(value.shape)}
-        return {"__ndarray__": value.tolist(), "dtype": value.dtype.str, "shape": list(value.shape)}
-    if isinstance(value, np.generic):
-        return _encode(value.item())
-    if isinstance(value, complex):
-        return {"__complex__": [value.real, value.imag]}
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    if isinstance(value, (list, tuple)):
-        return [_encode(v) for v in value]
-    if isinstance(value, dict) and all(isinstance(k, str) for k in value):
-        return {k: _encode(v) for k, v in value.items()}
-    raise TypeError(f"cannot store a {type(value).__name__} in the FMU state")
+def _slot_property(kind: int, slot: int, convert: Any) -> property:
+    def get(self: GyroSlaveBase) -> Any:
+        return convert(self._fmi_tables[kind][slot])
+
+    def put(self: GyroSlaveBase, value: Any) -> None:
+        self._fmi_tables[kind][slot] = value
+
+    return property(get, put)
 
 
-def _decode(value: Any) -> Any:
-    """Inverse of :func:`_encode`."""
-    if isinstance(value, dict):
-        if "__ndarray__" in value:
-            arr = np.array(value["__ndarray__"], dtype=float if "imag" in value else value["dtype"])
-            if "imag" in value:
-                arr = arr + 1j * np.array(value["imag"], dtype=float)
-            return arr.astype(value["dtype"], copy=False).reshape(value["shape"])
-        if "__complex__" in value:
-            return complex(*value["__complex__"])
-        return {k: _decode(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_decode(v) for v in value]
-    return value
-
-
-def _dedupe_sys_path(entry: str | None) -> None:
-    """Drop repeated ``entry`` from sys.path (the wrapper prepends resources/ per instance)."""
-    if entry and sys.path.count(entry) > 1:
-        first = sys.path.index(entry)
-        sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != entry]
-
-
-class GyroSlaveBase(Fmi2Slave):
-    """pythonfmu slave with declared variables, full FMU state and guarded FMI calls.
+class GyroSlaveBase:
+    """An FMU slave with declared variables, value tables, a full FMU state and guarded steps.
 
     Subclasses set the class attributes and override the hooks:
 
     ``variables``
-        tuple of :class:`Var`, in value-reference order.
+        tuple of :class:`Var`; the modelDescription lists them in this order.
     ``state_attributes``
-        extra attribute paths (``"_steps"``, ``"_drive.state"``; numpy arrays or JSON-able
-        values) that belong to the FMU state, besides the arrays named by the variables.
-        Everything that changes during a step must be reachable from these, or a restored
-        state will not repeat the trajectory.
+        names of further numpy arrays (attributes of the instance) that belong to the FMU
+        state besides the tables. Everything that changes during a step must be in the tables,
+        in these arrays or in :meth:`extra_state`, or a restored state will not repeat the
+        trajectory.
     ``default_experiment``
-        a :class:`pythonfmu.DefaultExperiment` (start, stop, step size, tolerance).
+        a :class:`DefaultExperiment`.
     :meth:`allocate`
-        create the state/input arrays (called by ``__init__``; keep it cheap).
+        create the model's working objects (called by ``__init__`` and ``fmi2Reset``; cheap).
     :meth:`validate_parameters`
         raise :class:`ParameterError` (or ``ValueError``) naming a bad parameter.
     :meth:`compute_initial`
-        compute calculated parameters, caches and initial outputs.
+        build the model, compute calculated parameters and initial outputs.
     :meth:`advance`
-        advance the state over one communication step; return ``False`` to reject the step,
-        leaving the state untouched (compute into temporaries, then commit).
-    :meth:`on_state_restored`
-        rebuild caches after an FMU state was set.
+        advance the state over one communication step; return ``False`` to reject the step
+        (the tables are then restored; :meth:`discard_step` restores the rest).
 
     Parameters
     ----------
-    **kwargs
-        Passed by the pythonfmu wrapper (``instance_name``, ``resources``, ...).
+    instance_name : str
+        The FMI instance name.
+    resources : str
+        The FMU's ``resources/`` directory.
     """
 
-    author = "mems-gyro-fmu"
+    author: ClassVar[str] = "mems-gyro-fmu"
+    description: ClassVar[str] = ""
+    version: ClassVar[str] = ""
     variables: ClassVar[tuple[Var, ...]] = ()
     state_attributes: ClassVar[tuple[str, ...]] = ()
     default_experiment: ClassVar[DefaultExperiment | None] = None
 
-    _var_by_name: ClassVar[dict[str, Var]] = {}
-    _state_attrs: ClassVar[tuple[str, ...]] = ()
+    #: set by the FMU's bootstrap (resources/gyrofmu_slave.json)
+    _fmi_guid: ClassVar[str] = ""
+    _fmi_layout: ClassVar[dict[str, tuple[int, int]]] = {}
+    _fmi_arrays: ClassVar[dict[str, tuple[int, int]]] = {}
+    _fmi_access: ClassVar[tuple[bytes, bytes, bytes]] = (b"", b"", b"")
+    _fmi_names: ClassVar[tuple[tuple[str, ...], ...]] = ((), (), ())
+    _fmi_start: ClassVar[tuple[np.ndarray, ...]] = ()
+    _fmi_parameter_slots: ClassVar[tuple[np.ndarray, ...]] = ()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
+        if not cls.variables:
+            return
         names: dict[str, Var] = {}
-        reserved = set(dir(GyroSlaveBase)) | {
-            "vars", "instance_name", "resources", "visible", "log_queue", "guid", "author",
-            "license", "version", "copyright", "modelName", "description", "default_experiment",
-        }
         for var in cls.variables:
             if not isinstance(var, Var):
                 raise TypeError(f"{cls.__name__}.variables must hold Var items, got {var!r}")
             var.check()
             if var.name in names:
                 raise ValueError(f"{cls.__name__}: duplicate variable name {var.name!r}")
-            if var.array is None and var.name in reserved:
-                raise ValueError(f"{cls.__name__}: variable name {var.name!r} "
-                                 "clashes with an attribute")
+            if var.array is None and hasattr(GyroSlaveBase, var.name):
+                raise ValueError(f"{cls.__name__}: variable name {var.name!r} clashes with an "
+                                 "attribute")
             names[var.name] = var
         for var in cls.variables:
             for dep in var.depends_on or ():
                 if dep not in names or names[dep].causality != "input":
                     raise ValueError(f"{cls.__name__}: {var.name} depends_on {dep!r}, "
                                      "which is not an input")
-        arrays = tuple(dict.fromkeys(v.array for v in cls.variables if v.array is not None))
-        cls._var_by_name = names
-        cls._state_attrs = tuple(dict.fromkeys(arrays + tuple(cls.state_attributes)))
+        # Real table: the arrays first (each a run of slots), then the other Real variables
+        layout: dict[str, tuple[int, int]] = {}
+        arrays: dict[str, tuple[int, int]] = {}
+        for name in dict.fromkeys(v.array for v in cls.variables if v.array is not None):
+            members = [v for v in cls.variables if v.array == name]
+            if sorted(v.index for v in members) != list(range(len(members))):
+                raise ValueError(f"{cls.__name__}: the variables in array {name!r} must fill "
+                                 f"slots 0..{len(members) - 1} without gaps")
+            offset = sum(size for _, size in arrays.values())
+            arrays[name] = (offset, len(members))
+            for v in members:
+                layout[v.name] = (0, offset + v.index)
+        counts = [sum(size for _, size in arrays.values()), 0, 0]
+        for var in cls.variables:
+            if var.array is None:
+                kind = _TYPES.index(var.type)
+                layout[var.name] = (kind, counts[kind])
+                counts[kind] += 1
+        by_slot: list[list[Var | None]] = [[None] * n for n in counts]
+        for var in cls.variables:
+            kind, slot = layout[var.name]
+            by_slot[kind][slot] = var
+        cls._fmi_layout = layout
+        cls._fmi_arrays = arrays
+        cls._fmi_access = tuple(bytes(v.access() for v in row) for row in by_slot)
+        cls._fmi_names = tuple(tuple(v.name for v in row) for row in by_slot)
+        cls._fmi_start = tuple(
+            np.array([0 if v.start is None else v.start for v in row], dtype=dt)
+            for row, dt in zip(by_slot, _TABLE_DTYPES))
+        cls._fmi_parameter_slots = tuple(
+            np.array([i for i, v in enumerate(row) if v.causality == "parameter"], dtype=int)
+            for row in by_slot)
+        convert = (float, int, bool)
+        for var in cls.variables:
+            if var.array is None:
+                kind, slot = layout[var.name]
+                setattr(cls, var.name, _slot_property(kind, slot, convert[kind]))
+
+    @classmethod
+    def value_reference(cls, name: str) -> int:
+        """The FMI value reference of variable ``name``: its slot, counted over the Real,
+        Integer and Boolean tables in turn (unique across types)."""
+        kind, slot = cls._fmi_layout[name]
+        return slot + sum(len(cls._fmi_names[k]) for k in range(kind))
 
     # ------------------------------------------------------------------ construction
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        _dedupe_sys_path(self.resources)
+    def __init__(self, instance_name: str = "instance", resources: str = ".") -> None:
+        cls = type(self)
+        self.instance_name = instance_name
+        self.resources = Path(resources)
+        self._fmi_tables = tuple(start.copy() for start in cls._fmi_start)
+        self._fmi_log: list[tuple[int, str, str]] = []
+        reals = self._fmi_tables[0]
+        for name, (offset, size) in cls._fmi_arrays.items():
+            setattr(self, name, reals[offset:offset + size])  # views: the model steps the table
+        self._fmi_scratch = np.empty_like(reals)
         self._initialized = False
-        self._failed: str | None = None
-        self._time = 0.0
+        self._start_time = 0.0
         self._stop_time: float | None = None
         self._tolerance: float | None = None
-        self._bad_inputs: set[str] = set()
         self.allocate()
-        getters: list[Callable[[], float]] = []
-        setters: list[Callable[[float], None]] = []
-        for var in self.variables:
-            getter, store, setter = self._accessors(var)
-            getters.append(getter)
-            setters.append(setter)
-            if var.start is not None:
-                store(float(var.start))
-            elif var.array is None and not hasattr(self, var.name):
-                setattr(self, var.name, 0.0)
-            kw: dict[str, Any] = dict(
-                causality=getattr(Fmi2Causality, var.causality),
-                variability=getattr(Fmi2Variability, var.fmi_variability),
-                description=var.description,
-                getter=getter,
-                setter=setter,
-            )
-            if var.initial is not None:
-                kw["initial"] = getattr(Fmi2Initial, var.initial)
-            self.register_variable(Real(var.name, **kw))
-        self._getters = getters
-        self._setters = setters
-
-    def _accessors(self, var: Var) -> tuple[Callable[[], float], Callable[[float], None],
-                                            Callable[[float], None]]:
-        """Getter, raw store and FMI setter (with the causality rules) of one variable."""
-        name, arr, idx = var.name, var.array, var.index
-        if arr is None:
-            def get() -> float:
-                return float(getattr(self, name))
-
-            def store(v: float) -> None:
-                setattr(self, name, v)
-        else:
-            target = operator.attrgetter(arr)
-
-            def get() -> float:
-                return float(target(self)[idx])
-
-            def store(v: float) -> None:
-                target(self)[idx] = v
-
-        if var.causality == "input":
-            bad = self._bad_inputs
-
-            def set_input(v: float) -> None:
-                if v - v == 0.0:  # finite
-                    bad.discard(name)
-                else:
-                    bad.add(name)
-                store(v)
-            return get, store, set_input
-        if var.causality in ("output", "calculatedParameter"):
-            def reject(v: float) -> None:
-                self._log_error(f"cannot set {var.causality} '{name}'; value ignored")
-            return get, store, reject
-        if var.causality == "parameter" and var.fmi_variability == "fixed":
-            def set_fixed(v: float) -> None:
-                if self._initialized:
-                    self._log_error(f"cannot set fixed parameter '{name}' after "
-                                    "initialisation; value ignored")
-                else:
-                    store(v)
-            return get, store, set_fixed
-        return get, store, store
 
     # ------------------------------------------------------------------ hooks
     def allocate(self) -> None:
-        """Create the arrays named in ``variables``/``state_attributes`` (override)."""
+        """Create the model's working objects; the table views already exist (override)."""
 
     def validate_parameters(self) -> None:
         """Check the parameters; raise :class:`ParameterError` naming the bad one (override)."""
 
     def compute_initial(self) -> None:
-        """Compute calculated parameters, caches and initial outputs (override)."""
+        """Build the model, compute calculated parameters and initial outputs (override)."""
 
     def advance(self, current_time: float, step_size: float) -> bool:
         """Advance the state by one communication step (override).
@@ -451,212 +446,219 @@ class GyroSlaveBase(Fmi2Slave):
         current_time : float
             Communication point at the start of the step [s].
         step_size : float
-            Communication step size, > 0 [s].
+            Communication step size, finite and > 0 [s].
 
         Returns
         -------
         bool
-            ``False`` rejects the step; the state must then be unchanged.
+            ``False`` rejects the step (``fmi2Discard``).
         """
         raise NotImplementedError
 
+    def discard_step(self) -> None:
+        """Undo a rejected step outside the tables (override; the tables are restored)."""
+
+    def extra_state(self) -> dict[str, Any]:
+        """JSON-able values besides the arrays that belong to the FMU state (override)."""
+        return {}
+
+    def restore_extra_state(self, values: Mapping[str, Any]) -> None:
+        """Validate and apply :meth:`extra_state` values; raise ``ValueError`` (override)."""
+        if values:
+            raise ValueError(f"unexpected extra state {sorted(values)}")
+
     def on_state_restored(self) -> None:
-        """Rebuild caches after :meth:`_set_fmu_state` (override if needed)."""
+        """Re-link working objects to restored arrays; raise ``ValueError`` if they are
+        inconsistent (override)."""
 
-    # ------------------------------------------------------------------ error handling
-    def _fatal(self, message: str) -> None:
-        """Log ``message`` as an error and raise, so pythonfmu returns ``fmi2Fatal``.
+    def log(self, message: str, status: str = "ok", category: str = "logAll") -> None:
+        """Queue a message for the instance's FMI logger.
 
-        The wrapper drops one reference to the instance, its class and its log queue when a
-        call raises; one extra reference to each is pinned here so that later calls and
-        ``fmi2FreeInstance`` do not touch freed objects (the objects are leaked instead).
+        Parameters
+        ----------
+        message : str
+            The text (no printf formatting is applied).
+        status : str
+            ``"ok"``, ``"warning"``, ``"discard"``, ``"error"`` or ``"fatal"``; errors and
+            warnings reach the logger also when debug logging is off.
+        category : str
+            FMI log category.
         """
-        self._log_error(message)
-        _PINNED.extend((self, type(self), self.log_queue))
-        raise RuntimeError(message)
+        self._fmi_log.append((FMI_STATUS[status], category, message))
 
-    def _log_error(self, message: str) -> None:
-        # the FMI logger treats the message as a printf format: escape '%'
-        self.log(message.replace("%", "%%"), Fmi2Status.error)
+    # ------------------------------------------------------------------ called by the binary
+    def _fmi_setup(self, start_time: float, stop_time: float | None,
+                   tolerance: float | None) -> None:
+        self._start_time, self._stop_time, self._tolerance = start_time, stop_time, tolerance
 
-    # ------------------------------------------------------------------ FMI entry points
-    def setup_experiment(self, start_time: float = 0.0, stop_time: float | None = None,
-                         tolerance: float | None = None) -> None:
-        self._time = float(start_time)
-        self._stop_time = stop_time
-        self._tolerance = tolerance
-
-    def enter_initialization_mode(self) -> None:
+    def _fmi_enter_initialization(self) -> None:
         pass
 
-    def exit_initialization_mode(self) -> None:
-        self._failed = None
-        try:
-            for var, get in zip(self.variables, self._getters):
-                if var.causality == "parameter":
-                    value = get()
-                    if not math.isfinite(value):
-                        raise ParameterError(var.name, "must be finite", value)
-            self.validate_parameters()
-            self.compute_initial()
-        except ValueError as exc:
-            self._failed = f"initialisation failed: {exc}"
-        except Exception as exc:  # a bug: report it the same way, never crash the importer
-            self._failed = (f"initialisation failed with {type(exc).__name__}: {exc}\n"
-                            + traceback.format_exc(limit=5))
-        if self._failed is not None:
-            self._fatal(self._failed)
+    def _fmi_exit_initialization(self) -> None:
+        reals = self._fmi_tables[0]
+        for slot in self._fmi_parameter_slots[0]:
+            if not math.isfinite(reals[slot]):
+                raise ParameterError(self._fmi_names[0][slot], "must be finite",
+                                     float(reals[slot]))
+        self.validate_parameters()
+        self.compute_initial()
         self._initialized = True
 
-    def do_step(self, current_time: float, step_size: float) -> bool:
-        if not self._initialized:
-            self._log_error(self._failed or "doStep called before a successful initialisation")
-            return False
-        if self._bad_inputs:
-            names = ", ".join(sorted(self._bad_inputs))
-            self._log_error(f"non-finite input(s) {names} at t={current_time!r}; "
-                            "step rejected, state unchanged")
-            return False
-        if not (step_size > 0.0 and step_size - step_size == 0.0):
-            self._log_error(f"invalid communication step size {step_size!r}; step rejected")
-            return False
-        try:
-            ok = self.advance(current_time, step_size)
-        except Exception as exc:
-            self._log_error(f"step at t={current_time!r} failed with {type(exc).__name__}: {exc}")
-            return False
-        if not ok:
-            self._log_error(f"step at t={current_time!r} rejected by the model "
-                            f"(advance returned {ok!r})")
-            return False
-        self._time = current_time + step_size
-        return True
-
-    def terminate(self) -> None:
+    def _fmi_terminate(self) -> None:
         pass
 
-    def get_real(self, vrs: list[int]) -> list[float]:
+    def _fmi_reset(self) -> None:
+        for table, start in zip(self._fmi_tables, self._fmi_start):
+            table[...] = start
+        self._initialized = False
+        self.allocate()
+
+    def _fmi_do_step(self, current_time: float, step_size: float) -> int:
+        reals, scratch = self._fmi_tables[0], self._fmi_scratch
+        np.copyto(scratch, reals)
         try:
-            getters = self._getters
-            return [getters[vr]() for vr in vrs]
-        except Exception as exc:
-            self._fatal(f"fmi2GetReal({vrs!r}) failed: {type(exc).__name__}: {exc}")
-
-    def set_real(self, vrs: list[int], values: list[float]) -> None:
-        try:
-            setters = self._setters
-            for vr, value in zip(vrs, values):
-                setters[vr](value)
-        except Exception as exc:
-            self._fatal(f"fmi2SetReal({vrs!r}) failed: {type(exc).__name__}: {exc}")
-
-    def get_integer(self, vrs: list[int]) -> list[int]:
-        if vrs:
-            self._fatal(f"fmi2GetInteger({vrs!r}): this FMU has no Integer variables")
-        return []
-
-    def get_boolean(self, vrs: list[int]) -> list[bool]:
-        if vrs:
-            self._fatal(f"fmi2GetBoolean({vrs!r}): this FMU has no Boolean variables")
-        return []
-
-    def get_string(self, vrs: list[int]) -> list[str]:
-        if vrs:
-            self._fatal(f"fmi2GetString({vrs!r}): this FMU has no String variables")
-        return []
-
-    def set_integer(self, vrs: list[int], values: list[int]) -> None:
-        if vrs:
-            self._fatal(f"fmi2SetInteger({vrs!r}): this FMU has no Integer variables")
-
-    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
-        if vrs:
-            self._fatal(f"fmi2SetBoolean({vrs!r}): this FMU has no Boolean variables")
-
-    def set_string(self, vrs: list[int], values: list[str]) -> None:
-        if vrs:
-            self._fatal(f"fmi2SetString({vrs!r}): this FMU has no String variables")
+            ok = self.advance(current_time, step_size) is not False
+            finite = bool(np.isfinite(reals).all())
+        except (ArithmeticError, RuntimeWarning):  # numpy warnings the host turned into errors
+            ok, finite = True, False
+        except Exception:
+            np.copyto(reals, scratch)
+            self.discard_step()
+            raise
+        if ok and finite:
+            return 0
+        np.copyto(reals, scratch)
+        self.discard_step()
+        self.log(f"step from t = {current_time!r} s with h = {step_size!r} s "
+                 + ("gave non-finite values" if ok else "rejected by the model")
+                 + "; state unchanged", "warning", "logStatusWarning")
+        return FMI_STATUS["discard"]
 
     # ------------------------------------------------------------------ FMU state
-    def _get_fmu_state(self) -> dict[str, Any]:
-        try:
-            plain = {v.name: getattr(self, v.name) for v in self.variables if v.array is None}
-            attrs = {name: _encode(operator.attrgetter(name)(self)) for name in self._state_attrs}
-            return {
-                "format": _STATE_FORMAT,
-                "model": type(self).__name__,
-                "vars": {k: float(x) for k, x in plain.items()},
-                "attrs": attrs,
-                "base": {"initialized": self._initialized, "failed": self._failed,
-                         "time": self._time},
-            }
-        except Exception as exc:
-            self._fatal(f"fmi2GetFMUstate failed: {type(exc).__name__}: {exc}")
+    def _state_arrays(self) -> list[tuple[str, np.ndarray]]:
+        return (list(zip(_TABLE_NAMES, self._fmi_tables))
+                + [(name, np.ascontiguousarray(operator.attrgetter(name)(self)))
+                   for name in self.state_attributes])
 
-    def _set_fmu_state(self, state: dict[str, Any]) -> None:
-        try:
-            if not isinstance(state, dict) or state.get("format") != _STATE_FORMAT:
-                raise ValueError("not an FMU state of this FMU (unknown format)")
-            if state.get("model") != type(self).__name__:
-                raise ValueError(f"FMU state belongs to model {state.get('model')!r}")
-            for name, value in state["vars"].items():
-                if name not in self._var_by_name or self._var_by_name[name].array is not None:
-                    raise ValueError(f"unknown variable {name!r} in FMU state")
-                setattr(self, name, float(value))
-            for name, value in state["attrs"].items():
-                if name not in self._state_attrs:
-                    raise ValueError(f"unknown attribute {name!r} in FMU state")
-                new = _decode(value)
-                owner_path, _, attr = name.rpartition(".")
-                owner = operator.attrgetter(owner_path)(self) if owner_path else self
-                cur = getattr(owner, attr, None)
-                if (isinstance(new, np.ndarray) and isinstance(cur, np.ndarray)
-                        and cur.shape == new.shape and cur.dtype == new.dtype):
-                    cur[...] = new  # in place: views of the array stay valid
-                else:
-                    setattr(owner, attr, new)
-            base = state["base"]
-            self._initialized = bool(base["initialized"])
-            self._failed = base["failed"]
-            self._time = float(base["time"])
-            self._bad_inputs.clear()
-            for i, var in enumerate(self.variables):
-                if var.causality == "input":
-                    v = self._getters[i]()
-                    if not v - v == 0.0:
-                        self._bad_inputs.add(var.name)
-            self.on_state_restored()
-        except Exception as exc:
-            self._fatal(f"fmi2SetFMUstate failed: {type(exc).__name__}: {exc}")
-
-    @staticmethod
-    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
-        return json.dumps(state).encode("utf-8")
-
-    @staticmethod
-    def _fmu_state_from_bytes(state: bytes) -> dict[str, Any]:
-        # never raise here: the wrapper has no instance to keep alive for a static call
-        try:
-            return json.loads(state.decode("utf-8"))
-        except Exception as exc:
-            return {"format": None, "error": f"cannot deserialise FMU state: {exc}"}
-
-    # ------------------------------------------------------------------ builder metadata
-    @classmethod
-    def fmu_metadata(cls) -> dict[str, dict[str, Any]]:
-        """Per-variable metadata for the builder: unit, description, depends_on, start.
-
-        Returns
-        -------
-        dict
-            ``{name: {"unit", "description", "causality", "depends_on", "start"}}`` in
-            value-reference order.
-        """
-        return {
-            v.name: {"unit": v.unit, "description": v.description, "causality": v.causality,
-                     "depends_on": v.depends_on, "start": v.start}
-            for v in cls.variables
+    def _fmi_get_state(self, mode: int, time: float) -> bytes:
+        arrays = self._state_arrays()
+        header = {
+            "format": _STATE_FORMAT, "model": type(self).__name__, "guid": self._fmi_guid,
+            "mode": int(mode), "time": float(time), "initialized": self._initialized,
+            "arrays": [[name, a.dtype.str, list(a.shape)] for name, a in arrays],
+            "extra": self.extra_state() if self._initialized else {},
         }
+        text = json.dumps(header, allow_nan=False).encode()
+        return b"".join([_STATE_MAGIC, struct.pack("<Q", len(text)), text]
+                        + [a.tobytes() for _, a in arrays])
+
+    def _parse_state(self, blob: bytes) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """Header and arrays of a state blob, validated completely; ``ValueError`` if bad."""
+        data = bytes(blob)
+        start = len(_STATE_MAGIC) + 8
+        if not data.startswith(_STATE_MAGIC) or len(data) < start:
+            raise ValueError("not an FMU state of this project")
+        (size,) = struct.unpack_from("<Q", data, len(_STATE_MAGIC))
+        if size > len(data) - start:
+            raise ValueError("truncated FMU state")
+        try:
+            header = json.loads(data[start:start + size])
+        except ValueError:
+            raise ValueError("FMU state header is not valid JSON") from None
+        keys = {"format", "model", "guid", "mode", "time", "initialized", "arrays", "extra"}
+        if not isinstance(header, dict) or set(header) != keys:
+            raise ValueError("FMU state header has the wrong fields")
+        if header["format"] != _STATE_FORMAT:
+            raise ValueError(f"FMU state format {header['format']!r} is not {_STATE_FORMAT}")
+        if header["model"] != type(self).__name__ or header["guid"] != self._fmi_guid:
+            raise ValueError(f"the FMU state belongs to another FMU ({header['model']!r}, "
+                             f"GUID {header['guid']!r})")
+        mode, time, initialized = header["mode"], header["time"], header["initialized"]
+        if (type(mode) is not int or not 0 <= mode < len(_MODES)
+                or type(initialized) is not bool or initialized != (mode >= 2)):
+            raise ValueError(f"FMU state has an invalid mode {mode!r}")
+        if type(time) not in (int, float) or not math.isfinite(time):
+            raise ValueError(f"FMU state has an invalid time {time!r}")
+        if not isinstance(header["extra"], dict):
+            raise ValueError("FMU state has invalid extra values")
+        current = self._state_arrays()
+        entries = header["arrays"]
+        if (not isinstance(entries, list) or len(entries) != len(current)
+                or any(not isinstance(e, list) or len(e) != 3 for e in entries)):
+            raise ValueError("FMU state holds the wrong arrays")
+        arrays: dict[str, np.ndarray] = {}
+        offset = start + size
+        for (name, dtype, shape), (want_name, now) in zip(entries, current):
+            if name != want_name or dtype != now.dtype.str:
+                raise ValueError(f"FMU state array {name!r} ({dtype!r}) where {want_name!r} "
+                                 f"({now.dtype.str}) is expected")
+            if (not isinstance(shape, list) or len(shape) != now.ndim
+                    or any(type(n) is not int or n < 0 for n in shape)
+                    or (name in _TABLE_NAMES and tuple(shape) != now.shape)):
+                raise ValueError(f"FMU state array {name!r} has the wrong shape {shape!r}")
+            nbytes = int(np.prod(shape, dtype=np.int64)) * now.dtype.itemsize
+            if offset + nbytes > len(data):
+                raise ValueError("truncated FMU state")
+            value = np.frombuffer(data, dtype=now.dtype, count=nbytes // now.dtype.itemsize,
+                                  offset=offset).reshape(shape).copy()
+            offset += nbytes
+            if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+                raise ValueError(f"FMU state array {name!r} holds non-finite values")
+            arrays[name] = value
+        if offset != len(data):
+            raise ValueError("FMU state has trailing bytes")
+        if np.any((arrays["boolean"] != 0) & (arrays["boolean"] != 1)):
+            raise ValueError("FMU state holds a Boolean that is neither 0 nor 1")
+        if self._initialized and initialized:
+            for kind, (name, table) in enumerate(zip(_TABLE_NAMES, self._fmi_tables)):
+                slots = self._fmi_parameter_slots[kind]
+                saved = arrays[name]
+                differ = slots[saved[slots] != table[slots]]
+                if differ.size:
+                    k = differ[0]
+                    raise ValueError(f"the FMU state was saved with other parameter values "
+                                     f"({self._fmi_names[kind][k]} = {saved[k]!r}, this "
+                                     f"instance has {table[k]!r})")
+        return header, arrays
+
+    def _apply_state(self, header: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
+        tables = dict(zip(_TABLE_NAMES, self._fmi_tables))
+
+        def write_tables() -> None:
+            for name, table in tables.items():
+                table[...] = arrays[name]
+
+        write_tables()
+        if not header["initialized"]:
+            self._initialized = False
+            self.allocate()
+            return
+        if not self._initialized:  # a state restored into a fresh instance: build its model
+            self.validate_parameters()
+            self.compute_initial()
+            self._initialized = True
+            write_tables()
+        for name in self.state_attributes:
+            owner_path, _, attr = name.rpartition(".")
+            owner = operator.attrgetter(owner_path)(self) if owner_path else self
+            current = getattr(owner, attr, None)
+            new = arrays[name]
+            if isinstance(current, np.ndarray) and current.shape == new.shape:
+                current[...] = new  # in place: views of the array stay valid
+            else:
+                setattr(owner, attr, new)
+        self.restore_extra_state(header["extra"])
+        self.on_state_restored()
+
+    def _fmi_set_state(self, blob: bytes, mode: int, time: float) -> tuple[int, float]:
+        header, arrays = self._parse_state(blob)
+        snapshot = self._fmi_get_state(mode, time)
+        try:
+            self._apply_state(header, arrays)
+        except Exception:
+            self._apply_state(*self._parse_state(snapshot))  # the instance as it was
+            raise
+        return header["mode"], float(header["time"])
 
 
 class AlgorithmSlave:
@@ -664,13 +666,13 @@ class AlgorithmSlave:
 
     A mixin before :class:`GyroSlaveBase`. Subclasses set ``algorithm_class``: a class with
     ``INTERFACE`` (a ``reduced_order.signals.Interface``: description, parameters, inputs and
-    outputs in the algorithm's order), ``INTEGER_PARAMETERS`` (names; the algorithm checks their
-    range) and ``from_parameters(dict)`` returning an object with ``state`` and ``outputs``
-    arrays and ``step(h, *inputs)``. The build ships ``<ClassName>_defaults.json`` beside the
-    slave module: the parameter start values, ``"_experiment"`` (the default experiment's
-    keyword arguments) and ``"_version"``. The description, the variables, the default
-    experiment and the version are derived from these. The algorithm's state and outputs are the
-    FMU state; a step that produces non-finite values is rejected and rolled back.
+    outputs in the algorithm's order) and ``from_parameters(dict)`` returning an object with
+    ``state`` and ``outputs`` arrays, updated in place, and ``step(h, *inputs)``. The build
+    ships ``<ClassName>_defaults.json`` beside the slave module: the parameter start values,
+    ``"_experiment"`` (the :class:`DefaultExperiment` fields) and ``"_version"``. The
+    description, the variables, the default experiment and the version are derived from these.
+    The algorithm's outputs are the FMU's output slots (a view of the Real table); its state
+    ``_x`` is part of the FMU state.
     """
 
     algorithm_class: ClassVar[Any] = None
@@ -679,6 +681,8 @@ class AlgorithmSlave:
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         if cls.algorithm_class is not None:
+            import sys
+
             module_file = Path(sys.modules[cls.__module__].__file__)
             cls.defaults = json.loads(
                 module_file.with_name(f"{cls.__name__}_defaults.json").read_text())
@@ -692,71 +696,33 @@ class AlgorithmSlave:
         super().__init_subclass__(**kwargs)
 
     def allocate(self) -> None:
-        interface = self.algorithm_class.INTERFACE
-        self._u = np.zeros(len(interface.inputs))
-        self._y = np.zeros(len(interface.outputs))
         self._x = np.zeros(0)
         self._algorithm = None
 
     def _make(self) -> Any:
-        p = {name: float(getattr(self, name)) for name in self.algorithm_class.PARAMETERS}
-        for name in self.algorithm_class.INTEGER_PARAMETERS:
-            if not p[name].is_integer():
-                raise ParameterError(name, "must be an integer", p[name])
-            p[name] = int(p[name])
-        return self.make_algorithm(p)  # ValueError names the parameter
-
-    def make_algorithm(self, parameters: dict[str, Any]) -> Any:
-        """The algorithm for ``parameters``: ``algorithm_class.from_parameters(parameters)``.
-
-        Each slave defines this method itself (a one-line call). pythonfmu 0.7.0 re-executes the
-        slave module for every instance and releases the previous module object: a slave class
-        with no function of its own in the slave module crashes the second ``fmi2Instantiate``
-        after a ``fmi2FreeInstance`` (a function defined there keeps the module's namespace
-        alive; holding the namespace explicitly from the class corrupts the heap at interpreter
-        exit instead).
-
-        Parameters
-        ----------
-        parameters : dict of str to float
-            Validated parameter values (integers converted).
-        """
-        return self.algorithm_class.from_parameters(parameters)
+        p = {name: getattr(self, name) for name in self.algorithm_class.PARAMETERS}
+        return self.algorithm_class.from_parameters(p)  # ValueError names the parameter
 
     def validate_parameters(self) -> None:
         self._make()
 
-    def _link(self) -> None:
-        self._x = self._algorithm.state
-        self._y = self._algorithm.outputs
-
     def compute_initial(self) -> None:
-        self._algorithm = self._make()
-        self._link()
+        algorithm = self._make()
+        self._y[...] = algorithm.outputs
+        algorithm.outputs = self._y  # the algorithm writes the FMU's output slots in place
+        self._algorithm = algorithm
+        self._x = algorithm.state
+        self._x_saved = np.empty_like(self._x)
 
     def on_state_restored(self) -> None:
-        if not self._initialized:
-            return
-        x, y = np.array(self._x, dtype=float), np.array(self._y, dtype=float)
-        if self._algorithm is None:
-            self._algorithm = self._make()
-        if x.shape != self._algorithm.state.shape:
-            raise ValueError(f"FMU state has {x.size} internal states, "
-                             f"expected {self._algorithm.state.size}")
-        self._algorithm.state[...] = x
-        self._algorithm.outputs[...] = y
-        self._link()
+        if self._x is not self._algorithm.state:  # _apply_state replaced it: wrong shape
+            raise ValueError(f"the FMU state has {self._x.size} internal states, "
+                             f"this instance {self._algorithm.state.size}")
 
     def advance(self, current_time: float, step_size: float) -> bool:
-        x_save, y_save = self._x.copy(), self._y.copy()
-        try:
-            self._algorithm.step(step_size, *self._u)
-            ok = math.isfinite(float(self._y.sum()) + float(self._x.sum()))
-        except Exception:
-            self._x[...], self._y[...] = x_save, y_save
-            raise
-        if not ok:
-            self._x[...], self._y[...] = x_save, y_save
-            self._log_error(f"step at t={current_time!r} gave non-finite values; step rejected")
-            return False
+        np.copyto(self._x_saved, self._x)
+        self._algorithm.step(step_size, *self._u)
         return True
+
+    def discard_step(self) -> None:
+        np.copyto(self._x, self._x_saved)

@@ -10,6 +10,7 @@ import math
 __all__ = [
     "CLAMPED_CLAMPED_ROOT", "EPSILON_0", "ELECTRODE_GAP", "MAX_SKEW_RAD",
     "DRIVE_AMPLITUDE", "STEPS_PER_DRIVE_PERIOD", "MIN_STEPS_PER_DRIVE_PERIOD",
+    "FMU_STOP_TIME", "FMU_STEP_SIZE",
 ]
 
 #: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
@@ -28,3 +29,8 @@ DRIVE_AMPLITUDE = 0.01
 STEPS_PER_DRIVE_PERIOD = 32
 #: fewest steps per drive period the electronics' demodulation tolerates [1]
 MIN_STEPS_PER_DRIVE_PERIOD = 8
+
+#: DefaultExperiment of every FMU of the project: stop time [s] and communication step [s]
+#: (about T_drive/34; ``FMU_STOP_TIME / FMU_STEP_SIZE`` is exactly the integer 5000)
+FMU_STOP_TIME = 0.01
+FMU_STEP_SIZE = 2e-6

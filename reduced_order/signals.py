@@ -44,11 +44,14 @@ class Signal:
         SI unit as an FMI unit string (``"1"`` for dimensionless).
     description : str
         One line: what it is.
+    type : str
+        FMI base type of the value: ``"Real"`` (default), ``"Integer"`` or ``"Boolean"``.
     """
 
     name: str
     unit: str
     description: str
+    type: str = "Real"
 
 
 @dataclass(frozen=True)
@@ -158,7 +161,7 @@ DRIVE_ELECTRONICS_OUTPUTS = (
 )
 _LPF = (
     Signal("lpf_cutoff", "Hz", "cut-off of the demodulator low-pass filters (Butterworth)"),
-    Signal("lpf_order", "1", "order of the demodulator low-pass filters (integer 1..8)"),
+    Signal("lpf_order", "1", "order of the demodulator low-pass filters (1..8)", "Integer"),
 )
 DRIVE_ELECTRONICS_PARAMETERS = (
     Signal("f_center", "Hz", "free-running NCO frequency (default: the drive natural frequency)"),
@@ -200,7 +203,8 @@ SENSE_ELECTRONICS_PARAMETERS = (
            "in-phase mechanical scale factor Re S [rad of tilt per rad/s of rate]"),
     Signal("rebalance_scale_factor", "N.m.s/rad",
            "Coriolis torque amplitude per unit rate, g a w_D"),
-    Signal("force_rebalance", "1", "sense mode: 0 open loop, 1 force rebalance"),
+    Signal("force_rebalance", "1", "sense mode: false open loop, true force rebalance",
+           "Boolean"),
     Signal("fr_kp", "N.m/rad", "force-rebalance proportional gain per channel"),
     Signal("fr_ki", "N.m/(rad.s)", "force-rebalance integral gain per channel"),
     Signal("torque_limit", "N.m",

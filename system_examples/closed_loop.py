@@ -257,7 +257,7 @@ class ClosedLoop:
         s_set, s_step, s_get = sense.set_inputs, sense.do_step, sense.get_outputs
         # Ctrl-C (SIGINT) while stepping: the handler only records it, and the loop stops
         # between two communication steps with KeyboardInterrupt, so that no FMU is interrupted
-        # inside doStep (pythonfmu slaves run Python code on this interpreter) and the caller's
+        # inside doStep (our FMU slaves run Python code on this interpreter) and the caller's
         # ``finally`` frees the units in a consistent state.
         interrupted: list[int] = []
         installed = threading.current_thread() is threading.main_thread()

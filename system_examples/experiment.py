@@ -380,7 +380,7 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
         f_drive = float(plant.get(["f_drive"])[0])
         if imperfect is None:  # the FMUs' defaults are the symmetric design's
             dpar = {"f_center": f_drive * (1.0 + experiment.nco_offset)}
-            spar = {"force_rebalance": float(fr)}
+            spar = {"force_rebalance": bool(fr)}
         else:  # electronics designed for the imperfect device
             if abs(f_drive / imperfect.f_drive - 1.0) > 1e-9:
                 raise RuntimeError(f"MemsGyro.fmu f_drive {f_drive!r} Hz differs from the "

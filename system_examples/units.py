@@ -157,9 +157,8 @@ _EXTRACTED: dict[tuple[str, int, int], str] = {}
 def _extracted(path: Path) -> str:
     """Extract an FMU once per process and reuse the folder (removed at exit).
 
-    pythonfmu 0.7.0 FMUs crash the process (segfault in ``fmi2Instantiate``) when an FMU is
-    instantiated after an earlier extraction of it was deleted, so extracted folders live as
-    long as the process.
+    Extracting costs a few milliseconds per unit, and an experiment makes three units per run:
+    one folder per FMU file (keyed by path, modification time and size) serves them all.
     """
     import atexit
     import shutil
@@ -185,7 +184,8 @@ class FmuUnit(Unit):
     inputs, outputs : sequence of str
         The variables the master sets / reads each step, in that order.
     parameters : mapping, optional
-        Start values to set before initialisation ``{name: value}``.
+        Start values to set before initialisation ``{name: value}`` (Real, Integer or
+        Boolean variables).
     instance_name : str, optional
     unzip_dir : path, optional
         An extracted copy of the FMU to use (default: extracted once per process into a
@@ -201,6 +201,7 @@ class FmuUnit(Unit):
         self.path = Path(path)
         self.md = read_model_description(str(self.path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.types = {v.name: v.type for v in self.md.modelVariables}
         missing = [n for n in (*inputs, *outputs, *(parameters or {})) if n not in self.vr]
         if missing:
             raise ValueError(f"{self.path.name} has no variable(s) {missing}")
@@ -220,9 +221,12 @@ class FmuUnit(Unit):
         self._alive = True
         try:
             fmu.setupExperiment(startTime=0.0)
-            if parameters:
-                names = list(parameters)
-                fmu.setReal([self.vr[n] for n in names], [float(parameters[n]) for n in names])
+            for kind, setter, convert in (("Real", fmu.setReal, float),
+                                          ("Integer", fmu.setInteger, int),
+                                          ("Boolean", fmu.setBoolean, bool)):
+                names = [n for n in parameters or {} if self.types[n] == kind]
+                if names:
+                    setter([self.vr[n] for n in names], [convert(parameters[n]) for n in names])
             fmu.enterInitializationMode()
             fmu.exitInitializationMode()
         except Exception as exc:
@@ -238,14 +242,17 @@ class FmuUnit(Unit):
         self._do = fmu.fmi2DoStep
 
     def get(self, names: Sequence[str]) -> list[float]:
-        """Current values of any variables (parameters, calculated parameters, outputs).
+        """Current values of any variables (parameters, calculated parameters, outputs); an
+        Integer or Boolean variable as a float.
 
         Parameters
         ----------
         names : sequence of str
             FMU variable names.
         """
-        return self.fmu.getReal([self.vr[n] for n in names])
+        getters = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
+                   "Boolean": self.fmu.getBoolean}
+        return [float(getters[self.types[n]]([self.vr[n]])[0]) for n in names]
 
     def set_inputs(self, values: Sequence[float]) -> None:
         self._in_val[:] = values

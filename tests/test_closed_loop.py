@@ -118,9 +118,12 @@ def test_model_description_contract(fmu_dir, name):
     variables = {sv.get("name"): sv for sv in svs}
     units = {u.get("name") for u in root.find("UnitDefinitions")}
     for sv in svs:
-        real = sv.find("Real")
         assert sv.get("description"), sv.get("name")
-        assert real.get("unit") in units, sv.get("name")
+        real = sv.find("Real")
+        if real is not None:
+            assert real.get("unit") in units, sv.get("name")
+        else:  # FMI 2.0 Integer and Boolean carry no unit: the switches and the filter order
+            assert sv.get("name") in ("lpf_order", "force_rebalance"), sv.get("name")
     inputs, outputs = ((DRIVE_INPUTS, DRIVE_OUTPUTS) if name.startswith("Drive")
                        else (SENSE_INPUTS, SENSE_OUTPUTS))
     assert [n for n, sv in variables.items() if sv.get("causality") == "input"] == list(inputs)
@@ -137,8 +140,9 @@ def test_model_description_contract(fmu_dir, name):
     defaults = drive if name.startswith("Drive") else sense
     cls = DriveElectronics if name.startswith("Drive") else SenseElectronics
     for p in cls.PARAMETERS:
-        assert (float(variables[p].find("Real").get("start"))
-                == pytest.approx(defaults[p], rel=1e-15)), p
+        start = variables[p][0].get("start")  # Real, Integer or Boolean
+        value = {"true": 1.0, "false": 0.0}[start] if start in ("true", "false") else float(start)
+        assert value == pytest.approx(float(defaults[p]), rel=1e-15), p
     assert any(n.endswith("/electronics.py") and "_model_" in n for n in names)
 
 
@@ -252,13 +256,14 @@ def test_two_drive_instances_with_different_parameters_are_independent(fmu_dir):
         b.close()
 
 
-BAD = [("DriveElectronics", "amplitude_setpoint", -0.01), ("DriveElectronics", "lpf_order", 2.5),
-       ("DriveElectronics", "torque_limit", 0.0), ("SenseElectronics", "force_rebalance", 2.0),
+BAD = [("DriveElectronics", "amplitude_setpoint", -0.01), ("DriveElectronics", "lpf_order", 9),
+       ("DriveElectronics", "torque_limit", 0.0), ("SenseElectronics", "lpf_order", 0),
        ("SenseElectronics", "scale_factor", float("inf")), ("SenseElectronics", "lpf_cutoff", -1.0)]
 
 
 def test_bad_parameter_fails_initialisation_naming_it(fmu_dir):
-    # in a subprocess: pythonfmu keeps the first instance's logger for the process
+    # fmi2Error, a log line naming the parameter (fmpy's default logger prints it), and the
+    # next instance in the process works
     script = textwrap.dedent(f"""
         from fmpy import simulate_fmu
         for fmu, name, value in {BAD!r}:
@@ -276,23 +281,21 @@ def test_bad_parameter_fails_initialisation_naming_it(fmu_dir):
     lines = out.stdout.splitlines()
     assert lines[-1] == "ALIVE" and not any(ln.startswith("NO-ERROR") for ln in lines), lines
     for _, name, _ in BAD:
-        assert any(ln.startswith(f"RAISED {name} ") for ln in lines), name
-        assert any("initialisation failed" in ln and f"'{name}'" in ln for ln in lines), name
+        assert any(ln.startswith(f"RAISED {name} fmi2ExitInitializationMode failed with status 3")
+                   for ln in lines), name
+        assert any(ln.startswith("[ERROR] fmi2ExitInitializationMode:") and f"'{name}'" in ln
+                   for ln in lines), name
 
 
 def test_fmus_run_without_the_project(fmu_dir, paper_model, tmp_path):
     """All three FMUs co-simulate in a process where the project cannot be imported."""
     script = textwrap.dedent(f"""
-        import importlib.abc, importlib.machinery, sys, tempfile
+        import importlib.abc, sys, tempfile
         class Block(importlib.abc.MetaPathFinder):
             def find_spec(self, name, path=None, target=None):
                 if name.split(".")[0] in ("reduced_order", "fmu_src", "system_examples", "control",
-                                           "matplotlib"):
+                                           "matplotlib", "pythonfmu"):
                     raise ImportError("blocked: " + name)
-                if name == "pythonfmu":  # only the copy shipped in an FMU's resources/
-                    spec = importlib.machinery.PathFinder.find_spec(name, path)
-                    if spec is None or "/resources/" not in (spec.origin or ""):
-                        raise ImportError("blocked: pythonfmu outside an FMU")
         sys.meta_path.insert(0, Block())
         sys.path = [p for p in sys.path if "work/main" not in p]
         from fmpy import extract, read_model_description
@@ -320,7 +323,7 @@ def test_fmus_run_without_the_project(fmu_dir, paper_model, tmp_path):
         amp = d.getReal([dv["amplitude_est"]])[0]
         print("OK", amp, s.getReal([sv["theta_3_I"]])[0])
         assert "reduced_order" not in sys.modules and "fmu_src" not in sys.modules
-        assert "/resources/" in sys.modules["pythonfmu"].__file__
+        assert "pythonfmu" not in sys.modules
         for f in (g, d, s):
             f.terminate()
             f.freeInstance()

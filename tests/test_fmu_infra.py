@@ -1,14 +1,24 @@
-"""Tests of the FMU infrastructure in fmu_src/: builder, XML patching, checks, slave base class."""
+"""Tests of the FMU infrastructure in fmu_src/: builder, vendoring, model description, checks and
+the slave base class on the project's own FMI 2.0 runtime (SPEC 7).
+
+The tests build their own small FMUs: ``Lag`` (a first-order lag whose state ``_x`` is a view of
+the FMU's Real table, ``array="_x"``) in two variants that share the script name, and the
+do-nothing ``NullGyro``. The runtime tests of the project's FMUs are in test_fmu_runtime.py.
+"""
 
 from __future__ import annotations
 
 import gc
+import json
 import math
+import struct
 import subprocess
 import sys
 import textwrap
+import warnings
 import xml.etree.ElementTree as ET
 import zipfile
+from ctypes import byref
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +39,9 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2CallbackLoggerTYPE,
     fmi2Discard,
     fmi2Error,
+    fmi2Warning,
 )
+from fmpy.logging import addLoggerProxy  # noqa: E402
 
 from fmu_src.checks import fmpy_validate, fmutool_check  # noqa: E402
 from fmu_src.fmu_builder import (  # noqa: E402
@@ -47,7 +59,6 @@ BASE_PKG = "lagtest_fmubase_1"
 LAG_SOURCE = '''
 """First-order lag y' = (gain u - y) / tau, exact zero-order-hold step (test slave)."""
 import math
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -61,16 +72,15 @@ class Lag(GyroSlaveBase):
     variables = (
         Var("tau", "parameter", "s", "time constant", start=0.05),
         Var("gain", "parameter", "m/N", "static compliance", start={gain}),
-        Var("u", "input", "N", "applied force", start=1.0, array="_u", index=0),
-        Var("y", "output", "m", "lagged displacement", array="_core.x", index=0, depends_on=()),
+        Var("u", "input", "N", "applied force", start=1.0),
+        Var("y", "output", "m", "lagged displacement", array="_x", index=0, depends_on=()),
         Var("f_corner", "calculatedParameter", "Hz", "corner frequency 1/(2 pi tau)"),
     )
     state_attributes = ("_steps",)
 
     def allocate(self):
-        self._u = np.zeros(1)
-        self._core = SimpleNamespace(x=np.zeros(1))  # state held by a helper object
-        self._steps = 0
+        # self._x (the output y) is a view of the Real table; _steps is internal state
+        self._steps = np.zeros(1, dtype=np.int64)
 
     def validate_parameters(self):
         check_positive("tau", self.tau)
@@ -80,16 +90,19 @@ class Lag(GyroSlaveBase):
 
     def advance(self, current_time, step_size):
         a = math.exp(-step_size / self.tau)
-        x = self._core.x
-        x[0] = a * x[0] + (1.0 - a) * self.gain * self._u[0]
-        self._steps += 1
+        self._x[0] = a * self._x[0] + (1.0 - a) * self.gain * self.u
+        self._steps[0] += 1
         return True
+
+    def discard_step(self):
+        self._steps[0] -= 1
 '''
 
 # run in a child process: bad initialisations must never crash the importer (-X dev: strict)
 STRESS_SCRIPT = '''
 import gc, sys
 from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 path = sys.argv[1]
 md = read_model_description(path)
@@ -105,21 +118,22 @@ for k in range(8):
     try:
         fmu.exitInitializationMode()
         raise SystemExit("exitInitializationMode did not fail")
-    except Exception:
-        pass
+    except FMICallException as e:
+        assert e.status == 3, e.status
     gc.collect()
     fmu.getReal([vr["y"], vr["tau"]])
     try:
         fmu.doStep(0.0, 1e-3)
-    except Exception:
-        pass
+        raise SystemExit("doStep after a failed initialisation did not fail")
+    except FMICallException as e:
+        assert e.status == 3, e.status
     fmu.freeInstance()
     gc.collect()
 try:
     simulate_fmu(path, start_values={"tau": 0.0})
     raise SystemExit("simulate_fmu did not fail")
-except Exception:
-    pass
+except FMICallException as e:
+    assert e.status == 3, e.status
 gc.collect()
 res = simulate_fmu(path)
 print("SURVIVED", res["y"][-1])
@@ -156,18 +170,24 @@ def null_fmu(tmp_path_factory) -> Path:
     return build_null_fmu(tmp_path_factory.mktemp("null"))
 
 
+def _slave_module(fmu: Path) -> str:
+    with zipfile.ZipFile(fmu) as z:
+        return json.loads(z.read("resources/gyrofmu_slave.json"))["module"]
+
+
 class Instance:
-    """An fmpy FMU2Slave with a logger that collects the messages."""
+    """An fmpy FMU2Slave whose own logger collects ``(status, message)`` of this instance."""
 
     def __init__(self, path: Path, name: str = "inst", logging_on: bool = True) -> None:
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.messages: list[tuple[int, str]] = []
-        self._logger = fmi2CallbackLoggerTYPE(self._log)
         cb = fmi2CallbackFunctions()
-        cb.logger = self._logger
+        cb.logger = fmi2CallbackLoggerTYPE(self._log)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        self._logger = cb.logger  # keep the ctypes callback alive
+        addLoggerProxy(byref(cb))  # formats the variadic message for Python
         self._cb = cb
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
@@ -191,9 +211,29 @@ class Instance:
         for name, value in values.items():
             self.fmu.setReal([self.vr[name]], [value])
 
+    def state(self) -> bytes:
+        s = self.fmu.getFMUstate()
+        blob = self.fmu.serializeFMUstate(s)
+        self.fmu.freeFMUstate(s)
+        return blob
+
     def free(self) -> None:
         self.fmu.terminate()
         self.fmu.freeInstance()
+
+
+def _state_arrays(blob: bytes) -> dict[str, np.ndarray]:
+    """The arrays of a serialised FMU state (magic, <Q header length, JSON header, raw arrays)."""
+    start = blob.index(b"{")
+    (size,) = struct.unpack_from("<Q", blob, start - 8)
+    header = json.loads(blob[start:start + size])
+    offset, out = start + size, {}
+    for name, dtype, shape in header["arrays"]:
+        n = int(np.prod(shape, dtype=np.int64))
+        out[name] = np.frombuffer(blob, dtype=dtype, count=n, offset=offset).reshape(shape)
+        offset += n * np.dtype(dtype).itemsize
+    assert offset == len(blob)
+    return out
 
 
 # ------------------------------------------------------------------------------------ checks
@@ -207,7 +247,7 @@ def test_fmpy_validate_and_fmutool_check_pass(which, request):
 
 
 def test_checks_detect_problems(tmp_path, lag_fmu):
-    # a pythonfmu FMU without InitialUnknowns/UnitDefinitions must be flagged by fmpy
+    # an FMU without InitialUnknowns/UnitDefinitions must be flagged by fmpy
     broken = tmp_path / "Lag.fmu"
     with zipfile.ZipFile(lag_fmu) as zin, zipfile.ZipFile(broken, "w") as zout:
         for info in zin.infolist():
@@ -243,17 +283,26 @@ def test_model_description_units_structure_experiment(lag_fmu):
     cs = md.coSimulation
     assert (cs.canHandleVariableCommunicationStepSize and cs.canGetAndSetFMUstate
             and cs.canSerializeFMUstate)
+    assert not cs.needsExecutionTool
     assert by_name["gain"].start == "2.0"
+    # value references: the Real table in slot order (the array first), unique
+    assert sorted(v.valueReference for v in md.modelVariables) == [0, 1, 2, 3, 4]
+    assert by_name["y"].valueReference == 0
 
 
 def test_module_names_unique_and_self_contained(lag_fmu, lag_fmu_b):
     names = []
     for path in (lag_fmu, lag_fmu_b):
         with zipfile.ZipFile(path) as z:
-            module = z.read("resources/slavemodule.txt").decode().strip()
+            spec = json.loads(z.read("resources/gyrofmu_slave.json"))
             files = z.namelist()
+        module = spec["module"]
+        assert spec["class"] == "Lag"
+        assert spec["guid"] == read_model_description(str(path)).guid
         assert module.startswith("lag_slave_") and f"resources/{module}.py" in files
         assert f"resources/{fmu_package_name(BASE_PKG)}/slave_base.py" in files
+        assert {"binaries/linux64/Lag.so", "binaries/linux64/gyrofmu_python.so",
+                "resources/gyrofmu_bootstrap.py", "resources/gyrofmu_python.cfg"} <= set(files)
         assert not any("fmu_src" in f or "__pycache__" in f for f in files)
         names.append(module)
     assert names[0] != names[1]
@@ -283,7 +332,7 @@ def test_simulate_default_experiment_exact(lag_fmu):
     assert res["time"][0] == 0.0 and res["time"][-1] == pytest.approx(0.2)
     expected = 2.0 * 1.0 * (1.0 - np.exp(-res["time"] / 0.05))
     np.testing.assert_allclose(res["y"], expected, rtol=1e-12, atol=1e-15)
-    module = zipfile.ZipFile(lag_fmu).read("resources/slavemodule.txt").decode().strip()
+    module = _slave_module(lag_fmu)
     assert REPO not in Path(sys.modules[module].__file__).parents  # loaded from the FMU
 
 
@@ -324,28 +373,40 @@ def test_fmu_state_roundtrip_repeats_trajectory(lag_fmu):
     restored = fmu.deSerializeFMUstate(blob)
     fmu.setFMUstate(restored)
     assert run(us) == first
-    assert b'"_steps": 10' in blob  # declared internal attributes are saved too
+    arrays = _state_arrays(blob)
+    assert arrays["_steps"].tolist() == [10]  # declared internal arrays are saved too
+    assert arrays["real"][inst.vr["y"]] == pytest.approx(2.0 * (1.0 - math.exp(-10 * h / 0.05)),
+                                                         rel=1e-12)  # the table, raw float64
+    assert arrays["real"].dtype == np.float64 and arrays["real"].shape == (5,)
     fmu.freeFMUstate(state)
     fmu.freeFMUstate(restored)
     inst.free()
 
 
-def test_bad_parameter_fails_initialisation_and_names_it(lag_fmu):
-    inst = Instance(lag_fmu, name="bad")
+def test_bad_parameter_fails_initialisation_with_error_and_names_it(lag_fmu):
+    inst = Instance(lag_fmu, name="bad", logging_on=False)
     with pytest.raises(FMICallException) as info:
         inst.init(tau=-0.5)
     assert info.value.function == "fmi2ExitInitializationMode"
-    assert info.value.status >= fmi2Error  # pythonfmu 0.7.0 can only report fmi2Fatal here
-    errors = [m for s, m in inst.messages if s >= fmi2Error]
+    assert info.value.status == fmi2Error  # an error, not fmi2Fatal: the instance can go on
+    errors = [m for s, m in inst.messages if s == fmi2Error]
     assert any("'tau'" in m and "-0.5" in m for m in errors), inst.messages
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException) as info:
         inst.fmu.doStep(0.0, 1e-3)  # never runs after a failed initialisation
+    assert info.value.status == fmi2Error
     assert inst.get("tau") == [-0.5]
-    inst.fmu.freeInstance()
+    # the same instance is usable again after fmi2Reset
+    inst.fmu.reset()
+    assert inst.get("tau") == [0.05]
+    inst.init(tau=0.1)
+    inst.fmu.doStep(0.0, 1e-3)
+    assert inst.get("y")[0] == pytest.approx(2.0 * (1.0 - math.exp(-1e-3 / 0.1)), rel=1e-12)
+    inst.free()
     gc.collect()
     ok = Instance(lag_fmu, name="after")  # the process and the FMU still work
     ok.init()
     ok.fmu.doStep(0.0, 1e-3)
+    assert ok.messages == [] or all(s < fmi2Warning for s, _ in ok.messages)
     ok.free()
 
 
@@ -359,25 +420,42 @@ def test_bad_parameters_never_crash_the_importer(lag_fmu, tmp_path):
 
 
 def test_nan_input_rejects_step_and_keeps_state(lag_fmu):
-    inst = Instance(lag_fmu)
+    inst = Instance(lag_fmu, logging_on=False)
     inst.init()
     fmu, h = inst.fmu, 1e-3
     for k in range(5):
         fmu.doStep(k * h, h)
     y5 = inst.get("y")
-    blob = fmu.serializeFMUstate(fmu.getFMUstate())
+    blob = inst.state()
     for bad in (float("nan"), float("inf")):
         inst.set(u=bad)
         with pytest.raises(FMICallException) as info:
             fmu.doStep(5 * h, h)
         assert info.value.status == fmi2Discard
         assert inst.get("y") == y5
-    assert any("non-finite input(s) u" in m for _, m in inst.messages)
+    assert any(s == fmi2Warning and "input 'u' is not finite" in m for s, m in inst.messages)
     inst.set(u=1.0)
-    after_nan = fmu.serializeFMUstate(fmu.getFMUstate())
-    assert after_nan == blob  # the full internal state is untouched
+    assert inst.state() == blob  # the full internal state is untouched
     fmu.doStep(5 * h, h)
     assert inst.get("y")[0] == pytest.approx(2.0 * (1.0 - math.exp(-6 * h / 0.05)), rel=1e-12)
+    inst.free()
+
+
+def test_non_finite_result_discards_step_and_restores_internal_state(lag_fmu):
+    inst = Instance(lag_fmu, logging_on=False)
+    inst.init()
+    for k in range(3):
+        inst.fmu.doStep(k * 1e-3, 1e-3)
+    blob = inst.state()
+    inst.set(u=1e308)  # finite, but (1 - exp(-h / tau)) gain u overflows for a long step
+    with warnings.catch_warnings(), pytest.raises(FMICallException) as info:
+        warnings.simplefilter("ignore")  # numpy's warning: see the next test
+        inst.fmu.doStep(3e-3, 1.0)
+    assert info.value.status == fmi2Discard
+    assert any("non-finite values" in m for _, m in inst.messages), inst.messages
+    inst.set(u=1.0)
+    assert inst.state() == blob  # the tables and _steps (discard_step) as before the step
+    assert _state_arrays(blob)["_steps"].tolist() == [3]
     inst.free()
 
 
@@ -426,6 +504,28 @@ def test_var_declarations_are_checked():
         check_range("nu", 0.5, -1.0, 0.5)
 
 
+def test_array_variables_are_views_of_the_real_table():
+    # an array is an attribute name (no dotted paths) whose slots 0..n-1 are a table view
+    with pytest.raises(ValueError, match="attribute name"):
+        type("P", (GyroSlaveBase,),
+             {"variables": (Var("y", "output", "1", "out", array="_core.x", index=0),)})
+    with pytest.raises(ValueError, match="without gaps"):
+        type("P", (GyroSlaveBase,),
+             {"variables": (Var("y", "output", "1", "out", array="_x", index=1),)})
+    cls = type("P", (GyroSlaveBase,), {"variables": (
+        Var("k", "parameter", "1", "gain", start=2.0),
+        Var("y0", "output", "1", "out 0", array="_x", index=0),
+        Var("y1", "output", "1", "out 1", array="_x", index=1),
+    )})
+    slave = cls()
+    reals = slave._fmi_tables[0]
+    assert reals.tolist() == [0.0, 0.0, 2.0]  # the array slots first, then the rest
+    slave._x[1] = 5.0
+    assert reals[cls.value_reference("y1")] == 5.0
+    slave.k = 3.0  # a plain variable is a property on its slot
+    assert reals[cls.value_reference("k")] == 3.0
+
+
 def test_vendoring_and_build_reject_foreign_imports(tmp_path, base_pkg):
     src = tmp_path / "src"
     src.mkdir()
@@ -442,3 +542,23 @@ def test_vendoring_and_build_reject_foreign_imports(tmp_path, base_pkg):
     script.write_text("from fmu_src.slave_base import GyroSlaveBase\n")
     with pytest.raises(ValueError, match="fmu_src"):
         build_fmu(script, tmp_path / "out", packages=[base_pkg])
+
+
+def test_discarded_step_is_discard_whatever_the_hosts_warning_filters(lag_fmu):
+    # the FMU runs in the host's interpreter: a host with warnings as errors (python -W error,
+    # pytest filterwarnings=error) must still get fmi2Discard and an unchanged state
+    inst = Instance(lag_fmu, logging_on=False)
+    inst.init()
+    inst.fmu.doStep(0.0, 1e-3)
+    blob = inst.state()
+    inst.set(u=1e308)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            inst.fmu.doStep(1e-3, 1.0)
+            status = 0
+        except FMICallException as e:
+            status = e.status
+    inst.set(u=1.0)
+    assert (status, inst.state() == blob) == (fmi2Discard, True), inst.messages
+    inst.free()

@@ -286,7 +286,7 @@ def test_fmu_state_restore_repeats_trajectory(gyro_fmu):
     r.close()
 
 
-def test_two_instances_and_another_pythonfmu_fmu_in_one_process(gyro_fmu, tmp_path):
+def test_two_instances_and_another_fmu_in_one_process(gyro_fmu, tmp_path):
     null = build_null_fmu(tmp_path)
     a = Runner(gyro_fmu, name="a", start={"initial_theta_1": 1e-3})
     b = Runner(gyro_fmu, name="b", start={"initial_theta_2": 2e-3})
@@ -327,26 +327,38 @@ BAD_PARAMETERS = [("tether_length", -1e-6), ("poissons_ratio", 0.6), ("rotor_fil
 
 
 def test_bad_parameter_fails_initialisation_naming_it(gyro_fmu):
-    # In a subprocess: pythonfmu 0.7.0 keeps the first instance's logger callback for the
-    # process, so a custom logger must outlive every later instance (README, known issues).
+    """Each bad value: fmi2ExitInitializationMode returns fmi2Error (not fatal), the instance's
+    own logger gets a line naming the parameter, and the next instance runs.
+
+    In a subprocess: fmpy's native logger proxy keeps a pointer to the Python logger of the last
+    ``simulate_fmu(logger=...)`` after that call returns (README, known issues)."""
     script = textwrap.dedent(f"""
+        import math
         from fmpy import simulate_fmu
+        from fmpy.fmi1 import FMICallException
+        keep = []
         for name, value in {BAD_PARAMETERS!r}:
+            messages = []
+            def logger(env, instance, status, category, message, messages=messages):
+                messages.append((status, message.decode()))
+            keep.append(logger)
             try:
-                simulate_fmu({str(gyro_fmu)!r}, start_values={{name: value}}, debug_logging=True)
+                simulate_fmu({str(gyro_fmu)!r}, start_values={{name: value}}, logger=logger)
                 print("NO-ERROR", name)
-            except Exception as exc:
-                print("RAISED", name, exc)
-        print("ALIVE")
-    """).replace("nan", "float('nan')")
+            except FMICallException as exc:
+                named = any(s == 3 and name in text for s, text in messages)
+                print("RAISED", name, exc.status, named, str(exc).split()[0])
+        res = simulate_fmu({str(gyro_fmu)!r}, stop_time=1e-4, logger=keep[-1],
+                           start_values={{"initial_theta_1": 1e-3}})
+        print("ALIVE", res["theta_1"][0], all(math.isfinite(v) for v in res["theta_1"]))
+    """).replace("nan)", "float('nan'))")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          timeout=300)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
-    assert lines[-1] == "ALIVE" and not any(line.startswith("NO-ERROR") for line in lines)
+    assert lines[-1] == "ALIVE 0.001 True", lines
     for name, _ in BAD_PARAMETERS:
-        assert any(line.startswith(f"RAISED {name} fmi2ExitInitializationMode") for line in lines)
-        assert any("initialisation failed" in line and name in line for line in lines), name
+        assert f"RAISED {name} 3 True fmi2ExitInitializationMode" in lines, (name, lines)
 
 
 def test_nan_input_rejected_and_state_unchanged(gyro_fmu):

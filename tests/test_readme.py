@@ -5,8 +5,7 @@ How it works
 * Every fenced block opened with exactly ```` ```python ```` in each file of ``READMES`` is
   extracted (other languages -- ``bash``, plain fences -- are not run).
 * The blocks of one file run in order in a fresh Python process (as a reader would run them,
-  and so that a block's FMU instances cannot disturb the test process: pythonfmu 0.7.0 crashes a
-  process that instantiates an FMU again after an earlier extraction of it was deleted), in one
+  and so that a block cannot disturb the test process), in one
   temporary working directory (so a block may read a file that an earlier block wrote), each in
   a *fresh* namespace (``exec`` with only ``__name__ = "__readme__"``): a block must carry its
   own imports.
