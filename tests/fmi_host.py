@@ -1,0 +1,254 @@
+"""Compile and run the project's own FMI 2.0 co-simulation host (``tests/fmi_host/fmi_host.c``).
+
+The host loads an FMU binary with ``dlopen`` and runs a fixed experiment (a *plan*) from a process
+started with an empty environment (``env -i``): the check that an FMU binary needs neither
+``LD_PRELOAD`` nor ``PYTHONPATH``. :func:`run_fmpy` runs the same experiment in this process with
+:class:`fmpy.fmi2.FMU2Slave`, the reference the host's results are compared with.
+
+* :func:`compile_host` -- build the host with the system C compiler (FMI headers from fmpy).
+* :func:`run_host` -- extract an FMU, write the plan, run the host, parse its CSV output.
+* :func:`run_fmpy` -- the same experiment with fmpy.
+
+Both runs use one calling sequence: instantiate (co-simulation, not visible, logging on), setup
+experiment (no tolerance, start 0, no stop time), enter initialisation mode, the parameters, exit
+initialisation mode, the outputs at t = 0, then per step k: set the inputs of row k, ``doStep(k*h,
+h)``, get the outputs; terminate, free the instance.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from fmu_src.runtime import c_compiler, fmi_headers_dir
+
+#: the host's C source
+HOST_SOURCE = Path(__file__).resolve().parent / "fmi_host" / "fmi_host.c"
+
+#: exit statuses of the host
+EXIT_OK, EXIT_USAGE, EXIT_FMI_STATUS, EXIT_LOAD = 0, 1, 2, 3
+
+__all__ = ["HOST_SOURCE", "EXIT_OK", "EXIT_USAGE", "EXIT_FMI_STATUS", "EXIT_LOAD",
+           "compile_host", "run_host", "run_fmpy"]
+
+
+def compile_host(build_dir: str | os.PathLike) -> Path:
+    """Compile the host into ``build_dir`` and return the executable's path.
+
+    Uses the compiler and the FMI headers the FMU build uses (:mod:`fmu_src.runtime`) with
+    ``-std=c99 -O2 -Wall -Wextra -Werror``. Compiles on every call: callers cache the result (the
+    tests use a session-scoped fixture).
+
+    Raises
+    ------
+    RuntimeError
+        No C compiler, or the compilation failed (with the compiler's messages).
+    """
+    compiler = c_compiler().split()
+    build_dir = Path(build_dir)
+    build_dir.mkdir(parents=True, exist_ok=True)
+    exe = build_dir / "fmi_host"
+    cmd = [*compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{fmi_headers_dir()}",
+           str(HOST_SOURCE), "-ldl", "-o", str(exe)]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    if out.returncode != 0:
+        raise RuntimeError(f"compiling the FMI host failed ({' '.join(cmd)}):\n"
+                           f"{out.stdout}{out.stderr}")
+    return exe
+
+
+# ------------------------------------------------------------------------------------------------
+# the experiment
+
+def _variables(md) -> dict:
+    return {v.name: v for v in md.modelVariables}
+
+
+def _lookup(variables: dict, name: str, what: str):
+    try:
+        return variables[name]
+    except KeyError:
+        raise KeyError(f"the FMU has no variable {name!r} (wanted as {what})") from None
+
+
+def _check_real(var, what: str) -> None:
+    if var.type != "Real":
+        raise TypeError(f"{what} {var.name!r} is a {var.type}; only Real {what}s are supported")
+
+
+def _input_matrix(inputs: dict, n: int) -> np.ndarray:
+    """The inputs as an (n, len(inputs)) float array, one row per step."""
+    cols = []
+    for name, values in inputs.items():
+        a = np.asarray(values, dtype=float)
+        if a.shape != (n,):
+            raise ValueError(f"input {name!r}: expected {n} values (one per step), "
+                             f"got shape {a.shape}")
+        cols.append(a)
+    return np.column_stack(cols) if cols else np.zeros((n, 0))
+
+
+def _plan_text(md, params: dict, inputs: dict, outputs: list, h: float, n: int) -> str:
+    variables = _variables(md)
+    lines = []
+    for name, value in params.items():
+        var = _lookup(variables, name, "a parameter")
+        if var.type == "Real":
+            lines.append(f"param,real,{var.valueReference},{float(value)!r}")
+        elif var.type in ("Integer", "Enumeration"):
+            lines.append(f"param,integer,{var.valueReference},{int(value)}")
+        elif var.type == "Boolean":
+            lines.append(f"param,boolean,{var.valueReference},{int(bool(value))}")
+        else:
+            raise TypeError(f"parameter {name!r}: the host cannot set a {var.type}")
+    lines.append(f"step,{float(h)!r},{int(n)}")
+    in_vars = [_lookup(variables, name, "an input") for name in inputs]
+    out_vars = [_lookup(variables, name, "an output") for name in outputs]
+    for var in in_vars:
+        _check_real(var, "input")
+    for var in out_vars:
+        _check_real(var, "output")
+    lines.append(",".join(["inputs", *(str(v.valueReference) for v in in_vars)]))
+    lines.append(",".join(["outputs", *(str(v.valueReference) for v in out_vars)]))
+    for row in _input_matrix(inputs, n):
+        lines.append(",".join(["u", *(repr(float(x)) for x in row)]))
+    return "\n".join(lines) + "\n"
+
+
+def _parse_output(path: Path, outputs: list) -> tuple[np.ndarray, dict]:
+    """Parse the host's CSV; whatever rows exist (a failed run may leave none)."""
+    empty = np.zeros(0)
+    text = path.read_text() if path.is_file() else ""
+    rows = [line for line in text.splitlines() if line]
+    if not rows:
+        return empty, {name: empty.copy() for name in outputs}
+    header = rows[0].split(",")
+    if header[0] != "time" or len(header) != len(outputs) + 1:
+        raise ValueError(f"unexpected header in {path}: {rows[0]!r}")
+    data = np.array([[float(x) for x in row.split(",")] for row in rows[1:]], dtype=float)
+    data = data.reshape(len(rows) - 1, len(outputs) + 1)
+    return data[:, 0].copy(), {name: data[:, i + 1].copy() for i, name in enumerate(outputs)}
+
+
+def run_host(host: str | os.PathLike, fmu_path: str | os.PathLike, params: dict,
+             inputs: dict, outputs: list, h: float, n: int, workdir: str | os.PathLike,
+             env: dict | None = None) -> tuple[np.ndarray, dict, subprocess.CompletedProcess]:
+    """Run an experiment on ``fmu_path`` with the compiled host.
+
+    Parameters
+    ----------
+    host : path
+        The host executable (:func:`compile_host`).
+    fmu_path : path
+        The ``.fmu`` file; extracted into ``workdir/<name>``.
+    params : dict
+        Start values by variable name, set in initialisation mode (type from modelDescription).
+    inputs : dict of str to numpy.ndarray
+        Real inputs by name, ``n`` values each (row k is set before step k).
+    outputs : list of str
+        Real outputs (or calculated parameters) to record.
+    h, n : float, int
+        Communication step size [s] and number of steps.
+    workdir : path
+        Folder for the extracted FMU, ``plan.csv`` and ``out.csv``.
+    env : dict, optional
+        Environment of the host. Default (None): run it as ``env -i HOST ...``, an empty one.
+
+    Returns
+    -------
+    time : numpy.ndarray
+        ``n + 1`` times (0, h, ..., n*h); fewer (or none) if the run failed.
+    outputs : dict of str to numpy.ndarray
+        The outputs at those times.
+    process : subprocess.CompletedProcess
+        The host's exit status and its stdout/stderr (text); not checked here.
+    """
+    from fmpy import read_model_description
+
+    fmu_path = Path(fmu_path)
+    workdir = Path(workdir)
+    unzipdir = workdir / fmu_path.stem
+    if unzipdir.exists():
+        shutil.rmtree(unzipdir)
+    unzipdir.mkdir(parents=True)
+    with zipfile.ZipFile(fmu_path) as z:
+        z.extractall(unzipdir)
+    md = read_model_description(str(unzipdir / "modelDescription.xml"))
+    if md.coSimulation is None:
+        raise ValueError(f"{fmu_path.name} has no CoSimulation interface")
+    binary = unzipdir / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    if not binary.is_file():
+        raise FileNotFoundError(f"{fmu_path.name} has no binary {binary.relative_to(unzipdir)}")
+    resource_uri = (unzipdir / "resources").resolve().as_uri()
+
+    plan = workdir / "plan.csv"
+    out_csv = workdir / "out.csv"
+    plan.write_text(_plan_text(md, params, inputs, outputs, h, n))
+    if out_csv.exists():
+        out_csv.unlink()
+    args = [str(Path(host).resolve()), str(binary.resolve()), md.guid, resource_uri,
+            str(plan.resolve()), str(out_csv.resolve())]
+    if env is None:
+        args = ["env", "-i", *args]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=300, env=env,
+                          cwd=workdir)
+    time, values = _parse_output(out_csv, outputs)
+    return time, values, proc
+
+
+def run_fmpy(fmu_path: str | os.PathLike, params: dict, inputs: dict, outputs: list,
+             h: float, n: int) -> tuple[np.ndarray, dict, None]:
+    """The experiment of :func:`run_host`, in this process with :class:`fmpy.fmi2.FMU2Slave`.
+
+    Returns ``(time, outputs, None)``: the structure of :func:`run_host` (no process). An FMI
+    call with a status worse than fmi2Warning raises fmpy's exception.
+    """
+    import tempfile
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu_path))
+    variables = _variables(md)
+    in_vrs = [_lookup(variables, name, "an input").valueReference for name in inputs]
+    out_vrs = [_lookup(variables, name, "an output").valueReference for name in outputs]
+    u = _input_matrix(inputs, n)
+    y = np.empty((n + 1, len(outputs)))
+    with tempfile.TemporaryDirectory(prefix="fmpy_ref_") as tmp:
+        unzipdir = extract(str(fmu_path), unzipdir=tmp)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                        modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=md.coSimulation.modelIdentifier)
+        fmu.instantiate(visible=False, loggingOn=True)
+        try:
+            fmu.setupExperiment(tolerance=None, startTime=0.0, stopTime=None)
+            fmu.enterInitializationMode()
+            for name, value in params.items():
+                var = _lookup(variables, name, "a parameter")
+                if var.type == "Real":
+                    fmu.setReal([var.valueReference], [float(value)])
+                elif var.type in ("Integer", "Enumeration"):
+                    fmu.setInteger([var.valueReference], [int(value)])
+                elif var.type == "Boolean":
+                    fmu.setBoolean([var.valueReference], [bool(value)])
+                else:
+                    raise TypeError(f"parameter {name!r}: cannot set a {var.type}")
+            fmu.exitInitializationMode()
+            if out_vrs:
+                y[0] = fmu.getReal(out_vrs)
+            for k in range(n):
+                if in_vrs:
+                    fmu.setReal(in_vrs, [float(x) for x in u[k]])
+                fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+                if out_vrs:
+                    y[k + 1] = fmu.getReal(out_vrs)
+            fmu.terminate()
+        finally:
+            fmu.freeInstance()
+    time = np.arange(n + 1) * float(h)
+    return time, {name: y[:, i].copy() for i, name in enumerate(outputs)}, None
