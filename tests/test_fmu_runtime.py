@@ -695,6 +695,9 @@ def test_huge_step_never_gives_non_finite_outputs(fmus, name):
         s.fmu.doStep(20 * H, 10.0)
         np.testing.assert_allclose(huge, s.outputs(), rtol=1e-6,
                                    atol=1e-9 * np.abs(huge).max())
+    elif name == "DriveElectronics":  # no ZOH compensation beyond Nyquist: torque bounded
+        (limit,) = s.get("torque_limit")
+        assert abs(huge[s.u.outputs.index("torque_1")]) <= 0.5 * np.pi * limit
     s.free()
 
 

@@ -27,7 +27,6 @@ from reduced_order.models.electronics import (
     DriveElectronics,
     SenseElectronics,
     ZohFilter,
-    _sinc_half,
     butterworth_ss,
 )
 
@@ -257,7 +256,6 @@ def test_drive_torque_staircase_has_the_intended_fundamental():
     s = np.sum(samples * (np.cos(a) - np.cos(b))) / W_D * 2 / T
     assert c == pytest.approx(u, rel=1e-9)
     assert abs(s) < 1e-9 * u
-    assert _sinc_half(0.0) == 1.0
 
 
 def test_agc_anti_windup_and_limit():

@@ -24,6 +24,15 @@ torque is compensated: its phase is advanced by ``w h / 2`` and its amplitude di
 ``sinc(w h / 2)``, so the fundamental of the staircase is exactly the intended
 ``u cos(phi(t))``. What remains is an envelope delay of about one step, included in the loop
 designs of :mod:`reduced_order.analysis.loops`.
+
+Implementation (a step costs a few microseconds of Python; it runs once per communication step):
+the linear part of a step, every channel's filter ``x' = Phi x + Gamma p`` and its output
+``C x'``, is one matrix-vector product ``[state', y] = M [state, p]`` with a matrix built once
+per step size (:func:`_fused_step_matrix`); ``state`` is the head of that work vector, so it stays
+one flat array that is updated in place (an FMU saves it and restores into it). The nonlinear
+rest (phase detector, PI loops with clamps and anti-windup, NCO, references and outputs) is plain
+float arithmetic; ``outputs`` is written in place and the previous NCO frequency is read back from
+it, so an FMU may replace it by a view of its own value table.
 """
 
 from __future__ import annotations
@@ -145,10 +154,102 @@ class ZohFilter:
         return hit
 
 
-def _sinc_half(wh: float) -> float:
-    """``sin(wh/2) / (wh/2)``: amplitude of the fundamental of a zero-order-held sinusoid."""
-    x = 0.5 * wh
-    return 1.0 if abs(x) < 1e-8 else math.sin(x) / x
+def _zoh_gain(half: float) -> float:
+    """Gain ``1 / sinc(w h / 2)`` that restores the fundamental of a zero-order-held sinusoid.
+
+    Parameters
+    ----------
+    half : float
+        Half the phase advance per step, ``w h / 2`` [rad].
+
+    Returns
+    -------
+    float
+        ``(w h / 2) / sin(w h / 2)`` below the Nyquist limit (``w h < pi``); 1 beyond it, where
+        a held sinusoid has no fundamental to restore (so a huge step cannot make the torque
+        exceed about pi/2 times its limit).
+    """
+    if abs(half) < 1e-8:
+        return 1.0
+    if abs(half) >= 0.5 * math.pi:
+        return 1.0
+    return half / math.sin(half)
+
+
+def _fused_step_matrix(filt: ZohFilter, h: float, n_state: int, first: int,
+                       n_channels: int) -> np.ndarray:
+    """The linear part of one electronics step as one square matrix.
+
+    The matrix acts on the work vector ``z = [state, p]`` (the unit's whole flat state, then the
+    held filter inputs ``p`` of the ``n_channels`` channels) and returns
+    ``[state', y]``: the state with every channel's filter advanced over the step,
+    ``x' = Phi x + Gamma p``, the other state entries passed through unchanged (identity
+    rows), and the channel outputs ``y = C x' = (C Phi) x + (C Gamma) p``.
+
+    Parameters
+    ----------
+    filt : ZohFilter
+        The channel filter (order ``n``).
+    h : float
+        Step size [s].
+    n_state : int
+        Length of the state vector.
+    first : int
+        Index of the first filter state; channel ``c`` has the states
+        ``first + c n ... first + (c + 1) n - 1``.
+    n_channels : int
+        Number of filtered channels.
+
+    Returns
+    -------
+    ndarray, shape (n_state + n_channels, n_state + n_channels)
+        The step matrix.
+    """
+    phiT, gam = filt.matrices(h)
+    phi = phiT.T
+    n = filt.order
+    c_phi = filt.C @ phi
+    c_gam = float(filt.C @ gam)
+    size = n_state + n_channels
+    M = np.zeros((size, size))
+    M[:n_state, :n_state] = np.eye(n_state)
+    for c in range(n_channels):
+        a, j = first + c * n, n_state + c
+        M[a:a + n, a:a + n] = phi
+        M[a:a + n, j] = gam
+        M[j, a:a + n] = c_phi
+        M[j, j] = c_gam
+    return M
+
+
+def _anti_windup(integ: float, new: float, ch: float, u: float, kp: float,
+                 lim: float) -> tuple[float, float]:
+    """One rebalance channel when some channel is past the limit.
+
+    Parameters
+    ----------
+    integ, new : float
+        Integrator before and after this step's integration.
+    ch : float
+        Channel value (the rebalance error).
+    u : float
+        Unclamped command ``-(kp ch + new)``.
+    kp : float
+        Proportional gain.
+    lim : float
+        Command limit.
+
+    Returns
+    -------
+    new, u : float
+        The integrator kept at ``integ`` if ``u`` is past the limit and integration would drive
+        it further out (conditional integration), and the recomputed command, clamped.
+    """
+    if u > lim or u < -lim:
+        if (u > 0.0 and ch < 0.0) or (u < 0.0 and ch > 0.0):
+            new = integ
+        u = min(max(-(kp * ch + new), -lim), lim)
+    return new, u
 
 
 # --------------------------------------------------------------------------- drive
@@ -170,7 +271,39 @@ class _Parametrised:
         return {k: getattr(self, k) for k in self.PARAMETERS}
 
 
-class DriveElectronics(_Parametrised):
+class _FusedLinearPart:
+    """Work vector and per-step-size matrix of the fused linear part of a step.
+
+    The state is a view of the head of the work vector ``_z = [state, p]``; one step writes the
+    filter inputs ``p`` into its tail, forms ``_w = M _z`` (:func:`_fused_step_matrix`) and copies
+    the new state ``_w[:state.size]`` back into ``state``.
+    """
+
+    _FILTER_OFFSET = 0  # index of the first filter state in ``state``
+    _CHANNELS = 1       # number of filtered channels
+    _CACHE_SIZE = 8     # step sizes kept
+
+    def _allocate(self, n_state: int) -> None:
+        size = n_state + self._CHANNELS
+        self._n_state = n_state
+        self._z = np.zeros(size)
+        self.state = self._z[:n_state]
+        self._w = np.zeros(size)
+        self._w_state = self._w[:n_state]
+        self._w_channels = self._w[n_state:]
+        self._matrices: dict[float, np.ndarray] = {}
+
+    def _step_matrix(self, h: float) -> np.ndarray:
+        """Build (and cache) the step matrix for step size ``h``."""
+        cache = self._matrices
+        if len(cache) >= self._CACHE_SIZE:
+            cache.clear()
+        M = cache[h] = _fused_step_matrix(self.filter, h, self.state.size, self._FILTER_OFFSET,
+                                          self._CHANNELS)
+        return M
+
+
+class DriveElectronics(_FusedLinearPart, _Parametrised):
     """Drive loop: PLL (phase detector, PI loop filter, NCO) and AGC (PI on the amplitude).
 
     Per step, with ``theta_1(t_k)``:
@@ -220,6 +353,7 @@ class DriveElectronics(_Parametrised):
     INTERFACE = DRIVE_ELECTRONICS
     PARAMETERS = names(INTERFACE.parameters)
     INTEGER_PARAMETERS = ("lpf_order",)
+    _FILTER_OFFSET, _CHANNELS = 3, 2  # filters of I and Q after phi and the integrators
 
     def __init__(self, f_center: float, amplitude_setpoint: float, pll_kp: float, pll_ki: float,
                  agc_kp: float, agc_ki: float, torque_limit: float, lpf_cutoff: float,
@@ -236,10 +370,9 @@ class DriveElectronics(_Parametrised):
         self.lpf_order = int(lpf_order)
         self.validate()
         self.filter = ZohFilter(*butterworth_ss(self.lpf_order, self.lpf_cutoff))
-        n = self.filter.order
-        self.state = np.zeros(3 + 2 * n)
+        self._allocate(3 + 2 * self.filter.order)
+        self._z_head = self._z[:3]  # phi, pll_integrator, agc_integrator
         self.outputs = np.zeros(len(DRIVE_OUTPUTS))
-        self._lpf = self.state[3:].reshape(2, n)  # view: rows I, Q
         self.reset()
 
     def validate(self) -> None:
@@ -259,37 +392,10 @@ class DriveElectronics(_Parametrised):
     def reset(self) -> None:
         """Initial state: NCO at phase 0 and ``f_center``, integrators and filters empty."""
         self.state[:] = 0.0
-        self._set_outputs(0.0, TWO_PI * self.f_center, 0.0, 0.0, self._agc(0.0, 0.0, commit=False),
-                          h=None)
-
-    def _agc(self, amplitude: float, h: float, commit: bool = True) -> float:
-        err = self.amplitude_setpoint - amplitude
-        eta = self.state[2]
-        eta_new = eta + self.agc_ki * err * h
-        u = self.agc_kp * err + eta_new
         lim = self.torque_limit
-        if u > lim or u < -lim:  # saturated: do not integrate further into the limit
-            if (u > lim and err > 0.0) or (u < -lim and err < 0.0):
-                eta_new = eta
-            u = min(max(self.agc_kp * err + eta_new, -lim), lim)
-        if commit:
-            self.state[2] = eta_new
-        return u
-
-    def _set_outputs(self, phi: float, w: float, e: float, amplitude: float, u: float,
-                     h: float | None) -> None:
-        y = self.outputs
-        if h is None:  # before the first step: no ZOH compensation known yet
-            lead, gain = 0.0, 1.0
-        else:
-            lead, gain = 0.5 * w * h, 1.0 / _sinc_half(w * h)
-        y[0] = gain * u * math.cos(phi + lead)
-        y[1] = math.cos(phi)
-        y[2] = math.sin(phi)
-        y[3] = w / TWO_PI
-        y[4] = amplitude
-        y[5] = e
-        y[6] = u
+        u = min(max(self.agc_kp * self.amplitude_setpoint, -lim), lim)  # AGC at zero amplitude
+        # before the first step: no ZOH compensation known yet
+        self.outputs[:] = (u, 1.0, 0.0, TWO_PI * self.f_center / TWO_PI, 0.0, 0.0, u)
 
     def step(self, h: float, theta_1: float) -> np.ndarray:
         """Advance over one communication step.
@@ -306,37 +412,61 @@ class DriveElectronics(_Parametrised):
         ndarray
             :attr:`outputs` at the end of the step (the same array, updated in place).
         """
+        M = self._matrices.get(h)
+        if M is None:
+            M = self._step_matrix(h)
+        z = self._z  # [phi, pll_integrator, agc_integrator, lpf_I, lpf_Q, p_I, p_Q]
+        phi, xi, eta = self._z_head.tolist()
+        y = self.outputs
+        w = TWO_PI * y.item(3)
+        two = 2.0 * float(theta_1)
+        k = self._n_state
+        z[k] = two * math.cos(phi)
+        z[k + 1] = two * math.sin(phi)
+        M.dot(z, self._w)
         x = self.state
-        phi = x[0]
-        w = TWO_PI * self.outputs[3]
-        two = 2.0 * theta_1
-        phiT, gam = self.filter.matrices(h)
-        lpf = self._lpf
-        lpf[...] = lpf @ phiT
-        lpf[0] += (two * math.cos(phi)) * gam
-        lpf[1] += (two * math.sin(phi)) * gam
-        C = self.filter.C
-        i_ch = float(lpf[0] @ C)
-        q_ch = float(lpf[1] @ C)
+        x[...] = self._w_state  # the filters advanced, phi and integrators unchanged
+        i_ch, q_ch = self._w_channels.tolist()
         e = math.atan2(i_ch, q_ch)
         amp = math.hypot(i_ch, q_ch)
         # NCO: integrate the frequency of this step, then update the loop filter
         phi = (phi + w * h) % TWO_PI
+        wr = TWO_PI * self.pll_range  # clamps of the integral and of the total correction
+        xi += self.pll_ki * e * h
+        xi = -wr if xi < -wr else wr if xi > wr else xi
+        dw = self.pll_kp * e + xi
+        w = TWO_PI * self.f_center + (-wr if dw < -wr else wr if dw > wr else dw)
+        # AGC with conditional integration (anti-windup)
+        err = self.amplitude_setpoint - amp
+        kp = self.agc_kp
+        eta_new = eta + self.agc_ki * err * h
+        u = kp * err + eta_new
+        lim = self.torque_limit
+        if u > lim or u < -lim:  # saturated: do not integrate further into the limit
+            if (u > lim and err > 0.0) or (u < -lim and err < 0.0):
+                eta_new = eta
+            u = min(max(kp * err + eta_new, -lim), lim)
         x[0] = phi
-        wr = TWO_PI * self.pll_range
-        xi = min(max(x[1] + self.pll_ki * e * h, -wr), wr)
         x[1] = xi
-        w_new = TWO_PI * self.f_center + min(max(self.pll_kp * e + xi, -wr), wr)
-        u = self._agc(amp, h)
-        self._set_outputs(phi, w_new, e, amp, u, h)
-        return self.outputs
+        x[2] = eta_new
+        # ZOH compensation of the held torque: phase lead w h / 2, gain 1 / sinc(w h / 2)
+        lead = 0.5 * (w * h)
+        gain = _zoh_gain(lead)
+        y[0] = gain * u * math.cos(phi + lead)
+        y[1] = math.cos(phi)
+        y[2] = math.sin(phi)
+        y[3] = w / TWO_PI
+        y[4] = amp
+        y[5] = e
+        y[6] = u
+        return y
 
 
 # --------------------------------------------------------------------------- sense
 SENSE_OUTPUTS = names(SENSE_ELECTRONICS.outputs)
 
 
-class SenseElectronics(_Parametrised):
+class SenseElectronics(_FusedLinearPart, _Parametrised):
     """Sense chain: synchronous demodulation, low-pass, calibrated rates, optional force rebalance.
 
     Per step, with ``theta_2, theta_3, ref_cos, ref_sin`` at ``t_k`` and the NCO frequency
@@ -385,6 +515,7 @@ class SenseElectronics(_Parametrised):
     INTERFACE = SENSE_ELECTRONICS
     PARAMETERS = names(INTERFACE.parameters)
     INTEGER_PARAMETERS = ("lpf_order", "force_rebalance")
+    _FILTER_OFFSET, _CHANNELS = 0, 4  # theta_2_I, theta_2_Q, theta_3_I, theta_3_Q
 
     def __init__(self, scale_factor: float, rebalance_scale_factor: float, lpf_cutoff: float,
                  lpf_order: int = 4, force_rebalance: int = 0, fr_kp: float = 0.0,
@@ -400,12 +531,9 @@ class SenseElectronics(_Parametrised):
         self.validate()
         self.filter = ZohFilter(*butterworth_ss(self.lpf_order, self.lpf_cutoff))
         n = self.filter.order
-        self.state = np.zeros(4 * n + 4)
+        self._allocate(4 * n + 4)
+        self._w_tail = self._w[4 * n:]  # [integrators (4, unchanged), channels (4)]
         self.outputs = np.zeros(len(SENSE_OUTPUTS))
-        self._lpf = self.state[:4 * n].reshape(4, n)
-        self._int = self.state[4 * n:]
-        self._p = np.zeros(4)
-        self._sign = np.array([1.0, 1.0, -1.0, -1.0])  # rate_3 from u_2, rate_2 from -u_3
         self.reset()
 
     def validate(self) -> None:
@@ -450,49 +578,67 @@ class SenseElectronics(_Parametrised):
         ndarray
             :attr:`outputs` at the end of the step (the same array, updated in place).
         """
-        p = self._p
-        p[0] = 2.0 * theta_2 * ref_cos
-        p[1] = 2.0 * theta_2 * ref_sin
-        p[2] = 2.0 * theta_3 * ref_cos
-        p[3] = 2.0 * theta_3 * ref_sin
-        phiT, gam = self.filter.matrices(h)
-        lpf = self._lpf
-        lpf[...] = lpf @ phiT
-        lpf += p[:, None] * gam
-        ch = lpf @ self.filter.C  # theta_2_I, theta_2_Q, theta_3_I, theta_3_Q at t_{k+1}
+        M = self._matrices.get(h)
+        if M is None:
+            M = self._step_matrix(h)
+        two_2, two_3 = 2.0 * float(theta_2), 2.0 * float(theta_3)
+        ref_cos, ref_sin = float(ref_cos), float(ref_sin)
+        z = self._z  # [lpf (4 x n), integrators (4), p (4)]
+        j = self._n_state
+        z[j] = two_2 * ref_cos
+        z[j + 1] = two_2 * ref_sin
+        z[j + 2] = two_3 * ref_cos
+        z[j + 3] = two_3 * ref_sin
+        M.dot(z, self._w)
+        self.state[...] = self._w_state  # the filters advanced, integrators unchanged
+        # integrators, then theta_2_I, theta_2_Q, theta_3_I, theta_3_Q at t_{k+1}
+        i0, i1, i2, i3, c0, c1, c2, c3 = self._w_tail.tolist()
         y = self.outputs
-        y[6:10] = ch
-        if self.force_rebalance:
-            integ = self._int
-            lim = self.torque_limit
-            new = integ + (self.fr_ki * h) * ch
-            u = -(self.fr_kp * ch + new)
-            over = np.abs(u) > lim
-            if over.any():  # conditional integration (anti-windup), then clamp
-                grow = over & (np.sign(u) == -np.sign(ch))
-                new[grow] = integ[grow]
-                u = np.clip(-(self.fr_kp * ch + new), -lim, lim)
-            integ[:] = new
-            w = TWO_PI * f_est
-            # references at the middle of the step the torque will be held over: t_{k+1} + h/2
-            psi = 1.5 * w * h
-            cp, sp = math.cos(psi), math.sin(psi)
-            c = ref_cos * cp - ref_sin * sp
-            s = ref_sin * cp + ref_cos * sp
-            g = 1.0 / _sinc_half(w * h)
-            y[4] = g * (u[0] * c + u[1] * s)
-            y[5] = g * (u[2] * c + u[3] * s)
-            k = 1.0 / self.rebalance_scale_factor
-            y[0] = -u[2] * k
-            y[1] = u[0] * k
-            y[2] = -u[3] * k
-            y[3] = u[1] * k
-        else:
+        y[6:10] = self._w_channels
+        if not self.force_rebalance:
             k = 1.0 / self.scale_factor
-            y[0] = ch[2] * k
-            y[1] = -ch[0] * k
-            y[2] = ch[3] * k
-            y[3] = -ch[1] * k
+            y[0] = c2 * k
+            y[1] = -c0 * k
+            y[2] = c3 * k
+            y[3] = -c1 * k
             y[4] = y[5] = 0.0
+            return y
+        # PI per channel with conditional integration (anti-windup), then clamp
+        kp = self.fr_kp
+        kih = self.fr_ki * h
+        n0 = i0 + kih * c0
+        n1 = i1 + kih * c1
+        n2 = i2 + kih * c2
+        n3 = i3 + kih * c3
+        u0 = -(kp * c0 + n0)
+        u1 = -(kp * c1 + n1)
+        u2 = -(kp * c2 + n2)
+        u3 = -(kp * c3 + n3)
+        lim = self.torque_limit
+        if abs(u0) > lim or abs(u1) > lim or abs(u2) > lim or abs(u3) > lim:
+            n0, u0 = _anti_windup(i0, n0, c0, u0, kp, lim)
+            n1, u1 = _anti_windup(i1, n1, c1, u1, kp, lim)
+            n2, u2 = _anti_windup(i2, n2, c2, u2, kp, lim)
+            n3, u3 = _anti_windup(i3, n3, c3, u3, kp, lim)
+        x = self.state
+        j -= 4
+        x[j] = n0
+        x[j + 1] = n1
+        x[j + 2] = n2
+        x[j + 3] = n3
+        w = TWO_PI * float(f_est)
+        # references at the middle of the step the torque will be held over: t_{k+1} + h/2
+        psi = 1.5 * w * h
+        cp, sp = math.cos(psi), math.sin(psi)
+        c = ref_cos * cp - ref_sin * sp
+        s = ref_sin * cp + ref_cos * sp
+        half = 0.5 * (w * h)
+        g = _zoh_gain(half)
+        k = 1.0 / self.rebalance_scale_factor
+        y[0] = -u2 * k
+        y[1] = u0 * k
+        y[2] = -u3 * k
+        y[3] = u1 * k
+        y[4] = g * (u0 * c + u1 * s)
+        y[5] = g * (u2 * c + u3 * s)
         return y
-
