@@ -6,8 +6,9 @@ Run: ``python benchmarks/closed_loop_speed.py [--sim-ms 20] [--fmu-dir out/fmus]
 Reports simulated seconds per wall-clock second and microseconds per communication step of the
 fmpy Jacobi master (``system_examples.closed_loop.ClosedLoop``, h = T_drive / 32) for both sense
 modes, the same loop with the in-process Python units, and the cost of one
-set/doStep/get cycle of each FMU alone and of the do-nothing pythonfmu FMU (NullGyro, the
-framework floor), all measured in the same run.
+set/doStep/get cycle of each FMU alone and of the do-nothing FMU (NullGyro, the floor of
+the FMU runtime), all measured in the same run. (The comparison with pythonfmu's binary is
+``benchmarks/fmu_runtime_speed.py``.)
 """
 
 from __future__ import annotations
@@ -35,10 +36,14 @@ from system_examples.units import (
 )
 
 
-def _cycle_us(unit, n: int, h: float) -> float:
+def _cycle_us(unit, n: int, h: float, warm: int = 200) -> float:
+    """us per set/doStep/get cycle over ``n`` cycles after ``warm`` untimed ones (one time axis:
+    the FMUs check that each doStep starts where the previous one ended)."""
     vals = [0.0] * len(unit.inputs)
-    t0 = time.perf_counter()
-    for k in range(n):
+    t0 = 0.0
+    for k in range(warm + n):
+        if k == warm:
+            t0 = time.perf_counter()
         unit.set_inputs(vals)
         unit.do_step(k * h, h)
         unit.get_outputs()
@@ -85,14 +90,12 @@ def run(sim_ms: float = 20.0, fmu_dir: str | None = None, cycles: int = 5000) ->
                             ("sense", SENSE_INPUTS, SENSE_OUTPUTS)):
         u = FmuUnit(paths[role], ins, outs, instance_name=f"bench_{role}")
         try:
-            _cycle_us(u, 200, h)
             parts[fmu_paths(fmu_dir)[role].name] = _cycle_us(u, cycles, h)
         finally:
             u.close()
     null = build_null_fmu(tmp.name)
     u = FmuUnit(null, PLANT_INPUTS, PLANT_OUTPUTS, instance_name="null")
     try:
-        _cycle_us(u, 200, h)
         parts["NullGyro.fmu (do-nothing baseline)"] = _cycle_us(u, cycles, h)
     finally:
         u.close()
