@@ -518,7 +518,7 @@ class GyroSlaveBase:
         np.copyto(scratch, reals)
         try:
             ok = self.advance(current_time, step_size) is not False
-            finite = bool(np.isfinite(reals).all())
+            finite = math.isfinite(sum(reals.tolist()))  # float sum: no numpy warnings
         except (ArithmeticError, RuntimeWarning):  # numpy warnings the host turned into errors
             ok, finite = True, False
         except Exception:
@@ -721,7 +721,7 @@ class AlgorithmSlave:
 
     def advance(self, current_time: float, step_size: float) -> bool:
         np.copyto(self._x_saved, self._x)
-        self._algorithm.step(step_size, *self._u)
+        self._algorithm.step(step_size, *self._u.tolist())
         return True
 
     def discard_step(self) -> None:

@@ -56,6 +56,7 @@ numpy and scipy only: vendored into the MemsGyro FMU.
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
@@ -77,7 +78,13 @@ _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _DT_STATES = [0, 1, 2, 4, 5, 6]  # drive-tilt states in the ModalModel state vector
 _BO_STATES = [3, 7]
 _STATE_POS = [0, 1, 2, 6, 3, 4, 5, 7]  # buffer position of each ModalModel state
-_MONOMIALS = 10  # 1, d1, d2, d3, d1^2, d1 d2, d1 d3, d2^2, d2 d3, d3^2
+_MONOMIALS = 10
+#: the Dyson anchors of each model (keyed by a digest of its generator matrices): a pure memo,
+#: shared so that new instances of the same FMU (sweeps, repeated simulations) reuse them; each
+#: model's dict is bounded by the stepper's ``cache_size``, and at most _MAX_SHARED_MODELS
+#: models are kept
+_SHARED_ANCHORS: dict[bytes, dict] = {}
+_MAX_SHARED_MODELS = 16  # 1, d1, d2, d3, d1^2, d1 d2, d1 d3, d2^2, d2 d3, d3^2
 #: eigenvector condition number (1-norm) above which the eigen path falls back to expm
 _MAX_CONDITION = 1e4
 _DECISION_KEYS = ("anchored_steps", "run_step", "run_count")
@@ -129,7 +136,10 @@ class ExactStepper:
         if int(anchor_after) < 1 or int(max_anchored_steps) < 1 or int(cache_size) < 1:
             raise ValueError("cache_size, anchor_after and max_anchored_steps must be >= 1")
         self.model = model
-        self.anchor_count = 0  #: Dyson anchors computed so far (benchmarks, tests)
+        #: distinct Dyson anchors this stepper has stepped with (computed here or found in the
+        #: memo that the steppers of an equal model share; benchmarks, tests)
+        self.anchor_count = 0
+        self._anchors_used: set = set()
         self.eigen_count = 0  #: eigendecompositions computed so far (benchmarks, tests)
         A0, B = model.state_matrices()
         # generator [[A, B], [0, 0]] and its rate derivatives, in buffer coordinates
@@ -180,10 +190,16 @@ class ExactStepper:
         self._anchor_after = int(anchor_after)
         self._max_anchored = int(max_anchored_steps)
         # pure memos
-        self._anchors: dict = {}  # (h, i1, i2, i3) -> Dyson stack (10, 104)
+        # (h, i1, i2, i3) -> Dyson stack (10, 104), shared by the steppers of equal models
+        if len(_SHARED_ANCHORS) >= _MAX_SHARED_MODELS:
+            _SHARED_ANCHORS.clear()
+        self._anchors = _SHARED_ANCHORS.setdefault(
+            hashlib.sha256(self._gen.tobytes() + self._dgen.tobytes()).digest(), {})
         self._eigen: dict = {}  # rates -> (lam, left, right) or None (expm fallback)
         self._grid = (None, 0.0)  # (h, rate grid spacing)
         self._map_key: tuple | None = None  # (h, rates) of the memoised Dyson map
+        self._cell: tuple = (None, None)  # (anchor key, stack) of the last Dyson step
+        self._mono = np.ones(_MONOMIALS)  # 1, d1, d2, d3, d1^2, d1 d2, ... (see _anchor)
         self._map_flat = np.empty(8 * 13)
         self._map = self._map_flat.reshape(8, 13)
         self._work = np.empty(8)
@@ -313,7 +329,6 @@ class ExactStepper:
                       van_loan(E[i] + E[j], E[i] + E[j]) - diag[i] - diag[j] for i, j in _PAIRS]
             for k, coeff in enumerate(first + second, start=1):
                 stack[k][np.ix_(rows, cols)] = coeff
-        self.anchor_count += 1
         return stack.reshape(_MONOMIALS, 8 * 13)
 
     def _block_eigen(self, blk: dict, rates: tuple[float, float, float]) -> tuple | None:
@@ -428,15 +443,25 @@ class ExactStepper:
             key = (h, round(r1 / spacing), round(r2 / spacing), round(r3 / spacing))
         except (ValueError, OverflowError):  # nan or inf rates
             return False
-        stack = self._anchors.get(key)
-        if stack is None:
-            if len(self._anchors) >= self._cache_size:
-                self._anchors.clear()
-            stack = self._anchors[key] = self._anchor(
-                h, (key[1] * spacing, key[2] * spacing, key[3] * spacing))
-        d1, d2, d3 = r1 - key[1] * spacing, r2 - key[2] * spacing, r3 - key[3] * spacing
-        mono = np.array((1.0, d1, d2, d3, d1 * d1, d1 * d2, d1 * d3, d2 * d2, d2 * d3, d3 * d3))
-        np.dot(mono, stack, out=self._map_flat)
+        if key != self._cell[0]:  # another grid cell than the last step's
+            stack = self._anchors.get(key)
+            if stack is None:
+                if len(self._anchors) >= self._cache_size:
+                    self._anchors.clear()
+                stack = self._anchors[key] = self._anchor(
+                    h, (key[1] * spacing, key[2] * spacing, key[3] * spacing))
+            self._cell = (key, stack)
+            if key not in self._anchors_used:
+                if len(self._anchors_used) >= self._cache_size:
+                    self._anchors_used.clear()
+                self._anchors_used.add(key)
+                self.anchor_count += 1
+        mono = self._mono
+        mono[1] = d1 = r1 - key[1] * spacing
+        mono[2] = d2 = r2 - key[2] * spacing
+        mono[3] = d3 = r3 - key[3] * spacing
+        mono[4:] = (d1 * d1, d1 * d2, d1 * d3, d2 * d2, d2 * d3, d3 * d3)
+        np.dot(mono, self._cell[1], out=self._map_flat)
         self._map_key = (h, rates)
         return True
 
