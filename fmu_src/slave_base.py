@@ -34,6 +34,7 @@ import json
 import math
 import operator
 import struct
+import sys
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -681,8 +682,6 @@ class AlgorithmSlave:
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         if cls.algorithm_class is not None:
-            import sys
-
             module_file = Path(sys.modules[cls.__module__].__file__)
             cls.defaults = json.loads(
                 module_file.with_name(f"{cls.__name__}_defaults.json").read_text())

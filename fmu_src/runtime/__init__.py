@@ -19,6 +19,7 @@ interpreter (``sysconfig``).
 
 from __future__ import annotations
 
+import atexit
 import functools
 import os
 import shutil
@@ -115,6 +116,7 @@ def compile_runtime() -> RuntimeBinaries:
         raise RuntimeError(f"building an FMU needs the Python headers (Python.h in {include}): "
                            "install the python3-dev package of this Python")
     out = Path(tempfile.mkdtemp(prefix="gyrofmu_runtime_"))
+    atexit.register(shutil.rmtree, out, True)
     binaries = RuntimeBinaries(out / "loader.so", out / BRIDGE_FILE)
     _compile(RUNTIME_DIR / "fmi2_loader.c", binaries.loader)
     _compile(RUNTIME_DIR / "fmi2_bridge.c", binaries.bridge, f"-I{include}",
