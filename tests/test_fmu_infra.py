@@ -175,6 +175,9 @@ def _slave_module(fmu: Path) -> str:
         return json.loads(z.read("resources/gyrofmu_slave.json"))["module"]
 
 
+_CALLBACKS: list = []
+
+
 class Instance:
     """An fmpy FMU2Slave whose own logger collects ``(status, message)`` of this instance."""
 
@@ -186,9 +189,10 @@ class Instance:
         cb.logger = fmi2CallbackLoggerTYPE(self._log)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        self._logger = cb.logger  # keep the ctypes callback alive
         addLoggerProxy(byref(cb))  # formats the variadic message for Python
-        self._cb = cb
+        # fmpy's proxy keeps the last registered logger for the whole process (README, known
+        # importer behaviour): the callbacks must outlive this instance
+        _CALLBACKS.append(cb)
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=name)
