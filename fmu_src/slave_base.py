@@ -11,12 +11,15 @@ drives it:
   value. A variable declared with ``array="_buf"`` lives in the table too: ``self._buf`` is a
   view of its slots, so the model steps the FMU's variables in place. Other variables are
   properties that read and write their slot.
-* **Calls.** The binary calls the ``_fmi_*`` methods below for the mode changes, ``fmi2DoStep``
-  and the FMU state; an exception becomes ``fmi2Error`` with its message in the instance's log
-  (:class:`ParameterError` names the parameter). Messages queue in ``_fmi_log`` and the binary
-  hands them to the instance's own FMI logger.
-* **Steps.** A step that returns ``False`` or leaves a non-finite value gives ``fmi2Discard``
-  with every table entry as before the step.
+* **Calls.** The binary calls the ``_fmi_*`` methods below for the mode changes and the FMU
+  state, and :meth:`GyroSlaveBase.advance` for ``fmi2DoStep``; an exception becomes
+  ``fmi2Error`` with its message in the instance's log (:class:`ParameterError` names the
+  parameter). Messages queue in ``_fmi_log`` and the binary hands them to the instance's own FMI
+  logger.
+* **Steps.** The binary keeps a copy of the Real table over each step: a step that returns
+  ``False``, raises, or leaves a non-finite value in the table gives ``fmi2Discard`` (an
+  exception: ``fmi2Error``) with every table entry as before the step, and
+  :meth:`GyroSlaveBase.discard_step` undoes the rest.
 * **FMU state.** :meth:`GyroSlaveBase._fmi_get_state` writes the tables, the declared
   ``state_attributes`` and :meth:`GyroSlaveBase.extra_state` into one byte string (a JSON header
   and the raw arrays: a restore is bit-exact). :meth:`GyroSlaveBase._fmi_set_state` validates it
@@ -54,7 +57,7 @@ __all__ = [
     "FMI_STATUS",
 ]
 
-#: FMI 2.0 status codes used in the log queue and returned by ``_fmi_do_step``
+#: FMI 2.0 status codes of the log queue
 FMI_STATUS = {"ok": 0, "warning": 1, "discard": 2, "error": 3, "fatal": 4}
 _CAUSALITIES = ("parameter", "calculatedParameter", "input", "output", "local")
 _TYPES = ("Real", "Integer", "Boolean")
@@ -422,7 +425,6 @@ class GyroSlaveBase:
         reals = self._fmi_tables[0]
         for name, (offset, size) in cls._fmi_arrays.items():
             setattr(self, name, reals[offset:offset + size])  # views: the model steps the table
-        self._fmi_scratch = np.empty_like(reals)
         self._initialized = False
         self._start_time = 0.0
         self._stop_time: float | None = None
@@ -513,27 +515,6 @@ class GyroSlaveBase:
             table[...] = start
         self._initialized = False
         self.allocate()
-
-    def _fmi_do_step(self, current_time: float, step_size: float) -> int:
-        reals, scratch = self._fmi_tables[0], self._fmi_scratch
-        np.copyto(scratch, reals)
-        try:
-            ok = self.advance(current_time, step_size) is not False
-            finite = math.isfinite(sum(reals.tolist()))  # float sum: no numpy warnings
-        except (ArithmeticError, RuntimeWarning):  # numpy warnings the host turned into errors
-            ok, finite = True, False
-        except Exception:
-            np.copyto(reals, scratch)
-            self.discard_step()
-            raise
-        if ok and finite:
-            return 0
-        np.copyto(reals, scratch)
-        self.discard_step()
-        self.log(f"step from t = {current_time!r} s with h = {step_size!r} s "
-                 + ("gave non-finite values" if ok else "rejected by the model")
-                 + "; state unchanged", "warning", "logStatusWarning")
-        return FMI_STATUS["discard"]
 
     # ------------------------------------------------------------------ FMU state
     def _state_arrays(self) -> list[tuple[str, np.ndarray]]:

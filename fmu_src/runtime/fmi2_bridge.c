@@ -65,7 +65,8 @@ typedef struct {
     int logging_on;
     Mode mode;
     double time;
-    PyObject *slave, *log, *do_step;
+    PyObject *slave, *log, *advance, *discard;
+    double *before; /* the Real table before the current step (restored on a rejected step) */
     Table table[N_KINDS];
     unsigned char *bad; /* per Real vr: the input holds a non-finite value */
     size_t n_bad;
@@ -422,12 +423,14 @@ static void free_instance(Instance *in) {
         if (in->table[k].view.obj != NULL) PyBuffer_Release(&in->table[k].view);
         Py_XDECREF(in->table[k].access_bytes);
     }
-    Py_XDECREF(in->do_step);
+    Py_XDECREF(in->advance);
+    Py_XDECREF(in->discard);
     Py_XDECREF(in->log);
     Py_XDECREF(in->slave);
     PyGILState_Release(g);
     in->magic = 0;
     free(in->bad);
+    free(in->before);
     free(in->name);
     free(in);
 }
@@ -485,11 +488,13 @@ EXPORT fmi2Component gyrofmu_fmi2Instantiate(fmi2String instanceName, fmi2Type f
     }
     if (in->slave != NULL) {
         in->log = PyObject_GetAttrString(in->slave, "_fmi_log");
-        in->do_step = PyObject_GetAttrString(in->slave, "_fmi_do_step");
+        in->advance = PyObject_GetAttrString(in->slave, "advance");
+        in->discard = PyObject_GetAttrString(in->slave, "discard_step");
         tables = PyObject_GetAttrString(in->slave, "_fmi_tables");
         access = PyObject_GetAttrString(in->slave, "_fmi_access");
     }
-    if (in->log != NULL && in->do_step != NULL && tables != NULL && access != NULL) {
+    if (in->log != NULL && in->advance != NULL && in->discard != NULL && tables != NULL
+        && access != NULL) {
         ok = 1;
         for (k = 0; k < N_KINDS && ok; k++) {
             ok = attach_table(in, k, PyTuple_GetItem(tables, k), PyTuple_GetItem(access, k),
@@ -501,6 +506,7 @@ EXPORT fmi2Component gyrofmu_fmi2Instantiate(fmi2String instanceName, fmi2Type f
     Py_XDECREF(access);
     if (ok) {
         in->bad = (unsigned char *)calloc(in->table[REAL].n + 1, 1);
+        in->before = (double *)calloc(in->table[REAL].n + 1, sizeof(double));
         refresh_bad_inputs(in);
         drain_log(in);
     } else if (PyErr_Occurred()) {
@@ -637,7 +643,10 @@ EXPORT fmi2Status gyrofmu_fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fm
     Instance *in = checked(c);
     PyGILState_STATE g;
     PyObject *tt, *hh, *r;
-    long status;
+    fmi2Status status;
+    double *reals;
+    size_t n;
+    int overflow = 0;
     (void)noPrior;
     if (in == NULL) return fmi2Error;
     if (in->mode != STEP) {
@@ -666,21 +675,49 @@ EXPORT fmi2Status gyrofmu_fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fm
                     "at t = %.17g s; step rejected, state unchanged", name, t);
         return fmi2Discard;
     }
+    /* the step: slave.advance(t, h) works on the tables in place; False rejects it, and so
+     * does a non-finite value in the Real table (also a numpy floating-point warning that the
+     * host turned into an error); a rejected step leaves every table entry as before it and
+     * slave.discard_step() undoes the rest */
+    reals = (double *)in->table[REAL].data;
+    n = in->table[REAL].n;
+    memcpy(in->before, reals, n * sizeof(double));
     tt = PyFloat_FromDouble(t);
     hh = PyFloat_FromDouble(h);
-    r = PyObject_CallFunctionObjArgs(in->do_step, tt, hh, NULL);
+    r = tt != NULL && hh != NULL ? PyObject_CallFunctionObjArgs(in->advance, tt, hh, NULL) : NULL;
     Py_XDECREF(tt);
     Py_XDECREF(hh);
-    if (PyList_Size(in->log) > 0) drain_log(in);
-    if (r == NULL) {
-        log_exception(in, "fmi2DoStep");
-        PyGILState_Release(g);
-        return fmi2Error;
+    if (r == NULL && (PyErr_ExceptionMatches(PyExc_ArithmeticError)
+                      || PyErr_ExceptionMatches(PyExc_RuntimeWarning))) {
+        PyErr_Clear(); /* the step did not complete: as non-finite values */
+        Py_INCREF(Py_False);
+        r = Py_False;
+        overflow = 1;
     }
-    status = PyLong_AsLong(r);
-    Py_DECREF(r);
+    if (r == NULL) {
+        status = log_exception(in, "fmi2DoStep");
+    } else {
+        int accepted = r != Py_False;
+        size_t i = 0;
+        Py_DECREF(r);
+        while (accepted && i < n && isfinite(reals[i])) i++;
+        status = accepted && i == n ? fmi2OK : fmi2Discard;
+        if (status == fmi2Discard)
+            log_message(in, fmi2Warning, "logStatusWarning", "fmi2DoStep: the step from t = "
+                        "%.17g s with h = %.17g s %s; state unchanged", t, h,
+                        accepted || overflow ? "gave non-finite values"
+                                             : "was rejected by the model");
+    }
+    if (status != fmi2OK) {
+        PyObject *undone;
+        memcpy(reals, in->before, n * sizeof(double));
+        undone = PyObject_CallFunctionObjArgs(in->discard, NULL);
+        if (undone == NULL) status = log_exception(in, "fmi2DoStep (discard_step)");
+        Py_XDECREF(undone);
+    }
+    if (PyList_Size(in->log) > 0) drain_log(in);
     PyGILState_Release(g);
-    if (status == fmi2OK || status == fmi2Warning) in->time = t + h;
+    if (status == fmi2OK) in->time = t + h;
     return (fmi2Status)status;
 }
 
