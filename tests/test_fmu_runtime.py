@@ -59,8 +59,10 @@ from fmpy.fmi2 import (  # noqa: E402
 )
 from fmpy.logging import addLoggerProxy  # noqa: E402
 
+from reduced_order.constants import FMU_STEP_SIZE  # noqa: E402
+
 FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics")
-H = 2e-6  # the FMUs' DefaultExperiment step [s]
+H = FMU_STEP_SIZE  # the FMUs' DefaultExperiment step [s]
 F_DRIVE = 14700.0  # about the paper device's drive frequency [Hz]
 W = 2.0 * math.pi * F_DRIVE
 
@@ -282,7 +284,9 @@ def test_hundred_simulations_in_one_process_then_clean_exit(fmu_dir, tmp_path):
     script = tmp_path / "simulate100.py"
     script.write_text(SIMULATE_SCRIPT)
     paths = [str(fmu_dir / f"{n}.fmu") for n in FMU_NAMES]
-    proc = subprocess.run([sys.executable, str(script), *paths], cwd=tmp_path,
+    from fmu_src.fmu_builder import fmu_package_name
+
+    proc = subprocess.run([sys.executable, str(script), fmu_package_name(""), *paths], cwd=tmp_path,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "RUNS 100" in proc.stdout
@@ -303,13 +307,14 @@ def rss():
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 report = {}
-for path in sys.argv[1:]:
+suffix = sys.argv[1]  # the vendored packages' version suffix (fmu_src.fmu_builder)
+for path in sys.argv[2:]:
     md = read_model_description(path)
     unzip = extract(path)
     resources = Path(unzip, "resources")
     spec = json.loads((resources / "gyrofmu_slave.json").read_text())
     own = [spec["module"]] + sorted(p.name for p in resources.iterdir()
-                                    if p.name.endswith("_0_1_0") and (p / "__init__.py").is_file())
+                                    if p.name.endswith(suffix) and (p / "__init__.py").is_file())
     def foreign(keys):
         return {k for k in keys if not any(k == o or k.startswith(o + ".") for o in own)}
     ins = [v.valueReference for v in md.modelVariables if v.causality == "input"]
@@ -369,7 +374,9 @@ def test_instantiate_free_cycles_leak_no_memory_and_leave_imports_alone(fmu_dir,
     script = tmp_path / "cycles.py"
     script.write_text(CYCLES_SCRIPT)
     paths = [str(fmu_dir / f"{n}.fmu") for n in FMU_NAMES]
-    proc = subprocess.run([sys.executable, str(script), *paths], cwd=tmp_path,
+    from fmu_src.fmu_builder import fmu_package_name
+
+    proc = subprocess.run([sys.executable, str(script), fmu_package_name(""), *paths], cwd=tmp_path,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     report = json.loads(proc.stdout.split("REPORT", 1)[1])
