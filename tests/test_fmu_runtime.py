@@ -284,9 +284,7 @@ def test_hundred_simulations_in_one_process_then_clean_exit(fmu_dir, tmp_path):
     script = tmp_path / "simulate100.py"
     script.write_text(SIMULATE_SCRIPT)
     paths = [str(fmu_dir / f"{n}.fmu") for n in FMU_NAMES]
-    from fmu_src.fmu_builder import fmu_package_name
-
-    proc = subprocess.run([sys.executable, str(script), fmu_package_name(""), *paths], cwd=tmp_path,
+    proc = subprocess.run([sys.executable, str(script), *paths], cwd=tmp_path,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "RUNS 100" in proc.stdout
