@@ -10,7 +10,7 @@ import math
 __all__ = [
     "CLAMPED_CLAMPED_ROOT", "EPSILON_0", "ELECTRODE_GAP", "MAX_SKEW_RAD",
     "DRIVE_AMPLITUDE", "STEPS_PER_DRIVE_PERIOD", "MIN_STEPS_PER_DRIVE_PERIOD",
-    "FMU_STOP_TIME", "FMU_STEP_SIZE",
+    "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE",
 ]
 
 #: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
@@ -34,3 +34,8 @@ MIN_STEPS_PER_DRIVE_PERIOD = 8
 #: (about T_drive/34; ``FMU_STOP_TIME / FMU_STEP_SIZE`` is exactly the integer 5000)
 FMU_STOP_TIME = 0.01
 FMU_STEP_SIZE = 2e-6
+
+#: Boltzmann constant [J/K] (exact in the SI since 2019)
+BOLTZMANN = 1.380649e-23
+#: default temperature of the noise analysis [K] (SPEC 8)
+ROOM_TEMPERATURE = 300.0
