@@ -7,8 +7,11 @@ assembles the modal equations with Coriolis coupling. Non-zero per-tether deviat
 imperfect device (:mod:`reduced_order.physics.imperfect_device`), whose elastic coupling
 produces quadrature and cross-axis sensitivity. Each communication step is the exact
 zero-order-hold map of those equations for the held inputs and rates (any step size, variable
-steps allowed). The state, the held inputs and the rates live in one array that the FMU state
-saves, so a restore repeats the trajectory.
+steps allowed). With ``noise_enabled`` the Brownian forces of the damping (fluctuation-
+dissipation, ``temperature``) add the exact noise increment of each step, seeded by
+``noise_seed`` (:class:`reduced_order.models.noise.ThermalNoise`). The state, the held inputs
+and the rates live in one array that the FMU state saves (with the stepper's decision state and
+the noise generator's), so a restore repeats the trajectory.
 
 Runs with numpy and scipy only: the model code is vendored into ``resources/`` as
 ``memsgyro_model`` and the parameter defaults (preset ``paper``, fitted at build time) are
@@ -22,9 +25,10 @@ from pathlib import Path
 
 import numpy as np
 from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, ParameterError, declare
-from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME, MAX_SKEW_RAD
+from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME, MAX_SKEW_RAD, ROOM_TEMPERATURE
+from memsgyro_model.models.noise import ThermalNoise
 from memsgyro_model.models.reductors import imperfect_modal_model, symmetric_modal_model
-from memsgyro_model.models.stepper import BUFFER, ExactStepper
+from memsgyro_model.models.stepper import BUFFER, STATE_POSITIONS, ExactStepper
 from memsgyro_model.physics.design import Design
 from memsgyro_model.physics.imperfect_device import ImperfectDevice
 from memsgyro_model.physics.imperfect_tethers import TetherDeviation
@@ -32,6 +36,7 @@ from memsgyro_model.signals import (
     INITIAL_CONDITIONS,
     MEMS_GYRO_CALCULATED,
     MEMS_GYRO_INPUTS,
+    MEMS_GYRO_NOISE_PARAMETERS,
     MEMS_GYRO_OUTPUTS,
     TETHER_DEVIATION_FIELDS,
     TETHER_DEVIATIONS,
@@ -41,6 +46,7 @@ from memsgyro_model.version import __version__
 _DEFAULTS = json.loads(Path(__file__).with_name("memsgyro_defaults.json").read_text())
 _PARAMETERS = Design.parameters()
 _BUFFER_INDEX = {name: i for i, name in enumerate(BUFFER)}
+_STATE_SLOTS = list(STATE_POSITIONS)  # buffer slots of the ModalModel states
 
 
 class MemsGyro(GyroSlaveBase):
@@ -55,6 +61,8 @@ class MemsGyro(GyroSlaveBase):
         declare(_PARAMETERS, "parameter", start=_DEFAULTS)
         + declare(TETHER_DEVIATIONS, "parameter", start=0.0)
         + declare(INITIAL_CONDITIONS, "parameter", start=0.0)
+        + declare(MEMS_GYRO_NOISE_PARAMETERS, "parameter",
+                  start={"temperature": ROOM_TEMPERATURE, "noise_enabled": 0, "noise_seed": 1})
         + declare(MEMS_GYRO_INPUTS, "input", start=0.0, array="_buf", index=_BUFFER_INDEX)
         + declare(MEMS_GYRO_OUTPUTS, "output", array="_buf", index=_BUFFER_INDEX, depends_on=())
         + declare(MEMS_GYRO_CALCULATED, "calculatedParameter")
@@ -63,6 +71,7 @@ class MemsGyro(GyroSlaveBase):
     def allocate(self) -> None:
         # self._buf: states, held inputs and rates (stepper.BUFFER), a view of the Real table
         self._stepper = None
+        self._noise = None
         self._state_bound = np.zeros(8)
 
     def _design(self) -> Design:
@@ -86,6 +95,11 @@ class MemsGyro(GyroSlaveBase):
 
     def validate_parameters(self) -> None:
         self._deviations(self._design())  # ValueError names the field (= the parameter)
+        if not (math.isfinite(self.temperature) and self.temperature >= 0.0):
+            raise ParameterError("temperature", "must be a finite number >= 0 K",
+                                 self.temperature)
+        if self.noise_seed < 0:
+            raise ParameterError("noise_seed", "must be >= 0", self.noise_seed)
         for p in INITIAL_CONDITIONS:
             value = float(getattr(self, p.name))
             if abs(value) > 0.5:
@@ -99,6 +113,8 @@ class MemsGyro(GyroSlaveBase):
         else:
             model = imperfect_modal_model(ImperfectDevice(design, deviations))
         self._stepper = ExactStepper(model)
+        self._noise = (ThermalNoise(model, self.temperature, self.noise_seed)
+                       if self.noise_enabled else None)
         f = model.coupled_frequencies_hz()
         self.f_drive, self.f_tilt, self.f_bounce = float(f[0]), float(f[1]), float(f[3])
         self.tilt_split = float(f[2] - f[1])
@@ -116,13 +132,22 @@ class MemsGyro(GyroSlaveBase):
 
     def discard_step(self) -> None:
         self._stepper.restore_decision_snapshot(self._decision)
+        if self._noise is not None:
+            self._noise.undo()
 
     def extra_state(self) -> dict:
-        # which step sizes the stepper expands about anchors: it decides how a step rounds
-        return self._stepper.decision_state()
+        # which step sizes the stepper expands about anchors (it decides how a step rounds),
+        # and where the noise generator is
+        return {"stepper": self._stepper.decision_state(),
+                "noise": None if self._noise is None else self._noise.state()}
 
     def restore_extra_state(self, values: dict) -> None:
-        self._stepper.restore_decision_state(values)
+        if set(values) != {"stepper", "noise"} or (values["noise"] is None) != (
+                self._noise is None):
+            raise ValueError("the FMU state does not match this instance's noise setting")
+        self._stepper.restore_decision_state(values["stepper"])
+        if self._noise is not None:
+            self._noise.restore(values["noise"])
 
     def on_state_restored(self) -> None:
         bad = np.flatnonzero(~(np.abs(self._buf[:8]) <= self._state_bound))
@@ -134,4 +159,7 @@ class MemsGyro(GyroSlaveBase):
     def advance(self, current_time: float, step_size: float) -> bool:
         self._decision = self._stepper.decision_snapshot()
         self._stepper.advance(self._buf, step_size)
+        if self._noise is not None:  # the Brownian increment of the step
+            self._buf[_STATE_SLOTS] += self._noise.draw(step_size,
+                                                        tuple(self._buf[13:16].tolist()))
         return True

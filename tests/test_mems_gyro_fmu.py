@@ -114,8 +114,11 @@ def test_model_description_contract(gyro_fmu):
         assert byname[name].causality == "output"
     for name in ("f_drive", "f_tilt", "f_bounce", "angular_gain"):
         assert byname[name].causality == "calculatedParameter"
-    for v in md.modelVariables:
-        assert v.unit and v.description, v.name
+    for v in md.modelVariables:  # FMI 2.0 gives Integer and Boolean variables no unit
+        assert v.description and (v.unit or v.type in ("Integer", "Boolean")), v.name
+    assert {v.name for v in md.modelVariables if v.type != "Real"} == {"noise_enabled",
+                                                                         "noise_seed"}
+    assert byname["temperature"].unit == "K"
     assert byname["torque_1"].unit == "N.m" and byname["accel_1"].unit == "m/s2"
     assert [u.name for u in md.unitDefinitions]
     assert {o.variable.name for o in md.outputs} == set(OUTPUTS)

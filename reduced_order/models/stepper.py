@@ -65,7 +65,7 @@ from scipy.linalg import expm, matrix_balance
 from ..signals import MECHANICAL_INPUTS, MEMS_GYRO_OUTPUTS, RATES, names
 from .modal_model import ModalModel
 
-__all__ = ["BUFFER", "REMAINDER_TOLERANCE", "ExactStepper"]
+__all__ = ["BUFFER", "STATE_POSITIONS", "REMAINDER_TOLERANCE", "ExactStepper"]
 
 #: layout of the stepper buffer: the 8 states (in the FMU's output order), the 5 held inputs,
 #: the 3 rates
@@ -77,7 +77,9 @@ REMAINDER_TOLERANCE = 1e-13
 _PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _DT_STATES = [0, 1, 2, 4, 5, 6]  # drive-tilt states in the ModalModel state vector
 _BO_STATES = [3, 7]
-_STATE_POS = [0, 1, 2, 6, 3, 4, 5, 7]  # buffer position of each ModalModel state
+#: buffer position of each ModalModel state (theta_1..3, x_1, their rates)
+STATE_POSITIONS = (0, 1, 2, 6, 3, 4, 5, 7)
+_STATE_POS = list(STATE_POSITIONS)
 _MONOMIALS = 10
 #: the Dyson anchors of each model (keyed by a digest of its generator matrices): a pure memo,
 #: shared so that new instances of the same FMU (sweeps, repeated simulations) reuse them; each
