@@ -1,0 +1,212 @@
+"""Rate noise of the sense chain and its Allan deviation (SPEC 8, IEEE Std 952 conventions).
+
+**Thermomechanical angle random walk.** The Brownian torque on a tilt mode has the one-sided
+PSD ``S_tau = 4 k_B T C_T`` (:mod:`reduced_order.models.noise`). Near the drive frequency ``w``
+the torque noise ``n = n_I cos(w t) + n_Q sin(w t)`` has in-phase and quadrature components of
+one-sided PSD ``2 S_tau`` each, independent. Through the baseband tilt path
+(:func:`reduced_order.models.baseband.sense_baseband`, the exact complex envelope) they reach the
+demodulated Coriolis channel ``theta_3_I``; divided by the response of that channel to a rate,
+they are a rate-equivalent PSD :func:`thermomechanical_rate_psd` [(rad/s)^2/Hz, one-sided]. At low
+frequency it has the closed form
+
+    ``S_W = 2 S_tau |H|^2 / (g a w Re H)^2``,  ``H = 1 / (K_T - M_T w^2 + j w C_T)``,
+
+and the angle random walk (IEEE 952: ``sigma^2(tau) = N^2 / tau``, with a one-sided rate PSD
+``S_W = 2 N^2``) is ``N = sqrt(S_tau) |H| / (g a w |Re H|)`` (:func:`thermomechanical_arw`)
+[rad/s/sqrt(Hz) = rad/sqrt(s)]: it grows as ``1 / a``, as ``sqrt(T)`` and, off resonance, as
+``1 / sqrt(Q_T)``. The demodulator's low-pass filter acts on rate and noise alike and drops out.
+
+**Allan deviation** of a sampled rate (overlapping, allantools, :func:`allan_deviation`) and its
+read-off: ``N`` from the ``tau^-1/2`` part (:func:`angle_random_walk`), the bias instability
+``B = sigma_min / 0.664`` (:func:`bias_instability`). Reported in degrees per root hour and
+degrees per hour (:func:`deg_per_root_hour`, :func:`deg_per_hour`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import allantools
+import numpy as np
+
+from ..constants import BOLTZMANN, DRIVE_AMPLITUDE, ROOM_TEMPERATURE
+from ..models.baseband import sense_baseband
+from ..models.modal_model import ModalModel
+
+__all__ = ["thermomechanical_rate_psd", "thermomechanical_arw", "allan_deviation",
+           "angle_random_walk", "bias_instability", "deg_per_root_hour", "deg_per_hour"]
+
+#: ratio of the flat (flicker) Allan deviation to the bias instability (IEEE Std 952)
+FLICKER_FLOOR = 0.664
+
+
+def _drive_frequency(model: ModalModel, carrier: float | None) -> float:
+    return 2.0 * np.pi * model.natural_frequencies_hz[0] if carrier is None else float(carrier)
+
+
+def thermomechanical_rate_psd(model: ModalModel, frequencies_hz: Sequence[float],
+                              drive_amplitude: float = DRIVE_AMPLITUDE,
+                              temperature: float = ROOM_TEMPERATURE,
+                              carrier: float | None = None) -> np.ndarray:
+    """Rate-equivalent PSD of the Brownian tilt torques in the open-loop rate estimates.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device's four-mode model (a coupled tilt damping is taken into account).
+    frequencies_hz : sequence of float
+        Baseband frequencies [Hz] (0 = the white level).
+    drive_amplitude : float
+        Drive amplitude a [rad].
+    temperature : float
+        Temperature [K].
+    carrier : float, optional
+        Drive circular frequency [rad/s] (default: the drive natural frequency).
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        One-sided PSD [(rad/s)^2/Hz] of ``rate_2_est`` (from ``theta_3_I``) and ``rate_3_est``
+        (from ``theta_2_I``).
+    """
+    sys = sense_baseband(model, drive_amplitude, carrier, with_torque=True)
+    outputs = list(sys.output_labels)
+    inputs = list(sys.input_labels)
+    s_tau = 4.0 * BOLTZMANN * float(temperature) * np.asarray(model.damping_matrix)[1:3, 1:3]
+    channels = (("theta_3_I", "rate_2"), ("theta_2_I", "rate_3"))
+    out = np.empty((len(frequencies_hz), 2))
+    for i, f in enumerate(frequencies_hz):
+        G = np.atleast_2d(sys(2j * np.pi * float(f)))
+        for j, (channel, rate) in enumerate(channels):
+            row = G[outputs.index(channel)]
+            noise = 0.0
+            for c in ("I", "Q"):  # independent components, each of PSD 2 S_tau
+                h = row[[inputs.index(f"torque_2_{c}"), inputs.index(f"torque_3_{c}")]]
+                noise += float(np.real(h @ (2.0 * s_tau) @ np.conj(h)))
+            out[i, j] = noise / abs(row[inputs.index(rate)]) ** 2
+    return out
+
+
+def thermomechanical_arw(model: ModalModel, drive_amplitude: float = DRIVE_AMPLITUDE,
+                         temperature: float = ROOM_TEMPERATURE,
+                         carrier: float | None = None) -> float:
+    """Closed-form thermomechanical angle random walk of the open-loop rate estimate.
+
+    ``N = sqrt(4 k_B T C_T) |H| / (g a w |Re H|)`` with the tilt mode's ``H`` at the drive
+    frequency (see the module docstring; symmetric device).
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device's four-mode model.
+    drive_amplitude : float
+        Drive amplitude a [rad].
+    temperature : float
+        Temperature [K].
+    carrier : float, optional
+        Drive circular frequency w [rad/s] (default: the drive natural frequency).
+
+    Returns
+    -------
+    float
+        N [rad/s/sqrt(Hz) = rad/sqrt(s)]; :func:`deg_per_root_hour` converts.
+
+    Examples
+    --------
+    >>> from reduced_order import preset, symmetric_modal_model
+    >>> n = thermomechanical_arw(symmetric_modal_model(preset("paper")))
+    >>> round(deg_per_root_hour(n), 2)  # the paper device at a = 0.01 rad, 300 K, Q = 1000
+    0.58
+    """
+    w = _drive_frequency(model, carrier)
+    m, c, k = model.mass[2], model.damping[2], model.stiffness[2]
+    H = 1.0 / (k - m * w**2 + 1j * w * c)
+    s_tau = 4.0 * BOLTZMANN * float(temperature) * c
+    return float(np.sqrt(s_tau) * abs(H) / (model.g * drive_amplitude * w * abs(H.real)))
+
+
+def allan_deviation(rate: np.ndarray, sample_rate_hz: float,
+                    taus: str | Sequence[float] = "octave") -> tuple[np.ndarray, np.ndarray]:
+    """Overlapping Allan deviation of a sampled rate (allantools).
+
+    Parameters
+    ----------
+    rate : ndarray
+        Rate samples [rad/s].
+    sample_rate_hz : float
+        Sampling rate [Hz].
+    taus : str or sequence of float
+        Averaging times [s], or an allantools spacing (``"octave"``, ``"decade"``, ``"all"``).
+
+    Returns
+    -------
+    tau : ndarray
+        Averaging times [s].
+    adev : ndarray
+        Allan deviation [rad/s].
+    """
+    tau, adev, _, _ = allantools.oadev(np.asarray(rate, dtype=float), rate=float(sample_rate_hz),
+                                       data_type="freq", taus=taus)
+    return np.asarray(tau), np.asarray(adev)
+
+
+def angle_random_walk(tau: np.ndarray, adev: np.ndarray,
+                      tau_range: tuple[float, float] | None = None) -> float:
+    """Angle random walk N read off the ``tau^-1/2`` part of an Allan deviation.
+
+    Parameters
+    ----------
+    tau, adev : ndarray
+        From :func:`allan_deviation` [s], [rad/s].
+    tau_range : (float, float), optional
+        Averaging times [s] in which white rate noise dominates (default: all).
+
+    Returns
+    -------
+    float
+        N [rad/sqrt(s)]: the geometric mean of ``sigma(tau) sqrt(tau)`` over the range.
+    """
+    tau, adev = np.asarray(tau, float), np.asarray(adev, float)
+    keep = np.ones(tau.shape, bool) if tau_range is None else (
+        (tau >= tau_range[0]) & (tau <= tau_range[1]))
+    if not np.any(keep):
+        raise ValueError(f"no averaging time in {tau_range!r} s")
+    return float(np.exp(np.mean(np.log(adev[keep] * np.sqrt(tau[keep])))))
+
+
+def bias_instability(adev: np.ndarray) -> float:
+    """Bias instability ``B = sigma_min / 0.664`` (IEEE Std 952) [rad/s].
+
+    Parameters
+    ----------
+    adev : ndarray
+        Allan deviation [rad/s] (it must reach its flat part).
+
+    Returns
+    -------
+    float
+        B [rad/s]; :func:`deg_per_hour` converts.
+    """
+    return float(np.min(adev) / FLICKER_FLOOR)
+
+
+def deg_per_root_hour(arw: float) -> float:
+    """An angle random walk in degrees per root hour (x 180/pi x 60).
+
+    Parameters
+    ----------
+    arw : float
+        Angle random walk [rad/sqrt(s)].
+    """
+    return float(np.degrees(arw) * 60.0)
+
+
+def deg_per_hour(rate: float) -> float:
+    """A rate in degrees per hour (x 180/pi x 3600).
+
+    Parameters
+    ----------
+    rate : float
+        Rate [rad/s].
+    """
+    return float(np.degrees(rate) * 3600.0)

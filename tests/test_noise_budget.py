@@ -1,0 +1,72 @@
+"""The thermomechanical rate noise of the sense chain and the Allan read-off (SPEC 8).
+
+* python-control route (the exact baseband sense path with the Brownian torques' I and Q
+  components) = closed form ``N = sqrt(4 k_B T C_T) |H| / (g a w |Re H|)``, both axes;
+* scaling laws of the closed form: 1/a, sqrt(T);
+* the Allan read-off keeps the IEEE 952 convention: white rate noise of one-sided PSD 2 N^2
+  gives sigma(tau) = N / sqrt(tau) (allantools, overlapping), and a flat Allan floor gives
+  B = sigma_min / 0.664.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from reduced_order import preset, symmetric_modal_model
+from reduced_order.analysis.noise_budget import (
+    allan_deviation,
+    angle_random_walk,
+    bias_instability,
+    deg_per_hour,
+    deg_per_root_hour,
+    thermomechanical_arw,
+    thermomechanical_rate_psd,
+)
+
+DESIGN = preset("paper")
+MODEL = symmetric_modal_model(DESIGN)
+
+
+def test_python_control_route_equals_the_closed_form():
+    n = thermomechanical_arw(MODEL)
+    psd = thermomechanical_rate_psd(MODEL, [0.0, 1.0])
+    # one-sided rate PSD 2 N^2, the same on both axes (the symmetric device), white at 1 Hz
+    np.testing.assert_allclose(psd, 2.0 * n**2, rtol=1e-6)
+    assert 0.3 < deg_per_root_hour(n) < 1.0  # a few tenths of a degree per root hour
+
+
+def test_arw_scales_as_one_over_amplitude_and_root_temperature():
+    n = thermomechanical_arw(MODEL)
+    assert thermomechanical_arw(MODEL, drive_amplitude=0.005) == pytest.approx(2 * n, rel=1e-12)
+    assert thermomechanical_arw(MODEL, temperature=1200.0) == pytest.approx(2 * n, rel=1e-12)
+
+
+def test_higher_q_lowers_the_noise_floor():
+    hi = symmetric_modal_model(replace(DESIGN, Q_tilt=4000.0))
+    # off resonance (1.5 kHz below the tilt mode) H hardly depends on Q: N ~ 1/sqrt(Q)
+    assert thermomechanical_arw(hi) == pytest.approx(thermomechanical_arw(MODEL) / 2, rel=1e-3)
+
+
+def test_allan_read_off_of_white_rate_noise():
+    fs, n_true = 1000.0, 2e-4  # Hz, rad/sqrt(s)
+    rng = np.random.default_rng(952)
+    # one-sided PSD 2 N^2 sampled at fs: variance (2 N^2) fs / 2
+    rate = rng.standard_normal(400_000) * n_true * np.sqrt(fs)
+    tau, adev = allan_deviation(rate, fs)
+    assert angle_random_walk(tau, adev, (0.01, 10.0)) == pytest.approx(n_true, rel=0.03)
+
+
+def test_bias_instability_from_a_flat_floor():
+    tau = np.logspace(-2, 3, 30)
+    b = 1e-5  # rad/s
+    adev = np.sqrt((2e-6) ** 2 / tau + (0.664 * b) ** 2)  # white noise above a flicker floor
+    assert bias_instability(adev) == pytest.approx(b, rel=0.01)
+    assert deg_per_hour(b) == pytest.approx(np.degrees(b) * 3600)
+
+
+def test_no_averaging_time_in_range_is_an_error():
+    with pytest.raises(ValueError, match="averaging time"):
+        angle_random_walk(np.array([1.0, 2.0]), np.array([1.0, 1.0]), (10.0, 20.0))
