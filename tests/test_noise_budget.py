@@ -70,3 +70,42 @@ def test_bias_instability_from_a_flat_floor():
 def test_no_averaging_time_in_range_is_an_error():
     with pytest.raises(ValueError, match="averaging time"):
         angle_random_walk(np.array([1.0, 2.0]), np.array([1.0, 1.0]), (10.0, 20.0))
+
+
+@pytest.mark.slow
+def test_carrier_level_loop_arw_matches_the_prediction(fmu_dir, paper_model):
+    """The three-FMU loop (open loop, zero rate) with MemsGyro's Brownian forces on: the Allan
+    deviation of rate_2_est on the tau^-1/2 part (8-32 ms, well above the 250 Hz sense
+    low-pass) gives the predicted thermomechanical ARW within 15 %."""
+    from reduced_order.models.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS
+    from system_examples.closed_loop import ClosedLoop
+    from system_examples.experiment import fmu_paths
+    from system_examples.profiles import RateProfile
+    from system_examples.units import (
+        DRIVE_INPUTS,
+        PLANT_INPUTS,
+        PLANT_OUTPUTS,
+        SENSE_INPUTS,
+        FmuUnit,
+    )
+
+    paths = fmu_paths(fmu_dir)
+    plant = FmuUnit(paths["plant"], PLANT_INPUTS, PLANT_OUTPUTS, instance_name="noisy",
+                    parameters={"noise_enabled": True, "noise_seed": 11})
+    drive = FmuUnit(paths["drive"], DRIVE_INPUTS, DRIVE_OUTPUTS, instance_name="drive")
+    sense = FmuUnit(paths["sense"], SENSE_INPUTS, SENSE_OUTPUTS, instance_name="sense")
+    f_drive = plant.get(["f_drive"])[0]
+    h = 1.0 / (32 * f_drive)
+    try:
+        run = ClosedLoop(plant, drive, sense, RateProfile(), h).run(1.2)
+    finally:
+        for unit in (plant, drive, sense):
+            unit.close()
+    settled = run.time >= 0.2  # the drive loop has locked and the AGC settled
+    assert np.mean(run["amplitude_est"][settled]) == pytest.approx(0.01, rel=1e-3)
+    tau, adev = allan_deviation(run["rate_2_est"][settled], 1.0 / h, [0.008, 0.016, 0.032])
+    simulated = angle_random_walk(tau, adev)
+    predicted = thermomechanical_arw(paper_model, drive_amplitude=0.01,
+                                     carrier=2 * np.pi * f_drive)
+    assert simulated == pytest.approx(predicted, rel=0.15), (deg_per_root_hour(simulated),
+                                                             deg_per_root_hour(predicted))
