@@ -10,7 +10,8 @@ import math
 __all__ = [
     "CLAMPED_CLAMPED_ROOT", "EPSILON_0", "ELECTRODE_GAP", "MAX_SKEW_RAD",
     "DRIVE_AMPLITUDE", "STEPS_PER_DRIVE_PERIOD", "MIN_STEPS_PER_DRIVE_PERIOD",
-    "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE",
+    "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE", "ARW_TAU_MIN_S",
+    "NOISE_MIN_RECORD_S",
 ]
 
 #: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
@@ -39,3 +40,9 @@ FMU_STEP_SIZE = 2e-6
 BOLTZMANN = 1.380649e-23
 #: default temperature of the noise analysis [K] (SPEC 8)
 ROOM_TEMPERATURE = 300.0
+#: shortest averaging time of an angle-random-walk read-off [s]: well above the sense low-pass
+#: (250 Hz)
+ARW_TAU_MIN_S = 0.008
+#: shortest noise record [s]: the read-off runs from ARW_TAU_MIN_S to a tenth of the record,
+#: two octaves at least
+NOISE_MIN_RECORD_S = 40 * ARW_TAU_MIN_S

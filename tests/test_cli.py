@@ -103,6 +103,14 @@ BAD_INPUTS = [
     (["build", "--out", ""], "must name a folder"),
     (["build", "--out", "FILE"], "not a folder"),
     (["build", "--out", "FILE/sub"], "not a folder"),
+    # noise
+    (["noise", "--seconds", "0"], "--seconds"),
+    (["noise", "--seconds", "1e9"], "--seconds"),
+    (["noise", "--seed", "-3"], "--seed"),
+    (["noise", "--temperature", "-1"], "--temperature"),
+    (["noise", "--set", "Q_tilt=-1"], "Q_tilt"),
+    (["noise", "--out", "FILE/sub"], "not a folder"),
+    (["noise", "--fmu-dir", "FILE"], "not a folder"),
     # demo
     (["demo", "--out", "FILE/sub"], "not a folder"),
     (["demo", "--fmu-dir", "FILE"], "not a folder"),
@@ -117,7 +125,7 @@ BAD_INPUTS = [
 
 def _bad_argv(argv: list[str], a_file: Path, out: Path) -> list[str]:
     argv = [a.replace("FILE", str(a_file)) for a in argv]
-    if argv[:1] in (["demo"], ["bode"], ["build"]) and "--out" not in argv:
+    if argv[:1] in (["demo"], ["bode"], ["build"], ["noise"]) and "--out" not in argv:
         argv += ["--out", str(out)]  # nothing may be written before the error
     return argv
 
@@ -153,7 +161,7 @@ def test_bad_input_one_line_exit_2(index, bad_runs):
 def test_bad_input_table_covers_every_command():
     assert len(BAD_INPUTS) >= 40
     commands = {a[0] for a, _ in BAD_INPUTS if a}
-    assert commands >= {"modes", "rom", "bode", "coupled", "montecarlo", "build", "demo"}
+    assert commands >= {"modes", "rom", "bode", "coupled", "montecarlo", "build", "noise", "demo"}
 
 
 @pytest.mark.parametrize("argv", [
@@ -252,3 +260,18 @@ def test_ctrl_c_swallowed_inside_an_fmu_is_still_an_interruption(monkeypatch, ca
     assert cli.main(["modes"]) == 130
     assert capsys.readouterr().err == "gyro-fmu: interrupted\n"
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_noise_json_and_allan_plot(fmu_dir, tmp_path):
+    out = gyro_fmu("noise", "--json", "--seconds", "0.32", "--fmu-dir", str(fmu_dir), "--out",
+                   str(tmp_path), timeout=300)
+    assert out.returncode == 0, out.stderr
+    data = strict_json(out.stdout)
+    for key in ("drive_amplitude_rad", "temperature_K", "Q_tilt", "arw_deg_rt_h",
+                "bias_instability_deg_h", "budget", "allan"):
+        assert key in data, key
+    assert data["arw_deg_rt_h"]["predicted"] == pytest.approx(0.583, rel=1e-3)
+    assert data["budget"] == [{"source": "thermomechanical",
+                               "arw_deg_rt_h": data["arw_deg_rt_h"]["predicted"]}]
+    assert len(data["allan"]["tau_s"]) == len(data["allan"]["adev_rad_s"]) > 5
+    assert (tmp_path / "allan.png").stat().st_size > 10_000

@@ -1,6 +1,6 @@
 """The ``gyro-fmu`` command line (SPEC 5).
 
-``gyro-fmu modes | rom | bode | coupled | montecarlo | build | demo``; every command has
+``gyro-fmu modes | rom | bode | coupled | montecarlo | build | noise | demo``; every command has
 ``--help``. The shared options (``--preset``, ``--set FIELD=VALUE``, ``--json``, ``--out DIR``) are
 defined once in :mod:`system_examples.cli.options`; ``--json`` output is strict JSON
 (:mod:`system_examples.cli.output`).
@@ -25,10 +25,12 @@ import numpy as np
 from .commands import (
     add_demo_arguments,
     add_montecarlo_arguments,
+    add_noise_arguments,
     cmd_build,
     cmd_demo,
     cmd_modes,
     cmd_montecarlo,
+    cmd_noise,
 )
 from .coupled_commands import add_coupled_arguments, cmd_coupled
 from .options import DESIGN, JSON, OUT
@@ -107,6 +109,12 @@ def build_parser() -> argparse.ArgumentParser:
     command("build", [OUT], cmd_build, "build MemsGyro.fmu and the electronics FMUs",
             "Build MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu into --out "
             "(default out/fmus).")
+    add_noise_arguments(command("noise", [DESIGN, JSON, OUT], cmd_noise,
+                                "rate noise: thermomechanical ARW, predicted and simulated",
+                                "The thermomechanical angle random walk of the sense chain "
+                                "(python-control) and the Allan deviation of the carrier-level "
+                                "loop with MemsGyro's Brownian forces; allan.png into --out "
+                                "(default out/noise)."))
     add_demo_arguments(command("demo", [JSON, OUT], cmd_demo,
                                "the main job: build the FMUs, run the closed loop, report",
                                "Build the FMUs if needed, run the closed-loop fmpy "

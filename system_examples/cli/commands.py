@@ -6,11 +6,13 @@ import argparse
 import math
 import sys
 
+from reduced_order.constants import NOISE_MIN_RECORD_S
+
 from .options import UserError, check_out_dir, design_from_args, integer_type, number_type, out_dir
 from .output import print_json
 
-__all__ = ["cmd_modes", "cmd_montecarlo", "cmd_build", "cmd_demo", "add_montecarlo_arguments",
-           "add_demo_arguments", "MAX_SAMPLES"]
+__all__ = ["cmd_modes", "cmd_montecarlo", "cmd_build", "cmd_demo", "cmd_noise",
+           "add_montecarlo_arguments", "add_demo_arguments", "add_noise_arguments", "MAX_SAMPLES"]
 
 #: largest ``montecarlo --samples``: 1e6 devices hold about 0.5 GB of sample and result arrays
 #: and take minutes; more is a typo (``--samples 1000000000`` would need some 30 GiB)
@@ -148,3 +150,45 @@ def cmd_demo(args: argparse.Namespace) -> int:
         print(results_table(res))
         print("\nwrote " + ", ".join(res.files["csv"] + res.files["png"] + [res.files["json"]]))
     return 0 if res.passed else 1
+
+
+# ------------------------------------------------------------------------------ noise
+def add_noise_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The ``noise``-only options."""
+    p.add_argument("--seconds", type=number_type(NOISE_MIN_RECORD_S, 100.0), default=1.0,
+                   metavar="S",
+                   help=f"simulated record after the drive loop settles, {NOISE_MIN_RECORD_S:g} to "
+                        "100 s (default 1; about 30 s of wall time per simulated second)")
+    p.add_argument("--seed", type=integer_type(0, 2**63 - 1), default=1,
+                   help="noise seed of MemsGyro.fmu, >= 0 (default 1)")
+    p.add_argument("--temperature", type=number_type(0.0, 2000.0), default=300.0, metavar="K",
+                   help="temperature [K], 0 to 2000 (default 300)")
+    p.add_argument("--fmu-dir", default=None, metavar="DIR",
+                   help="folder of the FMUs (default OUT/fmus; built there if missing)")
+    return p
+
+
+def cmd_noise(args: argparse.Namespace) -> int:
+    """``gyro-fmu noise``: the thermomechanical ARW, predicted and simulated; the Allan plot."""
+    from system_examples.demo import ensure_fmus
+    from system_examples.noise_study import noise_study, plot_allan
+
+    out = out_dir(args, "out/noise")
+    fmu_dir = check_out_dir(args.fmu_dir, "--fmu-dir") if args.fmu_dir is not None else out / "fmus"
+    design = design_from_args(args.preset, args.overrides)
+    ensure_fmus(fmu_dir, log=lambda m: print(m, file=sys.stderr))
+    study = noise_study(design, fmu_dir, seconds=args.seconds, seed=args.seed,
+                        temperature=args.temperature, progress=True)
+    if args.json:
+        print_json({"preset": args.preset, "overrides": dict(args.overrides), **study.to_dict()})
+    else:
+        arw = study.arw_deg_rt_h
+        print(f"drive amplitude {study.drive_amplitude_rad:g} rad, T = {study.temperature_K:g} K,"
+              f" Q_tilt = {study.Q_tilt:g}")
+        print(f"angle random walk  predicted {arw['predicted']:.4g} deg/sqrt(h)   simulated "
+              f"{arw['simulated']:.4g} deg/sqrt(h)  ({study.simulated_s:g} s record)")
+        for item in study.budget:
+            print(f"  {item['source']:<18}{item['arw_deg_rt_h']:.4g} deg/sqrt(h)")
+        print(study.note)
+    _wrote([plot_allan(study, out / "allan.png")])
+    return 0
