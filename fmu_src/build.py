@@ -12,7 +12,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from reduced_order import Design, preset
+from reduced_order import preset
 
 from .electronics_build import build_electronics
 from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
@@ -47,8 +47,7 @@ def build_mems_gyro(out_dir: str | os.PathLike, preset_name: str = "paper") -> P
         base = vendor_base("memsgyro_base", tmp)
         model = vendor_package(REDUCED_ORDER_DIR, MEMS_GYRO_MODEL_MODULES, "memsgyro_model", tmp)
         defaults = Path(tmp) / "memsgyro_defaults.json"
-        defaults.write_text(json.dumps({p.name: getattr(design, p.name)
-                                        for p in Design.parameters()}, indent=1))
+        defaults.write_text(json.dumps(design.parameter_values(), indent=1))
         return build_fmu(FMU_SRC_DIR / "mems_gyro_slave.py", out_dir, packages=[base, model],
                          resources=[defaults])
 

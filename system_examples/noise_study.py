@@ -120,10 +120,9 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
     model = symmetric_modal_model(design)
     loops = design_electronics(model)
     paths = fmu_paths(fmu_dir)
-    plant_parameters = {p.name: getattr(design, p.name) for p in Design.parameters()}
     plant = FmuUnit(paths["plant"], PLANT_INPUTS, PLANT_OUTPUTS, instance_name="noisy_gyro",
-                    parameters={**plant_parameters, "noise_enabled": True, "noise_seed": seed,
-                                "temperature": temperature})
+                    parameters={**design.parameter_values(), "noise_enabled": True,
+                                "noise_seed": seed, "temperature": temperature})
     units = [plant]
     try:
         f_drive = plant.get(["f_drive"])[0]

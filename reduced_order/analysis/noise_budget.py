@@ -29,9 +29,10 @@ from collections.abc import Sequence
 import allantools
 import numpy as np
 
-from ..constants import BOLTZMANN, DRIVE_AMPLITUDE, ROOM_TEMPERATURE
+from ..constants import DRIVE_AMPLITUDE, ROOM_TEMPERATURE
 from ..models.baseband import sense_baseband
 from ..models.modal_model import ModalModel
+from ..models.noise import thermomechanical_force_psd
 
 __all__ = ["thermomechanical_rate_psd", "thermomechanical_arw", "allan_deviation",
            "angle_random_walk", "bias_instability", "deg_per_root_hour", "deg_per_hour"]
@@ -72,7 +73,7 @@ def thermomechanical_rate_psd(model: ModalModel, frequencies_hz: Sequence[float]
     sys = sense_baseband(model, drive_amplitude, carrier, with_torque=True)
     outputs = list(sys.output_labels)
     inputs = list(sys.input_labels)
-    s_tau = 4.0 * BOLTZMANN * float(temperature) * np.asarray(model.damping_matrix)[1:3, 1:3]
+    s_tau = thermomechanical_force_psd(model, temperature)[1:3, 1:3]
     channels = (("theta_3_I", "rate_2"), ("theta_2_I", "rate_3"))
     out = np.empty((len(frequencies_hz), 2))
     for i, f in enumerate(frequencies_hz):
@@ -121,7 +122,7 @@ def thermomechanical_arw(model: ModalModel, drive_amplitude: float = DRIVE_AMPLI
     w = _drive_frequency(model, carrier)
     m, c, k = model.mass[2], model.damping[2], model.stiffness[2]
     H = 1.0 / (k - m * w**2 + 1j * w * c)
-    s_tau = 4.0 * BOLTZMANN * float(temperature) * c
+    s_tau = thermomechanical_force_psd(model, temperature)[2, 2]
     return float(np.sqrt(s_tau) * abs(H) / (model.g * drive_amplitude * w * abs(H.real)))
 
 

@@ -240,6 +240,15 @@ class Design:
                             f"{f.metadata['description']}, {range_text(f.metadata)}")
                      for f in fields(cls) if "unit" in f.metadata)
 
+    def parameter_values(self) -> dict[str, float]:
+        """The values of :meth:`parameters` by name [SI]: MemsGyro.fmu's design parameters.
+
+        >>> from reduced_order import preset
+        >>> preset("paper").parameter_values()["tether_width"]
+        2.1e-06
+        """
+        return {p.name: float(getattr(self, p.name)) for p in self.parameters()}
+
     @property
     def rotor_mass_properties(self) -> RotorMassProperties:
         """The rotor's mass and principal inertias [kg, kg m^2]."""
