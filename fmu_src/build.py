@@ -23,7 +23,8 @@ __all__ = ["MEMS_GYRO_MODEL_MODULES", "build_mems_gyro", "build_all"]
 MEMS_GYRO_MODEL_MODULES = (
     "version", "signals", "constants", "results", "physics.design", "physics.tether",
     "physics.modes", "physics.coupling", "physics.imperfect_tethers", "physics.imperfect_device",
-    "models.modal_model", "models.reductors", "models.stepper", "models.noise",
+    "models.modal_model", "models.reductors", "models.stepper", "models.random_stream",
+    "models.noise",
 )
 
 

@@ -160,6 +160,6 @@ class MemsGyro(GyroSlaveBase):
         self._decision = self._stepper.decision_snapshot()
         self._stepper.advance(self._buf, step_size)
         if self._noise is not None:  # the Brownian increment of the step
-            self._buf[_STATE_SLOTS] += self._noise.draw(step_size,
-                                                        tuple(self._buf[13:16].tolist()))
+            self._buf[_STATE_SLOTS] += self._noise.increment(step_size,
+                                                             tuple(self._buf[13:16].tolist()))
         return True

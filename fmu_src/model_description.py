@@ -14,7 +14,7 @@ from typing import Any
 
 from reduced_order.version import __version__
 
-from .units import base_exponents
+from .units import ROOT_UNITS, base_exponents
 
 __all__ = ["LOG_CATEGORIES", "model_description"]
 
@@ -82,7 +82,8 @@ def model_description(slave_class: Any, model_identifier: str, guid: str) -> byt
     defs = ET.SubElement(root, "UnitDefinitions")
     for name in units:
         unit = ET.SubElement(defs, "Unit", {"name": name})
-        ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in base_exponents(name).items()})
+        if name not in ROOT_UNITS:  # those have no integer BaseUnit form: the name only
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in base_exponents(name).items()})
     categories = ET.SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES.items():
         ET.SubElement(categories, "Category", {"name": name, "description": text})

@@ -658,6 +658,11 @@ class AlgorithmSlave:
     """
 
     algorithm_class: ClassVar[Any] = None
+    #: the noise parameters (``pickoff_noise``, ``noise_enabled``, ``noise_seed``; defaults
+    #: ``"_noise"`` in the defaults file) and the class of the normal stream that draws the
+    #: pickoff noise (``reduced_order.models.random_stream.NormalStream``)
+    noise_parameters: ClassVar[tuple[Any, ...]] = ()
+    noise_stream: ClassVar[Any] = None
     defaults: ClassVar[Mapping[str, Any]] = {}
     state_attributes = ("_x",)
 
@@ -670,14 +675,19 @@ class AlgorithmSlave:
             cls.description = interface.description
             cls.version = cls.defaults["_version"]
             cls.variables = (declare(interface.parameters, "parameter", start=cls.defaults)
+                             + declare(cls.noise_parameters, "parameter",
+                                       start=cls.defaults["_noise"])
                              + declare(interface.inputs, "input", start=0.0, array="_u")
                              + declare(interface.outputs, "output", array="_y", depends_on=()))
             cls.default_experiment = DefaultExperiment(**cls.defaults["_experiment"])
+            cls._pickoff_inputs = [i for i, s in enumerate(interface.inputs)
+                                   if s.unit == "rad"]  # the angle readouts
         super().__init_subclass__(**kwargs)
 
     def allocate(self) -> None:
         self._x = np.zeros(0)
         self._algorithm = None
+        self._pickoff = None
 
     def _make(self) -> Any:
         p = {name: getattr(self, name) for name in self.algorithm_class.PARAMETERS}
@@ -685,6 +695,11 @@ class AlgorithmSlave:
 
     def validate_parameters(self) -> None:
         self._make()
+        if not (math.isfinite(self.pickoff_noise) and self.pickoff_noise >= 0.0):
+            raise ParameterError("pickoff_noise", "must be a finite number >= 0",
+                                 self.pickoff_noise)
+        if self.noise_seed < 0:
+            raise ParameterError("noise_seed", "must be >= 0", self.noise_seed)
 
     def compute_initial(self) -> None:
         algorithm = self._make()
@@ -693,6 +708,8 @@ class AlgorithmSlave:
         self._algorithm = algorithm
         self._x = algorithm.state
         self._x_saved = np.empty_like(self._x)
+        self._pickoff = (self.noise_stream(self.noise_seed, len(self._pickoff_inputs))
+                         if self.noise_enabled else None)
 
     def on_state_restored(self) -> None:
         if self._x is not self._algorithm.state:  # _apply_state replaced it: wrong shape
@@ -701,8 +718,24 @@ class AlgorithmSlave:
 
     def advance(self, current_time: float, step_size: float) -> bool:
         np.copyto(self._x_saved, self._x)
-        self._algorithm.step(step_size, *self._u.tolist())
+        u = self._u.tolist()
+        if self._pickoff is not None:  # white readout noise sampled at 1/h: variance S / (2 h)
+            sigma = self.pickoff_noise / math.sqrt(2.0 * step_size)
+            for i, xi in zip(self._pickoff_inputs, self._pickoff.draw().tolist()):
+                u[i] += sigma * xi
+        self._algorithm.step(step_size, *u)
         return True
 
     def discard_step(self) -> None:
         np.copyto(self._x, self._x_saved)
+        if self._pickoff is not None:
+            self._pickoff.undo()
+
+    def extra_state(self) -> dict[str, Any]:
+        return {"pickoff": None if self._pickoff is None else self._pickoff.state()}
+
+    def restore_extra_state(self, values: Mapping[str, Any]) -> None:
+        if set(values) != {"pickoff"} or (values["pickoff"] is None) != (self._pickoff is None):
+            raise ValueError("the FMU state does not match this instance's noise setting")
+        if self._pickoff is not None:
+            self._pickoff.restore(values["pickoff"])

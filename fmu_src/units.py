@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 from collections import Counter
 
-__all__ = ["BASE_UNITS", "DERIVED_UNITS", "base_exponents", "is_dimensionless"]
+__all__ = ["BASE_UNITS", "DERIVED_UNITS", "ROOT_UNITS", "base_exponents", "is_dimensionless"]
 
 #: exponent attribute names of FMI 2.0 ``<BaseUnit>`` (``rad`` is an FMI base unit too)
 BASE_UNITS: tuple[str, ...] = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -34,6 +34,10 @@ DERIVED_UNITS: dict[str, dict[str, int]] = {
     "Wb": {"kg": 1, "m": 2, "s": -2, "A": -1},
     "T": {"kg": 1, "s": -2, "A": -1},
 }
+
+#: units whose SI form has half-integer exponents, which FMI 2.0's integer ``<BaseUnit>`` cannot
+#: hold: declared by name only (noise densities)
+ROOT_UNITS: frozenset[str] = frozenset({"rad/sqrt(Hz)"})
 
 _FACTOR = re.compile(r"^([A-Za-z]+)([+-]?\d+)?$")
 
@@ -86,6 +90,8 @@ def base_exponents(unit: str) -> dict[str, int]:
     """
     if not isinstance(unit, str) or not unit.strip() or unit != unit.strip():
         raise ValueError(f"invalid unit string {unit!r}")
+    if unit in ROOT_UNITS:
+        raise ValueError(f"unit {unit!r} has half-integer SI exponents")
     numerator, slash, denominator = unit.partition("/")
     total = _product_exponents(numerator, unit)
     if slash:

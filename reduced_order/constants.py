@@ -10,8 +10,8 @@ import math
 __all__ = [
     "CLAMPED_CLAMPED_ROOT", "EPSILON_0", "ELECTRODE_GAP", "MAX_SKEW_RAD",
     "DRIVE_AMPLITUDE", "STEPS_PER_DRIVE_PERIOD", "MIN_STEPS_PER_DRIVE_PERIOD",
-    "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE", "ARW_TAU_MIN_S",
-    "NOISE_MIN_RECORD_S",
+    "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE", "PICKOFF_NOISE",
+    "ARW_TAU_MIN_S", "NOISE_MIN_RECORD_S",
 ]
 
 #: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
@@ -40,6 +40,9 @@ FMU_STEP_SIZE = 2e-6
 BOLTZMANN = 1.380649e-23
 #: default temperature of the noise analysis [K] (SPEC 8)
 ROOM_TEMPERATURE = 300.0
+#: default pickoff noise density [rad/sqrt(Hz)]: a capacitive readout of 1 fm/sqrt(Hz) at the
+#: 250 um rotor rim (well below the thermomechanical floor of the paper device)
+PICKOFF_NOISE = 4e-12
 #: shortest averaging time of an angle-random-walk read-off [s]: well above the sense low-pass
 #: (250 Hz)
 ARW_TAU_MIN_S = 0.008

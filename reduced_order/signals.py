@@ -24,7 +24,8 @@ from dataclasses import dataclass
 __all__ = [
     "Signal", "Interface", "names", "signal", "DRIVE_ELECTRONICS", "SENSE_ELECTRONICS",
     "RATES", "MECHANICAL_INPUTS", "COORDINATES", "STATES", "MEMS_GYRO_INPUTS",
-    "MEMS_GYRO_OUTPUTS", "MEMS_GYRO_CALCULATED", "MEMS_GYRO_NOISE_PARAMETERS",
+    "MEMS_GYRO_OUTPUTS", "MEMS_GYRO_CALCULATED", "NOISE_SWITCHES", "MEMS_GYRO_NOISE_PARAMETERS",
+    "ELECTRONICS_NOISE_PARAMETERS",
     "INITIAL_CONDITIONS", "DEVIATION_KINDS",
     "TETHER_DEVIATIONS", "TETHER_DEVIATION_FIELDS",
     "DRIVE_ELECTRONICS_INPUTS", "DRIVE_ELECTRONICS_OUTPUTS", "DRIVE_ELECTRONICS_PARAMETERS",
@@ -148,12 +149,20 @@ TETHER_DEVIATIONS = tuple(Signal(name, unit, f"tether {j}: {text}")
 INITIAL_CONDITIONS = tuple(Signal(f"initial_{c.name}", c.unit, f"{c.name} at the start time")
                            for c in COORDINATES)
 
-#: noise parameters of MemsGyro.fmu (SPEC 8)
-MEMS_GYRO_NOISE_PARAMETERS = (
-    Signal("temperature", "K", "temperature of the Brownian (thermomechanical) forces"),
-    Signal("noise_enabled", "1", "true: the Brownian forces act on every mode", "Boolean"),
+#: the switch and the seed of every FMU's noise (SPEC 8)
+NOISE_SWITCHES = (
+    Signal("noise_enabled", "1", "true: the noise sources act", "Boolean"),
     Signal("noise_seed", "1", "seed of the noise (equal seeds give equal noise)", "Integer"),
 )
+#: noise parameters of MemsGyro.fmu
+MEMS_GYRO_NOISE_PARAMETERS = (
+    Signal("temperature", "K", "temperature of the Brownian (thermomechanical) forces"),
+) + NOISE_SWITCHES
+#: noise parameters of the electronics FMUs: the pickoff readout of each angle input
+ELECTRONICS_NOISE_PARAMETERS = (
+    Signal("pickoff_noise", "rad/sqrt(Hz)",
+           "input-referred angle noise density of each pickoff readout (white)"),
+) + NOISE_SWITCHES
 
 # ------------------------------------------------------------------------------- electronics
 DRIVE_ELECTRONICS_INPUTS = (Signal("theta_1", "rad", "drive pickoff: rotor rotation about E1"),)

@@ -1,14 +1,15 @@
 """The noise study behind ``gyro-fmu noise`` (SPEC 8): predicted and simulated rate noise.
 
-The prediction is the thermomechanical angle random walk of the open-loop sense chain
-(:mod:`reduced_order.analysis.noise_budget`). The simulation is the carrier-level three-FMU loop
-(open loop, zero rate) with MemsGyro's Brownian forces on, the electronics designed for the
+The prediction is the angle random walk of the open-loop sense chain from the thermomechanical
+and the pickoff noise (:mod:`reduced_order.analysis.noise_budget`). The simulation is the
+carrier-level three-FMU loop (open loop, zero rate) with MemsGyro's Brownian forces and the
+sense pickoffs' readout noise on, the electronics designed for the
 design (python-control, :func:`reduced_order.analysis.loops.design_electronics`); the overlapping
 Allan deviation of ``rate_2_est`` after the drive loop has settled gives the simulated ARW (read
 off between 8 ms, well above the sense low-pass, and a tenth of the record).
 
-So far the thermomechanical noise is the only source modelled: the budget has one entry and there
-is no flicker floor, so no bias instability (``null`` in the JSON, with a note).
+Flicker and quantisation noise are not modelled yet: there is no flicker floor, so no bias
+instability (``null`` in the JSON, with a note).
 """
 
 from __future__ import annotations
@@ -26,12 +27,14 @@ from reduced_order.analysis.noise_budget import (
     allan_deviation,
     angle_random_walk,
     deg_per_root_hour,
+    pickoff_arw,
     thermomechanical_arw,
 )
 from reduced_order.constants import (
     ARW_TAU_MIN_S,
     DRIVE_AMPLITUDE,
     NOISE_MIN_RECORD_S,
+    PICKOFF_NOISE,
     ROOM_TEMPERATURE,
     STEPS_PER_DRIVE_PERIOD,
 )
@@ -90,7 +93,7 @@ class NoiseStudy(Result):
 
 def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 1.0,
                 seed: int = 1, temperature: float = ROOM_TEMPERATURE,
-                progress: Any = None) -> NoiseStudy:
+                pickoff_noise: float = PICKOFF_NOISE, progress: Any = None) -> NoiseStudy:
     """Predict the thermomechanical ARW and measure it in the carrier-level loop.
 
     Parameters
@@ -103,9 +106,11 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
         Length of the analysed record after :data:`SETTLE_S` [s]; the ARW is read off up to a
         tenth of it.
     seed : int
-        ``noise_seed`` of MemsGyro.fmu.
+        ``noise_seed`` of MemsGyro.fmu (SenseElectronics.fmu gets ``seed + 1``).
     temperature : float
         Temperature [K].
+    pickoff_noise : float
+        Readout noise density of the tilt pickoffs [rad/sqrt(Hz)].
     progress : bool or callable, optional
         Passed to :meth:`system_examples.closed_loop.ClosedLoop.run`.
 
@@ -129,7 +134,9 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
         units.append(FmuUnit(paths["drive"], DRIVE_INPUTS, DRIVE_OUTPUTS, instance_name="drive",
                              parameters=loops.drive_parameters()))
         units.append(FmuUnit(paths["sense"], SENSE_INPUTS, SENSE_OUTPUTS, instance_name="sense",
-                             parameters=loops.sense_parameters(False)))
+                             parameters={**loops.sense_parameters(False), "noise_enabled": True,
+                                         "noise_seed": seed + 1,
+                                         "pickoff_noise": pickoff_noise}))
         h = 1.0 / (STEPS_PER_DRIVE_PERIOD * f_drive)
         run = ClosedLoop(*units, RateProfile(), h).run(SETTLE_S + seconds, progress=progress,
                                                         label="noise")
@@ -139,18 +146,21 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
     record = run["rate_2_est"][run.time >= SETTLE_S]
     tau, adev = allan_deviation(record, 1.0 / h)
     simulated = angle_random_walk(tau, adev, (ARW_TAU_MIN_S, 0.1 * seconds))
-    predicted = thermomechanical_arw(model, DRIVE_AMPLITUDE, temperature,
-                                     carrier=2.0 * math.pi * f_drive)
+    carrier = 2.0 * math.pi * f_drive
+    budget = {"thermomechanical": thermomechanical_arw(model, DRIVE_AMPLITUDE, temperature,
+                                                       carrier=carrier),
+              "pickoff": pickoff_arw(model, pickoff_noise, DRIVE_AMPLITUDE, carrier=carrier)}
+    predicted = math.hypot(*budget.values())  # independent sources add in power
     return NoiseStudy(
         drive_amplitude_rad=DRIVE_AMPLITUDE, temperature_K=float(temperature),
         Q_tilt=float(design.Q_tilt),
         arw_deg_rt_h={"predicted": deg_per_root_hour(predicted),
                       "simulated": deg_per_root_hour(simulated)},
         bias_instability_deg_h={"predicted": None, "simulated": None},
-        budget=[{"source": "thermomechanical", "arw_deg_rt_h": deg_per_root_hour(predicted)}],
+        budget=[{"source": k, "arw_deg_rt_h": deg_per_root_hour(v)} for k, v in budget.items()],
         allan={"tau_s": tau.tolist(), "adev_rad_s": adev.tolist()},
         simulated_s=float(seconds),
-        note="thermomechanical noise only so far (pickoff, flicker and quantisation are not "
+        note="thermomechanical and pickoff noise so far (flicker and quantisation are not "
              "modelled yet): no flicker floor, so no bias instability")
 
 
@@ -179,7 +189,7 @@ def plot_allan(study: NoiseStudy, path: str | os.PathLike) -> Path:
     a.loglog(tau, deg_h, "o-", label="carrier-level loop (rate_2_est)")
     white = tau >= 1e-3  # the prediction holds above the sense low-pass (250 Hz)
     a.loglog(tau[white], 60.0 * n / np.sqrt(tau[white]), "--",
-             label=f"thermomechanical ARW {n:.3g} deg/sqrt(h) (python-control)")
+             label=f"predicted ARW {n:.3g} deg/sqrt(h) (python-control)")
     a.set_xlabel("averaging time tau [s]")
     a.set_ylabel("Allan deviation [deg/h]")
     a.set_title(f"Rate noise, a = {study.drive_amplitude_rad:g} rad, T = {study.temperature_K:g} K,"

@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from strict_json import loads as strict_json
 
@@ -270,8 +271,9 @@ def test_noise_json_and_allan_plot(fmu_dir, tmp_path):
     for key in ("drive_amplitude_rad", "temperature_K", "Q_tilt", "arw_deg_rt_h",
                 "bias_instability_deg_h", "budget", "allan"):
         assert key in data, key
-    assert data["arw_deg_rt_h"]["predicted"] == pytest.approx(0.583, rel=1e-3)
-    assert data["budget"] == [{"source": "thermomechanical",
-                               "arw_deg_rt_h": data["arw_deg_rt_h"]["predicted"]}]
+    budget = {b["source"]: b["arw_deg_rt_h"] for b in data["budget"]}
+    assert list(budget) == ["thermomechanical", "pickoff"]
+    assert budget["thermomechanical"] == pytest.approx(0.583, rel=1e-3)
+    assert data["arw_deg_rt_h"]["predicted"] == pytest.approx(np.hypot(*budget.values()))
     assert len(data["allan"]["tau_s"]) == len(data["allan"]["adev_rad_s"]) > 5
     assert (tmp_path / "allan.png").stat().st_size > 10_000

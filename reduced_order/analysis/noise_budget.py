@@ -16,6 +16,11 @@ and the angle random walk (IEEE 952: ``sigma^2(tau) = N^2 / tau``, with a one-si
 [rad/s/sqrt(Hz) = rad/sqrt(s)]: it grows as ``1 / a``, as ``sqrt(T)`` and, off resonance, as
 ``1 / sqrt(Q_T)``. The demodulator's low-pass filter acts on rate and noise alike and drops out.
 
+**Pickoff noise.** A white readout noise of one-sided density ``S_p = pickoff_noise^2`` on the
+sampled tilt angle reaches the Coriolis channel as ``2 S_p`` and the rate estimate as
+``2 S_p / SF^2`` (``SF = Re S``, the scale factor the estimate divides by): ``N_p = sqrt(S_p) /
+|SF|`` (:func:`pickoff_arw`). Independent sources add in power: ``N^2 = N_th^2 + N_p^2``.
+
 **Allan deviation** of a sampled rate (overlapping, allantools, :func:`allan_deviation`) and its
 read-off: ``N`` from the ``tau^-1/2`` part (:func:`angle_random_walk`), the bias instability
 ``B = sigma_min / 0.664`` (:func:`bias_instability`). Reported in degrees per root hour and
@@ -30,11 +35,11 @@ import allantools
 import numpy as np
 
 from ..constants import DRIVE_AMPLITUDE, ROOM_TEMPERATURE
-from ..models.baseband import sense_baseband
+from ..models.baseband import coriolis_response, sense_baseband
 from ..models.modal_model import ModalModel
 from ..models.noise import thermomechanical_force_psd
 
-__all__ = ["thermomechanical_rate_psd", "thermomechanical_arw", "allan_deviation",
+__all__ = ["thermomechanical_rate_psd", "thermomechanical_arw", "pickoff_arw", "allan_deviation",
            "angle_random_walk", "bias_instability", "deg_per_root_hour", "deg_per_hour"]
 
 #: ratio of the flat (flicker) Allan deviation to the bias instability (IEEE Std 952)
@@ -124,6 +129,30 @@ def thermomechanical_arw(model: ModalModel, drive_amplitude: float = DRIVE_AMPLI
     H = 1.0 / (k - m * w**2 + 1j * w * c)
     s_tau = thermomechanical_force_psd(model, temperature)[2, 2]
     return float(np.sqrt(s_tau) * abs(H) / (model.g * drive_amplitude * w * abs(H.real)))
+
+
+def pickoff_arw(model: ModalModel, pickoff_noise: float,
+                drive_amplitude: float = DRIVE_AMPLITUDE, carrier: float | None = None) -> float:
+    """Angle random walk of the open-loop rate estimate from the tilt pickoffs' readout noise.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device's four-mode model.
+    pickoff_noise : float
+        Input-referred angle noise density of the readout [rad/sqrt(Hz)], white.
+    drive_amplitude : float
+        Drive amplitude a [rad].
+    carrier : float, optional
+        Drive circular frequency [rad/s] (default: the drive natural frequency).
+
+    Returns
+    -------
+    float
+        ``N_p = pickoff_noise / |Re S|`` [rad/sqrt(s)] (:func:`coriolis_response` gives ``S``).
+    """
+    scale_factor = coriolis_response(model, drive_amplitude, carrier).real
+    return float(pickoff_noise / abs(scale_factor))
 
 
 def allan_deviation(rate: np.ndarray, sample_rate_hz: float,

@@ -14,7 +14,8 @@ Fluctuation-dissipation theorem: the damping ``C`` of the modal equations
   Gaussian with covariance ``Q(h) = int_0^h e^{A s} L L^T e^{A^T s} ds`` (Van Loan's block
   exponential, :func:`step_covariance`); then ``P = Phi P Phi^T + Q(h)`` for every ``h``: the
   statistics of a simulation do not depend on its step;
-* :class:`ThermalNoise` draws those increments, seeded and restorable (MemsGyro.fmu).
+* :class:`ThermalNoise` draws those increments, seeded and restorable (MemsGyro.fmu), from a
+  :class:`~reduced_order.models.random_stream.NormalStream`.
 
 numpy and scipy only (meant to be vendored into the FMUs).
 """
@@ -26,6 +27,7 @@ from scipy.linalg import expm, solve_continuous_lyapunov
 
 from ..constants import BOLTZMANN, ROOM_TEMPERATURE
 from .modal_model import ModalModel
+from .random_stream import NormalStream
 
 __all__ = ["thermomechanical_force_psd", "noise_input", "equipartition_covariance",
            "stationary_covariance", "step_covariance", "ThermalNoise"]
@@ -190,14 +192,12 @@ def step_covariance(A: np.ndarray, LLt: np.ndarray, h: float,
     return 0.5 * (Q + Q.T)
 
 
-class ThermalNoise:
+class ThermalNoise(NormalStream):
     """Seeded Brownian-noise increments of the modal state, one per step, exact for any step.
 
     A step ``h`` at rates ``Omega`` adds ``w ~ N(0, Q(h, Omega))`` (:func:`step_covariance`,
-    memoised for the last few ``(h, Omega)``) to the state the deterministic map produced. The
-    unit normals come from a PCG64 generator in blocks of :attr:`BLOCK` draws; the position in
-    the block and the generator state at its start are the whole state of the noise, so a step
-    can be undone (:meth:`undo`) and a saved :meth:`state` repeats the draws bit for bit.
+    memoised for the last few ``(h, Omega)``) to the state the deterministic map produced; the
+    unit normals are a :class:`NormalStream` (undo, state, restore).
 
     Parameters
     ----------
@@ -209,24 +209,15 @@ class ThermalNoise:
         Seed of the generator (>= 0); equal seeds give equal noise.
     """
 
-    BLOCK = 256
     _MEMO = 16
 
     def __init__(self, model: ModalModel, temperature: float, seed: int) -> None:
-        if not (isinstance(seed, (int, np.integer)) and seed >= 0):
-            raise ValueError(f"noise seed must be an integer >= 0 (got {seed!r})")
+        super().__init__(seed, 8)
         self._model = model
         L = noise_input(model, temperature)
         self._LLt = L @ L.T
         self._scale = _state_scale(model, temperature)
         self._factors: dict = {}
-        self._rng = np.random.Generator(np.random.PCG64(int(seed)))
-        self._refill()
-
-    def _refill(self) -> None:
-        self._block_state = self._rng.bit_generator.state
-        self._block = self._rng.standard_normal((self.BLOCK, 8))
-        self._next = 0
 
     def _factor(self, h: float, rates: tuple[float, float, float]) -> np.ndarray:
         """``F`` with ``F F^T = Q(h, rates)`` (a symmetric square root: Q may be singular)."""
@@ -243,7 +234,7 @@ class ThermalNoise:
             self._factors[key] = F
         return F
 
-    def draw(self, h: float, rates: tuple[float, float, float]) -> np.ndarray:
+    def increment(self, h: float, rates: tuple[float, float, float]) -> np.ndarray:
         """The noise increment of one step, in ModalModel state order.
 
         Parameters
@@ -258,38 +249,4 @@ class ThermalNoise:
         ndarray, shape (8,)
             ``(theta_1..3 [rad], x_1 [m], their rates [rad/s, m/s])``.
         """
-        if self._next == self.BLOCK:
-            self._refill()
-        xi = self._block[self._next]
-        self._next += 1
-        return self._factor(h, rates) @ xi
-
-    def undo(self) -> None:
-        """Take back the last :meth:`draw` (a rejected step)."""
-        self._next -= 1
-
-    def state(self) -> dict:
-        """The noise state as JSON-able values (the generator at the block start, the
-        position in the block)."""
-        return {"generator": self._block_state, "next": self._next}
-
-    def restore(self, state: dict) -> None:
-        """Restore a :meth:`state`; ``ValueError`` (and no change) if it is not one.
-
-        Parameters
-        ----------
-        state : dict
-            As returned by :meth:`state`.
-        """
-        try:
-            generator, position = state["generator"], state["next"]
-            if (set(state) != {"generator", "next"} or type(position) is not int
-                    or not 0 <= position <= self.BLOCK):
-                raise ValueError
-            trial = np.random.PCG64()
-            trial.state = generator
-        except (KeyError, TypeError, ValueError):
-            raise ValueError("not a noise state of this FMU") from None
-        self._rng = np.random.Generator(trial)
-        self._refill()
-        self._next = position
+        return self._factor(h, rates) @ self.draw()
