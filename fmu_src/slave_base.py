@@ -651,10 +651,12 @@ class AlgorithmSlave:
     outputs in the algorithm's order) and ``from_parameters(dict)`` returning an object with
     ``state`` and ``outputs`` arrays, updated in place, and ``step(h, *inputs)``. The build
     ships ``<ClassName>_defaults.json`` beside the slave module: the parameter start values,
-    ``"_experiment"`` (the :class:`DefaultExperiment` fields) and ``"_version"``. The
-    description, the variables, the default experiment and the version are derived from these.
-    The algorithm's outputs are the FMU's output slots (a view of the Real table); its state
-    ``_x`` is part of the FMU state.
+    ``"_noise"`` (the noise parameters' start values), ``"_experiment"`` (the
+    :class:`DefaultExperiment` fields) and ``"_version"``. The description, the variables, the
+    default experiment and the version are derived from these. The algorithm's outputs are the
+    FMU's output slots (a view of the Real table); its state ``_x`` and the pickoff noise stream
+    are part of the FMU state. With ``noise_enabled``, every input in rad (the angle readouts)
+    gets white noise of one-sided density ``pickoff_noise^2``, sampled at the step.
     """
 
     algorithm_class: ClassVar[Any] = None
