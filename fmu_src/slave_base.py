@@ -426,9 +426,6 @@ class GyroSlaveBase:
         for name, (offset, size) in cls._fmi_arrays.items():
             setattr(self, name, reals[offset:offset + size])  # views: the model steps the table
         self._initialized = False
-        self._start_time = 0.0
-        self._stop_time: float | None = None
-        self._tolerance: float | None = None
         self.allocate()
 
     # ------------------------------------------------------------------ hooks
@@ -490,10 +487,6 @@ class GyroSlaveBase:
         self._fmi_log.append((FMI_STATUS[status], category, message))
 
     # ------------------------------------------------------------------ called by the binary
-    def _fmi_setup(self, start_time: float, stop_time: float | None,
-                   tolerance: float | None) -> None:
-        self._start_time, self._stop_time, self._tolerance = start_time, stop_time, tolerance
-
     def _fmi_enter_initialization(self) -> None:
         pass
 

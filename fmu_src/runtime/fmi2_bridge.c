@@ -529,9 +529,9 @@ EXPORT void gyrofmu_fmi2FreeInstance(fmi2Component c) {
 EXPORT fmi2Status gyrofmu_fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined,
                                fmi2Real stopTime) {
+    /* the slave needs nothing of the experiment: the start time is the FMU's time */
     Instance *in = checked(c);
-    PyGILState_STATE g;
-    PyObject *r;
+    (void)toleranceDefined, (void)tolerance, (void)stopTimeDefined, (void)stopTime;
     if (in == NULL) return fmi2Error;
     if (in->mode != INSTANTIATED) {
         log_message(in, fmi2Error, "logStatusError", "fmi2SetupExperiment called in %s mode",
@@ -543,14 +543,6 @@ EXPORT fmi2Status gyrofmu_fmi2SetupExperiment(fmi2Component c, fmi2Boolean toler
                     "not finite", startTime);
         return fmi2Error;
     }
-    g = PyGILState_Ensure();
-    r = call_slave(in, "_fmi_setup", "fmi2SetupExperiment", "(dNN)", startTime,
-                   stopTimeDefined ? PyFloat_FromDouble(stopTime) : (Py_INCREF(Py_None), Py_None),
-                   toleranceDefined ? PyFloat_FromDouble(tolerance)
-                                    : (Py_INCREF(Py_None), Py_None));
-    Py_XDECREF(r);
-    PyGILState_Release(g);
-    if (r == NULL) return fmi2Error;
     in->time = startTime;
     return fmi2OK;
 }
