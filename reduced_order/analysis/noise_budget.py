@@ -35,7 +35,7 @@ import allantools
 import numpy as np
 
 from ..constants import DRIVE_AMPLITUDE, ROOM_TEMPERATURE
-from ..models.baseband import coriolis_response, sense_baseband
+from ..models.baseband import carrier_frequency, coriolis_response, sense_baseband
 from ..models.modal_model import ModalModel
 from ..models.noise import thermomechanical_force_psd
 
@@ -44,10 +44,6 @@ __all__ = ["thermomechanical_rate_psd", "thermomechanical_arw", "pickoff_arw", "
 
 #: ratio of the flat (flicker) Allan deviation to the bias instability (IEEE Std 952)
 FLICKER_FLOOR = 0.664
-
-
-def _drive_frequency(model: ModalModel, carrier: float | None) -> float:
-    return 2.0 * np.pi * model.natural_frequencies_hz[0] if carrier is None else float(carrier)
 
 
 def thermomechanical_rate_psd(model: ModalModel, frequencies_hz: Sequence[float],
@@ -124,11 +120,10 @@ def thermomechanical_arw(model: ModalModel, drive_amplitude: float = DRIVE_AMPLI
     >>> round(deg_per_root_hour(n), 2)  # the paper device at a = 0.01 rad, 300 K, Q = 1000
     0.58
     """
-    w = _drive_frequency(model, carrier)
-    m, c, k = model.mass[2], model.damping[2], model.stiffness[2]
-    H = 1.0 / (k - m * w**2 + 1j * w * c)
+    S = coriolis_response(model, drive_amplitude, carrier)  # g a w H
+    k = model.g * drive_amplitude * carrier_frequency(model, carrier)
     s_tau = thermomechanical_force_psd(model, temperature)[2, 2]
-    return float(np.sqrt(s_tau) * abs(H) / (model.g * drive_amplitude * w * abs(H.real)))
+    return float(np.sqrt(s_tau) * abs(S) / (k * abs(S.real)))
 
 
 def pickoff_arw(model: ModalModel, pickoff_noise: float,

@@ -22,7 +22,21 @@ import numpy as np
 from .modal_model import ModalModel
 from .statespace import gyro_lti
 
-__all__ = ["baseband_model", "sense_baseband", "coriolis_response", "drive_baseband"]
+__all__ = ["carrier_frequency", "baseband_model", "sense_baseband", "coriolis_response",
+           "drive_baseband"]
+
+
+def carrier_frequency(model: ModalModel, carrier: float | None = None) -> float:
+    """The drive carrier [rad/s]: ``carrier``, or by default the drive natural frequency.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device's four-mode model.
+    carrier : float, optional
+        Circular frequency [rad/s].
+    """
+    return 2 * np.pi * model.natural_frequencies_hz[0] if carrier is None else float(carrier)
 
 
 def baseband_model(sys: control.StateSpace, carrier: float, name: str | None = None
@@ -83,7 +97,7 @@ def drive_baseband(model: ModalModel, carrier: float | None = None) -> control.S
     control.StateSpace
         Inputs ``torque_1_I, torque_1_Q`` [N m]; outputs ``theta_1_I, theta_1_Q`` [rad].
     """
-    w = 2 * np.pi * model.natural_frequencies_hz[0] if carrier is None else carrier
+    w = carrier_frequency(model, carrier)
     drive = control.ss(gyro_lti(model))[["theta_1"], ["torque_1"]]
     return baseband_model(drive, w, name="drive_bb")
 
@@ -114,7 +128,7 @@ def sense_baseband(model: ModalModel, drive_amplitude: float, carrier: float | N
         Inputs ``rate_2, rate_3`` [rad/s] (and the torques); outputs ``theta_2_I, theta_2_Q,
         theta_3_I, theta_3_Q`` [rad].
     """
-    w = 2 * np.pi * model.natural_frequencies_hz[0] if carrier is None else carrier
+    w = carrier_frequency(model, carrier)
     bb = baseband_model(_tilt_lti(model), w, name="tilt_bb")
     k = model.g * drive_amplitude * w  # Coriolis torque amplitude per rad/s [N m s]
     coriolis = control.ss([], [], [], [[0.0, -k], [0.0, 0.0], [k, 0.0], [0.0, 0.0]],
@@ -155,6 +169,6 @@ def coriolis_response(model: ModalModel, drive_amplitude: float, carrier: float 
     complex
         S [rad/(rad/s)].
     """
-    w = 2 * np.pi * model.natural_frequencies_hz[0] if carrier is None else carrier
+    w = carrier_frequency(model, carrier)
     H = 1.0 / (model.stiffness[2] - model.mass[2] * w**2 + 1j * w * model.damping[2])
     return complex(model.g * drive_amplitude * w * H)
