@@ -61,7 +61,9 @@ class NoiseStudy(Result):
     Attributes
     ----------
     drive_amplitude_rad : float
-        Drive amplitude [rad].
+        Drive amplitude [rad] (the AGC setpoint the prediction uses).
+    drive_amplitude_measured_rad : float
+        Mean of the drive loop's amplitude estimate over the record [rad].
     temperature_K : float
         Temperature [K].
     Q_tilt : float
@@ -81,6 +83,7 @@ class NoiseStudy(Result):
     """
 
     drive_amplitude_rad: float
+    drive_amplitude_measured_rad: float
     temperature_K: float
     Q_tilt: float
     arw_deg_rt_h: dict[str, Any]
@@ -143,7 +146,8 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
     finally:
         for unit in units:
             unit.close()
-    record = run["rate_2_est"][run.time >= SETTLE_S]
+    settled = run.time >= SETTLE_S
+    record = run["rate_2_est"][settled]
     tau, adev = allan_deviation(record, 1.0 / h)
     simulated = angle_random_walk(tau, adev, (ARW_TAU_MIN_S, 0.1 * seconds))
     carrier = 2.0 * math.pi * f_drive
@@ -152,7 +156,9 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
               "pickoff": pickoff_arw(model, pickoff_noise, DRIVE_AMPLITUDE, carrier=carrier)}
     predicted = math.hypot(*budget.values())  # independent sources add in power
     return NoiseStudy(
-        drive_amplitude_rad=DRIVE_AMPLITUDE, temperature_K=float(temperature),
+        drive_amplitude_rad=DRIVE_AMPLITUDE,
+        drive_amplitude_measured_rad=float(np.mean(run["amplitude_est"][settled])),
+        temperature_K=float(temperature),
         Q_tilt=float(design.Q_tilt),
         arw_deg_rt_h={"predicted": deg_per_root_hour(predicted),
                       "simulated": deg_per_root_hour(simulated)},

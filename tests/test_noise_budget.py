@@ -73,57 +73,31 @@ def test_no_averaging_time_in_range_is_an_error():
         angle_random_walk(np.array([1.0, 2.0]), np.array([1.0, 1.0]), (10.0, 20.0))
 
 
-def _loop_rate_noise(fmu_dir, plant: dict, sense: dict) -> tuple[float, float]:
-    """The three-FMU loop (open loop, zero rate) for 1.2 s with the given noise parameters:
-    (ARW of rate_2_est read off at 8-32 ms [rad/sqrt(s)], drive frequency [Hz])."""
-    from reduced_order.models.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS
-    from system_examples.closed_loop import ClosedLoop
-    from system_examples.experiment import fmu_paths
-    from system_examples.profiles import RateProfile
-    from system_examples.units import (
-        DRIVE_INPUTS,
-        PLANT_INPUTS,
-        PLANT_OUTPUTS,
-        SENSE_INPUTS,
-        FmuUnit,
-    )
+@pytest.mark.slow
+def test_carrier_level_loop_arw_matches_the_prediction(fmu_dir, paper_design):
+    """Only MemsGyro's Brownian forces (pickoff noise 0): the Allan deviation of rate_2_est in
+    the carrier-level loop, read off above the 250 Hz sense low-pass, gives the predicted
+    thermomechanical ARW within 15 % (system_examples.noise_study, as gyro-fmu noise runs it)."""
+    from system_examples.noise_study import noise_study
 
-    paths = fmu_paths(fmu_dir)
-    units = [FmuUnit(paths["plant"], PLANT_INPUTS, PLANT_OUTPUTS, parameters=plant)]
-    try:
-        f_drive = units[0].get(["f_drive"])[0]
-        units.append(FmuUnit(paths["drive"], DRIVE_INPUTS, DRIVE_OUTPUTS))
-        units.append(FmuUnit(paths["sense"], SENSE_INPUTS, SENSE_OUTPUTS, parameters=sense))
-        h = 1.0 / (32 * f_drive)
-        run = ClosedLoop(*units, RateProfile(), h).run(1.2)
-    finally:
-        for unit in units:
-            unit.close()
-    settled = run.time >= 0.2  # the drive loop has locked and the AGC settled
-    assert np.mean(run["amplitude_est"][settled]) == pytest.approx(0.01, rel=1e-3)
-    tau, adev = allan_deviation(run["rate_2_est"][settled], 1.0 / h, [0.008, 0.016, 0.032])
-    return angle_random_walk(tau, adev), f_drive
+    study = noise_study(paper_design, fmu_dir, seconds=1.0, seed=11, pickoff_noise=0.0)
+    assert study.drive_amplitude_measured_rad == pytest.approx(0.01, rel=1e-3)  # settled
+    arw = study.arw_deg_rt_h
+    assert arw["predicted"] == pytest.approx(deg_per_root_hour(thermomechanical_arw(
+        symmetric_modal_model(paper_design))), rel=1e-6)
+    assert arw["simulated"] == pytest.approx(arw["predicted"], rel=0.15), arw
 
 
 @pytest.mark.slow
-def test_carrier_level_loop_arw_matches_the_prediction(fmu_dir, paper_model):
-    """MemsGyro's Brownian forces on: the Allan deviation of rate_2_est on the tau^-1/2 part
-    (8-32 ms, well above the 250 Hz sense low-pass) gives the predicted thermomechanical ARW
-    within 15 %."""
-    simulated, f_drive = _loop_rate_noise(fmu_dir, {"noise_enabled": True, "noise_seed": 11}, {})
-    predicted = thermomechanical_arw(paper_model, drive_amplitude=0.01,
-                                     carrier=2 * np.pi * f_drive)
-    assert simulated == pytest.approx(predicted, rel=0.15), (deg_per_root_hour(simulated),
-                                                             deg_per_root_hour(predicted))
+def test_carrier_level_loop_pickoff_arw_matches_the_prediction(fmu_dir, paper_design):
+    """Only the sense pickoffs' readout noise (1e-9 rad/sqrt(Hz), 250 times the default; 0 K):
+    the rate estimate's ARW is pickoff_noise / |Re S| within 15 %."""
+    from system_examples.noise_study import noise_study
 
-
-@pytest.mark.slow
-def test_carrier_level_loop_pickoff_arw_matches_the_prediction(fmu_dir, paper_model):
-    """Only the sense pickoffs' readout noise (1e-9 rad/sqrt(Hz), 250 times the default): the
-    rate estimate's ARW is pickoff_noise / |Re S| within 15 %."""
-    noise = 1e-9
-    simulated, f_drive = _loop_rate_noise(
-        fmu_dir, {}, {"noise_enabled": True, "noise_seed": 4, "pickoff_noise": noise})
-    predicted = pickoff_arw(paper_model, noise, 0.01, carrier=2 * np.pi * f_drive)
-    assert simulated == pytest.approx(predicted, rel=0.15), (deg_per_root_hour(simulated),
-                                                             deg_per_root_hour(predicted))
+    study = noise_study(paper_design, fmu_dir, seconds=1.0, seed=4, temperature=0.0,
+                        pickoff_noise=1e-9)
+    assert study.drive_amplitude_measured_rad == pytest.approx(0.01, rel=1e-3)  # settled
+    arw = study.arw_deg_rt_h
+    assert arw["predicted"] == pytest.approx(deg_per_root_hour(pickoff_arw(
+        symmetric_modal_model(paper_design), 1e-9)), rel=1e-6)
+    assert arw["simulated"] == pytest.approx(arw["predicted"], rel=0.15), arw
