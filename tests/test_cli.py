@@ -227,7 +227,9 @@ def test_python_m_montecarlo_entry_point_is_gone():
 
 # --------------------------------------------------------------------------- Ctrl-C in the demo
 @pytest.mark.slow
-@pytest.mark.parametrize("delay_s", [1.0, 3.0, 6.0, 10.0])
+# while the demo runs (about 11 s with built FMUs since the FMI runtime of issue 10; a Ctrl-C
+# after the process has finished its work lands in Python's own shutdown)
+@pytest.mark.parametrize("delay_s", [1.0, 3.0, 4.5, 6.0])
 def test_demo_sigint(delay_s, fmu_dir, tmp_path):
     out = tmp_path / "demo"
     proc = subprocess.Popen([*CLI, "demo", "--out", str(out), "--fmu-dir", str(fmu_dir)],
