@@ -1,9 +1,9 @@
 """The ``gyro-fmu`` command line (SPEC 5).
 
-``gyro-fmu modes | rom | bode | coupled | montecarlo | build | noise | demo``; every command has
-``--help``. The shared options (``--preset``, ``--set FIELD=VALUE``, ``--json``, ``--out DIR``) are
-defined once in :mod:`system_examples.cli.options`; ``--json`` output is strict JSON
-(:mod:`system_examples.cli.output`).
+``gyro-fmu modes | rom | bode | coupled | backbone | montecarlo | build | noise | demo``; every
+command has ``--help``. The shared options (``--preset``, ``--set FIELD=VALUE``, ``--json``,
+``--out DIR``) are defined once in :mod:`system_examples.cli.options`; ``--json`` output is strict
+JSON (:mod:`system_examples.cli.output`).
 
 Exit status: 0 success, 1 a demo criterion failed, 2 a bad argument or a design the solvers cannot
 handle (one line ``gyro-fmu: error: <message>`` on stderr, never a traceback), 130 Ctrl-C (one
@@ -22,6 +22,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .backbone_commands import add_backbone_arguments, cmd_backbone
 from .commands import (
     add_demo_arguments,
     add_montecarlo_arguments,
@@ -101,6 +102,14 @@ def build_parser() -> argparse.ArgumentParser:
                                   "coupled modes of an imperfect device",
                                   "First coupled modes of a device with tether deviations: "
                                   "tilt split, principal axes, quadrature, cross-axis."))
+    add_backbone_arguments(command("backbone", [DESIGN, JSON], cmd_backbone,
+                                   "drive backbone and tilt/bounce stiffening (geometric "
+                                   "nonlinearity)",
+                                   "Large-deflection tethers (membrane stretching with bending, "
+                                   "both ends held axially): the drive cubic stiffness, the "
+                                   "backbone f_D(a), the drive-induced tilt and bounce "
+                                   "stiffening, a_1% and the default drive amplitude, checked "
+                                   "against a corotational FE."))
     add_montecarlo_arguments(command("montecarlo", [DESIGN, JSON, OUT], cmd_montecarlo,
                                      "Monte Carlo over fabrication tolerances",
                                      "Distributions of tilt split, quadrature and cross-axis "

@@ -1,0 +1,86 @@
+"""The figure of the drive backbone and the drive-induced tilt and bounce stiffening.
+
+Drawn on its own Agg canvas (:func:`reduced_order.analysis.plots.new_figure`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..physics.design import Design
+from .backbone import Backbone, backbone_point
+from .plots import new_figure, save_figure
+
+__all__ = ["BACKBONE_PNG", "plot_backbone"]
+
+#: file name of the figure
+BACKBONE_PNG = "backbone.png"
+
+
+def plot_backbone(design: Design, result: Backbone, out_dir: str | Path) -> list[Path]:
+    """Write ``backbone.png``: f_D(a) and f_T(a) (left), the relative shifts (right).
+
+    Left: the drive backbone from the nonlinear rod (exact period), its first-order harmonic
+    balance and the corotational FE (when checked), and the tilt frequency with its ``2 f_D``
+    modulation band; a_1% and the default amplitude are marked. Right: the relative drive, tilt
+    and bounce frequency shifts [%].
+
+    Parameters
+    ----------
+    design : Design
+        The device of ``result``.
+    result : Backbone
+        Result of :func:`reduced_order.analysis.backbone.backbone`.
+    out_dir : str or Path
+        Folder (created).
+
+    Returns
+    -------
+    list of Path
+        The written file.
+    """
+    rod = result.rod
+    a = np.linspace(0.0, rod.theta_max, 81)
+    f0 = result.linear_hz
+    points = [backbone_point(design, rod, f0, float(x)) for x in a[1:]]
+    tilt = np.array([f0["tilt"]] + [p.tilt_hz for p in points])
+    bounce = np.array([f0["bounce"]] + [p.bounce_hz for p in points])
+    depth = np.array([0.0] + [p.tilt_modulation for p in points])
+    drive = f0["drive"] * rod.frequency_ratio(a)
+    mrad = a * 1e3
+    fig, axes = new_figure(1, 2, figsize=(11.0, 4.4))
+    ax, ax2 = axes[0]
+    ax.plot(mrad, drive / 1e3, label="drive, nonlinear rod (exact period)")
+    ax.plot(mrad, f0["drive"] * rod.harmonic_balance_ratio(a) / 1e3, "--",
+            label="drive, harmonic balance")
+    if result.fe_check is not None:
+        ax.plot(mrad, f0["drive"] * result.fe_check.fe.frequency_ratio(a) / 1e3, ":", lw=2,
+                label=f"drive, corotational FE ({result.fe_check.n_elements} el.)")
+    ax.plot(mrad, tilt / 1e3, label="tilt (cycle mean)")
+    # the 2 f_D stiffness modulation K_2 / K_mean moves the tilt frequency by about half of it
+    ax.fill_between(mrad, tilt * (1 - depth / 2) / 1e3, tilt * (1 + depth / 2) / 1e3, alpha=0.2,
+                    color="C3", label=r"tilt $\pm$ 2 f$_D$ modulation")
+    for x, style, name in ((result.a_1pct_rad, "-.", "a$_{1\\%}$"),
+                           (result.default_drive_amplitude_rad, ":", "default")):
+        ax.axvline(x * 1e3, color="0.5", ls=style, lw=0.9)
+        ax.text(x * 1e3, ax.get_ylim()[0], f" {name} = {x * 1e3:.3g} mrad ", fontsize=8,
+                va="bottom", ha="right", rotation=90, color="0.3")
+    ax.set_xlabel("drive amplitude a [mrad]")
+    ax.set_ylabel("frequency [kHz]")
+    ax.legend(fontsize=8, loc="upper left")
+    ax.grid(alpha=0.3)
+    for y, label in ((drive / f0["drive"], "drive"), (tilt / f0["tilt"], "tilt"),
+                     (bounce / f0["bounce"], "bounce")):
+        ax2.plot(mrad, 100.0 * (y - 1.0), label=label)
+    ax2.axhline(1.0, color="0.5", ls="-.", lw=0.9)
+    ax2.axvline(result.a_1pct_rad * 1e3, color="0.5", ls="-.", lw=0.9)
+    ax2.set_xlabel("drive amplitude a [mrad]")
+    ax2.set_ylabel("frequency shift [%]")
+    ax2.legend(fontsize=8)
+    ax2.grid(alpha=0.3)
+    fig.suptitle(f"Drive backbone (geometric nonlinearity): K3 = "
+                 f"{result.drive_cubic_stiffness:.4g} N m/rad$^3$, a$_{{1\\%}}$ = "
+                 f"{result.a_1pct_rad * 1e3:.3f} mrad", fontsize=10)
+    return [save_figure(fig, Path(out_dir) / BACKBONE_PNG)]
