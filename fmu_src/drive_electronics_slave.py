@@ -9,13 +9,13 @@ time and read from ``resources/DriveElectronics_defaults.json``.
 from driveelec_base.slave_base import AlgorithmSlave, GyroSlaveBase
 from driveelec_model.models.electronics import DriveElectronics as DriveAlgorithm
 from driveelec_model.models.random_stream import NormalStream
-from driveelec_model.signals import ELECTRONICS_NOISE_PARAMETERS
+from driveelec_model.signals import DRIVE_ELECTRONICS_NOISE_PARAMETERS
 
 
 class DriveElectronics(AlgorithmSlave, GyroSlaveBase):
     """Drive loop electronics: PLL locked onto the drive resonance, AGC on the amplitude."""
 
     algorithm_class = DriveAlgorithm
-    noise_parameters = ELECTRONICS_NOISE_PARAMETERS
+    noise_parameters = DRIVE_ELECTRONICS_NOISE_PARAMETERS
     noise_stream = NormalStream
 

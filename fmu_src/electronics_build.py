@@ -17,7 +17,7 @@ from pathlib import Path
 
 from reduced_order import preset, symmetric_modal_model
 from reduced_order.analysis.loops import design_electronics
-from reduced_order.constants import FMU_STEP_SIZE, FMU_STOP_TIME, PICKOFF_NOISE
+from reduced_order.constants import FLICKER_CORNER, FMU_STEP_SIZE, FMU_STOP_TIME, PICKOFF_NOISE
 from reduced_order.version import __version__
 
 from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
@@ -26,7 +26,8 @@ __all__ = ["electronics_defaults", "build_drive_electronics", "build_sense_elect
            "build_electronics"]
 
 #: reduced_order modules vendored into the electronics FMUs (numpy/scipy only)
-ELECTRONICS_MODULES = ("signals", "version", "models.electronics", "models.random_stream")
+ELECTRONICS_MODULES = ("signals", "version", "models.electronics", "models.random_stream",
+                       "models.flicker")
 
 
 def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
@@ -35,9 +36,11 @@ def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
     design = design_electronics(model)
     step = {"_experiment": {"start_time": 0.0, "stop_time": FMU_STOP_TIME,
                             "step_size": FMU_STEP_SIZE}, "_preset": preset_name,
-            "_noise": {"pickoff_noise": PICKOFF_NOISE, "noise_enabled": 0, "noise_seed": 1},
             "_version": __version__}
-    return ({**design.drive_parameters(), **step}, {**design.sense_parameters(False), **step},
+    noise = {"pickoff_noise": PICKOFF_NOISE, "adc_lsb": 0.0, "noise_enabled": 0, "noise_seed": 1}
+    return ({**design.drive_parameters(), **step, "_noise": noise},
+            {**design.sense_parameters(False), **step,
+             "_noise": {**noise, "flicker_corner": FLICKER_CORNER}},
             design.to_dict())
 
 
@@ -71,9 +74,9 @@ def build_sense_electronics(out_dir: str | os.PathLike, preset_name: str = "pape
                   out_dir)
 
 
-def build_electronics(out_dir: str | os.PathLike = "out/fmus", preset_name: str = "paper"
-                      ) -> list[Path]:
+def build_electronics(out_dir: str | os.PathLike = "out/fmus", preset_name: str = "paper",
+                      _defaults=None) -> list[Path]:
     """Build both electronics FMUs (one design computation); returns their paths."""
-    d = electronics_defaults(preset_name)
+    d = _defaults or electronics_defaults(preset_name)
     return [build_drive_electronics(out_dir, preset_name, d),
             build_sense_electronics(out_dir, preset_name, d)]

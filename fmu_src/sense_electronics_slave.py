@@ -8,14 +8,16 @@ time and read from ``resources/SenseElectronics_defaults.json``.
 
 from senseelec_base.slave_base import AlgorithmSlave, GyroSlaveBase
 from senseelec_model.models.electronics import SenseElectronics as SenseAlgorithm
+from senseelec_model.models.flicker import FlickerNoise
 from senseelec_model.models.random_stream import NormalStream
-from senseelec_model.signals import ELECTRONICS_NOISE_PARAMETERS
+from senseelec_model.signals import SENSE_ELECTRONICS_NOISE_PARAMETERS
 
 
 class SenseElectronics(AlgorithmSlave, GyroSlaveBase):
     """Sense chain: synchronous demodulation, low-pass, calibrated rates, force rebalance."""
 
     algorithm_class = SenseAlgorithm
-    noise_parameters = ELECTRONICS_NOISE_PARAMETERS
+    noise_parameters = SENSE_ELECTRONICS_NOISE_PARAMETERS
     noise_stream = NormalStream
+    flicker_class = FlickerNoise
 

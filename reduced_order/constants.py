@@ -11,7 +11,8 @@ __all__ = [
     "CLAMPED_CLAMPED_ROOT", "EPSILON_0", "ELECTRODE_GAP", "MAX_SKEW_RAD",
     "DRIVE_AMPLITUDE", "STEPS_PER_DRIVE_PERIOD", "MIN_STEPS_PER_DRIVE_PERIOD",
     "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE", "PICKOFF_NOISE",
-    "ARW_TAU_MIN_S", "NOISE_MIN_RECORD_S",
+    "ARW_TAU_MIN_S", "NOISE_MIN_RECORD_S", "FLICKER_CORNER", "SENSOR_STOP_TIME",
+    "SENSOR_STEP_SIZE",
 ]
 
 #: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
@@ -43,9 +44,17 @@ ROOM_TEMPERATURE = 300.0
 #: default pickoff noise density [rad/sqrt(Hz)]: a capacitive readout of 1 fm/sqrt(Hz) at the
 #: 250 um rotor rim (well below the thermomechanical floor of the paper device)
 PICKOFF_NOISE = 4e-12
+#: default 1/f corner of the sense readout [Hz]: with PICKOFF_NOISE a bias instability
+#: B = sqrt(2 pi f_c) p / SF of about 2 deg/h for the paper device at 0.01 rad, a usual MEMS figure
+FLICKER_CORNER = 1.0
 #: shortest averaging time of an angle-random-walk read-off [s]: well above the sense low-pass
 #: (250 Hz)
 ARW_TAU_MIN_S = 0.008
 #: shortest noise record [s]: the read-off runs from ARW_TAU_MIN_S to a tenth of the record,
 #: two octaves at least
 NOISE_MIN_RECORD_S = 40 * ARW_TAU_MIN_S
+
+#: DefaultExperiment of GyroSensor.fmu, the baseband sensor for system simulators: stop time [s]
+#: and communication step [s] (it is exact for any step from 1e-5 s to 0.1 s)
+SENSOR_STOP_TIME = 1.0
+SENSOR_STEP_SIZE = 1e-3

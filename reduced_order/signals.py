@@ -25,12 +25,14 @@ __all__ = [
     "Signal", "Interface", "names", "signal", "DRIVE_ELECTRONICS", "SENSE_ELECTRONICS",
     "RATES", "MECHANICAL_INPUTS", "COORDINATES", "STATES", "MEMS_GYRO_INPUTS",
     "MEMS_GYRO_OUTPUTS", "MEMS_GYRO_CALCULATED", "NOISE_SWITCHES", "MEMS_GYRO_NOISE_PARAMETERS",
-    "ELECTRONICS_NOISE_PARAMETERS",
+    "DRIVE_ELECTRONICS_NOISE_PARAMETERS", "SENSE_ELECTRONICS_NOISE_PARAMETERS",
+    "GYRO_SENSOR_INPUTS", "GYRO_SENSOR_OUTPUTS", "GYRO_SENSOR_PARAMETERS",
+    "GYRO_SENSOR_NOISE_PARAMETERS",
     "INITIAL_CONDITIONS", "DEVIATION_KINDS",
     "TETHER_DEVIATIONS", "TETHER_DEVIATION_FIELDS",
     "DRIVE_ELECTRONICS_INPUTS", "DRIVE_ELECTRONICS_OUTPUTS", "DRIVE_ELECTRONICS_PARAMETERS",
     "SENSE_ELECTRONICS_INPUTS", "SENSE_ELECTRONICS_OUTPUTS", "SENSE_ELECTRONICS_PARAMETERS",
-    "SENSE_ESTIMATES",
+    "SENSE_ESTIMATES", "RATE_DERIVATIVES",
 ]
 
 
@@ -97,6 +99,10 @@ RATES = (
     Signal("rate_2", "rad/s", "angular rate of the die about E2"),
     Signal("rate_3", "rad/s", "angular rate of the die about E3"),
 )
+#: angular acceleration of the die (SPEC 9.2): optional inputs of the python-control systems
+#: (the FMU takes it from the steps of its held rates)
+RATE_DERIVATIVES = tuple(Signal(f"{r.name}_dot", "rad/s2", f"angular acceleration of the die "
+                                f"about E{k}") for k, r in enumerate(RATES, start=1))
 #: generalised forces on the four modes, the inputs ``u`` of the ModalModel
 MECHANICAL_INPUTS = (
     Signal("torque_1", "N.m", "drive torque about E1"),
@@ -158,11 +164,16 @@ NOISE_SWITCHES = (
 MEMS_GYRO_NOISE_PARAMETERS = (
     Signal("temperature", "K", "temperature of the Brownian (thermomechanical) forces"),
 ) + NOISE_SWITCHES
-#: noise parameters of the electronics FMUs: the pickoff readout of each angle input
-ELECTRONICS_NOISE_PARAMETERS = (
-    Signal("pickoff_noise", "rad/sqrt(Hz)",
-           "input-referred angle noise density of each pickoff readout (white)"),
-) + NOISE_SWITCHES
+_PICKOFF_NOISE = Signal("pickoff_noise", "rad/sqrt(Hz)",
+                        "input-referred angle noise density of each pickoff readout (white)")
+_ADC_LSB = Signal("adc_lsb", "rad", "quantisation step of the angle inputs' ADC (0: off)")
+_FLICKER_CORNER = Signal(
+    "flicker_corner", "Hz",
+    "1/f corner of the sense readout: about the carrier its noise density is pickoff_noise^2 "
+    "(1 + flicker_corner/|f - f_drive|) (0: white only)")
+#: noise parameters of the electronics FMUs: the readout of each angle input
+DRIVE_ELECTRONICS_NOISE_PARAMETERS = (_PICKOFF_NOISE, _ADC_LSB) + NOISE_SWITCHES
+SENSE_ELECTRONICS_NOISE_PARAMETERS = (_PICKOFF_NOISE, _FLICKER_CORNER, _ADC_LSB) + NOISE_SWITCHES
 
 # ------------------------------------------------------------------------------- electronics
 DRIVE_ELECTRONICS_INPUTS = (Signal("theta_1", "rad", "drive pickoff: rotor rotation about E1"),)
@@ -228,6 +239,41 @@ SENSE_ELECTRONICS_PARAMETERS = (
            "largest rebalance torque amplitude per channel (anti-windup clamp)"),
 ) + _LPF
 
+# ------------------------------------------------------------------------------ the sensor
+#: GyroSensor.fmu (SPEC 8): the whole sensor at baseband, rate in, measured rate out
+GYRO_SENSOR_INPUTS = RATES
+GYRO_SENSOR_OUTPUTS = SENSE_ESTIMATES + (
+    Signal("drive_amplitude", "rad", "drive amplitude measured by the AGC"),
+    Signal("angle_2_increment", "rad",
+           "integral of rate_2_est over the last communication step (delta angle)"),
+    Signal("angle_3_increment", "rad",
+           "integral of rate_3_est over the last communication step (delta angle)"),
+)
+#: the electronics of GyroSensor.fmu (the device parameters are the design's and the deviations)
+GYRO_SENSOR_PARAMETERS = (
+    Signal("drive_amplitude_setpoint", "rad", "drive amplitude setpoint of the AGC"),
+    Signal("force_rebalance", "1", "sense mode: false open loop, true force rebalance",
+           "Boolean"),
+    Signal("scale_factor", "s",
+           "calibration Re S [rad of tilt per rad/s] (0: the nominal device's at the setpoint)"),
+    Signal("rebalance_scale_factor", "N.m.s/rad",
+           "force-rebalance calibration g a w_D (0: the nominal device's at the setpoint)"),
+    Signal("fr_kp", "N.m/rad", "force-rebalance proportional gain per channel"),
+    Signal("fr_ki", "N.m/(rad.s)", "force-rebalance integral gain per channel"),
+    Signal("agc_kp", "N.m/rad",
+           "AGC proportional gain: torque amplitude per rad of amplitude error"),
+    Signal("agc_ki", "N.m/(rad.s)", "AGC integral gain"),
+    Signal("drive_lpf_cutoff", "Hz", "cut-off of the drive demodulator low-pass (Butterworth)"),
+    Signal("drive_lpf_order", "1", "order of the drive demodulator low-pass (1..8)", "Integer"),
+    Signal("drive_phase", "rad",
+           "drive phase at t = 0, theta_1 = a sin(w t + drive_phase): the phase of the tilt ring "
+           "a rate step kicks"),
+) + _LPF
+GYRO_SENSOR_NOISE_PARAMETERS = (
+    Signal("temperature", "K", "temperature of the Brownian (thermomechanical) forces"),
+    _PICKOFF_NOISE, _FLICKER_CORNER, _ADC_LSB,
+) + NOISE_SWITCHES
+
 # later groups win: a device signal keeps its device meaning where an electronics unit reads it
 DRIVE_ELECTRONICS = Interface(
     "Gyroscope drive electronics: PLL (phase detector, PI loop filter, NCO) locked onto the drive "
@@ -239,8 +285,8 @@ SENSE_ELECTRONICS = Interface(
     "rebalance", SENSE_ELECTRONICS_PARAMETERS, SENSE_ELECTRONICS_INPUTS, SENSE_ELECTRONICS_OUTPUTS)
 
 _ALL = {s.name: s for group in (DRIVE_ELECTRONICS_OUTPUTS, SENSE_ELECTRONICS_INPUTS,
-                                SENSE_ELECTRONICS_OUTPUTS, MEMS_GYRO_CALCULATED, MEMS_GYRO_INPUTS,
-                                STATES) for s in group}
+                                SENSE_ELECTRONICS_OUTPUTS, GYRO_SENSOR_OUTPUTS,
+                                MEMS_GYRO_CALCULATED, MEMS_GYRO_INPUTS, STATES) for s in group}
 
 
 def signal(name: str) -> Signal:

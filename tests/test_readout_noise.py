@@ -1,0 +1,90 @@
+"""The readout's flicker and quantisation noise (SPEC 8): the Gauss–Markov sum against 1/f and
+the ADC."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from reduced_order.analysis.noise_budget import allan_deviation
+from reduced_order.models.flicker import FlickerNoise, flicker_gains, flicker_poles
+
+
+def test_gauss_markov_sum_follows_one_over_f():
+    """sum_k b_k^2 / (w_k^2 + w^2) is p^2 f_c / f within 0.27 dB (the ripple of one pole per
+    decade) from a decade above the lowest corner to f_c."""
+    p, fc = 3e-12, 2.0
+    poles = flicker_poles(fc)
+    b = flicker_gains(p, fc, poles)
+    f = np.logspace(-4, math.log10(fc), 200)
+    w = 2 * np.pi * f
+    s = np.sum(b[None, :] ** 2 / (poles[None, :] ** 2 + w[:, None] ** 2), axis=1)
+    ratio_db = 10 * np.log10(s / (p * p * fc / f))
+    assert np.max(np.abs(ratio_db)) < 0.27
+
+
+def test_flicker_noise_has_the_ieee_flat_allan_deviation():
+    """The stepped processes (exact for any step): flat Allan deviation 0.664 B with
+    B = sqrt(pi h_-1), h_-1 = 2 p^2 f_c (one-sided), within 10 % over tau 0.1-10 s."""
+    p, fc, h = 1.0, 1.0, 0.01
+    noise = FlickerNoise(p, fc, 1, seed=3)
+    x = np.array([noise.step(h)[0] for _ in range(100_000)])
+    tau, adev = allan_deviation(x, 1.0 / h)
+    flat = 0.664 * math.sqrt(math.pi * 2.0 * p * p * fc)
+    keep = (tau >= 0.1) & (tau <= 10.0)
+    assert np.all(np.abs(adev[keep] / flat - 1.0) < 0.10), adev[keep] / flat
+
+
+def _sense_fmu(path, start):
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="sense")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    for kind, setter in ((float, fmu.setReal), (int, fmu.setInteger), (bool, fmu.setBoolean)):
+        values = {k: v for k, v in start.items() if type(v) is kind}
+        setter([vr[k] for k in values], list(values.values()))
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    return fmu, vr
+
+
+def _run_sense(path, start, theta, n, h, f):
+    """SenseElectronics.fmu fed ``theta(k)`` on both pickoffs and references at ``f`` [Hz]."""
+    fmu, vr = _sense_fmu(path, start)
+    vin = [vr[k] for k in ("theta_2", "theta_3", "ref_cos", "ref_sin", "f_est")]
+    vout = [vr["theta_2_I"], vr["theta_3_Q"]]
+    out = np.empty((n, 2))
+    try:
+        for k in range(n):
+            phi = 2 * np.pi * f * k * h
+            t = theta(k)
+            fmu.setReal(vin, [t, t, math.cos(phi), math.sin(phi), f])
+            fmu.doStep(k * h, h)
+            out[k] = fmu.getReal(vout)
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+    return out
+
+
+def test_adc_rounds_the_angle_inputs(fmu_dir, paper_model):
+    """With adc_lsb (noise on, white and flicker off) the outputs are those of the FMU without
+    the ADC fed the inputs rounded to the lsb, bit for bit."""
+    f_d = float(paper_model.natural_frequencies_hz[0])
+    h, lsb, n = 1.0 / (32 * f_d), 2e-9, 400
+    rng = np.random.default_rng(0)
+    theta = 1e-8 * rng.standard_normal(n)
+    quiet = {"pickoff_noise": 0.0, "flicker_corner": 0.0, "noise_enabled": True}
+    a = _run_sense(fmu_dir / "SenseElectronics.fmu", {**quiet, "adc_lsb": lsb},
+                   lambda k: theta[k], n, h, f_d)
+    b = _run_sense(fmu_dir / "SenseElectronics.fmu", {**quiet, "adc_lsb": 0.0},
+                   lambda k: lsb * round(theta[k] / lsb), n, h, f_d)
+    np.testing.assert_array_equal(a, b)
+    c = _run_sense(fmu_dir / "SenseElectronics.fmu", {**quiet, "adc_lsb": 0.0},
+                   lambda k: theta[k], n, h, f_d)
+    assert np.max(np.abs(a - c)) > 0.0  # it does quantise
