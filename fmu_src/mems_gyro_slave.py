@@ -13,6 +13,15 @@ dissipation, ``temperature``) add the exact noise increment of each step, seeded
 and the rates live in one array that the FMU state saves (with the stepper's decision state and
 the noise generator's), so a restore repeats the trajectory.
 
+The die's angular acceleration (SPEC 9.2): the rates are held over each step (zero-order hold),
+so a change ``dW`` of the rate inputs between two steps is an impulse of angular acceleration at
+the step boundary, and the modal velocities jump by ``-M^-1 b dW``
+(:meth:`reduced_order.models.modal_model.ModalModel.angular_acceleration_input`) before the
+step: exact for zero-order-hold rates. The rates held over the previous step are part of the FMU
+state; a discarded step undoes its jump. The first step makes no jump: the rates held over it
+are taken as the rates the die had before the start time (a die turning steadily when the
+simulation starts), whatever the rate inputs were at initialisation.
+
 Runs with numpy and scipy only: the model code is vendored into ``resources/`` as
 ``memsgyro_model`` and the parameter defaults (preset ``paper``, fitted at build time) are
 read from ``resources/memsgyro_defaults.json``. The slave runs on the project's FMI runtime
@@ -47,6 +56,8 @@ _DEFAULTS = json.loads(Path(__file__).with_name("memsgyro_defaults.json").read_t
 _PARAMETERS = Design.parameters()
 _BUFFER_INDEX = {name: i for i, name in enumerate(BUFFER)}
 _STATE_SLOTS = list(STATE_POSITIONS)  # buffer slots of the ModalModel states
+_VELOCITY_SLOTS = _STATE_SLOTS[4:]  # buffer slots of the modal velocities
+_RATE_SLOTS = slice(_BUFFER_INDEX["rate_1"], _BUFFER_INDEX["rate_3"] + 1)
 
 
 class MemsGyro(GyroSlaveBase):
@@ -73,6 +84,9 @@ class MemsGyro(GyroSlaveBase):
         self._stepper = None
         self._noise = None
         self._state_bound = np.zeros(8)
+        self._jump = np.zeros((4, 3))  # velocity jump per unit rate step (ModalModel rows 4..7)
+        self._rates_before = None  # rates held over the previous step (None: before the first)
+        self._rates_saved = None
 
     def _design(self) -> Design:
         return Design(**{p.name: float(getattr(self, p.name)) for p in _PARAMETERS})
@@ -113,6 +127,8 @@ class MemsGyro(GyroSlaveBase):
         else:
             model = imperfect_modal_model(ImperfectDevice(design, deviations))
         self._stepper = ExactStepper(model)
+        self._jump = model.angular_acceleration_input()[4:]
+        self._rates_before = None
         self._noise = (ThermalNoise(model, self.temperature, self.noise_seed)
                        if self.noise_enabled else None)
         f = model.coupled_frequencies_hz()
@@ -132,20 +148,29 @@ class MemsGyro(GyroSlaveBase):
 
     def discard_step(self) -> None:
         self._stepper.restore_decision_snapshot(self._decision)
+        self._rates_before = self._rates_saved  # the tables (and the jump) are restored
         if self._noise is not None:
             self._noise.undo()
 
     def extra_state(self) -> dict:
         # which step sizes the stepper expands about anchors (it decides how a step rounds),
-        # and where the noise generator is
+        # where the noise generator is, and the rates of the last step (the next jump)
         return {"stepper": self._stepper.decision_state(),
-                "noise": None if self._noise is None else self._noise.state()}
+                "noise": None if self._noise is None else self._noise.state(),
+                "rates_before": (None if self._rates_before is None
+                                 else list(self._rates_before))}
 
     def restore_extra_state(self, values: dict) -> None:
-        if set(values) != {"stepper", "noise"} or (values["noise"] is None) != (
+        if set(values) != {"stepper", "noise", "rates_before"} or (values["noise"] is None) != (
                 self._noise is None):
             raise ValueError("the FMU state does not match this instance's noise setting")
+        before = values["rates_before"]
+        if before is not None and not (
+                isinstance(before, list) and len(before) == 3
+                and all(type(v) in (int, float) and math.isfinite(v) for v in before)):
+            raise ValueError("the FMU state's rates_before must be null or three finite rates")
         self._stepper.restore_decision_state(values["stepper"])
+        self._rates_before = None if before is None else tuple(float(v) for v in before)
         if self._noise is not None:
             self._noise.restore(values["noise"])
 
@@ -158,6 +183,11 @@ class MemsGyro(GyroSlaveBase):
 
     def advance(self, current_time: float, step_size: float) -> bool:
         self._decision = self._stepper.decision_snapshot()
+        rates = tuple(self._buf[_RATE_SLOTS].tolist())
+        before = self._rates_saved = self._rates_before
+        if before is not None and rates != before:  # the impulse of a rate step (SPEC 9.2)
+            self._buf[_VELOCITY_SLOTS] += self._jump @ np.subtract(rates, before)
+        self._rates_before = rates
         self._stepper.advance(self._buf, step_size)
         if self._noise is not None:  # the Brownian increment of the step
             self._buf[_STATE_SLOTS] += self._noise.increment(step_size,

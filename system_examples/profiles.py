@@ -19,7 +19,8 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-__all__ = ["Step", "Ramp", "Sine", "RateProfile", "parse_profile", "step_pair"]
+__all__ = ["Step", "Ramp", "Sine", "RateProfile", "parse_profile", "step_pair",
+           "angular_vibration"]
 
 
 def _check_axis(axis: int) -> None:
@@ -281,3 +282,34 @@ def step_pair(t_first: float, t_second: float, amplitude: float) -> RateProfile:
         Size of both steps [rad/s].
     """
     return RateProfile([Step(2, t_first, amplitude), Step(3, t_second, amplitude)])
+
+
+def angular_vibration(axis: int, amplitude: float, frequency_hz: float,
+                      t0: float = 0.0) -> RateProfile:
+    """Angular vibration of the die about one axis (SPEC 9.2): the rate
+    ``amplitude sin(2 pi frequency_hz (t - t0))`` for ``t >= t0``.
+
+    The die's angle oscillates with ``amplitude / (2 pi frequency_hz)`` and its angular
+    acceleration with ``2 pi frequency_hz amplitude``; the plant sees the acceleration through
+    the steps of its held rate (MemsGyro.fmu's velocity jumps). At the drive frequency this
+    excites the tilt mode about the same axis directly (:mod:`system_examples.vibration`).
+
+    Parameters
+    ----------
+    axis : int
+        Vibration axis 1, 2 or 3 (E1, E2, E3).
+    amplitude : float
+        Rate amplitude [rad/s].
+    frequency_hz : float
+        Vibration frequency [Hz].
+    t0 : float
+        Start of the vibration [s] (the rate starts from 0, continuously).
+
+    Returns
+    -------
+    RateProfile
+
+    >>> angular_vibration(2, 0.01, 1000.0).describe()
+    'sine:2:0.01:1000:0'
+    """
+    return RateProfile([Sine(axis, amplitude, frequency_hz, t0)])

@@ -87,6 +87,11 @@ class Unit:
 class PythonPlant(Unit):
     """The reduced-order model stepped exactly in-process (the MemsGyro FMU's integrator).
 
+    As MemsGyro.fmu, a step of the held rates by ``dW`` between two steps is an impulse of the
+    die's angular acceleration (SPEC 9.2): the state jumps by ``B_W dW``
+    (:meth:`reduced_order.models.modal_model.ModalModel.angular_acceleration_input`) before the
+    step; none before the first step.
+
     Parameters
     ----------
     model : reduced_order.ModalModel
@@ -109,6 +114,8 @@ class PythonPlant(Unit):
         self._x = np.zeros(8)
         self._u = np.zeros(5)
         self._rates = (0.0, 0.0, 0.0)
+        self._jump = model.angular_acceleration_input()
+        self._rates_before: tuple | None = None
 
     def set_inputs(self, values: Sequence[float]) -> None:
         self._rates = (values[0], values[1], values[2])
@@ -117,7 +124,11 @@ class PythonPlant(Unit):
         self._u[2] = values[5]
 
     def do_step(self, t: float, h: float) -> None:
-        self._x = self._stepper.step(self._x, h, self._rates, self._u)
+        before, rates = self._rates_before, self._rates
+        if before is not None and rates != before:
+            self._x = self._x + self._jump @ np.subtract(rates, before)
+        self._rates_before = rates
+        self._x = self._stepper.step(self._x, h, rates, self._u)
 
     def get_outputs(self) -> list[float]:
         return self._x[self._OUTPUT_STATES].tolist()

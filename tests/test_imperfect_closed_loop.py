@@ -138,7 +138,10 @@ def test_python_closed_loop_matches_the_prediction(python_open_loop):
     _, an = python_open_loop
     cmp_ = an["imperfect"]
     _assert_within(cmp_, 0.10)  # the issue's criterion ...
-    _assert_within(cmp_, 2e-3)  # ... and what the co-simulation actually achieves
+    # ... and what the co-simulation actually achieves: the rate steps' inertial kick (SPEC 9.2)
+    # rings the tilt at the beat of tilt and drive, and its filtered residue in the windows is
+    # 3e-3 of the 1.4 % cross-axis
+    _assert_within(cmp_, 5e-3)
     for ax, v in cmp_["axes"].items():
         assert v["bias_rad_s_error_relative"] == pytest.approx(0.0, abs=0.01), ax
         assert v["scale_factor_error_relative"] == pytest.approx(0.0, abs=1e-4), ax
@@ -149,12 +152,13 @@ def test_python_closed_loop_matches_the_prediction(python_open_loop):
 def test_force_rebalance_nulls_the_cross_axis_and_keeps_the_quadrature(setup):
     """Force rebalance (python backend): the quadrature estimate is the rebalanced quadrature
     torque (predicted within 0.1 %); nulling the tilt motion removes the elastic cross-axis path,
-    so the cross-axis ratio is predicted 0 and measured < 1e-4 (vs 1.4 % open loop)."""
+    so the cross-axis ratio is predicted 0 and measured < 2e-4 (vs 1.4 % open loop; 1.0e-4 is
+    the residue of the rate steps' inertial kick in the windows)."""
     _, an = run_experiment("force_rebalance", "python", IMPERFECT_EXPERIMENT, imperfect=setup)
     for ax, v in an["imperfect"]["axes"].items():
         assert abs(v["quadrature_rad_s_error_relative"]) < 1e-3, ax
         assert abs(v["cross_axis_ratio_predicted"]) < 1e-9, ax
-        assert abs(v["cross_axis_ratio_measured"]) < 1e-4, ax
+        assert abs(v["cross_axis_ratio_measured"]) < 2e-4, ax  # the kick's residue (SPEC 9.2)
         assert v["scale_factor_measured"] == pytest.approx(1.0, abs=1e-3), ax
 
 

@@ -77,16 +77,29 @@ class Runner:
         self.fmu.freeInstance()
 
 
+def rate_jump(x: np.ndarray, rates: np.ndarray, before: np.ndarray | None) -> np.ndarray:
+    """``x`` after a step of the held rates from ``before`` to ``rates``: the impulse of the
+    die's angular acceleration jumps the velocities by ``B_W dW`` (SPEC 9.2; none before the
+    first step)."""
+    if before is None:
+        return x
+    return x + MODEL.angular_acceleration_input() @ (np.asarray(rates) - before)
+
+
 def zoh_reference(x0: np.ndarray, h: float, inputs: np.ndarray) -> np.ndarray:
-    """python-control reference: c2d (ZOH) of gyro_lti per constant-rate segment."""
+    """python-control reference: c2d (ZOH) of gyro_lti per constant-rate segment, with the
+    velocity jump of each rate step."""
     out = [np.asarray(x0, float)]
     x = out[0]
     cache = {}
+    before = None
     for u in inputs:
         key = tuple(u[:3])
         if key not in cache:
             cache[key] = control.c2d(gyro_lti(MODEL, key), h, method="zoh")
         d = cache[key]
+        x = rate_jump(x, u[:3], before)
+        before = u[:3]
         x = d.A @ x + d.B @ u[3:]
         out.append(x)
     return np.array(out)
@@ -186,11 +199,15 @@ def test_sinusoidal_drive_at_constant_rate(gyro_fmu):
 
 
 def _ivp_reference(x0: np.ndarray, h: float, inputs: np.ndarray) -> np.ndarray:
-    """Tight-tolerance integration of the nonlinear model, segment by segment."""
+    """Tight-tolerance integration of the nonlinear model, segment by segment (the rate steps'
+    velocity jumps between the segments)."""
     A0, B = MODEL.state_matrices()
     out = [np.asarray(x0, float)]
     x = out[0]
+    before = None
     for u in inputs:
+        x = rate_jump(x, u[:3], before)
+        before = u[:3]
         A, _ = MODEL.state_matrices(u[:3])
         sol = solve_ivp(lambda t, y: A @ y + B @ u[3:], (0.0, h), x, method="DOP853",
                         rtol=1e-12, atol=1e-20)

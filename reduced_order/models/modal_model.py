@@ -4,13 +4,21 @@ Generalised coordinates ``q = (theta_1, theta_2, theta_3, x_1)``: the first driv
 tilt modes about E2 and E3 and the first bounce mode, each normalised to unit rotor motion
 (rad, rad, rad, m). With the die turning at the rate ``Omega`` (die axes)
 
-    M_D th1'' + C_D th1' + K_D th1 - g (W3 th2' - W2 th3')       = torque_1
-    M_T th2'' + C_T th2' + K_T th2 + g W3 th1' - g23 W1 th3'      = torque_2
-    M_T th3'' + C_T th3' + K_T th3 - g W2 th1' + g23 W1 th2'      = torque_3
+    M_D th1'' + C_D th1' + K_D th1 - g (W3 th2' - W2 th3')       = torque_1 - b_D W1'
+    M_T th2'' + C_T th2' + K_T th2 + g W3 th1' - g23 W1 th3'      = torque_2 - b_T W2'
+    M_T th3'' + C_T th3' + K_T th3 - g W2 th1' + g23 W1 th2'      = torque_3 - b_T W3'
     M_B x1''  + C_B x1'  + K_B x1                                 = force_1 - m_B* accel_1
 
-with ``C = omega M / Q``. The centrifugal terms (order ``W^2 J``) are omitted: relative to the
+with ``C = omega M / Q`` (the tilt pair's 2 x 2 block may have its own principal axes:
+anisodamping, SPEC 9.2). The centrifugal terms (order ``W^2 J``) are omitted: relative to the
 modal stiffness they are ``(W / omega)^2``, below 1e-6 for rates up to 90 rad/s (5000 deg/s).
+
+The die's angular acceleration ``W'`` (SPEC 9.2) acts through the inertial participations
+``b = (b_D, b_T, b_T)`` (:func:`reduced_order.physics.coupling.inertial_participation`; about
+``M``). For a rate held constant over each step (zero-order hold) ``W'`` is a train of impulses:
+at a step boundary where the rates change by ``dW`` the velocities jump by ``-M^-1 b dW``
+(positions are continuous), exactly; :meth:`ModalModel.angular_acceleration_input` is that jump
+per unit ``dW``, and the input matrix of ``W'`` in the first-order form.
 
 State vector ``x = (q, q')``; inputs ``u = (torque_1, torque_2, torque_3, force_1, accel_1)``.
 The model is built by the reductors of :mod:`reduced_order.models.reductors` (symmetric and
@@ -63,6 +71,10 @@ class ModalModel(Result):
         Rigid-rotor value ``J1 + J2 - J3`` [kg m^2].
     bounce_participation : float
         ``m_B*``, the bounce mode's participation mass for a die acceleration along E1 [kg].
+    inertial_participation : array_like, shape (3,), optional
+        ``(b_D, b_T, b_T)``, the generalised inertial torque of the drive and tilt modes per
+        unit angular acceleration of the die about E1, E2, E3 (SPEC 9.2) [kg m^2]; default the
+        rotation masses ``(M_D, M_T, M_T)`` (the diagonal of ``M``).
     """
 
     mass_matrix: np.ndarray
@@ -72,6 +84,7 @@ class ModalModel(Result):
     g23: float
     g_rigid: float
     bounce_participation: float
+    inertial_participation: np.ndarray | tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         for f in ("mass_matrix", "damping_matrix", "stiffness_matrix"):
@@ -80,6 +93,13 @@ class ModalModel(Result):
                 raise ValueError(f"{f} must be a finite 4 x 4 matrix, got shape {a.shape}")
             a.setflags(write=False)
             object.__setattr__(self, f, a)
+        b = self.inertial_participation
+        b = np.diag(self.mass_matrix)[:3].copy() if b is None else np.array(b, dtype=float)
+        if b.shape != (3,) or not np.all(np.isfinite(b)):
+            raise ValueError(f"inertial_participation must be three finite numbers [kg m^2], "
+                             f"got {self.inertial_participation!r}")
+        b.setflags(write=False)
+        object.__setattr__(self, "inertial_participation", b)
 
     @property
     def mass(self) -> np.ndarray:
@@ -160,6 +180,28 @@ class ModalModel(Result):
         Bq[0, 0] = Bq[1, 1] = Bq[2, 2] = Bq[3, 3] = 1.0
         Bq[3, 4] = -self.bounce_participation
         return Bq
+
+    def angular_acceleration_input(self) -> np.ndarray:
+        """Input matrix ``B_W`` of the die's angular acceleration, shape (8, 3) [1, m/rad].
+
+        ``x' = A x + B u + B_W W'`` with ``B_W = [0; -M^-1 diag(b)]`` (the ``-b W'`` terms of
+        the module docstring, ``b`` = :attr:`inertial_participation`). For zero-order-hold rates
+        a step ``dW`` of the held rates at a step boundary is an impulse of ``W'``: the state
+        jumps by ``B_W dW`` (the velocities only; through ``M^-1`` an imperfect device's
+        inertial coupling spreads it over the coordinates).
+
+        Returns
+        -------
+        ndarray, shape (8, 3)
+            Rows: the states (ModalModel order); columns: ``W1', W2', W3'`` [rad/s^2], or the
+            rate steps ``dW1, dW2, dW3`` [rad/s] for the jump. Dimensionless in the rotation
+            rows, m/rad in the bounce row (non-zero only with inertial coupling).
+        """
+        Bw = np.zeros((4, 3))
+        Bw[[0, 1, 2], [0, 1, 2]] = -self.inertial_participation
+        out = np.zeros((8, 3))
+        out[4:] = np.linalg.solve(self.mass_matrix, Bw)
+        return out
 
     def state_matrices(self, rates: np.ndarray = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
         """First-order form ``x' = A x + B u`` for constant rates.

@@ -18,7 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..physics.coupling import gyroscopic_coefficients
+from ..physics.coupling import gyroscopic_coefficients, inertial_participation
 from ..physics.design import Design
 from ..physics.imperfect_device import ImperfectDevice, analyse_frequencies
 from ..physics.imperfect_tethers import ROM_COORDINATES
@@ -26,7 +26,7 @@ from ..physics.modes import ModalAnalysis, modal_analysis
 from ..results import Result
 from .modal_model import ModalModel
 
-__all__ = ["symmetric_modal_model", "modal_model_from_analysis", "ReducedMatrices",
+__all__ = ["symmetric_modal_model", "modal_model_from_analysis", "tilt_damping", "ReducedMatrices",
            "reduced_matrices", "imperfect_modal_model"]
 
 
@@ -34,9 +34,12 @@ def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
     """Reduce an exact modal analysis of the symmetric device to its :class:`ModalModel`.
 
     The first drive, tilt (twice) and bounce modes at unit rotor motion; damping
-    ``C = diag(omega M / Q)`` from the design's quality factors; g and g23 from the modal fields
+    ``C = diag(omega M / Q)`` from the design's quality factors, except for the tilt pair
+    (:func:`tilt_damping`: anisodamping, SPEC 9.2); g and g23 from the modal fields
     (:func:`~reduced_order.physics.coupling.gyroscopic_coefficients`); ``m_B*`` is the rotor mass
-    plus the tethers' ``int lambda U`` of the bounce shape.
+    plus the tethers' ``int lambda U`` of the bounce shape; the inertial participations
+    ``(b_D, b_T, b_T)`` from the modal fields
+    (:func:`~reduced_order.physics.coupling.inertial_participation`).
 
     Parameters
     ----------
@@ -56,9 +59,47 @@ def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
     lam = d.density * d.thickness * d.tether_width
     m_star = d.rotor_mass_properties.mass + 4.0 * lam * analysis.first("bounce").integrate(
         lambda s: s["U"])
-    return ModalModel(mass_matrix=np.diag(M), damping_matrix=np.diag(w * M / Q),
+    C = np.diag(w * M / Q)
+    C[1:3, 1:3] = tilt_damping(w[1] * M[1], d.tilt_quality_factors, d.damping_axis_angle)
+    return ModalModel(mass_matrix=np.diag(M), damping_matrix=C,
                       stiffness_matrix=np.diag(w**2 * M), g=c.g, g23=c.g23,
-                      g_rigid=c.g_rigid, bounce_participation=float(m_star))
+                      g_rigid=c.g_rigid, bounce_participation=float(m_star),
+                      inertial_participation=inertial_participation(analysis).values)
+
+
+def tilt_damping(critical: float, quality_factors: tuple[float, float],
+                 angle: float) -> np.ndarray:
+    """The tilt pair's damping block with its own principal axes (anisodamping, SPEC 9.2).
+
+    ``C_T = R(angle) diag(omega_T M_T / Q_2, omega_T M_T / Q_3) R(angle)^T`` with ``R`` the
+    rotation about E1 in the (theta_2, theta_3) plane; equivalently
+    ``C_T = c_mean I + (dc / 2) [[cos 2 angle, sin 2 angle], [sin 2 angle, -cos 2 angle]]``,
+    ``c_mean = (c_2 + c_3) / 2``, ``dc = c_2 - c_3``: the off-diagonal
+    ``c_23 = (dc / 2) sin 2 angle`` couples the two sense axes through their velocities.
+    ``Q_2 = Q_3`` gives ``c I`` for any angle (SPEC 2.5).
+
+    Parameters
+    ----------
+    critical : float
+        ``omega_T M_T`` [N m s/rad].
+    quality_factors : tuple of 2 floats
+        ``(Q_2, Q_3)`` along the two damping axes [1]
+        (:attr:`~reduced_order.physics.design.Design.tilt_quality_factors`).
+    angle : float
+        Angle about E1 from E2 to the first damping axis [rad].
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
+        Symmetric positive-definite damping block [N m s/rad].
+
+    >>> tilt_damping(1.0, (1.0, 0.5), math.pi / 4).round(12).tolist()
+    [[1.5, -0.5], [-0.5, 1.5]]
+    """
+    c, s = math.cos(angle), math.sin(angle)
+    R = np.array([[c, -s], [s, c]])
+    Cp = np.diag([critical / quality_factors[0], critical / quality_factors[1]])
+    return R @ Cp @ R.T
 
 
 @lru_cache(maxsize=64)

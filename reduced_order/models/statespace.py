@@ -6,6 +6,15 @@
 * :func:`gyro_nonlinear` — a :class:`control.NonlinearIOSystem` with the rates
   ``rate_1, rate_2, rate_3`` as extra inputs (time-varying rates: the Coriolis terms are bilinear).
 
+With ``angular_acceleration=True`` both take the die's angular acceleration
+``rate_1_dot, rate_2_dot, rate_3_dot`` [rad/s2] as further inputs (the ``-b W'`` terms of SPEC
+9.2, input matrix :meth:`~reduced_order.models.modal_model.ModalModel.angular_acceleration_input`).
+A rate step ``dW`` is an impulse ``dW delta(t)`` of ``W'``: its response is ``dW`` times the
+impulse response of ``rate_k_dot`` (:func:`control.impulse_response`), the exact counterpart of
+the velocity jump of MemsGyro.fmu. The inputs are left out by default, so the systems keep the
+interface of SPEC 3.1 (a caller who varies the rates must supply their derivative to include the
+term).
+
 Both wire by name with :func:`control.interconnect`.
 """
 
@@ -17,10 +26,14 @@ import control
 import numpy as np
 
 from ..physics.design import Design
+from ..signals import RATE_DERIVATIVES, names
 from .modal_model import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
 from .reductors import symmetric_modal_model
 
-__all__ = ["modal_model", "gyro_lti", "gyro_nonlinear"]
+__all__ = ["RATE_DOT_NAMES", "modal_model", "gyro_lti", "gyro_nonlinear"]
+
+#: the angular-acceleration inputs ``rate_1_dot, rate_2_dot, rate_3_dot`` [rad/s2]
+RATE_DOT_NAMES = names(RATE_DERIVATIVES)
 
 
 def modal_model(design_or_model: Design | ModalModel) -> ModalModel:
@@ -50,7 +63,7 @@ def modal_model(design_or_model: Design | ModalModel) -> ModalModel:
 
 
 def gyro_lti(design_or_model: Design | ModalModel, rates: Sequence[float] = (0.0, 0.0, 0.0),
-             name: str = "gyro") -> control.StateSpace:
+             name: str = "gyro", angular_acceleration: bool = False) -> control.StateSpace:
     """Linear model of the four modes at the constant die rate ``rates`` [rad/s].
 
     Parameters
@@ -61,26 +74,35 @@ def gyro_lti(design_or_model: Design | ModalModel, rates: Sequence[float] = (0.0
         Die angular rate (Omega1, Omega2, Omega3) about E1, E2, E3 [rad/s].
     name : str
         System name for :func:`control.interconnect`.
+    angular_acceleration : bool
+        Add the inputs ``rate_1_dot, rate_2_dot, rate_3_dot`` [rad/s2] (small angular
+        accelerations about the constant ``rates``; SPEC 9.2).
 
     Returns
     -------
     control.StateSpace
-        8 states, 5 inputs, 8 outputs (the states), named as in SPEC 3.2.
+        8 states, 5 (8) inputs, 8 outputs (the states), named as in SPEC 3.2.
     """
     rates = np.asarray(rates, dtype=float)
     if rates.shape != (3,) or not np.all(np.isfinite(rates)):
         raise ValueError(f"rates must be three finite numbers [rad/s], got {rates!r}")
-    A, B = modal_model(design_or_model).state_matrices(rates)
-    return control.ss(A, B, np.eye(8), np.zeros((8, 5)), inputs=list(INPUT_NAMES),
+    model = modal_model(design_or_model)
+    A, B = model.state_matrices(rates)
+    inputs = list(INPUT_NAMES)
+    if angular_acceleration:
+        B = np.hstack((B, model.angular_acceleration_input()))
+        inputs += list(RATE_DOT_NAMES)
+    return control.ss(A, B, np.eye(8), np.zeros((8, B.shape[1])), inputs=inputs,
                       outputs=list(STATE_NAMES), states=list(STATE_NAMES), name=name)
 
 
-def gyro_nonlinear(design_or_model: Design | ModalModel,
-                   name: str = "gyro") -> control.NonlinearIOSystem:
+def gyro_nonlinear(design_or_model: Design | ModalModel, name: str = "gyro",
+                   angular_acceleration: bool = False) -> control.NonlinearIOSystem:
     """Model with the die rates as inputs (bilinear Coriolis terms).
 
     Inputs are ``rate_1, rate_2, rate_3`` [rad/s] followed by the five inputs of
-    :func:`gyro_lti`; states and outputs as there.
+    :func:`gyro_lti` (and, with ``angular_acceleration``, ``rate_1_dot, rate_2_dot, rate_3_dot``
+    [rad/s2], which the caller keeps consistent with the rates); states and outputs as there.
 
     Parameters
     ----------
@@ -88,14 +110,20 @@ def gyro_nonlinear(design_or_model: Design | ModalModel,
         The device.
     name : str
         System name for :func:`control.interconnect`.
+    angular_acceleration : bool
+        Add the angular-acceleration inputs (the ``-b W'`` terms of SPEC 9.2).
 
     Returns
     -------
     control.NonlinearIOSystem
-        8 states, 8 inputs, 8 outputs (the states).
+        8 states, 8 (11) inputs, 8 outputs (the states).
     """
     model = modal_model(design_or_model)
     A0, B = model.state_matrices()
+    inputs = list(RATE_NAMES + INPUT_NAMES)
+    if angular_acceleration:
+        B = np.hstack((B, model.angular_acceleration_input()))
+        inputs += list(RATE_DOT_NAMES)
     Minv = np.linalg.inv(model.mass_matrix)
 
     def updfcn(t, x, u, params):
@@ -105,6 +133,5 @@ def gyro_nonlinear(design_or_model: Design | ModalModel,
         dx[4:] -= Minv @ (model.gyroscopic(u[:3]) @ x[4:])
         return dx
 
-    return control.nlsys(updfcn, lambda t, x, u, params: x,
-                         inputs=list(RATE_NAMES + INPUT_NAMES), outputs=list(STATE_NAMES),
-                         states=list(STATE_NAMES), name=name)
+    return control.nlsys(updfcn, lambda t, x, u, params: x, inputs=inputs,
+                         outputs=list(STATE_NAMES), states=list(STATE_NAMES), name=name)

@@ -17,6 +17,25 @@ tilt theta3 about E3 (the E2 tilt turned by 90 degrees about E1). With these fie
     g   = -G_{drive, tilt2}(E3) = G_{drive, tilt3}(E2)   (rigid rotor: J1 + J2 - J3),
     g23 = -G_{tilt2, tilt3}(E1)                          (rigid rotor: J2 + J3 - J1).
 
+Angular acceleration of the die (SPEC 9.2). A die turning with the angular acceleration
+``dW/dt`` drags every material point along: in the die frame it feels the inertial (Euler) force
+density ``-rho dW/dt x r``; for ``dW/dt = alpha e`` its generalised force on mode ``a`` is
+``-b_a(e) alpha`` with the inertial participation
+
+    b_a(e) = int rho phi_a . (e x r) dV
+           = w_a . J e + sum_tethers int [lam u_a.(e x r_c) + rho I2 delta1_a.(e x A1)
+                                          + rho I1 delta2_a.(e x A2)] dx,
+
+(``e`` the unit axis; ``r_c = (R - L + x) A3`` the tether centre line; ``e x A_alpha`` the
+directors' rigid rotation; ``w_a`` the mode's rotor axis and ``J`` the rotor's inertia tensor).
+It is the modal mass ``M_a = int rho phi_a . phi_a dV`` with one of the two mode shapes replaced
+by the die's rigid rotation. The rotor contributes its ``J`` to both; the rigid rotation moves
+the tethers more than the mode does (the anchors turn with the die, the mode holds them), so
+``J < M < b``: for the paper preset ``b / M = 1.0007`` and
+``b / J = 1.0038`` for drive and tilt alike (:func:`inertial_participation`). The bounce mode's
+participation vanishes by symmetry (opposite tethers cancel, the rotor's centre of mass lies on
+the axes), and so do the cross terms ``b_a(E_i)``, ``a != i``.
+
 numpy only; vendored into the MemsGyro FMU.
 """
 
@@ -29,7 +48,8 @@ import numpy as np
 from .design import section_properties
 from .modes import ModalAnalysis
 
-__all__ = ["TETHER_FRAMES", "gyroscopic_matrix", "GyroscopicCoupling", "gyroscopic_coefficients"]
+__all__ = ["TETHER_FRAMES", "gyroscopic_matrix", "GyroscopicCoupling", "gyroscopic_coefficients",
+           "inertial_matrix", "InertialParticipation", "inertial_participation"]
 
 _E = np.eye(3)
 #: eq. (2): the frames (A1, A2, A3) of tethers 1..4 as rows; A3 points radially outward
@@ -157,3 +177,91 @@ def gyroscopic_coefficients(analysis: ModalAnalysis) -> GyroscopicCoupling:
     g23 = -gyroscopic_matrix(analysis, _E[0])[1, 2]
     return GyroscopicCoupling(g=float(g), g_E2=float(g_E2), g23=float(g23),
                               g_rigid=r.J1 + r.J2 - r.J3, g23_rigid=r.J2 + r.J3 - r.J1)
+
+
+def inertial_matrix(analysis: ModalAnalysis) -> np.ndarray:
+    """Inertial participation ``b_a(E_i)`` of (drive, tilt2, tilt3) per die axis [kg m^2].
+
+    Parameters
+    ----------
+    analysis : ModalAnalysis
+        Modal analysis of the symmetric design (first modes are used).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        Row ``a`` (drive, tilt2, tilt3), column ``i`` (E1, E2, E3): the generalised inertial
+        force on mode ``a`` is ``-b[a, i] dW_i/dt`` (module docstring); diagonal for the
+        symmetric device.
+    """
+    design = analysis.design
+    sec = section_properties(design)
+    rotor = design.rotor_mass_properties
+    J = np.diag([rotor.J1, rotor.J2, rotor.J3])
+    L = design.tether_length
+    x = 0.5 * L * (_GX + 1.0)
+    wq = 0.5 * L * _GW
+    centre = design.attach_radius - L + x  # radius of the centre line [m]
+    fields = _mode_fields(analysis, x)
+    b = np.zeros((3, 3))
+    for a, name in enumerate(("drive", "tilt2", "tilt3")):
+        w, tethers = fields[name]
+        for i in range(3):
+            e = _E[i]
+            total = float(w @ J @ e)
+            for A, (u, d1, d2) in zip(TETHER_FRAMES, tethers):
+                u_rigid = np.outer(centre, np.cross(e, A[2]))
+                dens = (sec.lam * np.einsum("ni,ni->n", u, u_rigid)
+                        + sec.rho_I2 * (d1 @ np.cross(e, A[0]))
+                        + sec.rho_I1 * (d2 @ np.cross(e, A[1])))
+                total += float(wq @ dens)
+            b[a, i] = total
+    return b
+
+
+@dataclass(frozen=True)
+class InertialParticipation:
+    """The inertial participations of SPEC 9.2 beside the rotor's inertias and the modal masses.
+
+    Attributes
+    ----------
+    drive, tilt_E2, tilt_E3 : float
+        ``b_D = b_drive(E1)``, ``b_T = b_tilt2(E2)``, ``b_tilt3(E3)`` (equal to ``b_T`` by
+        symmetry) [kg m^2].
+    J1, J2 : float
+        The rotor's inertias about E1 and E2 [kg m^2].
+    M_drive, M_tilt : float
+        Modal masses of the first drive and tilt modes [kg m^2].
+    """
+
+    drive: float
+    tilt_E2: float
+    tilt_E3: float
+    J1: float
+    J2: float
+    M_drive: float
+    M_tilt: float
+
+    @property
+    def values(self) -> tuple[float, float, float]:
+        """``(b_D, b_T, b_T)``: the ``inertial_participation`` of the ModalModel [kg m^2]."""
+        return (self.drive, self.tilt_E2, self.tilt_E3)
+
+
+def inertial_participation(analysis: ModalAnalysis) -> InertialParticipation:
+    """``b_D`` and ``b_T`` from the modal fields (:func:`inertial_matrix`), with ``J`` and ``M``.
+
+    Parameters
+    ----------
+    analysis : ModalAnalysis
+        Modal analysis of the symmetric design.
+
+    Returns
+    -------
+    InertialParticipation
+    """
+    b = inertial_matrix(analysis)
+    r = analysis.design.rotor_mass_properties
+    return InertialParticipation(
+        drive=float(b[0, 0]), tilt_E2=float(b[1, 1]), tilt_E3=float(b[2, 2]), J1=r.J1, J2=r.J2,
+        M_drive=analysis.first("drive").modal_mass, M_tilt=analysis.first("tilt").modal_mass)

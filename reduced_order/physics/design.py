@@ -172,6 +172,13 @@ class Design:
         Rotor given directly by its mass properties; overrides the annulus.
     Q_drive, Q_tilt, Q_bounce : float
         Quality factors of the first drive, tilt and bounce modes [1].
+    Q_tilt_2, Q_tilt_3 : float
+        Anisodamping (SPEC 9.2): quality factors of the tilt pair along its two damping
+        principal axes [1]; 0 (default) means ``Q_tilt``, so a design that sets neither has the
+        isotropic tilt damping of SPEC 2.5 (:attr:`tilt_quality_factors`).
+    damping_axis_angle : float
+        Angle about E1 from E2 to the first damping principal axis of the tilt pair [rad]
+        (default 0: the damping axes are the die axes).
     """
 
     attach_radius: float = field(default=250e-6, metadata=_spec(
@@ -204,12 +211,27 @@ class Design:
         "1", "quality factor of the tilt modes", 0.1, 1e9))
     Q_bounce: float = field(default=1000.0, metadata=_spec(
         "1", "quality factor of the bounce mode", 0.1, 1e9))
+    Q_tilt_2: float = field(default=0.0, metadata=_spec(
+        "1", "quality factor of the tilt pair along its first damping axis (0: Q_tilt; else "
+        ">= 0.1)", 0.0, 1e9))
+    Q_tilt_3: float = field(default=0.0, metadata=_spec(
+        "1", "quality factor of the tilt pair along its second damping axis (0: Q_tilt; else "
+        ">= 0.1)", 0.0, 1e9))
+    damping_axis_angle: float = field(default=0.0, metadata=_spec(
+        "rad", "angle about E1 from E2 to the tilt pair's first damping axis", -math.pi / 2,
+        math.pi / 2))
 
     def __post_init__(self) -> None:
         for f in fields(self):
             if "bounds" in f.metadata and not (f.name == "rotor_outer_radius" and
                                                getattr(self, f.name) is None):
                 check_in_range(f.name, getattr(self, f.name), f.metadata)
+        q_min = next(f for f in fields(self) if f.name == "Q_tilt").metadata["bounds"][0]
+        for name in ("Q_tilt_2", "Q_tilt_3"):
+            value = getattr(self, name)
+            if value != 0.0 and value < q_min:
+                raise ValueError(f"{name} must be 0 (= Q_tilt) or at least {q_min:g}, "
+                                 f"got {value!r}")
         if self.tether_length >= self.attach_radius:
             raise ValueError(
                 f"tether_length ({self.tether_length!r} m) must be shorter than attach_radius "
@@ -258,6 +280,11 @@ class Design:
             self.attach_radius, float(self.rotor_outer_radius), self.thickness, self.density,
             self.rotor_fill_factor,
         )
+
+    @property
+    def tilt_quality_factors(self) -> tuple[float, float]:
+        """``(Q_tilt_2, Q_tilt_3)`` with 0 replaced by ``Q_tilt`` [1]."""
+        return (self.Q_tilt_2 or self.Q_tilt, self.Q_tilt_3 or self.Q_tilt)
 
     def replace(self, **changes: Any) -> Design:
         """A copy with some fields changed (validated again)."""

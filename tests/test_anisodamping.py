@@ -1,0 +1,124 @@
+"""Anisodamping (issue 12, SPEC 9.2): the tilt pair's damping with its own principal axes, in the
+design, the reduced model, MemsGyro.fmu, and its zero-rate bias from python-control and from the
+co-simulation."""
+
+from __future__ import annotations
+
+import math
+
+import control
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from reduced_order import preset, symmetric_modal_model
+from reduced_order.analysis.sense_chain import sense_chain_outputs
+from reduced_order.constants import DRIVE_AMPLITUDE
+from reduced_order.models.reductors import tilt_damping
+from reduced_order.models.statespace import gyro_lti
+from system_examples.vibration import anisodamping_study
+
+DESIGN = preset("paper")
+ANISO = {"Q_tilt_2": 2000.0, "Q_tilt_3": 500.0, "damping_axis_angle": math.radians(30.0)}
+
+
+def test_design_fields_default_to_the_isotropic_damping():
+    """Q_tilt_2 = Q_tilt_3 = 0 mean Q_tilt: the default model is bit for bit the diagonal one;
+    the fields are FMU parameters (Design.parameters) and a bad value names the field."""
+    names = [p.name for p in DESIGN.parameters()]
+    assert names[-3:] == ["Q_tilt_2", "Q_tilt_3", "damping_axis_angle"]
+    assert DESIGN.tilt_quality_factors == (DESIGN.Q_tilt, DESIGN.Q_tilt)
+    m = symmetric_modal_model(DESIGN)
+    w, M = 2 * np.pi * m.natural_frequencies_hz, m.mass
+    Q = np.array([DESIGN.Q_drive, DESIGN.Q_tilt, DESIGN.Q_tilt, DESIGN.Q_bounce])
+    np.testing.assert_array_equal(m.damping_matrix, np.diag(w * M / Q))
+    for bad in ({"Q_tilt_2": 0.05}, {"Q_tilt_3": -1.0}, {"damping_axis_angle": 2.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            DESIGN.replace(**bad)
+
+
+def test_tilt_damping_has_its_principal_axes_at_the_angle():
+    m = symmetric_modal_model(DESIGN.replace(**ANISO))
+    C = m.damping_matrix
+    crit = 2 * np.pi * m.natural_frequencies_hz[1] * m.mass[1]
+    np.testing.assert_array_equal(C[1:3, 1:3], tilt_damping(crit, (2000.0, 500.0), ANISO[
+        "damping_axis_angle"]))
+    vals, vecs = np.linalg.eigh(C[1:3, 1:3])
+    np.testing.assert_allclose(vals, [crit / 2000.0, crit / 500.0], rtol=1e-12)
+    axis = vecs[:, 0] * np.sign(vecs[0, 0])  # the Q_tilt_2 axis: (cos f, sin f)
+    np.testing.assert_allclose(axis, [math.cos(math.radians(30)), math.sin(math.radians(30))],
+                               rtol=1e-12)
+    assert not np.any(C[0, 1:]) and not np.any(C[3, :3])  # the drive and bounce damping apart
+    np.testing.assert_allclose(tilt_damping(1.0, (3.0, 3.0), 0.4), np.eye(2) / 3.0, atol=1e-16)
+
+
+def test_anisodamping_alone_gives_no_bias_on_the_symmetric_device():
+    """Without a drive force on the tilt pair (no quadrature: the symmetric device) the tilt
+    pair does not move at zero rate, whatever its damping: the zero-rate output stays 0."""
+    m = symmetric_modal_model(DESIGN.replace(**ANISO))
+    out = sense_chain_outputs(m, DRIVE_AMPLITUDE, 1e-6).outputs
+    assert all(v == 0.0 for v in out.values()), out
+
+
+@pytest.fixture(scope="module")
+def study():
+    return anisodamping_study()
+
+
+def test_anisodamping_bias_cosimulation_vs_python_control(study):
+    """The issue's criterion. The device with the demo's tether deviations (quadrature 1.4 and
+    2.4 rad/s), Q_tilt_2 = 2000, Q_tilt_3 = 500 at +-45 deg, against the same device with the
+    mean damping (Q_tilt = 800): the anisodamping bias of the co-simulation agrees with
+    python-control within 5 % (measured 1e-4) on both axes, and changes sign with the angle
+    (-8.8e-3 / -5.1e-3 rad/s at +45 deg, +8.8e-3 / +5.1e-3 at -45 deg); the first-order closed
+    form agrees within 5 % (measured 2.4 %)."""
+    plus, minus = study.bias["+"], study.bias["-"]
+    for name in ("rate_2_est", "rate_3_est"):
+        for row in (plus, minus):
+            assert abs(row["error_relative"][name]) < 0.05, (name, row)
+            assert abs(row["error_relative"][name]) < 1e-3, (name, row)  # what it achieves
+            assert row["estimate"][name] == pytest.approx(row["predicted"][name], rel=0.05)
+        assert abs(plus["measured"][name]) > 4e-3, name  # well above the 1e-5 resolution
+        assert plus["measured"][name] * minus["measured"][name] < 0.0, name
+        assert plus["predicted"][name] == pytest.approx(-minus["predicted"][name], rel=1e-3)
+    # the totals too: each device's zero-rate output (quadrature leakage plus anisodamping)
+    for case in (study.isotropic, *study.cases):
+        for name, p in case.predicted.items():
+            assert case.measured[name] == pytest.approx(p, rel=2e-3, abs=1e-5), (name, case)
+
+
+def test_fmu_takes_the_anisodamping_parameters(tmp_path):
+    """MemsGyro.fmu with Q_tilt_2, Q_tilt_3, damping_axis_angle: the free decay of a tilt
+    deflection matches python-control's model of the same design to 1e-6, and the off-diagonal
+    damping moves the other tilt axis."""
+    from fmu_src.build import build_mems_gyro
+
+    path = build_mems_gyro(tmp_path)
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="aniso")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    start = {**ANISO, "initial_theta_2": 1e-3}
+    fmu.setReal([vr[k] for k in start], list(start.values()))
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    model = symmetric_modal_model(DESIGN.replace(**ANISO))
+    h = 1.0 / (32 * model.natural_frequencies_hz[1])
+    n = 2000
+    out_vr = [vr[k] for k in ("theta_2", "theta_3", "theta_2_dot", "theta_3_dot")]
+    got = [fmu.getReal(out_vr)]
+    for k in range(n):
+        fmu.doStep(k * h, h)
+        got.append(fmu.getReal(out_vr))
+    fmu.terminate()
+    fmu.freeInstance()
+    got = np.array(got)
+    x0 = np.zeros(8)
+    x0[1] = 1e-3
+    ref = control.initial_response(gyro_lti(model), T=h * np.arange(n + 1), X0=x0).states
+    ref = ref[[1, 2, 5, 6]].T
+    assert np.max(np.abs(got - ref) / np.max(np.abs(ref), axis=0)) < 1e-6
+    assert np.max(np.abs(got[:, 1])) > 1e-5 * 1e-3  # theta_3 driven through c_23
