@@ -1,4 +1,5 @@
-"""Build the project's FMUs: ``MemsGyro.fmu`` (and the electronics FMUs, see :func:`build_all`).
+"""Build the project's FMUs: ``MemsGyro.fmu``, ``GyroSensor.fmu`` (and the electronics FMUs, see
+:func:`build_all`).
 
 Each FMU ships the code it needs in ``resources/`` under package names unique to it, so it runs
 where only numpy and scipy (and the importer) are installed, and several of our FMUs load in one
@@ -13,11 +14,13 @@ import tempfile
 from pathlib import Path
 
 from reduced_order import preset
+from reduced_order.constants import FLICKER_CORNER, PICKOFF_NOISE, ROOM_TEMPERATURE
 
-from .electronics_build import build_electronics
+from .electronics_build import build_electronics, electronics_defaults
 from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
 
-__all__ = ["MEMS_GYRO_MODEL_MODULES", "build_mems_gyro", "build_all"]
+__all__ = ["MEMS_GYRO_MODEL_MODULES", "GYRO_SENSOR_MODEL_MODULES", "build_mems_gyro",
+           "gyro_sensor_defaults", "build_gyro_sensor", "build_all"]
 
 #: reduced_order modules vendored into MemsGyro.fmu (numpy/scipy only)
 MEMS_GYRO_MODEL_MODULES = (
@@ -26,6 +29,9 @@ MEMS_GYRO_MODEL_MODULES = (
     "models.modal_model", "models.reductors", "models.stepper", "models.random_stream",
     "models.noise",
 )
+#: reduced_order modules vendored into GyroSensor.fmu (numpy/scipy only)
+GYRO_SENSOR_MODEL_MODULES = MEMS_GYRO_MODEL_MODULES + ("models.electronics", "models.flicker",
+                                                     "models.sensor")
 
 
 def build_mems_gyro(out_dir: str | os.PathLike, preset_name: str = "paper") -> Path:
@@ -53,6 +59,62 @@ def build_mems_gyro(out_dir: str | os.PathLike, preset_name: str = "paper") -> P
                          resources=[defaults])
 
 
+def gyro_sensor_defaults(preset_name: str = "paper", electronics: tuple | None = None) -> dict:
+    """Parameter start values of ``GyroSensor.fmu``: the preset's design and the electronics
+    of the python-control loop designs (those of the electronics FMUs), noise on.
+
+    Parameters
+    ----------
+    preset_name : str
+        Preset whose (fitted) design gives the device parameters.
+    electronics : tuple, optional
+        :func:`~fmu_src.electronics_build.electronics_defaults` of the preset, if already
+        computed.
+    """
+    drive, sense, _ = electronics or electronics_defaults(preset_name)
+    return {
+        **preset(preset_name).parameter_values(),
+        "drive_amplitude_setpoint": drive["amplitude_setpoint"], "force_rebalance": 0,
+        "scale_factor": 0.0, "rebalance_scale_factor": 0.0,  # 0: the nominal calibration
+        "fr_kp": sense["fr_kp"], "fr_ki": sense["fr_ki"],
+        "agc_kp": drive["agc_kp"], "agc_ki": drive["agc_ki"],
+        "drive_lpf_cutoff": drive["lpf_cutoff"], "drive_lpf_order": drive["lpf_order"],
+        "drive_phase": 0.0, "lpf_cutoff": sense["lpf_cutoff"], "lpf_order": sense["lpf_order"],
+        "temperature": ROOM_TEMPERATURE, "pickoff_noise": PICKOFF_NOISE,
+        "flicker_corner": FLICKER_CORNER, "adc_lsb": 0.0, "noise_enabled": 1, "noise_seed": 1,
+    }
+
+
+def build_gyro_sensor(out_dir: str | os.PathLike, preset_name: str = "paper",
+                      electronics: tuple | None = None) -> Path:
+    """Build ``GyroSensor.fmu`` with the parameter defaults of ``preset_name``.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created).
+    preset_name : str
+        Preset of the device and of the loop designs.
+    electronics : tuple, optional
+        :func:`~fmu_src.electronics_build.electronics_defaults` of the preset, if already
+        computed.
+
+    Returns
+    -------
+    pathlib.Path
+        The FMU file.
+    """
+    with tempfile.TemporaryDirectory(prefix="gyrosensor_build_") as tmp:
+        base = vendor_base("gyrosensor_base", tmp)
+        model = vendor_package(REDUCED_ORDER_DIR, GYRO_SENSOR_MODEL_MODULES, "gyrosensor_model",
+                               tmp)
+        defaults = Path(tmp) / "gyrosensor_defaults.json"
+        defaults.write_text(json.dumps(gyro_sensor_defaults(preset_name, electronics),
+                                       indent=1))
+        return build_fmu(FMU_SRC_DIR / "gyro_sensor_slave.py", out_dir, packages=[base, model],
+                         resources=[defaults])
+
+
 def build_all(out_dir: str | os.PathLike = "out/fmus") -> list[Path]:
     """Build every FMU of the project into ``out_dir``.
 
@@ -64,6 +126,9 @@ def build_all(out_dir: str | os.PathLike = "out/fmus") -> list[Path]:
     Returns
     -------
     list of pathlib.Path
-        The FMU files: ``MemsGyro.fmu`` first, then the electronics FMUs.
+        The FMU files: ``MemsGyro.fmu`` first, then the electronics FMUs and
+        ``GyroSensor.fmu``.
     """
-    return [build_mems_gyro(out_dir), *build_electronics(out_dir)]
+    electronics = electronics_defaults()
+    return [build_mems_gyro(out_dir), *build_electronics(out_dir, _defaults=electronics),
+            build_gyro_sensor(out_dir, electronics=electronics)]

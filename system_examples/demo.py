@@ -32,6 +32,14 @@ and their ``*_error_relative``, the python-control prediction
 and
 ``imperfect_cross_axis.<axis>`` require 10 % agreement. Files: ``closed_loop_imperfect.csv``,
 ``imperfect.png``.
+
+GyroSensor (issue 11, FMU backend): beside each symmetric run, GyroSensor.fmu (the baseband
+sensor, exact for any step; here 1e-4 s) runs the same rate profile with the same electronics
+(:func:`system_examples.sensor_study.sensor_beside`): ``res["sensor"]`` holds the largest
+difference of the rate estimates (outside the tilt's angular-acceleration ring after each step),
+its scale factor and bandwidth next to the carrier loop's, and the Allan deviation of a 200 s
+noisy record at 10 ms against the python-control prediction
+(:func:`system_examples.noise_study.sensor_noise`); checks ``sensor_*``, plot ``sensor.png``.
 """
 
 from __future__ import annotations
@@ -58,8 +66,10 @@ from .experiment import (
 )
 from .jsonio import json_text, write_atomic
 from .loop_analysis import true_amplitude
-from .report import write_imperfect_plot, write_plots
+from .noise_study import sensor_noise
+from .report import write_imperfect_plot, write_plots, write_sensor_plot
 from .results import Check, DemoResult
+from .sensor_study import sensor_beside
 
 __all__ = ["CRITERIA", "ensure_fmus", "run_demo"]
 
@@ -78,11 +88,17 @@ CRITERIA = {
     "bandwidth": ("|BW / BW_pred - 1|", 0.10),
     "imperfect_quadrature": ("|Q / Q_pred - 1| (imperfect device, zero rate)", 0.10),
     "imperfect_cross_axis": ("|cross-axis / cross-axis_pred - 1| (imperfect device)", 0.10),
+    "sensor_rate_error": ("max |GyroSensor - carrier loop| / step", 0.01),
+    "sensor_scale_factor": ("|SF_GyroSensor / SF_carrier - 1|", 1e-3),
+    "sensor_bandwidth": ("|BW_GyroSensor / BW_carrier - 1|", 0.05),
+    "sensor_arw": ("|ARW_GyroSensor / ARW_pred - 1| (long tau)", 0.15),
 }
+#: GyroSensor's noisy record in the demo [s] (at 10 ms: about a second of wall time)
+SENSOR_RECORD_S = 200.0
 
 
 def ensure_fmus(fmu_dir: str | os.PathLike, rebuild: bool = False, log=None) -> dict[str, Path]:
-    """Build the three FMUs into ``fmu_dir`` unless they are all there already.
+    """Build the project's FMUs into ``fmu_dir`` unless they are all there already.
 
     Parameters
     ----------
@@ -96,7 +112,7 @@ def ensure_fmus(fmu_dir: str | os.PathLike, rebuild: bool = False, log=None) -> 
     Returns
     -------
     dict of str to Path
-        The FMU files by role (``plant``, ``drive``, ``sense``).
+        The FMU files by role (``plant``, ``sensor``, ``drive``, ``sense``).
     """
     paths = fmu_paths(fmu_dir)
     if rebuild or not all(p.is_file() for p in paths.values()):
@@ -229,6 +245,43 @@ def _imperfect_summary(an: dict[str, Any], experiment: Experiment) -> tuple[dict
     return out, checks
 
 
+def _sensor_summary(runs: dict[str, SimResult], analyses: dict[str, dict], sensor_fmu: Path,
+                    experiment: Experiment, model, loops) -> tuple[dict, dict, dict[str, Check]]:
+    """(``res["sensor"]``, the sensor runs, checks): GyroSensor.fmu beside the symmetric runs."""
+    from reduced_order import preset
+    from reduced_order.constants import FLICKER_CORNER, PICKOFF_NOISE, ROOM_TEMPERATURE
+    from reduced_order.models.sensor import SensorNoise
+
+    out: dict[str, Any] = {"modes": {}}
+    sensor_runs = {}
+    checks = {}
+    for mode, run in runs.items():
+        an = analyses[mode]
+        sensor_runs[mode], cmp_ = sensor_beside(run, an["parameters"], sensor_fmu, model,
+                                                experiment.settle_s, experiment.lock_window_s)
+        out["modes"][mode] = cmp_
+        out["step_s"] = cmp_["step_s"]
+        checks[f"sensor_rate_error.{mode}"] = _check(
+            max(cmp_["max_error_rad_s"].values()) / experiment.rate_step,
+            CRITERIA["sensor_rate_error"][1])
+        for ax, v in an["axes"].items():
+            s = cmp_["axes"][ax]
+            checks[f"sensor_scale_factor.{mode}.{ax}"] = _check(
+                s["scale_factor_measured"] / v["scale_factor_measured"] - 1.0,
+                CRITERIA["sensor_scale_factor"][1])
+            checks[f"sensor_bandwidth.{mode}.{ax}"] = _check(
+                s["bandwidth_hz_measured"] / v["bandwidth_hz_measured"] - 1.0,
+                CRITERIA["sensor_bandwidth"][1])
+    noise = SensorNoise(ROOM_TEMPERATURE, PICKOFF_NOISE, FLICKER_CORNER)
+    record = sensor_noise(preset("paper"), sensor_fmu, noise, seconds=SENSOR_RECORD_S,
+                          loops=loops)
+    out["noise"] = record.to_dict()
+    arw = record.arw_deg_rt_h
+    checks["sensor_arw"] = _check(arw["simulated"] / arw["predicted"] - 1.0,
+                                  CRITERIA["sensor_arw"][1])
+    return out, sensor_runs, checks
+
+
 def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
              fmu_dir: str | os.PathLike | None = None, experiment: Experiment | None = None,
              modes=MODES, progress: bool = True, plots: bool = True, csv_every: int = 8,
@@ -276,13 +329,18 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
     if backend == "fmu":
         fmu_dir = Path(fmu_dir) if fmu_dir is not None else out / "fmus"
         ensure_fmus(fmu_dir, log=log)
-    _, design = paper_design(exp.steps_per_period)
+    model, design = paper_design(exp.steps_per_period)
     runs: dict[str, SimResult] = {}
     analyses: dict[str, dict] = {}
     for mode in modes:
         r, an = run_experiment(mode, backend, exp, fmu_dir=fmu_dir, progress=progress)
         runs[mode], analyses[mode] = r, an
     res, checks, designs, summaries, runtime = _summary(analyses, design, exp)
+    sensor, sensor_runs = None, {}
+    if backend == "fmu":
+        sensor, sensor_runs, schecks = _sensor_summary(
+            runs, analyses, fmu_paths(fmu_dir)["sensor"], exp, model, design)
+        checks.update(schecks)
     imperfect = None
     imp_run = None
     if perturbations:
@@ -317,11 +375,13 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
     files["json"] = str(out / "results.json")
     result = DemoResult(figures=res, checks=checks, designs=designs, runs=summaries,
                         runtime=runtime, experiment=exp, backend=backend, imperfect=imperfect,
-                        files=files, total_wall_s=math.nan)
+                        files=files, total_wall_s=math.nan, sensor=sensor)
     if plots:
         files["png"] = [str(p) for p in write_plots(runs, result, out)]
         if imp_run is not None:
             files["png"].append(str(write_imperfect_plot(imp_run, result, out)))
+        if sensor is not None:
+            files["png"].append(str(write_sensor_plot(runs, sensor_runs, result, out)))
     result = dataclasses.replace(result, total_wall_s=time.perf_counter() - t0)
     text = json_text(result, indent=1)
     write_atomic(out / "results.json", lambda tmp: Path(tmp).write_text(text))

@@ -68,7 +68,7 @@ __all__ = ["MODES", "FMU_NAMES", "Experiment", "paper_design", "fmu_paths", "run
 
 MODES = ("open_loop", "force_rebalance")
 FMU_NAMES = {"plant": "MemsGyro.fmu", "drive": "DriveElectronics.fmu",
-             "sense": "SenseElectronics.fmu"}
+             "sense": "SenseElectronics.fmu", "sensor": "GyroSensor.fmu"}
 
 
 @dataclass(frozen=True)

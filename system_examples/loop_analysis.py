@@ -8,16 +8,17 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from reduced_order.results import Result
 
 from .closed_loop import SimResult
-from .profiles import RateProfile
+from .profiles import RateProfile, Step
 
 __all__ = ["true_amplitude", "settling_time", "step_frequency_response", "step_bandwidth",
-           "sine_response", "LoopAnalysis", "analyse"]
+           "sine_response", "step_figures", "LoopAnalysis", "analyse"]
 
 
 def true_amplitude(result: SimResult, f_drive: float) -> np.ndarray:
@@ -150,6 +151,63 @@ def _window_mean(t: np.ndarray, y: np.ndarray, a: float, b: float) -> float:
     return float(np.mean(y[sel]))
 
 
+def step_figures(t: np.ndarray, data: dict[str, np.ndarray], steps: list[Step],
+                 settle_s: float, lock_window_s: float) -> dict[str, dict[str, Any]]:
+    """Per stepped sense axis, what a rate step does to the estimates.
+
+    Parameters
+    ----------
+    t : ndarray
+        Communication points [s].
+    data : dict of ndarray
+        ``rate_2_est``, ``rate_3_est``, ``quadrature_2_est``, ``quadrature_3_est`` [rad/s].
+    steps : list of Step
+        The profile's steps, in time order; each is analysed up to the next (the last up to
+        ``t[-1]``).
+    settle_s : float
+        Time after a step before its window [s].
+    lock_window_s : float
+        Length of the zero-rate (before-step) window [s].
+
+    Returns
+    -------
+    dict
+        ``{"rate_2": {...}, "rate_3": {...}}`` with ``step_time_s``, ``step_rad_s``,
+        ``window_s``, ``scale_factor_measured``, ``cross_axis_ratio``, ``bias_rad_s``,
+        ``bias_ratio``, ``bandwidth_hz_measured``, ``quadrature_rad_s``.
+    """
+    est = {2: data["rate_2_est"], 3: data["rate_3_est"]}
+    first = steps[0].t0
+    bias = {a: _window_mean(t, est[a], first - lock_window_s, first) for a in (2, 3)}
+    axes: dict[str, dict[str, Any]] = {}
+    bounds = [s.t0 for s in steps] + [float(t[-1])]
+    for i, s in enumerate(steps):
+        if s.axis not in (2, 3):
+            continue
+        other = 5 - s.axis
+        a, b = s.t0, bounds[i + 1]
+        win = (a + settle_s, b)
+        before = (max(a - lock_window_s, 0.0), a)
+        d_own = _window_mean(t, est[s.axis], *win) - _window_mean(t, est[s.axis], *before)
+        d_other = _window_mean(t, est[other], *win) - _window_mean(t, est[other], *before)
+        seg = (t >= a) & (t <= b)
+        k0 = int(np.nonzero(seg)[0][0])
+        tt, yy = t[k0:][: seg.sum()], est[s.axis][k0:][: seg.sum()]
+        quad = data[f"quadrature_{s.axis}_est"]
+        axes[f"rate_{s.axis}"] = {
+            "step_time_s": a,
+            "step_rad_s": s.amplitude,
+            "window_s": win,
+            "scale_factor_measured": d_own / s.amplitude,
+            "cross_axis_ratio": d_other / s.amplitude,
+            "bias_rad_s": bias[s.axis],
+            "bias_ratio": bias[s.axis] / s.amplitude,
+            "bandwidth_hz_measured": step_bandwidth(tt, yy, s.amplitude),
+            "quadrature_rad_s": (_window_mean(t, quad, *win) - _window_mean(t, quad, *before)),
+        }
+    return axes
+
+
 @dataclass(frozen=True)
 class LoopAnalysis(Result):
     """Figures of one closed-loop run (:func:`analyse`), SI units.
@@ -239,40 +297,18 @@ def analyse(result: SimResult, *, f_drive: float, amplitude_setpoint: float,
     else:
         drive["lock_time_s"] = 0.0
     drive["nco_start_offset_hz"] = f0 - f_drive
-    est = {2: result["rate_2_est"], 3: result["rate_3_est"]}
-    bias = {a: _window_mean(t, est[a], lock_a, lock_b) for a in (2, 3)}
     zero_rate = {k: _window_mean(t, result[k], lock_a, lock_b)
                  for k in ("rate_2_est", "rate_3_est", "quadrature_2_est", "quadrature_3_est",
                            "theta_2_I", "theta_2_Q", "theta_3_I", "theta_3_Q")}
-    axes: dict[str, dict[str, float]] = {}
-    bounds = [s.t0 for s in steps] + [t_end]
-    for i, s in enumerate(steps):
-        if s.axis not in (2, 3):
-            continue
-        other = 5 - s.axis
-        a, b = s.t0, bounds[i + 1]
-        win = (a + settle_s, b)
-        before = (max(a - lock_window_s, 0.0), a)
-        d_own = _window_mean(t, est[s.axis], *win) - _window_mean(t, est[s.axis], *before)
-        d_other = _window_mean(t, est[other], *win) - _window_mean(t, est[other], *before)
-        seg = (t >= a) & (t <= b)
-        k0 = int(np.nonzero(seg)[0][0])
-        tt, yy = t[k0:][: seg.sum()], est[s.axis][k0:][: seg.sum()]
-        axes[f"rate_{s.axis}"] = {
-            "step_time_s": a,
-            "step_rad_s": s.amplitude,
-            "scale_factor_measured": d_own / s.amplitude,
-            "cross_axis_ratio": d_other / s.amplitude,
-            "bias_rad_s": bias[s.axis],
-            "bias_ratio": bias[s.axis] / s.amplitude,
-            "bandwidth_hz_measured": step_bandwidth(tt, yy, s.amplitude),
-            "quadrature_rad_s": (_window_mean(t, result[f"quadrature_{s.axis}_est"], *win)
-                                 - _window_mean(t, result[f"quadrature_{s.axis}_est"], *before)),
-        }
+    axes = step_figures(t, result.data, steps, settle_s, lock_window_s)
+    for axis, figures in axes.items():
         # demodulated Coriolis tilt per unit rate (theta_3_I for rate_2, -theta_2_I for rate_3)
-        ch, sign = ("theta_3_I", 1.0) if s.axis == 2 else ("theta_2_I", -1.0)
-        axes[f"rate_{s.axis}"]["mechanical_scale_factor_measured"] = sign * (
-            _window_mean(t, result[ch], *win) - _window_mean(t, result[ch], *before)) / s.amplitude
+        ch, sign = ("theta_3_I", 1.0) if axis == "rate_2" else ("theta_2_I", -1.0)
+        a, b = figures.pop("window_s")
+        before = (max(figures["step_time_s"] - lock_window_s, 0.0), figures["step_time_s"])
+        figures["mechanical_scale_factor_measured"] = sign * (
+            _window_mean(t, result[ch], a, b) - _window_mean(t, result[ch], *before)
+        ) / figures["step_rad_s"]
     return LoopAnalysis(drive=drive, axes=axes, zero_rate=zero_rate, wall_time_s=result.wall_time,
                         simulated_time_s=t_end, speed_sim_s_per_wall_s=result.speed,
                         steps=len(t) - 1, communication_step_s=result.step)

@@ -1,15 +1,18 @@
-"""The noise study behind ``gyro-fmu noise`` (SPEC 8): predicted and simulated rate noise.
+"""The noise study behind ``gyro-fmu noise`` (SPEC 8): the budget, predicted and simulated rate
+noise.
 
-The prediction is the angle random walk of the open-loop sense chain from the thermomechanical
-and the pickoff noise (:mod:`reduced_order.analysis.noise_budget`). The simulation is the
-carrier-level three-FMU loop (open loop, zero rate) with MemsGyro's Brownian forces and the
-sense pickoffs' readout noise on, the electronics designed for the
-design (python-control, :func:`reduced_order.analysis.loops.design_electronics`); the overlapping
-Allan deviation of ``rate_2_est`` after the drive loop has settled gives the simulated ARW (read
-off between 8 ms, well above the sense low-pass, and a tenth of the record).
-
-Flicker and quantisation noise are not modelled yet: there is no flicker floor, so no bias
-instability (``null`` in the JSON, with a note).
+* **Prediction** (python-control, :mod:`reduced_order.analysis.sensor`): the baseband sensor of
+  the design with the electronics' noise defaults (thermomechanical at ``temperature``, white
+  pickoff, flicker, no quantisation); each source's ARW and the flicker's bias instability, and
+  the Allan deviation integrated from the rate-noise spectrum.
+* **Carrier level, short tau**: the three-FMU loop (open loop, zero rate) with MemsGyro's
+  Brownian forces and the sense readout's noise on; the overlapping Allan deviation of
+  ``rate_2_est`` after the drive loop has settled gives the ARW (read off between 8 ms, well
+  above the sense low-pass, and a tenth of the record).
+* **GyroSensor.fmu, long tau**: a long record of its delta angles at 10 ms (it is exact for any
+  step), read off for the ARW (0.1-10 s) and the bias instability (IEEE Std 952:
+  ``sigma_min / 0.664``); the predicted bias instability is the same read-off of the predicted
+  Allan deviation over the same averaging times.
 """
 
 from __future__ import annotations
@@ -26,13 +29,20 @@ from reduced_order.analysis.loops import design_electronics
 from reduced_order.analysis.noise_budget import (
     allan_deviation,
     angle_random_walk,
+    bias_instability,
+    deg_per_hour,
     deg_per_root_hour,
-    pickoff_arw,
-    thermomechanical_arw,
+)
+from reduced_order.analysis.sensor import (
+    adc_sampled,
+    gyro_sensor,
+    noise_budget,
+    predicted_allan,
 )
 from reduced_order.constants import (
     ARW_TAU_MIN_S,
     DRIVE_AMPLITUDE,
+    FLICKER_CORNER,
     NOISE_MIN_RECORD_S,
     PICKOFF_NOISE,
     ROOM_TEMPERATURE,
@@ -40,18 +50,23 @@ from reduced_order.constants import (
 )
 from reduced_order.models.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS
 from reduced_order.models.reductors import symmetric_modal_model
+from reduced_order.models.sensor import SensorNoise
 from reduced_order.physics.design import Design
 from reduced_order.results import Result
 
 from .closed_loop import ClosedLoop
 from .experiment import fmu_paths
 from .profiles import RateProfile
+from .sensor_study import run_sensor
 from .units import DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS, SENSE_INPUTS, FmuUnit
 
-__all__ = ["SETTLE_S", "NoiseStudy", "noise_study", "plot_allan"]
+__all__ = ["SETTLE_S", "SENSOR_STEP_S", "NoiseStudy", "SensorNoiseRecord", "sensor_noise",
+           "noise_study", "plot_allan"]
 
 #: the drive loop's lock and the AGC's settling, left out of the record [s]
 SETTLE_S = 0.2
+#: GyroSensor.fmu's step in the long record [s]
+SENSOR_STEP_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -69,17 +84,21 @@ class NoiseStudy(Result):
     Q_tilt : float
         Tilt quality factor [1].
     arw_deg_rt_h : dict
-        ``{"predicted", "simulated"}`` angle random walk [deg/sqrt(h)].
+        Angle random walk [deg/sqrt(h)]: ``predicted`` (python-control), ``simulated`` (the
+        carrier-level loop), ``simulated_sensor`` (GyroSensor.fmu at long tau).
     bias_instability_deg_h : dict
-        ``{"predicted", "simulated"}`` [deg/h]; ``None`` while no flicker source is modelled.
+        ``predicted`` (the IEEE 952 read-off of the predicted Allan deviation) and ``simulated``
+        (of GyroSensor.fmu's) [deg/h].
     budget : list of dict
-        ``[{"source", "arw_deg_rt_h"}]`` per modelled source.
+        ``[{"source", "arw_deg_rt_h"}]`` per source (flicker with ``bias_instability_deg_h``).
     allan : dict
-        ``{"tau_s", "adev_rad_s"}`` of the simulated ``rate_2_est``.
+        ``{"tau_s", "adev_rad_s"}`` of the carrier-level ``rate_2_est``.
+    sensor_allan : dict
+        ``{"tau_s", "adev_rad_s", "predicted_rad_s"}`` of GyroSensor.fmu's delta angles.
     simulated_s : float
-        Length of the analysed record [s].
-    note : str
-        What is and is not modelled yet.
+        Length of the carrier-level record [s].
+    sensor_s : float
+        Length of the GyroSensor record [s].
     """
 
     drive_amplitude_rad: float
@@ -90,14 +109,95 @@ class NoiseStudy(Result):
     bias_instability_deg_h: dict[str, Any]
     budget: list[dict[str, Any]]
     allan: dict[str, list[float]]
+    sensor_allan: dict[str, list[float]]
     simulated_s: float
-    note: str
+    sensor_s: float
+
+
+@dataclass(frozen=True)
+class SensorNoiseRecord(Result):
+    """GyroSensor.fmu's rate noise from a long record, beside the python-control prediction.
+
+    Attributes
+    ----------
+    record_s, step_s : float
+        Length and step of the record [s].
+    arw_deg_rt_h : dict
+        ``{"predicted", "simulated"}`` angle random walk [deg/sqrt(h)] (read off 0.1-10 s).
+    bias_instability_deg_h : dict
+        ``{"predicted", "simulated"}``: ``sigma_min / 0.664`` over the averaging times up to a
+        tenth of the record, of the predicted and of the simulated Allan deviation [deg/h].
+    budget : list of dict
+        The SPEC 8 budget rows (:meth:`reduced_order.analysis.sensor.NoiseBudget.rows`).
+    allan : dict
+        ``{"tau_s", "adev_rad_s", "predicted_rad_s"}`` of the delta angles.
+    wall_s : float
+        Wall time of the record [s].
+    """
+
+    record_s: float
+    step_s: float
+    arw_deg_rt_h: dict[str, float]
+    bias_instability_deg_h: dict[str, float]
+    budget: list[dict[str, Any]]
+    allan: dict[str, list[float]]
+    wall_s: float
+
+
+def sensor_noise(design: Design, sensor_fmu: str | os.PathLike, noise: SensorNoise, *,
+                 seconds: float = 1000.0, seed: int = 1, loops=None) -> SensorNoiseRecord:
+    """Record GyroSensor.fmu at zero rate and read its Allan deviation against python-control.
+
+    Parameters
+    ----------
+    design : Design
+        The device (symmetric).
+    sensor_fmu : path
+        GyroSensor.fmu.
+    noise : SensorNoise
+        Its noise parameters (``adc_sample_interval`` is the FMU's: the carrier-level step).
+    seconds : float
+        Length of the record [s] at :data:`SENSOR_STEP_S`.
+    seed : int
+        ``noise_seed``.
+    loops : ElectronicsDesign, optional
+        The loop designs (default :func:`design_electronics` of the design).
+
+    Returns
+    -------
+    SensorNoiseRecord
+    """
+    model = symmetric_modal_model(design)
+    loops = design_electronics(model) if loops is None else loops
+    parameters = {"temperature": noise.temperature, "pickoff_noise": noise.pickoff_noise,
+                  "flicker_corner": noise.flicker_corner, "adc_lsb": noise.adc_lsb}
+    run = run_sensor(sensor_fmu, RateProfile(), seconds, SENSOR_STEP_S,
+                     {**design.parameter_values(), **parameters, "noise_seed": seed},
+                     instance_name="noise_sensor")
+    tau, adev = allan_deviation(run["angle_2_increment"][1:] / SENSOR_STEP_S,
+                                1.0 / SENSOR_STEP_S)
+    noise = adc_sampled(noise, model)
+    sensor = gyro_sensor(model, noise=noise, design=loops)
+    budget = noise_budget(sensor, noise)
+    predicted = predicted_allan(sensor, tau)
+    read = tau <= 0.1 * seconds
+    return SensorNoiseRecord(
+        record_s=float(seconds), step_s=SENSOR_STEP_S,
+        arw_deg_rt_h={"predicted": deg_per_root_hour(budget.total_arw),
+                      "simulated": deg_per_root_hour(angle_random_walk(tau, adev, (0.1, 10.0)))},
+        bias_instability_deg_h={"predicted": deg_per_hour(bias_instability(predicted[read])),
+                                "simulated": deg_per_hour(bias_instability(adev[read]))},
+        budget=budget.rows(),
+        allan={"tau_s": tau.tolist(), "adev_rad_s": adev.tolist(),
+               "predicted_rad_s": predicted.tolist()},
+        wall_s=run.wall_time)
 
 
 def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 1.0,
                 seed: int = 1, temperature: float = ROOM_TEMPERATURE,
-                pickoff_noise: float = PICKOFF_NOISE, progress: Any = None) -> NoiseStudy:
-    """Predict the thermomechanical ARW and measure it in the carrier-level loop.
+                pickoff_noise: float = PICKOFF_NOISE, flicker_corner: float = FLICKER_CORNER,
+                sensor_seconds: float = 1000.0, progress: Any = None) -> NoiseStudy:
+    """The noise budget, and the rate noise of the carrier-level loop and of GyroSensor.fmu.
 
     Parameters
     ----------
@@ -114,6 +214,10 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
         Temperature [K].
     pickoff_noise : float
         Readout noise density of the tilt pickoffs [rad/sqrt(Hz)].
+    flicker_corner : float
+        1/f corner of the sense readout [Hz].
+    sensor_seconds : float
+        Length of the GyroSensor record [s] (the bias instability is read off up to a tenth).
     progress : bool or callable, optional
         Passed to :meth:`system_examples.closed_loop.ClosedLoop.run`.
 
@@ -138,8 +242,8 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
                              parameters=loops.drive_parameters()))
         units.append(FmuUnit(paths["sense"], SENSE_INPUTS, SENSE_OUTPUTS, instance_name="sense",
                              parameters={**loops.sense_parameters(False), "noise_enabled": True,
-                                         "noise_seed": seed + 1,
-                                         "pickoff_noise": pickoff_noise}))
+                                         "noise_seed": seed + 1, "pickoff_noise": pickoff_noise,
+                                         "flicker_corner": flicker_corner}))
         h = 1.0 / (STEPS_PER_DRIVE_PERIOD * f_drive)
         run = ClosedLoop(*units, RateProfile(), h).run(SETTLE_S + seconds, progress=progress,
                                                         label="noise")
@@ -150,28 +254,28 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
     record = run["rate_2_est"][settled]
     tau, adev = allan_deviation(record, 1.0 / h)
     simulated = angle_random_walk(tau, adev, (ARW_TAU_MIN_S, 0.1 * seconds))
-    carrier = 2.0 * math.pi * f_drive
-    budget = {"thermomechanical": thermomechanical_arw(model, DRIVE_AMPLITUDE, temperature,
-                                                       carrier=carrier),
-              "pickoff": pickoff_arw(model, pickoff_noise, DRIVE_AMPLITUDE, carrier=carrier)}
-    predicted = math.hypot(*budget.values())  # independent sources add in power
+    noise = SensorNoise(temperature, pickoff_noise, flicker_corner)
+    long = sensor_noise(design, paths["sensor"], noise, seconds=sensor_seconds, seed=seed + 2,
+                        loops=loops)
     return NoiseStudy(
         drive_amplitude_rad=DRIVE_AMPLITUDE,
         drive_amplitude_measured_rad=float(np.mean(run["amplitude_est"][settled])),
         temperature_K=float(temperature),
         Q_tilt=float(design.Q_tilt),
-        arw_deg_rt_h={"predicted": deg_per_root_hour(predicted),
-                      "simulated": deg_per_root_hour(simulated)},
-        bias_instability_deg_h={"predicted": None, "simulated": None},
-        budget=[{"source": k, "arw_deg_rt_h": deg_per_root_hour(v)} for k, v in budget.items()],
+        arw_deg_rt_h={"predicted": long.arw_deg_rt_h["predicted"],
+                      "simulated": deg_per_root_hour(simulated),
+                      "simulated_sensor": long.arw_deg_rt_h["simulated"]},
+        bias_instability_deg_h=long.bias_instability_deg_h,
+        budget=long.budget,
         allan={"tau_s": tau.tolist(), "adev_rad_s": adev.tolist()},
+        sensor_allan=long.allan,
         simulated_s=float(seconds),
-        note="thermomechanical and pickoff noise so far (flicker and quantisation are not "
-             "modelled yet): no flicker floor, so no bias instability")
+        sensor_s=float(sensor_seconds))
 
 
 def plot_allan(study: NoiseStudy, path: str | os.PathLike) -> Path:
-    """Log-log Allan deviation of the simulated rate with the predicted ``N / sqrt(tau)``.
+    """Log-log Allan deviation of the carrier-level loop and of GyroSensor.fmu with the
+    python-control prediction.
 
     Parameters
     ----------
@@ -187,15 +291,19 @@ def plot_allan(study: NoiseStudy, path: str | os.PathLike) -> Path:
     """
     from reduced_order.analysis.plots import new_figure, save_figure
 
+    to_deg_h = np.degrees(1.0) * 3600.0
     tau = np.asarray(study.allan["tau_s"])
-    deg_h = np.degrees(np.asarray(study.allan["adev_rad_s"])) * 3600.0
-    n = study.arw_deg_rt_h["predicted"]  # deg/sqrt(h): sigma [deg/h] = 60 N / sqrt(tau [s])
     fig, ax = new_figure(figsize=(7.0, 5.0))
     a = ax[0, 0]
-    a.loglog(tau, deg_h, "o-", label="carrier-level loop (rate_2_est)")
-    white = tau >= 1e-3  # the prediction holds above the sense low-pass (250 Hz)
-    a.loglog(tau[white], 60.0 * n / np.sqrt(tau[white]), "--",
-             label=f"predicted ARW {n:.3g} deg/sqrt(h) (python-control)")
+    a.loglog(tau, to_deg_h * np.asarray(study.allan["adev_rad_s"]), "o-",
+             label="carrier-level loop (rate_2_est)")
+    st = np.asarray(study.sensor_allan["tau_s"])
+    a.loglog(st, to_deg_h * np.asarray(study.sensor_allan["adev_rad_s"]), "s-",
+             label="GyroSensor.fmu (delta angles, 10 ms)")
+    flicker = next(b for b in study.budget if b["source"] == "flicker")
+    a.loglog(st, to_deg_h * np.asarray(study.sensor_allan["predicted_rad_s"]), "k--",
+             label=f"python-control: ARW {study.arw_deg_rt_h['predicted']:.3g} deg/sqrt(h), "
+                   f"flicker B {flicker['bias_instability_deg_h']:.3g} deg/h")
     a.set_xlabel("averaging time tau [s]")
     a.set_ylabel("Allan deviation [deg/h]")
     a.set_title(f"Rate noise, a = {study.drive_amplitude_rad:g} rad, T = {study.temperature_K:g} K,"

@@ -19,7 +19,7 @@ from .experiment import paper_design
 from .loop_analysis import true_amplitude
 from .results import DemoResult
 
-__all__ = ["results_table", "write_plots", "write_imperfect_plot"]
+__all__ = ["results_table", "write_plots", "write_imperfect_plot", "write_sensor_plot"]
 
 
 def _fmt(x: float, unit: str = "", digits: int = 6) -> str:
@@ -123,6 +123,33 @@ def results_table(result: DemoResult) -> str:
             lines.append(f"  imperfect.analyse (per channel, normalised by its own complex scale "
                          f"factor): quadrature {q['rate_2']:.5g} / {q['rate_3']:.5g} rad/s, "
                          f"cross-axis {100 * c['rate_2']:.4g} / {100 * c['rate_3']:.4g} %")
+    sen = res.get("sensor")
+    if sen:
+        lines += ["", f"GyroSensor.fmu (baseband sensor, {sen['step_s']:g} s steps) beside the "
+                  "carrier-level loop, same profile and electronics:"]
+        for mode, v in sen["modes"].items():
+            err = max(v["max_error_rad_s"].values())
+            lines.append(f"  {mode.replace('_', ' ') + ': largest rate difference':<36s} "
+                         f"{_fmt(err, 'rad/s', 3):>16s} {'< 1 % of step':>18s}  "
+                         f"{ok('sensor_rate_error.' + mode)}")
+            for ax, s in v["axes"].items():
+                tag = f"{mode}.{ax}"
+                lines.append(
+                    f"    {ax + ' scale factor / bandwidth':<34s} "
+                    f"{s['scale_factor_measured']:>9.6f} {s['bandwidth_hz_measured']:6.1f} Hz"
+                    f"  {'SF 0.1 %, BW 5 %':>17s}  {ok('sensor_scale_factor.' + tag)} "
+                    f"{ok('sensor_bandwidth.' + tag)} "
+                    f"({100 * ck['sensor_scale_factor.' + tag]['value']:+.4f} %, "
+                    f"{100 * ck['sensor_bandwidth.' + tag]['value']:+.2f} %)")
+        nz = sen["noise"]
+        lines += [
+            f"  {'ARW, ' + format(nz['record_s'], 'g') + ' s record (deg/sqrt(h))':<36s} "
+            f"{nz['arw_deg_rt_h']['simulated']:>16.4g} {nz['arw_deg_rt_h']['predicted']:>18.4g}  "
+            f"{ok('sensor_arw')} ({100 * ck['sensor_arw']['value']:+.1f} %)",
+            f"  {'bias instability (deg/h)':<36s} "
+            f"{nz['bias_instability_deg_h']['simulated']:>16.4g} "
+            f"{nz['bias_instability_deg_h']['predicted']:>18.4g}",
+        ]
     dz = res["designs"]
     lines += ["", "loop designs (python-control, averaged models):"]
     for key, label in (("pll", "PLL"), ("agc", "AGC"), ("force_rebalance", "force rebalance")):
@@ -317,3 +344,50 @@ def write_imperfect_plot(run: SimResult, result: DemoResult, out_dir: str | os.P
     a.legend(loc="lower left", fontsize=8)
     a.set_xlabel("time [ms]")
     return save_figure(fig, Path(out_dir) / "imperfect.png")
+
+
+def write_sensor_plot(runs: dict[str, SimResult], sensor_runs: dict[str, SimResult],
+                      result: DemoResult, out_dir: str | os.PathLike) -> Path:
+    """``sensor.png``: GyroSensor.fmu's rate estimates over the carrier-level loop's, and its
+    Allan deviation against the python-control prediction.
+
+    Parameters
+    ----------
+    runs, sensor_runs : dict of str to SimResult
+        The carrier-level and the GyroSensor runs by sense mode.
+    result : DemoResult
+        The demo's figures (its ``sensor`` part).
+    out_dir : str or Path
+        Folder of ``sensor.png``.
+    """
+    sen = result.sensor
+    fig, ax = new_figure(len(runs) + 1, 1, figsize=(9, 3.2 * (len(runs) + 1)))
+    ax = ax[:, 0]
+    for a, (mode, run) in zip(ax, runs.items()):
+        s = sensor_runs[mode]
+        for name, color in (("rate_2_est", "C0"), ("rate_3_est", "C1")):
+            a.plot(1e3 * run.time, run[name], lw=1.0, color=color,
+                   label=f"{name}, carrier-level loop")
+            a.plot(1e3 * s.time, s[name], "--", lw=1.2, color="k" if color == "C0" else "0.4",
+                   label=f"{name}, GyroSensor.fmu")
+        err = max(sen["modes"][mode]["max_error_rad_s"].values())
+        a.set_title(f"{mode.replace('_', ' ')}: largest difference {err:.2g} rad/s "
+                    f"(outside the tilt ring after each step)", fontsize=10)
+        a.set_xlabel("time [ms]")
+        a.set_ylabel("rate estimate [rad/s]")
+        a.legend(fontsize=7, loc="upper left")
+    nz = sen["noise"]
+    to_deg_h = math.degrees(1.0) * 3600.0
+    a = ax[-1]
+    tau = nz["allan"]["tau_s"]
+    a.loglog(tau, [to_deg_h * v for v in nz["allan"]["adev_rad_s"]], "o-",
+             label=f"GyroSensor.fmu, {nz['record_s']:g} s at {nz['step_s']:g} s")
+    a.loglog(tau, [to_deg_h * v for v in nz["allan"]["predicted_rad_s"]], "k--",
+             label="python-control (rate-noise spectrum)")
+    a.set_title(f"Allan deviation: ARW {nz['arw_deg_rt_h']['simulated']:.3g} deg/sqrt(h) "
+                f"(predicted {nz['arw_deg_rt_h']['predicted']:.3g})", fontsize=10)
+    a.set_xlabel("averaging time tau [s]")
+    a.set_ylabel("Allan deviation [deg/h]")
+    a.grid(True, which="both", alpha=0.3)
+    a.legend(fontsize=8)
+    return save_figure(fig, Path(out_dir) / "sensor.png")

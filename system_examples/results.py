@@ -65,6 +65,8 @@ class DemoResult:
         Paths written: ``csv``, ``png`` (lists) and ``json``.
     total_wall_s : float
         Wall time of the whole demo [s].
+    sensor : dict or None
+        GyroSensor.fmu beside the symmetric runs, and its noise (FMU backend; None otherwise).
     """
 
     figures: dict[str, Any]
@@ -77,6 +79,7 @@ class DemoResult:
     imperfect: dict[str, Any] | None
     files: dict[str, Any]
     total_wall_s: float
+    sensor: dict[str, Any] | None = None
 
     @property
     def passed(self) -> bool:
@@ -91,4 +94,6 @@ class DemoResult:
                "backend": self.backend, "files": self.files, "total_wall_s": self.total_wall_s}
         if self.imperfect is not None:
             out["imperfect"] = self.imperfect
+        if self.sensor is not None:
+            out["sensor"] = self.sensor
         return out

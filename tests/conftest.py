@@ -3,9 +3,9 @@
 * ``paper_design`` -- ``reduced_order.preset("paper")`` (a frozen dataclass: safe to share).
 * ``paper_model`` -- ``reduced_order.symmetric_modal_model(paper_design)`` (frozen too).
 * ``fmu_dir`` -- one build of every project FMU (``fmu_src.build.build_all``: MemsGyro,
-  DriveElectronics, SenseElectronics) per test session, in a session temporary folder. Tests
-  must not write into it; tests that need a *different* FMU (infrastructure test slaves,
-  NullGyro) build their own.
+  DriveElectronics, SenseElectronics, GyroSensor) per test session, in a session temporary
+  folder. Tests must not write into it; tests that need a *different* FMU (infrastructure
+  test slaves, NullGyro) build their own.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import pytest
 
 from reduced_order import preset, symmetric_modal_model
 
-FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics")
+FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor")
 
 
 @pytest.fixture(scope="session")
@@ -33,7 +33,7 @@ def paper_model(paper_design):
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
-    """Folder holding MemsGyro.fmu, DriveElectronics.fmu and SenseElectronics.fmu (built once)."""
+    """Folder holding every project FMU (built once)."""
     from fmu_src.build import build_all
 
     d = tmp_path_factory.mktemp("fmus")
@@ -46,3 +46,9 @@ def fmu_dir(tmp_path_factory) -> Path:
 def gyro_fmu(fmu_dir) -> Path:
     """The session's MemsGyro.fmu."""
     return fmu_dir / "MemsGyro.fmu"
+
+
+@pytest.fixture(scope="session")
+def sensor_fmu(fmu_dir) -> Path:
+    """The session's GyroSensor.fmu."""
+    return fmu_dir / "GyroSensor.fmu"

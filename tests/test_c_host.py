@@ -78,13 +78,17 @@ def _profile(name: str, h: float, n: int) -> tuple[dict, dict]:
                   "ref_cos": np.cos(w * t),
                   "ref_sin": np.sin(w * t),
                   "f_est": F_DRIVE + 5.0 * np.sin(2 * np.pi * 500.0 * t)}
+    elif name == "GyroSensor":  # noise on (seeded): the host must draw the same noise
+        params = {"noise_seed": 7.0}
+        inputs = {"rate_2": np.where(np.arange(n) >= n // 6, 1.0, 0.0),
+                  "rate_3": 0.3 * np.sin(2 * np.pi * 5.0 * t)}
     else:  # pragma: no cover - FMU_NAMES and this table go together
         raise KeyError(name)
     return params, inputs
 
 
 @pytest.mark.parametrize("name,n", [("MemsGyro", 300), ("DriveElectronics", 400),
-                                    ("SenseElectronics", 400)])
+                                    ("SenseElectronics", 400), ("GyroSensor", 300)])
 def test_project_fmu_runs_in_empty_environment(fmi_host, fmu_dir, tmp_path, name, n):
     from fmpy import read_model_description
 

@@ -109,6 +109,7 @@ BAD_INPUTS = [
     (["noise", "--seconds", "1e9"], "--seconds"),
     (["noise", "--seed", "-3"], "--seed"),
     (["noise", "--temperature", "-1"], "--temperature"),
+    (["noise", "--sensor-seconds", "1"], "--sensor-seconds"),
     (["noise", "--set", "Q_tilt=-1"], "Q_tilt"),
     (["noise", "--out", "FILE/sub"], "not a folder"),
     (["noise", "--fmu-dir", "FILE"], "not a folder"),
@@ -266,16 +267,21 @@ def test_ctrl_c_swallowed_inside_an_fmu_is_still_an_interruption(monkeypatch, ca
 
 
 def test_noise_json_and_allan_plot(fmu_dir, tmp_path):
-    out = gyro_fmu("noise", "--json", "--seconds", "0.32", "--fmu-dir", str(fmu_dir), "--out",
-                   str(tmp_path), timeout=300)
+    out = gyro_fmu("noise", "--json", "--seconds", "0.32", "--sensor-seconds", "20", "--fmu-dir",
+                   str(fmu_dir), "--out", str(tmp_path), timeout=300)
     assert out.returncode == 0, out.stderr
     data = strict_json(out.stdout)
     for key in ("drive_amplitude_rad", "temperature_K", "Q_tilt", "arw_deg_rt_h",
                 "bias_instability_deg_h", "budget", "allan"):
         assert key in data, key
     budget = {b["source"]: b["arw_deg_rt_h"] for b in data["budget"]}
-    assert list(budget) == ["thermomechanical", "pickoff"]
+    assert list(budget) == ["thermomechanical", "pickoff", "flicker", "quantisation"]
     assert budget["thermomechanical"] == pytest.approx(0.583, rel=1e-3)
-    assert data["arw_deg_rt_h"]["predicted"] == pytest.approx(np.hypot(*budget.values()))
+    assert data["arw_deg_rt_h"]["predicted"] == pytest.approx(
+        np.sqrt(np.sum(np.square(list(budget.values())))))  # independent sources add in power
+    assert data["budget"][2]["bias_instability_deg_h"] > 0.0  # flicker
+    for key in ("predicted", "simulated"):
+        assert data["bias_instability_deg_h"][key] > 0.0
     assert len(data["allan"]["tau_s"]) == len(data["allan"]["adev_rad_s"]) > 5
+    assert len(data["sensor_allan"]["tau_s"]) == len(data["sensor_allan"]["predicted_rad_s"])
     assert (tmp_path / "allan.png").stat().st_size > 10_000

@@ -59,9 +59,9 @@ from fmpy.fmi2 import (  # noqa: E402
 )
 from fmpy.logging import addLoggerProxy  # noqa: E402
 
-from reduced_order.constants import FMU_STEP_SIZE  # noqa: E402
+from reduced_order.constants import FMU_STEP_SIZE, SENSOR_STEP_SIZE  # noqa: E402
 
-FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics")
+FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor")
 H = FMU_STEP_SIZE  # the FMUs' DefaultExperiment step [s]
 F_DRIVE = 14700.0  # about the paper device's drive frequency [Hz]
 W = 2.0 * math.pi * F_DRIVE
@@ -87,13 +87,20 @@ def _sense_inputs(k: int) -> dict[str, float]:
             "ref_cos": math.cos(W * t), "ref_sin": math.sin(W * t), "f_est": F_DRIVE + 0.1 * k}
 
 
+def _sensor_inputs(k: int) -> dict[str, float]:
+    """GyroSensor: rate_2 ramps, rate_3 changes every 2nd step (each change kicks the tilt)."""
+    return {"rate_1": 0.01, "rate_2": 0.05 * k, "rate_3": 0.3 if (k // 2) % 2 == 0 else -0.2}
+
+
 INPUTS: dict[str, Callable[[int], dict[str, float]]] = {
-    "MemsGyro": _gyro_inputs, "DriveElectronics": _drive_inputs, "SenseElectronics": _sense_inputs}
+    "MemsGyro": _gyro_inputs, "DriveElectronics": _drive_inputs, "SenseElectronics": _sense_inputs,
+    "GyroSensor": _sensor_inputs}
 #: non-default parameters (of each type the FMU has) for the state-transfer test
 NON_DEFAULT = {
     "MemsGyro": {"Q_drive": 2500.0, "initial_theta_2": 1e-6},
     "DriveElectronics": {"lpf_order": 3, "amplitude_setpoint": 0.012},
     "SenseElectronics": {"force_rebalance": True, "lpf_order": 3, "fr_kp": 1e-9},
+    "GyroSensor": {"force_rebalance": True, "lpf_order": 3, "Q_tilt": 800.0},
 }
 
 
@@ -273,7 +280,7 @@ import fmpy
 paths = sys.argv[1:]
 for k in range(100):
     path = paths[k % len(paths)]
-    res = fmpy.simulate_fmu(path, stop_time=2e-4)
+    res = fmpy.simulate_fmu(path, stop_time=2e-4, output_interval=2e-6)  # GyroSensor: 1 ms
     assert len(res) == 101, (path, len(res))
     assert all(np.all(np.isfinite(res[n])) for n in res.dtype.names), path
 print("RUNS", k + 1, flush=True)
@@ -729,7 +736,8 @@ def test_model_description_execution_tool_and_default_experiment(fmus, name):
     assert cs.get("modelIdentifier") == name
     de = root.find("DefaultExperiment")
     start, stop, step = (de.get(k) for k in ("startTime", "stopTime", "stepSize"))
-    assert float(start) == 0.0 and float(step) == H
+    # the carrier-level FMUs resolve the drive carrier; GyroSensor steps as a system simulator
+    assert float(start) == 0.0 and float(step) == (SENSOR_STEP_SIZE if name == "GyroSensor" else H)
     ratio = Fraction(Decimal(stop)) / Fraction(Decimal(step))
     assert ratio.denominator == 1 and ratio > 0, (stop, step)  # the step divides the stop time
     n = round(float(stop) / float(step))

@@ -80,12 +80,15 @@ def test_carrier_level_loop_arw_matches_the_prediction(fmu_dir, paper_design):
     thermomechanical ARW within 15 % (system_examples.noise_study, as gyro-fmu noise runs it)."""
     from system_examples.noise_study import noise_study
 
-    study = noise_study(paper_design, fmu_dir, seconds=1.0, seed=11, pickoff_noise=0.0)
+    study = noise_study(paper_design, fmu_dir, seconds=1.0, seed=11, pickoff_noise=0.0,
+                        sensor_seconds=200.0)
     assert study.drive_amplitude_measured_rad == pytest.approx(0.01, rel=1e-3)  # settled
     arw = study.arw_deg_rt_h
     assert arw["predicted"] == pytest.approx(deg_per_root_hour(thermomechanical_arw(
-        symmetric_modal_model(paper_design))), rel=1e-6)
+        symmetric_modal_model(paper_design))), rel=1e-3)
     assert arw["simulated"] == pytest.approx(arw["predicted"], rel=0.15), arw
+    # GyroSensor.fmu at long tau (0.1-10 s): the same ARW
+    assert arw["simulated_sensor"] == pytest.approx(arw["predicted"], rel=0.15), arw
 
 
 @pytest.mark.slow
@@ -95,9 +98,9 @@ def test_carrier_level_loop_pickoff_arw_matches_the_prediction(fmu_dir, paper_de
     from system_examples.noise_study import noise_study
 
     study = noise_study(paper_design, fmu_dir, seconds=1.0, seed=4, temperature=0.0,
-                        pickoff_noise=1e-9)
+                        pickoff_noise=1e-9, flicker_corner=0.0, sensor_seconds=200.0)
     assert study.drive_amplitude_measured_rad == pytest.approx(0.01, rel=1e-3)  # settled
     arw = study.arw_deg_rt_h
     assert arw["predicted"] == pytest.approx(deg_per_root_hour(pickoff_arw(
-        symmetric_modal_model(paper_design), 1e-9)), rel=1e-6)
+        symmetric_modal_model(paper_design), 1e-9)), rel=1e-3)
     assert arw["simulated"] == pytest.approx(arw["predicted"], rel=0.15), arw

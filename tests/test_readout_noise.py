@@ -1,16 +1,19 @@
-"""The readout's flicker and quantisation noise (SPEC 8): the Gauss–Markov sum against 1/f and
-the ADC."""
+"""The readout's flicker and quantisation noise (SPEC 8): the Gauss–Markov sum against 1/f, the
+carrier-level SenseElectronics.fmu against the baseband sensor model, and the ADC."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from reduced_order.analysis.noise_budget import allan_deviation
+from reduced_order.analysis.sensor import gyro_sensor, predicted_allan
 from reduced_order.models.flicker import FlickerNoise, flicker_gains, flicker_poles
+from reduced_order.models.sensor import SensorNoise, nominal_calibration
 
 
 def test_gauss_markov_sum_follows_one_over_f():
@@ -70,6 +73,26 @@ def _run_sense(path, start, theta, n, h, f):
         fmu.terminate()
         fmu.freeInstance()
     return out
+
+
+@pytest.mark.slow
+def test_carrier_level_flicker_matches_the_baseband_model(fmu_dir, paper_model):
+    """SenseElectronics.fmu with its readout noise (white and 1/f, corner 100 Hz), zero input,
+    references at the drive frequency: the Allan deviation of the demodulated theta_2_I at
+    10-100 ms against the baseband sensor model's (python-control, readout sources only)."""
+    f_d = float(paper_model.natural_frequencies_hz[0])
+    h = 1.0 / (8 * f_d)
+    p, fc = 1e-9, 100.0
+    out = _run_sense(fmu_dir / "SenseElectronics.fmu",
+                     {"pickoff_noise": p, "flicker_corner": fc, "noise_enabled": True,
+                      "noise_seed": 5}, lambda k: 0.0, int(3.0 / h), h, f_d)
+    skip = int(0.05 / h)  # the filters' start
+    tau, adev = allan_deviation(out[skip:, 0], 1.0 / h, taus=[0.01, 0.02, 0.05, 0.1])
+    sensor = gyro_sensor(paper_model, noise=SensorNoise(0.0, p, fc))
+    sf, _ = nominal_calibration(paper_model, 0.01)
+    # rate_3_est = -theta_2_I / SF
+    predicted = sf * predicted_allan(sensor, tau, "rate_3_est", ["pickoff", "flicker"])
+    assert np.all(np.abs(adev / predicted - 1.0) < 0.15), adev / predicted
 
 
 def test_adc_rounds_the_angle_inputs(fmu_dir, paper_model):

@@ -20,6 +20,7 @@ import control
 import numpy as np
 
 from .modal_model import ModalModel
+from .sensor import baseband_matrices
 from .statespace import gyro_lti
 
 __all__ = ["carrier_frequency", "baseband_model", "sense_baseband", "coriolis_response",
@@ -58,16 +59,8 @@ def baseband_model(sys: control.StateSpace, carrier: float, name: str | None = N
         Inputs ``<u>_I, <u>_Q`` for each input u, outputs ``<y>_I, <y>_Q`` for each output y.
     """
     A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
-    n, m = B.shape
-    p = C.shape[0]
-    w = float(carrier)
-    Ab = np.block([[A, w * np.eye(n)], [-w * np.eye(n), A]])
-    Bb = np.zeros((2 * n, 2 * m))
-    Bb[:n, 0::2] = B
-    Bb[n:, 1::2] = -B
-    Cb = np.zeros((2 * p, 2 * n))
-    Cb[0::2, :n] = C
-    Cb[1::2, n:] = -C
+    Ab, Bb, Cb = baseband_matrices(A, B, C, carrier)
+    p, m = D.shape
     Db = np.zeros((2 * p, 2 * m))
     Db[0::2, 0::2] = D
     Db[1::2, 1::2] = D

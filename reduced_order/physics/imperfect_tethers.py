@@ -15,13 +15,15 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..constants import CLAMPED_CLAMPED_ROOT, MAX_SKEW_RAD
+from ..signals import TETHER_DEVIATION_FIELDS
 from .design import Design, torsional_rigidity
 from .tether import BeamProps, beam_basis
 
 __all__ = [
     "DOF_NAMES", "DOF_UNITS", "ROM_COORDINATES", "ROM_INDEX", "DEVIATION_FIELDS",
     "TetherDeviation", "SkewedSection", "skewed_section", "TetherGeometry", "TetherArrays",
-    "tether_frames", "deviation_arrays", "deviations_from_arrays", "parse_perturbation",
+    "tether_frames", "deviation_arrays", "deviations_from_arrays", "deviations_from_parameters",
+    "parse_perturbation",
     "parse_perturbations",
 ]
 
@@ -418,6 +420,43 @@ def deviations_from_arrays(arrays: dict[str, np.ndarray], i: int) -> tuple[Tethe
                  for j in range(4))
 
 
+
+
+def deviations_from_parameters(design: Design, values: dict[str, float]
+                               ) -> tuple[TetherDeviation, ...]:
+    """The four :class:`TetherDeviation` from the FMU parameters ``tether<j>_<kind>``.
+
+    Parameters
+    ----------
+    design : Design
+        The nominal design (the deviations must leave positive tether dimensions).
+    values : dict of str to float
+        Every name of :data:`reduced_order.signals.TETHER_DEVIATION_FIELDS` [m, rad].
+
+    Returns
+    -------
+    tuple of TetherDeviation
+        One per tether.
+
+    Raises
+    ------
+    ValueError
+        Naming the first parameter that leaves a non-positive dimension or a skew of 45 deg or
+        more.
+    """
+    fields_ = {j: {} for j in range(1, 5)}
+    for name, j, kind in TETHER_DEVIATION_FIELDS:
+        v = float(values[name])
+        fields_[j][kind] = v
+        if kind in ("length", "width", "thickness"):
+            nominal = getattr(design, "thickness" if kind == "thickness" else f"tether_{kind}")
+            if not nominal + v > 0.0:
+                raise ValueError(f"parameter '{name}' leaves a non-positive tether {kind} "
+                                 f"(got {v!r})")
+        if kind == "skew" and not abs(v) < MAX_SKEW_RAD:
+            raise ValueError(f"parameter '{name}' must be below {MAX_SKEW_RAD:.4g} rad "
+                             f"({math.degrees(MAX_SKEW_RAD):g} deg) in magnitude (got {v!r})")
+    return tuple(TetherDeviation(**fields_[j]) for j in range(1, 5))
 
 
 # ------------------------------------------------------------------ perturbation specs (text)

@@ -111,19 +111,24 @@ def build_parser() -> argparse.ArgumentParser:
                                    "stiffening, a_1% and the default drive amplitude, checked "
                                    "against a corotational FE."))
     add_montecarlo_arguments(command("montecarlo", [DESIGN, JSON, OUT], cmd_montecarlo,
-                                     "Monte Carlo over fabrication tolerances",
-                                     "Distributions of tilt split, quadrature and cross-axis "
-                                     "sensitivity over tether tolerances (vectorised); "
-                                     "histograms into --out when given."))
-    command("build", [OUT], cmd_build, "build MemsGyro.fmu and the electronics FMUs",
-            "Build MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu into --out "
-            "(default out/fmus).")
+                                     "Monte Carlo and yield over fabrication tolerances",
+                                     "Modal (tilt split, quadrature, cross-axis) or sensor-level "
+                                     "(each device's GyroSensor model: scale factor per axis, "
+                                     "bias, quadrature, ARW) Monte Carlo over tether tolerances, "
+                                     "in-process or on dask.distributed, results streamed to "
+                                     "disk; yield against limits with its confidence interval; "
+                                     "histograms into --out."))
+    command("build", [OUT], cmd_build, "build MemsGyro.fmu, the electronics FMUs and "
+            "GyroSensor.fmu",
+            "Build MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu and GyroSensor.fmu "
+            "(the baseband sensor for system simulators) into --out (default out/fmus).")
     add_noise_arguments(command("noise", [DESIGN, JSON, OUT], cmd_noise,
-                                "rate noise: thermomechanical ARW, predicted and simulated",
-                                "The thermomechanical angle random walk of the sense chain "
-                                "(python-control) and the Allan deviation of the carrier-level "
-                                "loop with MemsGyro's Brownian forces; allan.png into --out "
-                                "(default out/noise)."))
+                                "rate noise: the budget, ARW and bias instability",
+                                "The noise budget of the sensor (thermomechanical, pickoff, "
+                                "flicker, quantisation; python-control) against the Allan "
+                                "deviation of the carrier-level loop (short tau) and of "
+                                "GyroSensor.fmu (long tau); allan.png into --out (default "
+                                "out/noise)."))
     add_demo_arguments(command("demo", [JSON, OUT], cmd_demo,
                                "the main job: build the FMUs, run the closed loop, report",
                                "Build the FMUs if needed, run the closed-loop fmpy "

@@ -163,13 +163,18 @@ def add_noise_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                    help="noise seed of MemsGyro.fmu, >= 0 (default 1)")
     p.add_argument("--temperature", type=number_type(0.0, 2000.0), default=300.0, metavar="K",
                    help="temperature [K], 0 to 2000 (default 300)")
+    p.add_argument("--sensor-seconds", type=number_type(20.0, 36000.0), default=1000.0,
+                   metavar="S",
+                   help="GyroSensor.fmu record at 10 ms for the long averaging times, 20 to "
+                        "36000 s (default 1000; about 25 s of wall time per 1000 s)")
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
                    help="folder of the FMUs (default OUT/fmus; built there if missing)")
     return p
 
 
 def cmd_noise(args: argparse.Namespace) -> int:
-    """``gyro-fmu noise``: the thermomechanical ARW, predicted and simulated; the Allan plot."""
+    """``gyro-fmu noise``: the noise budget, predicted and simulated ARW and bias instability;
+    the Allan plot."""
     from system_examples.demo import ensure_fmus
     from system_examples.noise_study import noise_study, plot_allan
 
@@ -178,17 +183,23 @@ def cmd_noise(args: argparse.Namespace) -> int:
     design = design_from_args(args.preset, args.overrides)
     ensure_fmus(fmu_dir, log=lambda m: print(m, file=sys.stderr))
     study = noise_study(design, fmu_dir, seconds=args.seconds, seed=args.seed,
-                        temperature=args.temperature, progress=True)
+                        temperature=args.temperature, sensor_seconds=args.sensor_seconds,
+                        progress=True)
     if args.json:
         print_json({"preset": args.preset, "overrides": dict(args.overrides), **study.to_dict()})
     else:
-        arw = study.arw_deg_rt_h
+        arw, bias = study.arw_deg_rt_h, study.bias_instability_deg_h
         print(f"drive amplitude {study.drive_amplitude_rad:g} rad, T = {study.temperature_K:g} K,"
               f" Q_tilt = {study.Q_tilt:g}")
-        print(f"angle random walk  predicted {arw['predicted']:.4g} deg/sqrt(h)   simulated "
-              f"{arw['simulated']:.4g} deg/sqrt(h)  ({study.simulated_s:g} s record)")
+        print(f"angle random walk [deg/sqrt(h)]: predicted {arw['predicted']:.4g}, carrier-level "
+              f"loop {arw['simulated']:.4g} ({study.simulated_s:g} s), GyroSensor.fmu "
+              f"{arw['simulated_sensor']:.4g} ({study.sensor_s:g} s)")
+        print(f"bias instability [deg/h] (IEEE 952 read-off up to {0.1 * study.sensor_s:g} s): "
+              f"predicted {bias['predicted']:.4g}, GyroSensor.fmu {bias['simulated']:.4g}")
+        print("budget (python-control):")
         for item in study.budget:
-            print(f"  {item['source']:<18}{item['arw_deg_rt_h']:.4g} deg/sqrt(h)")
-        print(study.note)
+            extra = (f", bias instability {item['bias_instability_deg_h']:.4g} deg/h"
+                     if "bias_instability_deg_h" in item else "")
+            print(f"  {item['source']:<18}ARW {item['arw_deg_rt_h']:.4g} deg/sqrt(h){extra}")
     _wrote([plot_allan(study, out / "allan.png")])
     return 0

@@ -1,0 +1,165 @@
+"""GyroSensor: the whole gyroscope as a sensor for system simulators, an FMI 2.0 co-simulation
+slave (SPEC 8).
+
+Rate in (``rate_1..3`` [rad/s]), measured rate out (``rate_2_est``, ``rate_3_est``, the
+quadrature channels and the drive amplitude). At initialisation the slave rebuilds the device
+from its parameters exactly as MemsGyro.fmu does (the design, and with non-zero tether
+deviations the imperfect device), and the sensor model around it: the baseband model of
+mechanics, drive loop and sense chain (:func:`reduced_order.models.sensor.sensor_model`) with
+the electronics' parameters, whose defaults are the python-control loop designs of the preset
+that also set the defaults of DriveElectronics.fmu and SenseElectronics.fmu. A ``scale_factor``
+or ``rebalance_scale_factor`` of 0 means the nominal (symmetric) device's calibration at the
+setpoint. It starts locked at zero rate (its noise states stationary) and steps exactly with the
+rates held over each step (a change of the rates kicks the tilt: the die's angular acceleration,
+with the ring's phase set by ``drive_phase``; :class:`reduced_order.models.sensor.SensorStepper`),
+for any step size; ``noise_enabled`` (default true) adds the exact noise of each step.
+
+Runs with numpy and scipy only: the model code is vendored into ``resources/`` as
+``gyrosensor_model``; the defaults are ``resources/gyrosensor_defaults.json``.
+"""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from gyrosensor_base.slave_base import (
+    DefaultExperiment,
+    GyroSlaveBase,
+    ParameterError,
+    check_positive,
+    declare,
+)
+from gyrosensor_model.constants import (
+    SENSOR_STEP_SIZE,
+    SENSOR_STOP_TIME,
+    STEPS_PER_DRIVE_PERIOD,
+)
+from gyrosensor_model.models.electronics import SenseElectronics
+from gyrosensor_model.models.reductors import imperfect_modal_model, symmetric_modal_model
+from gyrosensor_model.models.sensor import (
+    SensorElectronics,
+    SensorNoise,
+    SensorStepper,
+    nominal_calibration,
+    sensor_model,
+)
+from gyrosensor_model.physics.design import Design
+from gyrosensor_model.physics.imperfect_device import ImperfectDevice
+from gyrosensor_model.physics.imperfect_tethers import deviations_from_parameters
+from gyrosensor_model.signals import (
+    GYRO_SENSOR_INPUTS,
+    GYRO_SENSOR_NOISE_PARAMETERS,
+    GYRO_SENSOR_OUTPUTS,
+    GYRO_SENSOR_PARAMETERS,
+    TETHER_DEVIATIONS,
+)
+from gyrosensor_model.version import __version__
+
+_DEFAULTS = json.loads(Path(__file__).with_name("gyrosensor_defaults.json").read_text())
+_PARAMETERS = Design.parameters()
+
+
+class GyroSensor(GyroSlaveBase):
+    """Dual-axis MEMS gyroscope sensor at baseband: rate in, measured rate out."""
+
+    description = ("Dual-axis MEMS gyroscope as a sensor (baseband model of mechanics, drive loop "
+                   "and sense chain, with noise): rate in, measured rate out, exact for any step")
+    version = __version__
+    default_experiment = DefaultExperiment(0.0, SENSOR_STOP_TIME, SENSOR_STEP_SIZE)
+    state_attributes = ("_x",)
+
+    variables = (
+        declare(_PARAMETERS, "parameter", start=_DEFAULTS)
+        + declare(TETHER_DEVIATIONS, "parameter", start=0.0)
+        + declare(GYRO_SENSOR_PARAMETERS, "parameter", start=_DEFAULTS)
+        + declare(GYRO_SENSOR_NOISE_PARAMETERS, "parameter", start=_DEFAULTS)
+        + declare(GYRO_SENSOR_INPUTS, "input", start=0.0, array="_u")
+        + declare(GYRO_SENSOR_OUTPUTS, "output", array="_y", depends_on=())
+    )
+
+    def allocate(self) -> None:
+        self._x = np.zeros(0)
+        self._stepper = None
+
+    def _device(self):
+        design = Design(**{p.name: float(getattr(self, p.name)) for p in _PARAMETERS})
+        deviations = deviations_from_parameters(
+            design, {p.name: float(getattr(self, p.name)) for p in TETHER_DEVIATIONS})
+        return design, deviations
+
+    def _electronics(self, nominal) -> SensorElectronics:
+        a = self.drive_amplitude_setpoint
+        sf, k = nominal_calibration(nominal, a)
+        # the same checks as the electronics FMUs (ValueError names the parameter)
+        SenseElectronics(self.scale_factor or sf, self.rebalance_scale_factor or k,
+                         self.lpf_cutoff, self.lpf_order, int(self.force_rebalance), self.fr_kp,
+                         self.fr_ki, 1.0)
+        return SensorElectronics(
+            drive_amplitude=a, scale_factor=self.scale_factor or sf,
+            rebalance_scale_factor=self.rebalance_scale_factor or k,
+            force_rebalance=bool(self.force_rebalance), fr_kp=self.fr_kp, fr_ki=self.fr_ki,
+            lpf_cutoff=self.lpf_cutoff, lpf_order=self.lpf_order, agc_kp=self.agc_kp,
+            agc_ki=self.agc_ki, drive_lpf_cutoff=self.drive_lpf_cutoff,
+            drive_lpf_order=self.drive_lpf_order)
+
+    def validate_parameters(self) -> None:
+        self._device()  # ValueError names the field (= the parameter)
+        check_positive("drive_amplitude_setpoint", self.drive_amplitude_setpoint)
+        if not self.drive_amplitude_setpoint <= 0.5:
+            raise ParameterError("drive_amplitude_setpoint", "must be a small angle (<= 0.5 rad)",
+                                 self.drive_amplitude_setpoint)
+        if not (math.isfinite(self.drive_phase) and abs(self.drive_phase) <= 2.0 * math.pi):
+            raise ParameterError("drive_phase", "must be a finite angle in [-2 pi, 2 pi] rad",
+                                 self.drive_phase)
+        for name in ("scale_factor", "rebalance_scale_factor", "agc_kp", "agc_ki",
+                     "pickoff_noise", "flicker_corner", "adc_lsb", "temperature"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ParameterError(name, "must be a finite number >= 0", value)
+        check_positive("drive_lpf_cutoff", self.drive_lpf_cutoff)
+        if not 1 <= self.drive_lpf_order <= 8:
+            raise ParameterError("drive_lpf_order", "must be an integer in 1..8",
+                                 self.drive_lpf_order)
+        if self.noise_seed < 0:
+            raise ParameterError("noise_seed", "must be >= 0", self.noise_seed)
+
+    def compute_initial(self) -> None:
+        design, deviations = self._device()
+        nominal = symmetric_modal_model(design)
+        model = (nominal if all(d.is_zero() for d in deviations)
+                 else imperfect_modal_model(ImperfectDevice(design, deviations)))
+        noise = None
+        if self.noise_enabled:
+            # the ADC samples at the carrier-level electronics step, T_drive / 32
+            h_adc = 1.0 / (STEPS_PER_DRIVE_PERIOD * float(nominal.natural_frequencies_hz[0]))
+            noise = SensorNoise(self.temperature, self.pickoff_noise, self.flicker_corner,
+                                self.adc_lsb, h_adc)
+        sensor = sensor_model(model, self._electronics(nominal), noise)
+        self._stepper = SensorStepper(sensor, self.noise_seed if noise is not None else None,
+                                      self.drive_phase)
+        self._x = self._stepper.initial_state()
+        self._x_saved = np.empty_like(self._x)
+        self._y[...] = sensor.C @ self._x
+
+    def on_state_restored(self) -> None:
+        if self._x.shape != self._x_saved.shape:
+            raise ValueError(f"the FMU state has {self._x.size} internal states, "
+                             f"this instance {self._x_saved.size}")
+
+    def advance(self, current_time: float, step_size: float) -> bool:
+        np.copyto(self._x_saved, self._x)
+        self._y[...] = self._stepper.step(self._x, self._u, step_size, current_time)
+        return True
+
+    def discard_step(self) -> None:
+        np.copyto(self._x, self._x_saved)
+        self._stepper.undo()
+
+    def extra_state(self) -> dict:
+        return {"stepper": self._stepper.state()}
+
+    def restore_extra_state(self, values: dict) -> None:
+        if set(values) != {"stepper"}:
+            raise ValueError("not a GyroSensor state")
+        self._stepper.restore(values["stepper"])
