@@ -24,6 +24,15 @@ Sampling: ``distribution="uniform"`` draws each deviation uniformly in ``[-tol, 
 ``"normal"`` draws it with standard deviation ``tol``. A :class:`numpy.random.Generator` with the
 given seed makes the study reproducible.
 
+Per-sample seeds (the scale-out study, :mod:`reduced_order.studies.distributed`): sample ``i``
+draws its deviations from its own generator, ``default_rng(SeedSequence(seed).spawn(n)[i])``
+(:func:`sample_seed_sequence`, :func:`sample_device_deviations`), so that a sample's device does
+not depend on how the samples are split into batches or onto workers. :func:`solve_modal_batch`
+solves such a batch and reports every sample with its ``status`` and, when its solve failed, the
+``reason``; each sample's figures are bitwise independent of its batch partners (the iteration
+of every device stops on its own convergence test; ``tests/test_distributed_montecarlo.py``
+checks it).
+
 Run ``gyro-fmu montecarlo --samples 1000 --out out/montecarlo`` for the table and histograms.
 """
 
@@ -44,8 +53,32 @@ from ..physics.design import Design
 from ..physics.imperfect_device import ImperfectDevice, condense_in_plane
 from ..physics.imperfect_tethers import DEVIATION_FIELDS, TetherArrays, deviations_from_arrays
 
-__all__ = ["Tolerances", "sample_deviations", "MonteCarloResult", "run_monte_carlo",
+__all__ = ["Tolerances", "sample_deviations", "sample_seed_sequence", "sample_device_deviations",
+           "MODAL_FIGURES", "SOLVE_ERRORS", "solve_modal_batch", "failure_reason",
+           "distribution_summary", "summary_table", "MonteCarloResult", "run_monte_carlo",
            "plot_histograms"]
+
+#: the per-sample modal figures of :func:`solve_modal_batch`, with their units
+MODAL_FIGURES = {
+    "drive_hz": "drive frequency [Hz]",
+    "tilt_low_hz": "lower tilt frequency [Hz]",
+    "tilt_high_hz": "upper tilt frequency [Hz]",
+    "bounce_hz": "bounce frequency [Hz]",
+    "tilt_split_hz": "tilt mode split, upper - lower [Hz]",
+    "tilt_axis_deg": "axis of the lower tilt mode from E2 towards E3 [deg] (NaN if degenerate)",
+    "drive_tilt_coupling_12": "K_12 at the drive frequency [N m/rad]",
+    "drive_tilt_coupling_13": "K_13 at the drive frequency [N m/rad]",
+    "quadrature_theta2_rad_s": "equivalent quadrature rate of the theta_2 channel [rad/s]",
+    "quadrature_theta3_rad_s": "equivalent quadrature rate of the theta_3 channel [rad/s]",
+    "cross_axis_theta2": "cross-axis sensitivity of the theta_2 channel [1]",
+    "cross_axis_theta3": "cross-axis sensitivity of the theta_3 channel [1]",
+    "zero_rate_output_theta2_rad_s": "in-phase quadrature leak of the theta_2 channel [rad/s]",
+    "zero_rate_output_theta3_rad_s": "in-phase quadrature leak of the theta_3 channel [rad/s]",
+}
+
+#: the numerical failures of one device's solve that are recorded as its ``reason`` (a bad
+#: deviation raises ValueError; a singular matrix LinAlgError); anything else is a bug and raises
+SOLVE_ERRORS = (ValueError, ArithmeticError, RuntimeError, np.linalg.LinAlgError)
 
 
 @dataclass(frozen=True)
@@ -108,6 +141,65 @@ def sample_deviations(n: int, tolerances: Tolerances, rng: np.random.Generator
         else:
             out[name] = rng.normal(0.0, tol, size=(n, 4))
     return out
+
+
+def sample_seed_sequence(seed: int, index: int) -> np.random.SeedSequence:
+    """The seed sequence of sample ``index`` of a study seeded with ``seed``.
+
+    Equal to ``numpy.random.SeedSequence(seed).spawn(n)[index]`` for any ``n > index`` (the same
+    entropy and spawn key), built directly so that no list of ``n`` children is needed.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the study (>= 0).
+    index : int
+        Sample index (>= 0).
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> child = np.random.SeedSequence(5).spawn(3)[2]
+    >>> bool(np.all(sample_seed_sequence(5, 2).generate_state(4) == child.generate_state(4)))
+    True
+    """
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if not isinstance(index, (int, np.integer)) or index < 0:
+        raise ValueError(f"sample index must be a non-negative integer, got {index!r}")
+    return np.random.SeedSequence(int(seed), spawn_key=(int(index),))
+
+
+def sample_device_deviations(seed: int, indices: range | np.ndarray, tolerances: Tolerances
+                             ) -> dict[str, np.ndarray]:
+    """Deviations of the samples ``indices``, each from its own generator.
+
+    Sample ``i`` is ``sample_deviations(1, tolerances, default_rng(sample_seed_sequence(seed,
+    i)))``: the same device whatever the batch it is drawn in.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the study (>= 0).
+    indices : range or ndarray of int
+        Sample indices.
+    tolerances : Tolerances
+        The distributions.
+
+    Returns
+    -------
+    dict
+        ``{field: ndarray (len(indices), 4)}`` [m or rad], rows in the order of ``indices``.
+    """
+    rows = [sample_deviations(1, tolerances, np.random.default_rng(sample_seed_sequence(seed, i)))
+            for i in indices]
+    if not rows:
+        return {name: np.zeros((0, 4)) for name in DEVIATION_FIELDS}
+    return {name: np.concatenate([r[name] for r in rows]) for name in DEVIATION_FIELDS}
 
 
 class _Batch:
@@ -258,28 +350,13 @@ class MonteCarloResult:
         }
 
     def summary(self) -> dict[str, dict[str, float]]:
-        """Mean, standard deviation, min, 5/50/95th percentiles and max of each quantity."""
-        out = {}
-        for name, v in self.quantities().items():
-            v = v[np.isfinite(v)]
-            if v.size == 0:
-                out[name] = {"n": 0}
-                continue
-            p5, p50, p95 = np.percentile(v, [5, 50, 95])
-            out[name] = {"n": int(v.size), "mean": float(v.mean()), "std": float(v.std(ddof=1))
-                         if v.size > 1 else 0.0, "min": float(v.min()), "p5": float(p5),
-                         "median": float(p50), "p95": float(p95), "max": float(v.max())}
-        return out
+        """Mean, standard deviation, min, 5/50/95th percentiles and max of each quantity
+        (:func:`distribution_summary`)."""
+        return distribution_summary(self.quantities())
 
     def table(self) -> str:
-        """Text table of :meth:`summary`."""
-        lines = [f"{'quantity':<28}{'mean':>12}{'std':>12}{'p5':>12}{'median':>12}{'p95':>12}"]
-        for name, s in self.summary().items():
-            if s.get("n", 0) == 0:
-                continue
-            lines.append(f"{name:<28}{s['mean']:>12.4g}{s['std']:>12.4g}{s['p5']:>12.4g}"
-                         f"{s['median']:>12.4g}{s['p95']:>12.4g}")
-        return "\n".join(lines)
+        """Text table of :meth:`summary` (:func:`summary_table`)."""
+        return summary_table(self.summary())
 
     def to_dict(self, samples: bool = False) -> dict:
         """JSON-ready dictionary: tolerances, summary, and optionally every sample.
@@ -352,6 +429,144 @@ def _solve_scalar(design: Design, dev: dict[str, np.ndarray], i: int) -> dict:
             "cross": np.array(r.cross_axis), "zro": np.array(r.zero_rate_output)}
 
 
+def failure_reason(exc: BaseException) -> str:
+    """One line naming a failed solve: ``"<ExceptionType>: <message>"``.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception of the solve.
+    """
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _batch_columns(res: dict) -> dict[str, np.ndarray]:
+    """The :data:`MODAL_FIGURES` of a :func:`_solve_batch` result, one array per figure."""
+    f, k, q, c, z = (np.asarray(res[key]) for key in ("f", "k", "quad", "cross", "zro"))
+    return {"drive_hz": f[:, 0], "tilt_low_hz": f[:, 1], "tilt_high_hz": f[:, 2],
+            "bounce_hz": f[:, 3], "tilt_split_hz": np.asarray(res["split"]),
+            "tilt_axis_deg": np.asarray(res["axis"]),
+            "drive_tilt_coupling_12": k[:, 0], "drive_tilt_coupling_13": k[:, 1],
+            "quadrature_theta2_rad_s": q[:, 0], "quadrature_theta3_rad_s": q[:, 1],
+            "cross_axis_theta2": c[:, 0], "cross_axis_theta3": c[:, 1],
+            "zero_rate_output_theta2_rad_s": z[:, 0], "zero_rate_output_theta3_rad_s": z[:, 1]}
+
+
+def _as_batch(scalar: dict) -> dict:
+    """A :func:`_solve_scalar` result as a one-row :func:`_solve_batch` result."""
+    return {key: np.asarray(v, dtype=float)[None] for key, v in scalar.items()}
+
+
+def solve_modal_batch(design: Design, deviations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Modal figures of a batch of devices, every sample reported with its status.
+
+    The batch is solved together (vectorised, as :func:`run_monte_carlo`). A sample the batch
+    cannot identify is solved again by the scalar solver (``status "fallback"``). If the batch
+    raises (e.g. a deviation makes a tether width negative), every sample is solved alone, so
+    that only the bad ones fail. A sample whose solve raises one of :data:`SOLVE_ERRORS` gets
+    ``status "failed"``, its exception as ``reason`` (:func:`failure_reason`) and NaN figures.
+    Each sample's figures are bitwise the same whatever its batch partners.
+
+    Parameters
+    ----------
+    design : Design
+        Nominal design.
+    deviations : dict
+        ``{field: ndarray (n, 4)}`` [m or rad] (:func:`sample_device_deviations`).
+
+    Returns
+    -------
+    dict
+        ``status`` and ``reason`` (object arrays of str, ``reason`` empty unless failed) and
+        every :data:`MODAL_FIGURES` key, each an array of length n.
+    """
+    n = int(np.shape(deviations["width"])[0])
+    out = {name: np.full(n, np.nan) for name in MODAL_FIGURES}
+    status = np.full(n, "ok", dtype=object)
+    reason = np.full(n, "", dtype=object)
+    guess = 2.0 * np.pi * symmetric_modal_model(design).natural_frequencies_hz
+
+    def fail(i: int, exc: BaseException) -> None:
+        status[i], reason[i] = "failed", failure_reason(exc)
+
+    parts: list[tuple[np.ndarray, dict]] = []
+    if n:
+        try:
+            parts.append((np.arange(n), _solve_batch(design, deviations, guess)))
+        except SOLVE_ERRORS:
+            for i in range(n):
+                try:
+                    one = {key: v[i:i + 1] for key, v in deviations.items()}
+                    parts.append((np.array([i]), _solve_batch(design, one, guess)))
+                except SOLVE_ERRORS as exc:
+                    fail(i, exc)
+    for idx, res in parts:
+        good = ~res["failed"]
+        for name, values in _batch_columns(res).items():
+            out[name][idx[good]] = values[good]
+        for j in np.nonzero(res["failed"])[0]:
+            i = int(idx[j])
+            try:
+                scalar = _as_batch(_solve_scalar(design, deviations, i))
+            except SOLVE_ERRORS as exc:
+                fail(i, exc)
+                continue
+            for name, values in _batch_columns(scalar).items():
+                out[name][i] = values[0]
+            status[i] = "fallback"
+    return {"status": status, "reason": reason, **out}
+
+
+def distribution_summary(quantities: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    """Mean, standard deviation, min, 5/50/95th percentiles and max of each quantity.
+
+    Non-finite values (failed samples, a degenerate tilt axis) are left out; ``n`` counts the
+    rest.
+
+    Parameters
+    ----------
+    quantities : dict
+        ``{name: ndarray}``, one value per sample.
+
+    Returns
+    -------
+    dict
+        ``{name: {"n", "mean", "std", "min", "p5", "median", "p95", "max"}}`` (``{"n": 0}`` when
+        no value is finite).
+    """
+    out = {}
+    for name, v in quantities.items():
+        v = np.asarray(v, dtype=float)
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            out[name] = {"n": 0}
+            continue
+        p5, p50, p95 = np.percentile(v, [5, 50, 95])
+        out[name] = {"n": int(v.size), "mean": float(v.mean()), "std": float(v.std(ddof=1))
+                     if v.size > 1 else 0.0, "min": float(v.min()), "p5": float(p5),
+                     "median": float(p50), "p95": float(p95), "max": float(v.max())}
+    return out
+
+
+def summary_table(summary: dict[str, dict[str, float]]) -> str:
+    """Text table of a :func:`distribution_summary`: mean, std, p5, median, p95 per quantity.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`distribution_summary` output; quantities without a finite value are left out.
+    """
+    width = max([28] + [len(name) + 2 for name in summary])
+    lines = [f"{'quantity':<{width}}{'mean':>12}{'std':>12}{'p5':>12}{'median':>12}{'p95':>12}"]
+    for name, s in summary.items():
+        if s.get("n", 0) == 0:
+            continue
+        lines.append(f"{name:<{width}}{s['mean']:>12.4g}{s['std']:>12.4g}{s['p5']:>12.4g}"
+                     f"{s['median']:>12.4g}{s['p95']:>12.4g}")
+    return "\n".join(lines)
+
+
 def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerances | None = None,
                     seed: int | None = 0, batch_size: int = 250,
                     progress: TextIO | None | bool = True) -> MonteCarloResult:
@@ -375,6 +590,12 @@ def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerance
     Returns
     -------
     MonteCarloResult
+
+    Raises
+    ------
+    ValueError
+        A sample whose solve fails (:func:`solve_modal_batch`; its index and reason); the
+        scale-out study (:func:`reduced_order.studies.distributed.run_study`) records it instead.
     """
     if not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
         raise ValueError(f"n_samples must be a positive integer, got {n_samples!r}")
@@ -384,7 +605,6 @@ def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerance
     stream = sys.stderr if progress is True else (progress or None)
     rng = np.random.default_rng(seed)
     dev = sample_deviations(int(n_samples), tol, rng)
-    guess = 2.0 * np.pi * symmetric_modal_model(design).natural_frequencies_hz
     t0 = time.perf_counter()
     n = int(n_samples)
     f = np.empty((n, 4))
@@ -394,16 +614,20 @@ def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerance
     _progress(stream, 0, n, t0)
     for start in range(0, n, batch_size):
         sl = slice(start, min(n, start + batch_size))
-        sub = {k: v[sl] for k, v in dev.items()}
-        res = _solve_batch(design, sub, guess)
-        f[sl], split[sl], axis[sl] = res["f"], res["split"], res["axis"]
-        kdt[sl], quad[sl], cross[sl], zro[sl] = res["k"], res["quad"], res["cross"], res["zro"]
-        for j in np.nonzero(res["failed"])[0]:
-            i = start + int(j)
-            r = _solve_scalar(design, dev, i)
-            f[i], split[i], axis[i] = r["f"], r["split"], r["axis"]
-            kdt[i], quad[i], cross[i], zro[i] = r["k"], r["quad"], r["cross"], r["zro"]
-            n_fallback += 1
+        res = solve_modal_batch(design, {k: v[sl] for k, v in dev.items()})
+        failed = np.nonzero(res["status"] == "failed")[0]
+        if failed.size:
+            raise ValueError(f"sample {start + int(failed[0])}: {res['reason'][failed[0]]}")
+        f[sl] = np.stack([res[k] for k in ("drive_hz", "tilt_low_hz", "tilt_high_hz",
+                                           "bounce_hz")], axis=1)
+        split[sl], axis[sl] = res["tilt_split_hz"], res["tilt_axis_deg"]
+        for arr, pair in ((kdt, ("drive_tilt_coupling_12", "drive_tilt_coupling_13")),
+                          (quad, ("quadrature_theta2_rad_s", "quadrature_theta3_rad_s")),
+                          (cross, ("cross_axis_theta2", "cross_axis_theta3")),
+                          (zro, ("zero_rate_output_theta2_rad_s",
+                                 "zero_rate_output_theta3_rad_s"))):
+            arr[sl] = np.stack([res[pair[0]], res[pair[1]]], axis=1)
+        n_fallback += int(np.sum(res["status"] == "fallback"))
         _progress(stream, sl.stop, n, t0)
     return MonteCarloResult(
         tolerances=tol, seed=seed, deviations=dev, drive_hz=f[:, 0], tilt_low_hz=f[:, 1],

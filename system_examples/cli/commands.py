@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 from reduced_order.constants import NOISE_MIN_RECORD_S
 
@@ -14,8 +15,8 @@ from .output import print_json
 __all__ = ["cmd_modes", "cmd_montecarlo", "cmd_build", "cmd_demo", "cmd_noise",
            "add_montecarlo_arguments", "add_demo_arguments", "add_noise_arguments", "MAX_SAMPLES"]
 
-#: largest ``montecarlo --samples``: 1e6 devices hold about 0.5 GB of sample and result arrays
-#: and take minutes; more is a typo (``--samples 1000000000`` would need some 30 GiB)
+#: largest ``montecarlo --samples``: 1e6 devices keep about 80 MB of limit and summary columns in
+#: memory and write 0.5 to 0.8 GB of CSV (reduced_order.studies.distributed); more is a typo
 MAX_SAMPLES = 1_000_000
 
 
@@ -61,13 +62,34 @@ def _wrote(paths) -> None:
 
 
 # ------------------------------------------------------------------------------ montecarlo
+def _scheduler(text: str) -> str:
+    """argparse ``type=`` of ``--scheduler``: local, none or a scheduler address."""
+    s = str(text).strip()
+    if s in ("local", "none") or ("://" in s and s.split("://", 1)[1]):
+        return s
+    raise argparse.ArgumentTypeError(f"{text!r} is not local, none or a scheduler address "
+                                     "such as tcp://HOST:PORT")
+
+
+_scheduler.__name__ = "scheduler"
+
+
 def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The ``montecarlo``-only options (samples, seed, tolerances, distribution)."""
+    """The ``montecarlo``-only options (study, samples, seed, tolerances, scheduler, limits)."""
+    from reduced_order.studies.yield_limits import LIMIT_QUANTITIES, STUDY_QUANTITIES
+
     tol = number_type(0.0, 1e4)
+    p.add_argument("--study", choices=tuple(STUDY_QUANTITIES), default="modal",
+                   help="modal: modal figures of each device (vectorised exact solver); sensor: "
+                        "also each device's reduced model on the rate profile (scale factor per "
+                        "axis, bias, quadrature, cross-axis, scale-factor mismatch, ARW), "
+                        "15 to 20 ms per device (default modal)")
     p.add_argument("--samples", type=integer_type(1, MAX_SAMPLES), default=1000, metavar="N",
                    help=f"number of devices, 1 to {MAX_SAMPLES:g} (default 1000)")
     p.add_argument("--seed", type=integer_type(0, 2**63 - 1), default=0,
-                   help="random seed, >= 0 (default 0)")
+                   help="random seed, >= 0: sample i draws its device from child i of "
+                        "numpy.random.SeedSequence(seed), the same on any scheduler, worker "
+                        "count and batch size (default 0)")
     p.add_argument("--width-um", type=tol, default=0.1, help="width tolerance [um] (default 0.1)")
     p.add_argument("--skew-deg", type=tol, default=0.5,
                    help="sidewall skew tolerance [deg] (default 0.5)")
@@ -76,28 +98,90 @@ def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentPar
     p.add_argument("--angle-deg", type=tol, default=0.0, help="angular-position tolerance [deg]")
     p.add_argument("--distribution", choices=("uniform", "normal"), default="uniform",
                    help="uniform in +-tolerance, or normal with the tolerance as sigma")
+    p.add_argument("--scheduler", type=_scheduler, default=None, metavar="SCHEDULER",
+                   help="local: a dask LocalCluster on this machine; tcp://HOST:PORT: an "
+                        "existing dask cluster's scheduler; none: in-process. Default: local "
+                        "when dask.distributed is installed (in-process for a study of one "
+                        "batch), else none")
+    p.add_argument("--workers", type=integer_type(1, 1024), default=None, metavar="N",
+                   help="worker processes of --scheduler local (default: one per core)")
+    p.add_argument("--batch-size", type=integer_type(1, MAX_SAMPLES), default=None, metavar="N",
+                   help="devices per batch [devices] (default 250 modal, 16 sensor, fewer when "
+                        "that gives less than 4 batches per worker); results do not depend on it")
+    p.add_argument("--limit", dest="limit_specs", action="append", default=[],
+                   metavar="NAME=VALUE",
+                   help="yield limit, an upper bound on the magnitude of a quantity "
+                        "(repeatable), e.g. --limit tilt_split_hz=100. Quantities: "
+                        + "; ".join(f"{k}: {v}" for k, v in LIMIT_QUANTITIES.items())
+                        .replace("%", "%%"))
+    p.add_argument("--limits", dest="limits_file", default=None, metavar="FILE",
+                   help="JSON file of yield limits {\"NAME\": VALUE, ...} (--limit overrides)")
+    p.add_argument("--confidence", type=number_type(0.0, 1.0, low_open=True), default=0.95,
+                   help="confidence level of the yield interval, in (0, 1) (default 0.95)")
+    p.add_argument("--results", default=None, metavar="FILE",
+                   help="per-device results file, streamed batch by batch: .csv, or .parquet "
+                        "with pyarrow (default OUT/results.csv with --out, else none)")
+    return p
+
+
+def _results_file(path: str) -> Path:
+    """The checked ``--results`` file: not a folder, its folder usable (:func:`check_out_dir`)."""
+    p = Path(path).expanduser()
+    if not str(path).strip() or p.is_dir():
+        raise UserError(f"--results must name a file, got {path!r}")
+    check_out_dir(p.parent if str(p.parent) else ".", "--results folder")
     return p
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
-    """``gyro-fmu montecarlo``: print the table (or JSON), write the histograms to ``--out``."""
-    from reduced_order.studies.montecarlo import Tolerances, plot_histograms, run_monte_carlo
+    """``gyro-fmu montecarlo``: print the table (or JSON) with the yield; with ``--out`` write
+    results.csv, yield.json and the histograms there."""
+    from reduced_order.studies.distributed import run_study
+    from reduced_order.studies.montecarlo import Tolerances, summary_table
+    from reduced_order.studies.yield_limits import Limits
 
     out = check_out_dir(args.out) if args.out is not None else None
+    if args.workers is not None and args.scheduler not in (None, "local"):
+        raise UserError("--workers applies to --scheduler local only")
+    if args.confidence >= 1.0:
+        raise UserError(f"--confidence must be < 1, got {args.confidence:g}")
+    results = _results_file(args.results) if args.results is not None else (
+        out / "results.csv" if out is not None else None)
     design = design_from_args(args.preset, args.overrides)
+    limits = Limits.from_file(args.limits_file) if args.limits_file is not None else None
+    limits = Limits.from_specs(args.limit_specs, limits)
     tol = Tolerances(width=args.width_um * 1e-6, skew=math.radians(args.skew_deg),
                      length=args.length_um * 1e-6, thickness=args.thickness_um * 1e-6,
                      angle=math.radians(args.angle_deg), distribution=args.distribution)
-    res = run_monte_carlo(design, n_samples=args.samples, tolerances=tol, seed=args.seed,
-                          progress=sys.stderr)
-    if args.json:
-        print_json({"preset": args.preset, "overrides": dict(args.overrides), **res.to_dict()})
-    else:
-        print(res.table())
-        print(f"{res.n_samples} samples in {res.wall_time_s:.2f} s "
-              f"({res.n_fallback} solved by the scalar fallback)")
+    res = run_study(design, args.samples, tol, study=args.study, seed=args.seed,
+                    scheduler=args.scheduler, n_workers=args.workers, batch_size=args.batch_size,
+                    limits=limits, results_path=results, histogram_dir=out,
+                    confidence=args.confidence, progress=sys.stderr)
+    data = {"preset": args.preset, "overrides": dict(args.overrides), **res.to_dict()}
     if out is not None:
-        _wrote(plot_histograms(res, out))
+        from system_examples.jsonio import json_text, write_atomic
+
+        path = write_atomic(out / "yield.json",
+                            lambda tmp: tmp.write_text(json_text(data, indent=2) + "\n"))
+        _wrote([*([results] if results is not None else []), path, *res.histograms])
+    elif results is not None:
+        _wrote([results])
+    if args.json:
+        print_json(data)
+        return 0
+    y = res.yield_estimate
+    print(summary_table(res.summary))
+    print(f"{res.n_samples} samples ({res.status_counts['ok']} ok, "
+          f"{res.status_counts['fallback']} by the scalar fallback, "
+          f"{res.status_counts['failed']} failed) in {res.wall_time_s:.2f} s "
+          f"({res.devices_per_second:.0f} devices/s; {res.scheduler}, {res.n_workers} "
+          f"worker(s), batches of {res.batch_size})")
+    for reason, count in list(res.failure_reasons.items())[:5]:
+        print(f"  failed x{count}: {reason}")
+    bounds = ", ".join(f"{k} <= {v:g}" for k, v in limits.bounds.items()) or "no limits"
+    print(f"yield {100 * y.fraction:.2f} % ({y.passed} of {y.total}; "
+          f"{100 * y.confidence:g} % interval {100 * y.ci_low:.2f} to {100 * y.ci_high:.2f} %) "
+          f"against {bounds}")
     return 0
 
 

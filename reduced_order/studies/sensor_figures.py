@@ -1,0 +1,144 @@
+"""The sensor-level figures of one sampled device: scale factor per axis, bias, quadrature,
+cross-axis, scale-factor mismatch between the axes, angle random walk (issue 13).
+
+:func:`sensor_figures` is the one place where the sensor-level Monte Carlo
+(:mod:`reduced_order.studies.distributed`, ``study="sensor"``) turns a device into its sensor
+figures, by running its GyroSensor model (SPEC 8) on a rate profile:
+
+1. the device's reduced-order model,
+   :func:`~reduced_order.models.reductors.imperfect_modal_model` of the
+   :class:`~reduced_order.physics.imperfect_device.ImperfectDevice` (condensed at ``omega_ref``,
+   by default at the device's own drive frequency);
+2. its baseband sensor (:func:`reduced_order.models.sensor.sensor_model`, the model of
+   GyroSensor.fmu) with the electronics designed once for the nominal design
+   (:func:`~reduced_order.analysis.loops.design_electronics`, cached per process) and
+   calibrated to the device's own in-phase mechanical scale factor (a trimmed part);
+3. the profile, stepped exactly at 1 ms (:class:`~reduced_order.models.sensor.SensorStepper`,
+   noise off): zero rate, then ``rate_2`` stepped to ``rate_step`` at :data:`SEGMENT_S`, then
+   ``rate_3`` too at twice that; each figure is read at the end of its segment (the
+   angular-acceleration ring of a step has decayed to below 1e-4 of it): scale factor and
+   cross-axis ratio of each step, bias (in-phase zero-rate output) and quadrature of each axis;
+4. the angle random walk of ``rate_2_est`` from the thermomechanical and pickoff noise, by
+   python-control (:func:`~reduced_order.analysis.sensor.noise_budget`).
+
+The figures are deterministic: ``seed`` is accepted for a noisy simulation and not used. Cost:
+about 20 ms per device (``benchmarks/distributed_montecarlo.py`` measures it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..analysis.loops import ElectronicsDesign, design_electronics
+from ..analysis.noise_budget import deg_per_root_hour
+from ..analysis.sensor import adc_sampled, noise_budget, sensor_electronics
+from ..constants import DRIVE_AMPLITUDE, PICKOFF_NOISE, ROOM_TEMPERATURE
+from ..models.reductors import imperfect_modal_model, symmetric_modal_model
+from ..models.sensor import SensorNoise, SensorStepper, nominal_calibration, sensor_model
+from ..physics.design import Design
+from ..physics.imperfect_device import ImperfectDevice
+from ..physics.imperfect_tethers import TetherDeviation
+
+__all__ = ["SENSOR_FIGURES", "SEGMENT_S", "STEP_S", "sensor_figures"]
+
+#: length of each segment of the rate profile [s] and the sensor's step [s]
+SEGMENT_S = 0.1
+STEP_S = 1e-3
+
+#: the keys of :func:`sensor_figures`, with their units
+SENSOR_FIGURES = {
+    "lock_frequency_hz": "drive frequency the PLL locks to at zero rate [Hz]",
+    "mechanical_scale_factor": "in-phase mechanical scale factor, the electronics' calibration "
+                               "[rad/(rad/s)]",
+    "scale_factor_2": "change of rate_2_est per rad/s of rate_2 [1]",
+    "scale_factor_3": "change of rate_3_est per rad/s of rate_3 [1]",
+    "scale_factor_mismatch": "(scale_factor_2 - scale_factor_3) / their mean [1]",
+    "bias_2_rad_s": "rate_2_est at zero rate (in-phase zero-rate output) [rad/s]",
+    "bias_3_rad_s": "rate_3_est at zero rate [rad/s]",
+    "quadrature_2_rad_s": "quadrature_2_est at zero rate [rad/s]",
+    "quadrature_3_rad_s": "quadrature_3_est at zero rate [rad/s]",
+    "cross_axis_2": "change of rate_3_est per rad/s of rate_2 [1]",
+    "cross_axis_3": "change of rate_2_est per rad/s of rate_3 [1]",
+    "arw_deg_rt_h": "angle random walk of rate_2_est, thermomechanical and pickoff "
+                    "[deg/sqrt(h)]",
+}
+
+
+@functools.lru_cache(maxsize=4)
+def _nominal(design: Design, drive_amplitude: float) -> ElectronicsDesign:
+    """The loop designs of the nominal design (cached: every device of a study shares them)."""
+    return design_electronics(symmetric_modal_model(design), drive_amplitude)
+
+
+def sensor_figures(design: Design, deviations: Sequence[TetherDeviation], seed: int | None = None,
+                   omega_ref: float | None = None, drive_amplitude: float = DRIVE_AMPLITUDE,
+                   rate_step: float = 1.0, temperature: float = ROOM_TEMPERATURE
+                   ) -> dict[str, float]:
+    """Sensor figures of one device (see the module docstring for what they are and how).
+
+    Parameters
+    ----------
+    design : Design
+        Nominal design.
+    deviations : sequence of TetherDeviation
+        The four tethers' deviations.
+    seed : int, optional
+        Noise seed of the sensor simulation; unused by the (noise-free) prediction.
+    omega_ref : float, optional
+        Condensation frequency of the reduced model [rad/s]; default the device's drive
+        frequency from the scalar solver.
+    drive_amplitude : float
+        Drive amplitude setpoint [rad].
+    rate_step : float
+        Rate step of the profile [rad/s].
+    temperature : float
+        Temperature of the thermomechanical noise [K].
+
+    Returns
+    -------
+    dict
+        ``{key: float}`` for every key of :data:`SENSOR_FIGURES`.
+
+    Raises
+    ------
+    ValueError
+        A deviation the device cannot take (e.g. a negative width).
+    """
+    del seed  # the figures are deterministic (module docstring)
+    model = imperfect_modal_model(ImperfectDevice(design, tuple(deviations)), omega_ref)
+    loops = _nominal(design, float(drive_amplitude))
+    sf, k = nominal_calibration(model, drive_amplitude)  # trimmed to the device
+    electronics = dataclasses.replace(sensor_electronics(loops, model), scale_factor=sf,
+                                      rebalance_scale_factor=k)
+    noise = adc_sampled(SensorNoise(temperature, PICKOFF_NOISE), model)
+    budget = noise_budget(sensor_model(model, electronics, noise), noise)
+    sensor = sensor_model(model, electronics)
+    stepper = SensorStepper(sensor)
+    x = stepper.initial_state()
+    n = int(round(SEGMENT_S / STEP_S))
+    levels = []
+    for rates in ((0.0, 0.0, 0.0), (0.0, rate_step, 0.0), (0.0, rate_step, rate_step)):
+        for i in range(n):
+            y = stepper.step(x, rates, STEP_S, (len(levels) * n + i) * STEP_S)
+        levels.append(dict(zip(sensor.output_names, np.array(y).tolist())))
+    zero, two, both = levels
+    sf2 = (two["rate_2_est"] - zero["rate_2_est"]) / rate_step
+    sf3 = (both["rate_3_est"] - two["rate_3_est"]) / rate_step
+    return {
+        "lock_frequency_hz": sensor.carrier / (2.0 * np.pi),
+        "mechanical_scale_factor": sf,
+        "scale_factor_2": sf2,
+        "scale_factor_3": sf3,
+        "scale_factor_mismatch": (sf2 - sf3) / (0.5 * (sf2 + sf3)),
+        "bias_2_rad_s": zero["rate_2_est"],
+        "bias_3_rad_s": zero["rate_3_est"],
+        "quadrature_2_rad_s": zero["quadrature_2_est"],
+        "quadrature_3_rad_s": zero["quadrature_3_est"],
+        "cross_axis_2": (two["rate_3_est"] - zero["rate_3_est"]) / rate_step,
+        "cross_axis_3": (both["rate_2_est"] - two["rate_2_est"]) / rate_step,
+        "arw_deg_rt_h": deg_per_root_hour(budget.total_arw),
+    }
