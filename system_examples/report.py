@@ -125,7 +125,7 @@ def results_table(result: DemoResult) -> str:
                          f"cross-axis {100 * c['rate_2']:.4g} / {100 * c['rate_3']:.4g} %")
     sen = res.get("sensor")
     if sen:
-        lines += ["", f"GyroSensor.fmu (baseband sensor, {sen['step_s']:g} s steps) beside the "
+        lines += ["", f"GyroSensor.fmu (baseband sensor, {sen['step_s']:.3g} s steps) beside the "
                   "carrier-level loop, same profile and electronics:"]
         for mode, v in sen["modes"].items():
             err = max(v["max_error_rad_s"].values())
@@ -142,13 +142,14 @@ def results_table(result: DemoResult) -> str:
                     f"({100 * ck['sensor_scale_factor.' + tag]['value']:+.4f} %, "
                     f"{100 * ck['sensor_bandwidth.' + tag]['value']:+.2f} %)")
         nz = sen["noise"]
+        flicker = next(b for b in nz["budget"] if b["source"] == "flicker")
         lines += [
             f"  {'ARW, ' + format(nz['record_s'], 'g') + ' s record (deg/sqrt(h))':<36s} "
             f"{nz['arw_deg_rt_h']['simulated']:>16.4g} {nz['arw_deg_rt_h']['predicted']:>18.4g}  "
             f"{ok('sensor_arw')} ({100 * ck['sensor_arw']['value']:+.1f} %)",
-            f"  {'bias instability (deg/h)':<36s} "
-            f"{nz['bias_instability_deg_h']['simulated']:>16.4g} "
-            f"{nz['bias_instability_deg_h']['predicted']:>18.4g}",
+            f"  {'flicker bias instability (deg/h)':<36s} {'':>16s} "
+            f"{flicker['bias_instability_deg_h']:>18.4g}"
+            "  (python-control; one hour: benchmarks/gyro_sensor_speed.py)",
         ]
     dz = res["designs"]
     lines += ["", "loop designs (python-control, averaged models):"]

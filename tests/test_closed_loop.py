@@ -381,7 +381,7 @@ def test_gyro_fmu_demo_json(tmp_path):
     assert set(k.split(".")[0] for k in res["checks"]) == set(CRITERIA)
     assert "%" in out.stderr  # the progress bar
     for f in ("drive.png", "sense_channels.png", "rate_estimates.png", "results.json",
-              "closed_loop_open_loop.csv", "closed_loop_force_rebalance.csv"):
+              "closed_loop_open_loop.csv", "closed_loop_force_rebalance.csv", "sensor.png"):
         assert (tmp_path / "demo" / f).is_file(), f
 
 
