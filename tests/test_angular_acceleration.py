@@ -10,9 +10,9 @@ import math
 import control
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import extract
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
+from fmu_slave import initialized_slave
 
 from reduced_order import preset, symmetric_modal_model
 from reduced_order.models.statespace import RATE_DOT_NAMES, gyro_lti, gyro_nonlinear
@@ -30,12 +30,9 @@ RATES_OUT = ["theta_1_dot", "theta_2_dot", "theta_3_dot"]
 
 
 @pytest.fixture(scope="module")
-def mems_gyro(tmp_path_factory):
-    """MemsGyro.fmu alone (built here: the tests need no electronics FMU) and its extraction."""
-    from fmu_src.build import build_mems_gyro
-
-    path = build_mems_gyro(tmp_path_factory.mktemp("gyro"))
-    return path, extract(str(path))
+def mems_gyro(gyro_fmu):
+    """The session's MemsGyro.fmu and one extraction of it."""
+    return gyro_fmu, extract(str(gyro_fmu))
 
 
 class Gyro:
@@ -43,16 +40,7 @@ class Gyro:
 
     def __init__(self, fmu, name: str = "gyro", start: dict | None = None) -> None:
         path, unzipped = fmu
-        md = read_model_description(str(path))
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate()
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
-        if start:
-            self.fmu.setReal([self.vr[k] for k in start], list(start.values()))
-        self.fmu.exitInitializationMode()
+        self.fmu, self.vr = initialized_slave(path, name, start, unzipped)
         self.t = 0.0
 
     def run(self, h: float, rates: np.ndarray) -> np.ndarray:

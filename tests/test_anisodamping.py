@@ -9,8 +9,7 @@ import math
 import control
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmu_slave import initialized_slave
 
 from reduced_order import preset, symmetric_modal_model
 from reduced_order.analysis.sense_chain import sense_chain_outputs
@@ -88,23 +87,11 @@ def test_anisodamping_bias_cosimulation_vs_python_control(study):
             assert case.measured[name] == pytest.approx(p, rel=2e-3, abs=1e-5), (name, case)
 
 
-def test_fmu_takes_the_anisodamping_parameters(tmp_path):
+def test_fmu_takes_the_anisodamping_parameters(gyro_fmu):
     """MemsGyro.fmu with Q_tilt_2, Q_tilt_3, damping_axis_angle: the free decay of a tilt
     deflection matches python-control's model of the same design to 1e-6, and the off-diagonal
     damping moves the other tilt axis."""
-    from fmu_src.build import build_mems_gyro
-
-    path = build_mems_gyro(tmp_path)
-    md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="aniso")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    start = {**ANISO, "initial_theta_2": 1e-3}
-    fmu.setReal([vr[k] for k in start], list(start.values()))
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu, vr = initialized_slave(gyro_fmu, "aniso", {**ANISO, "initial_theta_2": 1e-3})
     model = symmetric_modal_model(DESIGN.replace(**ANISO))
     h = 1.0 / (32 * model.natural_frequencies_hz[1])
     n = 2000

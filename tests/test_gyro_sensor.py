@@ -173,18 +173,10 @@ def test_sensor_fmu_arw_at_long_tau_matches_python_control(sensor_fmu, paper_mod
 
 def test_sensor_fmu_state_restores_bit_exactly(sensor_fmu):
     """fmi2GetFMUstate / SetFMUstate: a restored noisy run repeats itself bit for bit."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
+    from fmu_slave import initialized_slave
 
-    md = read_model_description(str(sensor_fmu))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(sensor_fmu)),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="s")
-    fmu.instantiate()
+    fmu, vr = initialized_slave(sensor_fmu, "s")
     try:
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
         out = [vr["rate_2_est"], vr["rate_3_est"]]
 
         def run(t0, n):

@@ -189,7 +189,10 @@ def test_demo_reports_the_imperfect_run(tmp_path):
     for ax in ("rate_2", "rate_3"):
         for name in ("imperfect_quadrature", "imperfect_cross_axis"):
             assert res["checks"][f"{name}.{ax}"]["passed"], (name, ax)
-    assert {k.split(".")[0] for k in res["checks"]} == set(CRITERIA) and res["passed"]
+    # the python backend has no GyroSensor.fmu to run beside the loop
+    in_process = {k for k in CRITERIA if not k.startswith("sensor_")}
+    assert {k.split(".")[0] for k in res["checks"]} == in_process and res["passed"]
+    assert "sensor" not in res
     assert "quadrature_2_est (zero rate)" in results_table(result) and result.passed
     assert (tmp_path / "imperfect.png").stat().st_size > 1000
     assert (tmp_path / "closed_loop_imperfect.csv").stat().st_size > 1000

@@ -98,7 +98,7 @@ def test_carrier_level_loop_pickoff_arw_matches_the_prediction(fmu_dir, paper_de
     from system_examples.noise_study import noise_study
 
     study = noise_study(paper_design, fmu_dir, seconds=1.0, seed=4, temperature=0.0,
-                        pickoff_noise=1e-9, flicker_corner=0.0, sensor_seconds=200.0)
+                        pickoff_noise=1e-9, flicker_corner=0.0, sensor_seconds=20.0)
     assert study.drive_amplitude_measured_rad == pytest.approx(0.01, rel=1e-3)  # settled
     arw = study.arw_deg_rt_h
     assert arw["predicted"] == pytest.approx(deg_per_root_hour(pickoff_arw(

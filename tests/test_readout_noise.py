@@ -7,8 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmu_slave import initialized_slave
 
 from reduced_order.analysis.noise_budget import allan_deviation
 from reduced_order.analysis.sensor import gyro_sensor, predicted_allan
@@ -41,24 +40,9 @@ def test_flicker_noise_has_the_ieee_flat_allan_deviation():
     assert np.all(np.abs(adev[keep] / flat - 1.0) < 0.10), adev[keep] / flat
 
 
-def _sense_fmu(path, start):
-    md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="sense")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    for kind, setter in ((float, fmu.setReal), (int, fmu.setInteger), (bool, fmu.setBoolean)):
-        values = {k: v for k, v in start.items() if type(v) is kind}
-        setter([vr[k] for k in values], list(values.values()))
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    return fmu, vr
-
-
 def _run_sense(path, start, theta, n, h, f):
     """SenseElectronics.fmu fed ``theta(k)`` on both pickoffs and references at ``f`` [Hz]."""
-    fmu, vr = _sense_fmu(path, start)
+    fmu, vr = initialized_slave(path, "sense", start)
     vin = [vr[k] for k in ("theta_2", "theta_3", "ref_cos", "ref_sin", "f_est")]
     vout = [vr["theta_2_I"], vr["theta_3_Q"]]
     out = np.empty((n, 2))
