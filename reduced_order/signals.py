@@ -237,6 +237,12 @@ SENSE_ELECTRONICS_PARAMETERS = (
     Signal("fr_ki", "N.m/(rad.s)", "force-rebalance integral gain per channel"),
     Signal("torque_limit", "N.m",
            "largest rebalance torque amplitude per channel (anti-windup clamp)"),
+    Signal("quadrature_control", "1",
+           "open loop: null the quadrature channels with a torque in phase with the drive "
+           "displacement", "Boolean"),
+    Signal("qc_ki", "N.m/(rad.s)", "quadrature-control integral gain per axis"),
+    Signal("qc_torque_limit", "N.m",
+           "largest quadrature-control torque amplitude per axis (anti-windup clamp)"),
 ) + _LPF
 
 # ------------------------------------------------------------------------------ the sensor

@@ -358,16 +358,18 @@ def fmu_paths(fmu_dir: str | os.PathLike) -> dict[str, Path]:
 
 
 def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_dir,
-           imperfect: ImperfectSetup | None = None):
+           imperfect: ImperfectSetup | None = None, quadrature_control: bool = False):
     fr = 1 if mode == "force_rebalance" else 0
+    qc = {"quadrature_control": int(bool(quadrature_control))}
     if backend == "python":
         plant = PythonPlant(model)
         f_drive = plant.f_drive
         dp = design.drive_parameters()
         dp["f_center"] = f_drive * (1.0 + experiment.nco_offset)
         drive = PythonElectronics(DriveElectronics.from_parameters(dp))
-        sense = PythonElectronics(SenseElectronics.from_parameters(design.sense_parameters(fr)))
-        return plant, drive, sense, f_drive, {"drive": dp, "sense": design.sense_parameters(fr)}
+        sp = {**design.sense_parameters(fr), **qc}
+        sense = PythonElectronics(SenseElectronics.from_parameters(sp))
+        return plant, drive, sense, f_drive, {"drive": dp, "sense": sp}
     if backend != "fmu":
         raise ValueError(f"backend must be 'fmu' or 'python', got {backend!r}")
     paths = fmu_paths(fmu_dir)
@@ -380,14 +382,14 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
         f_drive = float(plant.get(["f_drive"])[0])
         if imperfect is None:  # the FMUs' defaults are the symmetric design's
             dpar = {"f_center": f_drive * (1.0 + experiment.nco_offset)}
-            spar = {"force_rebalance": bool(fr)}
+            spar = {"force_rebalance": bool(fr), "quadrature_control": bool(quadrature_control)}
         else:  # electronics designed for the imperfect device
             if abs(f_drive / imperfect.f_drive - 1.0) > 1e-9:
                 raise RuntimeError(f"MemsGyro.fmu f_drive {f_drive!r} Hz differs from the "
                                    f"imperfect model's {imperfect.f_drive!r} Hz")
             dpar = {**design.drive_parameters(),
                     "f_center": f_drive * (1.0 + experiment.nco_offset)}
-            spar = design.sense_parameters(fr)
+            spar = {**design.sense_parameters(fr), **qc}
         drive = FmuUnit(paths["drive"], DRIVE_INPUTS, DRIVE_OUTPUTS, instance_name="drive",
                         parameters=dpar)
         sense = FmuUnit(paths["sense"], SENSE_INPUTS, SENSE_OUTPUTS, instance_name="sense",
@@ -402,8 +404,8 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
 
 def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | None = None,
                    fmu_dir: str | os.PathLike | None = None, progress: bool = False,
-                   imperfect: ImperfectSetup | None = None, label: str | None = None
-                   ) -> tuple[SimResult, dict[str, Any]]:
+                   imperfect: ImperfectSetup | None = None, label: str | None = None,
+                   quadrature_control: bool = False) -> tuple[SimResult, dict[str, Any]]:
     """Run the experiment in one sense mode.
 
     Parameters
@@ -425,6 +427,8 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
         sense mode).
     label : str, optional
         Progress-bar label (default the mode).
+    quadrature_control : bool
+        Open loop: the sense electronics null the quadrature channels (SPEC 9.3).
 
     Returns
     -------
@@ -446,7 +450,7 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
                                         exp.steps_per_period)
             model, design = imperfect.model, imperfect.design
     plant, drive, sense, f_drive, used = _units(backend, mode, exp, model, design, fmu_dir,
-                                                imperfect)
+                                                imperfect, quadrature_control)
     try:
         h = 1.0 / (exp.steps_per_period * f_drive)
         loop = ClosedLoop(plant, drive, sense, exp.profile(), h)

@@ -57,6 +57,7 @@ __all__ = [
     "LoopDesign", "FilterDesign", "ElectronicsDesign",
     "butterworth_filter", "pade_delay", "margins", "default_step", "drive_envelope",
     "design_agc", "design_pll", "design_sense_filter", "design_force_rebalance",
+    "design_quadrature_control",
     "design_electronics",
 ]
 
@@ -455,11 +456,12 @@ def design_sense_filter(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, o
 
 
 def _fr_blocks(model: ModalModel, amplitude: float, F: control.StateSpace, h: float,
-               kp: float, ki: float, open_at: str | None = None):
-    """Force-rebalance interconnection blocks; ``open_at`` names a channel (``"3_I"``) whose
-    controller output is renamed ``c_<ch>`` and whose torque input becomes external ``u_<ch>``."""
+               kp: float, ki: float, open_at: str | None = None,
+               chans: tuple[str, ...] = ("2_I", "2_Q", "3_I", "3_Q")):
+    """Force-rebalance interconnection blocks of the channels ``chans`` (the others have no
+    torque); ``open_at`` names a channel (``"3_I"``) whose controller output is renamed
+    ``c_<ch>`` and whose torque input becomes external ``u_<ch>``."""
     sb = sense_baseband(model, amplitude, with_torque=True)
-    chans = ("2_I", "2_Q", "3_I", "3_Q")
     Fs = control.ss(F)
     Ds = control.ss(pade_delay(h))
     C = control.ss([[0.0]], [[ki]], [[1.0]], [[kp]])
@@ -558,6 +560,70 @@ def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE
     return design
 
 
+QUADRATURE_CHANNELS = ("2_Q", "3_Q")
+
+
+def design_quadrature_control(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
+                              crossover_hz: float = 40.0, lpf_order: int = 4,
+                              lpf_cutoff_hz: float = 250.0, step: float | None = None,
+                              quadrature_range: float = 2000.0) -> LoopDesign:
+    """Quadrature control (SPEC 9.3): integral control of the two quadrature channels in open
+    loop, the torque in phase with the drive displacement (``torque_j = u_jQ sin phi``).
+
+    The plant of each channel is the baseband tilt ``theta_jQ <- torque_jQ`` (a spring below
+    the mode split) with the demodulator filter and the one-step delay; the other quadrature
+    loop is closed and the in-phase channels carry no torque, so the Coriolis (I) path keeps
+    the open-loop scale factor.
+
+    Parameters
+    ----------
+    model : ModalModel
+    amplitude : float
+        Drive amplitude [rad].
+    crossover_hz : float
+        Target crossover of each loop [Hz] (below the sense bandwidth).
+    lpf_order, lpf_cutoff_hz : int, float
+        The sense demodulator filter.
+    step : float, optional
+        Communication step (loop delay) [s].
+    quadrature_range : float
+        Largest quadrature to null, in rate units [rad/s]; ``qc_torque_limit = 1.5 g a w
+        quadrature_range``.
+
+    Returns
+    -------
+    LoopDesign
+        gains ``qc_ki`` [N m/(rad s)], ``qc_torque_limit`` [N m]; loop broken at
+        ``torque_3_Q``; closed loop: the quadrature channel's response to a quadrature torque
+        disturbance at the plant input; predictions ``settling_time_s``,
+        ``closed_loop_stable``.
+    """
+    h = default_step(model) if step is None else float(step)
+    F = butterworth_filter(lpf_order, lpf_cutoff_hz)
+    wc = TWO_PI * crossover_hz
+    sb = sense_baseband(model, amplitude, with_torque=True)
+    P33 = control.ss(sb[["theta_3_Q"], ["torque_3_Q"]])
+    ki = wc / abs(_gain_at(P33 * F * pade_delay(h), wc))
+    for _ in range(3):  # refine on the true broken loop (the other quadrature loop closed)
+        blocks, _ = _fr_blocks(model, amplitude, F, h, 0.0, ki, open_at="3_Q",
+                               chans=QUADRATURE_CHANNELS)
+        L = -control.ss(control.interconnect(blocks, inputs=["u_3_Q"], outputs=["c_3_Q"],
+                                             check_unused=False))
+        ki /= abs(_gain_at(L, wc))
+    blocks, C = _fr_blocks(model, amplitude, F, h, 0.0, ki, open_at="3_Q",
+                           chans=QUADRATURE_CHANNELS)
+    L = -control.ss(control.interconnect(blocks, inputs=["u_3_Q"], outputs=["c_3_Q"],
+                                         check_unused=False))
+    T = control.feedback(L, 1.0)
+    k_fr = model.g * amplitude * TWO_PI * float(model.natural_frequencies_hz[0])
+    gains = {"qc_ki": ki, "qc_torque_limit": 1.5 * k_fr * quadrature_range}
+    preds = {"settling_time_s": _settling_time(T, 30.0 / wc)[0],
+             "closed_loop_stable": float(_is_stable(T))}
+    params = {"amplitude": amplitude, "crossover_hz": crossover_hz, "lpf_order": lpf_order,
+              "lpf_cutoff_hz": lpf_cutoff_hz, "step_s": h, "quadrature_range": quadrature_range}
+    return LoopDesign("quadrature_control", gains, P33, C, L, T, margins(L), preds, params)
+
+
 # --------------------------------------------------------------------------- all together
 @dataclass
 class ElectronicsDesign:
@@ -579,6 +645,8 @@ class ElectronicsDesign:
         Order and cut-off [Hz] of the drive demodulator filters.
     step : float
         Communication step the designs assume [s].
+    quadrature_control : LoopDesign, optional
+        Quadrature control (open loop, SPEC 9.3).
     """
 
     model: ModalModel
@@ -589,6 +657,7 @@ class ElectronicsDesign:
     force_rebalance: LoopDesign
     drive_lpf: tuple[int, float]
     step: float
+    quadrature_control: LoopDesign | None = None
 
     def drive_parameters(self) -> dict[str, float]:
         """Parameters of :class:`reduced_order.models.electronics.DriveElectronics` (SI)."""
@@ -615,7 +684,11 @@ class ElectronicsDesign:
             Sense mode: open loop (False) or force rebalance (True).
         """
         fr = self.force_rebalance.gains
+        qc = self.quadrature_control.gains if self.quadrature_control else {}
         return {
+            "quadrature_control": 0,
+            "qc_ki": qc.get("qc_ki", 0.0),
+            "qc_torque_limit": qc.get("qc_torque_limit", fr["torque_limit"]),
             "scale_factor": self.sense_filter.predictions["mechanical_scale_factor"],
             "rebalance_scale_factor": fr["rebalance_scale_factor"],
             "force_rebalance": int(bool(force_rebalance)),
@@ -666,6 +739,8 @@ class ElectronicsDesign:
                 "sense_lpf": self.sense_filter.to_dict(),
                 "force_rebalance": {**self.force_rebalance.to_dict(),
                                     "axes": self.sense_predictions("force_rebalance")},
+                **({"quadrature_control": self.quadrature_control.to_dict()}
+                   if self.quadrature_control else {}),
                 "drive_parameters": self.drive_parameters(),
                 "sense_parameters": self.sense_parameters()}
 
@@ -674,7 +749,8 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
                        step: float | None = None, *, pll_crossover_hz: float = 300.0,
                        agc_crossover_hz: float = 150.0, drive_lpf: tuple[int, float] = (4, 2500.0),
                        sense_lpf: tuple[int, float] = (4, 250.0),
-                       fr_crossover_hz: float = 40.0) -> ElectronicsDesign:
+                       fr_crossover_hz: float = 40.0,
+                       qc_crossover_hz: float = 40.0) -> ElectronicsDesign:
     """All four designs with the default choices (see the individual design functions).
 
     Parameters
@@ -684,8 +760,8 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
         Drive amplitude setpoint [rad].
     step : float, optional
         Communication step [s] (default ``T_drive / 32``).
-    pll_crossover_hz, agc_crossover_hz, fr_crossover_hz : float
-        Loop crossovers [Hz].
+    pll_crossover_hz, agc_crossover_hz, fr_crossover_hz, qc_crossover_hz : float
+        Loop crossovers [Hz] (the last: quadrature control).
     drive_lpf, sense_lpf : (int, float)
         (order, cut-off [Hz]) of the demodulator low-pass filters.
     """
@@ -697,5 +773,7 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
     sf = design_sense_filter(model, amplitude, sense_lpf[0], sense_lpf[1])
     fr = design_force_rebalance(model, amplitude, fr_crossover_hz, lpf_order=sense_lpf[0],
                                 lpf_cutoff_hz=sense_lpf[1], step=h)
+    qc = design_quadrature_control(model, amplitude, qc_crossover_hz, lpf_order=sense_lpf[0],
+                                   lpf_cutoff_hz=sense_lpf[1], step=h)
     return ElectronicsDesign(model, amplitude, pll, agc, sf, fr, (int(drive_lpf[0]),
-                             float(drive_lpf[1])), h)
+                             float(drive_lpf[1])), h, qc)

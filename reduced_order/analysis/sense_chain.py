@@ -29,7 +29,8 @@ from ..signals import SENSE_ESTIMATES, names
 from .responses import Model, quality_factor, rate_vector
 
 __all__ = ["SenseChainOutputs", "StepFigures", "AnalyseFigures", "SensePrediction",
-           "drive_lock_frequency", "sense_chain_outputs", "imperfect_sense_prediction"]
+           "drive_lock_frequency", "sense_chain_outputs", "quadrature_controlled_outputs",
+           "imperfect_sense_prediction"]
 
 SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
 MODES = ("open_loop", "force_rebalance")
@@ -292,6 +293,64 @@ def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: floa
            "quadrature_2_est": ch["theta_3_Q"] / sf, "quadrature_3_est": -ch["theta_2_Q"] / sf}
     return SenseChainOutputs(rates=tuple(r.tolist()), frequency_hz=f, theta_2=A2, theta_3=A3,
                              torque_1=complex(U), channels=ch, outputs=out)
+
+
+def quadrature_controlled_outputs(model: Model, drive_amplitude: float, scale_factor: float,
+                                  frequency_hz: float | None = None) -> SenseChainOutputs:
+    """Steady open-loop outputs at zero rate with quadrature control (SPEC 9.3).
+
+    The integrators null both quadrature channels with torques in phase with the drive
+    displacement, ``torque_j = u_jQ sin phi`` (phasor ``-j u_jQ``, real ``u_jQ``), while the
+    drive loop holds ``theta_1 = a sin phi``: with ``H`` the 3 x 3 gains from ``torque_1..3`` to
+    ``theta_1..3`` at the lock frequency, ``[A_1, A_2, A_3] = H [U, -j u_2Q, -j u_3Q]`` with
+    ``A_1 = -j a`` and ``Im A_2 = Im A_3 = 0``: four real equations for ``Re U, Im U, u_2Q,
+    u_3Q``. The in-phase channels ``Re A_k`` then give the remaining bias (the quadrature no
+    longer leaks through the tilt's phase).
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+    drive_amplitude : float
+        Drive amplitude ``a`` [rad].
+    scale_factor : float
+        The electronics' calibration [rad per rad/s].
+    frequency_hz : float, optional
+        Drive frequency [Hz] (default: where the PLL locks with the control on, the drive
+        torque real).
+
+    Returns
+    -------
+    SenseChainOutputs
+        ``torques``: ``u_2Q``, ``u_3Q`` [N m], the torque amplitudes the control needs.
+    """
+    mm = modal_model(model)
+    a = _drive_amplitude(drive_amplitude)
+    sf = float(scale_factor)
+    sys = gyro_lti(mm)[["theta_1", "theta_2", "theta_3"], ["torque_1", "torque_2", "torque_3"]]
+
+    def solve(w: float) -> tuple[np.ndarray, np.ndarray]:
+        H = np.asarray(control.evalfr(sys, 1j * w))
+        # x = (Re U, Im U, u2, u3): A = H[:, 0] (x0 + j x1) - j (H[:, 1] x2 + H[:, 2] x3)
+        cols = [H[:, 0], 1j * H[:, 0], -1j * H[:, 1], -1j * H[:, 2]]
+        M = np.array([[c[0].real for c in cols], [c[0].imag for c in cols],
+                      [c[1].imag for c in cols], [c[2].imag for c in cols]])
+        x = np.linalg.solve(M, [0.0, -a, 0.0, 0.0])
+        return x, H @ np.array([x[0] + 1j * x[1], -1j * x[2], -1j * x[3]])
+
+    if frequency_hz is None:  # the PLL locks where the drive torque is real (Im U = 0)
+        w = _root_near_drive(lambda w: float(solve(w)[0][1]), mm,
+                             2.0 * np.pi * drive_lock_frequency(mm), "quadrature-control lock")
+    else:
+        w = 2.0 * np.pi * float(frequency_hz)
+    f = float(w / (2.0 * np.pi))
+    x, A = solve(w)
+    A2, A3 = complex(A[1]), complex(A[2])
+    ch = {"theta_2_I": A2.real, "theta_2_Q": -A2.imag, "theta_3_I": A3.real, "theta_3_Q": -A3.imag}
+    out = {"rate_2_est": ch["theta_3_I"] / sf, "rate_3_est": -ch["theta_2_I"] / sf,
+           "quadrature_2_est": ch["theta_3_Q"] / sf, "quadrature_3_est": -ch["theta_2_Q"] / sf}
+    return SenseChainOutputs(rates=(0.0, 0.0, 0.0), frequency_hz=f, theta_2=A2, theta_3=A3,
+                             torque_1=complex(x[0] + 1j * x[1]), channels=ch, outputs=out,
+                             torques={"u_2Q": float(x[2]), "u_3Q": float(x[3])})
 
 
 def _rebalanced_outputs(model: Model, drive_amplitude: float, k: float | None,

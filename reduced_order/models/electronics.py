@@ -482,7 +482,12 @@ class SenseElectronics(_FusedLinearPart, _Parametrised):
        ``u_jc = -(fr_kp theta_jc + fr_ki int theta_jc)``, and feed
        ``torque_j = u_jI cos phi + u_jQ sin phi`` back (ZOH-compensated); the rates then follow
        from the rebalance torques: ``rate_2_est = -u_3I / rebalance_scale_factor``,
-       ``rate_3_est = u_2I / rebalance_scale_factor`` with ``rebalance_scale_factor = g a w``.
+       ``rate_3_est = u_2I / rebalance_scale_factor`` with ``rebalance_scale_factor = g a w``;
+    4. quadrature control (open loop, ``quadrature_control = 1``, SPEC 9.3): integrators null the
+       two quadrature channels with a stiffness-like torque, in phase with the drive
+       displacement, ``u_jQ = -qc_ki int theta_jQ``, ``torque_j = u_jQ sin phi``
+       (ZOH-compensated, clamped at ``qc_torque_limit`` with anti-windup); the rate estimates
+       stay the open-loop ones.
 
     Parameters
     ----------
@@ -502,6 +507,12 @@ class SenseElectronics(_FusedLinearPart, _Parametrised):
         Demodulator low-pass cut-off [Hz].
     lpf_order : int
         Demodulator low-pass (Butterworth) order, 1 to 8.
+    quadrature_control : int
+        0 off (default), 1 quadrature control in open loop.
+    qc_ki : float
+        Quadrature-control integral gain [N m/(rad s)].
+    qc_torque_limit : float
+        Largest quadrature-control torque amplitude per axis [N m].
 
     Attributes
     ----------
@@ -514,12 +525,16 @@ class SenseElectronics(_FusedLinearPart, _Parametrised):
 
     INTERFACE = SENSE_ELECTRONICS
     PARAMETERS = names(INTERFACE.parameters)
-    INTEGER_PARAMETERS = ("lpf_order", "force_rebalance")
+    INTEGER_PARAMETERS = ("lpf_order", "force_rebalance", "quadrature_control")
     _FILTER_OFFSET, _CHANNELS = 0, 4  # theta_2_I, theta_2_Q, theta_3_I, theta_3_Q
 
     def __init__(self, scale_factor: float, rebalance_scale_factor: float, lpf_cutoff: float,
                  lpf_order: int = 4, force_rebalance: int = 0, fr_kp: float = 0.0,
-                 fr_ki: float = 0.0, torque_limit: float = 1e-9) -> None:
+                 fr_ki: float = 0.0, torque_limit: float = 1e-9, quadrature_control: int = 0,
+                 qc_ki: float = 0.0, qc_torque_limit: float = 1e-9) -> None:
+        self.quadrature_control = int(quadrature_control)
+        self.qc_ki = float(qc_ki)
+        self.qc_torque_limit = float(qc_torque_limit)
         self.scale_factor = float(scale_factor)
         self.rebalance_scale_factor = float(rebalance_scale_factor)
         self.force_rebalance = int(force_rebalance)
@@ -538,11 +553,15 @@ class SenseElectronics(_FusedLinearPart, _Parametrised):
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad parameter."""
-        for name in ("scale_factor", "rebalance_scale_factor", "torque_limit", "lpf_cutoff"):
+        for name in ("scale_factor", "rebalance_scale_factor", "torque_limit", "lpf_cutoff",
+                     "qc_torque_limit"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"parameter '{name}' must be a finite number > 0 (got {v!r})")
-        for name in ("fr_kp", "fr_ki"):
+        if self.quadrature_control not in (0, 1):
+            raise ValueError("parameter 'quadrature_control' must be 0 or 1 "
+                             f"(got {self.quadrature_control!r})")
+        for name in ("fr_kp", "fr_ki", "qc_ki"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"parameter '{name}' must be a finite number >= 0 (got {v!r})")
@@ -557,6 +576,17 @@ class SenseElectronics(_FusedLinearPart, _Parametrised):
         """Empty filters and integrators; all outputs zero."""
         self.state[:] = 0.0
         self.outputs[:] = 0.0
+
+    @staticmethod
+    def _held_references(ref_cos: float, ref_sin: float, f_est: float, h: float
+                         ) -> tuple[float, float, float]:
+        """``(cos, sin)`` of the drive phase at the middle of the step a torque is held over,
+        ``t_{k+1} + h/2``, and the ZOH gain that restores the held torque's fundamental."""
+        w = TWO_PI * float(f_est)
+        psi = 1.5 * w * h
+        cp, sp = math.cos(psi), math.sin(psi)
+        return (ref_cos * cp - ref_sin * sp, ref_sin * cp + ref_cos * sp,
+                _zoh_gain(0.5 * (w * h)))
 
     def step(self, h: float, theta_2: float, theta_3: float, ref_cos: float, ref_sin: float,
              f_est: float) -> np.ndarray:
@@ -601,7 +631,24 @@ class SenseElectronics(_FusedLinearPart, _Parametrised):
             y[1] = -c0 * k
             y[2] = c3 * k
             y[3] = -c1 * k
-            y[4] = y[5] = 0.0
+            if not self.quadrature_control:
+                y[4] = y[5] = 0.0
+                return y
+            # integral control of the quadrature channels (anti-windup), torque in sin(phi)
+            kih = self.qc_ki * h
+            n1, n3 = i1 + kih * c1, i3 + kih * c3
+            u1, u3 = -n1, -n3
+            lim = self.qc_torque_limit
+            if abs(u1) > lim or abs(u3) > lim:
+                n1, u1 = _anti_windup(i1, n1, c1, u1, 0.0, lim)
+                n3, u3 = _anti_windup(i3, n3, c3, u3, 0.0, lim)
+            x = self.state
+            j -= 4
+            x[j + 1] = n1
+            x[j + 3] = n3
+            _, s, g = self._held_references(ref_cos, ref_sin, f_est, h)
+            y[4] = g * u1 * s
+            y[5] = g * u3 * s
             return y
         # PI per channel with conditional integration (anti-windup), then clamp
         kp = self.fr_kp
@@ -626,14 +673,7 @@ class SenseElectronics(_FusedLinearPart, _Parametrised):
         x[j + 1] = n1
         x[j + 2] = n2
         x[j + 3] = n3
-        w = TWO_PI * float(f_est)
-        # references at the middle of the step the torque will be held over: t_{k+1} + h/2
-        psi = 1.5 * w * h
-        cp, sp = math.cos(psi), math.sin(psi)
-        c = ref_cos * cp - ref_sin * sp
-        s = ref_sin * cp + ref_cos * sp
-        half = 0.5 * (w * h)
-        g = _zoh_gain(half)
+        c, s, g = self._held_references(ref_cos, ref_sin, f_est, h)
         k = 1.0 / self.rebalance_scale_factor
         y[0] = -u2 * k
         y[1] = u0 * k

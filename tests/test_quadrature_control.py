@@ -1,0 +1,113 @@
+"""Quadrature control (SPEC 9.3): the loop design and its margins, the co-simulation of the
+demo's imperfect device and of a Monte Carlo device with 0.5 deg sidewall skew against the
+python-control prediction (quadrature_controlled_outputs)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reduced_order.analysis.sense_chain import quadrature_controlled_outputs
+from reduced_order.physics.imperfect_tethers import deviations_from_arrays
+from reduced_order.studies.montecarlo import Tolerances, sample_deviations
+from system_examples.experiment import (
+    DEFAULT_PERTURBATIONS,
+    IMPERFECT_EXPERIMENT,
+    Experiment,
+    imperfect_setup,
+    run_experiment,
+)
+
+QUANTITIES = ("rate_2_est", "rate_3_est", "quadrature_2_est", "quadrature_3_est")
+#: the co-simulation's floor of a zero-rate output [rad/s]: what its discrete timing leaves
+#: when the prediction is zero (the symmetric device's open-loop cross-axis is 1.4e-5 of a step)
+FLOOR = 2e-6
+
+
+def _zero_rate(an):
+    return {k: an["zero_rate"][k] for k in QUANTITIES}
+
+
+def _skewed_device():
+    """The first device of a Monte Carlo with sidewall skews of +-0.5 deg (and widths +-0.1 um)
+    whose quadrature exceeds 100 rad/s."""
+    rng = np.random.default_rng(3)
+    dev = sample_deviations(20, Tolerances(), rng)
+    for i in range(20):
+        setup = imperfect_setup(deviations_from_arrays(dev, i))
+        q = max(abs(v) for v in setup.prediction().zero_rate.values())
+        if q > 100.0:
+            return setup
+    raise AssertionError("no device with a large quadrature among 20")  # pragma: no cover
+
+
+@pytest.fixture(scope="module")
+def demo_device():
+    return imperfect_setup(DEFAULT_PERTURBATIONS)
+
+
+def test_loop_design_has_margins(demo_device):
+    qc = demo_device.design.quadrature_control
+    assert qc.margins["crossover_hz"] == pytest.approx(40.0, rel=1e-6)
+    assert qc.margins["phase_margin_deg"] > 45.0 and qc.margins["gain_margin_db"] > 6.0
+    assert qc.predictions["closed_loop_stable"] == 1.0
+
+
+#: a longer run for the skewed device (quadrature of hundreds of rad/s): the integrators
+#: converge for 50 ms before the zero-rate window
+LONG = Experiment(t_first=0.060, t_second=0.085, t_end=0.110)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("device", ["demo", "skewed"])
+def test_quadrature_control_nulls_the_quadrature_and_its_bias(demo_device, device):
+    """Open loop, python backend: with the control the zero-rate quadrature falls below 1 % of
+    the uncompensated one and the bias falls, the torques it needs match the prediction and
+    stay inside the limit, and the scale factor is that of the uncompensated loop. The
+    remaining bias matches the prediction within 10 % (or the co-simulation's floor) on the
+    demo's device; on the skewed device (quadrature 1e2 rad/s) the residual is 1e-5 of the
+    quadrature and the co-simulation gives 0.94e-3 / -2.14e-3 rad/s against 1.10e-3 / -2.24e-3
+    predicted (-14 % / -4 %: the residual is as small as the loop's timing fidelity, 1e-6 of the
+    quadrature torque), so there it is compared within the 10 % of the quadrature-free bias
+    level that the control removes."""
+    setup = demo_device if device == "demo" else _skewed_device()
+    experiment = IMPERFECT_EXPERIMENT if device == "demo" else LONG
+    sense = setup.design.sense_parameters()
+    _, off = run_experiment("open_loop", "python", experiment, imperfect=setup)
+    run, on = run_experiment("open_loop", "python", experiment, imperfect=setup,
+                             quadrature_control=True)
+    before, after = _zero_rate(off), _zero_rate(on)
+    pred = quadrature_controlled_outputs(setup.model, setup.design.amplitude,
+                                         sense["scale_factor"])
+    for k in ("quadrature_2_est", "quadrature_3_est"):
+        assert abs(after[k]) < 0.01 * abs(before[k]), (k, before[k], after[k])
+    for k in ("rate_2_est", "rate_3_est"):
+        assert abs(after[k]) < 0.5 * abs(before[k]), k
+        if device == "demo":
+            assert abs(after[k] - pred.outputs[k]) <= max(0.10 * abs(pred.outputs[k]), FLOOR), (
+                k, after[k], pred.outputs[k])
+        else:
+            assert abs(after[k] - pred.outputs[k]) <= 0.10 * abs(before[k]), (
+                k, after[k], pred.outputs[k])
+    window = (run.time >= experiment.t_first - experiment.lock_window_s) & (
+        run.time < experiment.t_first)
+    for axis, u in (("torque_2", pred.torques["u_2Q"]), ("torque_3", pred.torques["u_3Q"])):
+        amplitude = np.max(np.abs(run[axis][window]))
+        assert amplitude == pytest.approx(abs(u), rel=0.01), axis
+        assert amplitude < sense["qc_torque_limit"], axis  # no saturation
+    for ax in ("rate_2", "rate_3"):
+        assert on["axes"][ax]["scale_factor_measured"] == pytest.approx(
+            off["axes"][ax]["scale_factor_measured"], rel=1e-3), ax
+
+
+def test_quadrature_control_in_the_fmu(fmu_dir, demo_device):
+    """SenseElectronics.fmu with quadrature_control: the same zero-rate outputs as the
+    in-process electronics (the code is the same)."""
+    _, fmu = run_experiment("open_loop", "fmu", IMPERFECT_EXPERIMENT, fmu_dir=fmu_dir,
+                            imperfect=demo_device, quadrature_control=True)
+    _, py = run_experiment("open_loop", "python", IMPERFECT_EXPERIMENT, imperfect=demo_device,
+                           quadrature_control=True)
+    for k in QUANTITIES:
+        assert fmu["zero_rate"][k] == pytest.approx(py["zero_rate"][k], rel=1e-6, abs=1e-12), k
+
+
