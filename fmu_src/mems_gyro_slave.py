@@ -34,20 +34,19 @@ from pathlib import Path
 
 import numpy as np
 from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, ParameterError, declare
-from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME, MAX_SKEW_RAD, ROOM_TEMPERATURE
+from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME, ROOM_TEMPERATURE
 from memsgyro_model.models.noise import ThermalNoise
 from memsgyro_model.models.reductors import imperfect_modal_model, symmetric_modal_model
 from memsgyro_model.models.stepper import BUFFER, STATE_POSITIONS, ExactStepper
 from memsgyro_model.physics.design import Design
 from memsgyro_model.physics.imperfect_device import ImperfectDevice
-from memsgyro_model.physics.imperfect_tethers import TetherDeviation
+from memsgyro_model.physics.imperfect_tethers import deviations_from_parameters
 from memsgyro_model.signals import (
     INITIAL_CONDITIONS,
     MEMS_GYRO_CALCULATED,
     MEMS_GYRO_INPUTS,
     MEMS_GYRO_NOISE_PARAMETERS,
     MEMS_GYRO_OUTPUTS,
-    TETHER_DEVIATION_FIELDS,
     TETHER_DEVIATIONS,
 )
 from memsgyro_model.version import __version__
@@ -92,20 +91,8 @@ class MemsGyro(GyroSlaveBase):
         return Design(**{p.name: float(getattr(self, p.name)) for p in _PARAMETERS})
 
     def _deviations(self, design: Design) -> tuple:
-        values = {j: {} for j in range(1, 5)}
-        for name, j, field in TETHER_DEVIATION_FIELDS:
-            values[j][field] = float(getattr(self, name))
-        for name, j, field in TETHER_DEVIATION_FIELDS:
-            if field in ("length", "width", "thickness"):
-                nominal = getattr(design, "tether_" + field if field != "thickness" else field)
-                if nominal + values[j][field] <= 0.0:
-                    raise ParameterError(name, f"leaves a non-positive tether {field}",
-                                         values[j][field])
-            if field == "skew" and not abs(values[j][field]) < MAX_SKEW_RAD:
-                raise ParameterError(name, f"must be below {MAX_SKEW_RAD:.4g} rad "
-                                     f"({math.degrees(MAX_SKEW_RAD):g} deg) in magnitude",
-                                     values[j][field])
-        return tuple(TetherDeviation(**values[j]) for j in range(1, 5))
+        return deviations_from_parameters(  # ValueError names the parameter
+            design, {p.name: float(getattr(self, p.name)) for p in TETHER_DEVIATIONS})
 
     def validate_parameters(self) -> None:
         self._deviations(self._design())  # ValueError names the field (= the parameter)

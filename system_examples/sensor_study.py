@@ -304,7 +304,3 @@ def compare_with_carrier_loop(fmu_dir: str | os.PathLike, mode: str = "open_loop
                           "sensor": _zero_rate(sensor, quad)},
         speed_sim_s_per_wall_s={"carrier": carrier.speed, "sensor": sensor.speed})
 
-
-def relative_difference(a: float, b: float) -> float:
-    """``|a - b| / |b|`` (``|a - b|`` when ``b`` is 0) [1]."""
-    return abs(a - b) / abs(b) if b != 0.0 else abs(a - b) if math.isfinite(a) else math.inf

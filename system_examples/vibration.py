@@ -58,7 +58,7 @@ from typing import Any
 import control
 import numpy as np
 
-from reduced_order.analysis.sense_chain import sense_chain_outputs
+from reduced_order.analysis.sense_chain import open_loop_estimates, sense_chain_outputs
 from reduced_order.constants import STEPS_PER_DRIVE_PERIOD
 from reduced_order.models.electronics import DriveElectronics, SenseElectronics
 from reduced_order.models.modal_model import ModalModel
@@ -115,14 +115,6 @@ def _window_means(result: SimResult, start: float, stop: float) -> dict[str, flo
     if not sel.any():
         raise ValueError(f"empty analysis window [{start}, {stop}) s")
     return {k: float(np.mean(result[k][sel])) for k in ESTIMATES}
-
-
-def _estimates(theta_2: complex, theta_3: complex, scale_factor: float) -> dict[str, float]:
-    """The open-loop estimates of the tilt phasors (conventions of
-    :func:`~reduced_order.analysis.sense_chain.sense_chain_outputs`) [rad/s]."""
-    return {"rate_2_est": theta_3.real / scale_factor, "rate_3_est": -theta_2.real / scale_factor,
-            "quadrature_2_est": -theta_3.imag / scale_factor,
-            "quadrature_3_est": theta_2.imag / scale_factor}
 
 
 @dataclass(frozen=True)
@@ -218,7 +210,7 @@ def vibration_rectification(amplitude: float = 0.01, axis: int = 2, t_on: float 
     H = np.asarray(control.evalfr(sys, 1j * w)).reshape(-1)
     A2, A3 = (complex(v) for v in H * 1j * w * R)
     sf = design.sense_parameters()["scale_factor"]
-    predicted = _estimates(A2, A3, sf)
+    predicted = open_loop_estimates(A2, A3, sf)[1]
     k = 5 - axis  # the channel of the vibrating tilt reads the other axis
     pair = (f"rate_{k}_est", f"quadrature_{k}_est")
     coriolis = sense_chain_outputs(model, design.amplitude, sf, [0.0] + [

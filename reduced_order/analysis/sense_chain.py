@@ -29,7 +29,8 @@ from ..signals import SENSE_ESTIMATES, names
 from .responses import Model, quality_factor, rate_vector
 
 __all__ = ["SenseChainOutputs", "StepFigures", "AnalyseFigures", "SensePrediction",
-           "drive_lock_frequency", "sense_chain_outputs", "quadrature_controlled_outputs",
+           "drive_lock_frequency", "open_loop_estimates", "sense_chain_outputs",
+           "quadrature_controlled_outputs",
            "imperfect_sense_prediction"]
 
 SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
@@ -222,6 +223,36 @@ def _drive_amplitude(value: float) -> float:
     return a
 
 
+def open_loop_estimates(theta_2: complex, theta_3: complex, scale_factor: float
+                        ) -> tuple[dict[str, float], dict[str, float]]:
+    """The demodulated channels and open-loop estimates of steady tilt phasors.
+
+    ``theta_k = Re(A_k e^{j phi})`` demodulates to ``theta_k_I = Re A_k``,
+    ``theta_k_Q = -Im A_k``; ``rate_2_est = theta_3_I / SF``, ``rate_3_est = -theta_2_I / SF``,
+    ``quadrature_2_est = theta_3_Q / SF``, ``quadrature_3_est = -theta_2_Q / SF``
+    (:class:`reduced_order.models.electronics.SenseElectronics`).
+
+    Parameters
+    ----------
+    theta_2, theta_3 : complex
+        Phasors ``A_2``, ``A_3`` [rad].
+    scale_factor : float
+        The electronics' calibration SF [rad per rad/s].
+
+    Returns
+    -------
+    (dict, dict)
+        ``theta_2_I ... theta_3_Q`` [rad] and ``rate_2_est ... quadrature_3_est`` [rad/s].
+    """
+    ch = {"theta_2_I": theta_2.real, "theta_2_Q": -theta_2.imag, "theta_3_I": theta_3.real,
+          "theta_3_Q": -theta_3.imag}
+    out = {"rate_2_est": ch["theta_3_I"] / scale_factor,
+           "rate_3_est": -ch["theta_2_I"] / scale_factor,
+           "quadrature_2_est": ch["theta_3_Q"] / scale_factor,
+           "quadrature_3_est": -ch["theta_2_Q"] / scale_factor}
+    return ch, out
+
+
 def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: float,
                         rates: Sequence[float] = (0.0, 0.0, 0.0),
                         frequency_hz: float | None = None, mode: str = "open_loop",
@@ -288,9 +319,7 @@ def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: floa
     H = np.asarray(control.evalfr(sys, 2j * np.pi * f)).reshape(-1)
     U = -1j * a / H[0]
     A2, A3 = complex(U * H[1]), complex(U * H[2])
-    ch = {"theta_2_I": A2.real, "theta_2_Q": -A2.imag, "theta_3_I": A3.real, "theta_3_Q": -A3.imag}
-    out = {"rate_2_est": ch["theta_3_I"] / sf, "rate_3_est": -ch["theta_2_I"] / sf,
-           "quadrature_2_est": ch["theta_3_Q"] / sf, "quadrature_3_est": -ch["theta_2_Q"] / sf}
+    ch, out = open_loop_estimates(A2, A3, sf)
     return SenseChainOutputs(rates=tuple(r.tolist()), frequency_hz=f, theta_2=A2, theta_3=A3,
                              torque_1=complex(U), channels=ch, outputs=out)
 
@@ -345,9 +374,7 @@ def quadrature_controlled_outputs(model: Model, drive_amplitude: float, scale_fa
     f = float(w / (2.0 * np.pi))
     x, A = solve(w)
     A2, A3 = complex(A[1]), complex(A[2])
-    ch = {"theta_2_I": A2.real, "theta_2_Q": -A2.imag, "theta_3_I": A3.real, "theta_3_Q": -A3.imag}
-    out = {"rate_2_est": ch["theta_3_I"] / sf, "rate_3_est": -ch["theta_2_I"] / sf,
-           "quadrature_2_est": ch["theta_3_Q"] / sf, "quadrature_3_est": -ch["theta_2_Q"] / sf}
+    ch, out = open_loop_estimates(A2, A3, sf)
     return SenseChainOutputs(rates=(0.0, 0.0, 0.0), frequency_hz=f, theta_2=A2, theta_3=A3,
                              torque_1=complex(x[0] + 1j * x[1]), channels=ch, outputs=out,
                              torques={"u_2Q": float(x[2]), "u_3Q": float(x[3])})

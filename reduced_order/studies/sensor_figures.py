@@ -115,9 +115,9 @@ def sensor_figures(design: Design, deviations: Sequence[TetherDeviation], seed: 
     electronics = dataclasses.replace(sensor_electronics(loops, model), scale_factor=sf,
                                       rebalance_scale_factor=k)
     noise = adc_sampled(SensorNoise(temperature, PICKOFF_NOISE), model)
-    budget = noise_budget(sensor_model(model, electronics, noise), noise)
-    sensor = sensor_model(model, electronics)
-    stepper = SensorStepper(sensor)
+    sensor = sensor_model(model, electronics, noise)
+    budget = noise_budget(sensor, noise)
+    stepper = SensorStepper(sensor)  # no seed: the profile runs without noise
     x = stepper.initial_state()
     n = int(round(SEGMENT_S / STEP_S))
     levels = []
