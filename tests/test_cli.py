@@ -266,6 +266,24 @@ def test_ctrl_c_swallowed_inside_an_fmu_is_still_an_interruption(monkeypatch, ca
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def test_ctrl_c_inside_exec_string_code_still_exits_130(tmp_path):
+    """Ctrl-C handled while code that exec() ran from a string executes (how dataclass, namedtuple
+    and scipy.stats methods are made at import) still ends ``python -m`` with 130: CPython would
+    end such a process by SIGINT (-2) whatever its status (the CI failure of
+    test_demo_sigint[4.5])."""
+    (tmp_path / "sitecustomize.py").write_text(
+        "import argparse\n"
+        "parse = argparse.ArgumentParser.parse_args\n"
+        "def interrupted_parse(self, *args, **kwargs):\n"
+        "    exec('import os, signal\\nos.kill(os.getpid(), signal.SIGINT)\\n"
+        "for _ in range(1000): pass')\n"
+        "    return parse(self, *args, **kwargs)\n"
+        "argparse.ArgumentParser.parse_args = interrupted_parse\n")
+    env = {**ENV, "PYTHONPATH": os.pathsep.join([str(tmp_path), *sys.path])}
+    out = subprocess.run([*CLI, "modes"], capture_output=True, text=True, timeout=60, env=env)
+    assert (out.returncode, out.stderr) == (130, "gyro-fmu: interrupted\n")
+
+
 def test_noise_json_and_allan_plot(fmu_dir, tmp_path):
     out = gyro_fmu("noise", "--json", "--seconds", "0.32", "--sensor-seconds", "20", "--fmu-dir",
                    str(fmu_dir), "--out", str(tmp_path), timeout=300)
