@@ -25,8 +25,12 @@ ELECTRODE_GAP = 2.0e-6
 #: largest sidewall skew of a tether section: the skewed-section model needs ``|s| < 45 deg``
 #: (the section degenerates at 45 deg) [rad]
 MAX_SKEW_RAD = 0.25 * math.pi
-#: drive amplitude: the AGC setpoint and the default of every analysis [rad]
-DRIVE_AMPLITUDE = 0.01
+#: drive amplitude: the AGC setpoint and the default of every analysis [rad]. SPEC 9.1: a_1% of
+#: the paper device (the amplitude at which the tethers' stretching raises the drive frequency by
+#: 1 %, 2.297e-3 rad) rounded down to one significant digit, which
+#: ``reduced_order.analysis.backbone.default_drive_amplitude(a_1pct(design))`` derives (a test
+#: keeps the two equal)
+DRIVE_AMPLITUDE = 0.002
 #: communication steps per drive period of the carrier-level co-simulation [1]
 STEPS_PER_DRIVE_PERIOD = 32
 #: fewest steps per drive period the electronics' demodulation tolerates [1]
@@ -45,7 +49,7 @@ ROOM_TEMPERATURE = 300.0
 #: 250 um rotor rim (well below the thermomechanical floor of the paper device)
 PICKOFF_NOISE = 4e-12
 #: default 1/f corner of the sense readout [Hz]: with PICKOFF_NOISE a bias instability
-#: B = sqrt(2 pi f_c) p / SF of about 2 deg/h for the paper device at 0.01 rad, a usual MEMS figure
+#: B = sqrt(2 pi f_c) p / SF of about 10 deg/h for the paper device at 0.002 rad
 FLICKER_CORNER = 1.0
 #: shortest averaging time of an angle-random-walk read-off [s]: well above the sense low-pass
 #: (250 Hz)

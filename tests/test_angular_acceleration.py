@@ -169,16 +169,19 @@ def test_nonlinear_system_with_a_smooth_rate_step_rings_as_the_jump():
     assert amp / (formula * spectrum) == pytest.approx(1.0, abs=1e-4)
 
 
-def test_ring_is_ten_times_the_coriolis_amplitude():
+def test_ring_against_the_coriolis_amplitude():
     """The issue's numbers: (b/M_T) / w_T = 9.8e-6 rad per rad/s, ten times the Coriolis tilt
-    amplitude per rad/s at the default drive amplitude (0.01 rad)."""
+    amplitude per rad/s at a drive amplitude of 0.01 rad, and 0.01 rad / a times that at the
+    drive amplitude a (the Coriolis tilt is linear in a): 50 at the default 2 mrad."""
     from reduced_order.analysis.sense_chain import sense_chain_outputs
     from reduced_order.constants import DRIVE_AMPLITUDE
 
     ring = MODEL.inertial_participation[1] / MODEL.mass[1] / W[1]
     assert ring == pytest.approx(9.80e-6, rel=1e-3)
-    coriolis = abs(sense_chain_outputs(MODEL, DRIVE_AMPLITUDE, 1.0, (0.0, 1.0, 0.0)).theta_3)
-    assert 9.0 < ring / coriolis < 11.0  # measured 10.05
+    ratio = {a: ring / abs(sense_chain_outputs(MODEL, a, 1.0, (0.0, 1.0, 0.0)).theta_3)
+             for a in (0.01, DRIVE_AMPLITUDE)}
+    assert 9.0 < ratio[0.01] < 11.0  # measured 10.05
+    assert ratio[DRIVE_AMPLITUDE] == pytest.approx(ratio[0.01] * 0.01 / DRIVE_AMPLITUDE, rel=1e-9)
 
 
 # ---------------------------------------------------------------- the FMU's bookkeeping
@@ -232,15 +235,19 @@ def test_state_restore_and_discard_keep_the_jumps(mems_gyro):
 # ---------------------------------------------------------------- angular vibration
 def test_angular_vibration_at_the_drive_frequency_is_rectified():
     """A vibration about E2 at f_D (0.01 rad/s, an angle of 1e-7 rad) shifts the rate_3 and
-    quadrature_3 estimates by 0.5 rad/s: python-control predicts the co-simulation's rectified
-    output within 1 % (measured 8e-4) at the drive phase of the run; 50 times what the same
-    rate does through Coriolis (b_T / (g a)); the E2 channel stays unmoved."""
+    quadrature_3 estimates by b_T / (g a) times its amplitude (2.5 rad/s at the default drive
+    amplitude a = 2 mrad): python-control predicts the co-simulation's rectified output within
+    1 % (measured 8e-4) at the drive phase of the run; that is b_T / (g a) times what the same
+    rate does through Coriolis (250 at 2 mrad); the E2 channel stays unmoved."""
+    from reduced_order.constants import DRIVE_AMPLITUDE
+
     v = vibration_rectification(amplitude=0.01, axis=2)
+    ratio = MODEL.inertial_participation[1] / (MODEL.g * DRIVE_AMPLITUDE)
     assert abs(v.error_relative) < 0.01
-    assert v.magnitude_measured == pytest.approx(0.5, rel=0.02)
+    assert v.magnitude_measured == pytest.approx(0.01 * ratio, rel=0.02)
     for name in ("rate_3_est", "quadrature_3_est"):
-        assert v.measured[name] == pytest.approx(v.predicted[name], abs=0.01 * 0.5), name
+        assert v.measured[name] == pytest.approx(v.predicted[name],
+                                                 abs=0.01 * v.magnitude_measured), name
     for name in ("rate_2_est", "quadrature_2_est"):
         assert abs(v.measured[name]) < 1e-5, name
-    ratio = MODEL.inertial_participation[1] / (MODEL.g * 0.01)
     assert v.coriolis_ratio == pytest.approx(ratio, rel=0.01)

@@ -23,6 +23,7 @@ from scipy.special import ellipk
 from strict_json import loads as strict_json
 
 from reduced_order.analysis import backbone as bb
+from reduced_order.constants import DRIVE_AMPLITUDE
 from reduced_order.physics import nonlinear_fem as nf
 from reduced_order.physics import nonlinear_tether as nt
 from reduced_order.physics.design import section_properties
@@ -182,6 +183,8 @@ def test_backbone_monotone_and_a_1pct_by_its_definition(result):
     assert result.a_1pct_rad == pytest.approx((0.01 / result.duffing_shift_coefficient) ** 0.5,
                                               rel=0.01)
     assert result.default_drive_amplitude_rad == 0.002
+    # ... the project's default drive amplitude (AGC setpoint, every analysis; SPEC 9.1)
+    assert result.default_drive_amplitude_rad == DRIVE_AMPLITUDE
     point = next(p for p in result.backbone if p.amplitude_rad == result.a_1pct_rad)
     assert point.drive_hz == pytest.approx(1.01 * result.linear_hz["drive"], rel=1e-12)
 

@@ -294,7 +294,9 @@ def test_noise_json_and_allan_plot(fmu_dir, tmp_path):
         assert key in data, key
     budget = {b["source"]: b["arw_deg_rt_h"] for b in data["budget"]}
     assert list(budget) == ["thermomechanical", "pickoff", "flicker", "quantisation"]
-    assert budget["thermomechanical"] == pytest.approx(0.583, rel=1e-3)
+    # 0.583 deg/sqrt(h) at a drive amplitude of 0.01 rad, as 1 / a (the JSON's amplitude)
+    assert budget["thermomechanical"] == pytest.approx(0.583 * 0.01 / data["drive_amplitude_rad"],
+                                                       rel=1e-3)
     assert data["arw_deg_rt_h"]["predicted"] == pytest.approx(
         np.sqrt(np.sum(np.square(list(budget.values())))))  # independent sources add in power
     assert data["budget"][2]["bias_instability_deg_h"] > 0.0  # flicker

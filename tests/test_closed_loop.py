@@ -17,6 +17,7 @@ from fmpy.fmi1 import FMICallException
 
 from fmu_src.checks import fmpy_validate, fmutool_check
 from fmu_src.electronics_build import electronics_defaults
+from reduced_order.constants import DRIVE_AMPLITUDE
 from reduced_order.models.electronics import (
     DRIVE_OUTPUTS,
     SENSE_OUTPUTS,
@@ -30,7 +31,15 @@ from system_examples.profiles import Ramp, RateProfile, Sine, Step, parse_profil
 from system_examples.report import results_table
 from system_examples.units import DRIVE_INPUTS, SENSE_INPUTS, FmuUnit
 
-SHORT = Experiment().shortened(0.5)  # t_first 10 ms, steps at 10 and 25 ms, end 40 ms
+#: the demo's experiment, shortened: lock for 10 ms, rate_2 steps at 10 ms, rate_3 at 35 ms, end
+#: at 60 ms, each step's window 10 ms after it. At the default 2 mrad drive a rate step's
+#: angular-acceleration kick rings the tilt with 50 times the Coriolis tilt per rad/s (SPEC 9.2),
+#: so the steps keep the demo's 25 ms apart (the ring decays as exp(-t / 19.6 ms); 15 ms apart its
+#: residue raised the next step's measured bandwidth by 2.2 %) and the windows start after the
+#: force-rebalance transient it leaves on the other axis (2.7 % of the step 7.5 ms after it, 8e-4
+#: from 10 ms on)
+SHORT = Experiment(t_first=0.010, t_second=0.035, t_end=0.060, settle_s=0.010,
+                   lock_window_s=0.0025)
 ELECTRONICS = ("DriveElectronics", "SenseElectronics")
 
 
@@ -335,13 +344,13 @@ def test_fmus_run_without_the_project(fmu_dir, paper_model, tmp_path):
     tag, amp, th3 = out.stdout.split()
     assert tag == "OK"
     # the same 4000 steps (8.5 ms) in-process with the Python electronics and the exact
-    # stepper: 0.0099983 rad and 9.783e-7. The FMUs run the same code on the same parameter
+    # stepper. The FMUs run the same code on the same parameter
     # defaults (written with repr, exact), so only floating-point reassociation can differ: 1e-9
     ref_amp, ref_th3 = _python_reference_of_the_fmu_loop(paper_model, 4000)
     assert float(amp) == pytest.approx(ref_amp, rel=1e-9)
     assert float(th3) == pytest.approx(ref_th3, rel=1e-9)
-    # and the AGC has settled to its 0.01 rad set point within its 1 % band by then
-    assert ref_amp == pytest.approx(0.01, rel=0.01)
+    # and the AGC has settled to its set point within its 1 % band by then
+    assert ref_amp == pytest.approx(DRIVE_AMPLITUDE, rel=0.01)
 
 
 def _python_reference_of_the_fmu_loop(model, n_steps: int) -> tuple[float, float]:

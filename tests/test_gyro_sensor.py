@@ -25,7 +25,7 @@ from reduced_order.analysis.sensor import (
     noise_budget,
     predicted_allan,
 )
-from reduced_order.constants import FLICKER_CORNER, PICKOFF_NOISE
+from reduced_order.constants import DRIVE_AMPLITUDE, FLICKER_CORNER, PICKOFF_NOISE
 from reduced_order.models.sensor import SensorNoise, lock_frequency, nominal_calibration
 from system_examples.experiment import DEFAULT_PERTURBATIONS, imperfect_setup
 from system_examples.profiles import RateProfile, Step
@@ -85,7 +85,7 @@ def test_noise_budget_matches_the_closed_forms(paper_model):
     noise = SensorNoise(pickoff_noise=PICKOFF_NOISE, flicker_corner=FLICKER_CORNER, adc_lsb=1e-9,
                         adc_sample_interval=h)
     budget = noise_budget(gyro_sensor(paper_model, noise=noise), noise)
-    sf, _ = nominal_calibration(paper_model, 0.01)
+    sf, _ = nominal_calibration(paper_model, DRIVE_AMPLITUDE)
     assert budget.arw["thermomechanical"] == pytest.approx(thermomechanical_arw(paper_model),
                                                            rel=1e-3)
     assert budget.arw["pickoff"] == pytest.approx(pickoff_arw(paper_model, PICKOFF_NOISE),

@@ -15,6 +15,7 @@ from reduced_order.analysis.sense_chain import (
     imperfect_sense_prediction,
     sense_chain_outputs,
 )
+from reduced_order.constants import DRIVE_AMPLITUDE
 from reduced_order.models.electronics import SenseElectronics
 from reduced_order.models.statespace import gyro_lti
 from reduced_order.signals import SENSE_ESTIMATES, names
@@ -31,6 +32,10 @@ from system_examples.loop_analysis import sine_response
 from system_examples.report import results_table
 
 SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
+#: the rate steps' inertial kick (SPEC 9.2) against the Coriolis signal, relative to a drive
+#: amplitude of 10 mrad (the kick does not depend on the amplitude, the Coriolis signal is linear
+#: in it): the residue of the kick in the analysis windows scales so
+KICK_SCALE = 0.01 / DRIVE_AMPLITUDE
 SHORT = Experiment().shortened(0.5)  # the symmetric runs of run_demo, shortened
 
 
@@ -140,11 +145,14 @@ def test_python_closed_loop_matches_the_prediction(python_open_loop):
     _assert_within(cmp_, 0.10)  # the issue's criterion ...
     # ... and what the co-simulation actually achieves: the rate steps' inertial kick (SPEC 9.2)
     # rings the tilt at the beat of tilt and drive, and its filtered residue in the windows is
-    # 3e-3 of the 1.4 % cross-axis
-    _assert_within(cmp_, 5e-3)
+    # 1.6e-2 of the 1.4 % cross-axis at the default 2 mrad (3e-3 at 10 mrad; without the kick
+    # 5e-4): the kick against the Coriolis signal grows as 1 / a
+    _assert_within(cmp_, 5e-3 * KICK_SCALE)
     for ax, v in cmp_["axes"].items():
         assert v["bias_rad_s_error_relative"] == pytest.approx(0.0, abs=0.01), ax
-        assert v["scale_factor_error_relative"] == pytest.approx(0.0, abs=1e-4), ax
+        # the kick's residue in the windows again: 1.0e-4 / 1.6e-4 at 2 mrad (9e-6 / 7e-6 with
+        # the plant's velocity jump taken out)
+        assert v["scale_factor_error_relative"] == pytest.approx(0.0, abs=3e-4), ax
     assert cmp_["lock_frequency_hz_measured"] == pytest.approx(
         cmp_["lock_frequency_hz_predicted"], rel=1e-6)
 
@@ -152,13 +160,14 @@ def test_python_closed_loop_matches_the_prediction(python_open_loop):
 def test_force_rebalance_nulls_the_cross_axis_and_keeps_the_quadrature(setup):
     """Force rebalance (python backend): the quadrature estimate is the rebalanced quadrature
     torque (predicted within 0.1 %); nulling the tilt motion removes the elastic cross-axis path,
-    so the cross-axis ratio is predicted 0 and measured < 2e-4 (vs 1.4 % open loop; 1.0e-4 is
-    the residue of the rate steps' inertial kick in the windows)."""
+    so the cross-axis ratio is predicted 0 and measured < 2e-4 KICK_SCALE (vs 1.4 % open loop;
+    2.9e-4 at 2 mrad, 1.0e-4 at 10 mrad, is the residue of the rate steps' inertial kick in the
+    windows)."""
     _, an = run_experiment("force_rebalance", "python", IMPERFECT_EXPERIMENT, imperfect=setup)
     for ax, v in an["imperfect"]["axes"].items():
         assert abs(v["quadrature_rad_s_error_relative"]) < 1e-3, ax
         assert abs(v["cross_axis_ratio_predicted"]) < 1e-9, ax
-        assert abs(v["cross_axis_ratio_measured"]) < 2e-4, ax  # the kick's residue (SPEC 9.2)
+        assert abs(v["cross_axis_ratio_measured"]) < 2e-4 * KICK_SCALE, ax  # (SPEC 9.2)
         assert v["scale_factor_measured"] == pytest.approx(1.0, abs=1e-3), ax
 
 

@@ -22,6 +22,7 @@ from reduced_order.analysis.loops import (
     margins,
     pade_delay,
 )
+from reduced_order.constants import DRIVE_AMPLITUDE
 from reduced_order.models.baseband import coriolis_response, drive_baseband
 from reduced_order.models.electronics import (
     DriveElectronics,
@@ -121,7 +122,7 @@ def test_agc_prediction_consistent_with_first_order_loop(design):
     assert ts == pytest.approx(math.log(100) / wc, rel=0.25)
     assert agc.predictions["overshoot_percent"] < 1.0
     assert agc.gains["agc_ki"] / agc.gains["agc_kp"] == pytest.approx(1 / TAU_D, rel=1e-9)
-    steady = 0.01 * MODEL.damping[0] * W_D
+    steady = DRIVE_AMPLITUDE * MODEL.damping[0] * W_D
     assert agc.predictions["steady_torque"] == pytest.approx(steady, rel=1e-6)
     # the linear start-up never reaches the torque limit
     assert agc.predictions["initial_torque"] < 0.5 * agc.gains["torque_limit"]
@@ -149,8 +150,11 @@ def test_sense_filter_and_open_loop_path(design):
     assert p["attenuation_2f_db"] < -140.0  # demodulation ripple at 2 f_drive
     assert p["attenuation_split_db"] < -50.0  # baseband tilt resonance at the mode split
     assert p["scale_factor"] == pytest.approx(1.0, rel=1e-9)
-    assert p["mechanical_scale_factor"] == pytest.approx(coriolis_response(MODEL, 0.01).real)
-    assert p["mechanical_scale_factor"] == pytest.approx(0.975e-6, rel=2e-3)
+    assert p["mechanical_scale_factor"] == pytest.approx(
+        coriolis_response(MODEL, DRIVE_AMPLITUDE).real)
+    # 0.975 urad of tilt per rad/s at a drive amplitude of 0.01 rad, linear in the amplitude
+    assert p["mechanical_scale_factor"] == pytest.approx(0.975e-6 * DRIVE_AMPLITUDE / 0.01,
+                                                         rel=2e-3)
     # the mechanics is flat well below the mode split: the bandwidth is the filter's, slightly
     # raised by the mechanical response's rise towards the 1550 Hz split (+3.0 Hz = 1.2 %).
     # Pinned to the design value 253.014 Hz (control.bandwidth root, deterministic: 1e-5)
@@ -164,7 +168,8 @@ def test_sense_filter_and_open_loop_path(design):
 def test_force_rebalance_design(design):
     fr = design.force_rebalance
     g = fr.gains
-    assert g["rebalance_scale_factor"] == pytest.approx(MODEL.g * 0.01 * W_D, rel=1e-12)
+    assert g["rebalance_scale_factor"] == pytest.approx(MODEL.g * DRIVE_AMPLITUDE * W_D,
+                                                           rel=1e-12)
     assert g["fr_kp"] == 0.0 and g["fr_ki"] > 0
     for ax in ("rate_2", "rate_3"):
         a = fr.axes[ax]

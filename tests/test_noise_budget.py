@@ -26,6 +26,7 @@ from reduced_order.analysis.noise_budget import (
     thermomechanical_arw,
     thermomechanical_rate_psd,
 )
+from reduced_order.constants import DRIVE_AMPLITUDE
 
 DESIGN = preset("paper")
 MODEL = symmetric_modal_model(DESIGN)
@@ -36,13 +37,15 @@ def test_python_control_route_equals_the_closed_form():
     psd = thermomechanical_rate_psd(MODEL, [0.0, 1.0])
     # one-sided rate PSD 2 N^2, the same on both axes (the symmetric device), white at 1 Hz
     np.testing.assert_allclose(psd, 2.0 * n**2, rtol=1e-6)
-    assert 0.3 < deg_per_root_hour(n) < 1.0  # a few tenths of a degree per root hour
+    # the figure: a few tenths of a degree per root hour at a drive amplitude of 0.01 rad
+    assert 0.3 < deg_per_root_hour(thermomechanical_arw(MODEL, drive_amplitude=0.01)) < 1.0
 
 
 def test_arw_scales_as_one_over_amplitude_and_root_temperature():
-    n = thermomechanical_arw(MODEL)
+    n = thermomechanical_arw(MODEL, drive_amplitude=0.01)
     assert thermomechanical_arw(MODEL, drive_amplitude=0.005) == pytest.approx(2 * n, rel=1e-12)
-    assert thermomechanical_arw(MODEL, temperature=1200.0) == pytest.approx(2 * n, rel=1e-12)
+    assert thermomechanical_arw(MODEL, drive_amplitude=0.01, temperature=1200.0) == pytest.approx(
+        2 * n, rel=1e-12)
 
 
 def test_higher_q_lowers_the_noise_floor():
@@ -82,7 +85,7 @@ def test_carrier_level_loop_arw_matches_the_prediction(fmu_dir, paper_design):
 
     study = noise_study(paper_design, fmu_dir, seconds=1.0, seed=11, pickoff_noise=0.0,
                         sensor_seconds=200.0)
-    assert study.drive_amplitude_measured_rad == pytest.approx(0.01, rel=1e-3)  # settled
+    assert study.drive_amplitude_measured_rad == pytest.approx(DRIVE_AMPLITUDE, rel=1e-3)  # settled
     arw = study.arw_deg_rt_h
     assert arw["predicted"] == pytest.approx(deg_per_root_hour(thermomechanical_arw(
         symmetric_modal_model(paper_design))), rel=1e-3)
@@ -99,7 +102,7 @@ def test_carrier_level_loop_pickoff_arw_matches_the_prediction(fmu_dir, paper_de
 
     study = noise_study(paper_design, fmu_dir, seconds=1.0, seed=4, temperature=0.0,
                         pickoff_noise=1e-9, flicker_corner=0.0, sensor_seconds=20.0)
-    assert study.drive_amplitude_measured_rad == pytest.approx(0.01, rel=1e-3)  # settled
+    assert study.drive_amplitude_measured_rad == pytest.approx(DRIVE_AMPLITUDE, rel=1e-3)  # settled
     arw = study.arw_deg_rt_h
     assert arw["predicted"] == pytest.approx(deg_per_root_hour(pickoff_arw(
         symmetric_modal_model(paper_design), 1e-9)), rel=1e-3)

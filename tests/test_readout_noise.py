@@ -11,6 +11,7 @@ from fmu_slave import initialized_slave
 
 from reduced_order.analysis.noise_budget import allan_deviation
 from reduced_order.analysis.sensor import gyro_sensor, predicted_allan
+from reduced_order.constants import DRIVE_AMPLITUDE
 from reduced_order.models.flicker import FlickerNoise, flicker_gains, flicker_poles
 from reduced_order.models.sensor import SensorNoise, nominal_calibration
 
@@ -73,7 +74,7 @@ def test_carrier_level_flicker_matches_the_baseband_model(fmu_dir, paper_model):
     skip = int(0.05 / h)  # the filters' start
     tau, adev = allan_deviation(out[skip:, 0], 1.0 / h, taus=[0.01, 0.02, 0.05, 0.1])
     sensor = gyro_sensor(paper_model, noise=SensorNoise(0.0, p, fc))
-    sf, _ = nominal_calibration(paper_model, 0.01)
+    sf, _ = nominal_calibration(paper_model, DRIVE_AMPLITUDE)
     # rate_3_est = -theta_2_I / SF
     predicted = sf * predicted_allan(sensor, tau, "rate_3_est", ["pickoff", "flicker"])
     assert np.all(np.abs(adev / predicted - 1.0) < 0.15), adev / predicted

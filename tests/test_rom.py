@@ -149,8 +149,8 @@ def test_undamped_gyroscopic_terms_do_no_work(paper_model):
     wD = drive_frequency(undamped)
     x0 = np.zeros(8)
     x0[4] = A_DRIVE * wD  # drive on its orbit
-    x0[2] = 2e-3  # tilt-3 deflected
-    x0[3] = 1e-8  # bounce deflected
+    x0[2] = 0.2 * A_DRIVE  # tilt-3 deflected
+    x0[3] = 1e-6 * A_DRIVE  # bounce deflected [m]
     rates = np.array([2000.0, 5000.0, -4000.0])  # a large constant rate [rad/s]
     t = _grid(undamped, 1.0e-3, pts=32)
     U = np.zeros((sys.ninputs, t.size))
@@ -199,8 +199,9 @@ def test_steady_sense_amplitude_matches_closed_form(paper_model, paper_design, s
     sf = mechanical_scale_factor(paper_model, A_DRIVE)
     assert sf.amplitude == pytest.approx(abs(S_ref), rel=1e-12)
     assert sf.in_phase == pytest.approx(S_ref.real, rel=1e-12)
-    # ~0.975 urad per rad/s at 0.01 rad (angular gain 2, split 1.55 kHz), nearly in phase
-    assert sf.amplitude == pytest.approx(9.7525e-7, rel=1e-4)
+    # ~0.975 urad per rad/s at 0.01 rad (angular gain 2, split 1.55 kHz), linear in the drive
+    # amplitude, nearly in phase
+    assert sf.amplitude == pytest.approx(9.7525e-7 * A_DRIVE / 0.01, rel=1e-4)
     assert abs(sf.phase_deg) < 0.3
     # the drive amplitude stays at its setpoint
     # the drive holds its amplitude and phase theta_1 = a sin(w_D t), i.e. Y = -j a
@@ -366,7 +367,7 @@ def test_rom_summary_and_cli(paper_model, capsys, tmp_path):
     assert s["mode_split_hz"] == pytest.approx(1550.16, abs=0.01)
     assert s["coupling"] / s["coupling_rigid"] == pytest.approx(1.0, abs=0.01)
     assert s["angular_gain"] == pytest.approx(2.0, rel=1e-3)
-    assert s["scale_factor_rad_per_rad_s"] == pytest.approx(9.7525e-7, rel=1e-4)
+    assert s["scale_factor_rad_per_rad_s"] == pytest.approx(9.7525e-7 * A_DRIVE / 0.01, rel=1e-4)
     assert s["bandwidth_hz"] == pytest.approx(sense_bandwidth_hz(paper_model), rel=1e-12)
     assert 0.5 < s["flat_band_hz"] / s["mode_split_hz"] < 0.6
     # drive resonance peak: |H| = Q / K_D at f_D

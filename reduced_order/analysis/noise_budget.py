@@ -117,8 +117,8 @@ def thermomechanical_arw(model: ModalModel, drive_amplitude: float = DRIVE_AMPLI
     --------
     >>> from reduced_order import preset, symmetric_modal_model
     >>> n = thermomechanical_arw(symmetric_modal_model(preset("paper")))
-    >>> round(deg_per_root_hour(n), 2)  # the paper device at a = 0.01 rad, 300 K, Q = 1000
-    0.58
+    >>> round(deg_per_root_hour(n), 2)  # the paper device at a = 2 mrad, 300 K, Q = 1000
+    2.92
     """
     S = coriolis_response(model, drive_amplitude, carrier)  # g a w H
     k = model.g * drive_amplitude * carrier_frequency(model, carrier)
