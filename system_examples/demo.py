@@ -67,6 +67,7 @@ from .experiment import (
 from .jsonio import json_text, write_atomic
 from .loop_analysis import true_amplitude
 from .noise_study import sensor_noise
+from .quadrature_study import ZERO_RATE_FLOOR, compare_quadrature_control
 from .report import write_imperfect_plot, write_plots, write_sensor_plot
 from .results import Check, DemoResult
 from .sensor_study import sensor_beside
@@ -88,6 +89,11 @@ CRITERIA = {
     "bandwidth": ("|BW / BW_pred - 1|", 0.10),
     "imperfect_quadrature": ("|Q / Q_pred - 1| (imperfect device, zero rate)", 0.10),
     "imperfect_cross_axis": ("|cross-axis / cross-axis_pred - 1| (imperfect device)", 0.10),
+    # quadrature control on the imperfect device (SPEC 9.3)
+    "imperfect_qc_quadrature": ("|Q_controlled / Q_uncompensated|", 0.01),
+    "imperfect_qc_bias": ("|bias - bias_pred| / max(|bias_pred|, "
+                          f"{10 * ZERO_RATE_FLOOR:g} rad/s) (controlled)", 0.10),
+    "imperfect_qc_torque": ("peak quadrature torque / qc_torque_limit (< 1: no saturation)", 1.0),
     "sensor_rate_error": ("max |GyroSensor - carrier loop| / step", 0.01),
     "sensor_scale_factor": ("|SF_GyroSensor / SF_carrier - 1|", 1e-3),
     "sensor_bandwidth": ("|BW_GyroSensor / BW_carrier - 1|", 0.05),
@@ -356,6 +362,16 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
                                       progress=progress, imperfect=setup, label="imperfect")
         imperfect, ichecks = _imperfect_summary(ian, iexp)
         checks.update(ichecks)
+        qc = compare_quadrature_control(setup, iexp, backend, fmu_dir, progress, without=ian)
+        imperfect["quadrature_control"] = qc
+        for ax, v in qc["axes"].items():
+            checks[f"imperfect_qc_quadrature.{ax}"] = _check(
+                v["quadrature_residual_relative"], CRITERIA["imperfect_qc_quadrature"][1])
+            checks[f"imperfect_qc_bias.{ax}"] = _check(v["bias_error_relative"],
+                                                       CRITERIA["imperfect_qc_bias"][1])
+            checks[f"imperfect_qc_torque.{ax}"] = _check(
+                v["torque_N_m_measured"] / qc["torque_limit_N_m"],
+                CRITERIA["imperfect_qc_torque"][1])
         runtime["imperfect_open_loop"] = _runtime(ian)
     files = {"csv": [], "png": []}
     cols = [c for c in runs[next(iter(runs))].data]

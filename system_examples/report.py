@@ -123,6 +123,27 @@ def results_table(result: DemoResult) -> str:
             lines.append(f"  imperfect.analyse (per channel, normalised by its own complex scale "
                          f"factor): quadrature {q['rate_2']:.5g} / {q['rate_3']:.5g} rad/s, "
                          f"cross-axis {100 * c['rate_2']:.4g} / {100 * c['rate_3']:.4g} %")
+        qc = imp.get("quadrature_control")
+        if qc:
+            lines.append("  with quadrature control (SenseElectronics quadrature_control = true; "
+                         f"torque limit {qc['torque_limit_N_m']:.3g} N m):")
+            for ax, v in qc["axes"].items():
+                k = ax[-1]
+                tag = f".{ax}"
+                lines += [
+                    f"    {'quadrature_' + k + '_est (was ' + _fmt(v['quadrature_rad_s_without'], 'rad/s', 3) + ')':<34s} "  # noqa: E501
+                    f"{_fmt(v['quadrature_rad_s_with'], 'rad/s', 3):>16s} "
+                    f"{'< 1 % of it':>18s}  {ok('imperfect_qc_quadrature' + tag)}",
+                    f"    {'rate_' + k + '_est bias (was ' + _fmt(v['bias_rad_s_without'], 'rad/s', 3) + ')':<34s} "  # noqa: E501
+                    f"{_fmt(v['bias_rad_s_with'], 'rad/s', 3):>16s} "
+                    f"{_fmt(v['bias_rad_s_predicted'], 'rad/s', 3):>18s}  "
+                    f"{ok('imperfect_qc_bias' + tag)}",
+                    f"    {'torque_' + k + ' amplitude needed':<34s} "
+                    f"{_fmt(v['torque_N_m_measured'], 'N m', 4):>16s} "
+                    f"{_fmt(v['torque_N_m_predicted'], 'N m', 4):>18s}  "
+                    f"{ok('imperfect_qc_torque' + tag)} "
+                    f"({'SATURATED' if v['saturated'] else 'not saturated'})",
+                ]
     sen = res.get("sensor")
     if sen:
         lines += ["", f"GyroSensor.fmu (baseband sensor, {sen['step_s']:.3g} s steps) beside the "

@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reduced_order.analysis.sense_chain import quadrature_controlled_outputs
 from reduced_order.physics.imperfect_tethers import deviations_from_arrays
 from reduced_order.studies.montecarlo import Tolerances, sample_deviations
 from system_examples.experiment import (
@@ -17,15 +16,9 @@ from system_examples.experiment import (
     imperfect_setup,
     run_experiment,
 )
+from system_examples.quadrature_study import compare_quadrature_control
 
 QUANTITIES = ("rate_2_est", "rate_3_est", "quadrature_2_est", "quadrature_3_est")
-#: the co-simulation's floor of a zero-rate output [rad/s]: what its discrete timing leaves
-#: when the prediction is zero (the symmetric device's open-loop cross-axis is 1.4e-5 of a step)
-FLOOR = 2e-6
-
-
-def _zero_rate(an):
-    return {k: an["zero_rate"][k] for k in QUANTITIES}
 
 
 def _skewed_device():
@@ -72,32 +65,18 @@ def test_quadrature_control_nulls_the_quadrature_and_its_bias(demo_device, devic
     level that the control removes."""
     setup = demo_device if device == "demo" else _skewed_device()
     experiment = IMPERFECT_EXPERIMENT if device == "demo" else LONG
-    sense = setup.design.sense_parameters()
-    _, off = run_experiment("open_loop", "python", experiment, imperfect=setup)
-    run, on = run_experiment("open_loop", "python", experiment, imperfect=setup,
-                             quadrature_control=True)
-    before, after = _zero_rate(off), _zero_rate(on)
-    pred = quadrature_controlled_outputs(setup.model, setup.design.amplitude,
-                                         sense["scale_factor"])
-    for k in ("quadrature_2_est", "quadrature_3_est"):
-        assert abs(after[k]) < 0.01 * abs(before[k]), (k, before[k], after[k])
-    for k in ("rate_2_est", "rate_3_est"):
-        assert abs(after[k]) < 0.5 * abs(before[k]), k
+    qc = compare_quadrature_control(setup, experiment, "python")
+    for ax, v in qc["axes"].items():
+        assert v["quadrature_residual_relative"] < 0.01, (ax, v)
+        assert abs(v["bias_rad_s_with"]) < 0.5 * abs(v["bias_rad_s_without"]), (ax, v)
         if device == "demo":
-            assert abs(after[k] - pred.outputs[k]) <= max(0.10 * abs(pred.outputs[k]), FLOOR), (
-                k, after[k], pred.outputs[k])
+            assert abs(v["bias_error_relative"]) <= 0.10, (ax, v)
         else:
-            assert abs(after[k] - pred.outputs[k]) <= 0.10 * abs(before[k]), (
-                k, after[k], pred.outputs[k])
-    window = (run.time >= experiment.t_first - experiment.lock_window_s) & (
-        run.time < experiment.t_first)
-    for axis, u in (("torque_2", pred.torques["u_2Q"]), ("torque_3", pred.torques["u_3Q"])):
-        amplitude = np.max(np.abs(run[axis][window]))
-        assert amplitude == pytest.approx(abs(u), rel=0.01), axis
-        assert amplitude < sense["qc_torque_limit"], axis  # no saturation
-    for ax in ("rate_2", "rate_3"):
-        assert on["axes"][ax]["scale_factor_measured"] == pytest.approx(
-            off["axes"][ax]["scale_factor_measured"], rel=1e-3), ax
+            assert abs(v["bias_rad_s_with"] - v["bias_rad_s_predicted"]) <= 0.10 * abs(
+                v["bias_rad_s_without"]), (ax, v)
+        assert abs(v["torque_error_relative"]) < 0.01, (ax, v)
+        assert not v["saturated"] and v["torque_N_m_measured"] < qc["torque_limit_N_m"], ax
+        assert v["scale_factor_relative"] == pytest.approx(1.0, rel=1e-3), ax
 
 
 def test_quadrature_control_in_the_fmu(fmu_dir, demo_device):
