@@ -1,6 +1,7 @@
 """The ``gyro-fmu`` command line (SPEC 5).
 
-``gyro-fmu modes | rom | bode | coupled | backbone | montecarlo | build | noise | demo``; every
+``gyro-fmu modes | rom | bode | coupled | backbone | modematch | montecarlo | build | noise |
+demo``; every
 command has ``--help``. The shared options (``--preset``, ``--set FIELD=VALUE``, ``--json``,
 ``--out DIR``) are defined once in :mod:`system_examples.cli.options`; ``--json`` output is strict
 JSON (:mod:`system_examples.cli.output`).
@@ -34,6 +35,7 @@ from .commands import (
     cmd_noise,
 )
 from .coupled_commands import add_coupled_arguments, cmd_coupled
+from .mode_matching_commands import add_mode_matching_arguments, cmd_modematch
 from .options import DESIGN, JSON, OUT
 from .rom_commands import add_rate_argument, cmd_bode, cmd_rom
 
@@ -110,6 +112,15 @@ def build_parser() -> argparse.ArgumentParser:
                                    "backbone f_D(a), the drive-induced tilt and bounce "
                                    "stiffening, a_1% and the default drive amplitude, checked "
                                    "against a corotational FE."))
+    add_mode_matching_arguments(command("modematch", [DESIGN, JSON], cmd_modematch,
+                                        "mode matching: electrostatic tilt tuning and its "
+                                        "bias loop",
+                                        "A common DC bias on the quadrant electrodes softens "
+                                        "the tilt towards the drive: the bias per target split "
+                                        "(checked by the coupled six-dof solve), the open-loop "
+                                        "scale factor and rate bandwidth against the untuned "
+                                        "device, and a bias loop on V^2 (python-control "
+                                        "margins, simulated acquisition and drift rejection)."))
     add_montecarlo_arguments(command("montecarlo", [DESIGN, JSON, OUT], cmd_montecarlo,
                                      "Monte Carlo and yield over fabrication tolerances",
                                      "Modal (tilt split, quadrature, cross-axis) or sensor-level "
