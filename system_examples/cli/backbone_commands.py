@@ -8,10 +8,9 @@ JSON; ``--plot DIR`` writes ``backbone.png``
 from __future__ import annotations
 
 import argparse
-import sys
 
 from .options import check_out_dir, design_from_args, integer_type
-from .output import print_json
+from .output import name_written, print_design_result
 
 __all__ = ["add_backbone_arguments", "cmd_backbone", "format_backbone_table", "MAX_FE_ELEMENTS"]
 
@@ -69,16 +68,9 @@ def cmd_backbone(args: argparse.Namespace) -> int:
     plot_dir = check_out_dir(args.plot, "--plot") if args.plot is not None else None
     design = design_from_args(args.preset, args.overrides)
     result = backbone(design, fe_elements=args.fe_elements or None)
-    out = {"preset": args.preset, **result.to_dict()}
-    if args.overrides:
-        out["overrides"] = dict(args.overrides)
-    if args.json:
-        print_json(out)
-    else:
-        print(format_backbone_table(out))
+    print_design_result(args, result, format_backbone_table)
     if plot_dir is not None:
         from reduced_order.analysis.backbone_plot import plot_backbone
 
-        for path in plot_backbone(design, result, plot_dir):
-            print(f"wrote {path}", file=sys.stderr)
+        name_written(plot_backbone(design, result, plot_dir))
     return 0

@@ -10,7 +10,7 @@ from pathlib import Path
 from reduced_order.constants import NOISE_MIN_RECORD_S
 
 from .options import UserError, check_out_dir, design_from_args, integer_type, number_type, out_dir
-from .output import print_json
+from .output import name_written, print_json
 
 __all__ = ["cmd_modes", "cmd_montecarlo", "cmd_build", "cmd_demo", "cmd_noise",
            "add_montecarlo_arguments", "add_demo_arguments", "add_noise_arguments", "MAX_SAMPLES"]
@@ -51,14 +51,8 @@ def cmd_modes(args: argparse.Namespace) -> int:
     if plot_dir is not None:
         from reduced_order.analysis.plots import plot_mode_shapes
 
-        _wrote(plot_mode_shapes(analysis, plot_dir))
+        name_written(plot_mode_shapes(analysis, plot_dir))
     return 0
-
-
-def _wrote(paths) -> None:
-    """Name the written files on stderr (stdout keeps the table or JSON)."""
-    for path in paths:
-        print(f"wrote {path}", file=sys.stderr)
 
 
 # ------------------------------------------------------------------------------ montecarlo
@@ -163,9 +157,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
         path = write_atomic(out / "yield.json",
                             lambda tmp: tmp.write_text(json_text(data, indent=2) + "\n"))
-        _wrote([*([results] if results is not None else []), path, *res.histograms])
+        name_written([*([results] if results is not None else []), path, *res.histograms])
     elif results is not None:
-        _wrote([results])
+        name_written([results])
     if args.json:
         print_json(data)
         return 0
@@ -285,5 +279,5 @@ def cmd_noise(args: argparse.Namespace) -> int:
             extra = (f", bias instability {item['bias_instability_deg_h']:.4g} deg/h"
                      if "bias_instability_deg_h" in item else "")
             print(f"  {item['source']:<18}ARW {item['arw_deg_rt_h']:.4g} deg/sqrt(h){extra}")
-    _wrote([plot_allan(study, out / "allan.png")])
+    name_written([plot_allan(study, out / "allan.png")])
     return 0

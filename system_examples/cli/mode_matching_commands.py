@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 
 from .options import UserError, check_out_dir, design_from_args, number, number_type
-from .output import print_json
+from .output import name_written, print_design_result
 
 __all__ = ["add_mode_matching_arguments", "cmd_modematch", "format_mode_matching_table",
            "parse_splits", "MAX_SPLITS", "MAX_SPLIT_HZ", "MAX_DRIFT"]
@@ -122,16 +121,9 @@ def cmd_modematch(args: argparse.Namespace) -> int:
     design = design_from_args(args.preset, args.overrides)
     result = mode_matching(design, DEFAULT_SPLITS_HZ if splits is None else splits,
                            loop_target_hz=args.loop_target_hz, drift=args.drift)
-    out = {"preset": args.preset, **result.to_dict()}
-    if args.overrides:
-        out["overrides"] = dict(args.overrides)
-    if args.json:
-        print_json(out)
-    else:
-        print(format_mode_matching_table(out))
+    print_design_result(args, result, format_mode_matching_table)
     if plot_dir is not None:
         from reduced_order.analysis.mode_matching import plot_mode_matching
 
-        for path in plot_mode_matching(design, result, plot_dir):
-            print(f"wrote {path}", file=sys.stderr)
+        name_written(plot_mode_matching(design, result, plot_dir))
     return 0
