@@ -27,7 +27,8 @@ MEMS_GYRO_MODEL_MODULES = (
     "version", "signals", "constants", "results", "physics.design", "physics.tether",
     "physics.modes", "physics.coupling", "physics.imperfect_tethers", "physics.imperfect_device",
     "models.modal_model", "models.reductors", "models.stepper", "models.random_stream",
-    "models.noise",
+    "models.noise", "physics.nonlinear_tether", "models.drive_curve",
+    "models.geometric_nonlinearity", "models.nonlinear_stepper",
 )
 #: reduced_order modules vendored into GyroSensor.fmu (numpy/scipy only)
 GYRO_SENSOR_MODEL_MODULES = MEMS_GYRO_MODEL_MODULES + ("models.electronics", "models.flicker",

@@ -22,6 +22,16 @@ state; a discarded step undoes its jump. The first step makes no jump: the rates
 are taken as the rates the die had before the start time (a die turning steadily when the
 simulation starts), whatever the rate inputs were at initialisation.
 
+Geometric nonlinearity (SPEC 9.1): with the Boolean parameter ``geometric_nonlinearity`` the
+modal equations gain the tethers' stretching terms
+(:mod:`reduced_order.models.geometric_nonlinearity`, computed at initialisation from the design
+parameters by the nonlinear rod, about 15 ms; an imperfect device gets its nominal design's
+terms), and each step is the Lawson-Gauss collocation of
+:class:`reduced_order.models.nonlinear_stepper.NonlinearStepper` (exact linear propagator, the
+nonlinear and Coriolis torques integrated to order 12 on substeps of at most T_drive / 32). Its
+result depends on the buffer and the step size only, so the FMU state is unchanged. Off (the
+default) the FMU steps exactly as without the option.
+
 Runs with numpy and scipy only: the model code is vendored into ``resources/`` as
 ``memsgyro_model`` and the parameter defaults (preset ``paper``, fitted at build time) are
 read from ``resources/memsgyro_defaults.json``. The slave runs on the project's FMI runtime
@@ -35,7 +45,9 @@ from pathlib import Path
 import numpy as np
 from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, ParameterError, declare
 from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME, ROOM_TEMPERATURE
+from memsgyro_model.models.geometric_nonlinearity import geometric_nonlinearity
 from memsgyro_model.models.noise import ThermalNoise
+from memsgyro_model.models.nonlinear_stepper import NonlinearStepper
 from memsgyro_model.models.reductors import imperfect_modal_model, symmetric_modal_model
 from memsgyro_model.models.stepper import BUFFER, STATE_POSITIONS, ExactStepper
 from memsgyro_model.physics.design import Design
@@ -46,6 +58,7 @@ from memsgyro_model.signals import (
     MEMS_GYRO_CALCULATED,
     MEMS_GYRO_INPUTS,
     MEMS_GYRO_NOISE_PARAMETERS,
+    MEMS_GYRO_OPTIONS,
     MEMS_GYRO_OUTPUTS,
     TETHER_DEVIATIONS,
 )
@@ -63,7 +76,8 @@ class MemsGyro(GyroSlaveBase):
     """Dual-axis MEMS gyroscope: drive, two tilt and bounce modes with Coriolis coupling."""
 
     description = ("Dual-axis MEMS gyroscope (rigid rotor on four Green-Naghdi rod tethers): "
-                   "first drive, tilt and bounce modes with Coriolis coupling, exact ZOH stepping")
+                   "first drive, tilt and bounce modes with Coriolis coupling, exact ZOH stepping; "
+                   "optional geometric (tether stretching) nonlinearity")
     version = __version__
     default_experiment = DefaultExperiment(0.0, FMU_STOP_TIME, FMU_STEP_SIZE)
 
@@ -73,6 +87,7 @@ class MemsGyro(GyroSlaveBase):
         + declare(INITIAL_CONDITIONS, "parameter", start=0.0)
         + declare(MEMS_GYRO_NOISE_PARAMETERS, "parameter",
                   start={"temperature": ROOM_TEMPERATURE, "noise_enabled": 0, "noise_seed": 1})
+        + declare(MEMS_GYRO_OPTIONS, "parameter", start={"geometric_nonlinearity": 0})
         + declare(MEMS_GYRO_INPUTS, "input", start=0.0, array="_buf", index=_BUFFER_INDEX)
         + declare(MEMS_GYRO_OUTPUTS, "output", array="_buf", index=_BUFFER_INDEX, depends_on=())
         + declare(MEMS_GYRO_CALCULATED, "calculatedParameter")
@@ -81,6 +96,7 @@ class MemsGyro(GyroSlaveBase):
     def allocate(self) -> None:
         # self._buf: states, held inputs and rates (stepper.BUFFER), a view of the Real table
         self._stepper = None
+        self._nonlinear = None  # NonlinearStepper with geometric_nonlinearity, else None
         self._noise = None
         self._state_bound = np.zeros(8)
         self._jump = np.zeros((4, 3))  # velocity jump per unit rate step (ModalModel rows 4..7)
@@ -114,6 +130,8 @@ class MemsGyro(GyroSlaveBase):
         else:
             model = imperfect_modal_model(ImperfectDevice(design, deviations))
         self._stepper = ExactStepper(model)
+        self._nonlinear = (NonlinearStepper(model, geometric_nonlinearity(design))
+                           if self.geometric_nonlinearity else None)
         self._jump = model.angular_acceleration_input()[4:]
         self._rates_before = None
         self._noise = (ThermalNoise(model, self.temperature, self.noise_seed)
@@ -175,7 +193,10 @@ class MemsGyro(GyroSlaveBase):
         if before is not None and rates != before:  # the impulse of a rate step (SPEC 9.2)
             self._buf[_VELOCITY_SLOTS] += self._jump @ np.subtract(rates, before)
         self._rates_before = rates
-        self._stepper.advance(self._buf, step_size)
+        if self._nonlinear is None:
+            self._stepper.advance(self._buf, step_size)
+        else:
+            self._nonlinear.advance(self._buf, step_size)
         if self._noise is not None:  # the Brownian increment of the step
             self._buf[_STATE_SLOTS] += self._noise.increment(step_size,
                                                              tuple(self._buf[13:16].tolist()))

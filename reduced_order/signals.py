@@ -32,7 +32,7 @@ __all__ = [
     "TETHER_DEVIATIONS", "TETHER_DEVIATION_FIELDS",
     "DRIVE_ELECTRONICS_INPUTS", "DRIVE_ELECTRONICS_OUTPUTS", "DRIVE_ELECTRONICS_PARAMETERS",
     "SENSE_ELECTRONICS_INPUTS", "SENSE_ELECTRONICS_OUTPUTS", "SENSE_ELECTRONICS_PARAMETERS",
-    "SENSE_ESTIMATES", "RATE_DERIVATIVES",
+    "SENSE_ESTIMATES", "RATE_DERIVATIVES", "MEMS_GYRO_OPTIONS",
 ]
 
 
@@ -154,6 +154,13 @@ TETHER_DEVIATIONS = tuple(Signal(name, unit, f"tether {j}: {text}")
 #: parameters of MemsGyro.fmu for the initial state: ``initial_<coordinate>``
 INITIAL_CONDITIONS = tuple(Signal(f"initial_{c.name}", c.unit, f"{c.name} at the start time")
                            for c in COORDINATES)
+
+#: switches of MemsGyro.fmu's physics beyond the linear model (SPEC 9)
+MEMS_GYRO_OPTIONS = (
+    Signal("geometric_nonlinearity", "1",
+           "true: the tethers' stretching nonlinearity (hardening drive, drive-induced tilt and "
+           "bounce stiffening; SPEC 9.1); false: the linear model", "Boolean"),
+)
 
 #: the switch and the seed of every FMU's noise (SPEC 8)
 NOISE_SWITCHES = (

@@ -92,17 +92,24 @@ class PythonPlant(Unit):
     (:meth:`reduced_order.models.modal_model.ModalModel.angular_acceleration_input`) before the
     step; none before the first step.
 
+    With ``nonlinearity`` (MemsGyro's ``geometric_nonlinearity``, SPEC 9.1) the plant is
+    stepped as the FMU then is, by
+    :class:`reduced_order.models.nonlinear_stepper.NonlinearStepper`.
+
     Parameters
     ----------
     model : reduced_order.ModalModel
         The reduced model (symmetric or imperfect device).
+    nonlinearity : reduced_order.models.geometric_nonlinearity.GeometricNonlinearity, optional
+        The device's geometric-nonlinearity terms (default: the linear model).
     """
 
     inputs = PLANT_INPUTS
     outputs = PLANT_OUTPUTS
     _OUTPUT_STATES = [STATE_NAMES.index(n) for n in PLANT_OUTPUTS]
 
-    def __init__(self, model) -> None:
+    def __init__(self, model, nonlinearity=None) -> None:
+        from reduced_order.models.nonlinear_stepper import NonlinearStepper
         from reduced_order.models.stepper import ExactStepper
 
         self.model = model
@@ -110,7 +117,8 @@ class PythonPlant(Unit):
         # the MemsGyro FMU's f_drive: the coupled drive frequency of an imperfect device
         self.f_drive = float(model.coupled_frequencies_hz()[0] if coupled
                              else model.natural_frequencies_hz[0])
-        self._stepper = ExactStepper(model)
+        self._stepper = (ExactStepper(model) if nonlinearity is None
+                         else NonlinearStepper(model, nonlinearity))
         self._x = np.zeros(8)
         self._u = np.zeros(5)
         self._rates = (0.0, 0.0, 0.0)

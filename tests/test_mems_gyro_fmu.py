@@ -129,8 +129,8 @@ def test_model_description_contract(gyro_fmu):
         assert byname[name].causality == "calculatedParameter"
     for v in md.modelVariables:  # FMI 2.0 gives Integer and Boolean variables no unit
         assert v.description and (v.unit or v.type in ("Integer", "Boolean")), v.name
-    assert {v.name for v in md.modelVariables if v.type != "Real"} == {"noise_enabled",
-                                                                         "noise_seed"}
+    assert {v.name for v in md.modelVariables if v.type != "Real"} == {
+        "noise_enabled", "noise_seed", "geometric_nonlinearity"}
     assert byname["temperature"].unit == "K"
     assert byname["torque_1"].unit == "N.m" and byname["accel_1"].unit == "m/s2"
     assert [u.name for u in md.unitDefinitions]

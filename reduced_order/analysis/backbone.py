@@ -11,7 +11,9 @@ with ``tau`` the static restoring torque of the four tethers (the nonlinear rod,
 the exact linear drive frequency, so that ``f_D(0)`` is the linear modal frequency. Both routes
 are treated alike (:class:`DriveCurve`): ``tau(theta) / theta`` sampled at Chebyshev nodes in
 ``theta^2`` on ``(0, theta_max]`` and fitted by a polynomial in ``theta^2``,
-``tau = sum_j K_(2j+1) theta^(2j+1)``; the rod's tension ``N(theta) / theta^2`` likewise.
+``tau = sum_j K_(2j+1) theta^(2j+1)``; the rod's tension ``N(theta) / theta^2`` likewise. The
+fit lives in :mod:`reduced_order.models.drive_curve` (re-exported here), which the reduced-order
+model's ``geometric_nonlinearity`` uses too, so that its free drive period is this backbone.
 
 Backbone. The exact period of the oscillator at the amplitude a (energy integral, with
 ``theta = a sin(phi)`` and the factor ``cos(phi)`` cancelled analytically, so the integrand is
@@ -42,17 +44,25 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
+from ..models.drive_curve import (
+    MAX_AMPLITUDE,
+    MAX_FIT_RESIDUAL,
+    REPORTED_AMPLITUDES,
+    SHIFT_1PCT,
+    DriveCurve,
+    chebyshev_angles,
+    covering_rod_curve,
+    fit_drive_curve,
+    rod_curve,
+)
 from ..physics.design import Design
 from ..physics.modes import modal_analysis
 from ..physics.nonlinear_fem import fe_drive_curve
 from ..physics.nonlinear_tether import (
-    DRIVE_TETHERS,
     bounce_stiffness,
     drive_cubic_stiffness,
     drive_stretch_coefficient,
-    drive_tether_state,
     tilt_stiffness,
 )
 from ..results import Result
@@ -62,214 +72,7 @@ __all__ = ["DriveCurve", "BackbonePoint", "FECheck", "Backbone", "REPORTED_AMPLI
            "rod_curve",
            "fe_curve", "default_drive_amplitude", "a_1pct", "backbone_point", "backbone"]
 
-#: the amplitudes every backbone reports besides a_1% (SPEC 9.1) [rad]
-REPORTED_AMPLITUDES = (0.001, 0.005, 0.01)
-#: the drive frequency shift that defines a_1% [1]
-SHIFT_1PCT = 0.01
-#: largest amplitude of a backbone [rad]: twice the largest reported one. Beyond it the
-#: polynomial in theta^2 converges slowly (the tension's series in theta^2 has a singularity
-#: near the compressive buckling load, theta^2 ~ -7e-4 for the paper device)
-MAX_AMPLITUDE = 0.02
-#: largest relative residual of a drive-curve fit [1]
-MAX_FIT_RESIDUAL = 1e-5
-_FIT_NODES = 14
-_FIT_DEGREE = 6  # in theta^2: K1 ... K13
-_PHI_X, _PHI_W = np.polynomial.legendre.leggauss(48)
 _CYCLE = 2.0 * np.pi * np.arange(32) / 32  # trapezoidal nodes of one drive period
-
-
-def chebyshev_angles(theta_max: float, count: int = _FIT_NODES) -> np.ndarray:
-    """Angles whose squares are Chebyshev-Lobatto nodes of ``[0, theta_max^2]`` [rad].
-
-    The nodes ``x_k = (1 - cos(pi k / count)) / 2``, ``k = 1 ... count`` (ascending, the last
-    ``theta_max`` itself; ``theta = 0`` left out).
-
-    Parameters
-    ----------
-    theta_max : float
-        Largest angle of the fit [rad].
-    count : int
-        Number of nodes.
-    """
-    x = 0.5 * (1.0 - np.cos(np.pi * np.arange(1, count + 1) / count))
-    return theta_max * np.sqrt(x)
-
-
-@dataclass(frozen=True)
-class DriveCurve(Result):
-    """A static drive restoring torque fitted as an odd polynomial, and the tension.
-
-    Attributes
-    ----------
-    source : str
-        ``"rod"`` (nonlinear rod) or ``"fe"`` (corotational FE).
-    theta_max : float
-        Range of the fit ``(0, theta_max]`` [rad].
-    torque_coefficients : ndarray
-        ``K1, K3, K5, ...`` of ``tau = sum K_(2j+1) theta^(2j+1)`` [N m/rad^(2j+1)].
-    tension_coefficients : ndarray
-        ``N = sum c_j theta^(2j+2)`` for one tether [N/rad^(2j+2)].
-    fit_residual : float
-        Largest relative residual of the torque fit at its nodes [1].
-    n_elements : int
-        Elements per tether (FE; 0 for the rod).
-    """
-
-    source: str
-    theta_max: float
-    torque_coefficients: np.ndarray
-    tension_coefficients: np.ndarray
-    fit_residual: float
-    n_elements: int = 0
-
-    @property
-    def linear_stiffness(self) -> float:
-        """K1 [N m/rad]."""
-        return float(self.torque_coefficients[0])
-
-    @property
-    def cubic_stiffness(self) -> float:
-        """K3 of the fit [N m/rad^3]."""
-        return float(self.torque_coefficients[1])
-
-    def torque(self, theta: np.ndarray) -> np.ndarray:
-        """Fitted restoring torque [N m].
-
-        Parameters
-        ----------
-        theta : array_like
-            Rotor angles [rad].
-        """
-        theta = np.asarray(theta, dtype=float)
-        return theta * np.polynomial.polynomial.polyval(theta**2, self.torque_coefficients)
-
-    def tension(self, theta: np.ndarray) -> np.ndarray:
-        """Fitted tension of one tether [N].
-
-        Parameters
-        ----------
-        theta : array_like
-            Rotor angles [rad].
-        """
-        theta = np.asarray(theta, dtype=float)
-        return theta**2 * np.polynomial.polynomial.polyval(theta**2, self.tension_coefficients)
-
-    def _check(self, amplitude: np.ndarray) -> np.ndarray:
-        a = np.abs(np.asarray(amplitude, dtype=float))
-        if np.any(a > self.theta_max * (1 + 1e-12)):
-            raise ValueError(f"amplitude beyond the fitted range {self.theta_max:g} rad")
-        return a
-
-    def frequency_ratio(self, amplitude: np.ndarray) -> np.ndarray:
-        """``f_D(a) / f_D(0)`` from the exact period of the oscillator (module docstring).
-
-        Parameters
-        ----------
-        amplitude : array_like
-            Drive amplitudes a [rad].
-        """
-        a = self._check(amplitude)
-        s2 = np.sin(0.25 * np.pi * (_PHI_X + 1.0)) ** 2  # sin(phi)^2 at the Gauss points
-        k = self.torque_coefficients / self.linear_stiffness
-        acc = np.zeros(a.shape + s2.shape)
-        partial = np.zeros_like(s2)
-        for j, kj in enumerate(k):
-            partial = partial + s2**j  # sum_(i<=j) sin^(2i)
-            acc = acc + (kj * 2.0 / (2 * j + 2)) * (a[..., None] ** (2 * j)) * partial
-        if np.any(acc <= 0.0):
-            raise ValueError("the fitted restoring torque is not monotone up to the amplitude")
-        quarter_period = np.sum(0.25 * np.pi * _PHI_W / np.sqrt(acc), axis=-1)
-        return 0.5 * np.pi / quarter_period
-
-    def harmonic_balance_ratio(self, amplitude: np.ndarray) -> np.ndarray:
-        """``f_D(a) / f_D(0)`` from first-order harmonic balance of the fitted torque.
-
-        ``omega^2 / omega_D^2 = sum_j (K_(2j+1) / K1) a^(2j) 2 (2j+1)!! / (2j+2)!!``.
-
-        Parameters
-        ----------
-        amplitude : array_like
-            Drive amplitudes a [rad].
-        """
-        a = self._check(amplitude)
-        w = np.array([2.0 * math.prod(range(1, 2 * j + 2, 2)) / math.prod(range(2, 2 * j + 3, 2))
-                      for j in range(len(self.torque_coefficients))])
-        k = self.torque_coefficients / self.linear_stiffness * w
-        return np.sqrt(np.polynomial.polynomial.polyval(a**2, k))
-
-    def amplitude_for_shift(self, shift: float = SHIFT_1PCT) -> float:
-        """The amplitude at which ``f_D(a) / f_D(0) - 1 = shift`` [rad].
-
-        Parameters
-        ----------
-        shift : float
-            Relative drive frequency shift (> 0 for a hardening tether) [1].
-
-        Raises
-        ------
-        ValueError
-            If the shift is not reached within the fitted range.
-        """
-        def g(a: float) -> float:
-            return float(self.frequency_ratio(a)) - 1.0 - shift
-
-        if g(self.theta_max) < 0.0:
-            raise ValueError(f"the drive frequency shift stays below {shift:g} up to "
-                             f"{self.theta_max:g} rad")
-        return float(brentq(g, 1e-9 * self.theta_max, self.theta_max, xtol=1e-14,
-                            rtol=1e-13))
-
-
-def fit_drive_curve(source: str, theta: np.ndarray, torque: np.ndarray, tension: np.ndarray,
-                    n_elements: int = 0) -> DriveCurve:
-    """Fit ``tau / theta`` and ``N / theta^2`` by polynomials in ``theta^2`` (least squares).
-
-    Parameters
-    ----------
-    source : str
-        ``"rod"`` or ``"fe"``.
-    theta : array_like
-        Sample angles > 0, e.g. :func:`chebyshev_angles` [rad].
-    torque : array_like
-        Restoring torque of the four tethers at ``theta`` [N m].
-    tension : array_like
-        Tension of one tether at ``theta`` [N].
-    n_elements : int
-        Elements per tether of an FE curve.
-
-    Returns
-    -------
-    DriveCurve
-    """
-    theta, torque, tension = (np.asarray(v, dtype=float) for v in (theta, torque, tension))
-    theta_max = float(np.max(theta))
-    x = (theta / theta_max) ** 2
-    deg = min(_FIT_DEGREE, theta.size - 1)
-    y = torque / theta
-    c = np.polynomial.polynomial.polyfit(x, y, deg)
-    scale = theta_max ** (-2.0 * np.arange(deg + 1))
-    residual = float(np.max(np.abs(np.polynomial.polynomial.polyval(x, c) / y - 1.0)))
-    if not residual < MAX_FIT_RESIDUAL:
-        raise ValueError(f"the {source} drive torque is not a polynomial in theta^2 to "
-                         f"{MAX_FIT_RESIDUAL:g} up to {theta_max:g} rad (residual {residual:.3g})")
-    cn = np.polynomial.polynomial.polyfit(x, tension / theta**2, deg)
-    return DriveCurve(source, theta_max, c * scale, cn * scale, residual, int(n_elements))
-
-
-def rod_curve(design: Design, theta_max: float) -> DriveCurve:
-    """The nonlinear rod's drive curve on ``(0, theta_max]``.
-
-    Parameters
-    ----------
-    design : Design
-        The device.
-    theta_max : float
-        Largest angle [rad].
-    """
-    theta = chebyshev_angles(theta_max)
-    states = [drive_tether_state(design, t) for t in theta]
-    return fit_drive_curve("rod", theta, [DRIVE_TETHERS * s.torque for s in states],
-                           [s.axial_force for s in states])
 
 
 def fe_curve(design: Design, theta_max: float, n_elements: int = 32) -> DriveCurve:
@@ -454,16 +257,6 @@ def _check_amplitudes(amplitudes) -> list[float]:
     return out
 
 
-def _covering_rod_curve(design: Design, theta_max: float) -> DriveCurve:
-    """The rod curve on ``(0, theta_max]``, the range doubled (up to MAX_AMPLITUDE) until the
-    drive frequency shift at its end reaches 1 %."""
-    while True:
-        rod = rod_curve(design, theta_max)
-        if rod.frequency_ratio(theta_max) - 1.0 >= SHIFT_1PCT or theta_max >= MAX_AMPLITUDE:
-            return rod
-        theta_max = min(2.0 * theta_max, MAX_AMPLITUDE)
-
-
 def a_1pct(design: Design) -> float:
     """The drive amplitude a_1% at which the drive frequency has risen by 1 % [rad].
 
@@ -479,7 +272,7 @@ def a_1pct(design: Design) -> float:
     ValueError
         If the shift stays below 1 % up to :data:`MAX_AMPLITUDE`.
     """
-    return _covering_rod_curve(design, REPORTED_AMPLITUDES[-1]).amplitude_for_shift(SHIFT_1PCT)
+    return covering_rod_curve(design, REPORTED_AMPLITUDES[-1]).amplitude_for_shift(SHIFT_1PCT)
 
 
 def backbone(design: Design, amplitudes=REPORTED_AMPLITUDES, fe_elements: int | None = 32
@@ -506,7 +299,7 @@ def backbone(design: Design, amplitudes=REPORTED_AMPLITUDES, fe_elements: int | 
         :data:`MAX_AMPLITUDE`.
     """
     amps = _check_amplitudes(amplitudes)
-    rod = _covering_rod_curve(design, max(amps + [REPORTED_AMPLITUDES[-1]]))
+    rod = covering_rod_curve(design, max(amps + [REPORTED_AMPLITUDES[-1]]))
     theta_max = rod.theta_max
     a1 = rod.amplitude_for_shift(SHIFT_1PCT)
     analysis = modal_analysis(design, 1)

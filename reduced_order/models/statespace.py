@@ -15,6 +15,11 @@ the velocity jump of MemsGyro.fmu. The inputs are left out by default, so the sy
 interface of SPEC 3.1 (a caller who varies the rates must supply their derivative to include the
 term).
 
+With ``geometric_nonlinearity`` (SPEC 9.1) :func:`gyro_nonlinear` adds the tethers' stretching
+terms ``f_nl(q)`` of :mod:`reduced_order.models.geometric_nonlinearity`: the hardening drive
+restoring torque (its free period is :func:`reduced_order.analysis.backbone.backbone`'s
+``f_D(a)``) and the drive-induced tilt and bounce stiffening at the instantaneous ``theta_1``.
+
 Both wire by name with :func:`control.interconnect`.
 """
 
@@ -27,6 +32,7 @@ import numpy as np
 
 from ..physics.design import Design
 from ..signals import RATE_DERIVATIVES, names
+from .geometric_nonlinearity import GeometricNonlinearity, geometric_nonlinearity
 from .modal_model import INPUT_NAMES, RATE_NAMES, STATE_NAMES, ModalModel
 from .reductors import symmetric_modal_model
 
@@ -97,7 +103,9 @@ def gyro_lti(design_or_model: Design | ModalModel, rates: Sequence[float] = (0.0
 
 
 def gyro_nonlinear(design_or_model: Design | ModalModel, name: str = "gyro",
-                   angular_acceleration: bool = False) -> control.NonlinearIOSystem:
+                   angular_acceleration: bool = False,
+                   geometric_nonlinearity: bool | GeometricNonlinearity = False
+                   ) -> control.NonlinearIOSystem:
     """Model with the die rates as inputs (bilinear Coriolis terms).
 
     Inputs are ``rate_1, rate_2, rate_3`` [rad/s] followed by the five inputs of
@@ -112,26 +120,58 @@ def gyro_nonlinear(design_or_model: Design | ModalModel, name: str = "gyro",
         System name for :func:`control.interconnect`.
     angular_acceleration : bool
         Add the angular-acceleration inputs (the ``-b W'`` terms of SPEC 9.2).
+    geometric_nonlinearity : bool or GeometricNonlinearity
+        Add the tethers' geometric nonlinearity ``f_nl(q)`` (SPEC 9.1; module docstring):
+        ``True`` computes its coefficients from the :class:`Design` (about 15 ms); a
+        :class:`~reduced_order.models.geometric_nonlinearity.GeometricNonlinearity` is used
+        as given (needed with a :class:`ModalModel`).
 
     Returns
     -------
     control.NonlinearIOSystem
         8 states, 8 (11) inputs, 8 outputs (the states).
+
+    Raises
+    ------
+    ValueError
+        If ``geometric_nonlinearity=True`` comes with a :class:`ModalModel` (no design to
+        compute the terms from).
     """
     model = modal_model(design_or_model)
+    terms = _nonlinearity(design_or_model, geometric_nonlinearity)
     A0, B = model.state_matrices()
     inputs = list(RATE_NAMES + INPUT_NAMES)
     if angular_acceleration:
         B = np.hstack((B, model.angular_acceleration_input()))
         inputs += list(RATE_DOT_NAMES)
     Minv = np.linalg.inv(model.mass_matrix)
+    stiffness = np.diag(model.stiffness_matrix).copy()
 
     def updfcn(t, x, u, params):
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)
         dx = A0 @ x + B @ u[3:]
-        dx[4:] -= Minv @ (model.gyroscopic(u[:3]) @ x[4:])
+        if terms is None:
+            dx[4:] -= Minv @ (model.gyroscopic(u[:3]) @ x[4:])
+        else:
+            dx[4:] -= Minv @ (model.gyroscopic(u[:3]) @ x[4:] + terms.forces(x[:4], stiffness))
         return dx
 
     return control.nlsys(updfcn, lambda t, x, u, params: x, inputs=inputs,
                          outputs=list(STATE_NAMES), states=list(STATE_NAMES), name=name)
+
+
+def _nonlinearity(design_or_model: Design | ModalModel,
+                  option: bool | GeometricNonlinearity) -> GeometricNonlinearity | None:
+    """The geometric-nonlinearity terms that ``option`` asks for (None: off)."""
+    if isinstance(option, GeometricNonlinearity):
+        return option
+    if not isinstance(option, (bool, np.bool_)):
+        raise TypeError("geometric_nonlinearity must be a bool or a GeometricNonlinearity, got "
+                        f"{type(option).__name__}")
+    if not option:
+        return None
+    if not isinstance(design_or_model, Design):
+        raise ValueError("geometric_nonlinearity=True needs a Design (or pass the "
+                         "GeometricNonlinearity of the device)")
+    return geometric_nonlinearity(design_or_model)
