@@ -8,7 +8,10 @@ control's torques with :func:`reduced_order.analysis.sense_chain.quadrature_cont
 * the bias (zero-rate in-phase output) without and with the control, and its prediction;
 * the torques the control needs (peak of ``torque_2``, ``torque_3`` in the zero-rate window)
   against the predicted amplitudes, and whether they reach the limit ``qc_torque_limit``
-  (saturation).
+  (saturation);
+* whether the force rebalance, sized for the rate range (its ``torque_limit``), would saturate
+  on this device without the control: in force rebalance the loop's quadrature torque is the
+  quadrature times ``rebalance_scale_factor`` (g a w).
 """
 
 from __future__ import annotations
@@ -63,7 +66,9 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
         predicted) / max(|predicted|, 10 :data:`ZERO_RATE_FLOOR`): within 0.1 means within 10 %
         or the floor),
         ``torque_N_m_measured`` (peak), ``torque_N_m_predicted``, ``torque_error_relative``,
-        ``saturated``; and ``torque_limit_N_m``, ``scale_factor_relative`` (with / without,
+        ``saturated``, ``rebalance_torque_N_m_without`` (the force rebalance's quadrature
+        torque without the control), ``rebalance_saturated_without``; and ``torque_limit_N_m``,
+        ``rebalance_torque_limit_N_m``, ``scale_factor_relative`` (with / without,
         per axis), ``wall_s``.
     """
     sense = setup.design.sense_parameters()
@@ -78,8 +83,9 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
     window = ((run.time >= experiment.t_first - experiment.lock_window_s)
               & (run.time < experiment.t_first))
     limit = float(sense["qc_torque_limit"])
-    out: dict[str, Any] = {"torque_limit_N_m": limit, "axes": {},
-                           "wall_s": with_["wall_time_s"]}
+    rebalance_limit = float(sense["torque_limit"])
+    out: dict[str, Any] = {"torque_limit_N_m": limit, "rebalance_torque_limit_N_m": rebalance_limit,
+                           "axes": {}, "wall_s": with_["wall_time_s"]}
     for axis, (rate, quad, torque, u) in AXES.items():
         off, on = without["zero_rate"], with_["zero_rate"]
         peak = float(np.max(np.abs(run[torque][window])))
@@ -94,6 +100,10 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
             "torque_N_m_measured": peak, "torque_N_m_predicted": needed,
             "torque_error_relative": peak / needed - 1.0,
             "saturated": bool(peak >= limit),
+            "rebalance_torque_N_m_without": abs(off[quad]) * float(
+                sense["rebalance_scale_factor"]),
+            "rebalance_saturated_without": bool(
+                abs(off[quad]) * float(sense["rebalance_scale_factor"]) >= rebalance_limit),
             "scale_factor_relative": (with_["axes"][axis]["scale_factor_measured"]
                                       / without["axes"][axis]["scale_factor_measured"]),
         }

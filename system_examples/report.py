@@ -143,6 +143,11 @@ def results_table(result: DemoResult) -> str:
                     f"{_fmt(v['torque_N_m_predicted'], 'N m', 4):>18s}  "
                     f"{ok('imperfect_qc_torque' + tag)} "
                     f"({'SATURATED' if v['saturated'] else 'not saturated'})",
+                    f"    {'force rebalance without it: torque':<34s} "
+                    f"{_fmt(v['rebalance_torque_N_m_without'], 'N m', 4):>16s} "
+                    f"{'< ' + _fmt(qc['rebalance_torque_limit_N_m'], 'N m', 3):>18s}  "
+                    + ("(would SATURATE)" if v["rebalance_saturated_without"]
+                       else "(no saturation)"),
                 ]
     sen = res.get("sensor")
     if sen:

@@ -78,6 +78,9 @@ def test_quadrature_control_nulls_the_quadrature_and_its_bias(demo_device, devic
                 v["quadrature_rad_s_without"]), (ax, v)
         assert abs(v["torque_error_relative"]) < 0.01, (ax, v)
         assert not v["saturated"] and v["torque_N_m_measured"] < qc["torque_limit_N_m"], ax
+        # the force rebalance (sized for +-15 rad/s) would saturate on the skewed device's
+        # quadrature without the control, not on the demo's (1.4 / 2.4 rad/s)
+        assert v["rebalance_saturated_without"] == (device == "skewed"), ax
         assert v["scale_factor_relative"] == pytest.approx(1.0, rel=1e-3), ax
 
 
