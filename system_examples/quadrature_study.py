@@ -67,9 +67,8 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
         or the floor),
         ``torque_N_m_measured`` (peak), ``torque_N_m_predicted``, ``torque_error_relative``,
         ``saturated``, ``rebalance_torque_N_m_without`` (the force rebalance's quadrature
-        torque without the control), ``rebalance_saturated_without``; and ``torque_limit_N_m``,
-        ``rebalance_torque_limit_N_m``, ``scale_factor_relative`` (with / without,
-        per axis), ``wall_s``.
+        torque without the control), ``rebalance_saturated_without``, ``scale_factor_relative``
+        (with / without); and ``torque_limit_N_m``, ``rebalance_torque_limit_N_m``, ``wall_s``.
     """
     sense = setup.design.sense_parameters()
     if without is None:
@@ -86,10 +85,11 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
     rebalance_limit = float(sense["torque_limit"])
     out: dict[str, Any] = {"torque_limit_N_m": limit, "rebalance_torque_limit_N_m": rebalance_limit,
                            "axes": {}, "wall_s": with_["wall_time_s"]}
+    off, on = without["zero_rate"], with_["zero_rate"]
     for axis, (rate, quad, torque, u) in AXES.items():
-        off, on = without["zero_rate"], with_["zero_rate"]
         peak = float(np.max(np.abs(run[torque][window])))
         needed = abs(float(pred.torques[u]))
+        rebalance_torque = abs(off[quad]) * float(sense["rebalance_scale_factor"])
         out["axes"][axis] = {
             "quadrature_rad_s_without": off[quad], "quadrature_rad_s_with": on[quad],
             "quadrature_residual_relative": abs(on[quad] / off[quad]),
@@ -100,10 +100,8 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
             "torque_N_m_measured": peak, "torque_N_m_predicted": needed,
             "torque_error_relative": peak / needed - 1.0,
             "saturated": bool(peak >= limit),
-            "rebalance_torque_N_m_without": abs(off[quad]) * float(
-                sense["rebalance_scale_factor"]),
-            "rebalance_saturated_without": bool(
-                abs(off[quad]) * float(sense["rebalance_scale_factor"]) >= rebalance_limit),
+            "rebalance_torque_N_m_without": rebalance_torque,
+            "rebalance_saturated_without": bool(rebalance_torque >= rebalance_limit),
             "scale_factor_relative": (with_["axes"][axis]["scale_factor_measured"]
                                       / without["axes"][axis]["scale_factor_measured"]),
         }
