@@ -4,9 +4,13 @@ python-control prediction (quadrature_controlled_outputs)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from reduced_order.analysis.loops import design_electronics
+from reduced_order.constants import STEPS_PER_DRIVE_PERIOD
 from reduced_order.physics.imperfect_tethers import deviations_from_arrays
 from reduced_order.studies.montecarlo import Tolerances, sample_deviations
 from system_examples.experiment import (
@@ -60,11 +64,10 @@ def test_quadrature_control_nulls_the_quadrature_and_its_bias(demo_device, devic
     remaining bias matches the prediction within 10 % (or the co-simulation's floor) on the
     demo's device. On the skewed device (quadrature -270 / 172 rad/s) the co-simulation gives
     0.94e-3 / -2.14e-3 rad/s against 1.10e-3 / -2.24e-3 predicted: -14 % / +4.5 %, the 10 %
-    target missed on one axis. On both axes the difference is 5.45e-7 of the channel's
-    uncompensated quadrature, as if the quadrature the loop nulls were turned by 5.45e-7 rad
-    against the one the prediction nulls; it does not depend on the step (-0.85, -1.55,
-    -1.58e-4 rad/s on rate_2 at 16, 32, 64 steps per period) and is no transient (the same at
-    150 ms). So there the test checks what is achieved: within 1e-6 of the quadrature."""
+    target missed on one axis. On both axes the difference is 5.7e-7 of the channel's
+    uncompensated quadrature: the PLL's phase ripple at 2 f_D, which the averaged prediction
+    leaves out (test_quadrature_control_bias_miss_is_the_pll_phase_ripple). So there the test
+    checks what is achieved: within 1e-6 of the quadrature."""
     setup = demo_device if device == "demo" else _skewed_device()
     experiment = IMPERFECT_EXPERIMENT if device == "demo" else LONG
     qc = compare_quadrature_control(setup, experiment, "python")
@@ -82,6 +85,28 @@ def test_quadrature_control_nulls_the_quadrature_and_its_bias(demo_device, devic
         # quadrature without the control, not on the demo's (1.4 / 2.4 rad/s)
         assert v["rebalance_saturated_without"] == (device == "skewed"), ax
         assert v["scale_factor_relative"] == pytest.approx(1.0, rel=1e-3), ax
+
+
+@pytest.mark.slow
+def test_quadrature_control_bias_miss_is_the_pll_phase_ripple():
+    """Why the skewed device's bias misses the prediction by -14 % / +4.5 %: the drive
+    demodulator's 4th-order 2.5 kHz low-pass passes 5.4e-5 of the 2 f_D term of the phase
+    detector, the PLL's proportional path turns it into a 2 f_D wobble of the NCO phase (about
+    kp r / (2 w) = 5e-7 rad), and the control torque, made from the wobbling reference, carries
+    that fraction of the quadrature into the Coriolis channel; the averaged prediction leaves it
+    out. The miss does not depend on the step (-0.85, -1.55, -1.58e-4 rad/s on rate_2 at 16, 32
+    and 64 steps per period) and is no transient (the same at 150 ms), but it follows the
+    ripple: with the drive low-pass at 1.5 kHz ((1.5 / 2.5)^4 = 0.13 of the ripple; the PLL
+    redesigned for it: 49.7 deg, 8.9 dB) the bias is within 10 % of the prediction on both
+    axes (measured -2.1 % / +0.7 %) and the miss per unit quadrature falls 6-fold."""
+    setup = _skewed_device()
+    quiet = dataclasses.replace(setup, design=design_electronics(
+        setup.model, step=1.0 / (STEPS_PER_DRIVE_PERIOD * setup.f_drive), drive_lpf=(4, 1500.0)))
+    assert quiet.design.pll.margins["phase_margin_deg"] > 45.0
+    for ax, v in compare_quadrature_control(quiet, LONG, "python")["axes"].items():
+        assert v["quadrature_residual_relative"] < 0.01, (ax, v)
+        assert abs(v["bias_error_relative"]) < 0.10, (ax, v)
+        assert not v["saturated"], ax
 
 
 def test_quadrature_control_in_the_fmu(fmu_dir, demo_device):
