@@ -198,6 +198,18 @@ _LPF = (
     Signal("lpf_cutoff", "Hz", "cut-off of the demodulator low-pass filters (Butterworth)"),
     Signal("lpf_order", "1", "order of the demodulator low-pass filters (1..8)", "Integer"),
 )
+#: the loop gains and the sense-mode switch that the electronics FMUs and GyroSensor.fmu share
+_AGC_GAINS = (
+    Signal("agc_kp", "N.m/rad",
+           "AGC proportional gain: torque amplitude per rad of amplitude error"),
+    Signal("agc_ki", "N.m/(rad.s)", "AGC integral gain"),
+)
+_FR_GAINS = (
+    Signal("fr_kp", "N.m/rad", "force-rebalance proportional gain per channel"),
+    Signal("fr_ki", "N.m/(rad.s)", "force-rebalance integral gain per channel"),
+)
+_FORCE_REBALANCE = Signal("force_rebalance", "1",
+                          "sense mode: false open loop, true force rebalance", "Boolean")
 DRIVE_ELECTRONICS_PARAMETERS = (
     Signal("f_center", "Hz", "free-running NCO frequency (default: the drive natural frequency)"),
     Signal("amplitude_setpoint", "rad", "drive amplitude setpoint of the AGC"),
@@ -205,9 +217,7 @@ DRIVE_ELECTRONICS_PARAMETERS = (
            "PLL proportional gain: NCO frequency correction [rad/s] per rad of phase error"),
     Signal("pll_ki", "1/s2", "PLL integral gain [rad/s2 per rad of phase error]"),
     Signal("pll_range", "Hz", "largest NCO frequency correction"),
-    Signal("agc_kp", "N.m/rad",
-           "AGC proportional gain: torque amplitude per rad of amplitude error"),
-    Signal("agc_ki", "N.m/(rad.s)", "AGC integral gain"),
+    *_AGC_GAINS,
     Signal("torque_limit", "N.m",
            "largest drive torque amplitude (AGC output clamp, with anti-windup)"),
 ) + _LPF
@@ -238,10 +248,8 @@ SENSE_ELECTRONICS_PARAMETERS = (
            "in-phase mechanical scale factor Re S [rad of tilt per rad/s of rate]"),
     Signal("rebalance_scale_factor", "N.m.s/rad",
            "Coriolis torque amplitude per unit rate, g a w_D"),
-    Signal("force_rebalance", "1", "sense mode: false open loop, true force rebalance",
-           "Boolean"),
-    Signal("fr_kp", "N.m/rad", "force-rebalance proportional gain per channel"),
-    Signal("fr_ki", "N.m/(rad.s)", "force-rebalance integral gain per channel"),
+    _FORCE_REBALANCE,
+    *_FR_GAINS,
     Signal("torque_limit", "N.m",
            "largest rebalance torque amplitude per channel (anti-windup clamp)"),
     Signal("quadrature_control", "1",
@@ -265,17 +273,13 @@ GYRO_SENSOR_OUTPUTS = SENSE_ESTIMATES + (
 #: the electronics of GyroSensor.fmu (the device parameters are the design's and the deviations)
 GYRO_SENSOR_PARAMETERS = (
     Signal("drive_amplitude_setpoint", "rad", "drive amplitude setpoint of the AGC"),
-    Signal("force_rebalance", "1", "sense mode: false open loop, true force rebalance",
-           "Boolean"),
+    _FORCE_REBALANCE,
     Signal("scale_factor", "s",
            "calibration Re S [rad of tilt per rad/s] (0: the nominal device's at the setpoint)"),
     Signal("rebalance_scale_factor", "N.m.s/rad",
            "force-rebalance calibration g a w_D (0: the nominal device's at the setpoint)"),
-    Signal("fr_kp", "N.m/rad", "force-rebalance proportional gain per channel"),
-    Signal("fr_ki", "N.m/(rad.s)", "force-rebalance integral gain per channel"),
-    Signal("agc_kp", "N.m/rad",
-           "AGC proportional gain: torque amplitude per rad of amplitude error"),
-    Signal("agc_ki", "N.m/(rad.s)", "AGC integral gain"),
+    *_FR_GAINS,
+    *_AGC_GAINS,
     Signal("drive_lpf_cutoff", "Hz", "cut-off of the drive demodulator low-pass (Butterworth)"),
     Signal("drive_lpf_order", "1", "order of the drive demodulator low-pass (1..8)", "Integer"),
     Signal("drive_phase", "rad",
