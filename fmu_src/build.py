@@ -27,6 +27,7 @@ MEMS_GYRO_MODEL_MODULES = (
     "version", "signals", "constants", "results", "physics.design", "physics.tether",
     "physics.modes", "physics.coupling", "physics.imperfect_tethers", "physics.imperfect_device",
     "models.modal_model", "models.reductors", "models.stepper", "models.random_stream",
+    "models.covariance",
     "models.noise", "physics.nonlinear_tether", "models.drive_curve",
     "models.geometric_nonlinearity", "models.nonlinear_stepper",
 )

@@ -15,7 +15,9 @@ Fluctuation-dissipation theorem: the damping ``C`` of the modal equations
   exponential, :func:`step_covariance`); then ``P = Phi P Phi^T + Q(h)`` for every ``h``: the
   statistics of a simulation do not depend on its step;
 * :class:`ThermalNoise` draws those increments, seeded and restorable (MemsGyro.fmu), from a
-  :class:`~reduced_order.models.random_stream.NormalStream`.
+  :class:`~reduced_order.models.random_stream.NormalStream` through the unique lower-triangular
+  factor of ``Q(h)`` (:func:`~reduced_order.models.covariance.covariance_factor`), so a seed
+  gives the same increments on every BLAS kernel.
 
 numpy and scipy only (meant to be vendored into the FMUs).
 """
@@ -26,6 +28,7 @@ import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
 from ..constants import BOLTZMANN, ROOM_TEMPERATURE
+from .covariance import covariance_factor, noise_support
 from .modal_model import ModalModel
 from .random_stream import NormalStream
 
@@ -81,13 +84,16 @@ def noise_input(model: ModalModel, temperature: float = ROOM_TEMPERATURE) -> np.
     -------
     ndarray, shape (8, 4)
         Zero rows for the coordinates; ``M^-1 R`` for the velocities, with
-        ``R R^T = 2 k_B T C`` (the symmetric square root of ``C``, which may be singular).
+        ``R R^T = 2 k_B T C``: ``R`` is ``sqrt(2 k_B T)`` times the lower-triangular factor
+        of ``C`` (:func:`~reduced_order.models.covariance.covariance_factor`; ``C`` may be
+        singular, a mode without damping gets no noise) [rad s^-1.5, m s^-1.5 for bounce].
     """
     t = _check_temperature(temperature)
-    w, V = np.linalg.eigh(np.asarray(model.damping_matrix))
+    C = np.asarray(model.damping_matrix)
+    w = np.linalg.eigvalsh(C)
     if np.min(w) < -1e-12 * max(np.max(np.abs(w)), 1e-300):
         raise ValueError("the damping matrix is not positive semi-definite")
-    root = (V * np.sqrt(np.clip(w, 0.0, None))) @ V.T
+    root = covariance_factor(C)
     L = np.zeros((8, 4))
     L[4:] = np.linalg.solve(model.mass_matrix, np.sqrt(2.0 * BOLTZMANN * t) * root)
     return L
@@ -214,21 +220,22 @@ class ThermalNoise(NormalStream):
     def __init__(self, model: ModalModel, temperature: float, seed: int) -> None:
         super().__init__(seed, 8)
         self._model = model
-        L = noise_input(model, temperature)
+        L = self._L = noise_input(model, temperature)
         self._LLt = L @ L.T
         self._scale = _state_scale(model, temperature)
         self._factors: dict = {}
 
     def _factor(self, h: float, rates: tuple[float, float, float]) -> np.ndarray:
-        """``F`` with ``F F^T = Q(h, rates)`` (a symmetric square root: Q may be singular)."""
+        """``F`` with ``F F^T = Q(h, rates)``: the unique lower-triangular factor
+        (:func:`~reduced_order.models.covariance.covariance_factor`), zero on the states the
+        noise cannot reach."""
         key = (h, rates)
         F = self._factors.get(key)
         if F is None:
             A, _ = self._model.state_matrices(rates)
             d = self._scale
             Q = step_covariance(A, self._LLt, h, scale=d) / np.outer(d, d)
-            w, V = np.linalg.eigh(Q)
-            F = d[:, None] * (V * np.sqrt(np.clip(w, 0.0, None)))
+            F = d[:, None] * covariance_factor(Q, noise_support(A, self._L))
             if len(self._factors) >= self._MEMO:
                 self._factors.clear()
             self._factors[key] = F

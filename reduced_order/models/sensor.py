@@ -65,6 +65,7 @@ from scipy.linalg import expm, matrix_balance, solve_continuous_lyapunov
 
 from ..constants import BOLTZMANN, ROOM_TEMPERATURE
 from ..signals import GYRO_SENSOR_OUTPUTS, names
+from .covariance import covariance_factor, noise_support
 from .electronics import butterworth_ss
 from .flicker import flicker_gains, flicker_poles
 from .modal_model import COORDINATE_NAMES, ModalModel
@@ -450,8 +451,7 @@ def sensor_model(model: ModalModel, electronics: SensorElectronics,
     if noise is not None:
         # Brownian torques: each envelope component has the two-sided intensity 4 k_B T C
         s = 4.0 * BOLTZMANN * float(noise.temperature) * np.asarray(Cd)
-        lam, V = np.linalg.eigh(s)
-        root = V * np.sqrt(np.clip(lam, 0.0, None))
+        root = covariance_factor(s)  # lower triangular, unique (an eigenbasis of C is not)
         for c in "IQ":
             Bf = np.column_stack([force_in[(j, c)] for j in range(4)]) @ root
             for k in range(4):
@@ -539,16 +539,36 @@ class SensorStepper:
 
     def initial_state(self) -> np.ndarray:
         """The locked sensor at zero rate, with the noise states drawn from their stationary
-        distribution (seeded by the stepper's seed) [SI]."""
+        distribution (seeded by the stepper's seed) [SI].
+
+        The stationary covariance ``P`` (``A P + P A^T + B_w B_w^T = 0``) is solved on the
+        states the noise reaches (:func:`~reduced_order.models.covariance.noise_support`; the
+        others are not drawn) in states scaled by their standard deviations (powers of two
+        from a first solve): Bartels-Stewart is accurate relative to the largest variance of
+        the states it is given, so in those states to the same relative accuracy for every
+        variance and correlation, and two BLAS kernels agree on ``P`` to about 1e-12 of each
+        correlation. The draw is ``P``'s unique lower-triangular factor
+        (:func:`~reduced_order.models.covariance.covariance_factor`) times seeded unit
+        normals."""
         x = self.sensor.steady_state.copy()
-        if self._noisy:
-            k = self.sensor.dynamic_states
-            d = self._d[k]
-            A = self.sensor.A[k, k] / d[:, None] * d[None, :]
-            Bw = self.sensor.B_w[k] / d[:, None]
-            P = solve_continuous_lyapunov(A, -Bw @ Bw.T)
-            rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([self._seed, 1])))
-            x[k] += d * (_psd_root(P) @ rng.standard_normal(d.size))
+        if not self._noisy:
+            return x
+        k = self.sensor.dynamic_states
+        d = self._d[k]
+        A = self.sensor.A[k, k] / d[:, None] * d[None, :]
+        Bw = self.sensor.B_w[k] / d[:, None]
+        on = np.flatnonzero(noise_support(A, Bw))
+        if on.size == 0:  # every noise source is off
+            return x
+        A, BBt = A[np.ix_(on, on)], Bw[on] @ Bw[on].T
+        P = solve_continuous_lyapunov(A, -BBt)
+        v = np.diag(P)
+        e = 2.0 ** np.round(np.log2(np.sqrt(np.where(v > 0.0, v, 1.0))))
+        P = solve_continuous_lyapunov(A / e[:, None] * e[None, :], -BBt / np.outer(e, e))
+        F = np.zeros((d.size, d.size))
+        F[np.ix_(on, on)] = e[:, None] * covariance_factor(P)
+        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([self._seed, 1])))
+        x[k] += d * (F @ rng.standard_normal(d.size))
         return x
 
     def matrix(self, h: float) -> np.ndarray:
@@ -576,7 +596,7 @@ class SensorStepper:
         if self._noisy:
             Bw = s.B_w / d[:, None]
             Q = _doubled_covariance(s.A / d[:, None] * d[None, :], Bw @ Bw.T, h)
-            blocks.append(_psd_root(Q))
+            blocks.append(covariance_factor(Q))
         top = np.hstack(blocks)
         top[:, :n] *= d[:, None] / d[None, :]
         top[:, n:n + 4] *= d[:, None]
@@ -688,9 +708,3 @@ def _doubled_covariance(A: np.ndarray, BBt: np.ndarray, h: float) -> np.ndarray:
         Q = Q + Phi @ Q @ Phi.T
         Phi = Phi @ Phi
     return Q
-
-
-def _psd_root(Q: np.ndarray) -> np.ndarray:
-    """``F`` with ``F F^T = Q`` for a symmetric positive semi-definite ``Q``."""
-    lam, V = np.linalg.eigh(0.5 * (Q + Q.T))
-    return V * np.sqrt(np.clip(lam, 0.0, None))
