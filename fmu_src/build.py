@@ -27,7 +27,7 @@ MEMS_GYRO_MODEL_MODULES = (
     "version", "signals", "constants", "results", "physics.design", "physics.tether",
     "physics.modes", "physics.coupling", "physics.imperfect_tethers", "physics.imperfect_device",
     "models.modal_model", "models.reductors", "models.stepper", "models.random_stream",
-    "models.covariance",
+    "models.rate_sampling", "models.covariance",
     "models.noise", "physics.nonlinear_tether", "models.drive_curve",
     "models.geometric_nonlinearity", "models.nonlinear_stepper",
 )
@@ -81,7 +81,8 @@ def gyro_sensor_defaults(preset_name: str = "paper", electronics: tuple | None =
         "fr_kp": sense["fr_kp"], "fr_ki": sense["fr_ki"],
         "agc_kp": drive["agc_kp"], "agc_ki": drive["agc_ki"],
         "drive_lpf_cutoff": drive["lpf_cutoff"], "drive_lpf_order": drive["lpf_order"],
-        "drive_phase": 0.0, "lpf_cutoff": sense["lpf_cutoff"], "lpf_order": sense["lpf_order"],
+        "drive_phase": 0.0, "rate_step_kick": 0,
+        "lpf_cutoff": sense["lpf_cutoff"], "lpf_order": sense["lpf_order"],
         "temperature": ROOM_TEMPERATURE, "pickoff_noise": PICKOFF_NOISE,
         "flicker_corner": FLICKER_CORNER, "adc_lsb": 0.0, "noise_enabled": 1, "noise_seed": 1,
     }

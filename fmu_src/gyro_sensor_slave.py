@@ -9,10 +9,17 @@ mechanics, drive loop and sense chain (:func:`reduced_order.models.sensor.sensor
 the electronics' parameters, whose defaults are the python-control loop designs of the preset
 that also set the defaults of DriveElectronics.fmu and SenseElectronics.fmu. A ``scale_factor``
 or ``rebalance_scale_factor`` of 0 means the nominal (symmetric) device's calibration at the
-setpoint. It starts locked at zero rate (its noise states stationary) and steps exactly with the
-rates held over each step (a change of the rates kicks the tilt: the die's angular acceleration,
-with the ring's phase set by ``drive_phase``; :class:`reduced_order.models.sensor.SensorStepper`),
-for any step size; ``noise_enabled`` (default true) adds the exact noise of each step.
+setpoint. It starts locked at zero rate (its noise states stationary) and steps exactly for
+any step size (:class:`reduced_order.models.sensor.SensorStepper`); ``noise_enabled`` (default
+true) adds the exact noise of each step.
+
+The rate inputs are samples of a smooth motion held over each step: the Coriolis terms use the
+sample, and the die's angular acceleration over the step is the change from the previous sample
+over the step, so a system simulator's sampling does not ring the tilt. With input derivatives
+(``fmi2SetRealInputDerivatives``, order 1, for the next step) the rate is linear over the step.
+With ``rate_step_kick`` a change of the inputs is a true rate step instead, whose impulse rings
+the tilt with the phase set by ``drive_phase``
+(:class:`reduced_order.models.rate_sampling.RateSampling`).
 
 Runs with numpy and scipy only: the model code is vendored into ``resources/`` as
 ``gyrosensor_model``; the defaults are ``resources/gyrosensor_defaults.json``.
@@ -53,6 +60,7 @@ from gyrosensor_model.signals import (
     GYRO_SENSOR_OUTPUTS,
     GYRO_SENSOR_PARAMETERS,
     TETHER_DEVIATIONS,
+    names,
 )
 from gyrosensor_model.version import __version__
 
@@ -68,6 +76,7 @@ class GyroSensor(GyroSlaveBase):
     version = __version__
     default_experiment = DefaultExperiment(0.0, SENSOR_STOP_TIME, SENSOR_STEP_SIZE)
     state_attributes = ("_x",)
+    input_derivatives = names(GYRO_SENSOR_INPUTS)
 
     variables = (
         declare(_PARAMETERS, "parameter", start=_DEFAULTS)
@@ -137,7 +146,8 @@ class GyroSensor(GyroSlaveBase):
                                 self.adc_lsb, h_adc)
         sensor = sensor_model(model, self._electronics(nominal), noise)
         self._stepper = SensorStepper(sensor, self.noise_seed if noise is not None else None,
-                                      self.drive_phase)
+                                      self.drive_phase, bool(self.rate_step_kick))
+        self._du = self.derivative_view("_u", 0, len(GYRO_SENSOR_INPUTS))
         self._x = self._stepper.initial_state()
         self._x_saved = np.empty_like(self._x)
         self._y[...] = sensor.C @ self._x
@@ -149,7 +159,7 @@ class GyroSensor(GyroSlaveBase):
 
     def advance(self, current_time: float, step_size: float) -> bool:
         np.copyto(self._x_saved, self._x)
-        self._y[...] = self._stepper.step(self._x, self._u, step_size, current_time)
+        self._y[...] = self._stepper.step(self._x, self._u, step_size, current_time, self._du)
         return True
 
     def discard_step(self) -> None:

@@ -13,14 +13,21 @@ dissipation, ``temperature``) add the exact noise increment of each step, seeded
 and the rates live in one array that the FMU state saves (with the stepper's decision state and
 the noise generator's), so a restore repeats the trajectory.
 
-The die's angular acceleration (SPEC 9.2): the rates are held over each step (zero-order hold),
-so a change ``dW`` of the rate inputs between two steps is an impulse of angular acceleration at
-the step boundary, and the modal velocities jump by ``-M^-1 b dW``
-(:meth:`reduced_order.models.modal_model.ModalModel.angular_acceleration_input`) before the
-step: exact for zero-order-hold rates. The rates held over the previous step are part of the FMU
-state; a discarded step undoes its jump. The first step makes no jump: the rates held over it
-are taken as the rates the die had before the start time (a die turning steadily when the
-simulation starts), whatever the rate inputs were at initialisation.
+The die's angular acceleration ``W'`` acts on the rotation modes as the inertial torques
+``-b W'`` (``b`` = :attr:`~reduced_order.models.modal_model.ModalModel.inertial_participation`).
+By default the rate inputs are samples of a smooth motion
+(:class:`reduced_order.models.rate_sampling.RateSampling`): the Coriolis terms use the held
+sample and the acceleration over a step is the constant change from the previous sample over
+the step, added to the held torques (exact for that motion); with input derivatives
+(``fmi2SetRealInputDerivatives``, order 1, for the next step) the acceleration is the
+derivative and the Coriolis terms use the linear rate's mean over the step (its mid-step value;
+the step is a small fraction of a drive period, so the Coriolis terms' variation within it is
+of second order). With ``rate_step_kick`` a change ``dW`` of the inputs is a true rate step: an
+impulse of angular acceleration at the step boundary, so the modal velocities jump by
+``-M^-1 b dW`` (:meth:`~reduced_order.models.modal_model.ModalModel.angular_acceleration_input`)
+before the step, exact for zero-order-hold rates. The previous sample is part of the FMU state;
+a discarded step undoes it. The first step has no previous sample, so no acceleration: the die
+is taken to turn steadily at the first sample before the start time.
 
 Geometric nonlinearity (SPEC 9.1): with the Boolean parameter ``geometric_nonlinearity`` the
 modal equations gain the tethers' stretching terms
@@ -48,6 +55,7 @@ from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME, ROOM_TEMPERAT
 from memsgyro_model.models.geometric_nonlinearity import geometric_nonlinearity
 from memsgyro_model.models.noise import ThermalNoise
 from memsgyro_model.models.nonlinear_stepper import NonlinearStepper
+from memsgyro_model.models.rate_sampling import RateSampling
 from memsgyro_model.models.reductors import imperfect_modal_model, symmetric_modal_model
 from memsgyro_model.models.stepper import BUFFER, STATE_POSITIONS, ExactStepper
 from memsgyro_model.physics.design import Design
@@ -70,6 +78,7 @@ _BUFFER_INDEX = {name: i for i, name in enumerate(BUFFER)}
 _STATE_SLOTS = list(STATE_POSITIONS)  # buffer slots of the ModalModel states
 _VELOCITY_SLOTS = _STATE_SLOTS[4:]  # buffer slots of the modal velocities
 _RATE_SLOTS = slice(_BUFFER_INDEX["rate_1"], _BUFFER_INDEX["rate_3"] + 1)
+_TORQUE_SLOTS = slice(_BUFFER_INDEX["torque_1"], _BUFFER_INDEX["torque_3"] + 1)
 
 
 class MemsGyro(GyroSlaveBase):
@@ -80,6 +89,7 @@ class MemsGyro(GyroSlaveBase):
                    "optional geometric (tether stretching) nonlinearity")
     version = __version__
     default_experiment = DefaultExperiment(0.0, FMU_STOP_TIME, FMU_STEP_SIZE)
+    input_derivatives = tuple(p.name for p in MEMS_GYRO_INPUTS if p.name.startswith("rate_"))
 
     variables = (
         declare(_PARAMETERS, "parameter", start=_DEFAULTS)
@@ -87,7 +97,8 @@ class MemsGyro(GyroSlaveBase):
         + declare(INITIAL_CONDITIONS, "parameter", start=0.0)
         + declare(MEMS_GYRO_NOISE_PARAMETERS, "parameter",
                   start={"temperature": ROOM_TEMPERATURE, "noise_enabled": 0, "noise_seed": 1})
-        + declare(MEMS_GYRO_OPTIONS, "parameter", start={"geometric_nonlinearity": 0})
+        + declare(MEMS_GYRO_OPTIONS, "parameter", start={"geometric_nonlinearity": 0,
+                                                         "rate_step_kick": 0})
         + declare(MEMS_GYRO_INPUTS, "input", start=0.0, array="_buf", index=_BUFFER_INDEX)
         + declare(MEMS_GYRO_OUTPUTS, "output", array="_buf", index=_BUFFER_INDEX, depends_on=())
         + declare(MEMS_GYRO_CALCULATED, "calculatedParameter")
@@ -100,8 +111,9 @@ class MemsGyro(GyroSlaveBase):
         self._noise = None
         self._state_bound = np.zeros(8)
         self._jump = np.zeros((4, 3))  # velocity jump per unit rate step (ModalModel rows 4..7)
-        self._rates_before = None  # rates held over the previous step (None: before the first)
-        self._rates_saved = None
+        self._inertial_torque = np.zeros(3)  # torque_1..3 per unit angular acceleration
+        self._sampling = RateSampling()
+        self._held = np.zeros(6)  # the host's torque_1..3 and rate_1..3 over a step
 
     def _design(self) -> Design:
         return Design(**{p.name: float(getattr(self, p.name)) for p in _PARAMETERS})
@@ -133,7 +145,10 @@ class MemsGyro(GyroSlaveBase):
         self._nonlinear = (NonlinearStepper(model, geometric_nonlinearity(design))
                            if self.geometric_nonlinearity else None)
         self._jump = model.angular_acceleration_input()[4:]
-        self._rates_before = None
+        self._inertial_torque = -np.asarray(model.inertial_participation, dtype=float)
+        self._sampling = RateSampling(bool(self.rate_step_kick))
+        offset = _BUFFER_INDEX["rate_1"]
+        self._rate_derivatives = self.derivative_view("_buf", offset, offset + 3)
         self._noise = (ThermalNoise(model, self.temperature, self.noise_seed)
                        if self.noise_enabled else None)
         f = model.coupled_frequencies_hz()
@@ -153,7 +168,7 @@ class MemsGyro(GyroSlaveBase):
 
     def discard_step(self) -> None:
         self._stepper.restore_decision_snapshot(self._decision)
-        self._rates_before = self._rates_saved  # the tables (and the jump) are restored
+        self._sampling.undo()  # the tables (and the jump) are restored
         if self._noise is not None:
             self._noise.undo()
 
@@ -162,20 +177,15 @@ class MemsGyro(GyroSlaveBase):
         # where the noise generator is, and the rates of the last step (the next jump)
         return {"stepper": self._stepper.decision_state(),
                 "noise": None if self._noise is None else self._noise.state(),
-                "rates_before": (None if self._rates_before is None
-                                 else list(self._rates_before))}
+                "rates_before": self._sampling.state()}
 
     def restore_extra_state(self, values: dict) -> None:
         if set(values) != {"stepper", "noise", "rates_before"} or (values["noise"] is None) != (
                 self._noise is None):
             raise ValueError("the FMU state does not match this instance's noise setting")
-        before = values["rates_before"]
-        if before is not None and not (
-                isinstance(before, list) and len(before) == 3
-                and all(type(v) in (int, float) and math.isfinite(v) for v in before)):
-            raise ValueError("the FMU state's rates_before must be null or three finite rates")
+        RateSampling().restore(values["rates_before"])  # validates
         self._stepper.restore_decision_state(values["stepper"])
-        self._rates_before = None if before is None else tuple(float(v) for v in before)
+        self._sampling.restore(values["rates_before"])
         if self._noise is not None:
             self._noise.restore(values["noise"])
 
@@ -188,16 +198,23 @@ class MemsGyro(GyroSlaveBase):
 
     def advance(self, current_time: float, step_size: float) -> bool:
         self._decision = self._stepper.decision_snapshot()
-        rates = tuple(self._buf[_RATE_SLOTS].tolist())
-        before = self._rates_saved = self._rates_before
-        if before is not None and rates != before:  # the impulse of a rate step (SPEC 9.2)
-            self._buf[_VELOCITY_SLOTS] += self._jump @ np.subtract(rates, before)
-        self._rates_before = rates
+        buf = self._buf
+        motion = self._sampling.step(tuple(buf[_RATE_SLOTS].tolist()), step_size,
+                                     tuple(self._rate_derivatives.tolist()))
+        if any(motion.jump):  # the impulse of a true rate step
+            buf[_VELOCITY_SLOTS] += self._jump @ motion.jump
+        smooth = any(motion.acceleration)
+        if smooth:  # the inertial torques and the mean rate over the step, then the host's
+            self._held[:3], self._held[3:] = buf[_TORQUE_SLOTS], buf[_RATE_SLOTS]
+            buf[_TORQUE_SLOTS] += self._inertial_torque * motion.acceleration
+            buf[_RATE_SLOTS] = motion.mean_rates(step_size)
         if self._nonlinear is None:
-            self._stepper.advance(self._buf, step_size)
+            self._stepper.advance(buf, step_size)
         else:
-            self._nonlinear.advance(self._buf, step_size)
+            self._nonlinear.advance(buf, step_size)
         if self._noise is not None:  # the Brownian increment of the step
-            self._buf[_STATE_SLOTS] += self._noise.increment(step_size,
-                                                             tuple(self._buf[13:16].tolist()))
+            buf[_STATE_SLOTS] += self._noise.increment(step_size,
+                                                       tuple(buf[_RATE_SLOTS].tolist()))
+        if smooth:
+            buf[_TORQUE_SLOTS], buf[_RATE_SLOTS] = self._held[:3], self._held[3:]
         return True

@@ -27,7 +27,6 @@ LOG_CATEGORIES = {
 _CO_SIMULATION = {
     "needsExecutionTool": "false",
     "canHandleVariableCommunicationStepSize": "true",
-    "canInterpolateInputs": "false",
     "maxOutputDerivativeOrder": "0",
     "canRunAsynchronuously": "false",
     "canBeInstantiatedOnlyOncePerProcess": "false",
@@ -77,7 +76,9 @@ def model_description(slave_class: Any, model_identifier: str, guid: str) -> byt
         "description": slave_class.description, "author": slave_class.author,
         "version": slave_class.version, "generationTool": f"mems-gyro-fmu {__version__}",
         "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
-    ET.SubElement(root, "CoSimulation", {"modelIdentifier": model_identifier, **_CO_SIMULATION})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": model_identifier, **_CO_SIMULATION,
+        "canInterpolateInputs": "true" if slave_class.input_derivatives else "false"})
     units = sorted({v.unit for v in slave_class.variables if v.type == "Real"})
     defs = ET.SubElement(root, "UnitDefinitions")
     for name in units:

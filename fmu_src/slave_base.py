@@ -16,6 +16,10 @@ drives it:
   ``fmi2Error`` with its message in the instance's log (:class:`ParameterError` names the
   parameter). Messages queue in ``_fmi_log`` and the binary hands them to the instance's own FMI
   logger.
+* **Input derivatives.** The Real inputs named in ``input_derivatives`` accept their first
+  time derivative (``fmi2SetRealInputDerivatives``, order 1): the binary writes it into
+  ``_fmi_input_derivatives`` (indexed like the Real table) for the next step only, and clears
+  it after an accepted step (:meth:`GyroSlaveBase.derivative_view`).
 * **Steps.** The binary keeps a copy of the Real table over each step: a step that returns
   ``False``, raises, or leaves a non-finite value in the table gives ``fmi2Discard`` (an
   exception: ``fmi2Error``) with every table entry as before the step, and
@@ -69,9 +73,10 @@ _DEFAULT_VARIABILITY = {
     "local": "continuous",
 }
 # access flags of fmu_src/runtime/fmi2_bridge.c
-_EXISTS, _SET_BEFORE_STEP, _SET_STEPPING, _INPUT = 8, 1, 2, 4
+_EXISTS, _SET_BEFORE_STEP, _SET_STEPPING, _INPUT, _DERIVATIVE = 8, 1, 2, 4, 16
 _STATE_MAGIC = b"GYROFMU-STATE\x00\x01\x00"
-_STATE_FORMAT = 1
+_STATE_FORMAT = 2
+_DERIVATIVES = "input_derivatives"  # the FMU state's array of the input derivatives
 _TABLE_DTYPES = (np.dtype("<f8"), np.dtype("<i4"), np.dtype("<i4"))
 _TABLE_NAMES = ("real", "integer", "boolean")
 _MODES = ("Instantiated", "Initialization", "Step", "Terminated")
@@ -316,6 +321,9 @@ class GyroSlaveBase:
         trajectory.
     ``default_experiment``
         a :class:`DefaultExperiment`.
+    ``input_derivatives``
+        names of the Real inputs whose first time derivative the model uses
+        (``canInterpolateInputs``); empty: none.
     :meth:`allocate`
         create the model's working objects (called by ``__init__`` and ``fmi2Reset``; cheap).
     :meth:`validate_parameters`
@@ -340,6 +348,7 @@ class GyroSlaveBase:
     variables: ClassVar[tuple[Var, ...]] = ()
     state_attributes: ClassVar[tuple[str, ...]] = ()
     default_experiment: ClassVar[DefaultExperiment | None] = None
+    input_derivatives: ClassVar[tuple[str, ...]] = ()
 
     #: set by the FMU's bootstrap (resources/gyrofmu_slave.json)
     _fmi_guid: ClassVar[str] = ""
@@ -392,9 +401,15 @@ class GyroSlaveBase:
         for var in cls.variables:
             kind, slot = layout[var.name]
             by_slot[kind][slot] = var
+        for name in cls.input_derivatives:
+            if name not in names or names[name].causality != "input" or names[name].type != "Real":
+                raise ValueError(f"{cls.__name__}: input_derivatives names {name!r}, which is "
+                                 "not a Real input")
         cls._fmi_layout = layout
         cls._fmi_arrays = arrays
-        cls._fmi_access = tuple(bytes(v.access() for v in row) for row in by_slot)
+        cls._fmi_access = tuple(
+            bytes(v.access() | (_DERIVATIVE if v.name in cls.input_derivatives else 0)
+                  for v in row) for row in by_slot)
         cls._fmi_names = tuple(tuple(v.name for v in row) for row in by_slot)
         cls._fmi_start = tuple(
             np.array([0 if v.start is None else v.start for v in row], dtype=dt)
@@ -421,6 +436,7 @@ class GyroSlaveBase:
         self.instance_name = instance_name
         self.resources = Path(resources)
         self._fmi_tables = tuple(start.copy() for start in cls._fmi_start)
+        self._fmi_input_derivatives = np.zeros_like(self._fmi_tables[0])
         self._fmi_log: list[tuple[int, str, str]] = []
         reals = self._fmi_tables[0]
         for name, (offset, size) in cls._fmi_arrays.items():
@@ -471,6 +487,20 @@ class GyroSlaveBase:
         """Re-link working objects to restored arrays; raise ``ValueError`` if they are
         inconsistent (override)."""
 
+    def derivative_view(self, array: str, start: int, stop: int) -> np.ndarray:
+        """The input derivatives of ``array[start:stop]`` (a view, zero unless the host set them
+        for the coming step) [unit of the input per s].
+
+        Parameters
+        ----------
+        array : str
+            Name of a declared array (``"_u"``).
+        start, stop : int
+            Its slots.
+        """
+        offset = type(self)._fmi_arrays[array][0]
+        return self._fmi_input_derivatives[offset + start:offset + stop]
+
     def log(self, message: str, status: str = "ok", category: str = "logAll") -> None:
         """Queue a message for the instance's FMI logger.
 
@@ -506,12 +536,14 @@ class GyroSlaveBase:
     def _fmi_reset(self) -> None:
         for table, start in zip(self._fmi_tables, self._fmi_start):
             table[...] = start
+        self._fmi_input_derivatives[...] = 0.0
         self._initialized = False
         self.allocate()
 
     # ------------------------------------------------------------------ FMU state
     def _state_arrays(self) -> list[tuple[str, np.ndarray]]:
         return (list(zip(_TABLE_NAMES, self._fmi_tables))
+                + [(_DERIVATIVES, self._fmi_input_derivatives)]
                 + [(name, np.ascontiguousarray(operator.attrgetter(name)(self)))
                    for name in self.state_attributes])
 
@@ -569,7 +601,7 @@ class GyroSlaveBase:
                                  f"({now.dtype.str}) is expected")
             if (not isinstance(shape, list) or len(shape) != now.ndim
                     or any(type(n) is not int or n < 0 for n in shape)
-                    or (name in _TABLE_NAMES and tuple(shape) != now.shape)):
+                    or (name in (*_TABLE_NAMES, _DERIVATIVES) and tuple(shape) != now.shape)):
                 raise ValueError(f"FMU state array {name!r} has the wrong shape {shape!r}")
             nbytes = int(np.prod(shape, dtype=np.int64)) * now.dtype.itemsize
             if offset + nbytes > len(data):
@@ -602,6 +634,7 @@ class GyroSlaveBase:
         def write_tables() -> None:
             for name, table in tables.items():
                 table[...] = arrays[name]
+            self._fmi_input_derivatives[...] = arrays[_DERIVATIVES]
 
         write_tables()
         if not header["initialized"]:

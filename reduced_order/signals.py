@@ -32,7 +32,7 @@ __all__ = [
     "TETHER_DEVIATIONS", "TETHER_DEVIATION_FIELDS",
     "DRIVE_ELECTRONICS_INPUTS", "DRIVE_ELECTRONICS_OUTPUTS", "DRIVE_ELECTRONICS_PARAMETERS",
     "SENSE_ELECTRONICS_INPUTS", "SENSE_ELECTRONICS_OUTPUTS", "SENSE_ELECTRONICS_PARAMETERS",
-    "SENSE_ESTIMATES", "RATE_DERIVATIVES", "MEMS_GYRO_OPTIONS",
+    "SENSE_ESTIMATES", "RATE_DERIVATIVES", "MEMS_GYRO_OPTIONS", "RATE_STEP_KICK",
 ]
 
 
@@ -155,11 +155,19 @@ TETHER_DEVIATIONS = tuple(Signal(name, unit, f"tether {j}: {text}")
 INITIAL_CONDITIONS = tuple(Signal(f"initial_{c.name}", c.unit, f"{c.name} at the start time")
                            for c in COORDINATES)
 
+#: how a change of the rate inputs between two communication points acts (MemsGyro, GyroSensor)
+RATE_STEP_KICK = Signal(
+    "rate_step_kick", "1",
+    "true: a change of the rate inputs is a true step of the die's rate, an impulse of angular "
+    "acceleration that rings the tilt; false: the inputs are samples of a smooth motion (the "
+    "angular acceleration over a step is the change from the previous sample over the step, or "
+    "the input derivative)", "Boolean")
 #: switches of MemsGyro.fmu's physics beyond the linear model (SPEC 9)
 MEMS_GYRO_OPTIONS = (
     Signal("geometric_nonlinearity", "1",
            "true: the tethers' stretching nonlinearity (hardening drive, drive-induced tilt and "
            "bounce stiffening; SPEC 9.1); false: the linear model", "Boolean"),
+    RATE_STEP_KICK,
 )
 
 #: the switch and the seed of every FMU's noise (SPEC 8)
@@ -283,8 +291,9 @@ GYRO_SENSOR_PARAMETERS = (
     Signal("drive_lpf_cutoff", "Hz", "cut-off of the drive demodulator low-pass (Butterworth)"),
     Signal("drive_lpf_order", "1", "order of the drive demodulator low-pass (1..8)", "Integer"),
     Signal("drive_phase", "rad",
-           "drive phase at t = 0, theta_1 = a sin(w t + drive_phase): the phase of the tilt ring "
-           "a rate step kicks"),
+           "drive phase at t = 0, theta_1 = a sin(w t + drive_phase): the phase of the die's "
+           "inertial forcing on the tilt"),
+    RATE_STEP_KICK,
 ) + _LPF
 GYRO_SENSOR_NOISE_PARAMETERS = (
     Signal("temperature", "K", "temperature of the Brownian (thermomechanical) forces"),

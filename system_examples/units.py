@@ -23,6 +23,7 @@ from reduced_order.models.electronics import (
     SenseElectronics,
 )
 from reduced_order.models.modal_model import STATE_NAMES
+from reduced_order.models.rate_sampling import RateSampling
 from reduced_order.signals import (
     DRIVE_ELECTRONICS_INPUTS,
     MECHANICAL_INPUTS,
@@ -87,10 +88,12 @@ class Unit:
 class PythonPlant(Unit):
     """The reduced-order model stepped exactly in-process (the MemsGyro FMU's integrator).
 
-    As MemsGyro.fmu, a step of the held rates by ``dW`` between two steps is an impulse of the
-    die's angular acceleration (SPEC 9.2): the state jumps by ``B_W dW``
+    As MemsGyro.fmu, the rate inputs are samples of a smooth motion by default: the die's
+    angular acceleration over a step is the change from the previous sample over the step, whose
+    inertial torques ``-b W'`` add to the held torques; with ``rate_step_kick`` a change ``dW``
+    is a true rate step, an impulse that makes the state jump by ``B_W dW``
     (:meth:`reduced_order.models.modal_model.ModalModel.angular_acceleration_input`) before the
-    step; none before the first step.
+    step (:class:`reduced_order.models.rate_sampling.RateSampling`). None before the first step.
 
     With ``nonlinearity`` (MemsGyro's ``geometric_nonlinearity``, SPEC 9.1) the plant is
     stepped as the FMU then is, by
@@ -102,13 +105,15 @@ class PythonPlant(Unit):
         The reduced model (symmetric or imperfect device).
     nonlinearity : reduced_order.models.geometric_nonlinearity.GeometricNonlinearity, optional
         The device's geometric-nonlinearity terms (default: the linear model).
+    rate_step_kick : bool
+        A change of the rate inputs is a true rate step (default false: a smooth motion).
     """
 
     inputs = PLANT_INPUTS
     outputs = PLANT_OUTPUTS
     _OUTPUT_STATES = [STATE_NAMES.index(n) for n in PLANT_OUTPUTS]
 
-    def __init__(self, model, nonlinearity=None) -> None:
+    def __init__(self, model, nonlinearity=None, rate_step_kick: bool = False) -> None:
         from reduced_order.models.nonlinear_stepper import NonlinearStepper
         from reduced_order.models.stepper import ExactStepper
 
@@ -123,7 +128,8 @@ class PythonPlant(Unit):
         self._u = np.zeros(5)
         self._rates = (0.0, 0.0, 0.0)
         self._jump = model.angular_acceleration_input()
-        self._rates_before: tuple | None = None
+        self._inertial_torque = -np.asarray(model.inertial_participation, dtype=float)
+        self._sampling = RateSampling(rate_step_kick)
 
     def set_inputs(self, values: Sequence[float]) -> None:
         self._rates = (values[0], values[1], values[2])
@@ -132,11 +138,14 @@ class PythonPlant(Unit):
         self._u[2] = values[5]
 
     def do_step(self, t: float, h: float) -> None:
-        before, rates = self._rates_before, self._rates
-        if before is not None and rates != before:
-            self._x = self._x + self._jump @ np.subtract(rates, before)
-        self._rates_before = rates
-        self._x = self._stepper.step(self._x, h, rates, self._u)
+        motion = self._sampling.step(self._rates, h)
+        if any(motion.jump):
+            self._x = self._x + self._jump @ motion.jump
+        u = self._u
+        if any(motion.acceleration):  # the inertial torques on torque_1..3
+            u = u.copy()
+            u[:3] += self._inertial_torque * motion.acceleration
+        self._x = self._stepper.step(self._x, h, motion.rates, u)
 
     def get_outputs(self) -> list[float]:
         return self._x[self._OUTPUT_STATES].tolist()

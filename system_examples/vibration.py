@@ -11,11 +11,14 @@ Angular vibration (:func:`vibration_rectification`)
     torque ``-b_T W'`` (SPEC 9.2), at the carrier. With ``theta_k = Re(A_k e^{j phi})`` (``phi``
     the drive phase, ``theta_1 = a sin phi``) and ``R`` the phasor of the rate in the same frame,
 
-        A_k = H_k(j w) (j w) R_h,   R_h = R sinc(w h / 2) e^{-j w h / 2},
+        A_k = H_k(j w) (j w) R_h,   R_h = R sinc^2(w h / 2) e^{-j w h},
 
     ``H_k`` the response of ``theta_k`` to ``rate_<axis>_dot``
-    (``gyro_lti(model, angular_acceleration=True)``) and ``R_h`` the fundamental of the rate
-    the master holds over each step ``h``. The sense chain cannot tell this from a Coriolis
+    (``gyro_lti(model, angular_acceleration=True)``) and ``j w R_h`` the fundamental of the
+    acceleration the plant takes from the rate samples of the master at the step ``h``: the
+    change of each sample from the previous one over the step, ``(1 - e^{-j w h}) / (j w h)
+    = sinc(w h / 2) e^{-j w h / 2}`` times ``j w R``, held over the next step (once more
+    ``sinc(w h / 2) e^{-j w h / 2}``). The sense chain cannot tell this from a Coriolis
     signal: demodulated it is a constant output, the rectified output, on the channel of that
     tilt, i.e. a vibration about E2 reads as a rate about E3 (``rate_3_est``,
     ``quadrature_3_est``), how much of it in-phase depends on the vibration's phase to the drive.
@@ -204,8 +207,8 @@ def vibration_rectification(amplitude: float = 0.01, axis: int = 2, t_on: float 
     phi = np.unwrap(np.arctan2(result["ref_sin"][sel], result["ref_cos"][sel]))
     phi0 = float(np.mean(phi - w * result.time[sel]))
     psi = phi0 + w * t_on
-    held = math.sin(w * h / 2) / (w * h / 2) * np.exp(-0.5j * w * h)
-    R = -1j * amplitude * np.exp(-1j * psi) * held  # A sin(phi - psi), as held by the master
+    held = (math.sin(w * h / 2) / (w * h / 2)) ** 2 * np.exp(-1j * w * h)
+    R = -1j * amplitude * np.exp(-1j * psi) * held  # A sin(phi - psi), as sampled by the master
     sys = gyro_lti(model, angular_acceleration=True)[["theta_2", "theta_3"], [f"rate_{axis}_dot"]]
     H = np.asarray(control.evalfr(sys, 1j * w)).reshape(-1)
     A2, A3 = (complex(v) for v in H * 1j * w * R)

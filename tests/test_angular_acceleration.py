@@ -1,6 +1,7 @@
-"""The die's angular acceleration (issue 12, SPEC 9.2): the inertial participations from the
-modal fields, the rate-step ring of a resting device in MemsGyro.fmu and in python-control,
-the FMU state around the velocity jumps, and the rectified output of an angular vibration."""
+"""The die's angular acceleration: the inertial participations from the modal fields, the ring
+of a resting device in MemsGyro.fmu and in python-control after a true rate step
+(``rate_step_kick``) and after a sampled one (the default: the acceleration is spread over the
+step), the FMU state around them, and the rectified output of an angular vibration."""
 
 from __future__ import annotations
 
@@ -109,18 +110,18 @@ def test_default_inertial_participation_is_the_rotation_masses():
 # ---------------------------------------------------------------- the rate-step ring
 @pytest.mark.parametrize("axis", [1, 2, 3])
 def test_rate_step_rings_the_same_axis_in_the_fmu_and_python_control(mems_gyro, axis):
-    """Resting device, drive off: a step dW of rate_<axis> makes coordinate <axis> ring with the
-    amplitude (b/M) dW / w (SPEC 9.2) within 2 % (measured 1.25e-7, the damped frequency's
-    w / w_d), in MemsGyro.fmu and in
-    python-control (the impulse response of rate_<axis>_dot); the FMU's trajectory is the
-    python-control one to 1e-9, and the other coordinates stay at rest."""
+    """Resting device, drive off, ``rate_step_kick``: a step dW of rate_<axis> makes coordinate
+    <axis> ring with the amplitude (b/M) dW / w within 2 % (measured 1.25e-7, the damped
+    frequency's w / w_d), in MemsGyro.fmu and in python-control (the impulse response of
+    rate_<axis>_dot); the FMU's trajectory is the python-control one to 1e-9, and the other
+    coordinates stay at rest."""
     i = axis - 1
     dW = 0.7
     h = 1.0 / (40 * MODEL.natural_frequencies_hz[i])
     n_before, n = 10, 600
     rates = np.zeros((n, 3))
     rates[n_before:, i] = dW
-    g = Gyro(mems_gyro, name=f"step{axis}")
+    g = Gyro(mems_gyro, name=f"step{axis}", start={"rate_step_kick": 1})
     got = g.run(h, rates)
     g.close()
     assert not np.any(got[:n_before])  # at rest until the step
@@ -140,6 +141,41 @@ def test_rate_step_rings_the_same_axis_in_the_fmu_and_python_control(mems_gyro, 
     others = [k for k in range(3) if k != i]
     assert np.max(np.abs(got[:, others])) < 1e-12 * formula
     assert ring[1] < 0.0  # the rotor lags the die: the relative rotation starts backwards
+
+
+@pytest.mark.parametrize("axis", [1, 2])
+def test_sampled_rate_step_is_an_acceleration_over_the_step(mems_gyro, axis):
+    """Resting device, drive off, default sampling: a change dW of the rate_<axis> sample is the
+    constant angular acceleration dW / h over the next step. The FMU is python-control's exact
+    zero-order-hold discretisation driven by that pulse of rate_<axis>_dot (to 1e-9), and its
+    ring is the true step's times the pulse's spectrum at the pole, |sinc(w_d h / 2)|, within
+    1e-6 (a coarse h, T_mode / 4, so that the factor is 0.90)."""
+    i = axis - 1
+    dW = 0.7
+    h = 1.0 / (4 * MODEL.natural_frequencies_hz[i])
+    n_before, n = 3, 400
+    rates = np.zeros((n, 3))
+    rates[n_before:, i] = dW
+    g = Gyro(mems_gyro, name=f"sampled{axis}")
+    got = g.run(h, rates)
+    g.close()
+    assert not np.any(got[:n_before])
+    sys = gyro_lti(MODEL, rates[-1], angular_acceleration=True)
+    d = control.c2d(sys[ANGLES + RATES_OUT, [RATE_DOT_NAMES[i]]], h, method="zoh")
+    x, ref = np.zeros(d.nstates), []
+    for k in range(n - n_before):
+        x = d.A @ x + d.B[:, 0] * (dW / h if k == 0 else 0.0)
+        ref.append(d.C @ x)
+    ref = np.array(ref)
+    scale = np.max(np.abs(ref), axis=0)
+    assert np.max(np.abs(got[n_before:, [i, i + 3]] - ref[:, [i, i + 3]])
+                  / scale[[i, i + 3]]) < 1e-9
+    pole = _tilt_pole(MODEL, rates[-1], i)
+    t = h * np.arange(1, n - n_before + 1)  # from the start of the accelerated step
+    formula = MODEL.inertial_participation[i] / MODEL.mass[i] * dW / abs(pole.imag)
+    x = abs(pole.imag) * h / 2
+    amp = _ring_amplitude(t - h / 2, got[n_before:, i], pole)  # from the pulse's centre
+    assert amp / (formula * abs(math.sin(x) / x)) == pytest.approx(1.0, abs=1e-6)
 
 
 def test_nonlinear_system_with_a_smooth_rate_step_rings_as_the_jump():
@@ -202,15 +238,18 @@ def test_first_step_makes_no_jump(mems_gyro):
     assert np.max(np.abs(got - ref) / np.max(np.abs(ref), axis=0)) < 1e-9
 
 
-def test_state_restore_and_discard_keep_the_jumps(mems_gyro):
-    """The previous rates are FMU state: a restored state (also into a fresh instance) repeats a
-    trajectory with rate steps bit for bit; a rejected step (non-finite rate) undoes its jump."""
+@pytest.mark.parametrize("kick", [0, 1])
+def test_state_restore_and_discard_keep_the_jumps(mems_gyro, kick):
+    """The previous rate sample is FMU state: a restored state (also into a fresh instance)
+    repeats a trajectory with rate changes bit for bit, true steps or sampled; a rejected step
+    (non-finite rate) undoes its use of the sample."""
     h = 1.0 / (32 * MODEL.natural_frequencies_hz[0])
     rates = np.zeros((120, 3))
     rates[30:, 1] = 1.0
     rates[60:, 2] = -2.0
     rates[90:, 0] = 0.5
-    a = Gyro(mems_gyro, name="a", start={"initial_theta_1": 1e-3})
+    start = {"initial_theta_1": 1e-3, "rate_step_kick": kick}
+    a = Gyro(mems_gyro, name="a", start=start)
     a.run(h, rates[:45])
     blob = a.fmu.serializeFMUstate(a.fmu.getFMUstate())
     t_saved = a.t
@@ -218,7 +257,7 @@ def test_state_restore_and_discard_keep_the_jumps(mems_gyro):
     a.fmu.setFMUstate(a.fmu.deSerializeFMUstate(blob))
     a.t = t_saved
     np.testing.assert_array_equal(a.run(h, rates[45:]), first)
-    b = Gyro(mems_gyro, name="b", start={"initial_theta_1": 1e-3})  # a fresh instance
+    b = Gyro(mems_gyro, name="b", start=start)  # a fresh instance
     b.fmu.setFMUstate(b.fmu.deSerializeFMUstate(blob))
     b.t = t_saved
     np.testing.assert_array_equal(b.run(h, rates[45:]), first)

@@ -123,9 +123,10 @@ _STEPS = RateProfile([Step(2, 0.02, 1.0), Step(3, 0.05, -0.5), Step(2, 0.07, 0.3
 
 
 def test_sensor_fmu_is_exact_for_any_step_without_noise(sensor_fmu):
-    """Noise off, rates constant on the coarsest grid: the outputs at common points agree to
-    1e-9 of the rate step for steps from 1e-5 s to 1e-2 s."""
-    runs = {h: run_sensor(sensor_fmu, _STEPS, 0.1, h, {"noise_enabled": False})
+    """Noise off, true rate steps (``rate_step_kick``) on the coarsest grid: the outputs at
+    common points agree to 1e-9 of the rate step for steps from 1e-5 s to 1e-2 s."""
+    runs = {h: run_sensor(sensor_fmu, _STEPS, 0.1, h,
+                          {"noise_enabled": False, "rate_step_kick": True})
             for h in (1e-5, 1e-4, 1e-3, 1e-2)}
     ref = runs[1e-2]
     for h, r in runs.items():

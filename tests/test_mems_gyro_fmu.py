@@ -45,8 +45,13 @@ class Runner:
         self.fmu.instantiate(loggingOn=True)
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
-        if start:
-            self.fmu.setReal([self.vr[k] for k in start], list(start.values()))
+        switches = {v.name for v in md.modelVariables if v.type == "Boolean"}
+        for names, setter, kind in (([k for k in start or {} if k not in switches],
+                                     self.fmu.setReal, float),
+                                    ([k for k in start or {} if k in switches],
+                                     self.fmu.setBoolean, bool)):
+            if names:
+                setter([self.vr[k] for k in names], [kind(start[k]) for k in names])
         self.fmu.exitInitializationMode()
         self.t = 0.0
         self.in_vr = [self.vr[k] for k in INPUTS]
@@ -86,9 +91,10 @@ def rate_jump(x: np.ndarray, rates: np.ndarray, before: np.ndarray | None) -> np
     return x + MODEL.angular_acceleration_input() @ (np.asarray(rates) - before)
 
 
-def zoh_reference(x0: np.ndarray, h: float, inputs: np.ndarray) -> np.ndarray:
+def zoh_reference(x0: np.ndarray, h: float, inputs: np.ndarray, kick: bool = True) -> np.ndarray:
     """python-control reference: c2d (ZOH) of gyro_lti per constant-rate segment, with the
-    velocity jump of each rate step."""
+    velocity jump of each rate step (``kick``) or, for rate samples of a smooth motion, the
+    inertial torques ``-b dW / h`` of the acceleration over the step after each change."""
     out = [np.asarray(x0, float)]
     x = out[0]
     cache = {}
@@ -98,9 +104,13 @@ def zoh_reference(x0: np.ndarray, h: float, inputs: np.ndarray) -> np.ndarray:
         if key not in cache:
             cache[key] = control.c2d(gyro_lti(MODEL, key), h, method="zoh")
         d = cache[key]
-        x = rate_jump(x, u[:3], before)
+        held = np.array(u[3:], dtype=float)
+        if kick:
+            x = rate_jump(x, u[:3], before)
+        elif before is not None:
+            held[:3] -= MODEL.inertial_participation * (u[:3] - before) / h
         before = u[:3]
-        x = d.A @ x + d.B @ u[3:]
+        x = d.A @ x + d.B @ held
         out.append(x)
     return np.array(out)
 
@@ -130,7 +140,8 @@ def test_model_description_contract(gyro_fmu):
     for v in md.modelVariables:  # FMI 2.0 gives Integer and Boolean variables no unit
         assert v.description and (v.unit or v.type in ("Integer", "Boolean")), v.name
     assert {v.name for v in md.modelVariables if v.type != "Real"} == {
-        "noise_enabled", "noise_seed", "geometric_nonlinearity"}
+        "noise_enabled", "noise_seed", "geometric_nonlinearity", "rate_step_kick"}
+    assert md.coSimulation.canInterpolateInputs  # the rates' first derivatives
     assert byname["temperature"].unit == "K"
     assert byname["torque_1"].unit == "N.m" and byname["accel_1"].unit == "m/s2"
     assert [u.name for u in md.unitDefinitions]
@@ -227,17 +238,23 @@ def _rate_profile(n: int) -> np.ndarray:
 
 
 def test_piecewise_constant_rates_match_tight_integration(gyro_fmu):
+    """True rate steps (``rate_step_kick``): the tight integration of the piecewise-constant
+    rates with the velocity jumps, and python-control's ZOH map."""
     h = T_DRIVE / 16
     u = _rate_profile(400)
     x0 = np.array([1e-3, 0, 0, 1e-9, 0, 0, 0, 0])
-    r = Runner(gyro_fmu, start={"initial_theta_1": 1e-3, "initial_x_1": 1e-9})
+    r = Runner(gyro_fmu, start={"initial_theta_1": 1e-3, "initial_x_1": 1e-9,
+                                "rate_step_kick": 1})
     got = r.run(h, u)
     r.close()
     assert rel_err(got, _ivp_reference(x0, h, u)) < 1e-6
     assert rel_err(got, zoh_reference(x0, h, u)) < 1e-9
 
 
-def test_rates_changing_every_step_are_exact(gyro_fmu):
+@pytest.mark.parametrize("kick", [0, 1])
+def test_rates_changing_every_step_are_exact(gyro_fmu, kick):
+    """A new rate sample every step, as true steps or as samples of a smooth motion (the
+    acceleration over each step its change over the step): python-control's ZOH maps."""
     h = T_DRIVE / 32
     n = 600
     t = h * np.arange(n)
@@ -245,22 +262,23 @@ def test_rates_changing_every_step_are_exact(gyro_fmu):
     u[:, 1] = 30.0 * np.sin(2 * np.pi * 500 * t)  # a new rate every step
     u[:, 2] = 5.0 + 1e4 * t  # ramp
     u[:, 3] = 2e-10
-    r = Runner(gyro_fmu, start={"initial_theta_1": 1e-3})
+    r = Runner(gyro_fmu, start={"initial_theta_1": 1e-3, "rate_step_kick": kick})
     got = r.run(h, u)
     r.close()
     x0 = np.r_[1e-3, np.zeros(7)]
-    assert rel_err(got, zoh_reference(x0, h, u)) < 1e-9
+    assert rel_err(got, zoh_reference(x0, h, u, kick=bool(kick))) < 1e-9
 
 
 def test_result_independent_of_communication_step(gyro_fmu):
-    # inputs piecewise constant on the coarsest grid (T_drive / 4), so every run sees the same
+    # true rate steps, piecewise constant on the coarsest grid (T_drive / 4): every run sees the
+    # same motion
     coarse = T_DRIVE / 4
     n_coarse = 240
     u_coarse = _rate_profile(n_coarse)
     finals = {}
     for k in (1, 2, 4, 8, 16):  # h = T/4 ... T/64
         h = coarse / k
-        r = Runner(gyro_fmu, name=f"h{k}", start={"initial_theta_1": 1e-3})
+        r = Runner(gyro_fmu, name=f"h{k}", start={"initial_theta_1": 1e-3, "rate_step_kick": 1})
         states = r.run(h, np.repeat(u_coarse, k, axis=0))
         r.close()
         finals[k] = states[::k]

@@ -36,6 +36,7 @@
 #define ACCESS_SET_BEFORE_STEP 1 /* in Instantiated and Initialization mode */
 #define ACCESS_SET_STEPPING 2    /* in Step mode */
 #define ACCESS_INPUT 4           /* a Real input: a non-finite value rejects the next step */
+#define ACCESS_DERIVATIVE 16     /* a Real input whose first time derivative the slave uses */
 
 /* the entry points, named gyrofmu_<FMI function> and resolved by the loader with dlsym */
 #define EXPORT __attribute__((visibility("default")))
@@ -67,6 +68,8 @@ typedef struct {
     double time;
     PyObject *slave, *log, *advance, *discard;
     double *before; /* the Real table before the current step (restored on a rejected step) */
+    Py_buffer derivative_view; /* the slave's _fmi_input_derivatives, one per Real vr */
+    double *derivative;        /* first time derivatives of the inputs for the next step */
     Table table[N_KINDS];
     unsigned char *bad; /* per Real vr: the input holds a non-finite value */
     size_t n_bad;
@@ -423,6 +426,7 @@ static void free_instance(Instance *in) {
         if (in->table[k].view.obj != NULL) PyBuffer_Release(&in->table[k].view);
         Py_XDECREF(in->table[k].access_bytes);
     }
+    if (in->derivative_view.obj != NULL) PyBuffer_Release(&in->derivative_view);
     Py_XDECREF(in->advance);
     Py_XDECREF(in->discard);
     Py_XDECREF(in->log);
@@ -504,6 +508,18 @@ EXPORT fmi2Component gyrofmu_fmi2Instantiate(fmi2String instanceName, fmi2Type f
     }
     Py_XDECREF(tables);
     Py_XDECREF(access);
+    if (ok) { /* the input derivatives: a float64 array as long as the Real table */
+        PyObject *d = PyObject_GetAttrString(in->slave, "_fmi_input_derivatives");
+        ok = d != NULL && PyObject_GetBuffer(d, &in->derivative_view, PyBUF_WRITABLE
+                                             | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) == 0;
+        Py_XDECREF(d);
+        if (ok && (in->derivative_view.itemsize != (Py_ssize_t)sizeof(double)
+                   || (size_t)in->derivative_view.len != in->table[REAL].n * sizeof(double))) {
+            PyErr_SetString(PyExc_TypeError, "the slave's input derivatives are malformed");
+            ok = 0;
+        }
+        if (ok) in->derivative = (double *)in->derivative_view.buf;
+    }
     if (ok) {
         in->bad = (unsigned char *)calloc(in->table[REAL].n + 1, 1);
         in->before = (double *)calloc(in->table[REAL].n + 1, sizeof(double));
@@ -709,7 +725,10 @@ EXPORT fmi2Status gyrofmu_fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fm
     }
     if (PyList_Size(in->log) > 0) drain_log(in);
     PyGILState_Release(g);
-    if (status == fmi2OK) in->time = t + h;
+    if (status == fmi2OK) { /* input derivatives hold for one step */
+        in->time = t + h;
+        memset(in->derivative, 0, n * sizeof(double));
+    }
     return (fmi2Status)status;
 }
 
@@ -863,10 +882,42 @@ EXPORT fmi2Status gyrofmu_fmi2GetDirectionalDerivative(fmi2Component c, const fm
     return unsupported(c, "fmi2GetDirectionalDerivative");
 }
 
+/* The first time derivatives of Real inputs at the current communication point, used by the
+ * next fmi2DoStep only (an accepted step clears them; a rejected one keeps them). */
 EXPORT fmi2Status gyrofmu_fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    (void)vr, (void)n, (void)order, (void)value;
-    return unsupported(c, "fmi2SetRealInputDerivatives");
+    Instance *in = checked(c);
+    size_t k, i;
+    if (in == NULL) return fmi2Error;
+    if (in->mode != INITIALIZATION && in->mode != STEP) {
+        log_message(in, fmi2Error, "logStatusError", "fmi2SetRealInputDerivatives called in %s "
+                    "mode", MODE_NAME[in->mode]);
+        return fmi2Error;
+    }
+    for (k = 0; k < n; k++) { /* check all first: a rejected call changes nothing */
+        char name[256];
+        const char *why = NULL;
+        i = lookup(in, REAL, vr[k]);
+        if (i == (size_t)-1) {
+            log_message(in, fmi2Error, "logStatusError", "fmi2SetRealInputDerivatives: no Real "
+                        "variable has value reference %u", (unsigned)vr[k]);
+            return fmi2Error;
+        }
+        if (!(in->table[REAL].access[i] & ACCESS_DERIVATIVE)) why = "is not an input that "
+            "takes derivatives";
+        else if (order[k] != 1) why = "takes first derivatives only (order 1)";
+        else if (!isfinite(value[k])) why = "needs a finite derivative";
+        if (why != NULL) {
+            PyGILState_STATE g = PyGILState_Ensure();
+            variable_name(in, REAL, i, name, sizeof name);
+            PyGILState_Release(g);
+            log_message(in, fmi2Error, "logStatusError", "fmi2SetRealInputDerivatives: '%s' %s "
+                        "(order %d, value %.17g)", name, why, (int)order[k], value[k]);
+            return fmi2Error;
+        }
+    }
+    for (k = 0; k < n; k++) in->derivative[lookup(in, REAL, vr[k])] = value[k];
+    return fmi2OK;
 }
 
 EXPORT fmi2Status gyrofmu_fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,

@@ -71,6 +71,7 @@ from .flicker import flicker_gains, flicker_poles
 from .modal_model import COORDINATE_NAMES, ModalModel
 from .noise import step_covariance
 from .random_stream import NormalStream
+from .rate_sampling import RateSampling
 
 __all__ = ["SensorElectronics", "SensorNoise", "SensorModel", "SensorStepper", "SENSE_CHANNELS",
            "baseband_matrices", "lock_frequency", "nominal_calibration", "sensor_model"]
@@ -486,14 +487,27 @@ def sensor_model(model: ModalModel, electronics: SensorElectronics,
 
 
 class SensorStepper:
-    """Exact steps of a :class:`SensorModel` with the rates held, and its exact noise.
+    """Exact steps of a :class:`SensorModel` for a host's rate samples, and its exact noise.
 
-    Per step ``h``: ``x <- Phi x + Gamma u + F z`` with ``Phi = e^{A h}``, ``Gamma`` the
-    zero-order-hold input map, ``F F^T`` the covariance the noise adds over ``h`` and ``z`` unit
-    normals from a seeded :class:`~reduced_order.models.random_stream.NormalStream`; the outputs
-    ``C x`` come out of the same matrix product. The matrices are computed in balanced
-    coordinates (:func:`scipy.linalg.matrix_balance`, powers of two) and kept for the last few
-    step sizes.
+    Per step ``h``: ``x <- Phi x + Gamma u + Gamma_1 W' + K m + F z`` with ``Phi = e^{A h}``,
+    ``Gamma`` the zero-order-hold input map, ``Gamma_1`` the map of a rate ramp in the Coriolis
+    terms (first-order hold), ``K m`` the die's angular acceleration over the step (below),
+    ``F F^T`` the covariance the noise adds over ``h`` and ``z`` unit normals from a seeded
+    :class:`~reduced_order.models.random_stream.NormalStream`; the outputs ``C x`` come out of
+    the same matrix product. How the samples become the rate and the acceleration over the step
+    is :class:`~reduced_order.models.rate_sampling.RateSampling`'s rule (smooth motion by
+    default, or true rate steps with ``rate_step_kick``).
+
+    The angular acceleration ``W'`` of the die drives the modal velocities through ``J W'``
+    (carrier level, constant in the die frame); on the envelope it is the forcing
+    ``2 J W' e^{-j phi(t)}``, which turns with the drive phase ``phi(t) = w t + drive_phase``. Its
+    exact response over a step with ``W'`` constant is ``K`` acting on ``(W' cos phi_k,
+    W' sin phi_k)``, from one matrix exponential of the model augmented with that rotation. A
+    true rate step ``dW`` (kick mode) is the limit of a short acceleration: the envelope jumps by
+    ``2 J dW e^{-j phi_k}`` at the step start (module docstring), ``K = Phi kick``.
+
+    The matrices are computed in balanced coordinates (:func:`scipy.linalg.matrix_balance`,
+    powers of two) and kept for the last few step sizes.
 
     Parameters
     ----------
@@ -502,23 +516,24 @@ class SensorStepper:
     seed : int, optional
         Seed of the noise (None: no noise).
     drive_phase : float
-        Drive phase at t = 0 [rad]: ``theta_1 = a sin(w t + drive_phase)`` (the phase of the ring
-        a rate step kicks).
+        Drive phase at t = 0 [rad]: ``theta_1 = a sin(w t + drive_phase)`` (the phase of the
+        inertial forcing and of a kicked ring).
+    rate_step_kick : bool
+        A change of the rate samples is a true rate step (default false: a smooth motion).
 
     Attributes
     ----------
-    rates_before : tuple of float or None
-        The rates held over the previous step (None before the first: no kick).
+    sampling : RateSampling
+        The rule and memory (the previous sample) of the rate inputs.
     """
 
     _MEMO = 8
 
     def __init__(self, sensor: SensorModel, seed: int | None = None,
-                 drive_phase: float = 0.0) -> None:
+                 drive_phase: float = 0.0, rate_step_kick: bool = False) -> None:
         self.sensor = sensor
         self.drive_phase = float(drive_phase)
-        self.rates_before: tuple[float, float, float] | None = None
-        self._rates_saved = None
+        self.sampling = RateSampling(rate_step_kick)
         n = sensor.A.shape[0]
         _, (scale, _) = matrix_balance(np.hstack([np.vstack([sensor.A, np.zeros((4, n))]),
                                                   np.vstack([sensor.B_u, np.zeros((4, 4))])]),
@@ -528,12 +543,11 @@ class SensorStepper:
         self._stream = NormalStream(seed, n) if self._noisy else None
         self._seed = seed
         self._memo: dict[float, np.ndarray] = {}
-        # [x, rates, 1, kick (dW cos phi, dW sin phi), noise]
-        z = self._work = np.zeros(n + 10 + (n if self._noisy else 0))
+        # [x, rates, 1, rate ramp, inertial (W' cos phi, W' sin phi or dW ...), noise]
+        z = self._work = np.zeros(n + 13 + (n if self._noisy else 0))
         z[n + 3] = 1.0
-        self._z_state, self._z_rates, self._z_noise = z[:n], z[n:n + 3], z[n + 10:]
-        self._z_kick = z[n + 4:n + 10]
-        self._kicked = False
+        self._z_state, self._z_rates, self._z_noise = z[:n], z[n:n + 3], z[n + 13:]
+        self._z_ramp, self._z_inertial = z[n + 4:n + 7], z[n + 7:n + 13]
         out = self._out = np.empty(n + sensor.C.shape[0])  # [x, outputs]
         self._out_state, self._outputs = out[:n], out[n:]
 
@@ -572,9 +586,11 @@ class SensorStepper:
         return x
 
     def matrix(self, h: float) -> np.ndarray:
-        """``[[Phi, Gamma, Phi K_c, Phi K_s, F], [C (the same)]]`` for one step, with the delta
-        angles' columns of ``Phi`` zero (they restart at each step) and ``K_c``, ``K_s`` the
-        kick of a rate step (module docstring) per ``dW cos(phi)`` and ``dW sin(phi)``.
+        """``[[Phi, Gamma, Gamma_1, K, F], [C (the same)]]`` for one step, with the delta
+        angles' columns of ``Phi`` zero (they restart at each step), ``Gamma_1`` the response to
+        a rate ramp (per rad/s^2) in the Coriolis terms and ``K`` the die's angular acceleration
+        (per ``W' cos phi_k``, ``W' sin phi_k`` [rad/s^2]) or, in kick mode, a rate step (per
+        ``dW cos phi_k``, ``dW sin phi_k`` [rad/s]).
 
         Parameters
         ----------
@@ -588,25 +604,30 @@ class SensorStepper:
             raise ValueError(f"step must be finite and > 0 s (got {h!r})")
         s, d = self.sensor, self._d
         n = s.A.shape[0]
-        aug = np.zeros((n + 4, n + 4))
+        m = s.mechanics
+        inertial = np.zeros((n, 6))  # J on the envelope: cos phi on Re, -sin phi on Im
+        inertial[m:m + 8, :3] = s.kick
+        inertial[m + 8:m + 16, 3:] = -s.kick
+        # generator of (x, rates, 1, ramp, W' cos phi, W' sin phi), time in units of h
+        w = s.carrier * h
+        aug = np.zeros((n + 13, n + 13))
         aug[:n, :n] = s.A / d[:, None] * d[None, :] * h
-        aug[:n, n:] = s.B_u / d[:, None] * h
+        aug[:n, n:n + 4] = s.B_u / d[:, None] * h
+        aug[n:n + 3, n + 4:n + 7] = np.eye(3) * h
+        aug[:n, n + 7:] = inertial / d[:, None] * h
+        aug[n + 7:n + 10, n + 10:] = -w * np.eye(3)
+        aug[n + 10:, n + 7:n + 10] = w * np.eye(3)
         E = expm(aug)
-        blocks = [E[:n, :n], E[:n, n:]]
+        blocks = [E[:n, :n + 13]]
         if self._noisy:
             Bw = s.B_w / d[:, None]
             Q = _doubled_covariance(s.A / d[:, None] * d[None, :], Bw @ Bw.T, h)
             blocks.append(covariance_factor(Q))
         top = np.hstack(blocks)
         top[:, :n] *= d[:, None] / d[None, :]
-        top[:, n:n + 4] *= d[:, None]
-        if self._noisy:
-            top[:, n + 4:] *= d[:, None]
-        kick = np.zeros((n, 6))
-        m = s.mechanics
-        kick[m:m + 8, :3] = s.kick
-        kick[m + 8:m + 16, 3:] = -s.kick
-        top = np.hstack([top[:, :n + 4], top[:, :n] @ kick, top[:, n + 4:]])
+        top[:, n:] *= d[:, None]
+        if self.sampling.kick:
+            top[:, n + 7:n + 13] = top[:, :n] @ inertial
         top[:, s.increment_states] = 0.0
         M = np.vstack([top, s.C @ top])
         if len(self._memo) >= self._MEMO:
@@ -614,21 +635,24 @@ class SensorStepper:
         self._memo[h] = M
         return M
 
-    def step(self, x: np.ndarray, rates, h: float, t: float) -> np.ndarray:
-        """Advance ``x`` in place over ``h`` with the rates held; return the outputs at its end.
-
-        A change of the rates from the previous step kicks the state first (module docstring).
+    def step(self, x: np.ndarray, rates, h: float, t: float,
+             derivatives=None) -> np.ndarray:
+        """Advance ``x`` in place over ``h`` from the rate sample ``rates``; return the outputs
+        at its end.
 
         Parameters
         ----------
         x : ndarray
             The state (updated in place) [SI].
         rates : sequence of 3 floats
-            ``rate_1..3`` over the step [rad/s].
+            ``rate_1..3`` sampled at the start of the step [rad/s].
         h : float
             Step [s].
         t : float
-            Time at the start of the step [s] (the drive phase of a kick).
+            Time at the start of the step [s] (the drive phase of the inertial forcing).
+        derivatives : sequence of 3 floats, optional
+            The host's time derivatives of the rates at the start of the step [rad/s^2]: the
+            rate is then linear over the step.
 
         Returns
         -------
@@ -640,19 +664,21 @@ class SensorStepper:
         if M is None:
             M = self.matrix(h)
         now = tuple(rates.tolist()) if isinstance(rates, np.ndarray) else tuple(map(float, rates))
-        before = self._rates_saved = self.rates_before
-        if before is not None and now != before:
+        if derivatives is not None:
+            derivatives = (tuple(derivatives.tolist()) if isinstance(derivatives, np.ndarray)
+                           else tuple(map(float, derivatives)))
+        motion = self.sampling.step(now, h, derivatives)
+        inertial = motion.jump if self.sampling.kick else motion.acceleration
+        if any(inertial):
             phi = self.sensor.carrier * t + self.drive_phase
             c, s = math.cos(phi), math.sin(phi)
-            d0, d1, d2 = now[0] - before[0], now[1] - before[1], now[2] - before[2]
-            self._z_kick[...] = (c * d0, c * d1, c * d2, s * d0, s * d1, s * d2)
-            self._kicked = True
-        elif self._kicked:
-            self._z_kick[...] = 0.0
-            self._kicked = False
-        self.rates_before = now
+            d0, d1, d2 = inertial
+            self._z_inertial[...] = (c * d0, c * d1, c * d2, s * d0, s * d1, s * d2)
+        else:
+            self._z_inertial[...] = 0.0
         self._z_state[...] = x
         self._z_rates[...] = now
+        self._z_ramp[...] = motion.ramp
         if self._noisy:
             self._z_noise[...] = self._stream.draw()
         M.dot(self._work, self._out)
@@ -660,15 +686,15 @@ class SensorStepper:
         return self._outputs
 
     def undo(self) -> None:
-        """Take back the noise draw and the rates of the last step (a rejected step; the caller
-        restores ``x``)."""
-        self.rates_before = self._rates_saved
+        """Take back the noise draw and the rate sample of the last step (a rejected step; the
+        caller restores ``x``)."""
+        self.sampling.undo()
         if self._noisy:
             self._stream.undo()
 
     def state(self) -> dict:
-        """The stepper's state besides ``x``: the previous rates and the noise stream."""
-        return {"rates_before": None if self.rates_before is None else list(self.rates_before),
+        """The stepper's state besides ``x``: the previous rate sample and the noise stream."""
+        return {"rates_before": self.sampling.state(),
                 "noise": self._stream.state() if self._noisy else None}
 
     def restore(self, state: dict) -> None:
@@ -683,15 +709,12 @@ class SensorStepper:
             before, noise = state["rates_before"], state["noise"]
             if set(state) != {"rates_before", "noise"} or (noise is None) != (not self._noisy):
                 raise ValueError
-            if before is not None:
-                before = tuple(float(v) for v in before)
-                if len(before) != 3 or not all(math.isfinite(v) for v in before):
-                    raise ValueError
+            RateSampling().restore(before)  # validates
         except (KeyError, TypeError, ValueError):
             raise ValueError("not a state of this sensor (previous rates, noise setting)") from None
         if self._noisy:
             self._stream.restore(noise)
-        self.rates_before = before
+        self.sampling.restore(before)
 
 
 def _doubled_covariance(A: np.ndarray, BBt: np.ndarray, h: float) -> np.ndarray:
