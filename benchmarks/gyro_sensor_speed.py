@@ -4,8 +4,10 @@
   ``FMU2Slave`` (the way a system simulator calls it) at a 1 ms step, noise on, the rates
   changing every step (target, issue 11: at least 50).
 * One hour at 10 ms (GyroSensor is exact for any step, so the long record is cheap): the Allan
-  deviation of the delta angles with its IEEE Std 952 read-off (ARW, bias instability) against
-  the python-control prediction from the spectrum.
+  deviation of the delta angles with its IEEE Std 952 read-off (ARW) against the python-control
+  prediction from the spectrum. The bias instability is the minimum of the predicted Allan
+  deviation / 0.664 (at 5e3 s for the paper device); the simulated one is read the same way
+  only from a record of at least 10 times that tau, so an hour gives ``None`` and a note.
 
 Run: ``python benchmarks/gyro_sensor_speed.py [--seconds S] [--hour-step H] [--json]
 [--out DIR]`` (``--out`` writes ``allan_hour.png``).
@@ -28,11 +30,16 @@ from reduced_order import preset, symmetric_modal_model
 from reduced_order.analysis.noise_budget import (
     allan_deviation,
     angle_random_walk,
-    bias_instability,
     deg_per_hour,
     deg_per_root_hour,
+    simulated_bias_instability,
 )
-from reduced_order.analysis.sensor import gyro_sensor, noise_budget, predicted_allan
+from reduced_order.analysis.sensor import (
+    gyro_sensor,
+    noise_budget,
+    predicted_allan,
+    predicted_bias_instability,
+)
 from reduced_order.constants import FLICKER_CORNER, PICKOFF_NOISE
 from reduced_order.models.sensor import SensorNoise
 
@@ -88,12 +95,17 @@ def hour(path: Path, h: float = 1e-2, seconds: float = 3600.0) -> dict:
     sensor = gyro_sensor(model, noise=noise)
     budget = noise_budget(sensor, noise)
     predicted = predicted_allan(sensor, tau)
+    minimum = predicted_bias_instability(sensor)
+    simulated, note = simulated_bias_instability(tau, adev, seconds, minimum.tau_min_s)
+    bias = {"simulated": None if simulated is None else deg_per_hour(simulated),
+            "predicted": deg_per_hour(minimum.bias_instability)}
+    if note is not None:
+        bias["simulated_note"] = note
     return {
         "record_s": seconds, "step_s": h, "wall_s": wall,
         "arw_deg_rt_h": {"simulated": deg_per_root_hour(angle_random_walk(tau, adev, (0.1, 10.0))),
                          "predicted": deg_per_root_hour(budget.total_arw)},
-        "bias_instability_deg_h": {"simulated": deg_per_hour(bias_instability(adev)),
-                                   "predicted": deg_per_hour(bias_instability(predicted))},
+        "bias_instability_deg_h": bias, "bias_instability_tau_s": minimum.tau_min_s,
         "largest_allan_ratio_deviation": float(np.max(np.abs(
             adev[tau <= 0.1 * seconds] / predicted[tau <= 0.1 * seconds] - 1.0))),
         "allan": {"tau_s": tau.tolist(), "adev_rad_s": adev.tolist(),
@@ -141,7 +153,9 @@ def main() -> None:
     print(f"one hour at {long['step_s']:g} s: {long['wall_s']:.1f} s wall")
     for key in ("arw_deg_rt_h", "bias_instability_deg_h"):
         v = long[key]
-        print(f"  {key}: simulated {v['simulated']:.4g}, predicted {v['predicted']:.4g}")
+        sim = (f"{v['simulated']:.4g}" if v["simulated"] is not None
+               else f"none ({v['simulated_note']})")
+        print(f"  {key}: simulated {sim}, predicted {v['predicted']:.4g}")
     print(f"  Allan deviation vs prediction (tau <= 360 s): largest deviation "
           f"{100 * long['largest_allan_ratio_deviation']:.1f} %")
 

@@ -98,7 +98,14 @@ def step_frequency_response(t: np.ndarray, y: np.ndarray, amplitude: float
 
 def step_bandwidth(t: np.ndarray, y: np.ndarray, amplitude: float, f_max: float | None = None
                    ) -> float:
-    """-3 dB bandwidth [Hz] (first frequency 3 dB below the DC gain) from a step response.
+    """Bandwidth [Hz] measured from a step response: the first frequency at which
+    ``|H(f) / H(0)|`` leaves +-3 dB.
+
+    ``H`` is :func:`step_frequency_response` of the record; the crossing is found by
+    :func:`reduced_order.analysis.responses.band_edge_hz`, the definition of every predicted
+    bandwidth (:func:`~reduced_order.analysis.responses.bandwidth_hz`), so measured and predicted
+    figures are the same quantity (for the loops' responses, which do not peak 3 dB, also the
+    first frequency 3 dB below DC).
 
     Parameters
     ----------
@@ -107,24 +114,20 @@ def step_bandwidth(t: np.ndarray, y: np.ndarray, amplitude: float, f_max: float 
     amplitude : float
         Step size of the input.
     f_max : float, optional
-        Upper end of the search (default a quarter of the sampling rate).
+        Upper end of the search (default a quarter of the sampling rate) [Hz].
+
+    Returns
+    -------
+    float
+        Bandwidth [Hz]; ``nan`` if the response stays within +-3 dB up to ``f_max``.
     """
-    import scipy.optimize
+    from reduced_order.analysis.responses import band_edge_hz
 
     H = step_frequency_response(t, y, amplitude)
-    h0 = abs(H(0.0)[0])
     fs = 1.0 / (t[1] - t[0])
     f_max = fs / 4 if f_max is None else f_max
-    grid = np.logspace(0.0, math.log10(f_max), 600)
-    mag = np.abs(H(grid)) / h0
-    below = np.nonzero(mag < 1 / math.sqrt(2))[0]
-    if below.size == 0:
-        return math.nan
-    j = int(below[0])
-    if j == 0:
-        return float(grid[0])
-    fn = lambda f: abs(H(f)[0]) / h0 - 1 / math.sqrt(2)  # noqa: E731
-    return float(scipy.optimize.brentq(fn, grid[j - 1], grid[j], xtol=1e-6))
+    bw = band_edge_hz(H, np.logspace(0.0, math.log10(f_max), 600))
+    return bw if math.isfinite(bw) else math.nan
 
 
 def sine_response(t: np.ndarray, y: np.ndarray, frequency_hz: float) -> complex:

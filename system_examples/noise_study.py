@@ -10,9 +10,15 @@ noise.
   ``rate_2_est`` after the drive loop has settled gives the ARW (read off between 8 ms, well
   above the sense low-pass, and a tenth of the record).
 * **GyroSensor.fmu, long tau**: a long record of its delta angles at 10 ms (it is exact for any
-  step), read off for the ARW (0.1-10 s) and the bias instability (IEEE Std 952:
-  ``sigma_min / 0.664``); the predicted bias instability is the same read-off of the predicted
-  Allan deviation over the same averaging times.
+  step), read off for the ARW (0.1-10 s).
+* **Bias instability** (IEEE Std 952: ``sigma_min / 0.664``, ``sigma_min`` the minimum of the
+  Allan deviation over ``tau``): predicted from the python-control Allan deviation over
+  :data:`reduced_order.analysis.sensor.BIAS_TAU_RANGE_S`, whatever the record
+  (:func:`~reduced_order.analysis.sensor.predicted_bias_instability`); simulated, the same
+  read-off of GyroSensor.fmu's Allan deviation, only from a record at least 10 times the ``tau``
+  of the predicted minimum long, else ``None`` with a note
+  (:func:`~reduced_order.analysis.noise_budget.simulated_bias_instability`). For the paper
+  device the minimum is at 5e3 s: the white noise hides the flicker floor up to about 600 s.
 """
 
 from __future__ import annotations
@@ -29,15 +35,16 @@ from reduced_order.analysis.loops import design_electronics
 from reduced_order.analysis.noise_budget import (
     allan_deviation,
     angle_random_walk,
-    bias_instability,
     deg_per_hour,
     deg_per_root_hour,
+    simulated_bias_instability,
 )
 from reduced_order.analysis.sensor import (
     adc_sampled,
     gyro_sensor,
     noise_budget,
     predicted_allan,
+    predicted_bias_instability,
 )
 from reduced_order.constants import (
     ARW_TAU_MIN_S,
@@ -87,14 +94,20 @@ class NoiseStudy(Result):
         Angle random walk [deg/sqrt(h)]: ``predicted`` (python-control), ``simulated`` (the
         carrier-level loop), ``simulated_sensor`` (GyroSensor.fmu at long tau).
     bias_instability_deg_h : dict
-        ``predicted`` (the IEEE 952 read-off of the predicted Allan deviation) and ``simulated``
-        (of GyroSensor.fmu's) [deg/h].
+        ``predicted`` (minimum of the predicted Allan deviation / 0.664) and ``simulated``
+        (of GyroSensor.fmu's; ``None`` with ``simulated_note`` for a record shorter than 10
+        ``bias_instability_tau_s``) [deg/h].
+    bias_instability_tau_s : float
+        Averaging time of the predicted Allan minimum [s].
     budget : list of dict
         ``[{"source", "arw_deg_rt_h"}]`` per source (flicker with ``bias_instability_deg_h``).
     allan : dict
         ``{"tau_s", "adev_rad_s"}`` of the carrier-level ``rate_2_est``.
     sensor_allan : dict
         ``{"tau_s", "adev_rad_s", "predicted_rad_s"}`` of GyroSensor.fmu's delta angles.
+    predicted_allan : dict
+        ``{"tau_s", "adev_rad_s"}``: the predicted Allan deviation over the averaging times of
+        the bias instability (independent of the records).
     simulated_s : float
         Length of the carrier-level record [s].
     sensor_s : float
@@ -107,9 +120,11 @@ class NoiseStudy(Result):
     Q_tilt: float
     arw_deg_rt_h: dict[str, Any]
     bias_instability_deg_h: dict[str, Any]
+    bias_instability_tau_s: float
     budget: list[dict[str, Any]]
     allan: dict[str, list[float]]
     sensor_allan: dict[str, list[float]]
+    predicted_allan: dict[str, list[float]]
     simulated_s: float
     sensor_s: float
 
@@ -125,12 +140,19 @@ class SensorNoiseRecord(Result):
     arw_deg_rt_h : dict
         ``{"predicted", "simulated"}`` angle random walk [deg/sqrt(h)] (read off 0.1-10 s).
     bias_instability_deg_h : dict
-        ``{"predicted", "simulated"}``: ``sigma_min / 0.664`` over the averaging times up to a
-        tenth of the record, of the predicted and of the simulated Allan deviation [deg/h].
+        ``{"predicted", "simulated"}`` [deg/h]: ``sigma_min / 0.664``, ``sigma_min`` the minimum
+        of the predicted Allan deviation over
+        :data:`~reduced_order.analysis.sensor.BIAS_TAU_RANGE_S`, and of the simulated one over
+        the averaging times up to a tenth of the record, read only from a record at least 10
+        ``bias_instability_tau_s`` long (else ``None``, and ``simulated_note`` says why).
+    bias_instability_tau_s : float
+        Averaging time of the predicted Allan minimum [s].
     budget : list of dict
         The SPEC 8 budget rows (:meth:`reduced_order.analysis.sensor.NoiseBudget.rows`).
     allan : dict
         ``{"tau_s", "adev_rad_s", "predicted_rad_s"}`` of the delta angles.
+    predicted_allan : dict
+        ``{"tau_s", "adev_rad_s"}`` of the predicted Allan deviation over ``BIAS_TAU_RANGE_S``.
     wall_s : float
         Wall time of the record [s].
     """
@@ -138,9 +160,11 @@ class SensorNoiseRecord(Result):
     record_s: float
     step_s: float
     arw_deg_rt_h: dict[str, float]
-    bias_instability_deg_h: dict[str, float]
+    bias_instability_deg_h: dict[str, Any]
+    bias_instability_tau_s: float
     budget: list[dict[str, Any]]
     allan: dict[str, list[float]]
+    predicted_allan: dict[str, list[float]]
     wall_s: float
 
 
@@ -180,16 +204,22 @@ def sensor_noise(design: Design, sensor_fmu: str | os.PathLike, noise: SensorNoi
     sensor = gyro_sensor(model, noise=noise, design=loops)
     budget = noise_budget(sensor, noise)
     predicted = predicted_allan(sensor, tau)
-    read = tau <= 0.1 * seconds
+    minimum = predicted_bias_instability(sensor)
+    simulated, note = simulated_bias_instability(tau, adev, float(seconds), minimum.tau_min_s)
+    bias: dict[str, Any] = {"predicted": deg_per_hour(minimum.bias_instability),
+                            "simulated": None if simulated is None else deg_per_hour(simulated)}
+    if note is not None:
+        bias["simulated_note"] = note
     return SensorNoiseRecord(
         record_s=float(seconds), step_s=SENSOR_STEP_S,
         arw_deg_rt_h={"predicted": deg_per_root_hour(budget.total_arw),
                       "simulated": deg_per_root_hour(angle_random_walk(tau, adev, (0.1, 10.0)))},
-        bias_instability_deg_h={"predicted": deg_per_hour(bias_instability(predicted[read])),
-                                "simulated": deg_per_hour(bias_instability(adev[read]))},
+        bias_instability_deg_h=bias, bias_instability_tau_s=minimum.tau_min_s,
         budget=budget.rows(),
         allan={"tau_s": tau.tolist(), "adev_rad_s": adev.tolist(),
                "predicted_rad_s": predicted.tolist()},
+        predicted_allan={"tau_s": minimum.tau_s.tolist(),
+                         "adev_rad_s": minimum.adev_rad_s.tolist()},
         wall_s=run.wall_time)
 
 
@@ -217,7 +247,8 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
     flicker_corner : float
         1/f corner of the sense readout [Hz].
     sensor_seconds : float
-        Length of the GyroSensor record [s] (the bias instability is read off up to a tenth).
+        Length of the GyroSensor record [s] (its bias instability is read off up to a tenth,
+        from a record at least 10 times the ``tau`` of the predicted Allan minimum long).
     progress : bool or callable, optional
         Passed to :meth:`system_examples.closed_loop.ClosedLoop.run`.
 
@@ -266,9 +297,11 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
                       "simulated": deg_per_root_hour(simulated),
                       "simulated_sensor": long.arw_deg_rt_h["simulated"]},
         bias_instability_deg_h=long.bias_instability_deg_h,
+        bias_instability_tau_s=long.bias_instability_tau_s,
         budget=long.budget,
         allan={"tau_s": tau.tolist(), "adev_rad_s": adev.tolist()},
         sensor_allan=long.allan,
+        predicted_allan=long.predicted_allan,
         simulated_s=float(seconds),
         sensor_s=float(sensor_seconds))
 
@@ -301,9 +334,15 @@ def plot_allan(study: NoiseStudy, path: str | os.PathLike) -> Path:
     a.loglog(st, to_deg_h * np.asarray(study.sensor_allan["adev_rad_s"]), "s-",
              label="GyroSensor.fmu (delta angles, 10 ms)")
     flicker = next(b for b in study.budget if b["source"] == "flicker")
-    a.loglog(st, to_deg_h * np.asarray(study.sensor_allan["predicted_rad_s"]), "k--",
+    pt = np.asarray(study.predicted_allan["tau_s"])
+    a.loglog(pt, to_deg_h * np.asarray(study.predicted_allan["adev_rad_s"]), "k--",
              label=f"python-control: ARW {study.arw_deg_rt_h['predicted']:.3g} deg/sqrt(h), "
                    f"flicker B {flicker['bias_instability_deg_h']:.3g} deg/h")
+    b_pred = study.bias_instability_deg_h["predicted"]
+    a.loglog([study.bias_instability_tau_s],
+             [to_deg_h * min(study.predicted_allan["adev_rad_s"])], "kv",
+             label=f"predicted minimum: B = {b_pred:.3g} deg/h at "
+                   f"tau = {study.bias_instability_tau_s:.3g} s")
     a.set_xlabel("averaging time tau [s]")
     a.set_ylabel("Allan deviation [deg/h]")
     a.set_title(f"Rate noise, a = {study.drive_amplitude_rad:g} rad, T = {study.temperature_K:g} K,"

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from reduced_order.analysis.noise_budget import BIAS_RECORD_FACTOR
 from reduced_order.analysis.plots import new_figure, save_figure
 
 from .closed_loop import SimResult
@@ -78,7 +79,7 @@ def results_table(result: DemoResult) -> str:
                 f"  {ax + ' zero-rate output (symmetry)':<36s} "
                 f"{_fmt(res['bias_rad_s'][mode][ax], 'rad/s', 3):>16s} "
                 f"{'< 0.1 % of step':>18s}  {ok('zero_rate_symmetry.' + tag)}",
-                f"  {ax + ' bandwidth (-3 dB)':<36s} {_fmt(bw, 'Hz', 5):>16s} "
+                f"  {ax + ' bandwidth (+-3 dB band)':<36s} {_fmt(bw, 'Hz', 5):>16s} "
                 f"{_fmt(bwp, 'Hz', 5):>18s}  "
                 f"{ok('bandwidth.' + tag)} ({100 * ck['bandwidth.' + tag]['value']:+.2f} %)",
             ]
@@ -169,13 +170,18 @@ def results_table(result: DemoResult) -> str:
                     f"{100 * ck['sensor_bandwidth.' + tag]['value']:+.2f} %)")
         nz = sen["noise"]
         flicker = next(b for b in nz["budget"] if b["source"] == "flicker")
+        b_sim = nz["bias_instability_deg_h"]["simulated"]
         lines += [
             f"  {'ARW, ' + format(nz['record_s'], 'g') + ' s record (deg/sqrt(h))':<36s} "
             f"{nz['arw_deg_rt_h']['simulated']:>16.4g} {nz['arw_deg_rt_h']['predicted']:>18.4g}  "
             f"{ok('sensor_arw')} ({100 * ck['sensor_arw']['value']:+.1f} %)",
             f"  {'flicker bias instability (deg/h)':<36s} {'':>16s} "
-            f"{flicker['bias_instability_deg_h']:>18.4g}"
-            "  (python-control; one hour: benchmarks/gyro_sensor_speed.py)",
+            f"{flicker['bias_instability_deg_h']:>18.4g}  (python-control, noise budget)",
+            f"  {'Allan minimum / 0.664 (deg/h)':<36s} "
+            f"{'none' if b_sim is None else format(b_sim, '.4g'):>16s} "
+            f"{nz['bias_instability_deg_h']['predicted']:>18.4g}"
+            f"  (at tau = {nz['bias_instability_tau_s']:.3g} s: the record needs "
+            f"{BIAS_RECORD_FACTOR * nz['bias_instability_tau_s']:.3g} s)",
         ]
     dz = res["designs"]
     lines += ["", "loop designs (python-control, averaged models):"]

@@ -188,7 +188,7 @@ def test_json_outputs_are_strict(argv):
 
 def test_json_null_notes():
     data = strict_json(gyro_fmu("rom", "--json", "--set", "thickness=1.5e-6").stdout)
-    assert data["bandwidth_hz"] is None and "not finite" in data["bandwidth_hz_note"]
+    assert data["minus_3db_hz"] is None and "not finite" in data["minus_3db_hz_note"]
     coupled = strict_json(gyro_fmu("coupled", "--json").stdout)
     assert coupled["tilt_axis_deg"] is None and coupled["tilt_axis_deg_note"]
 
@@ -299,9 +299,17 @@ def test_noise_json_and_allan_plot(fmu_dir, tmp_path):
                                                        rel=1e-3)
     assert data["arw_deg_rt_h"]["predicted"] == pytest.approx(
         np.sqrt(np.sum(np.square(list(budget.values())))))  # independent sources add in power
-    assert data["budget"][2]["bias_instability_deg_h"] > 0.0  # flicker
-    for key in ("predicted", "simulated"):
-        assert data["bias_instability_deg_h"][key] > 0.0
+    # the bias instability: the minimum of the predicted Allan deviation / 0.664 is the flicker
+    # floor (10.8 deg/h) within 30 %; a 20 s record is far short of 10 tau of that minimum
+    flicker = data["budget"][2]["bias_instability_deg_h"]
+    bias = data["bias_instability_deg_h"]
+    assert flicker == pytest.approx(10.8 * 0.002 / data["drive_amplitude_rad"], rel=0.01)
+    assert bias["predicted"] == pytest.approx(flicker, rel=0.3)
+    assert data["bias_instability_tau_s"] > 0.1 * data["sensor_s"]
+    assert bias["simulated"] is None and "shorter than 10 tau_min" in bias["simulated_note"]
+    predicted = data["predicted_allan"]["adev_rad_s"]
+    assert data["predicted_allan"]["tau_s"][-1] >= data["bias_instability_tau_s"]
+    assert min(predicted) / 0.664 == pytest.approx(np.radians(bias["predicted"]) / 3600)
     assert len(data["allan"]["tau_s"]) == len(data["allan"]["adev_rad_s"]) > 5
     assert len(data["sensor_allan"]["tau_s"]) == len(data["sensor_allan"]["predicted_rad_s"])
     assert (tmp_path / "allan.png").stat().st_size > 10_000

@@ -69,14 +69,25 @@ def test_profiles_and_parser():
 
 
 def test_step_bandwidth_and_settling_of_known_systems():
-    # first order 1/(tau s + 1), sampled: bandwidth 1/(2 pi tau)
+    # first order 1/(tau s + 1), sampled: |H| = 10^(-3/20) at sqrt(10^0.3 - 1) / (2 pi tau), the
+    # -3 dB point of control.bandwidth (0.24 % below the half-power 1 / (2 pi tau))
     tau, h = 1e-3, 2e-6
     t = np.arange(0, 0.02, h)
     y = 2.0 * (1 - np.exp(-t / tau))
-    assert step_bandwidth(t, y, 2.0) == pytest.approx(1 / (2 * math.pi * tau), rel=1e-3)
+    assert step_bandwidth(t, y, 2.0) == pytest.approx(math.sqrt(10**0.3 - 1) / (2 * math.pi * tau),
+                                                      rel=1e-3)
     assert settling_time(t, y, 2.0, 0.01) == pytest.approx(tau * math.log(100), rel=1e-3)
     g = sine_response(t, 3.0 * np.sin(2 * math.pi * 200 * t + 0.4) + 1.0, 200.0)
     assert abs(g) == pytest.approx(3.0) and np.angle(g / -1j) == pytest.approx(0.4)
+    # second order with a +6 dB peak (zeta = 0.25): the gain leaves +-3 dB on the rise, where
+    # (1 - x)^2 + 4 zeta^2 x = 10^(-3/10), x = (f / f_n)^2
+    wn, zeta = 2 * math.pi * 200.0, 0.25
+    wd = wn * math.sqrt(1 - zeta**2)
+    t2 = np.arange(0, 0.1, 1e-5)  # settled: 31 decay times
+    y2 = 1.0 - np.exp(-zeta * wn * t2) * (np.cos(wd * t2) + zeta * wn / wd * np.sin(wd * t2))
+    b = 1 - 2 * zeta**2
+    x = b - math.sqrt(b * b - (1 - 10 ** (-3 / 10)))
+    assert step_bandwidth(t2, y2, 1.0) == pytest.approx(200.0 * math.sqrt(x), rel=1e-3)
 
 
 # ----------------------------------------------------------------------------- pure python loop

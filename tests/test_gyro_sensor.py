@@ -18,12 +18,15 @@ from reduced_order.analysis.noise_budget import (
     pickoff_arw,
     thermomechanical_arw,
 )
+from reduced_order.analysis.responses import bandwidth_hz
 from reduced_order.analysis.sense_chain import drive_lock_frequency, sense_chain_outputs
 from reduced_order.analysis.sensor import (
+    BIAS_TAU_RANGE_S,
     gyro_sensor,
     gyro_sensor_lti,
     noise_budget,
     predicted_allan,
+    predicted_bias_instability,
 )
 from reduced_order.constants import DRIVE_AMPLITUDE, FLICKER_CORNER, PICKOFF_NOISE
 from reduced_order.models.sensor import SensorNoise, lock_frequency, nominal_calibration
@@ -53,7 +56,7 @@ def test_force_rebalance_matches_the_loop_design(paper_model):
     design = design_electronics(paper_model)
     sys = gyro_sensor_lti(gyro_sensor(paper_model, force_rebalance=True, design=design))
     assert float(control.dcgain(sys[["rate_2_est"], ["rate_2"]])) == pytest.approx(1.0, abs=1e-9)
-    bw = control.bandwidth(sys[["rate_2_est"], ["rate_2"]]) / (2 * np.pi)
+    bw = bandwidth_hz(sys[["rate_2_est"], ["rate_2"]])
     assert bw == pytest.approx(design.force_rebalance.predictions["bandwidth_hz"], rel=5e-3)
 
 
@@ -107,6 +110,28 @@ def test_predicted_allan_has_the_white_and_flicker_limits(paper_model):
     assert white * np.sqrt(tau) == pytest.approx(budget.total_arw, rel=0.02)
     flat = predicted_allan(sensor, [10.0, 100.0], sources=["flicker"])
     assert flat / budget.bias_instability == pytest.approx(0.664, rel=0.03)
+
+
+def test_predicted_bias_instability_is_the_minimum_on_the_flicker_floor(paper_model):
+    """The minimum of the predicted Allan deviation / 0.664: the flicker alone is flat at 0.664 B
+    (within the 0.27 dB ripple of the 1/f model) from 0.1 s to the end of the range; with the
+    white noise, sigma^2 = N^2 / tau + (0.664 B)^2 at the longest tau of the range (the white
+    slope still falling there, far beyond the crossover (N / 0.664 B)^2 = 600 s)."""
+    noise = SensorNoise(pickoff_noise=PICKOFF_NOISE, flicker_corner=FLICKER_CORNER)
+    sensor = gyro_sensor(paper_model, noise=noise)
+    budget = noise_budget(sensor, noise)
+    b, n = budget.bias_instability, budget.total_arw
+    flicker = predicted_bias_instability(sensor, sources=["flicker"],
+                                         tau_range_s=(0.1, BIAS_TAU_RANGE_S[1]))
+    assert np.max(flicker.adev_rad_s) / np.min(flicker.adev_rad_s) < 10 ** (0.27 / 20)
+    assert np.median(flicker.adev_rad_s) / 0.664 == pytest.approx(b, rel=0.03)
+    total = predicted_bias_instability(sensor)
+    crossover = (n / (0.664 * b)) ** 2
+    assert 500.0 < crossover < 700.0
+    assert total.tau_min_s == pytest.approx(BIAS_TAU_RANGE_S[1]) and total.tau_min_s > crossover
+    expected = math.sqrt(b**2 + n**2 / (0.664**2 * total.tau_min_s))
+    assert total.bias_instability == pytest.approx(expected, rel=0.04)
+    assert total.bias_instability == pytest.approx(b, rel=0.05)  # 10.8 deg/h within 3 %
 
 
 # ------------------------------------------------------------------------------- the FMU

@@ -8,9 +8,10 @@ Measured on the paper device (default electrodes, Q = 1000; see docs/physics_bey
   coupled tilt at the target to 4.1e-9 (relative), the drive does not move (<1e-9);
 * the scale factor equals the closed form g a w_D / (M_T (w_T^2 - w_D^2 + j w_D C_T / M_T)) to
   ~1e-14, grows as 1/split (log-log slope -1.010 from 800 to 100 Hz) and saturates at g a / C_T
-  at match (x 200.8); the aligned bandwidth equals the exact transfer function's to ~1e-12, the
-  two-pole form to < 1 % for splits <= 400 Hz (3.4 % at the untuned 1550 Hz), and sigma / 2 pi =
-  f_T0 / (2 Q) at match (8.106 Hz against 8.125 Hz);
+  at match (x 200.8); the aligned bandwidth (gain within +-3 dB of DC) equals the exact transfer
+  function's to ~1e-12, the two-pole form to < 1 % for splits <= 800 Hz (1.7 % at the untuned
+  1550 Hz); it is 0.543 x split at 200 Hz (sqrt(1 - 10^(-3/20)) = 0.540: the +3 dB point on
+  the rise to the split peak) and sigma / 2 pi = f_T0 / (2 Q) at match (8.106 Hz against 8.125 Hz);
 * bias loop at 10 Hz: crossover 0.796 Hz, phase margin 60.5 deg, gain margin 25.1 dB
   (= 1 / (K_i T |G0|)); from zero bias within 0.1 Hz after 1.83 s, a -1e-3 tilt-stiffness step
   (-8.98 Hz) rejected to 0.1 Hz in 0.86 s, final error 5e-6 Hz, the linear sampled-loop
@@ -136,15 +137,26 @@ def test_scale_factor_grows_as_one_over_split(table, tuning):
 def test_bandwidth_against_the_closed_forms(paper_design, table):
     for s, p in table.items():
         assert p.bandwidth_closed_form_hz == pytest.approx(p.bandwidth_hz, rel=1e-6)
-        if s is not None and s <= 400.0:  # two-pole form: the sum-frequency poles dropped
+        if s is not None:  # two-pole form: the sum-frequency poles dropped
             assert p.bandwidth_two_pole_hz == pytest.approx(p.bandwidth_hz, rel=0.01)
         if s is not None and s > 0.0:  # the in-phase channel, responses.sense_bandwidth_hz
             model = mm.tuned_modal_model(paper_design, p.bias)
             assert mm.bandwidth_closed_form_hz(model, aligned=False) == \
                 pytest.approx(p.bandwidth_in_phase_hz, rel=1e-6)
-    assert table[None].bandwidth_two_pole_hz / table[None].bandwidth_hz - 1 < 0.04  # 3.4 %
-    # far from match the bandwidth is sqrt(1 + sqrt 2) x split; at match sigma = f_T0 / (2 Q)
-    assert table[100.0].bandwidth_hz == pytest.approx(math.sqrt(1 + math.sqrt(2)) * 100, rel=0.01)
+            sigma_hz = model.damping[2] / (2 * model.mass[2]) / (2 * math.pi)
+            assert mm.two_pole_bandwidth_hz(p.split_hz, sigma_hz, aligned=False) == \
+                pytest.approx(p.bandwidth_in_phase_hz, rel=0.01)
+    assert abs(table[None].bandwidth_two_pole_hz / table[None].bandwidth_hz - 1) < 0.02  # 1.7 %
+    # far from match the gain stays within 3 dB up to sqrt(1 - 10^(-3/20)) x split, on the rise
+    # to the split peak; the -3 dB point beyond the peak is sqrt(1 + 10^(3/20)) x split
+    assert table[200.0].bandwidth_hz == pytest.approx(math.sqrt(1 - 10 ** (-3 / 20)) * 200,
+                                                      rel=0.01)
+    assert table[200.0].minus_3db_hz == pytest.approx(math.sqrt(1 + 10 ** (3 / 20)) * 200,
+                                                      rel=0.01)
+    # below a split of about 2.2 sigma (18 Hz) the peak is under 3 dB: the band ends at -3 dB
+    assert table[10.0].bandwidth_hz == pytest.approx(table[10.0].minus_3db_hz, rel=1e-9)
+    assert table[10.0].bandwidth_hz > table[20.0].bandwidth_hz
+    # at match sigma = f_T0 / (2 Q)
     model = mm.tuned_modal_model(paper_design, 0.0)
     sigma_hz = model.damping[2] / (2 * model.mass[2]) / (2 * math.pi)
     assert sigma_hz == pytest.approx(model.natural_frequencies_hz[2] / (2 * 1000.0), rel=1e-9)

@@ -23,6 +23,7 @@ from reduced_order.analysis.noise_budget import (
     deg_per_hour,
     deg_per_root_hour,
     pickoff_arw,
+    simulated_bias_instability,
     thermomechanical_arw,
     thermomechanical_rate_psd,
 )
@@ -69,6 +70,20 @@ def test_bias_instability_from_a_flat_floor():
     adev = np.sqrt((2e-6) ** 2 / tau + (0.664 * b) ** 2)  # white noise above a flicker floor
     assert bias_instability(adev) == pytest.approx(b, rel=0.01)
     assert deg_per_hour(b) == pytest.approx(np.degrees(b) * 3600)
+
+
+def test_simulated_bias_instability_needs_ten_tau_of_the_minimum():
+    """A record shorter than 10 tau_min ends on the white-noise slope: its min / 0.664 is only an
+    upper bound (here 3.5 B), so there is none; a record of 10 tau_min reads the floor."""
+    tau = np.logspace(-2, 4, 61)
+    b, n = 1e-5, 2e-5  # rad/s, rad/sqrt(s): white meets the floor at (n / 0.664 b)^2 = 9 s
+    adev = np.sqrt(n**2 / tau + (0.664 * b) ** 2)
+    short = tau <= 0.1
+    assert bias_instability(adev[short]) > 3.0 * b  # what a 1 s record's read-off would give
+    value, note = simulated_bias_instability(tau[short], adev[short], 1.0, 1000.0)
+    assert value is None and "1e+04 s" in note and "1000 s" in note
+    value, note = simulated_bias_instability(tau, adev, 1e4, 1000.0)
+    assert note is None and value == pytest.approx(b, rel=0.02)  # sigma(1000 s) = 1.004 x floor
 
 
 def test_no_averaging_time_in_range_is_an_error():

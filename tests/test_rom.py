@@ -27,7 +27,7 @@ from reduced_order.analysis.responses import (
     mechanical_scale_factor,
     mode_split_hz,
     sense_bandwidth_hz,
-    sense_flat_band_hz,
+    sense_minus_3db_hz,
     sense_response,
 )
 from reduced_order.analysis.summary import rom_summary
@@ -312,7 +312,9 @@ def test_full_model_rate_step_is_the_baseband_step(paper_model, rate_step):
 
 
 def test_bandwidth_from_full_model_rate_step(paper_model, rate_step):
-    """Frequency response of the demodulated full-model rate step vs control.bandwidth."""
+    """Frequency response of the demodulated full-model rate step: its bandwidth (the gain leaves
+    +-3 dB on the rise to the split peak) and its -3 dB point beyond the peak
+    (control.bandwidth), against the baseband model's."""
     t = rate_step["t"]
     w = drive_frequency(paper_model)
     dI, _, lpf = demodulate(t, rate_step["theta_3"], w, cutoff_hz=6000.0)
@@ -331,24 +333,27 @@ def test_bandwidth_from_full_model_rate_step(paper_model, rate_step):
     sf = mechanical_scale_factor(paper_model)
     dc = abs(H(0.0))
     assert dc == pytest.approx(sf.in_phase, rel=1e-4)
-    f_bw = sense_bandwidth_hz(paper_model)
-    # above the 1550 Hz split (peaked response): the baseband model's -3 dB point, 2330.28 Hz
-    # (README: 2330 Hz), a control.bandwidth root (deterministic: 1e-6); the measured
-    # response's own crossing is compared with it below (5e-4)
-    assert f_bw == pytest.approx(2330.284, rel=1e-6)
-    assert abs(H(f_bw)) / dc == pytest.approx(10 ** (-3 / 20), rel=1e-3)
-    # locate the -3 dB crossing of the measured response itself
     from scipy.optimize import brentq
     split = mode_split_hz(paper_model)
-    f_meas = brentq(lambda f: abs(H(f)) / dc - 10 ** (-3 / 20), 1.2 * split, 3.0 * split,
+    f_bw = sense_bandwidth_hz(paper_model)
+    # below the 1550 Hz split (peaked response): the baseband model's +3 dB point on the rise to
+    # the peak, 852.27 Hz = 0.55 x split (README: 852 Hz; two-pole sqrt(1 - 10^(-3/20)) = 0.540),
+    # deterministic (1e-6); the measured response's own crossing is compared with it (5e-4)
+    assert f_bw == pytest.approx(852.272, rel=1e-6)
+    assert f_bw / split == pytest.approx(math.sqrt(1 - 10 ** (-3 / 20)), rel=0.02)
+    assert abs(H(f_bw)) / dc == pytest.approx(10 ** (3 / 20), rel=1e-3)
+    f_meas = brentq(lambda f: abs(H(f)) / dc - 10 ** (3 / 20), 0.2 * split, 0.9 * split,
                     xtol=1e-3)
     assert f_meas == pytest.approx(f_bw, rel=5e-4)
-    # the +3 dB flat band and the split resonance, too
-    f_flat = sense_flat_band_hz(paper_model)
-    assert abs(H(f_flat)) / dc == pytest.approx(10 ** (3 / 20), rel=1e-3)
-    # the whole measured response up to the bandwidth is the baseband model's (the ramp's
+    # above the split: the -3 dB point beyond the peak, 2330.28 Hz, a control.bandwidth root
+    f_m3 = sense_minus_3db_hz(paper_model)
+    assert f_m3 == pytest.approx(2330.284, rel=1e-6)
+    f_meas = brentq(lambda f: abs(H(f)) / dc - 10 ** (-3 / 20), 1.2 * split, 3.0 * split,
+                    xtol=1e-3)
+    assert f_meas == pytest.approx(f_m3, rel=5e-4)
+    # the whole measured response up to the -3 dB point is the baseband model's (the ramp's
     # spectrum has its first zero at 3 / (2 RAMP) = 3 kHz: stay below)
-    f = np.array([100.0, 500.0, 1000.0, 1400.0, split, 1700.0, 2000.0, f_bw])
+    f = np.array([100.0, 500.0, f_bw, 1000.0, 1400.0, split, 1700.0, 2000.0, f_m3])
     resp = sense_response(paper_model, A_DRIVE, omega=2 * np.pi * f)
     assert np.allclose(resp.omega, 2 * np.pi * f)
     measured = np.array([abs(H(x)) for x in f])
@@ -369,7 +374,8 @@ def test_rom_summary_and_cli(paper_model, capsys, tmp_path):
     assert s["angular_gain"] == pytest.approx(2.0, rel=1e-3)
     assert s["scale_factor_rad_per_rad_s"] == pytest.approx(9.7525e-7 * A_DRIVE / 0.01, rel=1e-4)
     assert s["bandwidth_hz"] == pytest.approx(sense_bandwidth_hz(paper_model), rel=1e-12)
-    assert 0.5 < s["flat_band_hz"] / s["mode_split_hz"] < 0.6
+    assert 0.5 < s["bandwidth_hz"] / s["mode_split_hz"] < 0.6  # on the rise to the split peak
+    assert 1.4 < s["minus_3db_hz"] / s["mode_split_hz"] < 1.6  # beyond it
     # drive resonance peak: |H| = Q / K_D at f_D
     wD = drive_frequency(paper_model)
     peak = drive_response(paper_model, omega=np.array([wD])).magnitude.ravel()[0]

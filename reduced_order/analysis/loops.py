@@ -23,14 +23,20 @@ Models
   ``kp + ki/s`` acting on the NCO frequency.
 * **Sense low-pass**: Butterworth (:func:`scipy.signal.butter`, analog); the open-loop sense path
   is the exact baseband model :func:`~reduced_order.models.baseband.sense_baseband`
-  ``rate_2 -> theta_3_I``, the filter and the calibration ``1 / Re S``; its -3 dB bandwidth
-  (:func:`control.bandwidth`) is the open-loop prediction.
+  ``rate_2 -> theta_3_I``, the filter and the calibration ``1 / Re S``; its bandwidth is the
+  open-loop prediction.
 * **Force rebalance**: :func:`~reduced_order.models.baseband.sense_baseband` with the rebalance
 torques
   as inputs, the filter on each of the four channels (theta_2_I/Q, theta_3_I/Q), an integral
   (default) or PI controller per channel and the delay; margins with the loop broken at
   ``torque_3_I`` (all other loops closed); the bandwidth of ``rate_2 -> rate_2_est`` is the
   prediction.
+
+Bandwidths are :func:`~reduced_order.analysis.responses.bandwidth_hz`: the first frequency at
+which ``|T / T(0)|`` leaves +-3 dB. With the default designs none of these paths rises 3 dB
+above its DC gain (the filtered open-loop path is 24 dB below its DC gain at the split peak; the
+closed loops have 60 deg of phase margin or more), so each is also the first frequency 3 dB
+below DC, :func:`control.bandwidth`.
 
 Delay: the electronics see the plant outputs of the same communication point and their outputs
 are held by the plant over the next step; with the carrier timing compensated in the
@@ -52,6 +58,7 @@ import scipy.signal
 from ..constants import DRIVE_AMPLITUDE, STEPS_PER_DRIVE_PERIOD
 from ..models.baseband import coriolis_response, drive_baseband, sense_baseband
 from ..models.modal_model import ModalModel
+from .responses import bandwidth_hz
 
 __all__ = [
     "LoopDesign", "FilterDesign", "ElectronicsDesign",
@@ -178,8 +185,9 @@ def _is_stable(sys: control.LTI) -> bool:
 
 
 def _bandwidth_hz(sys: control.LTI) -> float:
-    """python-control's -3 dB bandwidth (first frequency 3 dB below the DC gain) [Hz]."""
-    return float(control.bandwidth(control.ss(sys))) / TWO_PI
+    """The bandwidth of a closed path (:func:`~reduced_order.analysis.responses.bandwidth_hz`:
+    first frequency at which ``|T / T(0)|`` leaves +-3 dB) [Hz]."""
+    return bandwidth_hz(sys)
 
 
 @dataclass
@@ -421,7 +429,7 @@ def design_sense_filter(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, o
     -------
     FilterDesign
         ``path``: ``rate_2 -> rate_2_est`` = baseband ``rate_2 -> theta_3_I``, the filter and
-        ``1 / Re S``; predictions ``bandwidth_hz`` (:func:`control.bandwidth`),
+        ``1 / Re S``; predictions ``bandwidth_hz`` (:func:`_bandwidth_hz`),
         ``scale_factor`` (DC gain of ``path``, 1 when calibrated), ``mechanical_scale_factor``
         (``Re S`` [rad per rad/s]), ``attenuation_2f_db`` (at twice the drive frequency, the
         demodulation ripple), ``attenuation_split_db`` and ``split_peak_gain`` (the filtered

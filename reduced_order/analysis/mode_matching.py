@@ -38,20 +38,30 @@ in-phase (``theta_3_I``) channel of :func:`~reduced_order.analysis.responses.sen
 vanishes and all the Coriolis signal is in ``theta_3_Q``. A mode-matched readout must demodulate
 with the phase of ``S`` (:func:`aligned_sense_path`).
 
-Bandwidth: :func:`~reduced_order.analysis.responses.sense_bandwidth_hz` (the in-phase channel;
-python-control's first frequency 3 dB below DC) and the same for the phase-aligned output.
-Keeping the two resonant terms of the baseband path (poles ``-sigma +- j Delta``,
-``Delta = w_T - w_D``) gives (:func:`two_pole_bandwidth_hz`)::
+Bandwidth (the definition of :func:`~reduced_order.analysis.responses.bandwidth_hz`: the first
+rate frequency at which ``|G / G(0)|`` leaves +-3 dB): of the phase-aligned output, and of the
+in-phase channel (:func:`~reduced_order.analysis.responses.sense_bandwidth_hz`). Keeping the two
+resonant terms of the baseband path (poles ``-sigma +- j Delta``, ``Delta = w_T - w_D``,
+``p = Delta^2 + sigma^2``), the aligned output is ``G / G(0) = p (1 + sigma s / p) / ((s +
+sigma)^2 + Delta^2)`` and the in-phase channel the plain second-order ``p / ((s + sigma)^2 +
+Delta^2)``. Where the response peaks by more than 3 dB the band ends on the rise (+3 dB; the
+forms below take 3 dB as a power ratio of 2, :func:`two_pole_bandwidth_hz` any level)::
 
-    aligned:   w_bw^2 = Delta^2 + sqrt(Delta^4 + (Delta^2 + sigma^2)^2)
-    in-phase:  w_bw^2 = (Delta^2 - sigma^2) + sqrt((Delta^2 - sigma^2)^2 + (Delta^2 + sigma^2)^2)
+    aligned:   w_bw^2 = ((4 p - 7 sigma^2) - sqrt((4 p - 7 sigma^2)^2 - 8 p^2)) / 4
+    in-phase:  w_bw^2 = (Delta^2 - sigma^2) - sqrt((Delta^2 - sigma^2)^2 - p^2 / 2)
 
-so the bandwidth is ``sqrt(1 + sqrt 2) = 1.554`` times the split far from match and ``sigma``
-(aligned, ``f_T0 / (2 Q_T)``) at match: the gain-bandwidth trade. This approximation drops the
-sum-frequency poles ``-sigma +- j (w_T + w_D)`` and the numerator's zero; it is within 1 % for
-splits up to ~400 Hz (3.4 % at the untuned 1550 Hz). The exact rational transfer function of the
-baseband path, evaluated in closed form (:func:`bandwidth_closed_form_hz`), agrees with
-python-control on the state-space model to ~1e-12.
+and otherwise at the -3 dB point (``w^2 = Delta^2 + sqrt(Delta^4 + p^2)`` aligned,
+``(Delta^2 - sigma^2) + sqrt((Delta^2 - sigma^2)^2 + p^2)`` in phase). So the bandwidth is
+``sqrt(1 - 1/sqrt 2) = 0.54`` times the split far from match and ``sigma`` (aligned,
+``f_T0 / (2 Q_T)``) at match: the gain-bandwidth trade. Below a split of about ``2.2 sigma``
+(18 Hz for the paper device) the peak falls below 3 dB and the band jumps from the +3 dB point
+on the rise to the -3 dB point (15.2 Hz at a 20 Hz split, 17.1 Hz at 10 Hz). The -3 dB point
+beyond a peak (``minus_3db_hz``, :func:`control.bandwidth`: ``sqrt(1 + sqrt 2) = 1.554`` x split
+far from match) is reported beside it. The two-pole approximation drops the sum-frequency
+poles ``-sigma +- j (w_T + w_D)``; it is within 1 % for splits up to 800 Hz (1.7 % at the
+untuned 1550 Hz). The exact rational transfer function of the baseband path, evaluated in closed
+form (:func:`bandwidth_closed_form_hz`), agrees with python-control on the state-space model to
+~1e-12.
 
 Bias loop
 ---------
@@ -90,7 +100,6 @@ from pathlib import Path
 
 import control
 import numpy as np
-import scipy.optimize
 
 from ..constants import DRIVE_AMPLITUDE
 from ..models.baseband import coriolis_response, sense_baseband
@@ -100,7 +109,13 @@ from ..physics.design import Design
 from ..physics.electrostatics import Electrodes, electrostatic_stiffness
 from ..physics.imperfect_device import ImperfectDevice, analyse_frequencies
 from ..results import Result
-from .responses import mechanical_scale_factor, sense_bandwidth_hz
+from .responses import (
+    band_edge_hz,
+    bandwidth_hz,
+    mechanical_scale_factor,
+    minus_3db_hz,
+    sense_bandwidth_hz,
+)
 
 __all__ = [
     "DEFAULT_SPLITS_HZ", "MODE_MATCHING_PNG", "TiltTuning", "BiasSolution", "TuningPoint",
@@ -414,16 +429,18 @@ def aligned_sense_path(model: ModalModel, drive_amplitude: float = DRIVE_AMPLITU
     return control.ss([], [], [], [[math.cos(phi), -math.sin(phi)]]) * path
 
 
-def bandwidth_closed_form_hz(model: ModalModel, aligned: bool = True,
-                             dbdrop: float = -3.0) -> float:
-    """-3 dB rate bandwidth from the exact baseband transfer function written out [Hz].
+def bandwidth_closed_form_hz(model: ModalModel, aligned: bool = True, db: float = 3.0) -> float:
+    """Rate bandwidth from the exact baseband transfer function written out [Hz].
 
     With ``H(s) = 1 / (M_T s^2 + C_T s + K_T)`` and ``Z(s) = g a w_D H(s + j w_D)`` (the complex
     envelope of the sense angle), the demodulated output with reference phase ``phi`` has the
     transfer function ``G(s) = (e^{-j phi} Z(s) + e^{j phi} g a w_D H(s - j w_D)) / 2``;
     ``phi = arg S`` (aligned) or 0 (in-phase channel ``theta_3_I``). The first frequency at which
-    ``|G(j w)| = 10^(dbdrop/20) |G(0)|`` is bracketed on a dense grid and refined by Brent's
-    method. Independent of python-control's state space and :func:`control.bandwidth`.
+    ``|G(j w) / G(0)|`` leaves ``+-db`` dB (the definition of
+    :func:`~reduced_order.analysis.responses.bandwidth_hz`) is bracketed on a dense grid and
+    refined by Brent's method
+    (:func:`~reduced_order.analysis.responses.band_edge_hz`). Independent of python-control's
+    state space.
 
     Parameters
     ----------
@@ -431,8 +448,8 @@ def bandwidth_closed_form_hz(model: ModalModel, aligned: bool = True,
         The (tuned) reduced model.
     aligned : bool
         Phase-aligned output (True) or the in-phase channel (False).
-    dbdrop : float
-        Negative drop below the DC gain [dB].
+    db : float
+        Half-width of the band [dB].
 
     Returns
     -------
@@ -449,34 +466,32 @@ def bandwidth_closed_form_hz(model: ModalModel, aligned: bool = True,
     phi = math.atan2(S0.imag, S0.real) if aligned else 0.0
     rot = complex(math.cos(phi), -math.sin(phi))
 
-    def G(w: np.ndarray) -> np.ndarray:
-        s = 1j * np.asarray(w, dtype=float)
+    def G(f_hz: np.ndarray) -> np.ndarray:
+        s = 1j * TWO_PI * np.asarray(f_hz, dtype=float)
         return 0.5 * (rot * H(s + 1j * wD) + rot.conjugate() * H(s - 1j * wD))
 
-    g0 = abs(complex(G(np.array(0.0))))
-    if g0 <= _IN_PHASE_FLOOR * abs(S0):
+    if abs(complex(G(np.array(0.0)))) <= _IN_PHASE_FLOOR * abs(S0):
         return math.nan
-    level = 10 ** (dbdrop / 20.0) * g0
     delta = abs(math.sqrt(K / M) - wD)
     sigma = C / (2.0 * M)
     w = np.geomspace(1e-4 * (delta + sigma), 20.0 * (delta + sigma) + 1.0, 20001)
-    below = np.nonzero(np.abs(G(w)) < level)[0]
-    if below.size == 0:
-        return math.inf
-    i = int(below[0])
-    if i == 0:
-        return float(w[0] / TWO_PI)
-    root = scipy.optimize.brentq(lambda x: abs(complex(G(np.array(x)))) - level, w[i - 1], w[i],
-                                 xtol=1e-12 * w[i], rtol=1e-14)
-    return float(root / TWO_PI)
+    return band_edge_hz(G, w / TWO_PI, db)
 
 
-def two_pole_bandwidth_hz(split_hz: float, sigma_hz: float, aligned: bool = True) -> float:
-    """-3 dB bandwidth of the two resonant baseband poles ``-sigma +- j Delta`` [Hz].
+def two_pole_bandwidth_hz(split_hz: float, sigma_hz: float, aligned: bool = True,
+                          db: float = 3.0) -> float:
+    """Bandwidth (gain within ``+-db`` dB of DC) of the two resonant baseband poles
+    ``-sigma +- j Delta`` [Hz].
 
-    Aligned: ``w^2 = Delta^2 + sqrt(Delta^4 + (Delta^2 + sigma^2)^2)``; in-phase channel:
-    ``w^2 = (Delta^2 - sigma^2) + sqrt((Delta^2 - sigma^2)^2 + (Delta^2 + sigma^2)^2)``
-    (``1.554 Delta`` far from match; ``sigma`` aligned at match).
+    With ``p = Delta^2 + sigma^2`` and the power ratio ``c = 10^(db/10)`` (``c = 2`` in the
+    module docstring's forms): where the response peaks by more than ``db``, the ``+db`` point on
+    the rise, aligned ``w^2 = (b - sqrt(b^2 - 4 c (c - 1) p^2)) / (2 c)``,
+    ``b = 2 c p - (4 c - 1) sigma^2``, in-phase channel
+    ``w^2 = (Delta^2 - sigma^2) - sqrt((Delta^2 - sigma^2)^2 - (1 - 1/c) p^2)``
+    (``sqrt(1 - 1/sqrt c) Delta = 0.540 Delta`` far from match); otherwise the ``-db`` point,
+    aligned ``w^2 = (b' + sqrt(b'^2 + 4 (c - 1) p^2)) / 2``, ``b' = 2 p - (4 - c) sigma^2``
+    (``sigma`` at match), in-phase ``w^2 = (Delta^2 - sigma^2) + sqrt((Delta^2 - sigma^2)^2 +
+    (c - 1) p^2)``.
 
     Parameters
     ----------
@@ -486,6 +501,8 @@ def two_pole_bandwidth_hz(split_hz: float, sigma_hz: float, aligned: bool = True
         ``sigma / 2 pi = C_T / (4 pi M_T)`` [Hz].
     aligned : bool
         Phase-aligned output or the in-phase channel.
+    db : float
+        Half-width of the band [dB].
 
     Returns
     -------
@@ -494,8 +511,19 @@ def two_pole_bandwidth_hz(split_hz: float, sigma_hz: float, aligned: bool = True
     """
     d2, s2 = split_hz**2, sigma_hz**2
     p = d2 + s2
-    b = d2 if aligned else d2 - s2
-    return math.sqrt(b + math.sqrt(b * b + p * p))
+    c = 10 ** (abs(db) / 10.0)
+    if aligned:
+        b = 2.0 * c * p - (4.0 * c - 1.0) * s2
+        disc = b * b - 4.0 * c * (c - 1.0) * p * p
+        if b > 0.0 and disc >= 0.0:
+            return math.sqrt((b - math.sqrt(disc)) / (2.0 * c))
+        b = 2.0 * p - (4.0 - c) * s2
+        return math.sqrt((b + math.sqrt(b * b + 4.0 * (c - 1.0) * p * p)) / 2.0)
+    b = d2 - s2
+    disc = b * b - (1.0 - 1.0 / c) * p * p
+    if b > 0.0 and disc >= 0.0:
+        return math.sqrt(b - math.sqrt(disc))
+    return math.sqrt(b + math.sqrt(b * b + (c - 1.0) * p * p))
 
 
 @dataclass(frozen=True)
@@ -529,7 +557,12 @@ class TuningPoint(Result):
     scale_factor_closed_form : float
         ``|S|`` of :func:`scale_factor_closed_form` [rad/(rad/s)].
     bandwidth_hz : float
-        -3 dB bandwidth of the phase-aligned output (python-control) [Hz].
+        Rate bandwidth of the phase-aligned output
+        (:func:`~reduced_order.analysis.responses.bandwidth_hz`, python-control: the gain within
+        +-3 dB of DC) [Hz].
+    minus_3db_hz : float
+        The aligned output's -3 dB point (:func:`control.bandwidth`), beyond the split peak
+        while the response peaks [Hz].
     bandwidth_in_phase_hz : float
         :func:`~reduced_order.analysis.responses.sense_bandwidth_hz` (``theta_3_I``); ``nan``
         at exact match, where that channel's DC gain vanishes [Hz].
@@ -561,6 +594,7 @@ class TuningPoint(Result):
     scale_factor_gain: float
     scale_factor_closed_form: float
     bandwidth_hz: float
+    minus_3db_hz: float
     bandwidth_in_phase_hz: float
     bandwidth_ratio: float
     bandwidth_closed_form_hz: float
@@ -570,17 +604,19 @@ class TuningPoint(Result):
     static_sag_fraction: float
 
 
-def _responses(model: ModalModel, drive_amplitude: float) -> tuple[complex, float, float]:
-    """``(S, aligned bandwidth, in-phase bandwidth)``: responses.py where the in-phase channel
-    exists, the same closed form (coriolis_response) and the aligned path at exact match."""
+def _responses(model: ModalModel, drive_amplitude: float
+               ) -> tuple[complex, float, float, float]:
+    """``(S, aligned bandwidth, aligned -3 dB point, in-phase bandwidth)``: responses.py where
+    the in-phase channel exists, the same closed form (coriolis_response) and the aligned path
+    at exact match."""
     S = coriolis_response(model, drive_amplitude)
     if abs(S.real) > _IN_PHASE_FLOOR * abs(S):
         S = mechanical_scale_factor(model, drive_amplitude).complex_amplitude
         bw_in = sense_bandwidth_hz(model, drive_amplitude)
     else:
         bw_in = math.nan
-    bw = float(control.bandwidth(aligned_sense_path(model, drive_amplitude))) / TWO_PI
-    return S, bw, bw_in
+    path = aligned_sense_path(model, drive_amplitude)
+    return S, bandwidth_hz(path), minus_3db_hz(path), bw_in
 
 
 def tuning_point(design: Design, target_split_hz: float | None,
@@ -616,12 +652,12 @@ def tuning_point(design: Design, target_split_hz: float | None,
     f = mm.natural_frequencies_hz
     fc = coupled_frequencies_hz(design, V, electrodes)
     tilt_c = 0.5 * (fc["tilt_low"] + fc["tilt_high"])
-    S, bw, bw_in = _responses(mm, drive_amplitude)
+    S, bw, m3, bw_in = _responses(mm, drive_amplitude)
     if reference is None:
         if target_split_hz is None:
             reference = (abs(S), bw)
         else:
-            S0, bw0, _ = _responses(symmetric_modal_model(design), drive_amplitude)
+            S0, bw0, _, _ = _responses(symmetric_modal_model(design), drive_amplitude)
             reference = (abs(S0), bw0)
     sigma_hz = mm.damping[2] / (2.0 * mm.mass[2]) / TWO_PI
     return TuningPoint(
@@ -633,7 +669,8 @@ def tuning_point(design: Design, target_split_hz: float | None,
                                                                                      S.real)),
         scale_factor_gain=abs(S) / reference[0],
         scale_factor_closed_form=abs(scale_factor_closed_form(mm, drive_amplitude)),
-        bandwidth_hz=bw, bandwidth_in_phase_hz=bw_in, bandwidth_ratio=bw / reference[1],
+        bandwidth_hz=bw, minus_3db_hz=m3, bandwidth_in_phase_hz=bw_in,
+        bandwidth_ratio=bw / reference[1],
         bandwidth_closed_form_hz=bandwidth_closed_form_hz(mm, aligned=True),
         bandwidth_two_pole_hz=two_pole_bandwidth_hz(float(f[2] - f[0]), sigma_hz, aligned=True),
         tilt_quality_factor=float(math.sqrt(mm.stiffness[2] * mm.mass[2]) / mm.damping[2]),
@@ -1128,7 +1165,7 @@ def plot_mode_matching(design: Design, result: ModeMatching, out_dir: str | Path
     ax.loglog(grid, curve_bw, "-", label="closed form (aligned)")
     ax.loglog(split, [p.bandwidth_ratio for p in tab], "o", label="python-control (aligned)")
     ax.set_xlabel("split f_T - f_D [Hz]")
-    ax.set_ylabel("-3 dB rate bandwidth / untuned")
+    ax.set_ylabel("rate bandwidth (+-3 dB) / untuned")
     ax.legend()
     ax.grid(True, which="both", alpha=0.3)
     run, lp = result.run, result.loop

@@ -23,8 +23,13 @@ sampled tilt angle reaches the Coriolis channel as ``2 S_p`` and the rate estima
 
 **Allan deviation** of a sampled rate (overlapping, allantools, :func:`allan_deviation`) and its
 read-off: ``N`` from the ``tau^-1/2`` part (:func:`angle_random_walk`), the bias instability
-``B = sigma_min / 0.664`` (:func:`bias_instability`). Reported in degrees per root hour and
-degrees per hour (:func:`deg_per_root_hour`, :func:`deg_per_hour`).
+``B = sigma_min / 0.664`` (:func:`bias_instability`), with ``sigma_min`` the *minimum* of the
+Allan deviation over ``tau``: the flicker floor, where the ``tau^-1/2`` slope of the white noise
+has levelled off. An Allan deviation that still falls at its longest ``tau`` gives an upper bound,
+not a bias instability: a simulated one is read only from a record at least
+:data:`BIAS_RECORD_FACTOR` times the ``tau`` of the predicted minimum long
+(:func:`simulated_bias_instability`). Reported in degrees per root hour and degrees per hour
+(:func:`deg_per_root_hour`, :func:`deg_per_hour`).
 """
 
 from __future__ import annotations
@@ -40,10 +45,14 @@ from ..models.modal_model import ModalModel
 from ..models.noise import thermomechanical_force_psd
 
 __all__ = ["thermomechanical_rate_psd", "thermomechanical_arw", "pickoff_arw", "allan_deviation",
-           "angle_random_walk", "bias_instability", "deg_per_root_hour", "deg_per_hour"]
+           "angle_random_walk", "bias_instability", "simulated_bias_instability",
+           "BIAS_RECORD_FACTOR", "deg_per_root_hour", "deg_per_hour"]
 
 #: ratio of the flat (flicker) Allan deviation to the bias instability (IEEE Std 952)
 FLICKER_FLOOR = 0.664
+#: shortest record, in units of the averaging time of the Allan minimum, from which a simulated
+#: Allan deviation is read for the bias instability (the read-off runs up to a tenth of a record)
+BIAS_RECORD_FACTOR = 10.0
 
 
 def thermomechanical_rate_psd(model: ModalModel, frequencies_hz: Sequence[float],
@@ -202,10 +211,14 @@ def angle_random_walk(tau: np.ndarray, adev: np.ndarray,
 def bias_instability(adev: np.ndarray) -> float:
     """Bias instability ``B = sigma_min / 0.664`` (IEEE Std 952) [rad/s].
 
+    ``sigma_min`` is the smallest value of ``adev``: a bias instability only if the averaging
+    times reach the minimum of the Allan deviation (its flicker floor); on the falling
+    ``tau^-1/2`` slope of white noise it is an upper bound set by the longest ``tau``.
+
     Parameters
     ----------
     adev : ndarray
-        Allan deviation [rad/s] (it must reach its flat part).
+        Allan deviation [rad/s] over averaging times that reach its minimum.
 
     Returns
     -------
@@ -213,6 +226,43 @@ def bias_instability(adev: np.ndarray) -> float:
         B [rad/s]; :func:`deg_per_hour` converts.
     """
     return float(np.min(adev) / FLICKER_FLOOR)
+
+
+def simulated_bias_instability(tau: np.ndarray, adev: np.ndarray, record_s: float,
+                               tau_min_s: float) -> tuple[float | None, str | None]:
+    """Bias instability of a simulated (or measured) Allan deviation, or why there is none.
+
+    The read-off ``min(adev) / 0.664`` (:func:`bias_instability`) over the averaging times up
+    to ``record_s / BIAS_RECORD_FACTOR``, made only if the record is at least
+    :data:`BIAS_RECORD_FACTOR` times ``tau_min_s`` long, the averaging time at which the
+    predicted Allan deviation has its minimum: a shorter record ends on the white-noise slope.
+
+    Parameters
+    ----------
+    tau, adev : ndarray
+        From :func:`allan_deviation` [s], [rad/s].
+    record_s : float
+        Length of the record [s].
+    tau_min_s : float
+        Averaging time of the predicted minimum [s]
+        (:func:`reduced_order.analysis.sensor.predicted_bias_instability`).
+
+    Returns
+    -------
+    bias : float or None
+        B [rad/s], or None for a record too short.
+    note : str or None
+        Why ``bias`` is None (the record against the ``10 tau_min`` it needs), else None.
+    """
+    need = BIAS_RECORD_FACTOR * float(tau_min_s)
+    if not record_s >= need:
+        return None, (f"record {record_s:.4g} s shorter than {BIAS_RECORD_FACTOR:g} tau_min = "
+                      f"{need:.4g} s (tau_min = {tau_min_s:.4g} s, the averaging time of the "
+                      "predicted Allan minimum): the Allan deviation ends on the white-noise "
+                      "slope")
+    tau = np.asarray(tau, dtype=float)
+    read = tau <= record_s / BIAS_RECORD_FACTOR
+    return bias_instability(np.asarray(adev, dtype=float)[read]), None
 
 
 def deg_per_root_hour(arw: float) -> float:

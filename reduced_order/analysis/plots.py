@@ -22,6 +22,7 @@ from .responses import (
     drive_response,
     mode_split_hz,
     sense_bandwidth_hz,
+    sense_minus_3db_hz,
     sense_response,
     tilt_response,
 )
@@ -128,8 +129,8 @@ def bode_plots(model: Model, out_dir: str | Path, rates: Sequence[float] = (0.0,
 
     Files: ``bode_drive.png`` (``torque_1 -> theta_1``), ``bode_sense_carrier.png``
     (``torque_3 -> theta_3`` at the carrier) and ``bode_sense_baseband.png`` (``rate_2 ->
-    theta_3_I``, the demodulated rate response, with the mode split and the -3 dB bandwidth
-    marked).
+    theta_3_I``, the demodulated rate response, with its bandwidth (the gain within +-3 dB of
+    DC), the mode split and the -3 dB point beyond the split peak marked).
 
     Parameters
     ----------
@@ -151,6 +152,7 @@ def bode_plots(model: Model, out_dir: str | Path, rates: Sequence[float] = (0.0,
     f = mm.natural_frequencies_hz
     split = mode_split_hz(mm)
     bw = sense_bandwidth_hz(mm, drive_amplitude)
+    m3 = sense_minus_3db_hz(mm, drive_amplitude)
     jobs = [
         ("bode_drive.png", drive_response(mm, rates=rates),
          f"Drive path torque_1 -> theta_1 (f_D = {f[0] / 1e3:.3f} kHz)", "rad/(N m)", [f[0]]),
@@ -159,7 +161,8 @@ def bode_plots(model: Model, out_dir: str | Path, rates: Sequence[float] = (0.0,
          [f[0], f[2]]),
         ("bode_sense_baseband.png", sense_response(mm, drive_amplitude),
          f"Rate -> demodulated sense angle rate_2 -> theta_3_I (a = {drive_amplitude:g} rad): "
-         f"split {split:.0f} Hz, -3 dB bandwidth {bw:.0f} Hz", "rad/(rad/s)", [split, bw]),
+         f"split {split:.0f} Hz, bandwidth (+-3 dB) {bw:.0f} Hz, -3 dB at {m3:.0f} Hz",
+         "rad/(rad/s)", [bw, split, m3]),
     ]
     paths = []
     for fname, resp, title, unit, marks in jobs:
@@ -169,6 +172,7 @@ def bode_plots(model: Model, out_dir: str | Path, rates: Sequence[float] = (0.0,
         fig.suptitle(title, fontsize=10)
         for ax in axs[:, 0]:
             for fm in marks:
-                ax.axvline(fm, color="0.6", ls=":", lw=0.8)
+                if np.isfinite(fm):
+                    ax.axvline(fm, color="0.6", ls=":", lw=0.8)
         paths.append(save_figure(fig, out / fname))
     return paths

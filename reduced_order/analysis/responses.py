@@ -28,10 +28,13 @@ Closed forms used as predictions (and checked in ``tests/test_rom.py``)
   repel by ``dw_D = -g^2 W3^2 w_D / (2 M_D M_T (w_T^2 - w_D^2))`` and
   ``dw_T = +g^2 W3^2 w_T / (2 M_D M_T (w_T^2 - w_D^2))`` (:func:`gyroscopic_shift_hz`).
 * The baseband sense path has its lightly damped poles at ``+-j (w_T - w_D)``: the open-loop rate
-  response peaks at a rate frequency equal to the mode split, so its -3 dB bandwidth
-  (:func:`sense_bandwidth_hz`, python-control's definition: first frequency at which the gain is
-  3 dB *below* the DC gain) lies *above* the split; the band over which the gain stays within
-  +3 dB of its DC value (:func:`sense_flat_band_hz`) is about half the split.
+  response peaks at a rate frequency equal to the mode split (+40 dB for the paper device). Its
+  bandwidth (:func:`sense_bandwidth_hz`, the project's one definition, :func:`bandwidth_hz`: the
+  first frequency at which ``|H / H(0)|`` leaves +-3 dB) is where the gain has risen 3 dB on the
+  way to the peak, ``sqrt(1 - 1/sqrt 2) = 0.54`` x split for two well separated, lightly damped
+  modes. python-control's :func:`control.bandwidth` (first frequency 3 dB *below* DC,
+  :func:`sense_minus_3db_hz`) lies *above* the split, beyond the peak: 1.5 x split, a frequency
+  at which the response has been far from flat over most of the band below it.
 
 Validity of the baseband model (measured in ``tests/test_rom.py``)
 -----------------------------------------------------------------
@@ -53,7 +56,7 @@ Validity of the baseband model (measured in ``tests/test_rom.py``)
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import control
@@ -70,13 +73,16 @@ from ..physics.design import Design
 __all__ = [
     "Model", "ScaleFactor",
     "drive_frequency", "frequency_grid", "drive_response", "tilt_response", "sense_response",
-    "mode_split_hz", "mechanical_scale_factor", "sense_bandwidth_hz", "sense_flat_band_hz",
+    "mode_split_hz", "mechanical_scale_factor", "bandwidth_hz", "band_edge_hz", "minus_3db_hz",
+    "sense_bandwidth_hz", "sense_minus_3db_hz",
     "gyroscopic_pair_hz", "gyroscopic_shift_hz", "held_drive_system", "demodulate",
     "rate_vector", "quality_factor",
 ]
 
 #: what the analysis functions accept: a design (reduced here) or a ready reduced model
 Model = Design | ModalModel
+
+_TWO_PI = 2.0 * math.pi
 
 
 def rate_vector(rates: Sequence[float]) -> np.ndarray:
@@ -308,39 +314,152 @@ def mechanical_scale_factor(model: Model, drive_amplitude: float = DRIVE_AMPLITU
                        drive_amplitude=float(drive_amplitude))
 
 
-def sense_bandwidth_hz(model: Model, drive_amplitude: float = DRIVE_AMPLITUDE,
-                       dbdrop: float = -3.0) -> float:
-    """Open-loop rate bandwidth of the sense path [Hz].
+def band_edge_hz(gain: Callable[[np.ndarray], np.ndarray], f_hz: np.ndarray,
+                 db: float = 3.0) -> float:
+    """First frequency at which ``|gain(f) / gain(0)|`` leaves the band ``+-db`` dB [Hz].
 
-    :func:`control.bandwidth` of the baseband path ``rate_2 -> theta_3_I``: the first rate
-    frequency at which the gain has dropped ``|dbdrop|`` dB below its DC value (python-control
-    returns rad/s; converted here). For a mode-split gyroscope the gain first *rises* to the
-    resonance at the split, so this frequency lies above the split (see :func:`sense_flat_band_hz`).
+    The grid ``f_hz`` brackets the first grid point outside the band; Brent's method refines
+    the crossing between it and the point before.
 
     Parameters
     ----------
-    model : Design or ModalModel
-    drive_amplitude : float
-        Drive amplitude [rad] (the bandwidth does not depend on it: the path is linear in it).
+    gain : callable
+        ``gain(f)``: complex gain at the frequencies ``f`` [Hz] (an array), ``gain(0)`` the DC
+        gain.
+    f_hz : ndarray
+        Increasing search grid [Hz], starting well inside the band (far below any pole or zero).
+    db : float
+        Half-width of the band [dB], > 0.
+
+    Returns
+    -------
+    float
+        Frequency [Hz]; ``inf`` if the gain stays in the band over the grid, ``nan`` for a zero
+        or non-finite DC gain.
+    """
+    g0 = abs(complex(np.ravel(gain(np.array([0.0])))[0]))
+    if not (math.isfinite(g0) and g0 > 0.0):
+        return math.nan
+    f = np.asarray(f_hz, dtype=float)
+    hi, lo = 10 ** (abs(db) / 20.0), 10 ** (-abs(db) / 20.0)
+    r = np.abs(np.ravel(gain(f))) / g0
+    out = np.nonzero((r > hi) | (r < lo))[0]
+    if out.size == 0:
+        return math.inf
+    i = int(out[0])
+    if i == 0:
+        return float(f[0])
+    level = hi if r[i] > hi else lo
+
+    def excess(x: float) -> float:
+        return abs(complex(np.ravel(gain(np.array([x])))[0])) / g0 - level
+
+    return float(scipy.optimize.brentq(excess, f[i - 1], f[i], xtol=1e-12 * f[i], rtol=1e-12))
+
+
+def _search_grid_hz(sys: control.LTI, per_decade: int = 200, n_peak: int = 201) -> np.ndarray:
+    """A frequency grid [Hz] for :func:`bandwidth_hz`: logarithmic from 1e-3 of the slowest to
+    1e3 times the fastest pole or zero, merged with dense linear grids of +-20 half-widths
+    around each lightly damped complex pole."""
+    p = np.asarray(control.poles(sys), dtype=complex)
+    z = np.asarray(control.zeros(sys), dtype=complex)
+    roots = np.concatenate([p, z[np.isfinite(z)]])
+    scale = np.abs(roots[np.abs(roots) > 0.0]) / _TWO_PI
+    if scale.size == 0:
+        return np.geomspace(1e-3, 1e3, 6 * per_decade + 1)
+    lo, hi = 1e-3 * float(np.min(scale)), 1e3 * float(np.max(scale))
+    parts = [np.geomspace(lo, hi, int(per_decade * math.log10(hi / lo)) + 1)]
+    for pole in p:
+        fc, hw = abs(pole.imag) / _TWO_PI, 20.0 * abs(pole.real) / _TWO_PI
+        if fc > 0.0 and hw < fc:
+            parts.append(np.linspace(max(fc - hw, lo), fc + hw, n_peak))
+    return np.unique(np.concatenate(parts))
+
+
+def bandwidth_hz(sys: control.LTI, db: float = 3.0) -> float:
+    """Bandwidth of a SISO system: the first frequency at which ``|H / H(0)|`` leaves +-``db``
+    dB [Hz].
+
+    The one definition of a bandwidth in this project, for open and closed loops alike, measured
+    or predicted. For a response that never rises ``db`` above its DC gain it is python-control's
+    :func:`control.bandwidth` (the first frequency ``db`` *below* DC, :func:`minus_3db_hz`); for
+    a peaking response (the open-loop sense path's mode-split resonance) it ends where the gain
+    has risen ``db``, below the peak: :func:`control.bandwidth` would report the frequency beyond
+    the peak where the gain has come back down 3 dB below DC, across a band over which the
+    response is not flat (at the split, +40 dB).
+
+    Parameters
+    ----------
+    sys : control.LTI
+        SISO, stable, finite non-zero DC gain.
+    db : float
+        Half-width of the band [dB].
+
+    Returns
+    -------
+    float
+        Bandwidth [Hz]; ``inf`` if the gain never leaves the band, ``nan`` for a zero or
+        infinite DC gain.
+    """
+    ss = control.ss(sys)
+
+    def gain(f: np.ndarray) -> np.ndarray:
+        return np.ravel(control.frequency_response(ss, _TWO_PI * np.asarray(f)).complex)
+
+    return band_edge_hz(gain, _search_grid_hz(ss), db)
+
+
+def minus_3db_hz(sys: control.LTI, dbdrop: float = -3.0) -> float:
+    """python-control's :func:`control.bandwidth`: first frequency ``|dbdrop|`` dB below DC [Hz].
+
+    Beyond the peak of a peaking response (see :func:`bandwidth_hz`, the project's bandwidth).
+
+    Parameters
+    ----------
+    sys : control.LTI
+        SISO.
     dbdrop : float
         Negative gain drop [dB].
 
     Returns
     -------
     float
-        Bandwidth [Hz].
+        Frequency [Hz] (``inf`` if the gain never drops that far).
     """
-    mm = modal_model(model)
-    return float(control.bandwidth(_sense_path(mm, drive_amplitude), dbdrop=dbdrop)) / (2 * np.pi)
+    return float(control.bandwidth(control.ss(sys), dbdrop=dbdrop)) / _TWO_PI
 
 
-def sense_flat_band_hz(model: Model, drive_amplitude: float = DRIVE_AMPLITUDE,
-                       dbrise: float = 3.0) -> float:
-    """First rate frequency at which the open-loop sense gain has risen ``dbrise`` dB above DC [Hz].
+def sense_bandwidth_hz(model: Model, drive_amplitude: float = DRIVE_AMPLITUDE,
+                       db: float = 3.0) -> float:
+    """Open-loop rate bandwidth of the sense path [Hz] (:func:`bandwidth_hz`).
 
-    The mode-split resonance makes the open-loop rate response peak at ``f_T - f_D``; below this
-    frequency the response is flat to within ``dbrise`` dB. For two well separated, lightly damped
-    modes it is close to ``(f_T - f_D) sqrt(1 - 10^(-dbrise/20))`` (about 0.54 x split for 3 dB).
+    The first rate frequency at which the gain of the baseband path ``rate_2 -> theta_3_I``
+    leaves ``+-db`` dB of its DC value. The mode-split resonance makes the response rise towards
+    its peak at ``f_T - f_D``: the bandwidth ends where it has risen ``db``, close to
+    ``(f_T - f_D) sqrt(1 - 10^(-db/20))`` for two well separated, lightly damped modes (about
+    0.54 x split for 3 dB). :func:`sense_minus_3db_hz` is the frequency beyond the peak.
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+        The device.
+    drive_amplitude : float
+        Drive amplitude [rad] (the bandwidth does not depend on it: the path is linear in it).
+    db : float
+        Half-width of the band [dB].
+
+    Returns
+    -------
+    float
+        Bandwidth [Hz]; ``inf`` if the gain never leaves the band.
+    """
+    return bandwidth_hz(_sense_path(modal_model(model), drive_amplitude), db)
+
+
+def sense_minus_3db_hz(model: Model, drive_amplitude: float = DRIVE_AMPLITUDE,
+                       dbdrop: float = -3.0) -> float:
+    """The open-loop sense path's -3 dB point [Hz]: :func:`minus_3db_hz` of ``rate_2 ->
+    theta_3_I``, above the split for a mode-split gyroscope (beyond the resonance).
 
     Parameters
     ----------
@@ -348,28 +467,15 @@ def sense_flat_band_hz(model: Model, drive_amplitude: float = DRIVE_AMPLITUDE,
         The device.
     drive_amplitude : float
         Drive amplitude [rad].
-    dbrise : float
-        Rise above the DC gain that ends the flat band [dB].
+    dbdrop : float
+        Negative gain drop [dB].
 
     Returns
     -------
     float
-        Frequency [Hz], or ``inf`` if the gain never rises by ``dbrise`` below the split.
+        Frequency [Hz]; ``inf`` when the response never falls ``|dbdrop|`` below its DC gain.
     """
-    mm = modal_model(model)
-    sys = _sense_path(mm, drive_amplitude)
-    target = abs(float(np.real(control.dcgain(sys)))) * 10 ** (dbrise / 20)
-    split = 2 * np.pi * abs(mode_split_hz(mm))
-    w = np.linspace(split * 1e-4, split, 2001)
-    mag = control.frequency_response(sys, w).magnitude.ravel()
-    above = np.nonzero(mag >= target)[0]
-    if above.size == 0:
-        return math.inf
-    i = int(above[0])
-    if i == 0:
-        return float(w[0] / (2 * np.pi))
-    root = scipy.optimize.brentq(lambda x: abs(sys(1j * x)) - target, w[i - 1], w[i], xtol=1e-9)
-    return float(root / (2 * np.pi))
+    return minus_3db_hz(_sense_path(modal_model(model), drive_amplitude), dbdrop)
 
 
 def gyroscopic_pair_hz(model: Model, rate: float) -> tuple[float, float]:

@@ -14,6 +14,16 @@ the angle random walk ``N = sqrt(S/2)`` [rad/sqrt(s)] (``sigma(tau) = N / sqrt(t
 noise ``S = h_-1 / f`` has the bias instability ``B = sqrt(pi h_-1)`` (its flat Allan deviation is
 ``0.664 B``). :func:`predicted_allan` integrates ``sigma^2(tau) = 2 int S(f) sin^4(pi f tau) /
 (pi f tau)^2 df``, the Allan variance of the whole spectrum.
+
+Predicted bias instability (:func:`predicted_bias_instability`): the minimum over ``tau`` of the
+predicted Allan deviation divided by 0.664, over :data:`BIAS_TAU_RANGE_S` whatever the length of
+a record. The white noise falls as ``tau^-1/2`` and meets the flicker floor ``0.664 B`` at
+``tau = (N / 0.664 B)^2``, about 600 s for the paper device at 2 mrad (2.92 deg/sqrt(h),
+10.8 deg/h); the range runs to 5e3 s, the end of the flicker model's flat Allan floor
+(:data:`reduced_order.models.flicker.FLICKER_BAND_HZ`: below its lowest corner the model's
+spectrum levels off and its Allan deviation falls again, an artefact of the model, not a
+device's). There the white noise still adds to the floor and the deviation still falls, so the
+minimum sits at 5e3 s: 11.1 deg/h, 3 % above the budget's ``B``.
 """
 
 from __future__ import annotations
@@ -26,7 +36,8 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from ..constants import STEPS_PER_DRIVE_PERIOD
+from ..constants import ARW_TAU_MIN_S, STEPS_PER_DRIVE_PERIOD
+from ..models.flicker import FLICKER_BAND_HZ
 from ..models.modal_model import ModalModel
 from ..models.sensor import (
     SensorElectronics,
@@ -38,14 +49,20 @@ from ..models.sensor import (
 from ..results import Result
 from ..signals import RATES, names
 from .loops import ElectronicsDesign, design_electronics
-from .noise_budget import deg_per_hour, deg_per_root_hour
+from .noise_budget import bias_instability, deg_per_hour, deg_per_root_hour
 
-__all__ = ["NOISE_SOURCES", "NoiseBudget", "sensor_electronics", "gyro_sensor", "adc_sampled",
-           "gyro_sensor_lti",
-           "rate_noise_psd", "predicted_allan", "noise_budget", "noise_floor_hz"]
+__all__ = ["NOISE_SOURCES", "BIAS_TAU_RANGE_S", "NoiseBudget", "AllanMinimum",
+           "sensor_electronics", "gyro_sensor", "adc_sampled", "gyro_sensor_lti",
+           "rate_noise_psd", "predicted_allan", "predicted_bias_instability", "noise_budget",
+           "noise_floor_hz"]
 
 #: the noise sources of SPEC 8, in the order of the budget
 NOISE_SOURCES = ("thermomechanical", "pickoff", "flicker", "quantisation")
+#: averaging times [s] over which the predicted Allan deviation is searched for its minimum: from
+#: the shortest read-off time (above the sense low-pass) to a twentieth of the period of the
+#: lowest flicker corner (5e3 s), the end of the flicker model's flat Allan floor (beyond it the
+#: floor falls below its 0.27 dB ripple)
+BIAS_TAU_RANGE_S = (ARW_TAU_MIN_S, 0.05 / FLICKER_BAND_HZ[0])
 
 
 def sensor_electronics(design: ElectronicsDesign, nominal: ModalModel,
@@ -214,6 +231,68 @@ def predicted_allan(sensor: SensorModel, tau_s: Sequence[float], output: str = "
         kernel = np.sin(x) ** 4 / x ** 2
         out.append(math.sqrt(2.0 * np.trapezoid(S * kernel * f, np.log(f))))
     return np.array(out)
+
+
+@dataclass(frozen=True)
+class AllanMinimum(Result):
+    """The predicted Allan deviation over :data:`BIAS_TAU_RANGE_S` and its minimum.
+
+    Attributes
+    ----------
+    tau_s : ndarray
+        Averaging times [s].
+    adev_rad_s : ndarray
+        Predicted Allan deviation there [rad/s].
+    tau_min_s : float
+        Averaging time of the minimum [s].
+    adev_min_rad_s : float
+        The minimum [rad/s].
+    bias_instability : float
+        ``adev_min_rad_s / 0.664`` (IEEE Std 952) [rad/s].
+    """
+
+    tau_s: np.ndarray
+    adev_rad_s: np.ndarray
+    tau_min_s: float
+    adev_min_rad_s: float
+    bias_instability: float
+
+
+def predicted_bias_instability(sensor: SensorModel, output: str = "rate_2_est",
+                               sources: Sequence[str] = NOISE_SOURCES,
+                               tau_range_s: tuple[float, float] = BIAS_TAU_RANGE_S,
+                               per_decade: int = 10) -> AllanMinimum:
+    """Bias instability from the minimum of the predicted Allan deviation (IEEE Std 952).
+
+    :func:`predicted_allan` on a logarithmic grid of ``per_decade`` averaging times per decade
+    over ``tau_range_s`` (independent of any record), its minimum ``sigma_min`` and
+    ``B = sigma_min / 0.664`` (see the module docstring for where the minimum sits).
+
+    Parameters
+    ----------
+    sensor : SensorModel
+        From :func:`gyro_sensor` with noise.
+    output : str
+        Output name.
+    sources : sequence of str
+        Noise sources (:func:`rate_noise_psd`).
+    tau_range_s : (float, float)
+        Shortest and longest averaging time [s].
+    per_decade : int
+        Grid points per decade of ``tau``.
+
+    Returns
+    -------
+    AllanMinimum
+    """
+    lo, hi = (float(t) for t in tau_range_s)
+    if not (0.0 < lo < hi and math.isfinite(hi)):
+        raise ValueError(f"tau_range_s must be 0 < lo < hi [s], got {tau_range_s!r}")
+    tau = np.geomspace(lo, hi, max(2, int(math.ceil(per_decade * math.log10(hi / lo))) + 1))
+    adev = predicted_allan(sensor, tau, output, sources)
+    i = int(np.argmin(adev))
+    return AllanMinimum(tau_s=tau, adev_rad_s=adev, tau_min_s=float(tau[i]),
+                        adev_min_rad_s=float(adev[i]), bias_instability=bias_instability(adev))
 
 
 @dataclass(frozen=True)

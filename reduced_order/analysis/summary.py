@@ -17,7 +17,7 @@ from .responses import (
     mode_split_hz,
     rate_vector,
     sense_bandwidth_hz,
-    sense_flat_band_hz,
+    sense_minus_3db_hz,
 )
 
 __all__ = ["RomSummary", "rom_summary"]
@@ -49,10 +49,12 @@ class RomSummary(Result):
     mode_split_hz : float
         Tilt minus drive frequency [Hz].
     bandwidth_hz : float
-        Open-loop rate bandwidth (-3 dB, :func:`~.responses.sense_bandwidth_hz`) [Hz]; inf
-        when the response never falls 3 dB below its DC gain.
-    flat_band_hz : float
-        Band within +3 dB of the DC gain (:func:`~.responses.sense_flat_band_hz`) [Hz].
+        Open-loop rate bandwidth (:func:`~.responses.sense_bandwidth_hz`: first frequency at
+        which the gain leaves +-3 dB of its DC value; for a peaking response on the rise
+        towards the mode-split peak) [Hz]; inf when the response never leaves the band.
+    minus_3db_hz : float
+        The open-loop response's -3 dB point beyond the split peak
+        (:func:`~.responses.sense_minus_3db_hz`, :func:`control.bandwidth`) [Hz].
     """
 
     states: tuple[str, ...]
@@ -69,7 +71,7 @@ class RomSummary(Result):
     scale_factor_in_phase_rad_per_rad_s: float
     mode_split_hz: float
     bandwidth_hz: float
-    flat_band_hz: float
+    minus_3db_hz: float
 
 
 def rom_summary(design: Model, rates: Sequence[float] = (0.0, 0.0, 0.0),
@@ -105,4 +107,4 @@ def rom_summary(design: Model, rates: Sequence[float] = (0.0, 0.0, 0.0),
         angular_gain=float(mm.angular_gain), drive_amplitude_rad=float(drive_amplitude),
         scale_factor_rad_per_rad_s=sf.amplitude, scale_factor_in_phase_rad_per_rad_s=sf.in_phase,
         mode_split_hz=mode_split_hz(mm), bandwidth_hz=sense_bandwidth_hz(mm, drive_amplitude),
-        flat_band_hz=sense_flat_band_hz(mm, drive_amplitude))
+        minus_3db_hz=sense_minus_3db_hz(mm, drive_amplitude))

@@ -244,7 +244,9 @@ def add_noise_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--sensor-seconds", type=number_type(20.0, 36000.0), default=1000.0,
                    metavar="S",
                    help="GyroSensor.fmu record at 10 ms for the long averaging times, 20 to "
-                        "36000 s (default 1000; about 25 s of wall time per 1000 s)")
+                        "36000 s (default 1000; about 25 s of wall time per 1000 s); its bias "
+                        "instability is read only from a record of 10 times the tau of the "
+                        "predicted Allan minimum (5e3 s for the paper device)")
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
                    help="folder of the FMUs (default OUT/fmus; built there if missing)")
     return p
@@ -272,8 +274,11 @@ def cmd_noise(args: argparse.Namespace) -> int:
         print(f"angle random walk [deg/sqrt(h)]: predicted {arw['predicted']:.4g}, carrier-level "
               f"loop {arw['simulated']:.4g} ({study.simulated_s:g} s), GyroSensor.fmu "
               f"{arw['simulated_sensor']:.4g} ({study.sensor_s:g} s)")
-        print(f"bias instability [deg/h] (IEEE 952 read-off up to {0.1 * study.sensor_s:g} s): "
-              f"predicted {bias['predicted']:.4g}, GyroSensor.fmu {bias['simulated']:.4g}")
+        simulated = (f"GyroSensor.fmu {bias['simulated']:.4g}" if bias["simulated"] is not None
+                     else f"GyroSensor.fmu none: {bias['simulated_note']}")
+        print(f"bias instability [deg/h] (IEEE 952, minimum of the Allan deviation / 0.664): "
+              f"predicted {bias['predicted']:.4g} at tau = {study.bias_instability_tau_s:.4g} s; "
+              f"{simulated}")
         print("budget (python-control):")
         for item in study.budget:
             extra = (f", bias instability {item['bias_instability_deg_h']:.4g} deg/h"

@@ -75,8 +75,8 @@ def format_mode_matching_table(out: dict) -> str:
         f"V^2; pull-in {t['pull_in_voltage']:.4g} V, tilt instability "
         f"{t['tilt_instability_voltage']:.4g} V",
         f"  scale factor |S| in rad of tilt per rad/s at drive amplitude "
-        f"{out['drive_amplitude_rad']:g} rad; bandwidth: -3 dB of the phase-aligned output "
-        "(in-phase channel theta_3_I in brackets)",
+        f"{out['drive_amplitude_rad']:g} rad; bandwidth: gain within +-3 dB of DC, phase-aligned "
+        "output (in-phase channel theta_3_I in brackets)",
         "",
         f"  {'target':>7}{'bias [V]':>10}{'f_T [Hz]':>11}{'split':>10}{'coupled':>11}"
         f"{'|S|':>12}{'x untuned':>10}{'phase':>8}{'BW [Hz]':>9}{'(I ch.)':>9}{'x untuned':>10}"

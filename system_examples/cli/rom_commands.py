@@ -59,6 +59,13 @@ def format_rom_table(summary: dict) -> str:
     """Readable text of a :func:`~reduced_order.analysis.summary.rom_summary` dictionary."""
     f = summary["natural_frequencies_hz"]
     W = summary["rates_rad_s"]
+    bw, m3 = summary["bandwidth_hz"], summary["minus_3db_hz"]
+    if math.isclose(bw, m3, rel_tol=1e-9):
+        beyond = ""
+    elif math.isfinite(m3):
+        beyond = f"; -3 dB below DC at {m3:.2f} Hz, beyond the split peak"
+    else:
+        beyond = "; never 3 dB below DC"
     lines = [
         f"Reduced-order model (preset {summary.get('preset', '?')}), "
         f"rate ({W[0]:g}, {W[1]:g}, {W[2]:g}) rad/s",
@@ -79,8 +86,7 @@ def format_rom_table(summary: dict) -> str:
         f"  scale factor |S|       {summary['scale_factor_rad_per_rad_s']:.6e} rad per rad/s "
         f"(in phase {summary['scale_factor_in_phase_rad_per_rad_s']:.6e}) "
         f"at drive amplitude {summary['drive_amplitude_rad']:g} rad",
-        f"  open-loop bandwidth    {summary['bandwidth_hz']:.2f} Hz (-3 dB), "
-        f"flat to +3 dB up to {summary['flat_band_hz']:.2f} Hz",
+        f"  open-loop bandwidth    {bw:.2f} Hz (gain within +-3 dB of DC){beyond}",
     ]
     return "\n".join(lines)
 
