@@ -36,6 +36,20 @@ def run(fmu_path, rate_2, h: float, t_end: float, start: dict | None = None,
     return h * np.arange(1, n + 1), out
 
 
+SINE_HZ = 50.0
+
+
+def sine(t: float) -> float:
+    """The 50 Hz, 1 rad/s sine [rad/s]."""
+    return math.sin(2 * math.pi * SINE_HZ * t)
+
+
+@pytest.fixture(scope="module")
+def sine_reference(sensor_fmu) -> tuple[np.ndarray, np.ndarray]:
+    """The sine sampled at 10 us: the smooth motion's own response."""
+    return run(sensor_fmu, sine, 1e-5, 0.2)
+
+
 def ramp(duration: float):
     """0 -> 1 rad/s linearly over ``duration`` [s], then held."""
     return lambda t: min(t / duration, 1.0)
@@ -55,17 +69,16 @@ def test_a_sampled_ramp_does_not_ring_the_other_axis(sensor_fmu, duration, h, bo
     assert smooth[-1, 0] == pytest.approx(1.0, abs=1e-3)  # the rate is read
 
 
-def test_a_sampled_sine_reads_the_held_rate(sensor_fmu):
+def test_a_sampled_sine_reads_the_held_rate(sensor_fmu, sine_reference):
     """A 50 Hz, 1 rad/s sine on rate_2 at 1 ms: rate_2_est is the 10 us run delayed by h / 2
     (the host's hold) within 0.02 rad/s (measured 4.7e-3; undelayed 0.155, the hold's lag);
     |rate_3_est| <= 1e-2 rad/s once the sine's start has rung down (measured 3.0e-3: the
     acceleration constant over each step). The start itself, where the sine's acceleration
     switches on at t = 0, rings 1.06e-2 at 1 ms against 9.0e-3 in the 10 us run of the same
     motion: the 1 ms run is held within 1.25 times that."""
-    f, h, t_end = 50.0, 1e-3, 0.2
-    sine = lambda t: math.sin(2 * math.pi * f * t)  # noqa: E731
-    t, y = run(sensor_fmu, sine, h, t_end)
-    t_ref, y_ref = run(sensor_fmu, sine, 1e-5, t_end)
+    h = 1e-3
+    t, y = run(sensor_fmu, sine, h, 0.2)
+    t_ref, y_ref = sine_reference
     late = t >= 0.05
     delayed = np.interp(t - h / 2, t_ref, y_ref[:, 0])
     assert np.max(np.abs(y[late, 0] - delayed[late])) < 0.02
@@ -74,15 +87,13 @@ def test_a_sampled_sine_reads_the_held_rate(sensor_fmu):
     assert np.max(np.abs(y[:, 1])) <= 1.25 * np.max(np.abs(y_ref[:, 1]))
 
 
-def test_input_derivatives_make_the_rate_linear_over_the_step(sensor_fmu):
+def test_input_derivatives_make_the_rate_linear_over_the_step(sensor_fmu, sine_reference):
     """The same sine with its derivative set for each step (fmi2SetRealInputDerivatives):
     rate_2_est follows the 10 us run without the hold's lag, within 0.02 rad/s (measured 0.016:
     second order in h; held: 0.155), and the other axis stays below 5e-3 (measured 3.1e-3)."""
-    f, h, t_end = 50.0, 1e-3, 0.2
-    w = 2 * math.pi * f
-    t, y = run(sensor_fmu, lambda t: math.sin(w * t), h, t_end,
-               rate_2_dot=lambda t: w * math.cos(w * t))
-    t_ref, y_ref = run(sensor_fmu, lambda t: math.sin(w * t), 1e-5, t_end)
+    w = 2 * math.pi * SINE_HZ
+    t, y = run(sensor_fmu, sine, 1e-3, 0.2, rate_2_dot=lambda t: w * math.cos(w * t))
+    t_ref, y_ref = sine_reference
     late = t >= 0.05
     assert np.max(np.abs(y[late, 0] - np.interp(t, t_ref, y_ref[:, 0])[late])) < 0.02
     assert np.max(np.abs(y[:, 1])) < 5e-3

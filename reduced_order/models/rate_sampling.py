@@ -29,7 +29,7 @@ Standard library only (vendored into the FMUs).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 __all__ = ["RateSampling", "StepMotion"]
 
@@ -37,9 +37,9 @@ Rates = tuple[float, float, float]
 _ZERO: Rates = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True)
-class StepMotion:
-    """The die's motion over one communication step, as the plant uses it.
+class StepMotion(NamedTuple):
+    """The die's motion over one communication step, as the plant uses it (a named tuple: one
+    is made per step).
 
     Attributes
     ----------
@@ -86,6 +86,7 @@ class RateSampling:
         self.kick = bool(kick)
         self.rates_before: Rates | None = None
         self._saved: Rates | None = None
+        self._held = StepMotion(_ZERO)  # the motion of a step whose sample did not change
 
     def step(self, rates: Rates, h: float, derivatives: Rates | None = None) -> StepMotion:
         """The motion over a step from the sample ``rates`` held over ``h``.
@@ -106,18 +107,16 @@ class RateSampling:
         """
         before = self._saved = self.rates_before
         self.rates_before = rates
-        if self.kick:
-            if before is None or rates == before:
-                return StepMotion(rates)
-            return StepMotion(rates, jump=(rates[0] - before[0], rates[1] - before[1],
-                                           rates[2] - before[2]))
-        if derivatives is not None and any(derivatives):
-            return StepMotion(rates, ramp=derivatives, acceleration=derivatives)
+        if not self.kick and derivatives is not None and any(derivatives):
+            return StepMotion(rates, derivatives, derivatives)
         if before is None or rates == before:
-            return StepMotion(rates)
-        return StepMotion(rates, acceleration=((rates[0] - before[0]) / h,
-                                               (rates[1] - before[1]) / h,
-                                               (rates[2] - before[2]) / h))
+            if self._held.rates != rates:
+                self._held = StepMotion(rates)
+            return self._held
+        change = (rates[0] - before[0], rates[1] - before[1], rates[2] - before[2])
+        if self.kick:
+            return StepMotion(rates, _ZERO, _ZERO, change)
+        return StepMotion(rates, _ZERO, (change[0] / h, change[1] / h, change[2] / h), _ZERO)
 
     def undo(self) -> None:
         """Take back the last :meth:`step` (a rejected step)."""
