@@ -127,3 +127,50 @@ def test_input_derivatives_are_checked(sensor_fmu):
     finally:
         fmu.terminate()
         fmu.freeInstance()
+
+
+def test_mems_gyro_with_input_derivatives_follows_the_linear_rate(gyro_fmu):
+    """MemsGyro.fmu, the drive ringing freely, rate_2 = 5 rad/s + 2e3 rad/s^2 t given as samples
+    and derivatives: against the tight integration of the continuous equations (the Coriolis
+    terms at the rate of each instant, the inertial torque -b_T W'), the error is second order
+    in the step (the Coriolis terms at the step's mean rate; measured 1.5e-6 of each
+    coordinate's amplitude at T_drive / 32, 4 times less at T_drive / 64). The samples alone
+    start the acceleration a step late (no previous sample at the first step) and hold the rate:
+    0.22 off (the tilt about E2, driven by that acceleration alone)."""
+    from scipy.integrate import solve_ivp
+
+    from reduced_order import preset, symmetric_modal_model
+
+    model = symmetric_modal_model(preset("paper"))
+    w0, slope, t_end = 5.0, 2e3, 300 / (32 * model.natural_frequencies_hz[0])
+    names = ["theta_1", "theta_2", "theta_3", "theta_1_dot", "theta_2_dot", "theta_3_dot"]
+    A0, B = model.state_matrices()
+    dA = model.state_matrices((0.0, 1.0, 0.0))[0] - A0
+    torque = np.zeros(5)
+    torque[1] = -model.inertial_participation[1] * slope
+
+    def error(per_period: int, derivatives: bool) -> float:
+        h = 1.0 / (per_period * model.natural_frequencies_hz[0])
+        n = int(round(t_end / h))
+        fmu, vr = initialized_slave(gyro_fmu, "derivatives", {"initial_theta_1": 1e-3})
+        out = []
+        try:
+            for k in range(n):
+                fmu.setReal([vr["rate_2"]], [w0 + slope * k * h])
+                if derivatives:
+                    fmu.setRealInputDerivatives([vr["rate_2"]], [1], [slope])
+                fmu.doStep(k * h, h)
+                out.append(fmu.getReal([vr[name] for name in names]))
+        finally:
+            fmu.terminate()
+            fmu.freeInstance()
+        sol = solve_ivp(lambda t, x: (A0 + (w0 + slope * t) * dA) @ x + B @ torque,
+                        (0.0, n * h), np.r_[1e-3, np.zeros(7)], method="DOP853",
+                        t_eval=h * np.arange(1, n + 1), rtol=1e-12, atol=1e-20)
+        ref = sol.y[[0, 1, 2, 4, 5, 6]].T
+        return float(np.max(np.abs(np.array(out) - ref) / np.max(np.abs(ref), axis=0)))
+
+    coarse, fine = error(32, True), error(64, True)
+    assert coarse < 1e-5
+    assert 3.0 < coarse / fine < 5.0  # second order
+    assert error(32, False) > 1e4 * coarse

@@ -184,12 +184,6 @@ def _is_stable(sys: control.LTI) -> bool:
     return bool(np.all(np.real(control.poles(sys)) < 0.0))
 
 
-def _bandwidth_hz(sys: control.LTI) -> float:
-    """The bandwidth of a closed path (:func:`~reduced_order.analysis.responses.bandwidth_hz`:
-    first frequency at which ``|T / T(0)|`` leaves +-3 dB) [Hz]."""
-    return bandwidth_hz(sys)
-
-
 @dataclass
 class LoopDesign:
     """One designed loop.
@@ -269,7 +263,7 @@ class FilterDesign:
 def _axis_predictions(path: control.LTI, t_end: float) -> dict[str, float]:
     dc = float(np.real(_gain_at(path, 0.0)))
     ts, _ = _settling_time(path * (1.0 / dc), t_end)
-    return {"scale_factor": dc, "bandwidth_hz": _bandwidth_hz(path), "settling_time_s": ts}
+    return {"scale_factor": dc, "bandwidth_hz": bandwidth_hz(path), "settling_time_s": ts}
 
 
 def _scale_pi(plant_f: control.LTI, crossover_hz: float, zero_hz: float) -> tuple[float, float]:
@@ -358,7 +352,7 @@ def design_agc(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, crossover_
         "rise_time_s": float(info["RiseTime"]),
         "steady_torque": steady_torque,
         "initial_torque": k * amplitude,
-        "closed_loop_bandwidth_hz": _bandwidth_hz(T_true),
+        "closed_loop_bandwidth_hz": bandwidth_hz(T_true),
         "envelope_time_constant_s": tau,
     }
     params = {"amplitude_setpoint": amplitude, "crossover_hz": crossover_hz,
@@ -397,7 +391,7 @@ def design_pll(model: ModalModel, crossover_hz: float = 300.0, zero_ratio: float
     L = C * P * F * D
     T = control.feedback(L, 1)  # w_r -> w_nco (unity: the NCO follows the resonance)
     ts, _ = _settling_time(T, 40.0 / (TWO_PI * zero_ratio * crossover_hz))
-    preds = {"closed_loop_bandwidth_hz": _bandwidth_hz(T), "lock_time_s": ts,
+    preds = {"closed_loop_bandwidth_hz": bandwidth_hz(T), "lock_time_s": ts,
              "static_phase_error": 0.0, "envelope_time_constant_s": tau}
     params = {"crossover_hz": crossover_hz, "zero_ratio": zero_ratio, "lpf_order": lpf_order,
               "lpf_cutoff_hz": lpf_cutoff_hz, "step_s": h}
@@ -429,7 +423,7 @@ def design_sense_filter(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, o
     -------
     FilterDesign
         ``path``: ``rate_2 -> rate_2_est`` = baseband ``rate_2 -> theta_3_I``, the filter and
-        ``1 / Re S``; predictions ``bandwidth_hz`` (:func:`_bandwidth_hz`),
+        ``1 / Re S``; predictions ``bandwidth_hz`` (:func:`.responses.bandwidth_hz`),
         ``scale_factor`` (DC gain of ``path``, 1 when calibrated), ``mechanical_scale_factor``
         (``Re S`` [rad per rad/s]), ``attenuation_2f_db`` (at twice the drive frequency, the
         demodulation ripple), ``attenuation_split_db`` and ``split_peak_gain`` (the filtered
