@@ -33,25 +33,29 @@ time constants are those of the envelopes (milliseconds), so it steps exactly at
   1/f part of the sense readout as the Gauss–Markov processes of
   :mod:`reduced_order.models.flicker` (the same as in SenseElectronics.fmu).
 
-The die's angular acceleration (SPEC 9.2): a step ``dW`` of the held rates is an impulse that
-makes the modal velocities jump by ``J dW`` (``J`` =
-:meth:`~reduced_order.models.modal_model.ModalModel.angular_acceleration_input`); the tilt then
-rings at its own frequency, which the demodulators see at the beat with the drive. With the
+The die's angular acceleration ``W'`` drives the modal velocities through ``J W'`` (``J`` =
+:meth:`~reduced_order.models.modal_model.ModalModel.angular_acceleration_input`); by default it is
+constant over each step (the change of the rate samples over the step), and with
+``rate_step_kick`` a step ``dW`` of the held rates is an impulse that makes the modal velocities
+jump by ``J dW``. Either way the tilt then rings at its own frequency, which the demodulators see
+at the beat with the drive. With the
 envelope ``z = 2 x e^{-j phi}`` of the carrier-level state ``x`` (its free motion is
 ``z' = (A - j w) z``, and the demodulators' filters receive ``Re C z`` and ``-Im C z``,
 exactly), a jump ``dx`` at the drive phase ``phi`` is the envelope jump ``dz = 2 dx e^{-j phi}``.
 It holds the beat at ``w_T - w`` and the image at ``-w_T - w``; the image's abrupt start passes
 the filters as a pulse of about ``(w_T - w) / (w_T + w)``, 5 %, of the beat's, so it is kept.
-The phase is the drive phase at the step, ``phi = w t + drive_phase``.
+The phase is the drive phase at the step, ``phi = w t + drive_phase``; a constant ``W'`` is the
+forcing ``2 J W' e^{-j phi(t)}`` on the envelope (:class:`SensorStepper`).
 
 Left out, all of second order in the rate: the Coriolis reaction on the drive, the tilt-tilt
-term ``g23 W1`` (``rate_1`` enters only through the kick of the drive mode), the centrifugal
+term ``g23 W1`` (``rate_1`` enters only through the inertial forcing of the drive mode), the centrifugal
 terms, the drive amplitude's noise times the rate, the PLL's phase noise and the rebalance
 torque clamp.
 
-:class:`SensorStepper` advances it exactly over a step with the rates held (zero-order hold) and
-adds the exact noise of the step (Van Loan, :func:`~reduced_order.models.noise.step_covariance`),
-so the results do not depend on the step. numpy and scipy only: vendored into GyroSensor.fmu.
+:class:`SensorStepper` advances it exactly over a step from the rate samples
+(:class:`~reduced_order.models.rate_sampling.RateSampling`) and adds the exact noise of the
+step (Van Loan, :func:`~reduced_order.models.noise.step_covariance`), so the results do not
+depend on the step. numpy and scipy only: vendored into GyroSensor.fmu.
 """
 
 from __future__ import annotations
