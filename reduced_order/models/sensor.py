@@ -48,9 +48,9 @@ The phase is the drive phase at the step, ``phi = w t + drive_phase``; a constan
 forcing ``2 J W' e^{-j phi(t)}`` on the envelope (:class:`SensorStepper`).
 
 Left out, all of second order in the rate: the Coriolis reaction on the drive, the tilt-tilt
-term ``g23 W1`` (``rate_1`` enters only through the inertial forcing of the drive mode), the centrifugal
-terms, the drive amplitude's noise times the rate, the PLL's phase noise and the rebalance
-torque clamp.
+term ``g23 W1`` (``rate_1`` enters only through the inertial forcing of the drive mode), the
+centrifugal terms, the drive amplitude's noise times the rate, the PLL's phase noise and the
+rebalance torque clamp.
 
 :class:`SensorStepper` advances it exactly over a step from the rate samples
 (:class:`~reduced_order.models.rate_sampling.RateSampling`) and adds the exact noise of the
