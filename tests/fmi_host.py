@@ -13,6 +13,11 @@ Both runs use one calling sequence: instantiate (co-simulation, not visible, log
 experiment (no tolerance, start 0, no stop time), enter initialisation mode, the parameters, exit
 initialisation mode, the outputs at t = 0, then per step k: set the inputs of row k, ``doStep(k*h,
 h)``, get the outputs; terminate, free the instance.
+
+:func:`run_host` can also replace the FMU's Python runtime configuration
+(``resources/gyrofmu_python.cfg``), let the host try ``fmi2Instantiate`` with other resource
+folders first, expect the experiment's ``fmi2Instantiate`` to fail (the host then exits 0: it
+carried on), and record ``fmi2GetRealStatus(fmi2LastSuccessfulTime)`` beside the outputs.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ import os
 import shutil
 import subprocess
 import zipfile
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +39,11 @@ HOST_SOURCE = Path(__file__).resolve().parent / "fmi_host" / "fmi_host.c"
 #: exit statuses of the host
 EXIT_OK, EXIT_USAGE, EXIT_FMI_STATUS, EXIT_LOAD = 0, 1, 2, 3
 
+#: the key of fmi2GetRealStatus(fmi2LastSuccessfulTime) in the outputs of :func:`run_host`
+LAST_SUCCESSFUL_TIME = "lastSuccessfulTime"
+
 __all__ = ["HOST_SOURCE", "EXIT_OK", "EXIT_USAGE", "EXIT_FMI_STATUS", "EXIT_LOAD",
-           "compile_host", "run_host", "run_fmpy"]
+           "LAST_SUCCESSFUL_TIME", "compile_host", "run_host", "run_fmpy"]
 
 
 def compile_host(build_dir: str | os.PathLike) -> Path:
@@ -128,6 +137,8 @@ def _parse_output(path: Path, outputs: list) -> tuple[np.ndarray, dict]:
     if not rows:
         return empty, {name: empty.copy() for name in outputs}
     header = rows[0].split(",")
+    if header[-1] == LAST_SUCCESSFUL_TIME:
+        outputs = [*outputs, LAST_SUCCESSFUL_TIME]
     if header[0] != "time" or len(header) != len(outputs) + 1:
         raise ValueError(f"unexpected header in {path}: {rows[0]!r}")
     data = np.array([[float(x) for x in row.split(",")] for row in rows[1:]], dtype=float)
@@ -137,7 +148,10 @@ def _parse_output(path: Path, outputs: list) -> tuple[np.ndarray, dict]:
 
 def run_host(host: str | os.PathLike, fmu_path: str | os.PathLike, params: dict,
              inputs: dict, outputs: list, h: float, n: int, workdir: str | os.PathLike,
-             env: dict | None = None) -> tuple[np.ndarray, dict, subprocess.CompletedProcess]:
+             env: dict | None = None, *, config: str | None = None,
+             attempts: Sequence[str | os.PathLike] = (), expect_instance: bool = True,
+             last_successful_time: bool = False,
+             ) -> tuple[np.ndarray, dict, subprocess.CompletedProcess]:
     """Run an experiment on ``fmu_path`` with the compiled host.
 
     Parameters
@@ -158,13 +172,24 @@ def run_host(host: str | os.PathLike, fmu_path: str | os.PathLike, params: dict,
         Folder for the extracted FMU, ``plan.csv`` and ``out.csv``.
     env : dict, optional
         Environment of the host. Default (None): run it as ``env -i HOST ...``, an empty one.
+    config : str, optional
+        Text that replaces the extracted FMU's ``resources/gyrofmu_python.cfg``.
+    attempts : sequence of paths
+        Resource folders: the host calls ``fmi2Instantiate`` with each (as a file URI) before
+        the experiment's own, frees an instance it gets, and reports each outcome on stderr.
+    expect_instance : bool
+        False: the experiment's ``fmi2Instantiate`` is to return NULL; the host then exits 0
+        (and 2 if it got an instance).
+    last_successful_time : bool
+        Record ``fmi2GetRealStatus(fmi2LastSuccessfulTime)`` at t = 0 and after each step, as
+        the output :data:`LAST_SUCCESSFUL_TIME`.
 
     Returns
     -------
     time : numpy.ndarray
         ``n + 1`` times (0, h, ..., n*h); fewer (or none) if the run failed.
     outputs : dict of str to numpy.ndarray
-        The outputs at those times.
+        The outputs at those times (and :data:`LAST_SUCCESSFUL_TIME` if recorded).
     process : subprocess.CompletedProcess
         The host's exit status and its stdout/stderr (text); not checked here.
     """
@@ -185,10 +210,18 @@ def run_host(host: str | os.PathLike, fmu_path: str | os.PathLike, params: dict,
     if not binary.is_file():
         raise FileNotFoundError(f"{fmu_path.name} has no binary {binary.relative_to(unzipdir)}")
     resource_uri = (unzipdir / "resources").resolve().as_uri()
+    if config is not None:
+        (unzipdir / "resources" / "gyrofmu_python.cfg").write_text(config, encoding="utf-8")
 
     plan = workdir / "plan.csv"
     out_csv = workdir / "out.csv"
-    plan.write_text(_plan_text(md, params, inputs, outputs, h, n))
+    extra = [f"attempt,{Path(a).resolve().as_uri()}" for a in attempts]
+    if not expect_instance:
+        extra.append("expect,no-instance")
+    if last_successful_time:
+        extra.append(f"record,{LAST_SUCCESSFUL_TIME}")
+    plan.write_text("".join(f"{line}\n" for line in extra)
+                    + _plan_text(md, params, inputs, outputs, h, n), encoding="utf-8")
     if out_csv.exists():
         out_csv.unlink()
     args = [str(Path(host).resolve()), str(binary.resolve()), md.guid, resource_uri,

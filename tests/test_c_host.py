@@ -3,24 +3,39 @@
 ``tests/fmi_host/fmi_host.c`` is an FMI 2.0 co-simulation host of our own (libc and libdl only).
 Run as ``env -i fmi_host ...`` it shows that an FMU binary needs no ``LD_PRELOAD`` of libpython
 and no ``PYTHONPATH``: each project FMU runs a few hundred steps of a non-trivial input profile
-there and agrees with the same experiment run by fmpy in this process.
-A bad parameter is reported through the host's logger and ends the run with fmi2Error.
+there and agrees with the same experiment run by fmpy in this process, also unpacked in a folder
+whose name is not ASCII, and from a runtime configuration whose paths are not ASCII.
+A bad parameter is reported through the host's logger and ends the run with fmi2Error;
+``fmi2GetRealStatus(fmi2LastSuccessfulTime)`` follows the steps, and after a discarded step
+names the last accepted one.
+
+A Python runtime that cannot start (no libpython, a home that does not exist, a home without a
+standard library, a standard library that fails to load) makes ``fmi2Instantiate`` return NULL
+with a message in the host's logger; the host carries on and exits by itself, and a second
+``fmi2Instantiate`` fails the same way. A failure found before Python is started leaves the
+process as it was (a later ``fmi2Instantiate`` with a good configuration works); once Python
+has failed part way through its start it cannot be started again in that process, and every
+later ``fmi2Instantiate`` says so.
 """
 
 from __future__ import annotations
 
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmi_host import (
     EXIT_FMI_STATUS,
+    LAST_SUCCESSFUL_TIME,
     compile_host,
     run_fmpy,
     run_host,
 )
+
+from fmu_src.runtime import CONFIG_FILE, python_config_text
 
 #: relative agreement of host and fmpy (each output relative to its largest magnitude)
 RTOL = 1e-12
@@ -120,3 +135,225 @@ def test_failing_status_is_reported(fmi_host, fmu_dir, tmp_path):
     assert re.search(r"^\[MemsGyro\] fmi2\w+ .*Q_drive", proc.stderr, re.M), proc.stderr
     assert re.search(r"^fmi_host: fmi2ExitInitializationMode returned fmi2Error", proc.stderr,
                      re.M), proc.stderr
+
+
+def test_last_successful_time_follows_the_steps(fmi_host, gyro_fmu, tmp_path):
+    n, h = 20, 2e-6
+    rate = np.full(n, 5.0)
+    t, y, proc = run_host(fmi_host, gyro_fmu, {}, {"rate_3": rate}, ["theta_1"], h, n, tmp_path,
+                          last_successful_time=True)
+    _assert_ran(proc, "MemsGyro")
+    # the FMU's time after step k is the host's k*h + h, to the bit
+    assert np.array_equal(y[LAST_SUCCESSFUL_TIME], np.r_[0.0, np.arange(n) * h + h])
+
+    # a non-finite input: the step is discarded, and the FMU still stands after step k - 1
+    k = 12
+    rate[k] = np.nan
+    t, y, proc = run_host(fmi_host, gyro_fmu, {}, {"rate_3": rate}, ["theta_1"], h, n, tmp_path,
+                          last_successful_time=True)
+    assert proc.returncode == EXIT_FMI_STATUS, (proc.returncode, proc.stderr[-4000:])
+    assert re.search(r"^fmi_host: fmi2DoStep returned fmi2Discard", proc.stderr, re.M)
+    found = re.search(r"^fmi_host: fmi2GetRealStatus\(fmi2LastSuccessfulTime\) = (\S+)$",
+                      proc.stderr, re.M)
+    assert found, proc.stderr
+    assert float(found.group(1)) == (k - 1) * h + h
+    assert len(t) == k + 1 and y[LAST_SUCCESSFUL_TIME][-1] == float(found.group(1))
+
+
+# ------------------------------------------------------------------------------------------------
+# paths that are not ASCII, with an empty environment (no locale: the C locale)
+
+#: a folder name that no ASCII encoding can hold
+NON_ASCII = "gyrö_ü"
+
+
+@pytest.mark.parametrize("name", ["MemsGyro", "DriveElectronics", "SenseElectronics",
+                                  "GyroSensor"])
+def test_project_fmu_runs_from_a_non_ascii_folder(fmi_host, fmu_dir, tmp_path, name):
+    from fmpy import read_model_description
+
+    n = 60
+    fmu = fmu_dir / f"{name}.fmu"
+    md = read_model_description(str(fmu))
+    h = float(md.defaultExperiment.stepSize)
+    outputs = _real_outputs(md)
+    params, inputs = _profile(name, h, n)
+    t_ref, y_ref, _ = run_fmpy(fmu, params, inputs, outputs, h, n)
+    t, y, proc = run_host(fmi_host, fmu, params, inputs, outputs, h, n, tmp_path / NON_ASCII)
+    _assert_ran(proc, name)
+    assert np.array_equal(t, t_ref)
+    _assert_agree(y_ref, y, name)
+
+
+def _config(**keys: str | list[str]) -> str:
+    """This interpreter's runtime configuration with the lines of some keys replaced (a list
+    gives one line per item: ``site``)."""
+    lines, done = [], set()
+    for line in python_config_text().splitlines():
+        key = line.partition("=")[0]
+        if key in keys and key not in done:
+            value = keys[key]
+            lines += [f"{key}={v}" for v in (value if isinstance(value, list) else [value])]
+            done.add(key)
+        elif key not in keys:
+            lines.append(line)
+    assert done == set(keys), (keys, done)
+    return "\n".join(lines) + "\n"
+
+
+def _config_value(key: str) -> list[str]:
+    return [line.partition("=")[2] for line in python_config_text().splitlines()
+            if line.partition("=")[0] == key]
+
+
+def test_runtime_configuration_with_non_ascii_paths(fmi_host, gyro_fmu, tmp_path):
+    """libpython, home and the site directories reached through folders named with 'ö' and 'ü'
+    (symbolic links to this interpreter's)."""
+    folder = tmp_path / NON_ASCII
+    folder.mkdir()
+    (libpython,) = _config_value("libpython")
+    (folder / "lïb").mkdir()
+    (folder / "lïb" / Path(libpython).name).symlink_to(libpython)
+    (folder / "hömé").symlink_to(sys.base_prefix, target_is_directory=True)
+    sites = []
+    for i, site in enumerate(_config_value("site")):
+        sites.append(folder / f"sïte_{i}")
+        sites[-1].symlink_to(site, target_is_directory=True)
+    assert sites, "this interpreter has no site directory"
+    config = _config(libpython=str(folder / "lïb" / Path(libpython).name),
+                     home=str(folder / "hömé"), site=[str(s) for s in sites])
+    n, h = 30, 2e-6
+    params, inputs = _profile("MemsGyro", h, n)
+    t_ref, y_ref, _ = run_fmpy(gyro_fmu, params, inputs, ["theta_1", "theta_2"], h, n)
+    t, y, proc = run_host(fmi_host, gyro_fmu, params, inputs, ["theta_1", "theta_2"], h, n,
+                          tmp_path / "run", config=config)
+    _assert_ran(proc, "MemsGyro")
+    _assert_agree(y_ref, y, "MemsGyro")
+
+
+# ------------------------------------------------------------------------------------------------
+# a Python runtime that cannot start
+
+def _broken_stdlib(home: Path) -> Path:
+    """A home whose standard library is there but fails to load (its codecs raise)."""
+    stdlib = home / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}"
+    (stdlib / "encodings").mkdir(parents=True)
+    (stdlib / "os.py").write_text("")
+    (stdlib / "encodings" / "__init__.py").write_text("raise ImportError('a broken stdlib')\n")
+    return home
+
+
+def _bad_start(case: str, tmp_path: Path) -> tuple[str, str, bool]:
+    """(configuration, a text its message contains, whether a later start may work) of a case."""
+    if case == "no libpython":
+        path = "/nonexistent/libpython3.so"
+        return _config(libpython=path), path, True
+    if case == "home does not exist":
+        return _config(home="/nonexistent"), "/nonexistent", True
+    if case == "home without a standard library":
+        home = tmp_path / "empty_home"
+        home.mkdir()
+        return _config(home=str(home)), str(home), True
+    if case == "broken standard library":
+        home = _broken_stdlib(tmp_path / "broken_home")
+        return _config(home=str(home)), str(home), False
+    raise KeyError(case)  # pragma: no cover
+
+
+BAD_STARTS = ["no libpython", "home does not exist", "home without a standard library",
+              "broken standard library"]
+
+
+def _fmu_errors(stderr: str, instance: str = "MemsGyro") -> list[str]:
+    """The error messages the FMU logged through the host's logger."""
+    return re.findall(rf"^\[{instance}\] fmi2Error \w+: (.*)$", stderr, re.M)
+
+
+@pytest.mark.parametrize("case", BAD_STARTS)
+def test_python_that_cannot_start_fails_instantiate(fmi_host, gyro_fmu, tmp_path, case):
+    """fmi2Instantiate returns NULL twice, each time with a message naming the problem, and the
+    host goes on to unload the FMU and exit 0 by itself (the process is not ended inside the
+    FMU)."""
+    config, names, _ = _bad_start(case, tmp_path)
+    own = tmp_path / "run" / gyro_fmu.stem / "resources"  # where run_host extracts to
+    _, _, proc = run_host(fmi_host, gyro_fmu, {}, {"rate_3": np.zeros(3)}, ["theta_1"], 2e-6, 3,
+                          tmp_path / "run", config=config, attempts=[own], expect_instance=False)
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-4000:])
+    assert re.search(r"^fmi_host: attempt 1 .*: fmi2Instantiate returned NULL$", proc.stderr,
+                     re.M), proc.stderr
+    assert re.search(r"^fmi_host: fmi2Instantiate returned NULL, as the plan expects$",
+                     proc.stderr, re.M), proc.stderr
+    assert "Fatal Python error" not in proc.stderr
+    errors = _fmu_errors(proc.stderr)
+    assert len(errors) == 2, proc.stderr
+    assert names in errors[0] and "Python" in errors[0], errors
+    assert CONFIG_FILE in errors[0], errors  # where the configuration came from
+    assert "Python" in errors[1], errors
+    if case == "broken standard library":  # Python's own words, and its exception
+        assert "init_fs_encoding" in errors[0] and "a broken stdlib" in errors[0], errors
+
+
+@pytest.mark.parametrize("case", BAD_STARTS)
+def test_instantiate_after_a_failed_start(fmi_host, gyro_fmu, tmp_path, case):
+    """After a failure found before Python starts, an fmi2Instantiate with a good configuration
+    works; after one inside Python's start, it returns NULL with a message that says why."""
+    config, names, retry_works = _bad_start(case, tmp_path)
+    bad = tmp_path / "bad" / "resources"
+    bad.mkdir(parents=True)
+    (bad / CONFIG_FILE).write_text(config)
+    n, h = 10, 2e-6
+    params, inputs = _profile("MemsGyro", h, n)
+    t, y, proc = run_host(fmi_host, gyro_fmu, params, inputs, ["theta_1"], h, n,
+                          tmp_path / "run", attempts=[bad], expect_instance=retry_works)
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-4000:])
+    assert "Fatal Python error" not in proc.stderr
+    errors = _fmu_errors(proc.stderr)
+    assert names in errors[0], errors
+    if retry_works:
+        assert len(errors) == 1, proc.stderr
+        assert len(t) == n + 1
+        _, y_ref, _ = run_fmpy(gyro_fmu, params, inputs, ["theta_1"], h, n)
+        _assert_agree(y_ref, y, "MemsGyro after a failed start")
+    else:
+        assert len(errors) == 2, proc.stderr
+        assert "cannot be started again" in errors[1], errors
+        assert names in errors[1], errors  # the first failure, repeated
+
+
+def _other_python() -> Path | None:
+    """A CPython 3.11 or later of another minor version than this one, with a shared libpython:
+    an installation beside this one (e.g. pyenv's), or none."""
+    candidates = sorted(Path(sys.base_prefix).parent.glob("*/bin/python3"))
+    script = ("import sys, sysconfig; print(sys.version_info[1], "
+              "sysconfig.get_config_var('Py_ENABLE_SHARED'))")
+    for exe in candidates:
+        try:
+            out = subprocess.run([str(exe), "-c", script], capture_output=True, text=True,
+                                 timeout=30)
+        except (OSError, subprocess.SubprocessError):
+            continue
+        fields = out.stdout.split()
+        if (out.returncode == 0 and len(fields) == 2 and int(fields[0]) >= 11
+                and int(fields[0]) != sys.version_info[1] and fields[1] == "1"):
+            return exe
+    return None
+
+
+def test_python_of_another_minor_version_starts(fmi_host, gyro_fmu, tmp_path):
+    """A configuration naming another Python version (without numpy): that interpreter starts,
+    in UTF-8 mode (the FMU is unpacked in a folder named with 'ü'), and the slave's import
+    error is reported through the logger."""
+    exe = _other_python()
+    if exe is None:
+        pytest.skip("no other CPython >= 3.11 with a shared libpython beside this one")
+    runtime = Path(__file__).resolve().parents[1] / "fmu_src" / "runtime" / "__init__.py"
+    script = ("import importlib.util as u, sys; s = u.spec_from_file_location('rt', sys.argv[1]);"
+              " m = sys.modules['rt'] = u.module_from_spec(s); s.loader.exec_module(m);"
+              " print(m.python_config_text(), end='')")
+    config = subprocess.run([str(exe), "-c", script, str(runtime)], capture_output=True,
+                            text=True, timeout=60, check=True).stdout
+    _, _, proc = run_host(fmi_host, gyro_fmu, {}, {"rate_3": np.zeros(3)}, ["theta_1"], 2e-6, 3,
+                          tmp_path / NON_ASCII, config=config, expect_instance=False)
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-4000:])
+    errors = _fmu_errors(proc.stderr)
+    assert len(errors) == 1 and "No module named 'numpy'" in errors[0], proc.stderr

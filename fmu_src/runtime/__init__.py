@@ -1,5 +1,5 @@
-"""The project's FMI 2.0 co-simulation runtime (SPEC 7): C sources, their compilation, and the
-files every FMU ships with them.
+"""The project's FMI 2.0 co-simulation runtime: C sources, their compilation, and the files every
+FMU ships with them.
 
 An FMU built by :func:`fmu_src.fmu_builder.build_fmu` holds
 
@@ -7,8 +7,11 @@ An FMU built by :func:`fmu_src.fmu_builder.build_fmu` holds
   symbol; it makes Python's symbols available (the host's, or the libpython named in
   ``resources/gyrofmu_python.cfg``) and loads
 * ``binaries/linux64/gyrofmu_python.so``: :file:`fmi2_bridge.c`, built against Python's stable
-  ABI (3.11 and later), which starts an interpreter when the host has none and calls the slave
-  (:class:`fmu_src.slave_base.GyroSlaveBase`);
+  ABI (3.11 and later), which calls the slave (:class:`fmu_src.slave_base.GyroSlaveBase`), and
+  :file:`python_start.c`, built against this Python's full C API, which starts an interpreter
+  when the host has none: isolated from the host's environment, in UTF-8 mode (paths that are
+  not ASCII work in any locale), and never ending the host (a Python that cannot start fails
+  ``fmi2Instantiate`` with a message in the host's logger);
 * ``resources/gyrofmu_bootstrap.py`` (:mod:`fmu_src.runtime.gyrofmu_bootstrap`), which imports
   the slave class once per process, and ``resources/gyrofmu_slave.json`` naming it.
 
@@ -88,12 +91,12 @@ def fmi_headers_dir() -> Path:
     return path
 
 
-def _compile(source: Path, out: Path, *extra: str) -> None:
+def _compile(sources: list[Path], out: Path, *extra: str) -> None:
     cmd = [*c_compiler().split(), *_FLAGS, f"-I{fmi_headers_dir()}", f"-I{RUNTIME_DIR}", *extra,
-           str(source), "-o", str(out), "-ldl", "-lpthread"]
+           *map(str, sources), "-o", str(out), "-ldl", "-lpthread"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise RuntimeError(f"compiling {source.name} failed: "
+        raise RuntimeError(f"compiling {' and '.join(s.name for s in sources)} failed: "
                            + " ".join((proc.stderr or proc.stdout).split())[:2000])
 
 
@@ -118,9 +121,11 @@ def compile_runtime() -> RuntimeBinaries:
     out = Path(tempfile.mkdtemp(prefix="gyrofmu_runtime_"))
     atexit.register(shutil.rmtree, out, True)
     binaries = RuntimeBinaries(out / "loader.so", out / BRIDGE_FILE)
-    _compile(RUNTIME_DIR / "fmi2_loader.c", binaries.loader)
-    _compile(RUNTIME_DIR / "fmi2_bridge.c", binaries.bridge, f"-I{include}",
-             "-Wno-deprecated-declarations")
+    _compile([RUNTIME_DIR / "fmi2_loader.c"], binaries.loader)
+    # fmi2_bridge.c selects the stable ABI itself; python_start.c uses the full API of this
+    # Python (the configuration structures of its version)
+    _compile([RUNTIME_DIR / "fmi2_bridge.c", RUNTIME_DIR / "python_start.c"], binaries.bridge,
+             f"-I{include}", "-Wno-deprecated-declarations")
     return binaries
 
 
@@ -142,7 +147,8 @@ def python_config_text() -> str:
     and ``executable`` (``sys.executable``), and adds each ``site`` directory (this
     environment's site-packages, where numpy and scipy are) with ``site.addsitedir``. Write the
     text to a file and point :data:`CONFIG_ENVIRONMENT_VARIABLE` at it to run an FMU on another
-    Python than the one that built it.
+    Python than the one that built it. Before Python is started, ``home`` must be a directory
+    holding the standard library of that libpython's version (``lib/python3.X``).
 
     Returns
     -------

@@ -1,11 +1,15 @@
-/* The part of the FMI binary that calls the Python slave (SPEC 7): gyrofmu_python.so, loaded
- * by fmi2_loader.c once Python's symbols are in the process. It exports the FMI 2.0
- * co-simulation functions under the names gyrofmu_fmi2... and is built against Python's stable
- * ABI.
+/* The part of the FMI binary that calls the Python slave: gyrofmu_python.so, loaded by
+ * fmi2_loader.c once Python's symbols are in the process. It exports the FMI 2.0 co-simulation
+ * functions under the names gyrofmu_fmi2... and is built against Python's stable ABI (all but
+ * python_start.c, linked into the same library).
  *
- * - Interpreter: a Python host's running interpreter is used. Otherwise one is started with
- *   the home, program name and site directories of resources/gyrofmu_python.cfg, never
+ * - Interpreter: a Python host's running interpreter is used. Otherwise one is started
+ *   (python_start.c: isolated, in UTF-8 mode, with the home and program name of
+ *   resources/gyrofmu_python.cfg; a Python that cannot start fails fmi2Instantiate with a
+ *   message and never ends the host) and its site directories are added; it is never
  *   finalised (the process exits cleanly; Python's stdout is not flushed: log via FMI).
+ * - Paths (the resources folder, the site directories) are bytes; they reach Python decoded
+ *   with its file system encoding, so that Python encodes them back to the same bytes.
  * - Import: resources/gyrofmu_bootstrap.py imports the slave module (once per process and FMU:
  *   it stays in sys.modules under its unique name; sys.path is restored).
  * - Values: each slave owns three tables (Real float64, Integer int32, Boolean int32) indexed
@@ -26,9 +30,9 @@
 #include <stdarg.h>
 #include <stdint.h>
 #include <string.h>
-#include <wchar.h>
 
 #include "fmi2Functions.h"
+#include "python_start.h"
 #include "runtime_config.h"
 
 /* access flags of a variable, one byte per value reference (set by the Python slave) */
@@ -138,38 +142,48 @@ static fmi2Status log_exception(const Instance *in, const char *where) {
 }
 
 /* ------------------------------------------------------------------ interpreter */
-static wchar_t *widen(const char *s) {
-    size_t n = mbstowcs(NULL, s, 0);
-    wchar_t *w;
-    if (n == (size_t)-1) return NULL;
-    w = (wchar_t *)calloc(n + 1, sizeof(wchar_t));
-    if (w != NULL) mbstowcs(w, s, n + 1);
-    return w;
+/* The pending exception as "Type: message" in out, cleared (GIL held). */
+static void exception_text(char *out, size_t cap) {
+    PyObject *type, *value, *trace, *text = NULL, *name = NULL;
+    const char *message = NULL, *kind = NULL;
+    PyErr_Fetch(&type, &value, &trace);
+    PyErr_NormalizeException(&type, &value, &trace);
+    if (value != NULL) text = PyObject_Str(value);
+    if (text != NULL) message = PyUnicode_AsUTF8AndSize(text, NULL);
+    if (type != NULL) name = PyObject_GetAttrString(type, "__name__");
+    if (name != NULL) kind = PyUnicode_AsUTF8AndSize(name, NULL);
+    PyErr_Clear();
+    snprintf(out, cap, "%s: %s", kind != NULL ? kind : "error",
+             message != NULL ? message : "unprintable error");
+    Py_XDECREF(name);
+    Py_XDECREF(text);
+    Py_XDECREF(type);
+    Py_XDECREF(value);
+    Py_XDECREF(trace);
 }
 
-/* Starts an interpreter if the process has none (a C host); 0 on success. */
+/* Starts an interpreter if the process has none (a C host) and adds the site directories of
+ * the configuration; 0 on success. */
 static int ensure_interpreter(const char *resources, char *err, size_t errlen) {
     static gyrofmu_config cfg;
+    char why[1024];
     int i;
-    PyObject *site, *r;
+    PyObject *site, *dir, *r = NULL;
     if (Py_IsInitialized()) return 0;
     if (gyrofmu_read_config(resources, &cfg, err, errlen) != 0) return -1;
-    /* the interpreter keeps these pointers: allocated once, never freed */
-    if (cfg.home[0] != '\0') Py_SetPythonHome(widen(cfg.home));
-    if (cfg.executable[0] != '\0') Py_SetProgramName(widen(cfg.executable));
-    Py_InitializeEx(0); /* no signal handlers: the host keeps its own */
-    if (!Py_IsInitialized()) {
-        snprintf(err, errlen, "the Python interpreter of %s did not start", cfg.source);
-        return -1;
-    }
+    if (gyrofmu_start_python(&cfg, err, errlen) != 0) return -1;
     site = PyImport_ImportModule("site");
     for (i = 0; site != NULL && i < cfg.n_site; i++) {
-        r = PyObject_CallMethod(site, "addsitedir", "s", cfg.site[i]);
-        Py_XDECREF(r);
+        dir = PyUnicode_DecodeFSDefault(cfg.site[i]);
+        r = dir != NULL ? PyObject_CallMethod(site, "addsitedir", "O", dir) : NULL;
+        Py_XDECREF(dir);
+        if (r == NULL) break;
+        Py_DECREF(r);
     }
     if (site == NULL || PyErr_Occurred()) {
-        PyErr_Clear();
-        snprintf(err, errlen, "cannot set up the site directories of %s", cfg.source);
+        /* the interpreter runs on: a later fmi2Instantiate uses it as it is */
+        exception_text(why, sizeof why);
+        snprintf(err, errlen, "cannot add the site directories of %s: %s", cfg.source, why);
         Py_XDECREF(site);
         PyEval_SaveThread();
         return -1;
@@ -211,7 +225,9 @@ static PyObject *load_slave_class(const char *resources, const char *guid) {
     if (globals != NULL && PyDict_SetItemString(globals, "__builtins__", PyEval_GetBuiltins()) == 0)
         result = PyEval_EvalCode(code, globals, globals);
     if (result != NULL) load = PyDict_GetItemString(globals, "load"); /* borrowed */
-    if (load != NULL) slave_class = PyObject_CallFunction(load, "ss", resources, guid);
+    if (load != NULL)
+        slave_class = PyObject_CallFunction(load, "Ns", PyUnicode_DecodeFSDefault(resources),
+                                            guid);
     else if (result != NULL) PyErr_SetString(PyExc_RuntimeError, "bootstrap defines no load()");
     Py_XDECREF(result);
     Py_XDECREF(globals);
@@ -488,7 +504,8 @@ EXPORT fmi2Component gyrofmu_fmi2Instantiate(fmi2String instanceName, fmi2Type f
                     "FMU's", fmuGUID != NULL ? fmuGUID : "(null)");
         cls = NULL;
     } else if (cls != NULL) {
-        in->slave = PyObject_CallFunction(cls, "ss", in->name, resources);
+        in->slave = PyObject_CallFunction(cls, "sN", in->name,
+                                          PyUnicode_DecodeFSDefault(resources));
     }
     if (in->slave != NULL) {
         in->log = PyObject_GetAttrString(in->slave, "_fmi_log");

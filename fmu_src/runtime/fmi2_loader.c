@@ -1,4 +1,4 @@
-/* The FMI 2.0 co-simulation binary of every FMU of this project (SPEC 7):
+/* The FMI 2.0 co-simulation binary of every FMU of this project:
  * binaries/linux64/<modelIdentifier>.so.
  *
  * This library references no Python symbol, so any host can load it. At the first
@@ -6,9 +6,15 @@
  * host that embeds Python) the running interpreter's symbols are already there; otherwise it
  * loads the libpython recorded at build time (resources/gyrofmu_python.cfg, or the file named
  * by GYRO_FMU_PYTHON_CONFIG) with RTLD_GLOBAL. Then it loads the bridge beside it
- * (gyrofmu_python.so, which calls the Python slave) and forwards every FMI call to it.
- * libpython is never unloaded and the interpreter never finalised, so hosts exit cleanly; the
- * bridge is unloaded with this library when no instance is left.
+ * (gyrofmu_python.so, which starts the interpreter if needed and calls the Python slave) and
+ * forwards every FMI call to it. libpython is never unloaded and the interpreter never
+ * finalised, so hosts exit cleanly; the bridge is unloaded with this library when no instance
+ * is left.
+ *
+ * A configuration that cannot be read, or a libpython that cannot be loaded, fails
+ * fmi2Instantiate with a message through the host's logger and changes nothing in the process,
+ * so a later fmi2Instantiate tries again (as it does after the failures that the bridge finds
+ * before it starts the interpreter; python_start.c tells when it cannot).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>

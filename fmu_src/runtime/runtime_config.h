@@ -8,7 +8,8 @@
  *   executable=/path/to/venv/bin/python       sys.executable of the build interpreter
  *   site=/path/to/site-packages               one line per directory added with site.addsitedir
  *
- * Shared by the loader (fmi2_loader.c) and the Python bridge (fmi2_bridge.c).
+ * Shared by the loader (fmi2_loader.c) and the Python bridge (fmi2_bridge.c, python_start.c;
+ * functions are static inline: not every file uses each).
  */
 #ifndef GYROFMU_RUNTIME_CONFIG_H
 #define GYROFMU_RUNTIME_CONFIG_H
@@ -32,7 +33,7 @@ typedef struct {
     char source[GYROFMU_PATH_MAX]; /* the file it was read from */
 } gyrofmu_config;
 
-static void gyrofmu_copy(char *dst, const char *src, size_t cap) {
+static inline void gyrofmu_copy(char *dst, const char *src, size_t cap) {
     size_t n = strlen(src);
     if (n >= cap) n = cap - 1;
     memcpy(dst, src, n);
@@ -41,8 +42,8 @@ static void gyrofmu_copy(char *dst, const char *src, size_t cap) {
 
 /* Reads the configuration: the file named by GYRO_FMU_PYTHON_CONFIG if set, else
  * <resources>/gyrofmu_python.cfg. Returns 0 on success, else writes a message to err. */
-static int gyrofmu_read_config(const char *resources, gyrofmu_config *cfg, char *err,
-                               size_t errlen) {
+static inline int gyrofmu_read_config(const char *resources, gyrofmu_config *cfg, char *err,
+                                      size_t errlen) {
     const char *override = getenv(GYROFMU_CONFIG_ENV);
     char line[GYROFMU_PATH_MAX + 32];
     FILE *f;
@@ -87,8 +88,8 @@ static int gyrofmu_read_config(const char *resources, gyrofmu_config *cfg, char 
 /* The resources directory of an FMU: the fmuResourceLocation URI if it names an existing
  * directory (file:/path, file:///path or file://localhost/path, %XX escapes decoded), else
  * <dir of the binary>/../../resources. */
-static void gyrofmu_resources_dir(const char *uri, const char *binary_dir, char *out,
-                                  size_t cap) {
+static inline void gyrofmu_resources_dir(const char *uri, const char *binary_dir, char *out,
+                                         size_t cap) {
     struct stat st;
     if (uri != NULL && strncmp(uri, "file:", 5) == 0) {
         const char *p = uri + 5;

@@ -17,17 +17,31 @@
  *                   inputs,VR1,VR2,...                    Real inputs (the list may be empty)
  *                   outputs,VR1,VR2,...                   Real outputs (the list may be empty)
  *                   u,v1,v2,...                           input values of one step (N lines)
+ *                   attempt,URI                           an fmi2Instantiate with resource location
+ *                                                         URI before the experiment's own (any
+ *                                                         number, in order; an instance it gives
+ *                                                         is freed at once); its outcome is
+ *                                                         reported on stderr and never changes
+ *                                                         the exit status
+ *                   expect,no-instance                    the experiment's fmi2Instantiate is to
+ *                                                         return NULL: the host then carries on
+ *                                                         (unloads the binary) and exits 0
+ *                   record,lastSuccessfulTime             a last CSV column: fmi2GetRealStatus(
+ *                                                         fmi2LastSuccessfulTime) at each row
  *                 empty lines and lines starting with '#' are ignored.
  *   OUT_CSV       header "time,<vr>,..." then one row "t,y1,..." at t = 0 and after each step
  *
- * Calling sequence: fmi2Instantiate, fmi2SetupExperiment (no tolerance, start 0, no stop time),
- * fmi2EnterInitializationMode, the params, fmi2ExitInitializationMode, outputs at t = 0, then per
- * step k = 0..N-1: fmi2SetReal(inputs of row k), fmi2DoStep(k*H, H, fmi2True), fmi2GetReal(outputs);
- * then fmi2Terminate, fmi2FreeInstance, dlclose.
+ * Calling sequence: the attempts, fmi2Instantiate, fmi2SetupExperiment (no tolerance, start 0, no
+ * stop time), fmi2EnterInitializationMode, the params, fmi2ExitInitializationMode, outputs at
+ * t = 0, then per step k = 0..N-1: fmi2SetReal(inputs of row k), fmi2DoStep(k*H, H, fmi2True),
+ * fmi2GetReal(outputs); then fmi2Terminate, fmi2FreeInstance, dlclose. After a failed step the
+ * host asks fmi2GetRealStatus(fmi2LastSuccessfulTime), as a master does after fmi2Discard, and
+ * reports the answer.
  *
- * Exit status: 0 success; 1 usage, plan or output-file error; 2 an FMI call returned a status other
- * than fmi2OK / fmi2Warning (or fmi2Instantiate returned NULL); 3 the binary could not be loaded or
- * lacks an FMI function.
+ * Exit status: 0 success (also: fmi2Instantiate returned NULL as the plan expects); 1 usage, plan
+ * or output-file error; 2 an FMI call returned a status other than fmi2OK / fmi2Warning (or
+ * fmi2Instantiate returned NULL, or an instance against the plan's expectation); 3 the binary
+ * could not be loaded or lacks an FMI function.
  */
 #define _POSIX_C_SOURCE 200809L
 
@@ -62,6 +76,7 @@ typedef struct {
     fmi2SetBooleanTYPE *setBoolean;
     fmi2GetRealTYPE *getReal;
     fmi2DoStepTYPE *doStep;
+    fmi2GetRealStatusTYPE *getRealStatus;
 } FmiApi;
 
 /* Look up one symbol and store it in a function pointer (memcpy: ISO C has no cast between
@@ -100,6 +115,7 @@ static int resolve_api(void *library, FmiApi *api)
     RESOLVE(setBoolean, "fmi2SetBoolean");
     RESOLVE(getReal, "fmi2GetReal");
     RESOLVE(doStep, "fmi2DoStep");
+    RESOLVE(getRealStatus, "fmi2GetRealStatus");
     return ok;
 }
 
@@ -164,10 +180,19 @@ typedef struct {
     fmi2Real *u;       /* n_rows x n_inputs, row major */
     size_t n_rows;
     size_t u_capacity; /* in values */
+    char **attempts;   /* resource locations of the attempts, in order */
+    size_t n_attempts;
+    int expect_no_instance;
+    int record_last_successful_time;
 } Plan;
 
 static void plan_free(Plan *plan)
 {
+    size_t i;
+
+    for (i = 0; i < plan->n_attempts; i++)
+        free(plan->attempts[i]);
+    free(plan->attempts);
     free(plan->params);
     free(plan->inputs);
     free(plan->outputs);
@@ -321,6 +346,24 @@ static int parse_row(Plan *plan, char **f, long nf, const char *path, size_t lin
     return 1;
 }
 
+static int parse_attempt(Plan *plan, char **f, long nf, const char *path, size_t line_no)
+{
+    char **grown;
+
+    /* a file URI from the tests has its commas escaped (%2C): one field */
+    if (nf != 2 || f[1][0] == '\0')
+        return plan_error(path, line_no, "expected attempt,URI");
+    grown = realloc(plan->attempts, (plan->n_attempts + 1) * sizeof *grown);
+    if (grown == NULL)
+        return plan_error(path, line_no, "out of memory");
+    plan->attempts = grown;
+    plan->attempts[plan->n_attempts] = strdup(f[1]);
+    if (plan->attempts[plan->n_attempts] == NULL)
+        return plan_error(path, line_no, "out of memory");
+    plan->n_attempts++;
+    return 1;
+}
+
 static int read_plan(const char *path, Plan *plan)
 {
     FILE *file;
@@ -387,8 +430,21 @@ static int read_plan(const char *path, Plan *plan)
                 ok = plan_error(path, line_no, "bad output value reference");
             else
                 plan->have_outputs = 1;
+        } else if (strcmp(fields[0], "attempt") == 0) {
+            ok = parse_attempt(plan, fields, nf, path, line_no);
+        } else if (strcmp(fields[0], "expect") == 0) {
+            if (nf != 2 || strcmp(fields[1], "no-instance") != 0)
+                ok = plan_error(path, line_no, "expected expect,no-instance");
+            else
+                plan->expect_no_instance = 1;
+        } else if (strcmp(fields[0], "record") == 0) {
+            if (nf != 2 || strcmp(fields[1], "lastSuccessfulTime") != 0)
+                ok = plan_error(path, line_no, "expected record,lastSuccessfulTime");
+            else
+                plan->record_last_successful_time = 1;
         } else {
-            ok = plan_error(path, line_no, "unknown line kind (param, step, inputs, outputs, u)");
+            ok = plan_error(path, line_no, "unknown line kind (param, step, inputs, outputs, u, "
+                            "attempt, expect, record)");
         }
     }
     if (ok && ferror(file))
@@ -421,14 +477,38 @@ static int status_ok(const char *function, fmi2Status status)
     return 0;
 }
 
-static void write_row(FILE *out, double t, const fmi2Real *y, size_t n)
+/* One CSV row: t, the outputs and, if the plan records it, fmi2LastSuccessfulTime; 0 if the FMU
+ * did not answer that. */
+static int write_row(const FmiApi *api, fmi2Component c, const Plan *plan, FILE *out, double t,
+                     const fmi2Real *y)
 {
     size_t i;
+    fmi2Real last = 0.0;
 
+    if (plan->record_last_successful_time &&
+        !status_ok("fmi2GetRealStatus(fmi2LastSuccessfulTime)",
+                   api->getRealStatus(c, fmi2LastSuccessfulTime, &last)))
+        return 0;
     fprintf(out, "%.17g", t);
-    for (i = 0; i < n; i++)
+    for (i = 0; i < plan->n_outputs; i++)
         fprintf(out, ",%.17g", y[i]);
+    if (plan->record_last_successful_time)
+        fprintf(out, ",%.17g", last);
     fputc('\n', out);
+    return 1;
+}
+
+/* After a failed step: where the FMU says it stands. */
+static void report_last_successful_time(const FmiApi *api, fmi2Component c)
+{
+    fmi2Real last = 0.0;
+    fmi2Status status = api->getRealStatus(c, fmi2LastSuccessfulTime, &last);
+
+    if (status == fmi2OK)
+        fprintf(stderr, "fmi_host: fmi2GetRealStatus(fmi2LastSuccessfulTime) = %.17g\n", last);
+    else
+        fprintf(stderr, "fmi_host: fmi2GetRealStatus(fmi2LastSuccessfulTime) returned %s\n",
+                status_name(status));
 }
 
 static int set_param(const FmiApi *api, fmi2Component c, const Param *p)
@@ -480,11 +560,14 @@ static int simulate(const FmiApi *api, fmi2Component c, const Plan *plan, FILE *
     fputs("time", out);
     for (i = 0; i < plan->n_outputs; i++)
         fprintf(out, ",%u", (unsigned)plan->outputs[i]);
+    if (plan->record_last_successful_time)
+        fputs(",lastSuccessfulTime", out);
     fputc('\n', out);
     if (plan->n_outputs > 0 &&
         !status_ok("fmi2GetReal", api->getReal(c, plan->outputs, plan->n_outputs, y)))
         goto done;
-    write_row(out, 0.0, y, plan->n_outputs);
+    if (!write_row(api, c, plan, out, 0.0, y))
+        goto done;
 
     for (k = 0; k < plan->n_steps; k++) {
         double t = (double)k * plan->h;
@@ -494,12 +577,14 @@ static int simulate(const FmiApi *api, fmi2Component c, const Plan *plan, FILE *
             goto done;
         if (!status_ok("fmi2DoStep", api->doStep(c, t, plan->h, fmi2True))) {
             fprintf(stderr, "fmi_host: the failed step: k=%zu, t=%.17g, h=%.17g\n", k, t, plan->h);
+            report_last_successful_time(api, c);
             goto done;
         }
         if (plan->n_outputs > 0 &&
             !status_ok("fmi2GetReal", api->getReal(c, plan->outputs, plan->n_outputs, y)))
             goto done;
-        write_row(out, (double)(k + 1) * plan->h, y, plan->n_outputs);
+        if (!write_row(api, c, plan, out, (double)(k + 1) * plan->h, y))
+            goto done;
     }
     if (!status_ok("fmi2Terminate", api->terminate(c)))
         goto done;
@@ -534,6 +619,7 @@ int main(int argc, char **argv)
     Plan plan;
     FILE *out;
     fmi2Component c;
+    size_t i;
     int result;
 
     if (argc != 6) {
@@ -586,10 +672,26 @@ int main(int argc, char **argv)
     callbacks.freeMemory = free;
     callbacks.stepFinished = NULL;
     callbacks.componentEnvironment = NULL;
-    c = api.instantiate(instance_name_of(binary, instance_name, sizeof instance_name),
-                        fmi2CoSimulation, guid, resource_uri, &callbacks, fmi2False, fmi2True);
-    if (c == NULL) {
+    instance_name_of(binary, instance_name, sizeof instance_name);
+    for (i = 0; i < plan.n_attempts; i++) {
+        c = api.instantiate(instance_name, fmi2CoSimulation, guid, plan.attempts[i], &callbacks,
+                            fmi2False, fmi2True);
+        fprintf(stderr, "fmi_host: attempt %zu (%s): fmi2Instantiate returned %s\n", i + 1,
+                plan.attempts[i], c != NULL ? "an instance" : "NULL");
+        if (c != NULL)
+            api.freeInstance(c);
+    }
+    c = api.instantiate(instance_name, fmi2CoSimulation, guid, resource_uri, &callbacks,
+                        fmi2False, fmi2True);
+    if (c == NULL && plan.expect_no_instance) {
+        fprintf(stderr, "fmi_host: fmi2Instantiate returned NULL, as the plan expects\n");
+        result = 0;
+    } else if (c == NULL) {
         fprintf(stderr, "fmi_host: fmi2Instantiate returned NULL\n");
+        result = EXIT_FMI_STATUS;
+    } else if (plan.expect_no_instance) {
+        fprintf(stderr, "fmi_host: fmi2Instantiate returned an instance; the plan expects NULL\n");
+        api.freeInstance(c);
         result = EXIT_FMI_STATUS;
     } else {
         result = simulate(&api, c, &plan, out);
