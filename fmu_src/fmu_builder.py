@@ -38,6 +38,7 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from reduced_order.files import write_whole
 from reduced_order.version import __version__
 
 from .model_description import model_description
@@ -327,7 +328,10 @@ def build_fmu(
         Python file defining one :class:`~fmu_src.slave_base.GyroSlaveBase` subclass. It may
         import only the standard library, ``allowed_imports`` and the ``packages``.
     out_dir : path
-        Directory for the FMU, named ``<ClassName>.fmu`` (created if missing; overwritten).
+        Directory for the FMU, named ``<ClassName>.fmu`` (created if missing). The FMU is
+        packed under a new temporary name there and renamed into place: an FMU of that name is
+        replaced (a symbolic link too, never written through), and an interrupted build leaves
+        the previous one.
     packages : sequence of path
         Package directories to ship in ``resources/`` (from :func:`vendor_package` /
         :func:`vendor_base`); their names must be unique to this FMU.
@@ -412,14 +416,14 @@ def build_fmu(
             doc = Path(documentation)
             members += [(f"documentation/{f.relative_to(doc).as_posix()}", f)
                         for f in _files_of(doc)]
-        out_dir.mkdir(parents=True, exist_ok=True)
-        dest = out_dir / f"{identifier}.fmu"
-        part = dest.with_name(dest.name + ".part")
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", xml)
-            for name, path in members:
-                z.write(path, name)
-        os.replace(part, dest)
+
+        def pack(f: Any) -> None:
+            with zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
+                z.writestr("modelDescription.xml", xml)
+                for name, path in members:
+                    z.write(path, name)
+
+        dest = write_whole(out_dir / f"{identifier}.fmu", pack)
     return dest
 
 

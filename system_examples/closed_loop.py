@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from reduced_order.files import write_whole
 from reduced_order.signals import RATES, names
 
 from .profiles import RateProfile
@@ -164,6 +165,10 @@ class SimResult:
                columns: Sequence[str] | None = None) -> Path:
         """Write the time series (every ``every``-th point) as CSV with a unit-less header.
 
+        The file is written whole and renamed into place
+        (:func:`reduced_order.files.write_whole`): a symbolic link at ``path`` is replaced, never
+        written through, and an interrupted write leaves the previous file.
+
         Parameters
         ----------
         path : str or Path
@@ -177,12 +182,14 @@ class SimResult:
         cols = list(columns) if columns is not None else list(self.data)
         sel = slice(None, None, max(int(every), 1))
         table = np.column_stack([self.time[sel]] + [self.data[c][sel] for c in cols])
-        with path.open("w", newline="") as f:
+
+        def write(f: Any) -> None:
             w = csv.writer(f)
             w.writerow(["time"] + cols)
             for row in table:
                 w.writerow([repr(float(v)) for v in row])
-        return path
+
+        return write_whole(path, write, text=True, newline="")
 
 
 class ClosedLoop:

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from reduced_order.files import write_whole_path
+
 __all__ = ["json_ready", "json_text", "write_atomic"]
 
 
@@ -102,19 +104,20 @@ def write_atomic(path: str | os.PathLike, write: Callable[[Path], Any]) -> Path:
     """Create ``path`` through ``write(tmp_path)`` and ``os.replace``: an interrupted run leaves
     either the previous file or the complete new one, never a truncated one.
 
+    ``tmp_path`` has ``path``'s name inside a new private folder next to it
+    (:func:`reduced_order.files.write_whole_path`), so no planted link is ever written through,
+    and a symbolic link at ``path`` is replaced by the new file.
+
     Parameters
     ----------
     path : path
         The file to create or replace.
     write : callable
-        ``write(tmp)`` writes the complete content to the path ``tmp`` (same folder).
+        ``write(tmp)`` writes the complete content to the path ``tmp`` (a :class:`Path`).
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-    return path
+    return write_whole_path(path, write)

@@ -15,6 +15,7 @@ import control
 import numpy as np
 
 from ..constants import DRIVE_AMPLITUDE
+from ..files import write_whole
 from ..models.statespace import modal_model
 from ..physics.modes import ModalAnalysis
 from .responses import (
@@ -62,17 +63,20 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float] =
 def save_figure(fig: Any, path: str | Path) -> Path:
     """Write ``fig`` as PNG to ``path`` (its folder created) and return the path.
 
+    The file is written whole and renamed into place (:func:`reduced_order.files.write_whole`):
+    a symbolic link at ``path`` is replaced, never written through, and an interrupted write
+    leaves the previous file.
+
     Parameters
     ----------
     fig : matplotlib.figure.Figure
         The figure (:func:`new_figure`).
     path : str or Path
-        The PNG file.
+        The PNG file (another suffix matplotlib knows, ``.svg`` or ``.pdf``, gives that format).
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    return path
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    return write_whole(path, lambda f: fig.savefig(f, format=fmt, dpi=DPI))
 
 _PANELS = {
     "drive": (("U", r"$U_2$"), ("Delta", r"$\Delta_{23}$")),
