@@ -9,9 +9,13 @@ mechanics, drive loop and sense chain (:func:`reduced_order.models.sensor.sensor
 the electronics' parameters, whose defaults are the python-control loop designs of the preset
 that also set the defaults of DriveElectronics.fmu and SenseElectronics.fmu. A ``scale_factor``
 or ``rebalance_scale_factor`` of 0 means the nominal (symmetric) device's calibration at the
-setpoint. It starts locked at zero rate (its noise states stationary) and steps exactly for
-any step size (:class:`reduced_order.models.sensor.SensorStepper`); ``noise_enabled`` (default
-true) adds the exact noise of each step.
+setpoint. A parameter outside its documented range (the variable's ``min`` and ``max``), a
+device that breaks a relation between the design parameters, or loop parameters under which a
+loop of the sensor model is unstable for the device (it grows faster than
+``SENSOR_GROWTH_LIMIT``, a factor e over the default experiment) fail initialisation with a
+message naming the parameters. It starts locked at zero rate (its noise states stationary) and
+steps exactly for any step size (:class:`reduced_order.models.sensor.SensorStepper`);
+``noise_enabled`` (default true) adds the exact noise of each step.
 
 The rate inputs are samples of a smooth motion held over each step: the Coriolis terms use the
 sample, and the die's angular acceleration over the step is the change from the previous sample
@@ -26,23 +30,16 @@ Runs with numpy and scipy only: the model code is vendored into ``resources/`` a
 """
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
-from gyrosensor_base.slave_base import (
-    DefaultExperiment,
-    GyroSlaveBase,
-    ParameterError,
-    check_positive,
-    declare,
-)
+from gyrosensor_base.slave_base import DefaultExperiment, GyroSlaveBase, declare
 from gyrosensor_model.constants import (
+    SENSOR_GROWTH_LIMIT,
     SENSOR_STEP_SIZE,
     SENSOR_STOP_TIME,
     STEPS_PER_DRIVE_PERIOD,
 )
-from gyrosensor_model.models.electronics import SenseElectronics
 from gyrosensor_model.models.reductors import imperfect_modal_model, symmetric_modal_model
 from gyrosensor_model.models.sensor import (
     SensorElectronics,
@@ -66,6 +63,9 @@ from gyrosensor_model.version import __version__
 
 _DEFAULTS = json.loads(Path(__file__).with_name("gyrosensor_defaults.json").read_text())
 _PARAMETERS = Design.parameters()
+#: the parameters of each closed loop of the sensor model
+_LOOP_PARAMETERS = {"drive": ("agc_kp", "agc_ki", "drive_lpf_cutoff", "drive_lpf_order"),
+                    "force-rebalance": ("fr_kp", "fr_ki", "lpf_cutoff", "lpf_order")}
 
 
 class GyroSensor(GyroSlaveBase):
@@ -100,10 +100,6 @@ class GyroSensor(GyroSlaveBase):
     def _electronics(self, nominal) -> SensorElectronics:
         a = self.drive_amplitude_setpoint
         sf, k = nominal_calibration(nominal, a)
-        # the same checks as the electronics FMUs (ValueError names the parameter)
-        SenseElectronics(self.scale_factor or sf, self.rebalance_scale_factor or k,
-                         self.lpf_cutoff, self.lpf_order, int(self.force_rebalance), self.fr_kp,
-                         self.fr_ki, 1.0)
         return SensorElectronics(
             drive_amplitude=a, scale_factor=self.scale_factor or sf,
             rebalance_scale_factor=self.rebalance_scale_factor or k,
@@ -113,25 +109,8 @@ class GyroSensor(GyroSlaveBase):
             drive_lpf_order=self.drive_lpf_order)
 
     def validate_parameters(self) -> None:
-        self._device()  # ValueError names the field (= the parameter)
-        check_positive("drive_amplitude_setpoint", self.drive_amplitude_setpoint)
-        if not self.drive_amplitude_setpoint <= 0.5:
-            raise ParameterError("drive_amplitude_setpoint", "must be a small angle (<= 0.5 rad)",
-                                 self.drive_amplitude_setpoint)
-        if not (math.isfinite(self.drive_phase) and abs(self.drive_phase) <= 2.0 * math.pi):
-            raise ParameterError("drive_phase", "must be a finite angle in [-2 pi, 2 pi] rad",
-                                 self.drive_phase)
-        for name in ("scale_factor", "rebalance_scale_factor", "agc_kp", "agc_ki",
-                     "pickoff_noise", "flicker_corner", "adc_lsb", "temperature"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ParameterError(name, "must be a finite number >= 0", value)
-        check_positive("drive_lpf_cutoff", self.drive_lpf_cutoff)
-        if not 1 <= self.drive_lpf_order <= 8:
-            raise ParameterError("drive_lpf_order", "must be an integer in 1..8",
-                                 self.drive_lpf_order)
-        if self.noise_seed < 0:
-            raise ParameterError("noise_seed", "must be >= 0", self.noise_seed)
+        # the ranges are checked; the relations between them: ValueError names the field
+        self._device()
 
     def compute_initial(self) -> None:
         design, deviations = self._device()
@@ -145,6 +124,13 @@ class GyroSensor(GyroSlaveBase):
             noise = SensorNoise(self.temperature, self.pickoff_noise, self.flicker_corner,
                                 self.adc_lsb, h_adc)
         sensor = sensor_model(model, self._electronics(nominal), noise)
+        unstable = sensor.unstable_loop(SENSOR_GROWTH_LIMIT)
+        if unstable is not None:  # a relation between the loop's parameters and the device
+            loop, re = unstable
+            gains = ", ".join(f"{n} = {getattr(self, n):g}" for n in _LOOP_PARAMETERS[loop])
+            raise ValueError(f"the {loop} loop is unstable for this device (it grows at "
+                             f"{re:.3g} 1/s, beyond {SENSOR_GROWTH_LIMIT:g} 1/s): its parameters "
+                             f"({gains}) must suit the device's design parameters")
         self._stepper = SensorStepper(sensor, self.noise_seed if noise is not None else None,
                                       self.drive_phase, bool(self.rate_step_kick))
         self._du = self.derivative_view("_u", 0, len(GYRO_SENSOR_INPUTS))

@@ -1,8 +1,9 @@
 """MemsGyro: the reduced-order dual-axis gyroscope as an FMI 2.0 co-simulation slave (SPEC 3.2).
 
-At initialisation the slave rebuilds the design from its parameters (validated: a bad value fails
-initialisation with a log message naming the parameter), solves the exact modal problem and
-assembles the modal equations with Coriolis coupling. Non-zero per-tether deviations
+At initialisation the slave rebuilds the design from its parameters (validated: a value outside
+its documented range, the variable's ``min`` and ``max``, or one that breaks a relation between
+parameters fails initialisation with a log message naming the parameter), solves the exact modal
+problem and assembles the modal equations with Coriolis coupling. Non-zero per-tether deviations
 (``tether<j>_d_length`` ... ``tether<j>_skew``) switch to the six-degree-of-freedom model of the
 imperfect device (:mod:`reduced_order.physics.imperfect_device`), whose elastic coupling
 produces quadrature and cross-axis sensitivity. Each communication step is the exact
@@ -50,7 +51,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, ParameterError, declare
+from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, declare
 from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME, ROOM_TEMPERATURE
 from memsgyro_model.models.geometric_nonlinearity import geometric_nonlinearity
 from memsgyro_model.models.noise import ThermalNoise
@@ -79,6 +80,8 @@ _STATE_SLOTS = list(STATE_POSITIONS)  # buffer slots of the ModalModel states
 _VELOCITY_SLOTS = _STATE_SLOTS[4:]  # buffer slots of the modal velocities
 _RATE_SLOTS = slice(_BUFFER_INDEX["rate_1"], _BUFFER_INDEX["rate_3"] + 1)
 _TORQUE_SLOTS = slice(_BUFFER_INDEX["torque_1"], _BUFFER_INDEX["torque_3"] + 1)
+#: the largest displacement of each coordinate, that of its initial condition [rad, m]
+_DISPLACEMENT_BOUND = {p.name.removeprefix("initial_"): p.maximum for p in INITIAL_CONDITIONS}
 
 
 class MemsGyro(GyroSlaveBase):
@@ -109,7 +112,6 @@ class MemsGyro(GyroSlaveBase):
         self._stepper = None
         self._nonlinear = None  # NonlinearStepper with geometric_nonlinearity, else None
         self._noise = None
-        self._state_bound = np.zeros(8)
         self._jump = np.zeros((4, 3))  # velocity jump per unit rate step (ModalModel rows 4..7)
         self._inertial_torque = np.zeros(3)  # torque_1..3 per unit angular acceleration
         self._sampling = RateSampling()
@@ -123,16 +125,8 @@ class MemsGyro(GyroSlaveBase):
             design, {p.name: float(getattr(self, p.name)) for p in TETHER_DEVIATIONS})
 
     def validate_parameters(self) -> None:
-        self._deviations(self._design())  # ValueError names the field (= the parameter)
-        if not (math.isfinite(self.temperature) and self.temperature >= 0.0):
-            raise ParameterError("temperature", "must be a finite number >= 0 K",
-                                 self.temperature)
-        if self.noise_seed < 0:
-            raise ParameterError("noise_seed", "must be >= 0", self.noise_seed)
-        for p in INITIAL_CONDITIONS:
-            value = float(getattr(self, p.name))
-            if abs(value) > 0.5:
-                raise ParameterError(p.name, "must be a small displacement (|value| <= 0.5)", value)
+        # the ranges are checked; the relations between them: ValueError names the field
+        self._deviations(self._design())
 
     def compute_initial(self) -> None:
         design = self._design()
@@ -160,11 +154,14 @@ class MemsGyro(GyroSlaveBase):
         for p in INITIAL_CONDITIONS:
             self._buf[_BUFFER_INDEX[p.name.removeprefix("initial_")]] = float(getattr(self, p.name))
 
-        # plausibility bound of a restored state: displacements as the initial conditions
-        # (0.5 rad or m), rates of change 0.5 times the highest modal angular frequency
+        # the range of the outputs (a step that leaves it is discarded, a state outside it
+        # refused): displacements as the initial conditions, rates of change that times the
+        # highest modal angular frequency
         omega = 2.0 * math.pi * float(np.max(f))
-        self._state_bound[:] = [0.5, 0.5, 0.5, 0.5 * omega, 0.5 * omega, 0.5 * omega, 0.5,
-                                0.5 * omega]
+        for p in MEMS_GYRO_OUTPUTS:
+            bound = _DISPLACEMENT_BOUND[p.name.removesuffix("_dot")]
+            bound *= omega if p.name.endswith("_dot") else 1.0
+            self._fmi_real_bounds[:, self._fmi_layout[p.name][1]] = (-bound, bound)
 
     def discard_step(self) -> None:
         self._stepper.restore_decision_snapshot(self._decision)
@@ -188,13 +185,6 @@ class MemsGyro(GyroSlaveBase):
         self._sampling.restore(values["rates_before"])
         if self._noise is not None:
             self._noise.restore(values["noise"])
-
-    def on_state_restored(self) -> None:
-        bad = np.flatnonzero(~(np.abs(self._buf[:8]) <= self._state_bound))
-        if bad.size:
-            k = int(bad[0])
-            raise ValueError(f"the FMU state's {BUFFER[k]} = {self._buf[k]!r} is beyond the "
-                             f"plausible {self._state_bound[k]:.3g}")
 
     def advance(self, current_time: float, step_size: float) -> bool:
         self._decision = self._stepper.decision_snapshot()

@@ -1,10 +1,10 @@
 """modelDescription.xml of an FMU, written from the slave class's declarations.
 
 Every variable comes from :attr:`fmu_src.slave_base.GyroSlaveBase.variables` (name, value
-reference, type, causality, variability, unit, description, start), with ``<UnitDefinitions>``
-(:mod:`fmu_src.units`), the DefaultExperiment, the log categories of the runtime and a complete
-``<ModelStructure>`` (Outputs with their dependencies, InitialUnknowns); the elements follow the
-order of the FMI 2.0 schema.
+reference, type, causality, variability, unit, description, range as ``min`` and ``max``,
+start), with ``<UnitDefinitions>`` (:mod:`fmu_src.units`), the DefaultExperiment, the log
+categories of the runtime and a complete ``<ModelStructure>`` (Outputs with their dependencies,
+InitialUnknowns); the elements follow the order of the FMI 2.0 schema.
 """
 
 from __future__ import annotations
@@ -106,6 +106,9 @@ def model_description(slave_class: Any, model_identifier: str, guid: str) -> byt
         typed: dict[str, str] = {}
         if var.type == "Real":
             typed["unit"] = var.unit
+        for key, bound in (("min", var.minimum), ("max", var.maximum)):
+            if bound is not None:
+                typed[key] = _number(bound, var.type)
         if var.start is not None:
             typed["start"] = _number(var.start, var.type)
         ET.SubElement(sv, var.type, typed)

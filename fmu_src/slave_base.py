@@ -20,16 +20,22 @@ drives it:
   time derivative (``fmi2SetRealInputDerivatives``, order 1): the binary writes it into
   ``_fmi_input_derivatives`` (indexed like the Real table) for the next step only, and clears
   it after an accepted step (:meth:`GyroSlaveBase.derivative_view`).
+* **Ranges.** Every value has a documented range, the modelDescription's ``min`` and ``max``
+  (:attr:`Var.minimum`, :attr:`Var.maximum`); a Real without one of its own is bounded by
+  :data:`VALUE_LIMIT`. A parameter outside its range fails initialisation naming it and the
+  range; an input outside it (or NaN) rejects the next step with ``fmi2Discard``; a slave may
+  narrow the ranges of its outputs when it builds its model (``_fmi_real_bounds``).
 * **Steps.** The binary keeps a copy of the Real table over each step: a step that returns
-  ``False``, raises, or leaves a non-finite value in the table gives ``fmi2Discard`` (an
-  exception: ``fmi2Error``) with every table entry as before the step, and
+  ``False``, raises, or leaves a value of the table outside its range gives ``fmi2Discard``
+  (an exception: ``fmi2Error``) with every table entry as before the step, and
   :meth:`GyroSlaveBase.discard_step` undoes the rest.
 * **FMU state.** :meth:`GyroSlaveBase._fmi_get_state` writes the tables, the declared
   ``state_attributes`` and :meth:`GyroSlaveBase.extra_state` into one byte string (a JSON header
-  and the raw arrays: a restore is bit-exact). :meth:`GyroSlaveBase._fmi_set_state` validates it
-  completely (format, model, dtypes, shapes, finite values, parameters) before it changes
-  anything, builds the model when the instance was only instantiated, and restores the previous
-  state if anything fails.
+  and the raw arrays: a restore is bit-exact) closed by the SHA-256 of all of it.
+  :meth:`GyroSlaveBase._fmi_set_state` validates it completely (checksum, format, model,
+  dtypes, shapes, every value within its range, parameters) before it changes anything, builds
+  the model when the instance was only instantiated, and restores the previous state if
+  anything fails.
 
 Standard library and numpy only: vendored into each FMU under a package name unique to that FMU
 (:func:`fmu_src.fmu_builder.vendor_package`).
@@ -37,6 +43,7 @@ Standard library and numpy only: vendored into each FMU under a package name uni
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import operator
@@ -75,7 +82,11 @@ _DEFAULT_VARIABILITY = {
 # access flags of fmu_src/runtime/fmi2_bridge.c
 _EXISTS, _SET_BEFORE_STEP, _SET_STEPPING, _INPUT, _DERIVATIVE = 8, 1, 2, 4, 16
 _STATE_MAGIC = b"GYROFMU-STATE\x00\x01\x00"
-_STATE_FORMAT = 2
+_STATE_FORMAT = 3
+_CHECKSUM_SIZE = 32  # SHA-256 of everything before it
+#: the largest magnitude of any Real value of an FMU without a range of its own (SI units):
+#: far beyond every physical value of the models, small enough that no step can overflow
+VALUE_LIMIT = 1e30
 _DERIVATIVES = "input_derivatives"  # the FMU state's array of the input derivatives
 _TABLE_DTYPES = (np.dtype("<f8"), np.dtype("<i4"), np.dtype("<i4"))
 _TABLE_NAMES = ("real", "integer", "boolean")
@@ -192,6 +203,10 @@ class Var:
         FMI ``initial`` attribute when it differs from the default of the causality.
     type : str
         ``"Real"`` (default), ``"Integer"`` or ``"Boolean"``.
+    minimum, maximum : float, optional
+        Real and Integer variables: the documented range, both ends included (the
+        modelDescription's ``min`` and ``max``). A parameter outside it fails initialisation, an
+        input outside it rejects the step (``fmi2Discard``).
     """
 
     name: str
@@ -205,6 +220,8 @@ class Var:
     depends_on: tuple[str, ...] | None = None
     initial: str | None = None
     type: str = "Real"
+    minimum: float | None = None
+    maximum: float | None = None
 
     @property
     def fmi_variability(self) -> str:
@@ -252,6 +269,25 @@ class Var:
             raise ValueError(f"variable {self.name!r}: index must be a non-negative int")
         if self.depends_on is not None and self.causality != "output":
             raise ValueError(f"variable {self.name!r}: depends_on is for outputs only")
+        if (self.minimum, self.maximum) != (None, None):
+            low, high = self.bounds
+            if self.type == "Boolean" or not low <= high:
+                raise ValueError(f"variable {self.name!r}: invalid range [{low}, {high}]")
+            if self.start is not None and not low <= self.start <= high:
+                raise ValueError(f"variable {self.name!r}: start value {self.start!r} lies "
+                                 f"outside its range {self.range_text()}")
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """``(minimum, maximum)``, unbounded ends as -inf and inf."""
+        return (-math.inf if self.minimum is None else float(self.minimum),
+                math.inf if self.maximum is None else float(self.maximum))
+
+    def range_text(self) -> str:
+        """The documented range as text, e.g. ``"[0, 8]"`` or ``"[1e-06, 0.01] m"``."""
+        low, high = self.bounds
+        unit = "" if self.unit == "1" else f" {self.unit}"
+        return f"[{low:.6g}, {high:.6g}]{unit}"
 
     def access(self) -> int:
         """The access flags of the FMI binary: when may a host set this variable."""
@@ -293,7 +329,8 @@ def declare(signals: Iterable[Any], causality: str, *, start: Any = None,
         idx = None if array is None else (index[s.name] if index is not None else i)
         out.append(Var(s.name, causality, s.unit, s.description,
                        start=None if value is None else float(value), array=array, index=idx,
-                       type=getattr(s, "type", "Real"), **kwargs))
+                       type=getattr(s, "type", "Real"), minimum=getattr(s, "minimum", None),
+                       maximum=getattr(s, "maximum", None), **kwargs))
     return tuple(out)
 
 
@@ -358,6 +395,7 @@ class GyroSlaveBase:
     _fmi_names: ClassVar[tuple[tuple[str, ...], ...]] = ((), (), ())
     _fmi_start: ClassVar[tuple[np.ndarray, ...]] = ()
     _fmi_parameter_slots: ClassVar[tuple[np.ndarray, ...]] = ()
+    _fmi_bounds: ClassVar[tuple[np.ndarray, ...]] = ()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -417,6 +455,14 @@ class GyroSlaveBase:
         cls._fmi_parameter_slots = tuple(
             np.array([i for i, v in enumerate(row) if v.causality == "parameter"], dtype=int)
             for row in by_slot)
+        # the range of every value, shape (2, n) per table: a Real without a range of its own
+        # is bounded by VALUE_LIMIT, an Integer by its type, a Boolean is 0 or 1
+        unbounded = ((-VALUE_LIMIT, VALUE_LIMIT), (-2.0 ** 31, 2.0 ** 31 - 1), (0.0, 1.0))
+        cls._fmi_bounds = tuple(
+            np.array([[v.bounds[0] if v.minimum is not None else unbounded[k][0],
+                       v.bounds[1] if v.maximum is not None else unbounded[k][1]]
+                      for v in row], dtype=float).reshape(-1, 2).T.copy()
+            for k, row in enumerate(by_slot))
         convert = (float, int, bool)
         for var in cls.variables:
             if var.array is None:
@@ -436,6 +482,10 @@ class GyroSlaveBase:
         self.instance_name = instance_name
         self.resources = Path(resources)
         self._fmi_tables = tuple(start.copy() for start in cls._fmi_start)
+        #: the range of each Real value, rows minimum and maximum: an input outside it rejects
+        #: the step, a step that leaves any value outside it is discarded, a state outside it
+        #: is refused (a slave may narrow it in compute_initial)
+        self._fmi_real_bounds = cls._fmi_bounds[0].copy()
         self._fmi_input_derivatives = np.zeros_like(self._fmi_tables[0])
         self._fmi_log: list[tuple[int, str, str]] = []
         reals = self._fmi_tables[0]
@@ -516,16 +566,30 @@ class GyroSlaveBase:
         """
         self._fmi_log.append((FMI_STATUS[status], category, message))
 
+    def _check_parameter_ranges(self) -> None:
+        """Raise :class:`ParameterError` naming the first parameter outside its documented
+        range (the variable's ``min`` and ``max``)."""
+        cls = type(self)
+        for kind, table in enumerate(self._fmi_tables):
+            slots = cls._fmi_parameter_slots[kind]
+            low, high = cls._fmi_bounds[kind][:, slots]
+            values = table[slots]
+            outside = np.flatnonzero(~((values >= low) & (values <= high)))
+            if outside.size:
+                k = int(slots[outside[0]])
+                var = next(v for v in cls.variables if v.name == cls._fmi_names[kind][k])
+                value = float(table[k]) if kind == 0 else int(table[k])
+                if var.minimum is None and var.maximum is None:
+                    raise ParameterError(var.name, f"must be finite and of magnitude at most "
+                                         f"{VALUE_LIMIT:g}", value)
+                raise ParameterError(var.name, f"must lie in {var.range_text()}", value)
+
     # ------------------------------------------------------------------ called by the binary
     def _fmi_enter_initialization(self) -> None:
         pass
 
     def _fmi_exit_initialization(self) -> None:
-        reals = self._fmi_tables[0]
-        for slot in self._fmi_parameter_slots[0]:
-            if not math.isfinite(reals[slot]):
-                raise ParameterError(self._fmi_names[0][slot], "must be finite",
-                                     float(reals[slot]))
+        self._check_parameter_ranges()
         self.validate_parameters()
         self.compute_initial()
         self._initialized = True
@@ -537,6 +601,7 @@ class GyroSlaveBase:
         for table, start in zip(self._fmi_tables, self._fmi_start):
             table[...] = start
         self._fmi_input_derivatives[...] = 0.0
+        self._fmi_real_bounds[...] = type(self)._fmi_bounds[0]
         self._initialized = False
         self.allocate()
 
@@ -556,15 +621,19 @@ class GyroSlaveBase:
             "extra": self.extra_state() if self._initialized else {},
         }
         text = json.dumps(header, allow_nan=False).encode()
-        return b"".join([_STATE_MAGIC, struct.pack("<Q", len(text)), text]
+        body = b"".join([_STATE_MAGIC, struct.pack("<Q", len(text)), text]
                         + [a.tobytes() for _, a in arrays])
+        return body + hashlib.sha256(body).digest()
 
     def _parse_state(self, blob: bytes) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """Header and arrays of a state blob, validated completely; ``ValueError`` if bad."""
         data = bytes(blob)
         start = len(_STATE_MAGIC) + 8
-        if not data.startswith(_STATE_MAGIC) or len(data) < start:
+        if not data.startswith(_STATE_MAGIC) or len(data) < start + _CHECKSUM_SIZE:
             raise ValueError("not an FMU state of this project")
+        data, checksum = data[:-_CHECKSUM_SIZE], data[-_CHECKSUM_SIZE:]
+        if hashlib.sha256(data).digest() != checksum:
+            raise ValueError("the FMU state is corrupted (its checksum does not match)")
         (size,) = struct.unpack_from("<Q", data, len(_STATE_MAGIC))
         if size > len(data) - start:
             raise ValueError("truncated FMU state")
@@ -588,6 +657,7 @@ class GyroSlaveBase:
             raise ValueError(f"FMU state has an invalid time {time!r}")
         if not isinstance(header["extra"], dict):
             raise ValueError("FMU state has invalid extra values")
+        _check_extra_values(header["extra"])
         current = self._state_arrays()
         entries = header["arrays"]
         if (not isinstance(entries, list) or len(entries) != len(current)
@@ -609,13 +679,14 @@ class GyroSlaveBase:
             value = np.frombuffer(data, dtype=now.dtype, count=nbytes // now.dtype.itemsize,
                                   offset=offset).reshape(shape).copy()
             offset += nbytes
-            if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
-                raise ValueError(f"FMU state array {name!r} holds non-finite values")
+            if (value.dtype.kind == "f" and name not in _TABLE_NAMES  # named below
+                    and not np.all(np.abs(value) <= VALUE_LIMIT)):
+                raise ValueError(f"FMU state array {name!r} holds a value that is not finite "
+                                 f"or beyond {VALUE_LIMIT:g}")
             arrays[name] = value
         if offset != len(data):
             raise ValueError("FMU state has trailing bytes")
-        if np.any((arrays["boolean"] != 0) & (arrays["boolean"] != 1)):
-            raise ValueError("FMU state holds a Boolean that is neither 0 nor 1")
+        self._check_table_bounds(arrays)
         if self._initialized and initialized:
             for kind, (name, table) in enumerate(zip(_TABLE_NAMES, self._fmi_tables)):
                 slots = self._fmi_parameter_slots[kind]
@@ -628,6 +699,17 @@ class GyroSlaveBase:
                                      f"instance has {table[k]!r})")
         return header, arrays
 
+    def _check_table_bounds(self, arrays: Mapping[str, np.ndarray]) -> None:
+        """Raise ``ValueError`` naming the first table value of a state outside its range."""
+        bounds = (self._fmi_real_bounds, *type(self)._fmi_bounds[1:])
+        for kind, (name, (low, high)) in enumerate(zip(_TABLE_NAMES, bounds)):
+            values = arrays[name]
+            outside = np.flatnonzero(~((values >= low) & (values <= high)))
+            if outside.size:
+                k = int(outside[0])
+                raise ValueError(f"the FMU state's {self._fmi_names[kind][k]} = "
+                                 f"{values[k]!r} lies outside [{low[k]:.6g}, {high[k]:.6g}]")
+
     def _apply_state(self, header: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> None:
         tables = dict(zip(_TABLE_NAMES, self._fmi_tables))
 
@@ -639,12 +721,15 @@ class GyroSlaveBase:
         write_tables()
         if not header["initialized"]:
             self._initialized = False
+            self._fmi_real_bounds[...] = type(self)._fmi_bounds[0]
             self.allocate()
             return
         if not self._initialized:  # a state restored into a fresh instance: build its model
+            self._check_parameter_ranges()
             self.validate_parameters()
             self.compute_initial()
             self._initialized = True
+            self._check_table_bounds(arrays)  # the model's own ranges
             write_tables()
         for name in self.state_attributes:
             owner_path, _, attr = name.rpartition(".")
@@ -667,6 +752,20 @@ class GyroSlaveBase:
             self._apply_state(*self._parse_state(snapshot))  # the instance as it was
             raise
         return header["mode"], float(header["time"])
+
+
+def _check_extra_values(value: Any) -> None:
+    """Raise ``ValueError`` if a float in the JSON values ``value`` is not finite or beyond
+    :data:`VALUE_LIMIT` (integers, such as random-generator states, are not bounded)."""
+    if isinstance(value, float):
+        if not abs(value) <= VALUE_LIMIT:
+            raise ValueError(f"the FMU state holds the value {value!r}, beyond {VALUE_LIMIT:g}")
+    elif isinstance(value, dict):
+        for item in value.values():
+            _check_extra_values(item)
+    elif isinstance(value, list):
+        for item in value:
+            _check_extra_values(item)
 
 
 class AlgorithmSlave:
@@ -737,13 +836,7 @@ class AlgorithmSlave:
         return self.algorithm_class.from_parameters(p)  # ValueError names the parameter
 
     def validate_parameters(self) -> None:
-        self._make()
-        for name in ("pickoff_noise", "flicker_corner", "adc_lsb"):
-            value = self._noise_value(name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ParameterError(name, "must be a finite number >= 0", value)
-        if self.noise_seed < 0:
-            raise ParameterError("noise_seed", "must be >= 0", self.noise_seed)
+        self._make()  # the ranges are checked; the algorithm checks its relations
 
     def compute_initial(self) -> None:
         algorithm = self._make()

@@ -12,7 +12,7 @@ __all__ = [
     "DRIVE_AMPLITUDE", "STEPS_PER_DRIVE_PERIOD", "MIN_STEPS_PER_DRIVE_PERIOD",
     "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE", "PICKOFF_NOISE",
     "ARW_TAU_MIN_S", "NOISE_MIN_RECORD_S", "FLICKER_CORNER", "SENSOR_STOP_TIME",
-    "SENSOR_STEP_SIZE",
+    "SENSOR_STEP_SIZE", "SENSOR_GROWTH_LIMIT",
 ]
 
 #: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
@@ -62,3 +62,8 @@ NOISE_MIN_RECORD_S = 40 * ARW_TAU_MIN_S
 #: and communication step [s] (it is exact for any step from 1e-5 s to 0.1 s)
 SENSOR_STOP_TIME = 1.0
 SENSOR_STEP_SIZE = 1e-3
+#: the fastest growth [1/s] of a closed loop of GyroSensor.fmu's model that it accepts: less
+#: than a factor e over its default experiment (at a very high drive Q nothing but the drive
+#: low-pass keeps the AGC from the drive mode's image at twice the carrier, which then grows
+#: slowly: 0.024 1/s for the paper device at Q_drive 1e9)
+SENSOR_GROWTH_LIMIT = 1.0 / SENSOR_STOP_TIME

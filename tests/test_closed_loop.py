@@ -278,7 +278,7 @@ def test_two_drive_instances_with_different_parameters_are_independent(fmu_dir):
 
 
 BAD = [("DriveElectronics", "amplitude_setpoint", -0.01), ("DriveElectronics", "lpf_order", 9),
-       ("DriveElectronics", "torque_limit", 0.0), ("SenseElectronics", "lpf_order", 0),
+       ("DriveElectronics", "torque_limit", 0.2), ("SenseElectronics", "lpf_order", 0),
        ("SenseElectronics", "scale_factor", float("inf")), ("SenseElectronics", "lpf_cutoff", -1.0)]
 
 

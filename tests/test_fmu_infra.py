@@ -11,7 +11,6 @@ from __future__ import annotations
 import gc
 import json
 import math
-import struct
 import subprocess
 import sys
 import textwrap
@@ -42,6 +41,7 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2Warning,
 )
 from fmpy.logging import addLoggerProxy  # noqa: E402
+from fmu_state import state_arrays  # noqa: E402
 
 from fmu_src.checks import fmpy_validate, fmutool_check  # noqa: E402
 from fmu_src.fmu_builder import (  # noqa: E402
@@ -72,7 +72,7 @@ class Lag(GyroSlaveBase):
     variables = (
         Var("tau", "parameter", "s", "time constant", start=0.05),
         Var("gain", "parameter", "m/N", "static compliance", start={gain}),
-        Var("u", "input", "N", "applied force", start=1.0),
+        Var("u", "input", "N", "applied force", start=1.0, minimum=-1e308, maximum=1e308),
         Var("y", "output", "m", "lagged displacement", array="_x", index=0, depends_on=()),
         Var("f_corner", "calculatedParameter", "Hz", "corner frequency 1/(2 pi tau)"),
     )
@@ -226,20 +226,6 @@ class Instance:
         self.fmu.freeInstance()
 
 
-def _state_arrays(blob: bytes) -> dict[str, np.ndarray]:
-    """The arrays of a serialised FMU state (magic, <Q header length, JSON header, raw arrays)."""
-    start = blob.index(b"{")
-    (size,) = struct.unpack_from("<Q", blob, start - 8)
-    header = json.loads(blob[start:start + size])
-    offset, out = start + size, {}
-    for name, dtype, shape in header["arrays"]:
-        n = int(np.prod(shape, dtype=np.int64))
-        out[name] = np.frombuffer(blob, dtype=dtype, count=n, offset=offset).reshape(shape)
-        offset += n * np.dtype(dtype).itemsize
-    assert offset == len(blob)
-    return out
-
-
 # ------------------------------------------------------------------------------------ checks
 @pytest.mark.parametrize("which", ["lag_fmu", "null_fmu"])
 def test_fmpy_validate_and_fmutool_check_pass(which, request):
@@ -377,7 +363,7 @@ def test_fmu_state_roundtrip_repeats_trajectory(lag_fmu):
     restored = fmu.deSerializeFMUstate(blob)
     fmu.setFMUstate(restored)
     assert run(us) == first
-    arrays = _state_arrays(blob)
+    arrays = state_arrays(blob)
     assert arrays["_steps"].tolist() == [10]  # declared internal arrays are saved too
     assert arrays["real"][inst.vr["y"]] == pytest.approx(2.0 * (1.0 - math.exp(-10 * h / 0.05)),
                                                          rel=1e-12)  # the table, raw float64
@@ -431,13 +417,14 @@ def test_nan_input_rejects_step_and_keeps_state(lag_fmu):
         fmu.doStep(k * h, h)
     y5 = inst.get("y")
     blob = inst.state()
-    for bad in (float("nan"), float("inf")):
+    for bad in (float("nan"), float("inf"), -1e308 * 10):
         inst.set(u=bad)
         with pytest.raises(FMICallException) as info:
             fmu.doStep(5 * h, h)
         assert info.value.status == fmi2Discard
         assert inst.get("y") == y5
-    assert any(s == fmi2Warning and "input 'u' is not finite" in m for s, m in inst.messages)
+    assert any(s == fmi2Warning and "input 'u' = inf lies outside its range" in m
+               for s, m in inst.messages), inst.messages
     inst.set(u=1.0)
     assert inst.state() == blob  # the full internal state is untouched
     fmu.doStep(5 * h, h)
@@ -451,15 +438,14 @@ def test_non_finite_result_discards_step_and_restores_internal_state(lag_fmu):
     for k in range(3):
         inst.fmu.doStep(k * 1e-3, 1e-3)
     blob = inst.state()
-    inst.set(u=1e308)  # finite, but (1 - exp(-h / tau)) gain u overflows for a long step
-    with warnings.catch_warnings(), pytest.raises(FMICallException) as info:
-        warnings.simplefilter("ignore")  # numpy's warning: see the next test
+    inst.set(u=9e29)  # within the input's range, but y = 2 u (1 - exp(-h / tau)) is not
+    with pytest.raises(FMICallException) as info:  # within the output's (1e30)
         inst.fmu.doStep(3e-3, 1.0)
     assert info.value.status == fmi2Discard
-    assert any("non-finite values" in m for _, m in inst.messages), inst.messages
+    assert any("left the range of 'y'" in m for _, m in inst.messages), inst.messages
     inst.set(u=1.0)
     assert inst.state() == blob  # the tables and _steps (discard_step) as before the step
-    assert _state_arrays(blob)["_steps"].tolist() == [3]
+    assert state_arrays(blob)["_steps"].tolist() == [3]
     inst.free()
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import struct
 import subprocess
 import sys
 import warnings
@@ -54,10 +53,12 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2CallbackLoggerTYPE,
     fmi2Discard,
     fmi2Error,
+    fmi2LastSuccessfulTime,
     fmi2OK,
     fmi2Warning,
 )
 from fmpy.logging import addLoggerProxy  # noqa: E402
+from fmu_state import join_state, split_state  # noqa: E402
 
 from reduced_order.constants import FMU_STEP_SIZE, SENSOR_STEP_SIZE  # noqa: E402
 
@@ -242,34 +243,16 @@ class Slave:
         self.fmu.freeInstance()
 
 
-# serialised FMU state (fmu_src.slave_base): magic, <Q header length, JSON header, raw arrays
-def _split_state(blob: bytes) -> tuple[bytes, dict, list[np.ndarray]]:
-    start = blob.index(b'{"')
-    (size,) = struct.unpack_from("<Q", blob, start - 8)
-    header = json.loads(blob[start:start + size])
-    offset, arrays = start + size, []
-    for _name, dtype, shape in header["arrays"]:
-        n = int(np.prod(shape, dtype=np.int64))
-        arrays.append(np.frombuffer(blob, dtype=dtype, count=n, offset=offset).reshape(shape))
-        offset += n * np.dtype(dtype).itemsize
-    assert offset == len(blob)
-    return blob[:start - 8], header, arrays
-
-
 def _assert_same_state(got: bytes, want: bytes, label: str = "") -> None:
     """Two serialised FMU states are identical (header field by field, then every byte)."""
-    _, h_got, a_got = _split_state(got)
-    _, h_want, a_want = _split_state(want)
+    _, h_got, a_got = split_state(got)
+    _, h_want, a_want = split_state(want)
     differ = {k: (h_got[k], h_want.get(k)) for k in h_got if h_got[k] != h_want.get(k)}
     assert not differ, (label, differ)
     for (name, *_), x, y in zip(h_got["arrays"], a_got, a_want):
         assert np.array_equal(x, y), (label, name, np.flatnonzero(x != y))
     assert got == want, label
 
-
-def _join_state(magic: bytes, header: dict, arrays: list[np.ndarray]) -> bytes:
-    text = json.dumps(header).encode()
-    return b"".join([magic, struct.pack("<Q", len(text)), text] + [a.tobytes() for a in arrays])
 
 
 # ------------------------------------------------------------------------------ a. process health
@@ -358,7 +341,7 @@ for path in sys.argv[2:]:
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        fmu.setReal(ins, [1e-6] * len(ins))
+        fmu.setReal(ins, [1e-9] * len(ins))  # small enough for every output's range
         for k in range(5):
             fmu.doStep(k * 2e-6, 2e-6)
         fmu.terminate()
@@ -412,7 +395,8 @@ def test_bad_parameter_is_error_not_fatal_and_next_simulation_works(fmus):
                           logger=logger)
     assert info.value.function == "fmi2ExitInitializationMode"
     assert info.value.status == fmi2Error
-    assert any(s == fmi2Error and "Q_drive" in m and "-5" in m for _, s, m in logged), logged
+    assert any(s == fmi2Error and "'Q_drive' must lie in [0.1, 1e+09]" in m and "-5" in m
+               for _, s, m in logged), logged
     res = fmpy.simulate_fmu(str(u.path), stop_time=2e-4)  # the next instance works
     assert len(res) == 101 and np.isfinite(res["theta_1"]).all()
 
@@ -421,7 +405,8 @@ def test_bad_parameter_is_error_not_fatal_and_next_simulation_works(fmus):
     with pytest.raises(FMICallException) as info:
         bad.init(rotor_fill_factor=1.5)
     assert info.value.status == fmi2Error
-    assert any("rotor_fill_factor" in m for m in bad.errors()), bad.messages
+    assert any("'rotor_fill_factor' must lie in [0.01, 1]" in m for m in bad.errors()), \
+        bad.messages
     assert bad.get("rotor_fill_factor") == [1.5]
     assert _status(bad.fmu.doStep, 0.0, H) == fmi2Error  # not initialised: no step
     bad.fmu.reset()
@@ -430,18 +415,19 @@ def test_bad_parameter_is_error_not_fatal_and_next_simulation_works(fmus):
     bad.free()
 
 
-@pytest.mark.parametrize("name,parameter,value", [
-    ("DriveElectronics", "lpf_order", 0),
-    ("SenseElectronics", "lpf_cutoff", -1.0),
-    ("SenseElectronics", "torque_limit", float("nan")),
+@pytest.mark.parametrize("name,parameter,value,allowed", [
+    ("DriveElectronics", "lpf_order", 0, "must lie in [1, 8]"),
+    ("SenseElectronics", "lpf_cutoff", -1.0, "must lie in [0.01, 1e+06] Hz"),
+    ("SenseElectronics", "torque_limit", float("nan"), "must lie in [0, 0.1] N.m"),
+    ("SenseElectronics", "scale_factor", 0.0, "must not be 0"),  # a relation, not the range
 ])
-def test_bad_electronics_parameter_is_error_naming_it(fmus, name, parameter, value):
+def test_bad_electronics_parameter_is_error_naming_it(fmus, name, parameter, value, allowed):
     s = Slave(fmus[name], "bad")
     with pytest.raises(FMICallException) as info:
         s.init(**{parameter: value})
     assert info.value.function == "fmi2ExitInitializationMode"
     assert info.value.status == fmi2Error
-    assert any(parameter in m for m in s.errors()), s.messages
+    assert any(f"'{parameter}' {allowed}" in m for m in s.errors()), s.messages
     s.free()
     ok = Slave(fmus[name], "ok")
     ok.init()
@@ -571,7 +557,7 @@ def twins(fmus):
 
 
 def _crafted_states(fmus, blob: bytes) -> dict[str, bytes]:
-    magic, header, arrays = _split_state(blob)
+    magic, header, arrays = split_state(blob)
     assert header["arrays"][0][0] == "real" and arrays[0].dtype == np.float64
     out = {}
     drive = Slave(fmus["DriveElectronics"], "foreign")
@@ -588,17 +574,17 @@ def _crafted_states(fmus, blob: bytes) -> dict[str, bytes]:
     for label, value in (("NaN", math.nan), ("1e308", 1e308), ("-inf", -math.inf)):
         real = arrays[0].copy()
         real[fmus["MemsGyro"].vr["theta_1"]] = value  # in the stepper buffer
-        out[f"{label} in the buffer"] = _join_state(magic, header, [real, *arrays[1:]])
+        out[f"{label} in the buffer"] = join_state(magic, header, [real, *arrays[1:]])
     as_int = json.loads(json.dumps(header))
     as_int["arrays"][0][1] = "<i4"
     ints = np.clip(arrays[0], -2**31, 2**31 - 1).astype("<i4")
-    out["integer real table"] = _join_state(magic, as_int, [ints, *arrays[1:]])
+    out["integer real table"] = join_state(magic, as_int, [ints, *arrays[1:]])
     bogus = json.loads(json.dumps(header))
     bogus["extra"] = {"bogus": 1}
-    out["unknown extra values"] = _join_state(magic, bogus, arrays)
+    out["unknown extra values"] = join_state(magic, bogus, arrays)
     flipped_mode = json.loads(json.dumps(header))
     flipped_mode["mode"] = 7
-    out["invalid mode"] = _join_state(magic, flipped_mode, arrays)
+    out["invalid mode"] = join_state(magic, flipped_mode, arrays)
     other = Slave(fmus["MemsGyro"], "Q1000")
     other.init(Q_drive=1000.0)
     other.run(0, 30)
@@ -629,13 +615,13 @@ def test_bad_state_into_a_fresh_instance_leaves_it_usable(fmus):
     src = Slave(u, "src")
     src.init()
     src.run(0, 10)
-    magic, header, arrays = _split_state(src.state())
+    magic, header, arrays = split_state(src.state())
     src.free()
     fresh, twin = Slave(u, "fresh"), Slave(u, "twin")
     for name, value in (("theta_2", 1e308), ("Q_drive", -1.0), ("rotor_fill_factor", 2.0)):
         real = arrays[0].copy()
         real[u.vr[name]] = value  # implausible state; parameters the model rejects
-        assert fresh.set_state(_join_state(magic, header, [real, *arrays[1:]])) == fmi2Error
+        assert fresh.set_state(join_state(magic, header, [real, *arrays[1:]])) == fmi2Error
         assert any(name in m for m in fresh.errors()), (name, fresh.messages)
         _assert_same_state(fresh.state(), twin.state())  # still only instantiated
     for s in (fresh, twin):
@@ -658,6 +644,27 @@ def test_non_finite_input_discards_the_step_and_keeps_the_state(twins):
     x.set(rate_2=good)
     _assert_same_state(x.state(), t.state())
     assert np.array_equal(x.run(30, 5), t.run(30, 5))
+
+
+@pytest.mark.parametrize("name", ["MemsGyro", "GyroSensor"])
+def test_rate_beyond_its_range_discards_and_the_next_sane_step_works(fmus, name):
+    u = fmus[name]
+    x, t = Slave(u, "x"), Slave(u, "twin")
+    for s in (x, t):
+        s.init()
+        s.run(0, 10)
+    before = x.outputs()
+    x.set(rate_2=1e308)
+    assert _status(x.fmu.doStep, 10 * H, H) == fmi2Discard
+    assert any(s == fmi2Warning and "'rate_2' = 1e+308 lies outside its range" in m
+               for _, s, m in x.messages), x.messages
+    assert np.array_equal(x.outputs(), before)
+    assert x.fmu.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(10 * H, rel=1e-12)
+    x.set(rate_2=INPUTS[name](9)["rate_2"])  # the host goes back to sane values
+    _assert_same_state(x.state(), t.state())
+    assert np.array_equal(x.run(10, 5), t.run(10, 5))  # fmi2OK, the same trajectory
+    for s in (x, t):
+        s.free()
 
 
 def test_non_finite_result_discards_the_step_and_keeps_the_state(twins):

@@ -200,7 +200,9 @@ def test_sinusoidal_drive_at_constant_rate(gyro_fmu):
     t = h * np.arange(n)
     u = np.zeros((n, 8))
     u[:, 2] = 50.0  # rate_3 [rad/s]
-    u[:, 3] = 1e-9 * np.sin(2 * np.pi * MODEL.natural_frequencies_hz[0] * (t + h / 2))
+    # a pN.m drive torque, as the electronics give: theta_1 grows to 1.1 mrad (1e-9 N.m
+    # would take it past the linear model's 0.5 rad range, where the FMU discards the step)
+    u[:, 3] = 1e-12 * np.sin(2 * np.pi * MODEL.natural_frequencies_hz[0] * (t + h / 2))
     r = Runner(gyro_fmu)
     got = r.run(h, u)
     r.close()

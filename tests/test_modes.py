@@ -143,8 +143,8 @@ def test_mass_normalisation(paper):
 
 @pytest.mark.parametrize("field, value", [
     ("attach_radius", -1e-6), ("tether_length", 0.0), ("thickness", float("nan")),
-    ("tether_width", -2e-6), ("youngs_modulus", float("inf")), ("poissons_ratio", 0.5),
-    ("poissons_ratio", -1.0), ("rotor_fill_factor", 0.0), ("rotor_fill_factor", 1.2),
+    ("tether_width", -2e-6), ("youngs_modulus", float("inf")), ("poissons_ratio", 0.51),
+    ("poissons_ratio", -1.01), ("rotor_fill_factor", 0.0), ("rotor_fill_factor", 1.2),
     ("density", float("nan")), ("Q_tilt", -5.0), ("rotor_outer_radius", 100e-6),
     ("shear_factor", 0.0),
 ])

@@ -39,7 +39,7 @@
 #define ACCESS_EXISTS 8
 #define ACCESS_SET_BEFORE_STEP 1 /* in Instantiated and Initialization mode */
 #define ACCESS_SET_STEPPING 2    /* in Step mode */
-#define ACCESS_INPUT 4           /* a Real input: a non-finite value rejects the next step */
+#define ACCESS_INPUT 4           /* a Real input: a value outside its range rejects the step */
 #define ACCESS_DERIVATIVE 16     /* a Real input whose first time derivative the slave uses */
 
 /* the entry points, named gyrofmu_<FMI function> and resolved by the loader with dlsym */
@@ -74,8 +74,10 @@ typedef struct {
     double *before; /* the Real table before the current step (restored on a rejected step) */
     Py_buffer derivative_view; /* the slave's _fmi_input_derivatives, one per Real vr */
     double *derivative;        /* first time derivatives of the inputs for the next step */
+    Py_buffer bounds_view;     /* the slave's _fmi_real_bounds: minima, then maxima */
+    const double *low, *high;  /* the range of each Real value (the slave may narrow it) */
     Table table[N_KINDS];
-    unsigned char *bad; /* per Real vr: the input holds a non-finite value */
+    unsigned char *bad; /* per Real vr: the input lies outside its range (or is NaN) */
     size_t n_bad;
 } Instance;
 
@@ -270,6 +272,20 @@ static int attach_table(Instance *in, int kind, PyObject *array, PyObject *acces
     return 0;
 }
 
+/* the slave's float64 array attribute `name`, per_value entries per Real value, into view */
+static int attach_reals(Instance *in, const char *name, size_t per_value, Py_buffer *view) {
+    PyObject *a = PyObject_GetAttrString(in->slave, name);
+    int ok = a != NULL && PyObject_GetBuffer(a, view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS
+                                             | PyBUF_FORMAT) == 0;
+    Py_XDECREF(a);
+    if (ok && (view->itemsize != (Py_ssize_t)sizeof(double)
+               || (size_t)view->len != per_value * in->table[REAL].n * sizeof(double))) {
+        PyErr_Format(PyExc_TypeError, "the slave's %s is malformed", name);
+        ok = 0;
+    }
+    return ok ? 0 : -1;
+}
+
 static const char *variable_name(const Instance *in, int kind, size_t index, char *buf,
                                  size_t cap) {
     /* GIL held */
@@ -295,7 +311,8 @@ static void refresh_bad_inputs(Instance *in) {
     size_t i;
     in->n_bad = 0;
     for (i = 0; i < t->n; i++) {
-        in->bad[i] = (unsigned char)((t->access[i] & ACCESS_INPUT) && !isfinite(v[i]));
+        in->bad[i] = (unsigned char)((t->access[i] & ACCESS_INPUT)
+                                     && !(v[i] >= in->low[i] && v[i] <= in->high[i]));
         in->n_bad += in->bad[i];
     }
 }
@@ -366,7 +383,7 @@ static fmi2Status set_values(fmi2Component c, int kind, const fmi2ValueReference
             double v = ((const fmi2Real *)values)[k];
             ((double *)t->data)[i] = v;
             if (t->access[i] & ACCESS_INPUT) {
-                unsigned char bad = (unsigned char)!isfinite(v);
+                unsigned char bad = (unsigned char)!(v >= in->low[i] && v <= in->high[i]);
                 in->n_bad += (size_t)bad - (size_t)in->bad[i];
                 in->bad[i] = bad;
             }
@@ -443,6 +460,7 @@ static void free_instance(Instance *in) {
         Py_XDECREF(in->table[k].access_bytes);
     }
     if (in->derivative_view.obj != NULL) PyBuffer_Release(&in->derivative_view);
+    if (in->bounds_view.obj != NULL) PyBuffer_Release(&in->bounds_view);
     Py_XDECREF(in->advance);
     Py_XDECREF(in->discard);
     Py_XDECREF(in->log);
@@ -525,17 +543,14 @@ EXPORT fmi2Component gyrofmu_fmi2Instantiate(fmi2String instanceName, fmi2Type f
     }
     Py_XDECREF(tables);
     Py_XDECREF(access);
-    if (ok) { /* the input derivatives: a float64 array as long as the Real table */
-        PyObject *d = PyObject_GetAttrString(in->slave, "_fmi_input_derivatives");
-        ok = d != NULL && PyObject_GetBuffer(d, &in->derivative_view, PyBUF_WRITABLE
-                                             | PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) == 0;
-        Py_XDECREF(d);
-        if (ok && (in->derivative_view.itemsize != (Py_ssize_t)sizeof(double)
-                   || (size_t)in->derivative_view.len != in->table[REAL].n * sizeof(double))) {
-            PyErr_SetString(PyExc_TypeError, "the slave's input derivatives are malformed");
-            ok = 0;
-        }
-        if (ok) in->derivative = (double *)in->derivative_view.buf;
+    if (ok) { /* the input derivatives, one per Real value, and the ranges, two per value */
+        ok = attach_reals(in, "_fmi_input_derivatives", 1, &in->derivative_view) == 0
+             && attach_reals(in, "_fmi_real_bounds", 2, &in->bounds_view) == 0;
+    }
+    if (ok) {
+        in->derivative = (double *)in->derivative_view.buf;
+        in->low = (const double *)in->bounds_view.buf;
+        in->high = in->low + in->table[REAL].n;
     }
     if (ok) {
         in->bad = (unsigned char *)calloc(in->table[REAL].n + 1, 1);
@@ -696,14 +711,16 @@ EXPORT fmi2Status gyrofmu_fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fm
         while (i < in->table[REAL].n && !in->bad[i]) i++;
         variable_name(in, REAL, i, name, sizeof name);
         PyGILState_Release(g);
-        log_message(in, fmi2Warning, "logStatusWarning", "fmi2DoStep: input '%s' is not finite "
-                    "at t = %.17g s; step rejected, state unchanged", name, t);
+        log_message(in, fmi2Warning, "logStatusWarning", "fmi2DoStep: input '%s' = %.17g lies "
+                    "outside its range [%.6g, %.6g] at t = %.17g s; step rejected, state "
+                    "unchanged", name, ((const double *)in->table[REAL].data)[i], in->low[i],
+                    in->high[i], t);
         return fmi2Discard;
     }
     /* the step: slave.advance(t, h) works on the tables in place; False rejects it, and so
-     * does a non-finite value in the Real table (also a numpy floating-point warning that the
-     * host turned into an error); a rejected step leaves every table entry as before it and
-     * slave.discard_step() undoes the rest */
+     * does a value in the Real table outside its range, NaN included (also a numpy
+     * floating-point warning that the host turned into an error); a rejected step leaves every
+     * table entry as before it and slave.discard_step() undoes the rest */
     reals = (double *)in->table[REAL].data;
     n = in->table[REAL].n;
     memcpy(in->before, reals, n * sizeof(double));
@@ -725,13 +742,17 @@ EXPORT fmi2Status gyrofmu_fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fm
         int accepted = r != Py_False;
         size_t i = 0;
         Py_DECREF(r);
-        while (accepted && i < n && isfinite(reals[i])) i++;
+        while (accepted && i < n && reals[i] >= in->low[i] && reals[i] <= in->high[i]) i++;
         status = accepted && i == n ? fmi2OK : fmi2Discard;
-        if (status == fmi2Discard)
+        if (status == fmi2Discard) {
+            char name[256] = "";
+            if (accepted) variable_name(in, REAL, i, name, sizeof name);
             log_message(in, fmi2Warning, "logStatusWarning", "fmi2DoStep: the step from t = "
-                        "%.17g s with h = %.17g s %s; state unchanged", t, h,
-                        accepted || overflow ? "gave non-finite values"
-                                             : "was rejected by the model");
+                        "%.17g s with h = %.17g s %s%s%s; state unchanged", t, h,
+                        overflow ? "overflowed" : accepted ? "left the range of '"
+                                                           : "was rejected by the model",
+                        name, accepted ? "'" : "");
+        }
     }
     if (status != fmi2OK) {
         PyObject *undone;

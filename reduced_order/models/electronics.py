@@ -257,8 +257,10 @@ DRIVE_OUTPUTS = names(DRIVE_ELECTRONICS.outputs)
 
 
 class _Parametrised:
-    """Construction from and export to a parameter dict (keys: the class's ``PARAMETERS``)."""
+    """Construction from and export to a parameter dict (keys: the class's ``PARAMETERS``), and
+    the check of each parameter against its declared range (``INTERFACE.parameters``)."""
 
+    INTERFACE = None
     PARAMETERS: tuple[str, ...] = ()
 
     @classmethod
@@ -269,6 +271,12 @@ class _Parametrised:
     def parameters(self) -> dict:
         """The parameters as a dict (SI)."""
         return {k: getattr(self, k) for k in self.PARAMETERS}
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first parameter outside its declared range, and the
+        range."""
+        for s in self.INTERFACE.parameters:
+            s.check(getattr(self, s.name))
 
 
 class _FusedLinearPart:
@@ -374,20 +382,6 @@ class DriveElectronics(_FusedLinearPart, _Parametrised):
         self._z_head = self._z[:3]  # phi, pll_integrator, agc_integrator
         self.outputs = np.zeros(len(DRIVE_OUTPUTS))
         self.reset()
-
-    def validate(self) -> None:
-        """Raise ``ValueError`` naming the first bad parameter."""
-        for name in ("f_center", "amplitude_setpoint", "torque_limit", "lpf_cutoff", "pll_range"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"parameter '{name}' must be a finite number > 0 (got {v!r})")
-        for name in ("pll_kp", "pll_ki", "agc_kp", "agc_ki"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"parameter '{name}' must be a finite number >= 0 (got {v!r})")
-        if not 1 <= self.lpf_order <= 8:
-            raise ValueError("parameter 'lpf_order' must be an integer in 1..8 "
-                             f"(got {self.lpf_order!r})")
 
     def reset(self) -> None:
         """Initial state: NCO at phase 0 and ``f_center``, integrators and filters empty."""
@@ -552,25 +546,13 @@ class SenseElectronics(_FusedLinearPart, _Parametrised):
         self.reset()
 
     def validate(self) -> None:
-        """Raise ``ValueError`` naming the first bad parameter."""
-        for name in ("scale_factor", "rebalance_scale_factor", "torque_limit", "lpf_cutoff",
-                     "qc_torque_limit"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"parameter '{name}' must be a finite number > 0 (got {v!r})")
-        if self.quadrature_control not in (0, 1):
-            raise ValueError("parameter 'quadrature_control' must be 0 or 1 "
-                             f"(got {self.quadrature_control!r})")
-        for name in ("fr_kp", "fr_ki", "qc_ki"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"parameter '{name}' must be a finite number >= 0 (got {v!r})")
-        if self.force_rebalance not in (0, 1):
-            raise ValueError("parameter 'force_rebalance' must be 0 or 1 "
-                             f"(got {self.force_rebalance!r})")
-        if not 1 <= self.lpf_order <= 8:
-            raise ValueError("parameter 'lpf_order' must be an integer in 1..8 "
-                             f"(got {self.lpf_order!r})")
+        """Raise ``ValueError`` naming the first parameter outside its declared range, or a
+        calibration of 0 (the rate estimates divide by it)."""
+        super().validate()
+        for name in ("scale_factor", "rebalance_scale_factor"):
+            if getattr(self, name) == 0.0:
+                raise ValueError(f"parameter '{name}' must not be 0: the rate estimates divide "
+                                 "by it (got 0.0)")
 
     def reset(self) -> None:
         """Empty filters and integrators; all outputs zero."""

@@ -181,7 +181,8 @@ class SensorModel:
     mechanics : int
         Index of the first mechanical envelope state.
     steady_state : ndarray
-        The state at zero rate without noise (the locked sensor; delta angles zero) [SI].
+        The state at zero rate without noise (the locked sensor; delta angles zero; an
+        integrator of zero gain, which nothing drives, stays at its initial zero) [SI].
     """
 
     A: np.ndarray
@@ -198,15 +199,49 @@ class SensorModel:
 
     def __post_init__(self) -> None:
         if self.steady_state is None:
-            k = self.dynamic_states
+            live = self.live_states
             x = np.zeros(self.A.shape[0])
-            x[k] = np.linalg.solve(self.A[k, k], -self.B_u[k, 3])
+            x[live] = np.linalg.solve(self.A[np.ix_(live, live)], -self.B_u[live, 3])
             object.__setattr__(self, "steady_state", x)
 
     @property
     def dynamic_states(self) -> slice:
         """The states other than the two delta angles (they do not feed back)."""
         return slice(0, self.A.shape[0] - 2)
+
+    @property
+    def live_states(self) -> np.ndarray:
+        """Indices of the dynamic states that move: all but the integrators of zero gain (an
+        AGC or rebalance integrator with ``agc_ki`` or ``fr_ki`` 0, whose row of ``A`` and
+        ``B_u`` is zero; it keeps its value, and nothing else feeds it)."""
+        k = np.arange(self.A.shape[0] - 2)
+        frozen = ~np.any(self.A[k], axis=1) & ~np.any(self.B_u[k], axis=1)
+        return k[~frozen]
+
+    def unstable_loop(self, growth: float = 0.0) -> tuple[str, float] | None:
+        """The closed loop that makes the sensor unstable, or None if every loop is stable.
+
+        Parameters
+        ----------
+        growth : float
+            The fastest growth tolerated [1/s]: a loop is unstable if a pole's real part exceeds
+            it (default 0: every pole in the open left half-plane).
+
+        Returns
+        -------
+        tuple of (str, float) or None
+            ``("drive", re)`` if the drive loop (mechanics, drive demodulator filter, AGC) has a
+            pole of real part ``re > growth`` [1/s], else ``("force-rebalance", re)`` if the
+            whole sensor has one (with force rebalance the only other loop), else None.
+        """
+        live = self.live_states
+        names_ = np.array(self.state_names)[live]
+        drive = live[[not n.startswith(("lpf_", "fr_", "flicker_")) for n in names_]]
+        for loop, states in (("drive", drive), ("force-rebalance", live)):
+            re = float(np.max(np.linalg.eigvals(self.A[np.ix_(states, states)]).real))
+            if not re <= growth:
+                return loop, re
+        return None
 
     @property
     def increment_states(self) -> slice:

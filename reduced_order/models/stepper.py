@@ -340,6 +340,8 @@ class ExactStepper:
         if blk["dependent"]:
             As = As + np.dot(rates, blk["dA"]).reshape(As.shape)
         lam, V = np.linalg.eig(As)
+        # complex even when every mode is overdamped (numpy then returns real eigenpairs)
+        lam, V = lam.astype(complex), V.astype(complex)
         Vinv = np.linalg.inv(V)
         if (not np.all(np.isfinite(Vinv)) or np.any(lam == 0.0)
                 or np.linalg.norm(V, 1) * np.linalg.norm(Vinv, 1) > _MAX_CONDITION):

@@ -19,26 +19,34 @@ from typing import Any
 from ..signals import Signal
 
 __all__ = ["RotorMassProperties", "Design", "SectionProperties", "section_properties",
-           "torsional_rigidity", "range_text", "check_in_range"]
+           "torsional_rigidity", "range_text", "check_in_range", "FIELD_ORDER"]
+
+#: the order relations between fields, ``(smaller, larger, why)``: each field's own range
+#: cannot express them, so :class:`Design` checks them (the ranges are such that both ends of
+#: every range can satisfy them: the smaller field's range ends below the larger's at both ends)
+FIELD_ORDER = (
+    ("tether_length", "attach_radius", "the anchors sit at radius R - L > 0"),
+    ("attach_radius", "rotor_outer_radius", "the rotor's rim lies outside the attachment"),
+)
 
 
 def range_text(spec: dict[str, Any]) -> str:
-    """``"in [1e-06, 0.01] m"``: the allowed range of a field as text (from its metadata).
+    """``"in [1e-06, 0.004] m"``: the allowed range of a field as text (from its metadata).
 
     Parameters
     ----------
     spec : dict
-        Field metadata of :class:`Design`: ``unit`` (``"1"``: none), ``bounds`` ``(low, high)``
-        and ``open`` ``(low_open, high_open)``.
+        Field metadata of :class:`Design`: ``unit`` (``"1"``: none) and ``bounds``
+        ``(low, high)``, both ends included.
 
     Returns
     -------
     str
-        The interval, ``(`` / ``)`` for open ends, followed by the unit.
+        The interval followed by the unit.
     """
-    (lo, hi), (lo_open, hi_open) = spec["bounds"], spec["open"]
+    lo, hi = spec["bounds"]
     unit = "" if spec["unit"] == "1" else f" {spec['unit']}"
-    return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{unit}"
+    return f"in [{lo:g}, {hi:g}]{unit}"
 
 
 def check_in_range(name: str, value: Any, spec: dict[str, Any]) -> None:
@@ -51,16 +59,16 @@ def check_in_range(name: str, value: Any, spec: dict[str, Any]) -> None:
     value : object
         Value to check, in the field's unit (booleans are rejected).
     spec : dict
-        Field metadata with ``bounds`` and ``open``, as for :func:`range_text`.
+        Field metadata with ``bounds``, as for :func:`range_text`.
 
     Raises
     ------
     ValueError
         If ``value`` is not a finite real number within the bounds.
     """
-    (lo, hi), (lo_open, hi_open) = spec["bounds"], spec["open"]
+    lo, hi = spec["bounds"]
     ok = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-          and (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi))
+          and lo <= value <= hi)
     if not ok:
         raise ValueError(f"{name} must be a finite number {range_text(spec)}, got {value!r}")
 
@@ -127,10 +135,8 @@ class RotorMassProperties:
         return cls(mass=m, J1=J1, J2=J2, J3=J2)
 
 
-def _spec(unit: str, description: str, low: float | None, high: float | None,
-          low_open: bool = False, high_open: bool = False) -> dict[str, Any]:
-    return {"unit": unit, "description": description, "bounds": (low, high),
-            "open": (low_open, high_open)}
+def _spec(unit: str, description: str, low: float, high: float) -> dict[str, Any]:
+    return {"unit": unit, "description": description, "bounds": (low, high)}
 
 
 @dataclass(frozen=True)
@@ -138,11 +144,13 @@ class Design:
     """Geometry, material and damping of the gyroscope (SI units; defaults = Table 1).
 
     Field names are the FMU parameter names of SPEC 3.2. Each numeric field declares its unit,
-    description and physically meaningful range in its metadata (:meth:`parameters`); the FMU
-    parameters and the CLI's ``--set`` take them from there. The ranges span MEMS practice
-    generously: lengths from 10 nm (films) to 10 mm (the largest MEMS dies), moduli from soft
-    polymers (1 MPa) to diamond (1.2 TPa), densities from aerogels to osmium, quality factors from
-    overdamped (0.1) to the best vacuum-packaged resonators (1e9).
+    description and physically meaningful range, both ends included, in its metadata
+    (:meth:`parameters`); the FMU parameters (their ``min`` and ``max``) and the CLI's ``--set``
+    take them from there. The ranges span MEMS practice generously: films from 10 nm, rotors up
+    to the 10 mm of the largest MEMS dies (the tethers inside the attachment inside the rim,
+    :data:`FIELD_ORDER`), moduli from soft polymers (1 MPa) to diamond (1.2 TPa), densities from
+    aerogels to osmium, quality factors from overdamped (0.1) to the best vacuum-packaged
+    resonators (1e9).
 
     Parameters
     ----------
@@ -157,7 +165,7 @@ class Design:
     youngs_modulus : float
         E [Pa].
     poissons_ratio : float
-        nu, in (-1, 0.5) [1].
+        nu, in [-1, 0.5] [1] (the stability limits of an isotropic solid).
     shear_modulus : float
         G [Pa] (Table 1 gives it independently of E and nu).
     density : float
@@ -167,7 +175,7 @@ class Design:
     rotor_outer_radius : float or None
         Outer radius Ro > R of the annular rotor [m]; ``None`` when ``rotor`` is given.
     rotor_fill_factor : float
-        Areal fill factor phi in (0, 1] of the annulus [1].
+        Areal fill factor phi in [0.01, 1] of the annulus [1].
     rotor : RotorMassProperties or None
         Rotor given directly by its mass properties; overrides the annulus.
     Q_drive, Q_tilt, Q_bounce : float
@@ -182,9 +190,9 @@ class Design:
     """
 
     attach_radius: float = field(default=250e-6, metadata=_spec(
-        "m", "radius R of the tether-rotor attachment", 1e-6, 1e-2))
+        "m", "radius R of the tether-rotor attachment (> tether_length)", 1e-6, 4e-3))
     tether_length: float = field(default=120e-6, metadata=_spec(
-        "m", "tether length L (anchors at radius R - L)", 1e-7, 1e-2))
+        "m", "tether length L (anchors at radius R - L)", 1e-7, 3e-3))
     thickness: float = field(default=2.3e-6, metadata=_spec(
         "m", "tether and rotor thickness h", 1e-8, 1e-3))
     tether_width: float = field(default=2.1e-6, metadata=_spec(
@@ -192,7 +200,7 @@ class Design:
     youngs_modulus: float = field(default=160e9, metadata=_spec(
         "Pa", "Young's modulus E", 1e6, 1.2e12))
     poissons_ratio: float = field(default=0.3, metadata=_spec(
-        "1", "Poisson's ratio nu", -1.0, 0.5, True, True))
+        "1", "Poisson's ratio nu", -1.0, 0.5))
     shear_modulus: float = field(default=61.5e9, metadata=_spec(
         "Pa", "shear modulus G", 3e5, 1.2e12))
     density: float = field(default=2300.0, metadata=_spec(
@@ -201,9 +209,9 @@ class Design:
     shear_factor: float = field(default=1.0, metadata=_spec(
         "1", "shear correction factor K", 0.1, 2.0))
     rotor_outer_radius: float | None = field(default=None, metadata=_spec(
-        "m", "outer radius Ro of the annular rotor (> attach_radius)", 1e-6, 1e-2))
+        "m", "outer radius Ro of the annular rotor (> attach_radius)", 2e-6, 5e-3))
     rotor_fill_factor: float = field(default=1.0, metadata=_spec(
-        "1", "areal fill factor of the perforated rotor", 0.0, 1.0, True, False))
+        "1", "areal fill factor of the perforated rotor", 0.01, 1.0))
     rotor: RotorMassProperties | None = None
     Q_drive: float = field(default=1000.0, metadata=_spec(
         "1", "quality factor of the drive mode", 0.1, 1e9))
@@ -232,34 +240,30 @@ class Design:
             if value != 0.0 and value < q_min:
                 raise ValueError(f"{name} must be 0 (= Q_tilt) or at least {q_min:g}, "
                                  f"got {value!r}")
-        if self.tether_length >= self.attach_radius:
+        if self.rotor is None and self.rotor_outer_radius is None:
             raise ValueError(
-                f"tether_length ({self.tether_length!r} m) must be shorter than attach_radius "
-                f"({self.attach_radius!r} m): the anchors sit at radius R - L > 0"
+                "rotor_outer_radius is required when no rotor mass properties are given "
+                "(or use reduced_order.preset('paper'))"
             )
-        if self.rotor is None:
-            Ro = self.rotor_outer_radius
-            if Ro is None:
-                raise ValueError(
-                    "rotor_outer_radius is required when no rotor mass properties are given "
-                    "(or use reduced_order.preset('paper'))"
-                )
-            if Ro <= self.attach_radius:
-                raise ValueError(
-                    f"rotor_outer_radius must be larger than attach_radius "
-                    f"({self.attach_radius!r} m), got {Ro!r}"
-                )
+        for small, large, why in FIELD_ORDER:
+            a, b = getattr(self, small), getattr(self, large)
+            if a is not None and b is not None and not a < b:
+                raise ValueError(f"{small} ({a!r} m) must be smaller than {large} ({b!r} m): "
+                                 f"{why}")
 
     @classmethod
     def parameters(cls) -> tuple[Signal, ...]:
         """The numeric fields as :class:`~reduced_order.signals.Signal` (name, unit, description
-        with the allowed range): the FMU parameters of SPEC 3.2 and the CLI's ``--set`` fields.
+        with the allowed range, the range as ``minimum`` and ``maximum``): the FMU parameters of
+        SPEC 3.2 and the CLI's ``--set`` fields.
 
-        >>> [p.name for p in Design.parameters()][:2]
-        ['attach_radius', 'tether_length']
+        >>> p = Design.parameters()[0]
+        >>> p.name, p.minimum, p.maximum
+        ('attach_radius', 1e-06, 0.004)
         """
         return tuple(Signal(f.name, f.metadata["unit"],
-                            f"{f.metadata['description']}, {range_text(f.metadata)}")
+                            f"{f.metadata['description']}, {range_text(f.metadata)}",
+                            minimum=f.metadata["bounds"][0], maximum=f.metadata["bounds"][1])
                      for f in fields(cls) if "unit" in f.metadata)
 
     def parameter_values(self) -> dict[str, float]:

@@ -21,6 +21,7 @@ from .tether import BeamProps, beam_basis
 
 __all__ = [
     "DOF_NAMES", "DOF_UNITS", "ROM_COORDINATES", "ROM_INDEX", "DEVIATION_FIELDS",
+    "NOMINAL_DIMENSIONS",
     "TetherDeviation", "SkewedSection", "skewed_section", "TetherGeometry", "TetherArrays",
     "tether_frames", "deviation_arrays", "deviations_from_arrays", "deviations_from_parameters",
     "parse_perturbation",
@@ -35,6 +36,9 @@ DOF_UNITS = ("m", "m", "m", "rad", "rad", "rad")
 ROM_COORDINATES = ("theta_1", "theta_2", "theta_3", "x_1")
 ROM_INDEX = (3, 4, 5, 0)
 DEVIATION_FIELDS = ("length", "width", "thickness", "angle", "skew")
+#: the dimensional deviation fields, each with the design field whose nominal it changes
+NOMINAL_DIMENSIONS = {"length": "tether_length", "width": "tether_width",
+                       "thickness": "thickness"}
 
 _E = np.eye(3)
 #: nominal azimuth of tether j's radial direction A3 (paper eq. 2), measured about E1 from E3
@@ -426,10 +430,14 @@ def deviations_from_parameters(design: Design, values: dict[str, float]
                                ) -> tuple[TetherDeviation, ...]:
     """The four :class:`TetherDeviation` from the FMU parameters ``tether<j>_<kind>``.
 
+    Each parameter's own range is its declaration's
+    (:data:`reduced_order.signals.TETHER_DEVIATIONS`); checked here are the relations to the
+    nominal design: every dimension stays positive and every anchor outside the centre.
+
     Parameters
     ----------
     design : Design
-        The nominal design (the deviations must leave positive tether dimensions).
+        The nominal design.
     values : dict of str to float
         Every name of :data:`reduced_order.signals.TETHER_DEVIATION_FIELDS` [m, rad].
 
@@ -441,21 +449,23 @@ def deviations_from_parameters(design: Design, values: dict[str, float]
     Raises
     ------
     ValueError
-        Naming the first parameter that leaves a non-positive dimension or a skew of 45 deg or
-        more.
+        Naming the first parameter that breaks a relation, and the relation.
     """
     fields_ = {j: {} for j in range(1, 5)}
     for name, j, kind in TETHER_DEVIATION_FIELDS:
         v = float(values[name])
         fields_[j][kind] = v
-        if kind in ("length", "width", "thickness"):
-            nominal = getattr(design, "thickness" if kind == "thickness" else f"tether_{kind}")
-            if not nominal + v > 0.0:
-                raise ValueError(f"parameter '{name}' leaves a non-positive tether {kind} "
+        if kind in NOMINAL_DIMENSIONS:
+            nominal = NOMINAL_DIMENSIONS[kind]
+            size = getattr(design, nominal)
+            if not size + v > 0.0:
+                raise ValueError(f"parameter '{name}' must be larger than -{nominal} "
+                                 f"({-size:g} m): the tether's {kind} stays positive "
                                  f"(got {v!r})")
-        if kind == "skew" and not abs(v) < MAX_SKEW_RAD:
-            raise ValueError(f"parameter '{name}' must be below {MAX_SKEW_RAD:.4g} rad "
-                             f"({math.degrees(MAX_SKEW_RAD):g} deg) in magnitude (got {v!r})")
+        if kind == "length" and not design.tether_length + v < design.attach_radius:
+            raise ValueError(f"parameter '{name}' must be smaller than attach_radius - "
+                             f"tether_length ({design.attach_radius - design.tether_length:g} "
+                             f"m): the anchor stays outside the centre (got {v!r})")
     return tuple(TetherDeviation(**fields_[j]) for j in range(1, 5))
 
 
