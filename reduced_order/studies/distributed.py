@@ -16,11 +16,14 @@ histograms.
 * Schedulers (dask.distributed's own machinery: ``Client.map`` with ``retries``,
   ``as_completed`` for streaming and progress). ``"local"``: a ``LocalCluster`` of
   ``n_workers`` single-threaded worker processes on this machine (default: one per core);
-  ``"tcp://HOST:PORT"`` (any ``scheme://address``): an existing cluster's scheduler;
+  ``"tcp://HOST:PORT"`` (any ``scheme://HOST:PORT`` of dask's comm backends, checked before
+  connecting: :func:`check_scheduler_address`): an existing cluster's scheduler;
   a ``distributed.Client``: use it as it is; ``"none"``: in-process, no dask needed. Default
   (``None``): ``"local"`` when dask.distributed is installed, in-process when it is not or when
   the study is a single batch (a cluster takes seconds to start; the results are the same).
-  dask is imported only here, inside the functions that need it.
+  dask is imported only here, inside the functions that need it. The LocalCluster's scheduler
+  and workers keep their scratch files (locks, spilled data) in a temporary folder of their own,
+  removed with the cluster, also when the study is interrupted: TMPDIR is left as found.
 * Reproducible. Sample ``i`` draws its device from its own generator
   (:func:`~reduced_order.studies.montecarlo.sample_seed_sequence`: child ``i`` of
   ``SeedSequence(seed).spawn``), and each sample's figures do not depend on its batch partners,
@@ -46,7 +49,9 @@ import contextlib
 import functools
 import math
 import os
+import shutil
 import sys
+import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator, Mapping
@@ -64,6 +69,7 @@ from .montecarlo import (
     SOLVE_ERRORS,
     Tolerances,
     _progress,
+    check_tolerances,
     distribution_summary,
     failure_reason,
     sample_device_deviations,
@@ -81,9 +87,10 @@ from .yield_limits import (
     yield_estimate,
 )
 
-__all__ = ["STUDIES", "SCHEDULERS", "DISTRIBUTED_MISSING", "distributed_available",
-           "default_batch_size", "study_columns", "study_limit_quantities", "run_batch",
-           "summary_quantities", "StudyResult", "run_study"]
+__all__ = ["STUDIES", "SCHEDULERS", "DISTRIBUTED_MISSING", "TLS_SCHEMES", "SCRATCH_PREFIX",
+           "distributed_available", "check_scheduler_address", "default_batch_size",
+           "study_columns", "study_limit_quantities", "run_batch", "summary_quantities",
+           "StudyResult", "run_study"]
 
 #: the studies (:data:`~reduced_order.studies.yield_limits.STUDY_QUANTITIES`) and the default
 #: (throughput) batch size of each [devices]
@@ -93,6 +100,12 @@ SCHEDULERS = ("local", "none")
 #: the message when dask.distributed is needed and missing
 DISTRIBUTED_MISSING = ("--scheduler {scheduler} needs dask.distributed: "
                        "pip install 'mems-gyro-fmu[distributed]'")
+#: the address schemes whose client needs a TLS context from dask's configuration
+TLS_SCHEMES = ("tls",)
+#: the name prefix of a LocalCluster's temporary scratch folder (in TMPDIR)
+SCRATCH_PREFIX = "gyro-fmu-dask-"
+#: how long the clean-up after an interrupted LocalCluster close waits for its workers [s]
+CLUSTER_CLOSE_TIMEOUT = 10.0
 #: the most common failure reasons a :class:`StudyResult` keeps
 MAX_REASONS = 20
 #: batches per worker below which the default batch size shrinks (load balance, progress)
@@ -109,6 +122,67 @@ def distributed_available() -> bool:
     except ImportError:
         return False
     return True
+
+
+def check_scheduler_address(address: str) -> None:
+    """Raise ``ValueError`` unless ``address`` can name a dask scheduler to connect to.
+
+    ``scheme://HOST:PORT``: a scheme of dask's comm backends whose client this installation can
+    make (``ucx`` needs its own package; ``inproc`` only exists inside one process), a host, a
+    port in 1 to 65535, and for :data:`TLS_SCHEMES` the client's TLS files in dask's
+    configuration (``distributed.comm.tls.ca-file``, ``.client.cert``, ``.client.key``). Nothing
+    is connected.
+
+    Parameters
+    ----------
+    address : str
+        E.g. ``"tcp://10.0.0.5:8786"``.
+
+    Raises
+    ------
+    ValueError
+        Naming the address and what is wrong (or that dask.distributed is missing).
+    """
+    try:
+        from distributed.comm.addressing import get_address_host_port, parse_address
+        from distributed.comm.registry import backends, get_backend
+        from distributed.security import Security
+    except ImportError:
+        raise ValueError(DISTRIBUTED_MISSING.format(scheduler=address)) from None
+    text = str(address)
+
+    def bad(why: str) -> ValueError:
+        return ValueError(f"dask scheduler address {text!r}: {why}")
+
+    if "://" not in text:
+        raise bad("expected scheme://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+    try:
+        scheme, _ = parse_address(text)
+        backend = get_backend(scheme)
+    except ValueError:
+        raise bad(f"the scheme must be one of {', '.join(sorted(backends))}") from None
+    try:
+        backend.get_connector()
+    except (TypeError, ImportError, NotImplementedError, RuntimeError) as exc:
+        raise bad(f"this installation has no {scheme}:// client "
+                  f"({' '.join(str(exc).split())})") from None
+    try:
+        host, port = get_address_host_port(text)
+    except (ValueError, TypeError) as exc:
+        raise bad(" ".join(str(exc).split())) from None
+    if not host:
+        raise bad("the host is missing")
+    if not 1 <= int(port) <= 65535:
+        raise bad(f"the port must be 1 to 65535, got {port}")
+    if scheme in TLS_SCHEMES:
+        try:
+            context = Security().get_connection_args("client")["ssl_context"]
+        except (OSError, ValueError) as exc:
+            raise bad(f"dask's TLS configuration cannot be used: {exc}") from None
+        if context is None:
+            raise bad(f"{scheme}:// needs the client's TLS files in dask's configuration "
+                      "(distributed.comm.tls.ca-file, distributed.comm.tls.client.cert, "
+                      "distributed.comm.tls.client.key)")
 
 
 def _check_study(study: str) -> None:
@@ -390,16 +464,34 @@ def _client(scheduler: Any, n_workers: int | None) -> Iterator[Any]:
     if scheduler == "local":
         import logging
 
+        import dask
+
         workers = n_workers or os.cpu_count() or 1
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
-                Client(cluster) as client:
-            yield client
+        scratch = tempfile.mkdtemp(prefix=SCRATCH_PREFIX)
+        cluster = None
+        try:
+            # the scheduler reads temporary-directory, the workers local_directory
+            with dask.config.set({"temporary-directory": scratch}):
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.ERROR,
+                                       local_directory=scratch)
+                with cluster, Client(cluster) as client:
+                    yield client
+        finally:
+            try:
+                if cluster is not None and cluster.status.name != "closed":
+                    # the close a Ctrl-C cut short: the workers remove their own folders first
+                    with contextlib.suppress(Exception):
+                        cluster.close(timeout=CLUSTER_CLOSE_TIMEOUT)
+            finally:
+                shutil.rmtree(scratch, ignore_errors=True)
         return
+    check_scheduler_address(scheduler)
     try:
         client = Client(scheduler, timeout="10s")
-    except OSError as exc:
-        raise ValueError(f"cannot reach the dask scheduler {scheduler!r}: {exc}") from None
+    except (OSError, TypeError, ValueError) as exc:
+        raise ValueError(f"cannot reach the dask scheduler {scheduler!r}: "
+                         f"{' '.join(str(exc).split())}") from None
     with client:
         yield client
 
@@ -415,7 +507,10 @@ def _resolve(scheduler: Any, n_samples: int, study: str, n_workers: int | None) 
             return "none"
         return "local"
     if isinstance(scheduler, str):
-        if scheduler in SCHEDULERS or "://" in scheduler:
+        if scheduler in SCHEDULERS:
+            return scheduler
+        if "://" in scheduler:
+            check_scheduler_address(scheduler)
             return scheduler
         raise ValueError(f"scheduler must be 'local', 'none' or a scheduler address such as "
                          f"tcp://HOST:PORT, got {scheduler!r}")
@@ -462,7 +557,8 @@ def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = No
     limits : Limits, optional
         Limits of the yield (default none: a sample passes when its solve did not fail).
     results_path : str or Path, optional
-        Results file (``.csv``, or ``.parquet`` with pyarrow), written batch by batch.
+        Results file (``.csv``), or folder (``.parquet``, with pyarrow: one part file per
+        batch), written batch by batch (:mod:`~reduced_order.studies.results_file`).
     histogram_dir : str or Path, optional
         Folder for ``yield_histograms.png`` (the limit quantities, with the limits).
     confidence : float
@@ -480,8 +576,10 @@ def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = No
     Raises
     ------
     ValueError
-        A bad argument, a limit the study does not produce, dask.distributed missing for a
-        cluster, or an unreachable scheduler.
+        A bad argument, tolerances that reach an impossible tether
+        (:func:`~reduced_order.studies.montecarlo.check_tolerances`), a limit the study does not
+        produce, dask.distributed missing for a cluster, or a bad or unreachable scheduler
+        address: before any sample is solved or the results file is created.
     """
     _check_study(study)
     if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) \
@@ -490,6 +588,7 @@ def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = No
     n = int(n_samples)
     sample_seed_sequence(seed, 0)  # checks the seed
     tol = tolerances or Tolerances()
+    check_tolerances(design, tol)
     limits = limits or Limits()
     limits.check_available(STUDY_QUANTITIES[study], study)
     if n_workers is not None and (isinstance(n_workers, bool) or n_workers < 1):
@@ -509,7 +608,12 @@ def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = No
     seen: set[int] = set()
     seconds: list[float] = []
     done = 0
-    writer = ResultsWriter(results_path, study_columns(study, tol)) if results_path else None
+    writer: ResultsWriter | None = None
+
+    def open_results() -> None:  # once the scheduler is there: a bad one leaves no file
+        nonlocal writer
+        if results_path:
+            writer = ResultsWriter(results_path, study_columns(study, tol))
 
     def consume(out: dict[str, Any], t0: float) -> None:
         nonlocal done
@@ -534,6 +638,7 @@ def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = No
             workers = 1
             size = min(n, batch_size or default_batch_size(study, n, 1))
             starts = list(range(0, n, size))
+            open_results()
             t0 = time.perf_counter()
             report(0, n, t0)
             for s in starts:
@@ -547,6 +652,7 @@ def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = No
                 workers = max(1, len(client.scheduler_info().get("workers", {})))
                 size = min(n, batch_size or default_batch_size(study, n, workers))
                 starts = list(range(0, n, size))
+                open_results()
                 t0 = time.perf_counter()
                 report(0, n, t0)
                 task = functools.partial(run_batch, design, tol, study, seed)

@@ -22,7 +22,10 @@ kinetic-energy shares), or whose brackets fail, are solved again with the scalar
 
 Sampling: ``distribution="uniform"`` draws each deviation uniformly in ``[-tol, +tol]``;
 ``"normal"`` draws it with standard deviation ``tol``. A :class:`numpy.random.Generator` with the
-given seed makes the study reproducible.
+given seed makes the study reproducible. A study whose tolerances reach an impossible tether --
+the range (uniform) or :data:`NORMAL_REACH_SIGMA` standard deviations (normal) of a length, width
+or thickness reaching zero, or of a length reaching the attachment radius -- is refused before
+any sample is drawn (:func:`check_tolerances`).
 
 Per-sample seeds (the scale-out study, :mod:`reduced_order.studies.distributed`): sample ``i``
 draws its deviations from its own generator, ``default_rng(SeedSequence(seed).spawn(n)[i])``
@@ -51,9 +54,16 @@ from ..analysis.coupled import analyse, sense_metrics
 from ..models.reductors import symmetric_modal_model
 from ..physics.design import Design
 from ..physics.imperfect_device import ImperfectDevice, condense_in_plane
-from ..physics.imperfect_tethers import DEVIATION_FIELDS, TetherArrays, deviations_from_arrays
+from ..physics.imperfect_tethers import (
+    DEVIATION_FIELDS,
+    NOMINAL_DIMENSIONS,
+    TetherArrays,
+    deviations_from_arrays,
+)
 
-__all__ = ["Tolerances", "sample_deviations", "sample_seed_sequence", "sample_device_deviations",
+__all__ = ["Tolerances", "NORMAL_REACH_SIGMA", "tolerance_problems",
+           "check_tolerances", "sample_deviations", "sample_seed_sequence",
+           "sample_device_deviations",
            "MODAL_FIGURES", "SOLVE_ERRORS", "solve_modal_batch", "failure_reason",
            "distribution_summary", "summary_table", "MonteCarloResult", "run_monte_carlo",
            "plot_histograms"]
@@ -110,6 +120,74 @@ class Tolerances:
         if self.distribution not in ("uniform", "normal"):
             raise ValueError("distribution must be 'uniform' or 'normal', got "
                              f"{self.distribution!r}")
+
+
+#: the reach of a normal tolerance, in standard deviations: a study whose tolerance reaches an
+#: impossible tether within it is refused (a draw beyond it, odds 6e-7, is a failed sample)
+NORMAL_REACH_SIGMA = 5.0
+
+
+def tolerance_problems(design: Design, tolerances: Tolerances) -> dict[str, str]:
+    """The tolerances that reach an impossible tether, each with the reason.
+
+    A tolerance reaches its half-range (uniform) or :data:`NORMAL_REACH_SIGMA` times itself
+    (normal). Impossible: a length, width or thickness
+    (:data:`~reduced_order.physics.imperfect_tethers.NOMINAL_DIMENSIONS`) of zero or less,
+    or a length reaching the attachment radius (the anchors at radius ``R - L`` > 0), as
+    :class:`~reduced_order.physics.imperfect_tethers.TetherArrays` refuses them.
+
+    Parameters
+    ----------
+    design : Design
+        Nominal design.
+    tolerances : Tolerances
+        The sampled tolerances.
+
+    Returns
+    -------
+    dict
+        ``{field: reason}``, empty when every sample can be built.
+    """
+    out = {}
+    kind = tolerances.distribution
+    for name, nominal_field in NOMINAL_DIMENSIONS.items():
+        tol = getattr(tolerances, name)
+        if tol == 0.0:
+            continue
+        reach = tol * (NORMAL_REACH_SIGMA if kind == "normal" else 1.0)
+        spread = (f"+-{reach * 1e6:.6g} um" if kind == "uniform" else
+                  f"{NORMAL_REACH_SIGMA:g} sigma = {reach * 1e6:.6g} um")
+        nominal = getattr(design, nominal_field)
+        if nominal - reach <= 0.0:
+            out[name] = (f"the {kind} tolerance of the tether {name} reaches {spread}, which "
+                         f"makes the nominal {nominal * 1e6:.6g} um ({nominal_field}) zero or "
+                         "less")
+        elif name == "length" and nominal + reach >= design.attach_radius:
+            out[name] = (f"the {kind} tolerance of the tether length reaches {spread}, which "
+                         f"takes the nominal {nominal * 1e6:.6g} um to the attachment radius "
+                         f"{design.attach_radius * 1e6:.6g} um (attach_radius)")
+    return out
+
+
+def check_tolerances(design: Design, tolerances: Tolerances) -> None:
+    """Raise ``ValueError`` if a tolerance reaches an impossible tether
+    (:func:`tolerance_problems`).
+
+    Parameters
+    ----------
+    design : Design
+        Nominal design.
+    tolerances : Tolerances
+        The sampled tolerances.
+
+    Raises
+    ------
+    ValueError
+        The first problem.
+    """
+    problems = tolerance_problems(design, tolerances)
+    if problems:
+        raise ValueError(next(iter(problems.values())))
 
 
 def sample_deviations(n: int, tolerances: Tolerances, rng: np.random.Generator
@@ -594,14 +672,17 @@ def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerance
     Raises
     ------
     ValueError
-        A sample whose solve fails (:func:`solve_modal_batch`; its index and reason); the
-        scale-out study (:func:`reduced_order.studies.distributed.run_study`) records it instead.
+        Tolerances that reach an impossible tether (:func:`check_tolerances`, before any
+        sample), or a sample whose solve fails (:func:`solve_modal_batch`; its index and
+        reason); the scale-out study (:func:`reduced_order.studies.distributed.run_study`)
+        records the latter instead.
     """
     if not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
         raise ValueError(f"n_samples must be a positive integer, got {n_samples!r}")
     if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
         raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
     tol = tolerances or Tolerances()
+    check_tolerances(design, tol)
     stream = sys.stderr if progress is True else (progress or None)
     rng = np.random.default_rng(seed)
     dev = sample_deviations(int(n_samples), tol, rng)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +43,18 @@ STUDY_QUANTITIES = {
     "modal": ("tilt_split_hz", "quadrature_rad_s", "bias_rad_s", "cross_axis"),
     "sensor": tuple(LIMIT_QUANTITIES),
 }
+#: the largest limits file read [bytes] (one bound per quantity takes a few hundred)
+MAX_LIMITS_FILE_BYTES = 1 << 20
+#: a limit's value in ``NAME=VALUE``: a decimal literal (not ``1_000``, ``0x10``, ``nan``)
+_DECIMAL = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def _as_float(value: int) -> float:
+    """``value`` as a float, +-infinity beyond the float range."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.copysign(math.inf, value)
 
 
 @dataclass(frozen=True)
@@ -61,8 +74,9 @@ class Limits(Result):
         for name, value in self.bounds.items():
             if name not in LIMIT_QUANTITIES:
                 raise ValueError(f"unknown limit {name!r}; limits: {', '.join(LIMIT_QUANTITIES)}")
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value < 0.0:
+            if isinstance(value, int) and not isinstance(value, bool):
+                value = _as_float(value)  # a JSON integer of 400 digits is infinite here
+            if not isinstance(value, float) or not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"limit {name} must be a finite number >= 0, got {value!r}")
 
     @classmethod
@@ -90,11 +104,10 @@ class Limits(Result):
             if name in seen:
                 raise ValueError(f"limit {name} is given twice")
             seen.add(name)
-            try:
-                value = float(text)
-            except ValueError:
-                raise ValueError(f"limit {name}: {text.strip()!r} is not a number") from None
-            bounds[name] = value
+            if not _DECIMAL.fullmatch(text.strip()):
+                raise ValueError(f"limit {name}: {text.strip()!r} is not a number (a decimal "
+                                 "such as 100 or 2.5e-3)")
+            bounds[name] = float(text)
         return cls(bounds)
 
     @classmethod
@@ -109,14 +122,34 @@ class Limits(Result):
         Returns
         -------
         Limits
+
+        Raises
+        ------
+        ValueError
+            A file that cannot be read, is larger than :data:`MAX_LIMITS_FILE_BYTES`, is not
+            UTF-8 or not JSON, or does not hold one object of valid limits.
         """
+        name = repr(str(path))
         try:
-            data = json.loads(Path(path).read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ValueError(f"limits file {str(path)!r}: {exc.strerror or exc}") from None
+            with open(path, "rb") as f:
+                raw = f.read(MAX_LIMITS_FILE_BYTES + 1)
+        except OSError as exc:
+            raise ValueError(f"limits file {name}: {exc.strerror or exc}") from None
+        if len(raw) > MAX_LIMITS_FILE_BYTES:
+            raise ValueError(f"limits file {name} is larger than {MAX_LIMITS_FILE_BYTES} bytes")
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"limits file {name} is not UTF-8 text (byte {exc.start}: "
+                             f"{exc.reason})") from None
+        try:
+            data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"limits file {str(path)!r} is not JSON: {exc.msg} "
+            raise ValueError(f"limits file {name} is not JSON: {exc.msg} "
                              f"(line {exc.lineno})") from None
+        except (ValueError, RecursionError) as exc:  # a 5000-digit number, [[[[...]]]]
+            raise ValueError(f"limits file {name} is not usable JSON: "
+                             f"{' '.join(str(exc).split())}") from None
         if not isinstance(data, dict):
             raise ValueError(f"limits file {str(path)!r} must hold one JSON object "
                              "{\"NAME\": VALUE}")

@@ -9,17 +9,23 @@ JSON (:mod:`system_examples.cli.output`).
 Exit status: 0 success, 1 a demo criterion failed, 2 a bad argument or a design the solvers cannot
 handle (one line ``gyro-fmu: error: <message>`` on stderr, never a traceback), 130 Ctrl-C (one
 line ``gyro-fmu: interrupted``), 141 stdout closed early (``gyro-fmu modes | head -1``).
+
+:func:`run` is the process's entry point (``python -m system_examples.cli``): :func:`main`, then
+the exit handlers under the same Ctrl-C handling, then the process leaves at once, so that a
+Ctrl-C up to its very end gives 130.
 """
 
 from __future__ import annotations
 
 import argparse
+import atexit
 import os
 import signal
 import sys
 import threading
 import warnings
 from collections.abc import Sequence
+from typing import NoReturn
 
 import numpy as np
 
@@ -39,7 +45,7 @@ from .mode_matching_commands import add_mode_matching_arguments, cmd_modematch
 from .options import DESIGN, JSON, OUT
 from .rom_commands import add_rate_argument, cmd_bode, cmd_rom
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "run", "build_parser"]
 
 PROG = "gyro-fmu"
 #: errors of a run on a design inside the bounds that the solvers cannot handle (exit 2)
@@ -239,5 +245,54 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr = saved
 
 
+def _flush_std_streams() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError, AttributeError):  # closed, gone, or None
+            pass
+
+
+def run(argv: Sequence[str] | None = None) -> NoReturn:
+    """Run :func:`main`, then the exit handlers, and end the process with the status.
+
+    The exit handlers (:mod:`atexit`: dask closing a cluster that an interruption left open,
+    multiprocessing ending its children and releasing their semaphores) run here with SIGINT
+    caught, and then the process leaves by :func:`os._exit`. CPython's own teardown, which would
+    follow, restores SIGINT's default action first: a Ctrl-C there (a second or so after a
+    LocalCluster's study) would end the process by the signal (status -2, no message). Run with
+    ``-m``, CPython (3.11-3.13) would also end an interrupted process by SIGINT, whatever its
+    status, once a KeyboardInterrupt has left code that exec() or eval() ran from a string
+    (dataclass, namedtuple and scipy.stats methods are made that way at import).
+
+    A Ctrl-C during the exit handlers makes the status 130 (one line ``gyro-fmu: interrupted``);
+    a second one, or one after an interrupted command, leaves at once.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+    """
+    status = main(argv)
+    told = status == 130
+
+    def interrupted(signum: int, frame: object) -> None:
+        nonlocal status, told
+        if not told:
+            _fail(_LineTracker(sys.stderr), "interrupted")
+            told = True
+        if status == 130:  # interrupted before: leave now
+            _flush_std_streams()
+            os._exit(130)
+        status = 130
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, interrupted)
+    _flush_std_streams()
+    atexit._run_exitfuncs()  # the handlers CPython's exit would run
+    _flush_std_streams()
+    os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -13,11 +13,16 @@ from .options import UserError, check_out_dir, design_from_args, integer_type, n
 from .output import name_written, print_json
 
 __all__ = ["cmd_modes", "cmd_montecarlo", "cmd_build", "cmd_demo", "cmd_noise",
-           "add_montecarlo_arguments", "add_demo_arguments", "add_noise_arguments", "MAX_SAMPLES"]
+           "add_montecarlo_arguments", "add_demo_arguments", "add_noise_arguments", "MAX_SAMPLES",
+           "TOLERANCE_OPTIONS", "check_fmu_dir"]
 
 #: largest ``montecarlo --samples``: 1e6 devices keep about 80 MB of limit and summary columns in
 #: memory and write 0.5 to 0.8 GB of CSV (reduced_order.studies.distributed); more is a typo
 MAX_SAMPLES = 1_000_000
+#: the ``montecarlo`` tolerance options: {Tolerances field: (option, SI value of one unit)}
+TOLERANCE_OPTIONS = {"width": ("--width-um", 1e-6), "skew": ("--skew-deg", math.pi / 180.0),
+                     "length": ("--length-um", 1e-6), "thickness": ("--thickness-um", 1e-6),
+                     "angle": ("--angle-deg", math.pi / 180.0)}
 
 
 # ------------------------------------------------------------------------------ modes
@@ -57,9 +62,18 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------------------ montecarlo
 def _scheduler(text: str) -> str:
-    """argparse ``type=`` of ``--scheduler``: local, none or a scheduler address."""
+    """argparse ``type=`` of ``--scheduler``: local, none or a scheduler address (checked by
+    :func:`reduced_order.studies.distributed.check_scheduler_address`, nothing connected)."""
     s = str(text).strip()
-    if s in ("local", "none") or ("://" in s and s.split("://", 1)[1]):
+    if s in ("local", "none"):
+        return s
+    if "://" in s and s.split("://", 1)[1]:
+        from reduced_order.studies.distributed import check_scheduler_address
+
+        try:
+            check_scheduler_address(s)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
         return s
     raise argparse.ArgumentTypeError(f"{text!r} is not local, none or a scheduler address "
                                      "such as tcp://HOST:PORT")
@@ -70,9 +84,11 @@ _scheduler.__name__ = "scheduler"
 
 def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The ``montecarlo``-only options (study, samples, seed, tolerances, scheduler, limits)."""
+    from reduced_order.studies.montecarlo import NORMAL_REACH_SIGMA
     from reduced_order.studies.yield_limits import LIMIT_QUANTITIES, STUDY_QUANTITIES
 
     tol = number_type(0.0, 1e4)
+    opt = {name: option for name, (option, _) in TOLERANCE_OPTIONS.items()}
     p.add_argument("--study", choices=tuple(STUDY_QUANTITIES), default="modal",
                    help="modal: modal figures of each device (vectorised exact solver); sensor: "
                         "also each device's reduced model on the rate profile (scale factor per "
@@ -84,14 +100,17 @@ def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentPar
                    help="random seed, >= 0: sample i draws its device from child i of "
                         "numpy.random.SeedSequence(seed), the same on any scheduler, worker "
                         "count and batch size (default 0)")
-    p.add_argument("--width-um", type=tol, default=0.1, help="width tolerance [um] (default 0.1)")
-    p.add_argument("--skew-deg", type=tol, default=0.5,
+    p.add_argument(opt["width"], type=tol, default=0.1, help="width tolerance [um] (default 0.1)")
+    p.add_argument(opt["skew"], type=tol, default=0.5,
                    help="sidewall skew tolerance [deg] (default 0.5)")
-    p.add_argument("--length-um", type=tol, default=0.0, help="length tolerance [um]")
-    p.add_argument("--thickness-um", type=tol, default=0.0, help="thickness tolerance [um]")
-    p.add_argument("--angle-deg", type=tol, default=0.0, help="angular-position tolerance [deg]")
+    p.add_argument(opt["length"], type=tol, default=0.0, help="length tolerance [um]")
+    p.add_argument(opt["thickness"], type=tol, default=0.0, help="thickness tolerance [um]")
+    p.add_argument(opt["angle"], type=tol, default=0.0, help="angular-position tolerance [deg]")
     p.add_argument("--distribution", choices=("uniform", "normal"), default="uniform",
-                   help="uniform in +-tolerance, or normal with the tolerance as sigma")
+                   help="uniform in +-tolerance, or normal with the tolerance as sigma; a "
+                        "length, width or thickness tolerance must not reach a tether of zero "
+                        f"size within its range (uniform) or {NORMAL_REACH_SIGMA:g} sigma "
+                        "(normal)")
     p.add_argument("--scheduler", type=_scheduler, default=None, metavar="SCHEDULER",
                    help="local: a dask LocalCluster on this machine; tcp://HOST:PORT: an "
                         "existing dask cluster's scheduler; none: in-process. Default: local "
@@ -112,26 +131,45 @@ def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentPar
                    help="JSON file of yield limits {\"NAME\": VALUE, ...} (--limit overrides)")
     p.add_argument("--confidence", type=number_type(0.0, 1.0, low_open=True), default=0.95,
                    help="confidence level of the yield interval, in (0, 1) (default 0.95)")
-    p.add_argument("--results", default=None, metavar="FILE",
-                   help="per-device results file, streamed batch by batch: .csv, or .parquet "
-                        "with pyarrow (default OUT/results.csv with --out, else none)")
+    p.add_argument("--results", default=None, metavar="PATH",
+                   help="per-device results, streamed batch by batch: a .csv file, or a "
+                        ".parquet folder of one part file per batch (needs pyarrow) "
+                        "(default OUT/results.csv with --out, else none)")
     return p
 
 
 def _results_file(path: str) -> Path:
-    """The checked ``--results`` file: not a folder, its folder usable (:func:`check_out_dir`)."""
+    """The checked ``--results`` path: a ``.csv`` file (not a folder) or a ``.parquet`` folder
+    (an earlier study's may exist), its parent folder usable (:func:`check_out_dir`)."""
     p = Path(path).expanduser()
-    if not str(path).strip() or p.is_dir():
-        raise UserError(f"--results must name a file, got {path!r}")
+    if not str(path).strip() or (p.is_dir() and p.suffix.lower() != ".parquet"):
+        raise UserError(f"--results must name a .csv file or a .parquet folder, got {path!r}")
     check_out_dir(p.parent if str(p.parent) else ".", "--results folder")
     return p
+
+
+def _tolerances(args: argparse.Namespace, design):
+    """The :class:`~reduced_order.studies.montecarlo.Tolerances` of the options, refused when one
+    reaches an impossible tether (:func:`~reduced_order.studies.montecarlo.tolerance_problems`).
+    """
+    from reduced_order.studies.montecarlo import Tolerances, tolerance_problems
+
+    given = {name: getattr(args, option[2:].replace("-", "_"))
+             for name, (option, _) in TOLERANCE_OPTIONS.items()}
+    tol = Tolerances(**{name: given[name] * unit for name, (_, unit) in TOLERANCE_OPTIONS.items()},
+                     distribution=args.distribution)
+    problems = tolerance_problems(design, tol)
+    if problems:
+        name, reason = next(iter(problems.items()))
+        raise UserError(f"{TOLERANCE_OPTIONS[name][0]} {given[name]:g}: {reason}")
+    return tol
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """``gyro-fmu montecarlo``: print the table (or JSON) with the yield; with ``--out`` write
     results.csv, yield.json and the histograms there."""
     from reduced_order.studies.distributed import run_study
-    from reduced_order.studies.montecarlo import Tolerances, summary_table
+    from reduced_order.studies.montecarlo import summary_table
     from reduced_order.studies.yield_limits import Limits
 
     out = check_out_dir(args.out) if args.out is not None else None
@@ -144,9 +182,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     design = design_from_args(args.preset, args.overrides)
     limits = Limits.from_file(args.limits_file) if args.limits_file is not None else None
     limits = Limits.from_specs(args.limit_specs, limits)
-    tol = Tolerances(width=args.width_um * 1e-6, skew=math.radians(args.skew_deg),
-                     length=args.length_um * 1e-6, thickness=args.thickness_um * 1e-6,
-                     angle=math.radians(args.angle_deg), distribution=args.distribution)
+    tol = _tolerances(args, design)
     res = run_study(design, args.samples, tol, study=args.study, seed=args.seed,
                     scheduler=args.scheduler, n_workers=args.workers, batch_size=args.batch_size,
                     limits=limits, results_path=results, histogram_dir=out,
@@ -202,16 +238,53 @@ def add_demo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     return p
 
 
+def check_fmu_dir(path: str | Path, option: str) -> Path:
+    """``path`` if it can be the FMU folder of ``demo`` or ``noise``: a folder holding every FMU
+    (only read), or one they can be built into (:func:`check_out_dir`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+    option : str
+        The option that gave it, for the message.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    UserError
+        Before anything is built or run.
+    """
+    from system_examples.experiment import fmu_paths
+
+    p = Path(path).expanduser()
+    if str(path).strip() and all(f.is_file() for f in fmu_paths(p).values()):
+        return p
+    return check_out_dir(path, option)
+
+
+#: the failures of designing the electronics for an imperfect device that make it unusable
+_SETUP_ERRORS = (ValueError, ArithmeticError, RuntimeError, IndexError)
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """``gyro-fmu demo``: exit status 0 if every criterion passes, 1 if one fails."""
     from reduced_order.physics.imperfect_tethers import parse_perturbations
     from reduced_order.physics.presets import preset
     from system_examples.demo import run_demo
-    from system_examples.experiment import DEFAULT_PERTURBATIONS
+    from system_examples.experiment import (
+        DEFAULT_PERTURBATIONS,
+        IMPERFECT_EXPERIMENT,
+        imperfect_setup,
+    )
     from system_examples.report import results_table
 
     out = out_dir(args, "out/demo")
-    fmu_dir = check_out_dir(args.fmu_dir, "--fmu-dir") if args.fmu_dir is not None else None
+    fmu_dir = check_fmu_dir(args.fmu_dir if args.fmu_dir is not None else out / "fmus",
+                            "--fmu-dir" if args.fmu_dir is not None else "--out")
     if args.no_imperfect:
         if args.perturb:
             raise UserError("--perturb and --no-imperfect exclude each other")
@@ -221,6 +294,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
         # bad specs fail before the (long) runs
         if all(d.is_zero() for d in parse_perturbations(perturbations, preset("paper"))):
             raise UserError("--perturb: the deviations are all zero (use --no-imperfect)")
+        try:  # the device and its electronics (kept for the run)
+            imperfect_setup(perturbations, IMPERFECT_EXPERIMENT.steps_per_period)
+        except _SETUP_ERRORS as exc:
+            raise UserError(f"--perturb {' '.join(perturbations)}: no electronics can be "
+                            f"designed for this device ({type(exc).__name__}: {exc})") from None
     res = run_demo(out, fmu_dir=fmu_dir, progress=True, perturbations=perturbations)
     if args.json:
         print_json(res, indent=None)
@@ -259,7 +337,8 @@ def cmd_noise(args: argparse.Namespace) -> int:
     from system_examples.noise_study import noise_study, plot_allan
 
     out = out_dir(args, "out/noise")
-    fmu_dir = check_out_dir(args.fmu_dir, "--fmu-dir") if args.fmu_dir is not None else out / "fmus"
+    fmu_dir = check_fmu_dir(args.fmu_dir if args.fmu_dir is not None else out / "fmus",
+                            "--fmu-dir" if args.fmu_dir is not None else "--out")
     design = design_from_args(args.preset, args.overrides)
     ensure_fmus(fmu_dir, log=lambda m: print(m, file=sys.stderr))
     study = noise_study(design, fmu_dir, seconds=args.seconds, seed=args.seed,

@@ -16,6 +16,7 @@ import argparse
 import math
 import os
 import re
+import tempfile
 from pathlib import Path
 
 from reduced_order.physics.design import Design
@@ -152,7 +153,20 @@ def design_from_args(preset_name: str, overrides: list[tuple[str, float]]) -> De
 
 def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
     """``path`` if it can be an output folder: not empty, not an existing non-directory
-    (``/dev/null``, a file), not under a file, and its nearest existing parent writable.
+    (``/dev/null``, a file), not under a file, no name longer than its file system allows, and a
+    folder can be made in its nearest existing parent (tried: a temporary folder is made there
+    and removed at once, which finds file systems that refuse, e.g. ``/proc``, even to root).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The folder (need not exist).
+    option : str
+        The option that gave it, for the message.
+
+    Returns
+    -------
+    Path
 
     Raises
     ------
@@ -163,15 +177,30 @@ def check_out_dir(path: str | os.PathLike, option: str = "--out") -> Path:
     if not str(text).strip():
         raise UserError(f"{option} must name a folder, got {text!r}")
     p = Path(text).expanduser()
-    if p.exists() and not p.is_dir():
-        raise UserError(f"{option} {text!r} exists and is not a folder")
-    parent = p.absolute()
-    while not parent.exists():
-        parent = parent.parent
+    try:
+        if p.exists() and not p.is_dir():
+            raise UserError(f"{option} {text!r} exists and is not a folder")
+        parent = p.absolute()
+        while not parent.exists():
+            parent = parent.parent
+    except OSError as exc:  # a name too long to look up
+        raise UserError(f"{option} {text!r}: {exc.strerror or exc}") from None
     if not parent.is_dir():
         raise UserError(f"{option} {text!r} lies under {str(parent)!r}, which is not a folder")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{option} {text!r}: {str(parent)!r} is not writable")
+    try:
+        longest = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):  # no such limit here
+        longest = None
+    new = p.absolute().relative_to(parent).parts
+    if longest is not None and any(len(os.fsencode(name)) > longest for name in new):
+        raise UserError(f"{option} {text!r}: a name is longer than {longest} bytes")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".gyro-fmu-", dir=parent))
+    except OSError as exc:
+        raise UserError(f"{option} {text!r}: no folder can be made in {str(parent)!r} "
+                        f"({exc.strerror or exc})") from None
     return p
 
 
