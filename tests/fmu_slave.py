@@ -1,13 +1,75 @@
-"""An initialised FMU instance through fmpy's ``FMU2Slave``, for the tests that step an FMU
-themselves: instantiate, set up the experiment at t = 0, set start values (Real, Integer or
-Boolean by the variable's type), initialise."""
+"""FMU instances through fmpy's ``FMU2Slave``, for the tests that step an FMU themselves: an
+initialised one (instantiate, set up the experiment at t = 0, set start values (Real, Integer or
+Boolean by the variable's type), initialise), and an instantiated one whose log messages are
+collected per instance."""
 
 from __future__ import annotations
 
+import itertools
 import os
+from ctypes import byref
 
+import fmpy
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.logging import addLoggerProxy
+
+# fmpy's logger proxy (which formats the variadic message) keeps ONE Python logger for the
+# process, so every instance's messages reach _route; each instance's callbacks carry their own
+# componentEnvironment, which the FMU passes back: _route files the message under it.
+_ROUTES: dict[int, list[tuple[str, int, str]]] = {}
+#: the messages that came with no instance's componentEnvironment:
+#: ``(environment, instance, status, message)``
+STRAY: list[tuple[int, str, int, str]] = []
+_ENVIRONMENTS = itertools.count(0x1000)
+
+
+def _route(env, instance, status, category, message) -> None:
+    entry = (instance.decode(), status, message.decode())
+    if env in _ROUTES:
+        _ROUTES[env].append(entry)
+    else:
+        STRAY.append((env, *entry))
+
+
+_ROUTE_LOGGER = fmi2CallbackLoggerTYPE(_route)
+
+
+def logged_slave(unzip_dir: str | os.PathLike, guid: str, model_identifier: str, name: str,
+                 logging_on: bool = False) -> tuple[FMU2Slave, list[tuple[str, int, str]]]:
+    """``(fmu, messages)``: an instantiated FMU and the list its log messages
+    ``(instance name, status, message)`` are appended to, through its own callbacks.
+
+    Parameters
+    ----------
+    unzip_dir : path
+        The extracted FMU.
+    guid, model_identifier : str
+        From its modelDescription.
+    name : str
+        Instance name.
+    logging_on : bool
+        fmi2Instantiate's ``loggingOn``.
+    """
+    env = next(_ENVIRONMENTS)
+    messages = _ROUTES.setdefault(env, [])
+    cb = fmi2CallbackFunctions()
+    cb.logger = _ROUTE_LOGGER
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+    cb.componentEnvironment = env
+    addLoggerProxy(byref(cb))
+    fmu = FMU2Slave(guid=guid, unzipDirectory=str(unzip_dir), modelIdentifier=model_identifier,
+                    instanceName=name)
+    fmu.instantiate(callbacks=cb, loggingOn=logging_on)
+    fmu.logged_slave_callbacks = cb  # kept as long as the instance
+    return fmu, messages
 
 
 def initialized_slave(path: str | os.PathLike, name: str = "slave", start: dict | None = None,

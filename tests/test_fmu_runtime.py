@@ -20,7 +20,6 @@ In-process tests use one extraction per FMU of the session build (``fmu_dir``).
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 import subprocess
@@ -29,7 +28,6 @@ import warnings
 import xml.etree.ElementTree as ET
 import zipfile
 from collections.abc import Callable
-from ctypes import byref
 from dataclasses import dataclass
 from decimal import Decimal
 from fractions import Fraction
@@ -47,17 +45,13 @@ from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import (  # noqa: E402
     FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
     fmi2Discard,
     fmi2Error,
     fmi2LastSuccessfulTime,
     fmi2OK,
     fmi2Warning,
 )
-from fmpy.logging import addLoggerProxy  # noqa: E402
+from fmu_slave import STRAY, logged_slave  # noqa: E402
 from fmu_state import join_state, split_state  # noqa: E402
 
 from reduced_order.constants import FMU_STEP_SIZE, SENSOR_STEP_SIZE  # noqa: E402
@@ -145,43 +139,14 @@ def _status(call: Callable, *args) -> int:
     return fmi2OK
 
 
-# fmpy's logger proxy (which formats the variadic message) keeps ONE Python logger for the
-# process, so every instance's messages reach _route; each instance's callbacks carry their own
-# componentEnvironment, which the FMU passes back: _route files the message under it.
-_ROUTES: dict[int, list[tuple[str, int, str]]] = {}
-_STRAY: list[tuple[int, str, int, str]] = []
-
-
-def _route(env, instance, status, category, message) -> None:
-    entry = (instance.decode(), status, message.decode())
-    if env in _ROUTES:
-        _ROUTES[env].append(entry)
-    else:
-        _STRAY.append((env, *entry))
-
-
-_ROUTE_LOGGER = fmi2CallbackLoggerTYPE(_route)
-_ENVIRONMENTS = itertools.count(0x1000)
-
-
 class Slave:
     """An fmpy FMU2Slave whose messages (``(instance, status, message)``) are collected through
     its own callbacks (their componentEnvironment)."""
 
     def __init__(self, fmu: Unzipped, name: str = "inst", logging_on: bool = False) -> None:
         self.u = fmu
-        self.env = next(_ENVIRONMENTS)
-        self.messages: list[tuple[str, int, str]] = _ROUTES.setdefault(self.env, [])
-        cb = fmi2CallbackFunctions()
-        cb.logger = _ROUTE_LOGGER
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        cb.componentEnvironment = self.env
-        addLoggerProxy(byref(cb))
-        self._cb = cb
-        self.fmu = FMU2Slave(guid=fmu.md.guid, unzipDirectory=str(fmu.directory),
-                             modelIdentifier=fmu.name, instanceName=name)
-        self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
+        self.fmu, self.messages = logged_slave(fmu.directory, fmu.md.guid, fmu.name, name,
+                                               logging_on)
 
     def errors(self) -> list[str]:
         return [m for _, s, m in self.messages if s >= fmi2Error]
@@ -437,7 +402,7 @@ def test_bad_electronics_parameter_is_error_naming_it(fmus, name, parameter, val
 
 def test_each_instance_keeps_its_own_logger(fmus):
     u = fmus["MemsGyro"]
-    stray = len(_STRAY)
+    stray = len(STRAY)
     a = Slave(u, "alpha")
     b = Slave(u, "beta")  # created after alpha: its messages must not go to alpha's logger
     drive = Slave(fmus["DriveElectronics"], "gamma")
@@ -458,7 +423,7 @@ def test_each_instance_keeps_its_own_logger(fmus):
     assert _status(c.fmu.setReal, [u.vr["theta_1"]], [1.0]) == fmi2Error
     assert c.errors() and {i for i, _, _ in c.messages} == {"delta"}
     assert len(b.messages) == 1 and len(drive.messages) == 1
-    assert _STRAY[stray:] == []  # every message came with its instance's componentEnvironment
+    assert STRAY[stray:] == []  # every message came with its instance's componentEnvironment
     for s in (b, c, drive):
         s.free()
 

@@ -23,28 +23,20 @@ is swept too. For each FMU:
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable
-from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
 
-import fmpy
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
     fmi2Error,
     fmi2OK,
 )
-from fmpy.logging import addLoggerProxy
+from fmu_slave import logged_slave
 
 from reduced_order.constants import SENSOR_GROWTH_LIMIT
 from reduced_order.models.reductors import imperfect_modal_model, symmetric_modal_model
@@ -117,36 +109,13 @@ def units(fmu_dir, tmp_path_factory) -> dict[str, Unit]:
     return out
 
 
-# fmpy's logger proxy keeps one Python logger for the process: messages are filed under the
-# componentEnvironment of the instance's callbacks
-_ROUTES: dict[int, list[tuple[int, str]]] = {}
-_ENVIRONMENTS = itertools.count(0x2000)
-
-
-def _route(env, instance, status, category, message) -> None:
-    _ROUTES.setdefault(env, []).append((status, message.decode()))
-
-
-_ROUTE_LOGGER = fmi2CallbackLoggerTYPE(_route)
-
-
 class Instance:
-    """An fmpy FMU2Slave that collects its log messages ``(status, message)``."""
+    """An fmpy FMU2Slave that collects its log messages ``(instance, status, message)``."""
 
     def __init__(self, unit: Unit) -> None:
         self.unit = unit
-        self.env = next(_ENVIRONMENTS)
-        self.messages = _ROUTES.setdefault(self.env, [])
-        cb = fmi2CallbackFunctions()
-        cb.logger = _ROUTE_LOGGER
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
-        cb.componentEnvironment = self.env
-        addLoggerProxy(byref(cb))
-        self._cb = cb
-        self.fmu = FMU2Slave(guid=unit.md.guid, unzipDirectory=str(unit.directory),
-                             modelIdentifier=unit.name, instanceName=f"ranges_{unit.name}")
-        self.fmu.instantiate(callbacks=cb)
+        self.fmu, self.messages = logged_slave(unit.directory, unit.md.guid, unit.name,
+                                               f"ranges_{unit.name}")
         self.vr = {name: v.valueReference for name, v in unit.variables.items()}
         self.outputs = [v.valueReference for v in unit.md.modelVariables
                         if v.causality in ("output", "calculatedParameter")]
@@ -171,7 +140,7 @@ class Instance:
         return _status(self.fmu.exitInitializationMode)
 
     def errors(self) -> list[str]:
-        return [m for s, m in self.messages if s >= fmi2Error]
+        return [m for _, s, m in self.messages if s >= fmi2Error]
 
     def free(self) -> None:
         _status(self.fmu.terminate)
