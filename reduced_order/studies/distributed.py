@@ -480,7 +480,10 @@ def _client(scheduler: Any, n_workers: int | None) -> Iterator[Any]:
         finally:
             try:
                 if cluster is not None and cluster.status.name != "closed":
-                    # the close a Ctrl-C cut short: the workers remove their own folders first
+                    # the close a Ctrl-C cut short: the workers remove their own folders first;
+                    # the scheduler's clean-up, in this process, may come only at exit, after
+                    # the folder is gone, which it need not report
+                    logging.getLogger("distributed.diskutils").setLevel(logging.CRITICAL)
                     with contextlib.suppress(Exception):
                         cluster.close(timeout=CLUSTER_CLOSE_TIMEOUT)
             finally:
