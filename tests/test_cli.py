@@ -193,15 +193,84 @@ def test_json_null_notes():
     assert coupled["tilt_axis_deg"] is None and coupled["tilt_axis_deg_note"]
 
 
-def test_set_help_lists_fields_with_units_and_ranges():
+def test_set_help_names_the_fields_command_which_lists_every_field_with_unit_and_range():
     out = gyro_fmu("coupled", "--help")
     assert out.returncode == 0
     text = " ".join(out.stdout.split())
-    for needle in ("--set FIELD=VALUE", "tether_width [m]", "in [1e-08, 0.001] m", "Q_tilt [1]",
-                   "--modes", "--gap"):
+    for needle in ("--set FIELD=VALUE", "'gyro-fmu fields'", "--modes", "--gap"):
         assert needle in text, needle
-    assert "--set FIELD=VALUE" in gyro_fmu("montecarlo", "--help").stdout
+    assert "tether_width [m]" not in text  # the list lives in one place
     assert "1 to 1e+06" in " ".join(gyro_fmu("montecarlo", "--help").stdout.split())
+
+    from reduced_order.physics.design import Design
+    from reduced_order.physics.presets import preset
+
+    listing = gyro_fmu("fields")
+    assert listing.returncode == 0, listing.stderr
+    rows = {line.split()[0]: line.split() for line in listing.stdout.splitlines()[1:]}
+    data = strict_json(gyro_fmu("fields", "--json").stdout)["fields"]
+    paper = preset("paper").parameter_values()
+    assert [f["name"] for f in data] == [p.name for p in Design.parameters()] == list(rows)
+    for field, p in zip(data, Design.parameters()):
+        assert (field["unit"], field["minimum"], field["maximum"]) == (p.unit, p.minimum,
+                                                                       p.maximum)
+        assert rows[p.name][1] == p.unit
+        assert field["presets"]["paper"] == paper.get(p.name)
+
+
+def test_version_prints_the_package_version():
+    from reduced_order.version import __version__
+
+    out = gyro_fmu("--version")
+    assert out.returncode == 0 and out.stdout == f"gyro-fmu {__version__}\n", out
+
+
+def test_exit_statuses_are_listed_and_an_internal_error_is_3(monkeypatch, capsys):
+    from system_examples import cli
+
+    assert "exit status: 0 success; 1 a criterion failed; 2 a bad argument" in " ".join(
+        gyro_fmu("--help").stdout.split())
+
+    def bug(args):
+        raise KeyError("a bug")
+
+    parser = cli.build_parser
+
+    def parser_with_bug():  # every command's function raises an unexpected exception
+        p = parser()
+        for action in p._subparsers._group_actions:
+            for sub in action.choices.values():
+                sub.set_defaults(func=bug)
+        return p
+
+    monkeypatch.setattr(cli, "build_parser", parser_with_bug)
+    assert cli.main(["fields"]) == cli.INTERNAL_ERROR == 3
+    err = capsys.readouterr().err
+    assert err.startswith("gyro-fmu: error: internal error (KeyError: 'a bug')")
+    assert len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("command", ["modes", "backbone", "modematch"])
+def test_plots_go_to_out_and_plot_is_the_same_option(command, tmp_path):
+    for option in ("--out", "--plot"):
+        out = tmp_path / option.strip("-")
+        run = gyro_fmu(command, "--json", option, str(out), timeout=300)
+        assert run.returncode == 0, run.stderr
+        strict_json(run.stdout)
+        assert [f for f in out.iterdir() if f.suffix == ".png"], (command, option)
+
+
+def test_bode_and_build_take_json(tmp_path):
+    bode = gyro_fmu("bode", "--json", "--out", str(tmp_path / "bode"))
+    assert bode.returncode == 0, bode.stderr
+    written = strict_json(bode.stdout)["written"]
+    assert written and all(Path(p).is_file() for p in written)
+    build = gyro_fmu("build", "--json", "--out", str(tmp_path / "fmus"), timeout=300)
+    assert build.returncode == 0, build.stderr
+    fmus = strict_json(build.stdout)["fmus"]
+    assert set(fmus) == {"MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor"}
+    assert all(Path(p).is_file() for p in fmus.values())
+    assert "building the FMUs into" in build.stderr  # a line before a long silent step
 
 
 @pytest.mark.parametrize("lines_read", [1, 0])

@@ -84,12 +84,12 @@ BAD_INPUTS = [
     (["demo", "--out", PROC], "--out"),
     (["bode", "--out", PROC], "--out"),
     (["build", "--out", PROC], "--out"),
-    (["modes", "--plot", PROC], "--plot"),
-    (["backbone", "--plot", PROC], "--plot"),
-    (["modematch", "--plot", PROC], "--plot"),
+    (["modes", "--plot", PROC], "--out"),  # --plot: the same option
+    (["backbone", "--plot", PROC], "--out"),  # --plot: the same option
+    (["modematch", "--plot", PROC], "--out"),  # --plot: the same option
     ([*MC, "--out", PROC], "--out"),
     ([*MC, "--results", PROC + ".csv"], "--results"),
-    (["modes", "--plot", "n" * 300], "--plot"),
+    (["modes", "--out", "n" * 300], "--out"),
     (["build", "--out", "n" * 300 + "/fmus"], "--out"),
     (["noise", "--fmu-dir", "FILE"], "--fmu-dir"),
     ([*MC, "--results", "DIR/"], "--results"),

@@ -1,14 +1,16 @@
-"""The ``gyro-fmu`` command line (SPEC 5).
+"""The ``gyro-fmu`` command line.
 
-``gyro-fmu modes | rom | bode | coupled | backbone | modematch | montecarlo | build | noise |
-demo``; every
-command has ``--help``. The shared options (``--preset``, ``--set FIELD=VALUE``, ``--json``,
-``--out DIR``) are defined once in :mod:`system_examples.cli.options`; ``--json`` output is strict
+``gyro-fmu fields | modes | rom | bode | coupled | backbone | modematch | montecarlo | build |
+noise | demo``, and ``gyro-fmu --version``; every command has ``--help`` and ``--json``. The
+shared options (``--preset``, ``--set FIELD=VALUE``, ``--json``, ``--out DIR``) are defined once
+in :mod:`system_examples.cli.options`; ``--json`` output is strict
 JSON (:mod:`system_examples.cli.output`).
 
-Exit status: 0 success, 1 a demo criterion failed, 2 a bad argument or a design the solvers cannot
-handle (one line ``gyro-fmu: error: <message>`` on stderr, never a traceback), 130 Ctrl-C (one
-line ``gyro-fmu: interrupted``), 141 stdout closed early (``gyro-fmu modes | head -1``).
+Exit status (:data:`EXIT_STATUS`): 0 success, 1 a criterion failed (``demo``), 2 a bad argument
+or a design the solvers cannot handle (one line ``gyro-fmu: error: <message>`` on stderr, never a
+traceback), 3 an internal error (a bug: one line, the traceback with ``GYRO_FMU_DEBUG=1``), 130
+Ctrl-C (one line ``gyro-fmu: interrupted``), 141 stdout closed early
+(``gyro-fmu modes | head -1``).
 
 :func:`run` is the process's entry point (``python -m system_examples.cli``): :func:`main`, then
 the exit handlers under the same Ctrl-C handling, then the process leaves at once, so that a
@@ -29,6 +31,8 @@ from typing import NoReturn
 
 import numpy as np
 
+from reduced_order.version import __version__
+
 from .backbone_commands import add_backbone_arguments, cmd_backbone
 from .commands import (
     add_demo_arguments,
@@ -36,24 +40,31 @@ from .commands import (
     add_noise_arguments,
     cmd_build,
     cmd_demo,
+    cmd_fields,
     cmd_modes,
     cmd_montecarlo,
     cmd_noise,
 )
 from .coupled_commands import add_coupled_arguments, cmd_coupled
 from .mode_matching_commands import add_mode_matching_arguments, cmd_modematch
-from .options import DESIGN, JSON, OUT
+from .options import DESIGN, JSON, OUT, add_plot_out_argument
 from .rom_commands import add_rate_argument, cmd_bode, cmd_rom
 
 __all__ = ["main", "run", "build_parser"]
 
 PROG = "gyro-fmu"
+#: the exit statuses of every command {status: meaning}
+EXIT_STATUS = {0: "success", 1: "a criterion failed", 2: "a bad argument (usage)",
+               3: "an internal error", 130: "interrupted (Ctrl-C)",
+               141: "stdout closed early"}
+#: the status of an internal error (a bug)
+INTERNAL_ERROR = 3
 #: errors of a run on a design inside the bounds that the solvers cannot handle (exit 2)
 SOLVER_ERRORS = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError, OSError,
                  MemoryError)
 
 
-#: environment variable that lets an internal error (a bug, exit status 1) show its traceback
+#: environment variable that lets an internal error (a bug, exit status 3) show its traceback
 DEBUG_VARIABLE = "GYRO_FMU_DEBUG"
 
 
@@ -86,7 +97,9 @@ class _LineTracker:
 def build_parser() -> argparse.ArgumentParser:
     """The ``gyro-fmu`` argument parser."""
     p = _Parser(prog=PROG, description="Dual-axis MEMS gyroscope: modal analysis, "
-                "reduced-order models and FMI 2.0 co-simulation units.")
+                "reduced-order models and FMI 2.0 co-simulation units.",
+                epilog="exit status: " + "; ".join(f"{k} {v}" for k, v in EXIT_STATUS.items()))
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def command(name: str, parents: list, func, help: str, description: str):
@@ -94,15 +107,19 @@ def build_parser() -> argparse.ArgumentParser:
         c.set_defaults(func=func)
         return c
 
+    command("fields", [JSON], cmd_fields, "the design fields of --set: units, ranges, defaults",
+            "Every design field that --set FIELD=VALUE (and the FMUs' device parameters) take: "
+            "its SI unit, its range (both ends included), its value in each preset and what it "
+            "is.")
     m = command("modes", [DESIGN, JSON], cmd_modes,
                 "natural frequencies, modal masses and mode shapes",
                 "First three drive, tilt and bounce modes of a design.")
-    m.add_argument("--plot", metavar="DIR", help="write mode-shape PNGs (paper Figs. 2-4) to DIR")
+    add_plot_out_argument(m, "the mode-shape PNGs (paper Figs. 2-4)")
 
     add_rate_argument(command("rom", [DESIGN, JSON], cmd_rom,
                               "reduced-order state-space model and its analysis",
                               "LTI model at a constant rate: poles, coupling, scale factor."))
-    add_rate_argument(command("bode", [DESIGN, OUT], cmd_bode,
+    add_rate_argument(command("bode", [DESIGN, JSON, OUT], cmd_bode,
                               "Bode plots of the drive and sense paths",
                               "PNG Bode plots of the drive and sense paths into --out "
                               "(default out/bode)."))
@@ -135,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "in-process or on dask.distributed, results streamed to "
                                      "disk; yield against limits with its confidence interval; "
                                      "histograms into --out."))
-    command("build", [OUT], cmd_build, "build MemsGyro.fmu, the electronics FMUs and "
+    command("build", [JSON, OUT], cmd_build, "build MemsGyro.fmu, the electronics FMUs and "
             "GyroSensor.fmu",
             "Build MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu and GyroSensor.fmu "
             "(the baseband sensor for system simulators) into --out (default out/fmus).")
@@ -233,7 +250,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     raise
                 _fail(stderr, f"error: internal error ({type(exc).__name__}: {exc}); "
                               f"{DEBUG_VARIABLE}=1 shows the traceback")
-                return 1
+                return INTERNAL_ERROR
         # numerical warnings of a successful run, one line each (after the output)
         for w in {f"{w.category.__name__}: {w.message}" for w in caught}:
             _fail(stderr, f"warning: {w}")

@@ -1,7 +1,7 @@
-"""``gyro-fmu backbone`` (SPEC 9.1): the drive backbone, tilt and bounce stiffening, a_1%.
+"""``gyro-fmu backbone``: the drive backbone, tilt and bounce stiffening, a_1%.
 
 One library call, :func:`reduced_order.analysis.backbone.backbone`, printed as a table or strict
-JSON; ``--plot DIR`` writes ``backbone.png``
+JSON; ``--out DIR`` writes ``backbone.png``
 (:func:`reduced_order.analysis.backbone_plot.plot_backbone`).
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from .options import check_out_dir, design_from_args, integer_type
+from .options import add_plot_out_argument, check_out_dir, design_from_args, integer_type
 from .output import name_written, print_design_result
 
 __all__ = ["add_backbone_arguments", "cmd_backbone", "format_backbone_table", "MAX_FE_ELEMENTS"]
@@ -19,8 +19,8 @@ MAX_FE_ELEMENTS = 1000
 
 
 def add_backbone_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The ``backbone``-only options (``--plot``, ``--fe-elements``)."""
-    p.add_argument("--plot", metavar="DIR", help="write backbone.png to DIR")
+    """The ``backbone``-only options (``--out``, ``--fe-elements``)."""
+    add_plot_out_argument(p, "backbone.png")
     p.add_argument("--fe-elements", type=integer_type(0, MAX_FE_ELEMENTS), default=32,
                    metavar="N", help="elements per tether of the corotational FE check, "
                    f"0 (no check) to {MAX_FE_ELEMENTS} (default 32)")
@@ -62,10 +62,10 @@ def format_backbone_table(result: dict) -> str:
 
 
 def cmd_backbone(args: argparse.Namespace) -> int:
-    """``gyro-fmu backbone [--preset P] [--set FIELD=VALUE] [--json] [--plot DIR]``."""
+    """``gyro-fmu backbone [--preset P] [--set FIELD=VALUE] [--json] [--out DIR]``."""
     from reduced_order.analysis.backbone import backbone
 
-    plot_dir = check_out_dir(args.plot, "--plot") if args.plot is not None else None
+    plot_dir = check_out_dir(args.out, "--out") if args.out is not None else None
     design = design_from_args(args.preset, args.overrides)
     result = backbone(design, fe_elements=args.fe_elements or None)
     print_design_result(args, result, format_backbone_table)

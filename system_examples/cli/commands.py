@@ -12,7 +12,7 @@ from reduced_order.constants import NOISE_MIN_RECORD_S
 from .options import UserError, check_out_dir, design_from_args, integer_type, number_type, out_dir
 from .output import name_written, print_json
 
-__all__ = ["cmd_modes", "cmd_montecarlo", "cmd_build", "cmd_demo", "cmd_noise",
+__all__ = ["cmd_fields", "cmd_modes", "cmd_montecarlo", "cmd_build", "cmd_demo", "cmd_noise",
            "add_montecarlo_arguments", "add_demo_arguments", "add_noise_arguments", "MAX_SAMPLES",
            "TOLERANCE_OPTIONS", "check_fmu_dir"]
 
@@ -25,13 +25,40 @@ TOLERANCE_OPTIONS = {"width": ("--width-um", 1e-6), "skew": ("--skew-deg", math.
                      "angle": ("--angle-deg", math.pi / 180.0)}
 
 
+# ------------------------------------------------------------------------------ fields
+def cmd_fields(args: argparse.Namespace) -> int:
+    """``gyro-fmu fields [--json]``: the design fields of ``--set`` with unit, range, the value
+    in each preset and description."""
+    from reduced_order.physics.design import Design
+    from reduced_order.physics.presets import PRESETS, preset
+
+    values = {name: preset(name).parameter_values() for name in PRESETS}
+    rows = [{"name": p.name, "unit": p.unit, "minimum": p.minimum, "maximum": p.maximum,
+             "presets": {name: values[name].get(p.name) for name in PRESETS},
+             "description": p.description.rsplit(", in [", 1)[0]}
+            for p in Design.parameters()]
+    if args.json:
+        print_json({"fields": rows})
+        return 0
+    width = max(len(r["name"]) for r in rows)
+    columns = {name: max(11, len(name)) for name in PRESETS}
+    print(f"{'field':<{width}}  {'unit':<5} {'range':<22} "
+          + " ".join(f"{name:>{w}}" for name, w in columns.items()) + "  description")
+    for r in rows:
+        span = f"[{r['minimum']:.4g}, {r['maximum']:.4g}]"
+        cells = " ".join(f"{'-' if v is None else format(v, '.5g'):>{columns[name]}}"
+                         for name, v in r["presets"].items())
+        print(f"{r['name']:<{width}}  {r['unit']:<5} {span:<22} {cells}  {r['description']}")
+    return 0
+
+
 # ------------------------------------------------------------------------------ modes
 def cmd_modes(args: argparse.Namespace) -> int:
-    """``gyro-fmu modes [--preset P] [--set FIELD=VALUE] [--json] [--plot DIR]``."""
+    """``gyro-fmu modes [--preset P] [--set FIELD=VALUE] [--json] [--out DIR]``."""
     from reduced_order.physics.coupling import gyroscopic_coefficients
     from reduced_order.physics.modes import modal_analysis
 
-    plot_dir = check_out_dir(args.plot, "--plot") if args.plot is not None else None
+    plot_dir = check_out_dir(args.out, "--out") if args.out is not None else None
     design = design_from_args(args.preset, args.overrides)
     analysis = modal_analysis(design)
     c = gyroscopic_coefficients(analysis)
@@ -217,11 +244,17 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------------------ build
 def cmd_build(args: argparse.Namespace) -> int:
-    """``gyro-fmu build [--out DIR]``."""
+    """``gyro-fmu build [--out DIR] [--json]``: the FMU paths, one per line (or as JSON)."""
     from fmu_src.build import build_all
 
-    for path in build_all(out_dir(args, "out/fmus")):
-        print(path)
+    out = out_dir(args, "out/fmus")
+    print(f"building the FMUs into {out} ...", file=sys.stderr, flush=True)
+    paths = build_all(out)
+    if args.json:
+        print_json({"fmus": {p.stem: str(p) for p in paths}})
+    else:
+        for path in paths:
+            print(path)
     return 0
 
 
@@ -230,7 +263,7 @@ def add_demo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The ``demo``-only options."""
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
                    help="folder of the FMUs (default OUT/fmus; built there if missing)")
-    p.add_argument("--perturb", nargs="+", action="extend", default=None, metavar="SPEC",
+    p.add_argument("--perturb", nargs="+", action="extend", default=None, metavar="PERTURBATION",
                    help="tether deviations of the imperfect-device run, e.g. "
                         "tether1.width=-0.5%% tether2.angle=0.3deg tether3.skew=0.005deg "
                         "(grammar of 'gyro-fmu coupled'; default: the demo's set)")

@@ -1,12 +1,12 @@
 """``gyro-fmu coupled``: coupled modes of an imperfect device (issue #6).
 
-``gyro-fmu coupled [--preset P] [--set FIELD=VALUE ...] [--perturb SPEC ...] [--modes N]
+``gyro-fmu coupled [--preset P] [--set FIELD=VALUE ...] [--perturb PERTURBATION ...] [--modes N]
 [--bias V] [--gap M] [--json]`` prints the first coupled modes (frequency and dominant motion),
 the tilt split, the principal-axis angle of the tilt pair, the drive-tilt coupling, quadrature and
 cross-axis figures (:func:`reduced_order.analysis.coupled.analyse`) as a table, or as JSON with
 the reduced-order matrices.
 
-SPEC grammar (:func:`reduced_order.physics.imperfect_tethers.parse_perturbation`):
+PERTURBATION grammar (:func:`reduced_order.physics.imperfect_tethers.parse_perturbation`):
 ``tether<1-4>.<length|width|thickness|angle|skew>=<value><unit>``, e.g. ``tether1.width=-1%``,
 ``tether2.angle=0.5deg``, ``tether3.skew=0.2deg``, ``tether4.length=+0.3um``. Units: ``%`` (of
 the nominal length, width or thickness), ``um``, ``nm`` for length, width and thickness;
@@ -39,7 +39,7 @@ MAX_BIAS = 1e3
 def add_coupled_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the ``coupled``-only options to ``parser`` (the shared ones come from the parents
     :data:`~system_examples.cli.options.DESIGN` and :data:`~system_examples.cli.options.JSON`)."""
-    parser.add_argument("--perturb", nargs="+", action="extend", default=[], metavar="SPEC",
+    parser.add_argument("--perturb", nargs="+", action="extend", default=[], metavar="PERTURBATION",
                         help="tether deviation (repeatable), "
                              + SPEC_GRAMMAR.replace("%", "%%")
                              + ", e.g. tether1.width=-1%% tether2.angle=0.5deg")
@@ -69,7 +69,7 @@ def format_coupled_table(result, specs: Sequence[str], preset_name: str) -> str:
         lines.append(f"{m.index:>4}  {m.frequency_hz:>16.6f}  {m.label}")
     axis = ("undefined (degenerate pair)" if math.isnan(result.tilt_axis_deg)
             else f"{result.tilt_axis_deg:+.4f} deg from E2 towards E3 (lower tilt mode)")
-    q2, q3 = (math.degrees(v) for v in result.quadrature_rate)
+    q2, q3 = result.quadrature_rate
     c2, c3 = result.cross_axis
     k12, k13 = result.drive_tilt_coupling
     lines += [
@@ -78,7 +78,7 @@ def format_coupled_table(result, specs: Sequence[str], preset_name: str) -> str:
         f"tilt principal axis   {axis}",
         f"drive-tilt coupling   K12 = {k12:.5g} N m/rad, K13 = {k13:.5g} N m/rad "
         "(at the drive frequency)",
-        f"quadrature            theta_2 channel {q2:+.5g} deg/s, theta_3 channel {q3:+.5g} deg/s "
+        f"quadrature            theta_2 channel {q2:+.5g} rad/s, theta_3 channel {q3:+.5g} rad/s "
         f"(g = {result.g:.5g} kg m^2)",
         f"cross-axis            theta_2 channel {100 * c2:+.4g} %, theta_3 channel "
         f"{100 * c3:+.4g} %",
@@ -107,7 +107,7 @@ def cmd_coupled(args: argparse.Namespace) -> int:
     Raises
     ------
     ValueError
-        Bad SPEC or design values (one-line message).
+        Bad PERTURBATION or design values (one-line message).
     """
     from reduced_order.models.reductors import reduced_matrices
 

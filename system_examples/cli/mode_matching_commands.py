@@ -1,10 +1,10 @@
-"""``gyro-fmu modematch`` (SPEC 9.3, issue 12): electrostatic mode matching and its bias loop.
+"""``gyro-fmu modematch``: electrostatic mode matching and its bias loop.
 
 ``gyro-fmu modematch [--preset P] [--set FIELD=VALUE ...] [--split-hz LIST] [--loop-target-hz F]
-[--drift D] [--json] [--plot DIR]``: one library call,
+[--drift D] [--json] [--out DIR]``: one library call,
 :func:`reduced_order.analysis.mode_matching.mode_matching`, printed as a table (bias, tilt
 frequency, split, scale factor and bandwidth relative to the untuned device, per target split)
-with the bias loop's margins and simulated convergence, or as strict JSON; ``--plot DIR`` writes
+with the bias loop's margins and simulated convergence, or as strict JSON; ``--out DIR`` writes
 ``modematch.png`` (:func:`reduced_order.analysis.mode_matching.plot_mode_matching`).
 """
 
@@ -13,7 +13,14 @@ from __future__ import annotations
 import argparse
 import math
 
-from .options import UserError, check_out_dir, design_from_args, number, number_type
+from .options import (
+    UserError,
+    add_plot_out_argument,
+    check_out_dir,
+    design_from_args,
+    number,
+    number_type,
+)
 from .output import name_written, print_design_result
 
 __all__ = ["add_mode_matching_arguments", "cmd_modematch", "format_mode_matching_table",
@@ -54,7 +61,7 @@ def add_mode_matching_arguments(p: argparse.ArgumentParser) -> argparse.Argument
     p.add_argument("--drift", type=number_type(-MAX_DRIFT, MAX_DRIFT), default=-1e-3,
                    metavar="D", help="relative step of the tilt's mechanical stiffness in the "
                                      f"bias loop's run, |D| <= {MAX_DRIFT:g} (default -1e-3)")
-    p.add_argument("--plot", metavar="DIR", help="write modematch.png to DIR")
+    add_plot_out_argument(p, "modematch.png")
     return p
 
 
@@ -113,11 +120,11 @@ def format_mode_matching_table(out: dict) -> str:
 
 def cmd_modematch(args: argparse.Namespace) -> int:
     """``gyro-fmu modematch [--preset P] [--set FIELD=VALUE] [--split-hz LIST] [--json]
-    [--plot DIR]``."""
+    [--out DIR]``."""
     from reduced_order.analysis.mode_matching import DEFAULT_SPLITS_HZ, mode_matching
 
     splits = parse_splits(args.split_hz)
-    plot_dir = check_out_dir(args.plot, "--plot") if args.plot is not None else None
+    plot_dir = check_out_dir(args.out, "--out") if args.out is not None else None
     design = design_from_args(args.preset, args.overrides)
     result = mode_matching(design, DEFAULT_SPLITS_HZ if splits is None else splits,
                            loop_target_hz=args.loop_target_hz, drift=args.drift)

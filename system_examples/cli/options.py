@@ -3,7 +3,9 @@
 * :data:`DESIGN` -- ``--preset NAME`` and ``--set FIELD=VALUE`` (repeatable; the fields, units and
   ranges come from :meth:`reduced_order.physics.design.Design.parameters`);
 * :data:`JSON` -- ``--json``;
-* :data:`OUT` -- ``--out DIR`` (each command states its default, see :func:`out_dir`).
+* :data:`OUT` -- ``--out DIR`` (each command states its default, see :func:`out_dir`);
+  :func:`add_plot_out_argument` -- ``--out DIR`` (alias ``--plot DIR``) of the commands that
+  write plots only when asked.
 
 Numbers are parsed strictly (:func:`number`): a decimal literal such as ``2.1e-6``, never
 ``1_000``, ``nan``, ``inf`` or ``0x10``, which Python's ``float()``/``int()`` alone would accept.
@@ -23,7 +25,7 @@ from reduced_order.physics.design import Design
 from reduced_order.physics.presets import PRESETS
 
 __all__ = ["UserError", "number", "integer", "number_type", "integer_type", "DESIGN", "JSON",
-           "OUT", "design_from_args", "out_dir", "check_out_dir"]
+           "OUT", "add_plot_out_argument", "design_from_args", "out_dir", "check_out_dir"]
 
 _FLOAT = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _INT = re.compile(r"[+-]?[0-9]+")
@@ -105,9 +107,8 @@ _override.__name__ = "FIELD=VALUE"
 
 
 def _set_help() -> str:
-    rows = "; ".join(f"{p.name} [{p.unit}]: {p.description}" for p in _FIELDS.values())
-    return (f"override a design field in SI units (repeatable), e.g. --set tether_width=2.0e-6. "
-            f"Fields: {rows}").replace("%", "%%")
+    return ("override a design field in SI units (repeatable), e.g. --set tether_width=2.0e-6; "
+            "'gyro-fmu fields' lists the fields with their units, ranges and defaults")
 
 
 def _parent() -> argparse.ArgumentParser:
@@ -130,6 +131,20 @@ JSON.add_argument("--json", action="store_true",
 OUT = _parent()
 OUT.add_argument("--out", default=None, metavar="DIR",
                  help="output folder (created; must not be a file or lie under one)")
+
+
+def add_plot_out_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """``--out DIR`` (alias ``--plot DIR``) of a command that writes files only when asked.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    what : str
+        What is written, for the help text (e.g. ``"backbone.png"``).
+    """
+    p.add_argument("--out", "--plot", dest="out", default=None, metavar="DIR",
+                   help=f"write {what} into DIR (created; --plot is the same option)")
 
 
 def design_from_args(preset_name: str, overrides: list[tuple[str, float]]) -> Design:

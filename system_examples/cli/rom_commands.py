@@ -1,4 +1,4 @@
-"""``gyro-fmu rom`` and ``gyro-fmu bode`` (SPEC 5): the reduced-order model and its Bode plots.
+"""``gyro-fmu rom`` and ``gyro-fmu bode``: the reduced-order model and its Bode plots.
 
 Both take the shared design options (``--preset``, ``--set``) and ``--rate W1,W2,W3`` [rad/s];
 ``rom`` prints the model summary (:func:`reduced_order.analysis.summary.rom_summary`) as a
@@ -108,12 +108,18 @@ def cmd_rom(args: argparse.Namespace) -> int:
 
 
 def cmd_bode(args: argparse.Namespace) -> int:
-    """``gyro-fmu bode [--out DIR] [--preset P] [--set FIELD=VALUE] [--rate W1,W2,W3]``."""
+    """``gyro-fmu bode [--out DIR] [--json] [--preset P] [--set FIELD=VALUE] [--rate W1,W2,W3]``.
+    """
     from reduced_order.analysis.plots import bode_plots
 
     out = out_dir(args, "out/bode")
     rates = parse_rates(args.rate)
     design = design_from_args(args.preset, args.overrides)
-    for path in bode_plots(design, out, rates=rates):
-        print(path)
+    paths = bode_plots(design, out, rates=rates)
+    if args.json:
+        print_json({"preset": args.preset, "overrides": dict(args.overrides),
+                    "written": [str(p) for p in paths]})
+    else:
+        for path in paths:
+            print(path)
     return 0
