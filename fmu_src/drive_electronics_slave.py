@@ -1,4 +1,4 @@
-"""DriveElectronics: the drive loop (PLL + AGC) as an FMI 2.0 co-simulation slave (SPEC 4).
+"""DriveElectronics: the drive loop (PLL + AGC) as an FMI 2.0 co-simulation slave.
 
 The algorithm is :class:`reduced_order.models.electronics.DriveElectronics`, vendored into
 ``resources/`` with the signal declarations; the parameter defaults are the python-control loop

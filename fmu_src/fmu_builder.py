@@ -5,7 +5,7 @@
 (:mod:`fmu_src.runtime`, compiled from C source) and the slave module with everything it imports
 into ``resources/``.
 
-Module naming (SPEC 3.2): inside a Python importer all FMUs share one interpreter and one
+Module naming: inside a Python importer all FMUs share one interpreter and one
 ``sys.modules``, and a module name that is already imported is not imported again, so two FMUs
 whose modules share a name would clash. Therefore
 

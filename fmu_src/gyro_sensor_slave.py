@@ -1,5 +1,5 @@
 """GyroSensor: the whole gyroscope as a sensor for system simulators, an FMI 2.0 co-simulation
-slave (SPEC 8).
+slave.
 
 Rate in (``rate_1..3`` [rad/s]), measured rate out (``rate_2_est``, ``rate_3_est``, the
 quadrature channels and the drive amplitude). At initialisation the slave rebuilds the device

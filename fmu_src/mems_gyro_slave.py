@@ -1,4 +1,4 @@
-"""MemsGyro: the reduced-order dual-axis gyroscope as an FMI 2.0 co-simulation slave (SPEC 3.2).
+"""MemsGyro: the reduced-order dual-axis gyroscope as an FMI 2.0 co-simulation slave.
 
 At initialisation the slave rebuilds the design from its parameters (validated: a value outside
 its documented range, the variable's ``min`` and ``max``, or one that breaks a relation between
@@ -30,7 +30,7 @@ before the step, exact for zero-order-hold rates. The previous sample is part of
 a discarded step undoes it. The first step has no previous sample, so no acceleration: the die
 is taken to turn steadily at the first sample before the start time.
 
-Geometric nonlinearity (SPEC 9.1): with the Boolean parameter ``geometric_nonlinearity`` the
+Geometric nonlinearity: with the Boolean parameter ``geometric_nonlinearity`` the
 modal equations gain the tethers' stretching terms
 (:mod:`reduced_order.models.geometric_nonlinearity`, computed at initialisation from the design
 parameters by the nonlinear rod, about 15 ms; an imperfect device gets its nominal design's

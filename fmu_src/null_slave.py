@@ -1,4 +1,4 @@
-"""NullGyro: the MemsGyro interface (SPEC 3.2) with a step that does nothing.
+"""NullGyro: the MemsGyro interface with a step that does nothing.
 
 Benchmark baseline for the per-step cost of the FMI runtime and the slave base class: it has the
 MemsGyro inputs and outputs (:data:`reduced_order.signals.MEMS_GYRO_INPUTS`, ``..._OUTPUTS``), goes

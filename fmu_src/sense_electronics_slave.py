@@ -1,4 +1,4 @@
-"""SenseElectronics: demodulation, rate estimates and force rebalance as an FMI 2.0 slave (SPEC 4).
+"""SenseElectronics: demodulation, rate estimates and force rebalance as an FMI 2.0 slave.
 
 The algorithm is :class:`reduced_order.models.electronics.SenseElectronics`, vendored into
 ``resources/`` with the signal declarations; the parameter defaults (scale factor from the modal

@@ -2,7 +2,7 @@
 
 A slave declares each FMI variable once, as a :class:`Var` in the class attribute ``variables``,
 and overrides a few hooks (:meth:`GyroSlaveBase.allocate`, ``validate_parameters``,
-``compute_initial``, ``advance``). The project's FMI binary (``fmu_src/runtime/*.c``, SPEC 7)
+``compute_initial``, ``advance``). The project's FMI binary (``fmu_src/runtime/*.c``)
 drives it:
 
 * **Values in tables.** Each instance owns three arrays indexed by value reference: Real

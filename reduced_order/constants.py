@@ -25,7 +25,7 @@ ELECTRODE_GAP = 2.0e-6
 #: largest sidewall skew of a tether section: the skewed-section model needs ``|s| < 45 deg``
 #: (the section degenerates at 45 deg) [rad]
 MAX_SKEW_RAD = 0.25 * math.pi
-#: drive amplitude: the AGC setpoint and the default of every analysis [rad]. SPEC 9.1: a_1% of
+#: drive amplitude: the AGC setpoint and the default of every analysis [rad]: a_1% of
 #: the paper device (the amplitude at which the tethers' stretching raises the drive frequency by
 #: 1 %, 2.297e-3 rad) rounded down to one significant digit, which
 #: ``reduced_order.analysis.backbone.default_drive_amplitude(a_1pct(design))`` derives (a test
@@ -43,7 +43,7 @@ FMU_STEP_SIZE = 2e-6
 
 #: Boltzmann constant [J/K] (exact in the SI since 2019)
 BOLTZMANN = 1.380649e-23
-#: default temperature of the noise analysis [K] (SPEC 8)
+#: default temperature of the noise analysis [K]
 ROOM_TEMPERATURE = 300.0
 #: default pickoff noise density [rad/sqrt(Hz)]: a capacitive readout of 1 fm/sqrt(Hz) at the
 #: 250 um rotor rim (well below the thermomechanical floor of the paper device)

@@ -1,6 +1,5 @@
 """The signal interfaces of the project, declared once: name, unit, meaning and documented range
-of every input, output, state and parameter of the python-control systems and of the FMUs
-(SPEC 3.2, 4).
+of every input, output, state and parameter of the python-control systems and of the FMUs.
 
 Everything else derives from these tables: the state and input names of
 :class:`~reduced_order.models.modal_model.ModalModel` and of the python-control systems
@@ -157,13 +156,13 @@ def names(signals: Iterable[Signal]) -> tuple[str, ...]:
 
 
 # ------------------------------------------------------------------------------- the device
-#: angular rate of the die (SPEC 2.5), inputs of the nonlinear python-control model and the FMU
+#: angular rate of the die, inputs of the nonlinear python-control model and the FMU
 #: the largest angular rate an FMU accepts [rad/s]: far beyond any rate table, small enough
 #: that no step can overflow
 RATE_BOUND = 1e6
 RATES = tuple(Signal(f"rate_{k}", "rad/s", f"angular rate of the die about E{k}",
                      minimum=-RATE_BOUND, maximum=RATE_BOUND) for k in (1, 2, 3))
-#: angular acceleration of the die (SPEC 9.2): optional inputs of the python-control systems
+#: angular acceleration of the die: optional inputs of the python-control systems
 #: (the FMU takes it from the steps of its held rates)
 RATE_DERIVATIVES = tuple(Signal(f"{r.name}_dot", "rad/s2", f"angular acceleration of the die "
                                 f"about E{k}") for k, r in enumerate(RATES, start=1))
@@ -198,7 +197,7 @@ STATES = COORDINATES + (
     Signal("x_1_dot", "m/s", "bounce velocity along E1"),
 )
 MEMS_GYRO_INPUTS = RATES + MECHANICAL_INPUTS
-#: outputs of MemsGyro.fmu, in the order of SPEC 3.2
+#: outputs of MemsGyro.fmu, in their interface order
 MEMS_GYRO_OUTPUTS = STATES[0:3] + STATES[4:7] + (STATES[3], STATES[7])
 MEMS_GYRO_CALCULATED = (
     Signal("f_drive", "Hz", "first drive natural frequency"),
@@ -242,15 +241,15 @@ RATE_STEP_KICK = Signal(
     "acceleration that rings the tilt; false: the inputs are samples of a smooth motion (the "
     "angular acceleration over a step is the change from the previous sample over the step, or "
     "the input derivative)", "Boolean")
-#: switches of MemsGyro.fmu's physics beyond the linear model (SPEC 9)
+#: switches of MemsGyro.fmu's physics beyond the linear model
 MEMS_GYRO_OPTIONS = (
     Signal("geometric_nonlinearity", "1",
            "true: the tethers' stretching nonlinearity (hardening drive, drive-induced tilt and "
-           "bounce stiffening; SPEC 9.1); false: the linear model", "Boolean"),
+           "bounce stiffening); false: the linear model", "Boolean"),
     RATE_STEP_KICK,
 )
 
-#: the switch and the seed of every FMU's noise (SPEC 8)
+#: the switch and the seed of every FMU's noise
 NOISE_SWITCHES = (
     Signal("noise_enabled", "1", "true: the noise sources act", "Boolean"),
     Signal("noise_seed", "1", "seed of the noise (equal seeds give equal noise)", "Integer",
@@ -402,7 +401,7 @@ SENSE_ELECTRONICS_PARAMETERS = (
 ) + _LPF
 
 # ------------------------------------------------------------------------------ the sensor
-#: GyroSensor.fmu (SPEC 8): the whole sensor at baseband, rate in, measured rate out
+#: GyroSensor.fmu: the whole sensor at baseband, rate in, measured rate out
 GYRO_SENSOR_INPUTS = RATES
 GYRO_SENSOR_OUTPUTS = SENSE_ESTIMATES + (
     Signal("drive_amplitude", "rad", "drive amplitude measured by the AGC"),

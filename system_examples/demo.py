@@ -4,7 +4,7 @@ Runs :func:`system_examples.experiment.run_experiment` in both sense modes (open
 rebalance) over MemsGyro.fmu + DriveElectronics.fmu + SenseElectronics.fmu with fmpy, then
 
 * prints the results table (or, with ``--json``, one JSON object, SI units) with the measured
-  figures next to the python-control predictions and a pass/fail column for the issue's
+  figures next to the python-control predictions and a pass/fail column for the acceptance
   criteria (:data:`CRITERIA`);
 * writes ``results.json``, ``closed_loop_<mode>.csv`` (time series) and the PNG plots
   ``drive.png`` (amplitude settling and PLL lock), ``sense_channels.png`` (demodulated tilt
@@ -18,12 +18,13 @@ open-loop run; ``runs`` has both), and per mode and axis (``{"open_loop": {"rate
 ``scale_factor_predicted``, ``cross_axis_ratio``, ``bias_rad_s``, ``bandwidth_hz_measured``,
 ``bandwidth_hz_predicted``; plus ``checks``, ``passed``, ``designs``, ``runtime``, ``files``.
 
-Imperfect device (issue 6): unless ``perturbations`` is empty the demo also runs, in open loop,
+Imperfect device: unless ``perturbations`` is empty the demo also runs, in open loop,
 the device with the tether deviations :data:`~system_examples.experiment.DEFAULT_PERTURBATIONS`
-(``gyro-fmu demo --perturb SPEC ...`` to choose others, ``--no-imperfect`` to skip): MemsGyro.fmu
-with its ``tether<j>_...`` parameters, the electronics designed for and calibrated on that
-device's reduced-order model. ``res["imperfect"]`` holds per axis (``"rate_2"``, ``"rate_3"``)
-``quadrature_rad_s_measured/predicted`` (zero-rate ``quadrature_<k>_est``),
+(``gyro-fmu demo --perturb tether1.width=-1% ...`` to choose others, ``--no-imperfect`` to
+skip): MemsGyro.fmu with its ``tether<j>_...`` parameters, the electronics designed for and
+calibrated on that device's reduced-order model. ``res["imperfect"]`` holds per axis
+(``"rate_2"``, ``"rate_3"``) ``quadrature_rad_s_measured/predicted`` (zero-rate
+``quadrature_<k>_est``),
 ``cross_axis_ratio_measured/predicted`` (change of the other axis' estimate per unit rate step),
 ``bias_rad_s_measured/predicted`` (zero-rate in-phase output), ``scale_factor_measured/predicted``
 and their ``*_error_relative``, the python-control prediction
@@ -33,7 +34,7 @@ and
 ``imperfect_cross_axis.<axis>`` require 10 % agreement. Files: ``closed_loop_imperfect.csv``,
 ``imperfect.png``.
 
-GyroSensor (issue 11, FMU backend): beside each symmetric run, GyroSensor.fmu (the baseband
+GyroSensor (FMU backend): beside each symmetric run, GyroSensor.fmu (the baseband
 sensor, exact for any step; here 1e-4 s) runs the same rate profile with the same electronics
 (:func:`system_examples.sensor_study.sensor_beside`): ``res["sensor"]`` holds the largest
 difference of the rate estimates (outside the tilt's angular-acceleration ring after each step),
@@ -74,7 +75,7 @@ from .sensor_study import sensor_beside
 
 __all__ = ["CRITERIA", "ensure_fmus", "run_demo"]
 
-#: the issue's acceptance criteria: name -> (description, limit)
+#: the acceptance criteria: name -> (description, limit)
 CRITERIA = {
     "pll_lock": ("|f_lock / f_drive - 1|", 5e-4),
     "amplitude": ("|a / a_set - 1|", 0.01),
@@ -89,7 +90,7 @@ CRITERIA = {
     "bandwidth": ("|BW / BW_pred - 1|", 0.10),
     "imperfect_quadrature": ("|Q / Q_pred - 1| (imperfect device, zero rate)", 0.10),
     "imperfect_cross_axis": ("|cross-axis / cross-axis_pred - 1| (imperfect device)", 0.10),
-    # quadrature control on the imperfect device (SPEC 9.3)
+    # quadrature control on the imperfect device
     "imperfect_qc_quadrature": ("|Q_controlled / Q_uncompensated|", 0.01),
     "imperfect_qc_bias": ("|bias - bias_pred| / max(|bias_pred|, "
                           f"{10 * ZERO_RATE_FLOOR:g} rad/s) (controlled)", 0.10),

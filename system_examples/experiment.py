@@ -13,7 +13,7 @@ One run per sense mode (``"open_loop"``, ``"force_rebalance"``)::
 in-process (``backend="python"``) and returns the record and its analysis
 (:func:`system_examples.loop_analysis.analyse`) next to the python-control predictions.
 
-Imperfect device (issue 6): with ``imperfect=`` (:func:`imperfect_setup`: tether deviations,
+Imperfect device: with ``imperfect=`` (:func:`imperfect_setup`: tether deviations,
 e.g. :data:`DEFAULT_PERTURBATIONS`) the plant is the reduced-order model of that device
 (:func:`reduced_order.models.reductors.imperfect_modal_model`; MemsGyro.fmu gets the
 ``tether<j>_...`` parameters), the electronics are designed for it
@@ -428,7 +428,7 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
     label : str, optional
         Progress-bar label (default the mode).
     quadrature_control : bool
-        Open loop: the sense electronics null the quadrature channels (SPEC 9.3).
+        Open loop: the sense electronics null the quadrature channels.
 
     Returns
     -------

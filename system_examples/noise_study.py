@@ -1,4 +1,4 @@
-"""The noise study behind ``gyro-fmu noise`` (SPEC 8): the budget, predicted and simulated rate
+"""The noise study behind ``gyro-fmu noise``: the budget, predicted and simulated rate
 noise.
 
 * **Prediction** (python-control, :mod:`reduced_order.analysis.sensor`): the baseband sensor of
@@ -148,7 +148,7 @@ class SensorNoiseRecord(Result):
     bias_instability_tau_s : float
         Averaging time of the predicted Allan minimum [s].
     budget : list of dict
-        The SPEC 8 budget rows (:meth:`reduced_order.analysis.sensor.NoiseBudget.rows`).
+        The budget rows (:meth:`reduced_order.analysis.sensor.NoiseBudget.rows`).
     allan : dict
         ``{"tau_s", "adev_rad_s", "predicted_rad_s"}`` of the delta angles.
     predicted_allan : dict

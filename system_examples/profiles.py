@@ -286,7 +286,7 @@ def step_pair(t_first: float, t_second: float, amplitude: float) -> RateProfile:
 
 def angular_vibration(axis: int, amplitude: float, frequency_hz: float,
                       t0: float = 0.0) -> RateProfile:
-    """Angular vibration of the die about one axis (SPEC 9.2): the rate
+    """Angular vibration of the die about one axis: the rate
     ``amplitude sin(2 pi frequency_hz (t - t0))`` for ``t >= t0``.
 
     The die's angle oscillates with ``amplitude / (2 pi frequency_hz)`` and its angular

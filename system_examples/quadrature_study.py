@@ -1,4 +1,4 @@
-"""Quadrature control on an imperfect device (SPEC 9.3): the open-loop run with and without it.
+"""Quadrature control on an imperfect device: the open-loop run with and without it.
 
 :func:`compare_quadrature_control` runs the imperfect device twice in open loop (the sense
 electronics' ``quadrature_control`` off, then on) and compares the zero-rate outputs and the

@@ -1,4 +1,4 @@
-"""GyroSensor.fmu on a rate profile, and beside the carrier-level loop (SPEC 8).
+"""GyroSensor.fmu on a rate profile, and beside the carrier-level loop.
 
 :func:`run_sensor` steps GyroSensor.fmu through fmpy with the profile's rates held over each
 step. :func:`compare_with_carrier_loop` runs the carrier-level three-FMU loop and GyroSensor.fmu
@@ -7,7 +7,7 @@ on the same rate profile, :data:`COMPARISON_PROFILE`: steps of 1 rad/s on E2 (30
 NCO detuned as in the demo) and GyroSensor locked, so the comparison starts 5 ms after the
 first step; GyroSensor's drive phase is set to the carrier loop's NCO phase
 (:func:`carrier_drive_phase`), so the tilt ring that each rate step kicks (the die's angular
-acceleration, SPEC 9.2) has the same phase in both. The scale factor, cross-axis, quadrature
+acceleration) has the same phase in both. The scale factor, cross-axis, quadrature
 and bandwidth of both come from the same step analysis
 (:func:`system_examples.loop_analysis.step_figures`) of the step part. The GyroSensor gets the
 device and the electronics parameters the carrier-level run used.

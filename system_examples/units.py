@@ -95,7 +95,7 @@ class PythonPlant(Unit):
     (:meth:`reduced_order.models.modal_model.ModalModel.angular_acceleration_input`) before the
     step (:class:`reduced_order.models.rate_sampling.RateSampling`). None before the first step.
 
-    With ``nonlinearity`` (MemsGyro's ``geometric_nonlinearity``, SPEC 9.1) the plant is
+    With ``nonlinearity`` (MemsGyro's ``geometric_nonlinearity``) the plant is
     stepped as the FMU then is, by
     :class:`reduced_order.models.nonlinear_stepper.NonlinearStepper`.
 

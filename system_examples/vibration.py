@@ -1,4 +1,4 @@
-"""The inputs of SPEC 9.2 in the closed loop: angular vibration of the die and anisodamping.
+"""Inputs beyond the linear model in the closed loop: angular vibration of the die, anisodamping.
 
 Both studies run the in-process co-simulation (:class:`~system_examples.closed_loop.ClosedLoop`
 over :class:`~system_examples.units.PythonPlant` and the electronics of
@@ -8,7 +8,7 @@ Angular vibration (:func:`vibration_rectification`)
     The die vibrates about E2 (or E3) with the rate ``W = A sin(w (t - t_on))`` at the drive
     frequency ``w = w_D`` (:func:`~system_examples.profiles.angular_vibration`). Its angular
     acceleration ``A w cos(...)`` drives the tilt mode about the same axis through the inertial
-    torque ``-b_T W'`` (SPEC 9.2), at the carrier. With ``theta_k = Re(A_k e^{j phi})`` (``phi``
+    torque ``-b_T W'``, at the carrier. With ``theta_k = Re(A_k e^{j phi})`` (``phi``
     the drive phase, ``theta_1 = a sin phi``) and ``R`` the phasor of the rate in the same frame,
 
         A_k = H_k(j w) (j w) R_h,   R_h = R sinc^2(w h / 2) e^{-j w h},

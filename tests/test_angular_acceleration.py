@@ -206,7 +206,7 @@ def test_nonlinear_system_with_a_smooth_rate_step_rings_as_the_jump():
 
 
 def test_ring_against_the_coriolis_amplitude():
-    """The issue's numbers: (b/M_T) / w_T = 9.8e-6 rad per rad/s, ten times the Coriolis tilt
+    """The expected numbers: (b/M_T) / w_T = 9.8e-6 rad per rad/s, ten times the Coriolis tilt
     amplitude per rad/s at a drive amplitude of 0.01 rad, and 0.01 rad / a times that at the
     drive amplitude a (the Coriolis tilt is linear in a): 50 at the default 2 mrad."""
     from reduced_order.analysis.sense_chain import sense_chain_outputs

@@ -1,4 +1,4 @@
-"""Anisodamping (issue 12, SPEC 9.2): the tilt pair's damping with its own principal axes, in the
+"""Anisodamping: the tilt pair's damping with its own principal axes, in the
 design, the reduced model, MemsGyro.fmu, and its zero-rate bias from python-control and from the
 co-simulation."""
 
@@ -66,7 +66,7 @@ def study():
 
 
 def test_anisodamping_bias_cosimulation_vs_python_control(study):
-    """The issue's criterion. The device with the demo's tether deviations (quadrature 1.4 and
+    """The acceptance criterion. The device with the demo's tether deviations (quadrature 1.4 and
     2.4 rad/s), Q_tilt_2 = 2000, Q_tilt_3 = 500 at +-45 deg, against the same device with the
     mean damping (Q_tilt = 800): the anisodamping bias of the co-simulation agrees with
     python-control within 5 % (measured 1e-4) on both axes, and changes sign with the angle

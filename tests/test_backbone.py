@@ -1,4 +1,4 @@
-"""Geometric nonlinearity (SPEC 9.1): the nonlinear rod, its FE check, the backbone, the CLI.
+"""Geometric nonlinearity: the nonlinear rod, its FE check, the backbone, the CLI.
 
 * the rod's linear limit is the existing linear static stiffness of every family, and its
   backbone starts at the exact linear drive frequency;
@@ -153,7 +153,7 @@ def test_fe_converges_to_the_rod(paper_design, result):
 def test_rod_and_fe_agree_within_5_percent(result):
     check = result.fe_check
     assert check.amplitudes_rad == (0.01, result.a_1pct_rad)
-    assert all(abs(d) < 0.05 for d in check.relative_difference)  # SPEC 9.1 / issue 12
+    assert all(abs(d) < 0.05 for d in check.relative_difference)  # required
     assert all(abs(d) < 0.005 for d in check.relative_difference)  # measured: 0.2 %
     assert check.cubic_stiffness_fe == pytest.approx(result.drive_cubic_stiffness, rel=0.005)
 
@@ -183,7 +183,7 @@ def test_backbone_monotone_and_a_1pct_by_its_definition(result):
     assert result.a_1pct_rad == pytest.approx((0.01 / result.duffing_shift_coefficient) ** 0.5,
                                               rel=0.01)
     assert result.default_drive_amplitude_rad == 0.002
-    # ... the project's default drive amplitude (AGC setpoint, every analysis; SPEC 9.1)
+    # ... the project's default drive amplitude (AGC setpoint, every analysis)
     assert result.default_drive_amplitude_rad == DRIVE_AMPLITUDE
     point = next(p for p in result.backbone if p.amplitude_rad == result.a_1pct_rad)
     assert point.drive_hz == pytest.approx(1.01 * result.linear_hz["drive"], rel=1e-12)

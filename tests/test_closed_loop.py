@@ -1,4 +1,4 @@
-"""Closed loop (issue 5): electronics FMUs, fmpy co-simulation, the demo's criteria (shortened)."""
+"""Closed loop: electronics FMUs, fmpy co-simulation, the demo's criteria (shortened)."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ from system_examples.units import DRIVE_INPUTS, SENSE_INPUTS, FmuUnit
 
 #: the demo's experiment, shortened: lock for 10 ms, rate_2 steps at 10 ms, rate_3 at 35 ms, end
 #: at 60 ms, each step's window 10 ms after it. At the default 2 mrad drive a rate step's
-#: angular-acceleration kick rings the tilt with 50 times the Coriolis tilt per rad/s (SPEC 9.2),
+#: angular-acceleration kick rings the tilt with 50 times the Coriolis tilt per rad/s,
 #: so the steps keep the demo's 25 ms apart (the ring decays as exp(-t / 19.6 ms); 15 ms apart its
 #: residue raised the next step's measured bandwidth by 2.2 %) and the windows start after the
 #: force-rebalance transient it leaves on the other axis (2.7 % of the step 7.5 ms after it, 8e-4
@@ -386,7 +386,7 @@ def _python_reference_of_the_fmu_loop(model, n_steps: int) -> tuple[float, float
 
 @pytest.mark.slow
 def test_gyro_fmu_demo_json(tmp_path):
-    """The full demo through the console entry point: JSON with the issue's keys, all passing."""
+    """The full demo through the console entry point: JSON with the criteria's keys, all passing."""
     out = subprocess.run([sys.executable, "-m", "system_examples.cli", "demo", "--out",
                           str(tmp_path / "demo"), "--json"], capture_output=True, text=True,
                          timeout=900)

@@ -1,4 +1,4 @@
-"""Monte Carlo and yield at scale on dask.distributed (issue 13).
+"""Monte Carlo and yield at scale on dask.distributed.
 
 The same seed gives bitwise the same per-device results serially, on a LocalCluster of 1 and 2
 workers and for any batch size; a worker killed mid-run loses no sample; a sample whose solve

@@ -1,11 +1,11 @@
-"""Independent verification of the exact roots (SPEC 2.4).
+"""Independent verification of the exact roots.
 
 * A Timoshenko finite-element model (:mod:`reduced_order.physics.fem`) converges to the exact roots
 of
   :mod:`reduced_order.physics.modes` for all three families, at the expected order, from above.
 * The Euler-Bernoulli rigid-rotor limit of the exact solver: shear-rigid (G -> infinity) and
-  massless tethers give ``sqrt(k_EB / J)`` with the static stiffnesses of SPEC 2.4, and each limit
-  alone shows its trend (to the Rayleigh beam; to the Timoshenko static stiffness).
+  massless tethers give ``sqrt(k_EB / J)`` with the Euler-Bernoulli static stiffnesses, and each
+  limit alone shows its trend (to the Rayleigh beam; to the Timoshenko static stiffness).
 """
 
 from __future__ import annotations
@@ -169,7 +169,7 @@ def test_fe_frequencies_are_upper_bounds(name, element, order, exact):
 
 @pytest.mark.parametrize("name", FAMILIES)
 def test_fe_modal_mass_matches_exact(name):
-    """Modal mass normalised to unit rotor motion (SPEC 2.4) from v^T M v."""
+    """Modal mass normalised to unit rotor motion from v^T M v."""
     fem = fem_modes(DESIGN, name, 16, order=4)
     ma = modal_analysis(DESIGN, 3)
     exact_mass = np.array([m.modal_mass for m in ma.families[name]])
@@ -222,7 +222,7 @@ def test_fem_input_validation():
 
 
 # ---------------------------------------------------------------------------------------------
-# Euler-Bernoulli rigid-rotor limits of the exact solver (SPEC 2.4)
+# Euler-Bernoulli rigid-rotor limits of the exact solver
 
 
 def _limit_design(mass_factor: float) -> Design:
@@ -238,7 +238,7 @@ def _shear_scaled(fam, shear_factor: float):
 
 
 def _k_eb(design: Design, name: str) -> tuple[float, float]:
-    """SPEC 2.4 Euler-Bernoulli static stiffness of the family and its rotor inertia."""
+    """Euler-Bernoulli static stiffness of the family and its rotor inertia."""
     sec = section_properties(design)
     L, R = design.tether_length, design.attach_radius
     rot = design.rotor_mass_properties
@@ -302,7 +302,7 @@ def test_shear_rigid_limit_rises_monotonically_to_rayleigh_beam(name):
     assert np.all(f[-1] < rayleigh)  # the FE value is an upper bound of the Rayleigh root
     np.testing.assert_allclose(f[-1][0], rayleigh[0], rtol=1e-7)
     np.testing.assert_allclose(f[-1][1:], rayleigh[1:], rtol=1e-6)
-    # the Rayleigh beam's first frequency alone is the SPEC 2.4 Euler-Bernoulli stiffness with
+    # the Rayleigh beam's first frequency alone is the Euler-Bernoulli stiffness with
     # the tethers' inertia: it stays below sqrt(k_EB / J)
     k, J = _k_eb(DESIGN, name)
     assert 2 * np.pi * rayleigh[0] < np.sqrt(k / J)
@@ -321,7 +321,7 @@ def test_massless_limit_raises_first_root_to_timoshenko_static(name):
     assert abs(deviation[-1]) < 1e-6
     ratios = deviation[:-2] / deviation[1:-1]
     assert np.all((ratios > 9) & (ratios < 11))
-    # the Timoshenko static stiffness lies just below the SPEC 2.4 Euler-Bernoulli one
+    # the Timoshenko static stiffness lies just below the Euler-Bernoulli one
     k_eb, _ = _k_eb(DESIGN, name)
     assert 0 < 1 - _k_timoshenko(DESIGN, name) / k_eb < 2e-3
 

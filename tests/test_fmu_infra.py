@@ -1,5 +1,5 @@
 """Tests of the FMU infrastructure in fmu_src/: builder, vendoring, model description, checks and
-the slave base class on the project's own FMI 2.0 runtime (SPEC 7).
+the slave base class on the project's own FMI 2.0 runtime.
 
 The tests build their own small FMUs: ``Lag`` (a first-order lag whose state ``_x`` is a view of
 the FMU's Real table, ``array="_x"``) in two variants that share the script name, and the

@@ -1,4 +1,4 @@
-"""Tests of the project's own FMI 2.0 runtime (SPEC 7) on the three project FMUs.
+"""Tests of the project's own FMI 2.0 runtime on the three project FMUs.
 
 The binary (``binaries/linux64/<id>.so`` + ``gyrofmu_python.so``, :mod:`fmu_src.runtime`) and the
 slave base (:mod:`fmu_src.slave_base`) replace pythonfmu 0.7.0's prebuilt binary. Checked here:

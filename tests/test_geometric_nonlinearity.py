@@ -1,4 +1,4 @@
-"""The geometric nonlinearity in the time domain (issue 12, SPEC 9.1): the option
+"""The geometric nonlinearity in the time domain: the option
 ``geometric_nonlinearity`` of the python-control nonlinear system and of MemsGyro.fmu.
 
 * the free drive period of ``gyro_nonlinear(..., geometric_nonlinearity=True)`` is backbone.py's

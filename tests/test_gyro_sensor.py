@@ -1,5 +1,5 @@
 """GyroSensor: the baseband sensor model against independent routes, and GyroSensor.fmu against
-the carrier-level loop (issue 11, SPEC 8)."""
+the carrier-level loop."""
 
 from __future__ import annotations
 

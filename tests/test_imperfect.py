@@ -1,4 +1,4 @@
-"""Imperfect devices (issue #6): six-dof rotor on four different tethers, electrostatics,
+"""Imperfect devices: six-dof rotor on four different tethers, electrostatics,
 calibration, Monte Carlo and the ``coupled`` command.
 
 Independent checks:

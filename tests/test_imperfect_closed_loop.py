@@ -1,4 +1,4 @@
-"""Imperfect device in the closed loop (issue 6): quadrature and cross-axis output of the
+"""Imperfect device in the closed loop: quadrature and cross-axis output of the
 co-simulation vs the python-control prediction
 (reduced_order.analysis.sense_chain.imperfect_sense_prediction)."""
 
@@ -32,7 +32,7 @@ from system_examples.loop_analysis import sine_response
 from system_examples.report import results_table
 
 SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
-#: the rate steps' inertial kick (SPEC 9.2) against the Coriolis signal, relative to a drive
+#: the rate steps' inertial kick against the Coriolis signal, relative to a drive
 #: amplitude of 10 mrad (the kick does not depend on the amplitude, the Coriolis signal is linear
 #: in it): the residue of the kick in the analysis windows scales so
 KICK_SCALE = 0.01 / DRIVE_AMPLITUDE
@@ -142,8 +142,8 @@ def _assert_within(cmp_: dict, tol: float) -> None:
 def test_python_closed_loop_matches_the_prediction(python_open_loop):
     _, an = python_open_loop
     cmp_ = an["imperfect"]
-    _assert_within(cmp_, 0.10)  # the issue's criterion ...
-    # ... and what the co-simulation actually achieves: the rate steps' inertial kick (SPEC 9.2)
+    _assert_within(cmp_, 0.10)  # the required criterion ...
+    # ... and what the co-simulation actually achieves: the rate steps' inertial kick
     # rings the tilt at the beat of tilt and drive, and its filtered residue in the windows is
     # 1.6e-2 of the 1.4 % cross-axis at the default 2 mrad (3e-3 at 10 mrad; without the kick
     # 5e-4): the kick against the Coriolis signal grows as 1 / a
@@ -167,7 +167,7 @@ def test_force_rebalance_nulls_the_cross_axis_and_keeps_the_quadrature(setup):
     for ax, v in an["imperfect"]["axes"].items():
         assert abs(v["quadrature_rad_s_error_relative"]) < 1e-3, ax
         assert abs(v["cross_axis_ratio_predicted"]) < 1e-9, ax
-        assert abs(v["cross_axis_ratio_measured"]) < 2e-4 * KICK_SCALE, ax  # (SPEC 9.2)
+        assert abs(v["cross_axis_ratio_measured"]) < 2e-4 * KICK_SCALE, ax
         assert v["scale_factor_measured"] == pytest.approx(1.0, abs=1e-3), ax
 
 

@@ -1,4 +1,4 @@
-"""Loop designs (issue 5) and the electronics algorithms they are implemented with."""
+"""Loop designs and the electronics algorithms they are implemented with."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""MemsGyro.fmu (issue 4): checks, agreement with python-control, exact stepping, state, errors."""
+"""MemsGyro.fmu: checks, agreement with python-control, exact stepping, state, errors."""
 
 from __future__ import annotations
 
@@ -84,7 +84,7 @@ class Runner:
 
 def rate_jump(x: np.ndarray, rates: np.ndarray, before: np.ndarray | None) -> np.ndarray:
     """``x`` after a step of the held rates from ``before`` to ``rates``: the impulse of the
-    die's angular acceleration jumps the velocities by ``B_W dW`` (SPEC 9.2; none before the
+    die's angular acceleration jumps the velocities by ``B_W dW`` (none before the
     first step)."""
     if before is None:
         return x

@@ -1,4 +1,4 @@
-"""Mode matching (SPEC 9.3, issue 12): electrostatic tilt tuning, its scale factor and bandwidth,
+"""Mode matching: electrostatic tilt tuning, its scale factor and bandwidth,
 the bias loop, the errors and ``gyro-fmu modematch``.
 
 Measured on the paper device (default electrodes, Q = 1000; see docs/physics_beyond_linear.md):

@@ -1,4 +1,4 @@
-"""Exact modal analysis (issue 2): presets, root finding, shapes, energies, validation, CLI."""
+"""Exact modal analysis: presets, root finding, shapes, energies, validation, CLI."""
 
 from __future__ import annotations
 
@@ -203,7 +203,7 @@ def test_cli_help_exits_0(capsys):
 
 
 def test_gyroscopic_coupling_from_the_fields(paper_design):
-    """SPEC 2.5: g from the modal fields within 1 % of the rigid rotor's J1 + J2 - J3 (the
+    """g from the modal fields within 1 % of the rigid rotor's J1 + J2 - J3 (the
     tethers add their kinetic energy: measured +0.31 %); the same coupling for a rate about E2
     (by the four-fold symmetry of the device, to rounding); g23 of a flat rotor small against g
     (J2 + J3 - J1 = m h^2 / 6 for the annulus: a relative 2e-5)."""

@@ -1,4 +1,4 @@
-"""Brownian noise of the modal model (SPEC 8): equipartition and its exact discretisation.
+"""Brownian noise of the modal model: equipartition and its exact discretisation.
 
 * The stationary covariance of the Lyapunov equation is equipartition, k_B T K^-1 and
   k_B T M^-1, for the symmetric device at rest and rotating (gyroscopic forces do no work) and

@@ -1,4 +1,4 @@
-"""Quadrature control (SPEC 9.3): the loop design and its margins, the co-simulation of the
+"""Quadrature control: the loop design and its margins, the co-simulation of the
 demo's imperfect device and of a Monte Carlo device with 0.5 deg sidewall skew against the
 python-control prediction (quadrature_controlled_outputs)."""
 

@@ -1,4 +1,4 @@
-"""The readout's flicker and quantisation noise (SPEC 8): the Gauss–Markov sum against 1/f, the
+"""The readout's flicker and quantisation noise: the Gauss–Markov sum against 1/f, the
 carrier-level SenseElectronics.fmu against the baseband sensor model, and the ADC."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Physics checks of the reduced-order model and its python-control analysis (SPEC 2.5, 3.1).
+"""Physics checks of the reduced-order model and its python-control analysis.
 
 Each test compares a simulation or an eigenvalue computation with an independent prediction:
 the modal analysis, the closed-form gyroscopic two-mode problem, energy conservation, the
@@ -48,7 +48,7 @@ def _grid(model, duration, pts=PTS_PER_CYCLE):
 
 
 def _closed_form_S(model, design, a=A_DRIVE):
-    """SPEC form (g/M_T) w_D a / (w_T^2 - w_D^2 + j w_T w_D / Q_T), per rad/s."""
+    """Closed form (g/M_T) w_D a / (w_T^2 - w_D^2 + j w_T w_D / Q_T), per rad/s."""
     wD, wT = 2 * np.pi * model.natural_frequencies_hz[:2]
     return (model.g / model.mass[1]) * wD * a / (wT**2 - wD**2 + 1j * wT * wD / design.Q_tilt)
 
@@ -195,7 +195,7 @@ def steady_runs(paper_model):
 def test_steady_sense_amplitude_matches_closed_form(paper_model, paper_design, steady_runs):
     S_ref = _closed_form_S(paper_model, paper_design)
     S_sim = steady_runs[2, 1.0]["theta_3"]  # per rad/s
-    assert abs(S_sim - S_ref) < 1e-5 * abs(S_ref)  # SPEC: 0.1 %; measured 1.1e-6
+    assert abs(S_sim - S_ref) < 1e-5 * abs(S_ref)  # required: 0.1 %; measured 1.1e-6
     sf = mechanical_scale_factor(paper_model, A_DRIVE)
     assert sf.amplitude == pytest.approx(abs(S_ref), rel=1e-12)
     assert sf.in_phase == pytest.approx(S_ref.real, rel=1e-12)

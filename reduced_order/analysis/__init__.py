@@ -9,8 +9,7 @@
   margins;
 * :mod:`.noise_budget`, :mod:`.sensor` — noise PSDs, Allan deviation, the error budget and the
   baseband sensor (GyroSensor.fmu's model);
-* :mod:`.backbone` (:mod:`.backbone_plot`) — the drive backbone f_D(a) and a_1% (SPEC 9.1);
-* :mod:`.mode_matching` — electrostatic tuning of the tilt towards the drive and its bias loop
-  (SPEC 9.3);
+* :mod:`.backbone` (:mod:`.backbone_plot`) — the drive backbone f_D(a) and a_1%;
+* :mod:`.mode_matching` — electrostatic tuning of the tilt towards the drive and its bias loop;
 * :mod:`.plots` — figures (matplotlib's object API, no global backend).
 """

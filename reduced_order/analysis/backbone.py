@@ -1,4 +1,4 @@
-"""The drive backbone f_D(a), the drive-induced tilt and bounce stiffening, a_1% (SPEC 9.1).
+"""The drive backbone f_D(a), the drive-induced tilt and bounce stiffening, a_1%.
 
 Reduced model. The tethers are quasi-static at the drive frequency, so the drive mode is the
 one-degree-of-freedom conservative oscillator
@@ -26,7 +26,7 @@ which for the Duffing oscillator is the elliptic-integral result
 ``pi sqrt(1 + eps) / (2 K(m))``, ``eps = K3 a^2 / K1``, ``m = eps / (2 (1 + eps))``; the
 first-order harmonic balance ``omega^2 = omega_D^2 (1 + 3 K3 a^2 / (4 K1) + ...)`` is given too.
 ``a_1%`` solves ``f_D(a) / f_D(0) - 1 = 0.01`` (``scipy.optimize.brentq``); the default drive
-amplitude rule of SPEC 9.1 is a_1% rounded down to one significant digit
+amplitude is a_1% rounded down to one significant digit
 (:func:`default_drive_amplitude`).
 
 Tilt and bounce. The drive motion ``theta = a cos(omega t)`` (its harmonics neglected) makes
@@ -92,7 +92,7 @@ def fe_curve(design: Design, theta_max: float, n_elements: int = 32) -> DriveCur
 
 
 def default_drive_amplitude(a_1pct: float) -> float:
-    """SPEC 9.1's default drive amplitude: ``a_1pct`` rounded down to one significant digit.
+    """The default drive amplitude: ``a_1pct`` rounded down to one significant digit.
 
     >>> default_drive_amplitude(0.002287)
     0.002
@@ -179,7 +179,7 @@ class Backbone(Result):
     a_1pct_rad : float
         Amplitude of a 1 % drive frequency shift [rad].
     default_drive_amplitude_rad : float
-        a_1% rounded down to one significant digit (SPEC 9.1) [rad].
+        a_1% rounded down to one significant digit (the default drive amplitude) [rad].
     drive_cubic_stiffness : float
         K3 of ``tau = K1 theta + K3 theta^3 + ...`` (rod, closed form) [N m/rad^3].
     drive_linear_stiffness : float
@@ -260,7 +260,7 @@ def _check_amplitudes(amplitudes) -> list[float]:
 def a_1pct(design: Design) -> float:
     """The drive amplitude a_1% at which the drive frequency has risen by 1 % [rad].
 
-    ``default_drive_amplitude(a_1pct(design))`` is SPEC 9.1's default drive amplitude.
+    ``default_drive_amplitude(a_1pct(design))`` is the default drive amplitude.
 
     Parameters
     ----------
@@ -277,7 +277,7 @@ def a_1pct(design: Design) -> float:
 
 def backbone(design: Design, amplitudes=REPORTED_AMPLITUDES, fe_elements: int | None = 32
              ) -> Backbone:
-    """Backbone, tilt and bounce stiffening and a_1% of ``design`` (SPEC 9.1).
+    """Backbone, tilt and bounce stiffening and a_1% of ``design``.
 
     Parameters
     ----------

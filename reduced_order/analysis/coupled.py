@@ -1,5 +1,5 @@
 """Imperfection figures of a device from its reduced model at the drive frequency: tilt split
-and axes, drive-tilt coupling, quadrature, cross-axis and zero-rate output (issue #6).
+and axes, drive-tilt coupling, quadrature, cross-axis and zero-rate output.
 
 numpy only.
 """

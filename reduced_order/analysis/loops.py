@@ -1,4 +1,4 @@
-"""Loop designs of the drive and sense electronics with python-control (SPEC 4, issue 5).
+"""Loop designs of the drive and sense electronics with python-control.
 
 Every loop is designed on an averaged (envelope / baseband) model of the carrier-modulated
 plant, with the demodulator low-pass filter and the co-simulation delay in the loop, and is
@@ -569,7 +569,7 @@ def design_quadrature_control(model: ModalModel, amplitude: float = DRIVE_AMPLIT
                               crossover_hz: float = 40.0, lpf_order: int = 4,
                               lpf_cutoff_hz: float = 250.0, step: float | None = None,
                               quadrature_range: float = 2000.0) -> LoopDesign:
-    """Quadrature control (SPEC 9.3): integral control of the two quadrature channels in open
+    """Quadrature control: integral control of the two quadrature channels in open
     loop, the torque in phase with the drive displacement (``torque_j = u_jQ sin phi``).
 
     The plant of each channel is the baseband tilt ``theta_jQ <- torque_jQ`` (a spring below
@@ -648,7 +648,7 @@ class ElectronicsDesign:
     step : float
         Communication step the designs assume [s].
     quadrature_control : LoopDesign, optional
-        Quadrature control (open loop, SPEC 9.3).
+        Quadrature control (open loop).
     """
 
     model: ModalModel

@@ -1,4 +1,4 @@
-"""Mode matching (SPEC 9.3, issue 12): electrostatic tuning of the tilt frequency towards the
+"""Mode matching: electrostatic tuning of the tilt frequency towards the
 drive with a DC bias, its effect on the open-loop scale factor and bandwidth, and a bias loop.
 
 Physics

@@ -1,4 +1,4 @@
-"""Rate noise of the sense chain and its Allan deviation (SPEC 8, IEEE Std 952 conventions).
+"""Rate noise of the sense chain and its Allan deviation (IEEE Std 952 conventions).
 
 **Thermomechanical angle random walk.** The Brownian torque on a tilt mode has the one-sided
 PSD ``S_tau = 4 k_B T C_T`` (:mod:`reduced_order.models.noise`). Near the drive frequency ``w``

@@ -1,4 +1,4 @@
-"""python-control analysis of the reduced-order gyroscope (SPEC 3.1): frequency responses, Bode
+"""python-control analysis of the reduced-order gyroscope: frequency responses, Bode
 plots, mode split, mechanical scale factor and the open-loop rate bandwidth.
 
 Paths and the models they use
@@ -289,7 +289,7 @@ class ScaleFactor:
 
 def mechanical_scale_factor(model: Model, drive_amplitude: float = DRIVE_AMPLITUDE
                             ) -> ScaleFactor:
-    """Steady sense amplitude per rad/s of rate with the drive at resonance (SPEC 3.1).
+    """Steady sense amplitude per rad/s of rate with the drive at resonance.
 
     ``S = (g / M_T) w_D a / (w_T^2 - w_D^2 + j w_D w_T / Q_T)``; its real part is checked against
     the DC gain of the baseband sense path (python-control), which must be the same number.

@@ -326,7 +326,7 @@ def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: floa
 
 def quadrature_controlled_outputs(model: Model, drive_amplitude: float, scale_factor: float,
                                   frequency_hz: float | None = None) -> SenseChainOutputs:
-    """Steady open-loop outputs at zero rate with quadrature control (SPEC 9.3).
+    """Steady open-loop outputs at zero rate with quadrature control.
 
     The integrators null both quadrature channels with torques in phase with the drive
     displacement, ``torque_j = u_jQ sin phi`` (phasor ``-j u_jQ``, real ``u_jQ``), while the

@@ -1,5 +1,5 @@
 """The sensor seen through python-control: GyroSensor's model with named signals, its rate-noise
-spectra, the predicted Allan deviation and the noise budget (SPEC 8).
+spectra, the predicted Allan deviation and the noise budget.
 
 :func:`gyro_sensor` builds the baseband sensor (:func:`reduced_order.models.sensor.sensor_model`)
 with the electronics of the loop designs (:func:`reduced_order.analysis.loops.design_electronics`,
@@ -56,7 +56,7 @@ __all__ = ["NOISE_SOURCES", "BIAS_TAU_RANGE_S", "NoiseBudget", "AllanMinimum",
            "rate_noise_psd", "predicted_allan", "predicted_bias_instability", "noise_budget",
            "noise_floor_hz"]
 
-#: the noise sources of SPEC 8, in the order of the budget
+#: the noise sources of the sensor, in the order of the budget
 NOISE_SOURCES = ("thermomechanical", "pickoff", "flicker", "quantisation")
 #: averaging times [s] over which the predicted Allan deviation is searched for its minimum: from
 #: the shortest read-off time (above the sense low-pass) to a twentieth of the period of the
@@ -297,7 +297,7 @@ def predicted_bias_instability(sensor: SensorModel, output: str = "rate_2_est",
 
 @dataclass(frozen=True)
 class NoiseBudget(Result):
-    """Each source's share of the rate noise of one output (SPEC 8).
+    """Each source's share of the rate noise of one output.
 
     Attributes
     ----------
@@ -318,8 +318,8 @@ class NoiseBudget(Result):
     bias_instability: float
 
     def rows(self) -> list[dict[str, float | str]]:
-        """The SPEC 8 JSON rows ``[{"source", "arw_deg_rt_h"}, ...]`` (flicker with its bias
-        instability ``bias_instability_deg_h``)."""
+        """The ``gyro-fmu noise --json`` budget rows ``[{"source", "arw_deg_rt_h"}, ...]``
+        (flicker with its bias instability ``bias_instability_deg_h``)."""
         rows: list[dict[str, float | str]] = []
         for source in NOISE_SOURCES:
             row: dict[str, float | str] = {"source": source,

@@ -4,7 +4,7 @@
 * :mod:`.reductors` — symmetric and imperfect device to a :class:`ModalModel`;
 * :mod:`.stepper` — exact zero-order-hold stepping (the MemsGyro FMU's integrator);
 * :mod:`.drive_curve`, :mod:`.geometric_nonlinearity` — the rod's static drive curve and the
-  tethers' geometric nonlinearity as terms of the modal equations (SPEC 9.1);
+  tethers' geometric nonlinearity as terms of the modal equations;
 * :mod:`.nonlinear_stepper` — stepping with those terms (MemsGyro's ``geometric_nonlinearity``);
 * :mod:`.electronics` — the discrete-time drive and sense electronics (PLL, AGC, demodulators);
 * :mod:`.statespace`, :mod:`.baseband` — python-control systems with named signals.

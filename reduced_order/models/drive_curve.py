@@ -1,4 +1,4 @@
-"""The static drive curve of the nonlinear rod as an odd polynomial (SPEC 9.1).
+"""The static drive curve of the nonlinear rod as an odd polynomial.
 
 The tethers are quasi-static at the drive frequency, so the drive mode's geometric nonlinearity
 is its static restoring torque ``tau(theta)`` (the nonlinear rod,
@@ -35,7 +35,7 @@ __all__ = ["DriveCurve", "REPORTED_AMPLITUDES", "SHIFT_1PCT", "MAX_AMPLITUDE",
            "MAX_FIT_RESIDUAL", "chebyshev_angles", "fit_drive_curve", "rod_curve",
            "covering_rod_curve"]
 
-#: the amplitudes every backbone reports besides a_1% (SPEC 9.1) [rad]
+#: the amplitudes every backbone reports besides a_1% [rad]
 REPORTED_AMPLITUDES = (0.001, 0.005, 0.01)
 #: the drive frequency shift that defines a_1% [1]
 SHIFT_1PCT = 0.01

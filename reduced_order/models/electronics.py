@@ -477,7 +477,7 @@ class SenseElectronics(_FusedLinearPart, _Parametrised):
        ``torque_j = u_jI cos phi + u_jQ sin phi`` back (ZOH-compensated); the rates then follow
        from the rebalance torques: ``rate_2_est = -u_3I / rebalance_scale_factor``,
        ``rate_3_est = u_2I / rebalance_scale_factor`` with ``rebalance_scale_factor = g a w``;
-    4. quadrature control (open loop, ``quadrature_control = 1``, SPEC 9.3): integrators null the
+    4. quadrature control (open loop, ``quadrature_control = 1``): integrators null the
        two quadrature channels with a stiffness-like torque, in phase with the drive
        displacement, ``u_jQ = -qc_ki int theta_jQ``, ``torque_j = u_jQ sin phi``
        (ZOH-compensated, clamped at ``qc_torque_limit`` with anti-windup); the rate estimates

@@ -1,4 +1,4 @@
-"""1/f (flicker) noise of the sense readout as a sum of Gauss–Markov processes (SPEC 8).
+"""1/f (flicker) noise of the sense readout as a sum of Gauss–Markov processes.
 
 The demodulated sense channels of a readout with the flicker corner ``f_c`` carry, besides the
 white readout noise, a noise of two-sided density ``p^2 f_c / f`` (one-sided ``2 p^2 f_c / f``;

@@ -1,4 +1,4 @@
-"""The tethers' geometric (stretching) nonlinearity as terms of the reduced-order model (SPEC 9.1).
+"""The tethers' geometric (stretching) nonlinearity as terms of the reduced-order model.
 
 The drive motion stretches the tethers (both ends are held axially): the drive restoring torque
 hardens and the tension ``N(theta_1)`` stiffens tilt and bounce

@@ -1,4 +1,4 @@
-"""Reduced-order modal equations with Coriolis coupling (SPEC 2.5), as plain numpy matrices.
+"""Reduced-order modal equations with Coriolis coupling, as plain numpy matrices.
 
 Generalised coordinates ``q = (theta_1, theta_2, theta_3, x_1)``: the first drive mode, the first
 tilt modes about E2 and E3 and the first bounce mode, each normalised to unit rotor motion
@@ -10,10 +10,10 @@ tilt modes about E2 and E3 and the first bounce mode, each normalised to unit ro
     M_B x1''  + C_B x1'  + K_B x1                                 = force_1 - m_B* accel_1
 
 with ``C = omega M / Q`` (the tilt pair's 2 x 2 block may have its own principal axes:
-anisodamping, SPEC 9.2). The centrifugal terms (order ``W^2 J``) are omitted: relative to the
+anisodamping). The centrifugal terms (order ``W^2 J``) are omitted: relative to the
 modal stiffness they are ``(W / omega)^2``, below 1e-6 for rates up to 90 rad/s (5000 deg/s).
 
-The die's angular acceleration ``W'`` (SPEC 9.2) acts through the inertial participations
+The die's angular acceleration ``W'`` acts through the inertial participations
 ``b = (b_D, b_T, b_T)`` (:func:`reduced_order.physics.coupling.inertial_participation`; about
 ``M``). For a rate held constant over each step (zero-order hold) ``W'`` is a train of impulses:
 at a step boundary where the rates change by ``dW`` the velocities jump by ``-M^-1 b dW``
@@ -73,7 +73,7 @@ class ModalModel(Result):
         ``m_B*``, the bounce mode's participation mass for a die acceleration along E1 [kg].
     inertial_participation : array_like, shape (3,), optional
         ``(b_D, b_T, b_T)``, the generalised inertial torque of the drive and tilt modes per
-        unit angular acceleration of the die about E1, E2, E3 (SPEC 9.2) [kg m^2]; default the
+        unit angular acceleration of the die about E1, E2, E3 [kg m^2]; default the
         rotation masses ``(M_D, M_T, M_T)`` (the diagonal of ``M``).
     """
 

@@ -1,4 +1,4 @@
-"""Thermomechanical (Brownian) noise of the modal model and its exact discretisation (SPEC 8).
+"""Thermomechanical (Brownian) noise of the modal model and its exact discretisation.
 
 Fluctuation-dissipation theorem: the damping ``C`` of the modal equations
 ``M q'' + (C + G(Omega)) q' + K q = B u + f`` comes with a random generalised force ``f`` with

@@ -1,4 +1,4 @@
-"""Stepping the reduced-order model with the geometric nonlinearity (MemsGyro.fmu, SPEC 9.1).
+"""Stepping the reduced-order model with the geometric nonlinearity (MemsGyro.fmu).
 
 The equations (:mod:`reduced_order.models.geometric_nonlinearity`), in first-order form with
 inputs ``u`` and rates ``W`` held over the step,

@@ -1,4 +1,4 @@
-"""Seeded, restorable streams of unit normal vectors for the FMUs' noise (SPEC 8).
+"""Seeded, restorable streams of unit normal vectors for the FMUs' noise.
 
 numpy only (vendored into MemsGyro.fmu and the electronics FMUs).
 """

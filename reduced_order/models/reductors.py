@@ -35,7 +35,7 @@ def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
 
     The first drive, tilt (twice) and bounce modes at unit rotor motion; damping
     ``C = diag(omega M / Q)`` from the design's quality factors, except for the tilt pair
-    (:func:`tilt_damping`: anisodamping, SPEC 9.2); g and g23 from the modal fields
+    (:func:`tilt_damping`: anisodamping); g and g23 from the modal fields
     (:func:`~reduced_order.physics.coupling.gyroscopic_coefficients`); ``m_B*`` is the rotor mass
     plus the tethers' ``int lambda U`` of the bounce shape; the inertial participations
     ``(b_D, b_T, b_T)`` from the modal fields
@@ -69,14 +69,14 @@ def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
 
 def tilt_damping(critical: float, quality_factors: tuple[float, float],
                  angle: float) -> np.ndarray:
-    """The tilt pair's damping block with its own principal axes (anisodamping, SPEC 9.2).
+    """The tilt pair's damping block with its own principal axes (anisodamping).
 
     ``C_T = R(angle) diag(omega_T M_T / Q_2, omega_T M_T / Q_3) R(angle)^T`` with ``R`` the
     rotation about E1 in the (theta_2, theta_3) plane; equivalently
     ``C_T = c_mean I + (dc / 2) [[cos 2 angle, sin 2 angle], [sin 2 angle, -cos 2 angle]]``,
     ``c_mean = (c_2 + c_3) / 2``, ``dc = c_2 - c_3``: the off-diagonal
     ``c_23 = (dc / 2) sin 2 angle`` couples the two sense axes through their velocities.
-    ``Q_2 = Q_3`` gives ``c I`` for any angle (SPEC 2.5).
+    ``Q_2 = Q_3`` gives ``c I`` for any angle (isotropic tilt damping).
 
     Parameters
     ----------

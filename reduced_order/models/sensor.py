@@ -1,4 +1,4 @@
-"""The whole gyroscope as a sensor, at baseband: the linear model of GyroSensor.fmu (SPEC 8).
+"""The whole gyroscope as a sensor, at baseband: the linear model of GyroSensor.fmu.
 
 Rate in, measured rate out. The carrier-level loop (MemsGyro.fmu with the drive and sense
 electronics) resolves the drive carrier; here every carrier-modulated signal is replaced by its
@@ -126,7 +126,7 @@ class SensorElectronics:
 
 @dataclass(frozen=True)
 class SensorNoise:
-    """The noise sources of the sensor model (SPEC 8).
+    """The noise sources of the sensor model.
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""python-control models of the gyroscope (SPEC 3.1), with the FMU's signal names (SPEC 3.2).
+"""python-control models of the gyroscope, with the signal names of MemsGyro.fmu.
 
 * :func:`gyro_lti` — a :class:`control.StateSpace` for a constant rate vector: inputs
   ``torque_1, torque_2, torque_3, force_1, accel_1``; outputs = states
@@ -7,15 +7,15 @@
   ``rate_1, rate_2, rate_3`` as extra inputs (time-varying rates: the Coriolis terms are bilinear).
 
 With ``angular_acceleration=True`` both take the die's angular acceleration
-``rate_1_dot, rate_2_dot, rate_3_dot`` [rad/s2] as further inputs (the ``-b W'`` terms of SPEC
-9.2, input matrix :meth:`~reduced_order.models.modal_model.ModalModel.angular_acceleration_input`).
+``rate_1_dot, rate_2_dot, rate_3_dot`` [rad/s2] as further inputs (the ``-b W'`` terms, input
+matrix :meth:`~reduced_order.models.modal_model.ModalModel.angular_acceleration_input`).
 A rate step ``dW`` is an impulse ``dW delta(t)`` of ``W'``: its response is ``dW`` times the
 impulse response of ``rate_k_dot`` (:func:`control.impulse_response`), the exact counterpart of
 the velocity jump of MemsGyro.fmu. The inputs are left out by default, so the systems keep the
-interface of SPEC 3.1 (a caller who varies the rates must supply their derivative to include the
+interface above (a caller who varies the rates must supply their derivative to include the
 term).
 
-With ``geometric_nonlinearity`` (SPEC 9.1) :func:`gyro_nonlinear` adds the tethers' stretching
+With ``geometric_nonlinearity`` :func:`gyro_nonlinear` adds the tethers' stretching
 terms ``f_nl(q)`` of :mod:`reduced_order.models.geometric_nonlinearity`: the hardening drive
 restoring torque (its free period is :func:`reduced_order.analysis.backbone.backbone`'s
 ``f_D(a)``) and the drive-induced tilt and bounce stiffening at the instantaneous ``theta_1``.
@@ -82,12 +82,12 @@ def gyro_lti(design_or_model: Design | ModalModel, rates: Sequence[float] = (0.0
         System name for :func:`control.interconnect`.
     angular_acceleration : bool
         Add the inputs ``rate_1_dot, rate_2_dot, rate_3_dot`` [rad/s2] (small angular
-        accelerations about the constant ``rates``; SPEC 9.2).
+        accelerations about the constant ``rates``).
 
     Returns
     -------
     control.StateSpace
-        8 states, 5 (8) inputs, 8 outputs (the states), named as in SPEC 3.2.
+        8 states, 5 (8) inputs, 8 outputs (the states), named as in MemsGyro.fmu.
     """
     rates = np.asarray(rates, dtype=float)
     if rates.shape != (3,) or not np.all(np.isfinite(rates)):
@@ -119,9 +119,9 @@ def gyro_nonlinear(design_or_model: Design | ModalModel, name: str = "gyro",
     name : str
         System name for :func:`control.interconnect`.
     angular_acceleration : bool
-        Add the angular-acceleration inputs (the ``-b W'`` terms of SPEC 9.2).
+        Add the angular-acceleration inputs (the ``-b W'`` terms).
     geometric_nonlinearity : bool or GeometricNonlinearity
-        Add the tethers' geometric nonlinearity ``f_nl(q)`` (SPEC 9.1; module docstring):
+        Add the tethers' geometric nonlinearity ``f_nl(q)`` (module docstring):
         ``True`` computes its coefficients from the :class:`Design` (about 15 ms); a
         :class:`~reduced_order.models.geometric_nonlinearity.GeometricNonlinearity` is used
         as given (needed with a :class:`ModalModel`).

@@ -1,7 +1,7 @@
 """The full-order device physics (numpy and scipy only; vendored into MemsGyro.fmu).
 
 * :mod:`.design` — the validated design, its fields with units, descriptions and bounds;
-* :mod:`.presets` — the fitted rotors of SPEC 2.2;
+* :mod:`.presets` — the named designs with fitted rotors;
 * :mod:`.tether` — exact Timoshenko and torsion tip dynamic stiffness of one tether;
 * :mod:`.modes` — the exact modes of the symmetric device (drive, tilt, bounce);
 * :mod:`.coupling` — gyroscopic coupling g from the modal fields;

@@ -1,4 +1,4 @@
-"""Gyroscopic (Coriolis) coupling of the operating modes from their displacement fields (SPEC 2.5).
+"""Gyroscopic (Coriolis) coupling of the operating modes from their displacement fields.
 
 In the die frame, rotating at the rate Omega, the Coriolis force density ``-2 rho Omega x u_t``
 gives the modal equations the term ``G(Omega) q_t`` with
@@ -17,7 +17,7 @@ tilt theta3 about E3 (the E2 tilt turned by 90 degrees about E1). With these fie
     g   = -G_{drive, tilt2}(E3) = G_{drive, tilt3}(E2)   (rigid rotor: J1 + J2 - J3),
     g23 = -G_{tilt2, tilt3}(E1)                          (rigid rotor: J2 + J3 - J1).
 
-Angular acceleration of the die (SPEC 9.2). A die turning with the angular acceleration
+Angular acceleration of the die. A die turning with the angular acceleration
 ``dW/dt`` drags every material point along: in the die frame it feels the inertial (Euler) force
 density ``-rho dW/dt x r``; for ``dW/dt = alpha e`` its generalised force on mode ``a`` is
 ``-b_a(e) alpha`` with the inertial participation
@@ -133,7 +133,7 @@ def gyroscopic_matrix(analysis: ModalAnalysis, axis: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class GyroscopicCoupling:
-    """The coupling coefficients of SPEC 2.5 from the modal fields, beside the rigid rotor's.
+    """The coupling coefficients g and g23 from the modal fields, beside the rigid rotor's.
 
     Attributes
     ----------
@@ -155,12 +155,12 @@ class GyroscopicCoupling:
 
     @property
     def ratio(self) -> float:
-        """``g / g_rigid`` [1] (SPEC 2.5: within 1 % of 1)."""
+        """``g / g_rigid`` [1] (required within 1 % of 1)."""
         return self.g / self.g_rigid
 
 
 def gyroscopic_coefficients(analysis: ModalAnalysis) -> GyroscopicCoupling:
-    """The coupling coefficients of SPEC 2.5 from the fields, and the rigid-rotor values.
+    """The coupling coefficients g and g23 from the fields, and the rigid-rotor values.
 
     Parameters
     ----------
@@ -221,7 +221,7 @@ def inertial_matrix(analysis: ModalAnalysis) -> np.ndarray:
 
 @dataclass(frozen=True)
 class InertialParticipation:
-    """The inertial participations of SPEC 9.2 beside the rotor's inertias and the modal masses.
+    """The inertial participations b_i beside the rotor's inertias and the modal masses.
 
     Attributes
     ----------

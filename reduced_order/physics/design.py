@@ -3,7 +3,7 @@
 The defaults of :class:`Design` are Table 1 of the paper. The paper does not give the rotor's
 mass or inertias, so a design carries its rotor either as a perforated flat annulus
 (``rotor_outer_radius``, ``rotor_fill_factor``) or directly as :class:`RotorMassProperties`.
-The presets of SPEC 2.2 (``paper``, ``solid-annulus``) fit the annulus to the paper's computed
+The presets (``paper``, ``solid-annulus``) fit the annulus to the paper's computed
 frequencies; they live in :mod:`reduced_order.physics.presets` because the fit needs the modal
 solver.
 
@@ -113,7 +113,7 @@ class RotorMassProperties:
         cls, inner_radius: float, outer_radius: float, thickness: float, density: float,
         fill_factor: float = 1.0,
     ) -> RotorMassProperties:
-        """Mass properties of a flat perforated annulus (SPEC 2.2).
+        """Mass properties of a flat perforated annulus.
 
         ``m = phi rho h pi (Ro^2 - R^2)``, ``J1 = m (Ro^2 + R^2) / 2``,
         ``J2 = J3 = J1 / 2 + m h^2 / 12``.
@@ -143,7 +143,7 @@ def _spec(unit: str, description: str, low: float, high: float) -> dict[str, Any
 class Design:
     """Geometry, material and damping of the gyroscope (SI units; defaults = Table 1).
 
-    Field names are the FMU parameter names of SPEC 3.2. Each numeric field declares its unit,
+    Field names are the FMU parameter names. Each numeric field declares its unit,
     description and physically meaningful range, both ends included, in its metadata
     (:meth:`parameters`); the FMU parameters (their ``min`` and ``max``) and the CLI's ``--set``
     take them from there. The ranges span MEMS practice generously: films from 10 nm, rotors up
@@ -181,9 +181,9 @@ class Design:
     Q_drive, Q_tilt, Q_bounce : float
         Quality factors of the first drive, tilt and bounce modes [1].
     Q_tilt_2, Q_tilt_3 : float
-        Anisodamping (SPEC 9.2): quality factors of the tilt pair along its two damping
+        Anisodamping: quality factors of the tilt pair along its two damping
         principal axes [1]; 0 (default) means ``Q_tilt``, so a design that sets neither has the
-        isotropic tilt damping of SPEC 2.5 (:attr:`tilt_quality_factors`).
+        isotropic tilt damping of the reduced-order model (:attr:`tilt_quality_factors`).
     damping_axis_angle : float
         Angle about E1 from E2 to the first damping principal axis of the tilt pair [rad]
         (default 0: the damping axes are the die axes).
@@ -204,7 +204,7 @@ class Design:
     shear_modulus: float = field(default=61.5e9, metadata=_spec(
         "Pa", "shear modulus G", 3e5, 1.2e12))
     density: float = field(default=2300.0, metadata=_spec(
-        "kg/m3", "density rho (down to 1e-6 for the massless-tether limit of SPEC 2.4)", 1e-6,
+        "kg/m3", "density rho (down to 1e-6 for the massless-tether limit)", 1e-6,
         2.5e4))
     shear_factor: float = field(default=1.0, metadata=_spec(
         "1", "shear correction factor K", 0.1, 2.0))
@@ -254,8 +254,8 @@ class Design:
     @classmethod
     def parameters(cls) -> tuple[Signal, ...]:
         """The numeric fields as :class:`~reduced_order.signals.Signal` (name, unit, description
-        with the allowed range, the range as ``minimum`` and ``maximum``): the FMU parameters of
-        SPEC 3.2 and the CLI's ``--set`` fields.
+        with the allowed range, the range as ``minimum`` and ``maximum``): the FMU parameters and
+        the CLI's ``--set`` fields.
 
         >>> p = Design.parameters()[0]
         >>> p.name, p.minimum, p.maximum
@@ -306,7 +306,7 @@ class Design:
 
 @dataclass(frozen=True)
 class SectionProperties:
-    """Rectangular tether section (SPEC 2.1), for a section of width w and thickness h.
+    """Rectangular tether section, for a section of width w and thickness h.
 
     Attributes
     ----------
@@ -365,7 +365,7 @@ def torsional_rigidity(shear_modulus: float, width: float, thickness: float) -> 
 
 
 def section_properties(design: Design) -> SectionProperties:
-    """Section properties of the (identical) tethers of ``design`` (SPEC 2.1).
+    """Section properties of the (identical) tethers of ``design``.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Electrostatic spring softening from biased sense electrodes under the rotor (issue #6).
+"""Electrostatic spring softening from biased sense electrodes under the rotor.
 
 Parallel-plate model
 --------------------

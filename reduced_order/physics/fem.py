@@ -1,8 +1,8 @@
-"""Finite-element model of the drive, tilt and bounce families: an independent check (SPEC 2.4).
+"""Finite-element model of the drive, tilt and bounce families: an independent check.
 
 The exact solver (:mod:`reduced_order.physics.modes`) finds the roots of the rotor equation built
 from the
-tethers' exact dynamic stiffness. This module discretises the same energies of SPEC 2.3 instead,
+tethers' exact dynamic stiffness. This module discretises the same energies instead,
 
     V = sum 1/2 int [EI delta'^2 + KGA (u' + delta)^2] dx + sum 1/2 int D psi'^2 dx,
     T = 1/2 J q_t^2 + sum 1/2 int (lam u_t^2 + rhoI delta_t^2) dx + sum 1/2 int rhoIp psi_t^2 dx,
@@ -11,7 +11,7 @@ tethers' exact dynamic stiffness. This module discretises the same energies of S
 eigenvalue problem ``K v = omega^2 M v`` with :func:`scipy.linalg.eigh`. Only the section
 properties (:func:`reduced_order.physics.design.section_properties`) and the rotor's mass
 properties are
-shared with the exact solver; the tip kinematics are restated here from SPEC 2.3:
+shared with the exact solver; the tip kinematics are restated here from the exact solver:
 
 * drive: four tethers bending in plane (EI1, rho I1), ``u(L) = -R theta1``, ``delta(L) = theta1``,
   rotor inertia J1;
@@ -104,7 +104,7 @@ FAMILIES = ("drive", "tilt", "bounce")
 
 @dataclass(frozen=True)
 class FEFamily:
-    """Tether groups, tip kinematics and rotor inertia of one family (restated from SPEC 2.3).
+    """Tether groups, tip kinematics and rotor inertia of one family (as in the exact solver).
 
     Attributes
     ----------

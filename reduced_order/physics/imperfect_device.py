@@ -1,5 +1,5 @@
 """Imperfect devices: the rotor as a rigid body with six degrees of freedom on four tethers that
-may each differ (issue #6).
+may each differ.
 
 Model
 -----
@@ -13,9 +13,10 @@ this order (:data:`DOF_NAMES`),
 the translation of its centre of mass along E1, E2, E3 and its (small) rotation about E1, E2, E3.
 The rotor mass matrix is ``M_R = diag(m, m, m, J1, J2, J3)``.
 
-Each tether ``j`` is a straight linearized Green-Naghdi rod (SPEC 2.3) of its own length, width,
-thickness, angular position and sidewall skew (:class:`TetherDeviation`). It is clamped at its
-anchor and rigidly attached to the rotor at ``P_j = R A3_j``, so that (paper eq. 7, linearized)
+Each tether ``j`` is a straight linearized Green-Naghdi rod (:mod:`reduced_order.physics.tether`)
+of its own length, width, thickness, angular position and sidewall skew (:class:`TetherDeviation`).
+It is clamped at its anchor and rigidly attached to the rotor at ``P_j = R A3_j``, so that
+(paper eq. 7, linearized)
 
     tip displacement  u(L) = x + theta x P_j,          tip director rotation = theta.
 

@@ -1,5 +1,5 @@
 """Tethers of an imperfect device: deviations, skewed sections, frames and the exact tip dynamic
-stiffness of four differing tethers, as arrays over a batch of devices (issue #6).
+stiffness of four differing tethers, as arrays over a batch of devices.
 
 See :mod:`reduced_order.physics.imperfect_device` for the model, its coordinates and the
 assumptions on the skewed section. numpy and scipy only (vendored into MemsGyro.fmu).

@@ -1,11 +1,12 @@
 """Exact natural frequencies, mode shapes and modal masses of the drive, tilt and bounce families.
 
-Each family of SPEC 2.3 reduces to one rotor equation once the tethers' exact tip dynamic
+Each family (drive, tilt, bounce) reduces to one rotor equation once the tethers' exact tip dynamic
 stiffness (:mod:`reduced_order.physics.tether`) is substituted:
 
     f(omega) = sum_tethers e^T K_tip(omega) e + (torsion tethers) K_t(omega) - J omega^2 = 0,
 
-with ``e`` the tip displacement per unit rotor motion. This is the corrected form of SPEC 2.3:
+with ``e`` the tip displacement per unit rotor motion. This is the corrected form of the paper's
+equations:
 
 * drive: ``e = (-R, 1)`` (``u2(L) = -R theta1``, ``delta23(L) = theta1``), four tethers bending
   in plane (EI1, y22), inertia J1 (paper eq. 21, with u2'' in the first field equation);
@@ -373,7 +374,7 @@ class Mode:
         return k
 
     def to_dict(self) -> dict[str, float]:
-        """``frequency_hz``, ``modal_mass``, ``modal_stiffness`` (SPEC 5 JSON schema)."""
+        """``frequency_hz``, ``modal_mass``, ``modal_stiffness`` (``gyro-fmu modes --json``)."""
         return {"frequency_hz": self.frequency_hz, "modal_mass": self.modal_mass,
                 "modal_stiffness": self.modal_stiffness}
 
@@ -415,7 +416,7 @@ class ModalAnalysis:
 
 
 def modal_analysis(design: Design, n_modes: int = 3) -> ModalAnalysis:
-    """Solve the three boundary-value problems of SPEC 2.3 exactly.
+    """Solve the three boundary-value problems (drive, tilt, bounce) exactly.
 
     Parameters
     ----------

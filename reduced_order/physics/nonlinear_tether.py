@@ -1,4 +1,4 @@
-"""The nonlinear rod: large deflection of a tether with both ends held axially (SPEC 9.1).
+"""The nonlinear rod: large deflection of a tether with both ends held axially.
 
 The linearized Green-Naghdi rod (:mod:`reduced_order.physics.tether`) drops the terms of the
 paper's eq. (20) that couple the axial force ``n3`` to the flexure: its rotor equation keeps only

@@ -1,4 +1,4 @@
-"""Named designs (SPEC 2.2): Table 1 tethers with a rotor fitted to the paper's frequencies.
+"""Named designs: Table 1 tethers with a rotor fitted to the paper's frequencies.
 
 The paper gives no rotor mass or inertia. Because a family's rotor equation is linear in the
 rotor inertia, the inertia that puts a first mode at a target frequency is exact and closed-form
@@ -30,7 +30,7 @@ PRESETS = ("paper", "solid-annulus")
 
 @cache
 def preset(name: str = "paper") -> Design:
-    """The named design of SPEC 2.2, with its rotor fitted (computed, not typed in).
+    """The named design, with its rotor fitted (computed, not typed in).
 
     Parameters
     ----------

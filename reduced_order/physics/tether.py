@@ -1,4 +1,4 @@
-"""Exact harmonic solutions of one tether: linearized Green-Naghdi rod (SPEC 2.3).
+"""Exact harmonic solutions of one tether: linearized Green-Naghdi rod.
 
 In-plane and out-of-plane flexure of the linearized Green-Naghdi rod are Timoshenko beams,
 
@@ -6,7 +6,7 @@ In-plane and out-of-plane flexure of the linearized Green-Naghdi rod are Timoshe
     E I delta'' - K G A (delta + u') = lambda y delta_tt,
 
 and twist is St Venant torsion ``D psi'' = lambda (y11 + y22) psi_tt``. This module follows the
-corrected forms of SPEC 2.3, not the printed eqs. (21), (27), (34): the first field equation has
+corrected forms, not the printed eqs. (21), (27), (34): the first field equation has
 ``u''`` (the paper prints ``u'``), and the torsion equation is the single equation above (the
 paper's split "D/2" equations (27)_3 hold only for a square section).
 
@@ -14,7 +14,7 @@ Separation of variables ``u = U(x) sin(omega t)`` gives solutions ``exp(k x)`` w
 root of ``KGA EI s^2 + omega^2 (KGA rhoI + lambda EI) s + lambda omega^2 (rhoI omega^2 - KGA) = 0``.
 The paper's eigenvalues (24)/(31) are ``p1^2 = -s_minus`` and ``p2^2 = -s_plus``; below the
 Timoshenko cut-off ``omega^2 < KGA / rhoI`` one has ``p2^2 < 0`` and the hyperbolic functions take
-the argument ``sqrt(-p2^2)`` (SPEC 2.3). Here the basis ``C = cosh(k x)``, ``S = sinh(k x) / k``
+the argument ``sqrt(-p2^2)``. Here the basis ``C = cosh(k x)``, ``S = sinh(k x) / k``
 is used: both are even in k, hence real for either sign of ``s``, so one formula serves below and
 above the cut-off.
 

@@ -1,4 +1,4 @@
-"""Calibration of the model against the measured device (13.7 / 15.0 / 17.4 kHz; issue #6).
+"""Calibration of the model against the measured device (13.7 / 15.0 / 17.4 kHz).
 
 A few physical parameters are fitted with :func:`scipy.optimize.least_squares` to the measured
 first drive, tilt and bounce frequencies (:data:`reduced_order.physics.presets.MEASURED_HZ`),

@@ -1,5 +1,4 @@
-"""Monte Carlo and yield at scale: the modal and the sensor-level study on dask.distributed
-(issue 13, SPEC 10).
+"""Monte Carlo and yield at scale: the modal and the sensor-level study on dask.distributed.
 
 :func:`run_study` samples ``n_samples`` devices, solves them in batches, streams every batch to
 a results file as it arrives (:class:`~reduced_order.studies.results_file.ResultsWriter`), and

@@ -1,4 +1,4 @@
-"""Monte Carlo study of fabrication tolerances: tilt split, quadrature and cross-axis (issue #6).
+"""Monte Carlo study of fabrication tolerances: tilt split, quadrature and cross-axis.
 
 Every sample is an :class:`~reduced_order.physics.imperfect_device.ImperfectDevice` whose four
 tethers deviate

@@ -1,9 +1,9 @@
 """The sensor-level figures of one sampled device: scale factor per axis, bias, quadrature,
-cross-axis, scale-factor mismatch between the axes, angle random walk (issue 13).
+cross-axis, scale-factor mismatch between the axes, angle random walk.
 
 :func:`sensor_figures` is the one place where the sensor-level Monte Carlo
 (:mod:`reduced_order.studies.distributed`, ``study="sensor"``) turns a device into its sensor
-figures, by running its GyroSensor model (SPEC 8) on a rate profile:
+figures, by running its GyroSensor model on a rate profile:
 
 1. the device's reduced-order model,
    :func:`~reduced_order.models.reductors.imperfect_modal_model` of the

@@ -1,5 +1,5 @@
 """Yield of a Monte Carlo study against limits: the pass fraction with its exact (Clopper-Pearson)
-confidence interval, and histograms with the limits drawn (issue 13).
+confidence interval, and histograms with the limits drawn.
 
 A limit is an upper bound on the magnitude of one of the :data:`LIMIT_QUANTITIES` (per sample, the
 largest magnitude over the two sense axes where a quantity has two). A sample passes when it was
