@@ -1,11 +1,13 @@
-"""The thermomechanical rate noise of the sense chain and the Allan read-off (SPEC 8).
+"""The thermomechanical rate noise of the sense chain and the Allan read-off.
 
 * python-control route (the exact baseband sense path with the Brownian torques' I and Q
   components) = closed form ``N = sqrt(4 k_B T C_T) |H| / (g a w |Re H|)``, both axes;
 * scaling laws of the closed form: 1/a, sqrt(T);
 * the Allan read-off keeps the IEEE 952 convention: white rate noise of one-sided PSD 2 N^2
-  gives sigma(tau) = N / sqrt(tau) (allantools, overlapping), and a flat Allan floor gives
-  B = sigma_min / 0.664.
+  gives sigma(tau) = N / sqrt(tau) (overlapping), and a flat Allan floor gives
+  B = sigma_min / 0.664;
+* the overlapping Allan deviation equals allantools' ``oadev`` (an independent implementation)
+  on white, random-walk and short records, for every automatic list of averaging times.
 """
 
 from __future__ import annotations
@@ -122,3 +124,25 @@ def test_carrier_level_loop_pickoff_arw_matches_the_prediction(fmu_dir, paper_de
     assert arw["predicted"] == pytest.approx(deg_per_root_hour(pickoff_arw(
         symmetric_modal_model(paper_design), 1e-9)), rel=1e-3)
     assert arw["simulated"] == pytest.approx(arw["predicted"], rel=0.15), arw
+
+
+@pytest.mark.parametrize("taus", ["octave", "decade", "all", [0.01, 0.02, 0.05, 0.1, 1.0, 7.3]],
+                         ids=str)
+@pytest.mark.parametrize("record", ["white", "random walk on a mean", "37 samples"])
+def test_allan_deviation_equals_allantools(record, taus):
+    import allantools  # the reference, in the test extra
+    rng = np.random.default_rng(1)
+    y, fs = {"white": (rng.standard_normal(20_000), 100.0),
+             "random walk on a mean": (5.0 + 1e-3 * np.cumsum(rng.standard_normal(5001)), 1e3),
+             "37 samples": (rng.standard_normal(37), 2.0)}[record]
+    tau_ref, adev_ref, _, _ = allantools.oadev(y, rate=fs, data_type="freq", taus=taus)
+    tau, adev = allan_deviation(y, fs, taus)
+    np.testing.assert_array_equal(tau, tau_ref)
+    np.testing.assert_allclose(adev, adev_ref, rtol=1e-12, atol=0)
+
+
+def test_allan_deviation_refuses_bad_input():
+    with pytest.raises(ValueError, match="taus must be"):
+        allan_deviation(np.ones(10), 1.0, "weekly")
+    with pytest.raises(ValueError, match="finite"):
+        allan_deviation(np.array([0.0, np.nan, 1.0]), 1.0)

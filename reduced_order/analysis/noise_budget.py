@@ -21,7 +21,8 @@ sampled tilt angle reaches the Coriolis channel as ``2 S_p`` and the rate estima
 ``2 S_p / SF^2`` (``SF = Re S``, the scale factor the estimate divides by): ``N_p = sqrt(S_p) /
 |SF|`` (:func:`pickoff_arw`). Independent sources add in power: ``N^2 = N_th^2 + N_p^2``.
 
-**Allan deviation** of a sampled rate (overlapping, allantools, :func:`allan_deviation`) and its
+**Allan deviation** of a sampled rate (overlapping, NIST SP 1065 eq. 11, :func:`allan_deviation`)
+and its
 read-off: ``N`` from the ``tau^-1/2`` part (:func:`angle_random_walk`), the bias instability
 ``B = sigma_min / 0.664`` (:func:`bias_instability`), with ``sigma_min`` the *minimum* of the
 Allan deviation over ``tau``: the flicker floor, where the ``tau^-1/2`` slope of the white noise
@@ -36,7 +37,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import allantools
 import numpy as np
 
 from ..constants import DRIVE_AMPLITUDE, ROOM_TEMPERATURE
@@ -159,9 +159,29 @@ def pickoff_arw(model: ModalModel, pickoff_noise: float,
     return float(pickoff_noise / abs(scale_factor))
 
 
+#: the automatic lists of averaging factors ``m`` (``tau = m / sample_rate_hz``) of
+#: :func:`allan_deviation`, as functions of the number of phase points
+_AVERAGING_FACTORS = {
+    "octave": lambda n: 2.0 ** np.arange(int(np.log2(n)) + 1),
+    "decade": lambda n: np.array([c * 10.0 ** k for k in range(int(np.log10(n)) + 1)
+                                  for c in (1, 2, 4)]),
+    "all": lambda n: np.arange(1.0, n + 1),
+}
+
+
 def allan_deviation(rate: np.ndarray, sample_rate_hz: float,
                     taus: str | Sequence[float] = "octave") -> tuple[np.ndarray, np.ndarray]:
-    """Overlapping Allan deviation of a sampled rate (allantools).
+    """Overlapping Allan deviation of a sampled rate.
+
+    The rate samples ``y_k`` integrate to the angle ``x_0 = 0``, ``x_{k+1} = x_k + y_k tau_0``
+    (``N`` points, ``tau_0 = 1 / sample_rate_hz``; the mean rate is taken out first, which the
+    second differences do not see, for precision), and at ``tau = m tau_0``
+
+    ``sigma^2(tau) = sum_{i=0}^{N-2m-1} (x_{i+2m} - 2 x_{i+m} + x_i)^2 / (2 tau^2 (N - 2m))``
+
+    (NIST Special Publication 1065, eq. 11; IEEE Std 952 and 1139). An averaging time with fewer
+    than two terms is left out. The averaging times, and the automatic lists, are those of the
+    allantools package (``oadev`` with ``data_type="freq"``), which the tests compare with.
 
     Parameters
     ----------
@@ -170,18 +190,51 @@ def allan_deviation(rate: np.ndarray, sample_rate_hz: float,
     sample_rate_hz : float
         Sampling rate [Hz].
     taus : str or sequence of float
-        Averaging times [s], or an allantools spacing (``"octave"``, ``"decade"``, ``"all"``).
+        Averaging times [s] (each rounded to a whole number of samples), or an automatic list:
+        ``"octave"`` (``m`` = 1, 2, 4, ...), ``"decade"`` (1, 2, 4, 10, 20, 40, ...) or
+        ``"all"``.
 
     Returns
     -------
     tau : ndarray
-        Averaging times [s].
+        Averaging times [s], ascending.
     adev : ndarray
         Allan deviation [rad/s].
+
+    Raises
+    ------
+    ValueError
+        Unknown ``taus`` keyword, or a rate that is not finite.
+
+    Examples
+    --------
+    White rate noise of density ``N`` [rad/s/sqrt(Hz)] gives ``sigma(tau) = N / sqrt(tau)``:
+
+    >>> y = np.random.default_rng(0).standard_normal(100_000) * np.sqrt(1000.0)
+    >>> tau, adev = allan_deviation(y, 1000.0, taus=[0.1])
+    >>> round(float(adev[0] * np.sqrt(tau[0])), 1)
+    1.0
     """
-    tau, adev, _, _ = allantools.oadev(np.asarray(rate, dtype=float), rate=float(sample_rate_hz),
-                                       data_type="freq", taus=taus)
-    return np.asarray(tau), np.asarray(adev)
+    y = np.asarray(rate, dtype=float)
+    if not np.all(np.isfinite(y)):
+        raise ValueError("the rate samples must be finite")
+    fs = float(sample_rate_hz)
+    x = np.concatenate([[0.0], np.cumsum(y - y.mean()) / fs])
+    n = x.size
+    if isinstance(taus, str):
+        if taus not in _AVERAGING_FACTORS:
+            raise ValueError(f"taus must be a list of averaging times or one of "
+                             f"{', '.join(_AVERAGING_FACTORS)}, got {taus!r}")
+        m = _AVERAGING_FACTORS[taus](n)
+    else:
+        m = np.round(np.asarray(taus, dtype=float) * fs)
+    m = np.unique(m[(m > 0) & (m < n)]).astype(int)
+    m = m[n - 2 * m > 1]
+    adev = np.empty(m.size)
+    for j, mj in enumerate(m):
+        d = x[2 * mj:] - 2.0 * x[mj:n - mj] + x[:n - 2 * mj]
+        adev[j] = np.sqrt(np.dot(d, d) / (2.0 * d.size)) * fs / mj
+    return m / fs, adev
 
 
 def angle_random_walk(tau: np.ndarray, adev: np.ndarray,
