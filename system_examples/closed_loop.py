@@ -36,7 +36,6 @@ import math
 import operator
 import os
 import signal
-import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -47,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from reduced_order.files import write_whole
+from reduced_order.progress import ProgressBar
 from reduced_order.signals import RATES, names
 
 from .profiles import RateProfile
@@ -81,11 +81,8 @@ def _row_getter(positions: Sequence[int]) -> Callable[[Sequence[float]], tuple[f
     return operator.itemgetter(*positions)
 
 
-class Progress:
-    """A plain-text progress bar on stderr (no dependency).
-
-    On a terminal the bar is redrawn in place about 100 times; otherwise one line is written
-    every 10 %.
+class Progress(ProgressBar):
+    """The progress bar of a closed-loop run on stderr: percent, simulated and wall time.
 
     Parameters
     ----------
@@ -95,37 +92,16 @@ class Progress:
         Text before the bar.
     stream : file, optional
         Where to write (default: stderr).
-    width : int
-        Bar width [characters].
     """
 
-    def __init__(self, total: int, label: str = "", stream=None, width: int = 30) -> None:
-        self.total = max(int(total), 1)
-        self.label = label
-        self.stream = sys.stderr if stream is None else stream
-        self.width = width
-        isatty = getattr(self.stream, "isatty", None)
-        self.tty = bool(isatty and isatty())
-        self._last = -1
+    def __init__(self, total: int, label: str = "", stream=None) -> None:
+        super().__init__(total, label, stream)
         self.t0 = time.perf_counter()
 
     def __call__(self, k: int, t_sim: float) -> None:
-        frac = min(k / self.total, 1.0)
-        pct = int(100 * frac)
-        if not self.tty and pct // 10 == self._last // 10 and k < self.total:
-            return
-        if pct == self._last and k < self.total:
-            return
-        self._last = pct
-        n = int(round(frac * self.width))
-        wall = time.perf_counter() - self.t0
-        line = (f"{self.label} [{'#' * n}{'.' * (self.width - n)}] {100 * frac:5.1f}% "
-                f"t = {1e3 * t_sim:7.2f} ms  wall {wall:6.1f} s")
-        if self.tty:
-            self.stream.write("\r" + line + ("\n" if k >= self.total else ""))
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
+        """Show step ``k`` of the run, at the simulated time ``t_sim`` [s]."""
+        self.update(k, f"{100 * min(k / self.total, 1.0):5.1f}% t = {1e3 * t_sim:7.2f} ms  "
+                       f"wall {time.perf_counter() - self.t0:6.1f} s")
 
 
 @dataclass

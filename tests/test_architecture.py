@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("reduced_order", "fmu_src", "system_examples")
 LAYERS = (  # (module prefix, layer); the longest matching prefix wins
     ("reduced_order.version", 0), ("reduced_order.constants", 0), ("reduced_order.signals", 0),
-    ("reduced_order.results", 0), ("reduced_order.files", 0),
+    ("reduced_order.results", 0), ("reduced_order.files", 0), ("reduced_order.progress", 0),
     ("reduced_order.physics", 1), ("reduced_order.models", 2), ("reduced_order", 2),
     ("reduced_order.analysis", 3), ("reduced_order.studies", 4), ("fmu_src", 5),
     ("system_examples", 6), ("system_examples.cli", 7),

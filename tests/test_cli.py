@@ -382,3 +382,13 @@ def test_noise_json_and_allan_plot(fmu_dir, tmp_path):
     assert len(data["allan"]["tau_s"]) == len(data["allan"]["adev_rad_s"]) > 5
     assert len(data["sensor_allan"]["tau_s"]) == len(data["sensor_allan"]["predicted_rad_s"])
     assert (tmp_path / "allan.png").stat().st_size > 10_000
+
+
+def test_progress_on_a_pipe_is_whole_lines():
+    """A log file or pipe gets lines, not the ``\\r`` redraws of a terminal."""
+    out = gyro_fmu("montecarlo", "--samples", "40", "--batch-size", "4", "--scheduler", "none")
+    assert out.returncode == 0, out.stderr
+    assert "\r" not in out.stderr
+    lines = [line for line in out.stderr.splitlines() if line.startswith("Monte Carlo [")]
+    assert lines[0].startswith("Monte Carlo [....") and " 40/40 " in lines[-1]
+    assert 2 <= len(lines) <= 11  # the start and at most every tenth

@@ -67,7 +67,7 @@ from .montecarlo import (
     MODAL_FIGURES,
     SOLVE_ERRORS,
     Tolerances,
-    _progress,
+    _progress_bar,
     check_tolerances,
     distribution_summary,
     failure_reason,
@@ -523,7 +523,14 @@ def _progress_writer(progress: Any) -> Callable[[int, int, float], None]:
     if callable(progress) and not hasattr(progress, "write"):
         return lambda done, total, t0: progress(done, total)
     stream: TextIO | None = sys.stderr if progress is True else (progress or None)
-    return lambda done, total, t0: _progress(stream, done, total, t0)
+    bars: dict[int, Callable[[int, float], None]] = {}  # one bar per total
+
+    def show(done: int, total: int, t0: float) -> None:
+        if total not in bars:
+            bars[total] = _progress_bar(stream, total)
+        bars[total](done, t0)
+
+    return show
 
 
 def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = None, *,

@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -60,6 +61,7 @@ from ..physics.imperfect_tethers import (
     TetherArrays,
     deviations_from_arrays,
 )
+from ..progress import ProgressBar
 
 __all__ = ["Tolerances", "NORMAL_REACH_SIGMA", "tolerance_problems",
            "check_tolerances", "sample_deviations", "sample_seed_sequence",
@@ -452,16 +454,18 @@ class MonteCarloResult:
         return out
 
 
-def _progress(stream: TextIO | None, done: int, total: int, t0: float, width: int = 30) -> None:
+def _progress_bar(stream: TextIO | None, total: int) -> Callable[[int, float], None]:
+    """``show(done, t0)``: the study's progress bar on ``stream`` (``None``: silent), with the
+    samples done and their rate since ``t0`` (``time.perf_counter()``)."""
     if stream is None:
-        return
-    k = int(width * done / max(total, 1))
-    rate = done / max(time.perf_counter() - t0, 1e-9)
-    stream.write(f"\rMonte Carlo [{'#' * k}{'.' * (width - k)}] {done}/{total} "
-                 f"({rate:.0f} samples/s)")
-    if done >= total:
-        stream.write("\n")
-    stream.flush()
+        return lambda done, t0: None
+    bar = ProgressBar(total, "Monte Carlo", stream)
+
+    def show(done: int, t0: float) -> None:
+        rate = done / max(time.perf_counter() - t0, 1e-9)
+        bar.update(done, f"{done}/{total} ({rate:.0f} samples/s)")
+
+    return show
 
 
 def _solve_batch(design: Design, dev: dict[str, np.ndarray], guess: np.ndarray) -> dict:
@@ -692,7 +696,8 @@ def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerance
     split, axis = np.empty(n), np.empty(n)
     kdt, quad, cross, zro = (np.empty((n, 2)) for _ in range(4))
     n_fallback = 0
-    _progress(stream, 0, n, t0)
+    show = _progress_bar(stream, n)
+    show(0, t0)
     for start in range(0, n, batch_size):
         sl = slice(start, min(n, start + batch_size))
         res = solve_modal_batch(design, {k: v[sl] for k, v in dev.items()})
@@ -709,7 +714,7 @@ def run_monte_carlo(design: Design, n_samples: int = 1000, tolerances: Tolerance
                                  "zero_rate_output_theta3_rad_s"))):
             arr[sl] = np.stack([res[pair[0]], res[pair[1]]], axis=1)
         n_fallback += int(np.sum(res["status"] == "fallback"))
-        _progress(stream, sl.stop, n, t0)
+        show(sl.stop, t0)
     return MonteCarloResult(
         tolerances=tol, seed=seed, deviations=dev, drive_hz=f[:, 0], tilt_low_hz=f[:, 1],
         tilt_high_hz=f[:, 2], bounce_hz=f[:, 3], tilt_split_hz=split, tilt_axis_deg=axis,
