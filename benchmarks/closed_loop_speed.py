@@ -1,7 +1,8 @@
 """Benchmark: closed-loop simulation speed of MemsGyro.fmu + DriveElectronics.fmu +
 SenseElectronics.fmu.
 
-Run: ``python benchmarks/closed_loop_speed.py [--sim-ms 20] [--fmu-dir out/fmus] [--json]``.
+Run: ``python benchmarks/closed_loop_speed.py [--sim-ms 20] [--fmu-dir out/fmus] [--json]
+[--smoke]`` (``--smoke``: 0.5 ms simulated, 300 cycles per FMU, a check that the benchmark runs).
 
 Reports simulated seconds per wall-clock second and microseconds per communication step of the
 fmpy Jacobi master (``system_examples.closed_loop.ClosedLoop``, h = T_drive / 32) for both sense
@@ -111,10 +112,16 @@ def main() -> None:
     p.add_argument("--fmu-dir", default=None, help="folder with the FMUs (built if missing; "
                    "default: a temporary folder)")
     p.add_argument("--json", action="store_true", help="print JSON only")
+    p.add_argument("--smoke", action="store_true",
+                   help="tiny run (0.5 ms simulated, 300 cycles per FMU) to check that the "
+                        "benchmark runs")
     args = p.parse_args()
+    cycles = 5000
+    if args.smoke:
+        args.sim_ms, cycles = 0.5, 300
     if not args.sim_ms > 0:
         p.error("--sim-ms must be > 0")
-    r = run(args.sim_ms, args.fmu_dir)
+    r = run(args.sim_ms, args.fmu_dir, cycles)
     if args.json:
         print(json.dumps(r, indent=2))
         return

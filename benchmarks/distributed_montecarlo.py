@@ -1,18 +1,19 @@
-"""Benchmark: the modal and the sensor-level Monte Carlo, serial vs a dask LocalCluster (issue 13).
+"""Benchmark: the modal and the sensor-level Monte Carlo, serial vs a dask LocalCluster.
 
 Run: ``python benchmarks/distributed_montecarlo.py [--modal-samples N] [--sensor-samples N]
-[--workers 1,2] [--repeat 3] [--json]``. For each study it measures the devices per second
-(best of the repeats) serially (``scheduler="none"``) and on a LocalCluster of each worker
-count (single-threaded worker processes, warmed up first so that the workers' imports are not
-timed), the median cost of one :func:`sensor_figures` call, with the results
-streamed to a CSV file as in a real run; the wall time of one batch where it ran; the
-scheduler's overhead per batch (wall time x workers / batches - batch time) and its rate of
-no-op tasks. From these it predicts the throughput on a cluster of W single-threaded workers
-(one per core): ``min(W b / (t_batch + t_overhead), b R)`` with ``b`` devices per batch,
-``t_batch`` the time of a full batch at the serial rate, ``t_overhead`` that of the largest
-LocalCluster and ``R`` the scheduler's task rate, and the time of a million-device study. The
-machine's load average is reported: on shared cores the LocalCluster's batches run slower than
-the serial ones.
+[--workers 1,2] [--repeat 3] [--json] [--smoke]`` (``--smoke``: 20 modal and 4 sensor devices, a
+LocalCluster of 1 worker, one run each, 50 no-op tasks: a check that the benchmark runs; dask's
+``distributed`` is in the ``test`` and ``distributed`` extras). For each study it measures the
+devices per second (best of the repeats) serially (``scheduler="none"``) and on a LocalCluster of
+each worker count (single-threaded worker processes, warmed up first so that the workers' imports
+are not timed), the median cost of one :func:`sensor_figures` call, with the results streamed to a
+CSV file as in a real run; the wall time of one batch where it ran; the scheduler's overhead per
+batch (wall time x workers / batches - batch time) and its rate of no-op tasks. From these it
+predicts the throughput on a cluster of W single-threaded workers (one per core): ``min(W b /
+(t_batch + t_overhead), b R)`` with ``b`` devices per batch, ``t_batch`` the time of a full batch at
+the serial rate, ``t_overhead`` that of the largest LocalCluster and ``R`` the scheduler's task
+rate, and the time of a million-device study. The machine's load average is reported: on shared
+cores the LocalCluster's batches run slower than the serial ones.
 """
 
 from __future__ import annotations
@@ -76,16 +77,19 @@ def _scheduler_task_rate(client, n_tasks: int = 1000) -> float:
 
 
 def run(modal_samples: int = 2000, sensor_samples: int = 200,
-        workers: tuple[int, ...] = (1, 2), repeat: int = 3) -> dict:
+        workers: tuple[int, ...] = (1, 2), repeat: int = 3, figures_devices: int = 20,
+        noop_tasks: int = 1000) -> dict:
     """Measure both studies serially and on LocalClusters (best of ``repeat`` runs each);
-    predict the cluster scaling."""
+    predict the cluster scaling (``figures_devices`` timed :func:`sensor_figures` calls,
+    ``noop_tasks`` tasks for the scheduler's rate)."""
     import distributed
 
     design = preset("paper")
     studies = {"modal": modal_samples, "sensor": sensor_samples}
     out: dict = {"cores": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
                  "repeat": repeat,
-                 "sensor_figures_ms_per_device": _sensor_figures_ms(design), "studies": {}}
+                 "sensor_figures_ms_per_device": _sensor_figures_ms(design, figures_devices),
+                 "studies": {}}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for study, n in studies.items():
@@ -100,7 +104,7 @@ def run(modal_samples: int = 2000, sensor_samples: int = 200,
                 run_study(design, 2 * w, Tolerances(), study="sensor", scheduler=client,
                           batch_size=1, progress=False)  # warm-up: the workers' imports
                 if rate is None or w == max(workers):
-                    rate = _scheduler_task_rate(client)
+                    rate = _scheduler_task_rate(client, noop_tasks)
                 for study, n in studies.items():
                     out["studies"][study][f"local_{w}"] = _timed(design, study, n, folder,
                                                                  repeat, scheduler=client)
@@ -130,9 +134,21 @@ def main() -> None:
     p.add_argument("--workers", default="1,2", help="LocalCluster sizes, comma-separated")
     p.add_argument("--repeat", type=int, default=3, help="runs per configuration (best kept)")
     p.add_argument("--json", action="store_true", help="print JSON only")
+    p.add_argument("--smoke", action="store_true",
+                   help="tiny run (20 + 4 devices, 1 worker, 1 run) to check that the benchmark "
+                        "runs")
     args = p.parse_args()
-    r = run(args.modal_samples, args.sensor_samples,
-            tuple(int(w) for w in args.workers.split(",")), args.repeat)
+    extra = {}
+    if args.smoke:
+        args.modal_samples, args.sensor_samples, args.workers, args.repeat = 20, 4, "1", 1
+        extra = {"figures_devices": 3, "noop_tasks": 50}
+    try:
+        workers = tuple(int(w) for w in args.workers.split(","))
+    except ValueError:
+        p.error(f"--workers: comma-separated integers, got {args.workers!r}")
+    if min(workers) < 1 or args.repeat < 1 or min(args.modal_samples, args.sensor_samples) < 1:
+        p.error("--workers, --repeat and the sample counts must be >= 1")
+    r = run(args.modal_samples, args.sensor_samples, workers, args.repeat, **extra)
     if args.json:
         print(json.dumps(r, indent=2))
         return

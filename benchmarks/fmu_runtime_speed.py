@@ -11,7 +11,7 @@ case alike; each figure is the median of ``--repeats`` runs, at least 5 by defau
      same 8 Real inputs and outputs whose ``do_step`` returns True, built by
      ``pythonfmu.FmuBuilder.build_FMU`` into a temporary folder) -- the pythonfmu floor;
   2. ``NullGyro.fmu`` on the new runtime (:func:`fmu_src.fmu_builder.build_null_fmu`) -- the new
-     floor (and, for reference, NullGyro built at commit 52dbf30 on pythonfmu's binary);
+     floor (and, for reference, NullGyro built at revision 52dbf30 on pythonfmu's binary);
   3. ``MemsGyro.fmu`` on the new runtime with h = T_drive/32 (T_drive = 1/f_drive, f_drive the
      FMU's calculated parameter, about 14.7 kHz) and ``torque_1`` a 1e-10 N.m sine at f_drive,
      for constant rates (rate_2 = 10 rad/s), rates changing every step (rate_2 = 10 sin(2 pi 200 t),
@@ -29,7 +29,7 @@ case alike; each figure is the median of ``--repeats`` runs, at least 5 by defau
   constant rate_2 = 1 rad/s, h = T_drive/32) driven by one small fixed-step Jacobi master written
   here on ``FMU2Slave`` (preallocated buffers), wired by variable name from
   :data:`system_examples.closed_loop.CONNECTIONS`, over the FMUs of the working tree (new runtime)
-  and over the FMUs that commit 52dbf30 builds with its own build code (pythonfmu's binary);
+  and over the FMUs that revision 52dbf30 builds with its own build code (pythonfmu's binary);
   simulated seconds per wall second and microseconds per loop step, and, for reference, the
   project's master (:class:`system_examples.closed_loop.ClosedLoop` with
   :class:`~system_examples.units.FmuUnit`) on the new FMUs.
@@ -48,14 +48,20 @@ Targets (of the issue; judged from the ``api`` figures and printed as PASS/FAIL,
   <= 1.5 x MemsGyro at constant rates;
 * the closed loop on the new FMUs >= 3 x faster than on pythonfmu's binary.
 
+pythonfmu is the ``bench`` extra (``pip install '.[bench]'``). Without it the full run stops with
+one line unless ``--skip-pythonfmu`` is given (then only the new runtime is timed and the
+targets against pythonfmu are ``n/a``); ``--smoke`` (200 cycles, 200 loop steps, one repeat: a
+check that the benchmark runs) skips the pythonfmu cases by itself when pythonfmu is missing.
+
 Run (takes a few minutes): ``python benchmarks/fmu_runtime_speed.py [--steps N]
-[--closed-loop-steps N] [--repeats N] [--json]``.
+[--closed-loop-steps N] [--repeats N] [--fmu-dir DIR] [--skip-pythonfmu] [--smoke] [--json]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import atexit
+import importlib.util
 import json
 import math
 import os
@@ -493,13 +499,21 @@ def build_pythonfmu_null(dest: Path) -> Path:
     return Path(FmuBuilder.build_FMU(script, dest=dest))
 
 
-def build_new(dest: Path) -> dict[str, Path]:
+#: role of each FMU of the working tree, by the file name ``fmu_src.build.build_all`` gives it
+NEW_FMUS = {"plant": "MemsGyro.fmu", "drive": "DriveElectronics.fmu",
+            "sense": "SenseElectronics.fmu"}
+
+
+def build_new(dest: Path, fmu_dir: Path | None = None) -> dict[str, Path]:
     """Build the FMUs of the working tree (new runtime).
 
     Parameters
     ----------
     dest : Path
         Output folder.
+    fmu_dir : Path, optional
+        A folder with the FMUs already built (``build_all``'s output); only NullGyro.fmu is
+        built (into ``dest``).
 
     Returns
     -------
@@ -509,9 +523,16 @@ def build_new(dest: Path) -> dict[str, Path]:
     from fmu_src.build import build_all
     from fmu_src.fmu_builder import build_null_fmu
 
-    plant, drive, sense = build_all(dest)
-    return {"plant": Path(plant), "drive": Path(drive), "sense": Path(sense),
-            "null": Path(build_null_fmu(dest))}
+    if fmu_dir is None:  # picked by name: build_all returns more FMUs than these
+        built = {Path(f).name: Path(f) for f in build_all(dest)}
+    else:
+        built = {name: Path(fmu_dir) / name for name in NEW_FMUS.values()}
+    missing = [name for name in NEW_FMUS.values() if not built.get(name, Path()).is_file()]
+    if missing:
+        raise RuntimeError(f"no {missing} in {fmu_dir or dest}")
+    paths = {role: built[name] for role, name in NEW_FMUS.items()}
+    paths["null"] = Path(build_null_fmu(dest))
+    return paths
 
 
 def build_old(commit: str, tmp: Path) -> tuple[dict[str, Path], str]:
@@ -551,7 +572,9 @@ def build_old(commit: str, tmp: Path) -> tuple[dict[str, Path], str]:
         "assert Path(fmu_src.__file__).resolve().is_relative_to(Path.cwd().resolve()), "
         "fmu_src.__file__\n"
         "assert Path(reduced_order.__file__).resolve().is_relative_to(Path.cwd().resolve())\n"
-        "p = dict(zip(('plant', 'drive', 'sense'), map(str, build_all(out))))\n"
+        "names = {'MemsGyro.fmu': 'plant', 'DriveElectronics.fmu': 'drive', "
+        "'SenseElectronics.fmu': 'sense'}\n"
+        "p = {names[Path(f).name]: str(f) for f in build_all(out) if Path(f).name in names}\n"
         "try:\n"
         "    from fmu_src.fmu_builder import build_null_fmu\n"
         "    p['null'] = str(build_null_fmu(out))\n"
@@ -654,8 +677,14 @@ def _loop_setup() -> tuple[dict, dict]:
     return io, wiring
 
 
+def pythonfmu_installed() -> bool:
+    """Whether ``pythonfmu`` (the ``bench`` extra) can be imported."""
+    return importlib.util.find_spec("pythonfmu") is not None
+
+
 def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
-        commit: str = PYTHONFMU_COMMIT, log=None) -> dict:
+        commit: str = PYTHONFMU_COMMIT, log=None, fmu_dir: Path | None = None,
+        with_pythonfmu: bool = True) -> dict:
     """Build everything, time every case interleaved, return the medians and the targets.
 
     Parameters
@@ -670,6 +699,11 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
         Commit whose FMUs use pythonfmu's binary.
     log : callable, optional
         ``log(message)`` for progress lines.
+    fmu_dir : Path, optional
+        Folder with the working tree's FMUs already built (:func:`build_new`).
+    with_pythonfmu : bool
+        False: time the new runtime only (no PyNull, no FMUs of ``commit``, no worker); the
+        targets against pythonfmu get ``value`` None.
 
     Returns
     -------
@@ -682,12 +716,14 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
     tmp = Path(scratch.name)
     worker_proc = None
     try:
-        log("building the new FMUs ...")
-        new = build_new(tmp / "new")
-        log("building pythonfmu's do-nothing FMU ...")
-        pynull = build_pythonfmu_null(tmp / "pynull")
-        log(f"building the FMUs of {commit} (pythonfmu binary) with its own build code ...")
-        old, rev = build_old(commit, tmp / "old")
+        log("building the new FMUs ..." if fmu_dir is None else "building NullGyro.fmu ...")
+        new = build_new(tmp / "new", fmu_dir)
+        old, rev, pynull = {}, None, None
+        if with_pythonfmu:
+            log("building pythonfmu's do-nothing FMU ...")
+            pynull = build_pythonfmu_null(tmp / "pynull")
+            log(f"building the FMUs of {commit} (pythonfmu binary) with its own build code ...")
+            old, rev = build_old(commit, tmp / "old")
         io, wiring = _loop_setup()
 
         probe = Instance(str(new["plant"]), (), (), "probe")
@@ -696,8 +732,10 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
         h = 1.0 / f_drive / 32
         fr = {"sense": {"force_rebalance": 1}}
 
-        worker_proc = Worker(tmp)
-        worker_info = worker_proc.call(op="ping")
+        worker_info = None
+        if with_pythonfmu:
+            worker_proc = Worker(tmp)
+            worker_info = worker_proc.call(op="ping")
 
         def local(**cmd):
             return _dispatch(cmd)
@@ -705,10 +743,10 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
         # case -> (runner, op arguments); runner "new" = this process, "pythonfmu" = the worker
         common = {"n": steps, "h": h, "f_drive": f_drive}
         gyro = {"inputs": GYRO_INPUTS, "outputs": GYRO_OUTPUTS}
-        cases: dict[str, tuple] = {
-            "pythonfmu do-nothing (PyNull)": ("pythonfmu", {**gyro, "path": str(pynull),
-                                                            "kind": "constant"}),
-        }
+        cases: dict[str, tuple] = {}
+        if with_pythonfmu:
+            cases["pythonfmu do-nothing (PyNull)"] = ("pythonfmu", {**gyro, "path": str(pynull),
+                                                                    "kind": "constant"})
         if "null" in old:
             cases[f"NullGyro, pythonfmu binary ({commit})"] = (
                 "pythonfmu", {**gyro, "path": str(old["null"]), "kind": "constant"})
@@ -717,10 +755,11 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
         for kind in GYRO_PROFILES:
             cases[f"MemsGyro new: {kind}"] = ("new", {**gyro, "path": str(new["plant"]),
                                                       "kind": kind})
-        for kind in ("constant", "every_step"):
+        for kind in ("constant", "every_step") if with_pythonfmu else ():
             cases[f"MemsGyro {commit}: {kind}"] = ("pythonfmu", {**gyro, "path": str(old["plant"]),
                                                                  "kind": kind})
-        for runner, paths, tag in (("new", new, "new"), ("pythonfmu", old, commit)):
+        runtimes = [("new", new, "new")] + ([("pythonfmu", old, commit)] if with_pythonfmu else [])
+        for runner, paths, tag in runtimes:
             cases[f"DriveElectronics {tag}"] = (runner, {
                 "path": str(paths["drive"]), "inputs": io["drive"][0], "outputs": io["drive"][1],
                 "kind": "drive"})
@@ -740,11 +779,14 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
                     runs[case][variant].append(call(op="cycle", **common, **args,
                                                     api=variant == "api",
                                                     name=f"r{rep}{variant}"))
-            r_old = worker_proc.call(op="loop", paths={k: str(old[k]) for k in io}, **loop_args)
             r_new = local(op="loop", paths={k: str(new[k]) for k in io}, **loop_args)
-            loops["pythonfmu"].append(r_old)
             loops["new"].append(r_new)
-            finals = {"new": r_new["final"], "pythonfmu": r_old["final"]}
+            finals = {"new": r_new["final"]}
+            if with_pythonfmu:
+                r_old = worker_proc.call(op="loop", paths={k: str(old[k]) for k in io},
+                                         **loop_args)
+                loops["pythonfmu"].append(r_old)
+                finals["pythonfmu"] = r_old["final"]
             loops["project_master_new"].append(_project_master_us(new, loop_steps, h))
     finally:
         if worker_proc is not None:
@@ -753,7 +795,7 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
 
     med = {c: {v: statistics.median(x) for v, x in r.items()} for c, r in runs.items()}
     loop_med = {}
-    for k in ("new", "pythonfmu"):
+    for k in ("new", "pythonfmu") if with_pythonfmu else ("new",):
         us = statistics.median(r["us_per_step"] for r in loops[k])
         loop_med[k] = {"us_per_step": us, "sim_s_per_wall_s": h / (1e-6 * us),
                        "us_per_step_second_half": statistics.median(
@@ -765,9 +807,12 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
                                           "sense_mode": pm[0]["sense_mode"]}
     else:
         loop_med["project_master_new"] = {"error": loops["project_master_new"][0]["error"]}
-    loop_med["speedup"] = loop_med["pythonfmu"]["us_per_step"] / loop_med["new"]["us_per_step"]
-    loop_med["speedup_second_half"] = (loop_med["pythonfmu"]["us_per_step_second_half"]
-                                       / loop_med["new"]["us_per_step_second_half"])
+    loop_med["speedup"] = loop_med["speedup_second_half"] = None
+    if with_pythonfmu:
+        loop_med["speedup"] = (loop_med["pythonfmu"]["us_per_step"]
+                               / loop_med["new"]["us_per_step"])
+        loop_med["speedup_second_half"] = (loop_med["pythonfmu"]["us_per_step_second_half"]
+                                           / loop_med["new"]["us_per_step_second_half"])
     loop_med["final_outputs"] = finals
 
     def api(case):
@@ -776,7 +821,8 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
     const = api("MemsGyro new: constant")
     targets = [
         {"target": "MemsGyro, rates change every step <= 1.0 x pythonfmu do-nothing",
-         "value": api("MemsGyro new: every_step") / api("pythonfmu do-nothing (PyNull)"),
+         "value": (api("MemsGyro new: every_step") / api("pythonfmu do-nothing (PyNull)")
+                   if with_pythonfmu else None),
          "limit": 1.0, "kind": "<="},
         *({"target": f"MemsGyro, {label} <= 1.5 x MemsGyro constant rates",
            "value": api(f"MemsGyro new: {kind}") / const, "limit": 1.5, "kind": "<="}
@@ -787,14 +833,22 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
          "value": loop_med["speedup"], "limit": 3.0, "kind": ">="},
     ]
     for t in targets:
+        if t["value"] is None:  # not measured (no pythonfmu)
+            t["pass"] = None
+            continue
         ok = t["value"] <= t["limit"] if t["kind"] == "<=" else t["value"] >= t["limit"]
         t["pass"] = bool(ok)
     import fmpy
-    import pythonfmu
+
+    pythonfmu_version = None
+    if with_pythonfmu:
+        import pythonfmu
+
+        pythonfmu_version = pythonfmu.__version__
 
     meta = {"steps_per_cycle_run": steps, "closed_loop_steps": loop_steps, "repeats": repeats,
             "f_drive_hz": f_drive, "step_s": h, "pythonfmu_commit": rev,
-            "pythonfmu_version": pythonfmu.__version__, "fmpy_version": fmpy.__version__,
+            "pythonfmu_version": pythonfmu_version, "fmpy_version": fmpy.__version__,
             "python": sys.version.split()[0], "worker": worker_info,
             "closed_loop_rate_2": LOOP_RATE_2, "sense_mode": "force_rebalance"}
     return {"meta": meta, "cycles_us": med, "closed_loop": loop_med, "targets": targets,
@@ -811,10 +865,11 @@ def print_report(r: dict) -> None:
         The result.
     """
     m = r["meta"]
+    binary = (f"pythonfmu {m['pythonfmu_version']} binary = commit {m['pythonfmu_commit'][:7]}"
+              if m["pythonfmu_version"] else "no pythonfmu (new runtime only)")
     print(f"FMU runtime speed: f_drive = {m['f_drive_hz']:.2f} Hz, h = T_drive/32 = "
           f"{1e6 * m['step_s']:.4f} us; median of {m['repeats']} interleaved runs; "
-          f"pythonfmu {m['pythonfmu_version']} binary = commit {m['pythonfmu_commit'][:7]}, "
-          f"fmpy {m['fmpy_version']}, Python {m['python']}")
+          f"{binary}, fmpy {m['fmpy_version']}, Python {m['python']}")
     print(f"\nus per set/doStep/get cycle ({m['steps_per_cycle_run']} cycles per run; api = "
           "FMU2Slave.setReal/doStep/getReal, raw = preallocated ctypes buffers):")
     print(f"  {'case':<48s} {'api':>9s} {'raw':>9s}")
@@ -825,6 +880,9 @@ def print_report(r: dict) -> None:
           f"{m['closed_loop_rate_2']} rad/s, {m['closed_loop_steps']} steps per run, Jacobi "
           "master of this benchmark):")
     for k, label in (("new", "new runtime"), ("pythonfmu", "pythonfmu binary")):
+        if k not in c:
+            print(f"  {label:<36s} n/a (pythonfmu not timed)")
+            continue
         print(f"  {label:<36s} {c[k]['us_per_step']:8.1f} us per step  "
               f"{c[k]['sim_s_per_wall_s']:.4f} simulated s per wall s  (second half "
               f"{c[k]['us_per_step_second_half']:.1f} us per step)")
@@ -834,15 +892,24 @@ def print_report(r: dict) -> None:
     else:
         print(f"  {'project master (ClosedLoop), new':<36s} {pm['us_per_step']:8.1f} us per step  "
               f"{pm['sim_s_per_wall_s']:.4f} simulated s per wall s ({pm['sense_mode']})")
-    print(f"  speed-up new / pythonfmu binary: {c['speedup']:.2f} x (whole run), "
-          f"{c['speedup_second_half']:.2f} x (second half)")
     fin = c["final_outputs"]
-    print("  last outputs (new | pythonfmu):  " + ", ".join(
-        f"{name} {fin['new'][u][name]:.6g} | {fin['pythonfmu'][u][name]:.6g}"
-        for u, name in (("drive", "f_est"), ("drive", "amplitude_est"), ("sense", "rate_2_est"))))
+    shown = (("drive", "f_est"), ("drive", "amplitude_est"), ("sense", "rate_2_est"))
+    if c["speedup"] is None:
+        print("  speed-up new / pythonfmu binary: n/a")
+        print("  last outputs (new):  " + ", ".join(
+            f"{name} {fin['new'][u][name]:.6g}" for u, name in shown))
+    else:
+        print(f"  speed-up new / pythonfmu binary: {c['speedup']:.2f} x (whole run), "
+              f"{c['speedup_second_half']:.2f} x (second half)")
+        print("  last outputs (new | pythonfmu):  " + ", ".join(
+            f"{name} {fin['new'][u][name]:.6g} | {fin['pythonfmu'][u][name]:.6g}"
+            for u, name in shown))
     print("\ntargets:")
     print(f"  {'target':<72s} {'value':>7s} {'limit':>7s}  result")
     for t in r["targets"]:
+        if t["value"] is None:
+            print(f"  {t['target']:<72s} {'n/a':>7s} {t['kind']}{t['limit']:5.1f}  n/a")
+            continue
         print(f"  {t['target']:<72s} {t['value']:7.2f} {t['kind']}{t['limit']:5.1f}  "
               f"{'PASS' if t['pass'] else 'FAIL'}")
 
@@ -855,17 +922,38 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=5, help="interleaved runs per case (median)")
     p.add_argument("--commit", default=PYTHONFMU_COMMIT,
                    help="commit whose FMUs use pythonfmu's binary")
+    p.add_argument("--fmu-dir", default=None,
+                   help="folder with the working tree's FMUs already built (default: build them "
+                        "in a temporary folder)")
+    p.add_argument("--skip-pythonfmu", action="store_true",
+                   help="time the new runtime only (no pythonfmu, no FMUs of --commit)")
+    p.add_argument("--smoke", action="store_true",
+                   help="tiny run (200 cycles, 200 loop steps, 1 repeat) to check that the "
+                        "benchmark runs; skips the pythonfmu cases if pythonfmu is missing")
     p.add_argument("--json", action="store_true", help="print JSON only")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.worker:
         worker()
         return
+    if args.smoke:
+        args.steps, args.closed_loop_steps, args.repeats = 200, 200, 1
     for name in ("steps", "closed_loop_steps", "repeats"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
+    with_pythonfmu = not args.skip_pythonfmu
+    if with_pythonfmu and not pythonfmu_installed():
+        if not args.smoke:
+            print("pythonfmu is not installed (pip install '.[bench]'); --skip-pythonfmu times "
+                  "the new runtime alone", file=sys.stderr)
+            sys.exit(2)
+        print("pythonfmu is not installed (pip install '.[bench]'): smoke run of the new "
+              "runtime only", file=sys.stderr)
+        with_pythonfmu = False
     result = run(args.steps, args.closed_loop_steps, args.repeats, args.commit,
-                 log=None if args.json else lambda s: print(s, file=sys.stderr, flush=True))
+                 log=None if args.json else lambda s: print(s, file=sys.stderr, flush=True),
+                 fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,
+                 with_pythonfmu=with_pythonfmu)
     if args.json:
         print(json.dumps(result, indent=2))
     else:

@@ -2,15 +2,16 @@
 
 * Speed: simulated seconds per wall second of the set/doStep/get cycle through fmpy's
   ``FMU2Slave`` (the way a system simulator calls it) at a 1 ms step, noise on, the rates
-  changing every step (target, issue 11: at least 50).
+  changing every step (target: at least 50).
 * One hour at 10 ms (GyroSensor is exact for any step, so the long record is cheap): the Allan
   deviation of the delta angles with its IEEE Std 952 read-off (ARW) against the python-control
   prediction from the spectrum. The bias instability is the minimum of the predicted Allan
   deviation / 0.664 (at 5e3 s for the paper device); the simulated one is read the same way
   only from a record of at least 10 times that tau, so an hour gives ``None`` and a note.
 
-Run: ``python benchmarks/gyro_sensor_speed.py [--seconds S] [--hour-step H] [--json]
-[--out DIR]`` (``--out`` writes ``allan_hour.png``).
+Run: ``python benchmarks/gyro_sensor_speed.py [--seconds S] [--hour-step H] [--fmu-dir DIR]
+[--json] [--out DIR] [--smoke]`` (``--out`` writes ``allan_hour.png``; ``--smoke``: one speed run
+of 0.3 s and a 20 s record instead of the hour, a check that the benchmark runs).
 """
 
 from __future__ import annotations
@@ -122,11 +123,27 @@ def main() -> None:
                     help="step of the one-hour run [s] (default 0.01)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--out", help="write allan_hour.png into this folder")
+    ap.add_argument("--fmu-dir", default=None,
+                    help="folder with a built GyroSensor.fmu (default: build one in a temporary "
+                         "folder)")
+    ap.add_argument("--smoke", action="store_true",
+                    help="tiny run (one speed run of 0.3 s, a 20 s record instead of the hour) "
+                         "to check that the benchmark runs")
     args = ap.parse_args()
+    runs_count, record_s = 3, 3600.0
+    if args.smoke:
+        args.seconds, runs_count, record_s = 0.3, 1, 20.0
+    if not args.seconds > 0 or not args.hour_step > 0:
+        ap.error("--seconds and --hour-step must be > 0")
     with tempfile.TemporaryDirectory() as tmp:
-        path = build_gyro_sensor(tmp)
-        runs = [speed(path, args.seconds) for _ in range(3)]
-        long = hour(path, args.hour_step)
+        if args.fmu_dir:
+            path = Path(args.fmu_dir) / "GyroSensor.fmu"
+            if not path.is_file():
+                ap.error(f"no {path}")
+        else:
+            path = build_gyro_sensor(tmp)
+        runs = [speed(path, args.seconds) for _ in range(runs_count)]
+        long = hour(path, args.hour_step, record_s)
     result = {"sim_s_per_wall_s_at_1ms": runs, "target": 50.0, "hour": long}
     if args.out:
         from reduced_order.analysis.plots import new_figure, save_figure
@@ -150,13 +167,14 @@ def main() -> None:
     print("GyroSensor.fmu, fmpy FMU2Slave loop at 1 ms, noise on:")
     print("  simulated s per wall s: " + ", ".join(f"{r:.1f}" for r in runs)
           + f" (target >= {result['target']:g})")
-    print(f"one hour at {long['step_s']:g} s: {long['wall_s']:.1f} s wall")
+    print(f"{long['record_s']:g} s record at {long['step_s']:g} s: {long['wall_s']:.1f} s wall")
     for key in ("arw_deg_rt_h", "bias_instability_deg_h"):
         v = long[key]
         sim = (f"{v['simulated']:.4g}" if v["simulated"] is not None
                else f"none ({v['simulated_note']})")
         print(f"  {key}: simulated {sim}, predicted {v['predicted']:.4g}")
-    print(f"  Allan deviation vs prediction (tau <= 360 s): largest deviation "
+    print(f"  Allan deviation vs prediction (tau <= {0.1 * long['record_s']:g} s): largest "
+          f"deviation "
           f"{100 * long['largest_allan_ratio_deviation']:.1f} %")
 
 

@@ -1,6 +1,7 @@
 """Benchmark: wall time of one design's 3 x 3 exact modes, and designs per second in a sweep.
 
-Run: ``python benchmarks/modal_speed.py [--designs N] [--json]``. Target (issue 2): under 10 ms
+Run: ``python benchmarks/modal_speed.py [--designs N] [--json] [--smoke]`` (``--smoke``: 5
+designs, 2 timed single solves, a check that the benchmark runs). Target: under 10 ms
 per design.
 """
 
@@ -44,8 +45,15 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--designs", type=int, default=200, help="designs in the width sweep")
     p.add_argument("--json", action="store_true", help="print JSON only")
+    p.add_argument("--smoke", action="store_true",
+                   help="tiny run (5 designs, 2 timed solves) to check that the benchmark runs")
     args = p.parse_args()
-    r = run(args.designs)
+    repeats = 20
+    if args.smoke:
+        args.designs, repeats = 5, 2
+    if args.designs < 1:
+        p.error("--designs must be >= 1")
+    r = run(args.designs, repeats)
     if args.json:
         print(json.dumps(r, indent=2))
         return

@@ -1,15 +1,17 @@
-"""Benchmark: imperfect-device solves, scalar (one device) vs vectorised Monte Carlo (issue 6).
+"""Benchmark: imperfect-device solves, scalar (one device) vs vectorised Monte Carlo.
 
-Run: ``python benchmarks/montecarlo_speed.py [--samples N] [--json]``. Reports the wall time of
-one :func:`reduced_order.analysis.coupled.analyse` (six coupled modes and the imperfection
-figures), the
-vectorised Monte Carlo throughput, and the largest difference between the two on a few samples.
+Run: ``python benchmarks/montecarlo_speed.py [--samples N] [--json] [--smoke]``. Reports the wall
+time of one :func:`reduced_order.analysis.coupled.analyse` (six coupled modes and the
+imperfection figures), the vectorised Monte Carlo throughput, and the largest difference between
+the two on a few samples; the run fails (exit status 1) if that difference exceeds
+``TARGET_DIFFERENCE``. ``--smoke``: 20 samples, 3 scalar solves, a check that the benchmark runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
@@ -19,6 +21,9 @@ from reduced_order.analysis.coupled import analyse
 from reduced_order.physics.imperfect_device import ImperfectDevice
 from reduced_order.physics.imperfect_tethers import deviations_from_arrays
 from reduced_order.studies.montecarlo import Tolerances, run_monte_carlo
+
+#: largest accepted relative frequency difference of the vectorised solver to the scalar one
+TARGET_DIFFERENCE = 1e-8
 
 
 def run(n_samples: int = 2000, n_scalar: int = 20) -> dict:
@@ -48,23 +53,34 @@ def run(n_samples: int = 2000, n_scalar: int = 20) -> dict:
     }
 
 
-def main() -> None:
+def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--samples", type=int, default=2000, help="Monte Carlo samples")
     p.add_argument("--json", action="store_true", help="print JSON only")
+    p.add_argument("--smoke", action="store_true",
+                   help="tiny run (20 samples, 3 scalar solves) to check that the benchmark runs")
     args = p.parse_args()
-    r = run(args.samples)
+    n_scalar = 20
+    if args.smoke:
+        args.samples, n_scalar = 20, 3
+    if args.samples < n_scalar:
+        p.error(f"--samples must be >= {n_scalar}")
+    r = run(args.samples, n_scalar)
+    r["target_max_relative_frequency_difference"] = TARGET_DIFFERENCE
+    ok = r["max_relative_frequency_difference"] <= TARGET_DIFFERENCE
     if args.json:
         print(json.dumps(r, indent=2))
-        return
+        return 0 if ok else 1
     print(f"one imperfect device (6 coupled modes + figures): "
           f"{r['scalar_device_ms_median']:.1f} ms")
     print(f"vectorised Monte Carlo: {r['vectorised_samples_per_second']:.0f} samples/s "
           f"({r['vectorised_ms_per_sample']:.2f} ms per sample, {r['vectorised_samples']} samples, "
           f"speed-up {r['speedup']:.0f}x, {r['fallback_samples']} scalar fallbacks)")
-    print(f"largest relative frequency difference scalar vs vectorised: "
-          f"{r['max_relative_frequency_difference']:.2e}")
+    print(f"accuracy check: largest relative frequency difference scalar vs vectorised "
+          f"{r['max_relative_frequency_difference']:.2e} (target <= {TARGET_DIFFERENCE:g}) "
+          f"{'PASS' if ok else 'FAIL'}")
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

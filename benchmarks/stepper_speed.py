@@ -8,7 +8,8 @@ every 2nd step. Each case runs once to warm the memos (Dyson anchors, eigendecom
 cases) is reported, with the ratio to the constant case and the anchor and eigendecomposition
 counts of the warm-up.
 
-Run: ``python benchmarks/stepper_speed.py [--steps N] [--repeats R] [--json]``. Target (SPEC 7):
+Run: ``python benchmarks/stepper_speed.py [--steps N] [--repeats R] [--json] [--smoke]``
+(``--smoke``: 300 steps, 3 timed passes, a check that the benchmark runs). Target:
 changing inputs and variable steps cost about what constant inputs cost; no per-step matrix
 exponential.
 """
@@ -105,7 +106,13 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=5000, help="steps per case")
     p.add_argument("--repeats", type=int, default=7, help="timed passes per case (best kept)")
     p.add_argument("--json", action="store_true", help="print JSON only")
+    p.add_argument("--smoke", action="store_true",
+                   help="tiny run (300 steps, 3 timed passes) to check that the benchmark runs")
     args = p.parse_args()
+    if args.smoke:
+        args.steps, args.repeats = 300, 3
+    if args.steps < 1 or args.repeats < 1:
+        p.error("--steps and --repeats must be >= 1")
     r = run(args.steps, args.repeats)
     if args.json:
         print(json.dumps(r, indent=2))
