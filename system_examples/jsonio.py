@@ -1,5 +1,6 @@
-"""Strict JSON and atomic files: the one JSON writer of the demo's ``results.json`` and of every
-``gyro-fmu ... --json``.
+"""Strict JSON and atomic files: the one JSON writer of the demo's results and of the commands.
+
+It writes the demo's ``results.json`` and the output of every ``gyro-fmu ... --json``.
 
 Objects with ``to_dict()`` are written through it, numpy scalars and arrays converted, and every
 non-finite float written as ``null`` with a neighbouring ``"<key>_note"`` saying why, so that any

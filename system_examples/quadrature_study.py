@@ -63,8 +63,8 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
         Per axis (``"rate_2"``, ``"rate_3"``): ``quadrature_rad_s_without``, ``..._with``,
         ``quadrature_residual_relative`` (with / without), ``bias_rad_s_without``,
         ``bias_rad_s_with``, ``bias_rad_s_predicted``, ``bias_error_relative`` ((with -
-        predicted) / max(|predicted|, 10 :data:`ZERO_RATE_FLOOR`): within 0.1 means within 10 %
-        or the floor),
+        predicted) / ``max(|predicted|, 10 ZERO_RATE_FLOOR)``, :data:`ZERO_RATE_FLOOR`: within
+        0.1 means within 10 % or the floor),
         ``torque_N_m_measured`` (peak), ``torque_N_m_predicted``, ``torque_error_relative``,
         ``saturated``, ``rebalance_torque_N_m_without`` (the force rebalance's quadrature
         torque without the control), ``rebalance_saturated_without``, ``scale_factor_relative``

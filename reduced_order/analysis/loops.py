@@ -26,8 +26,7 @@ Models
   ``rate_2 -> theta_3_I``, the filter and the calibration ``1 / Re S``; its bandwidth is the
   open-loop prediction.
 * **Force rebalance**: :func:`~reduced_order.models.baseband.sense_baseband` with the rebalance
-torques
-  as inputs, the filter on each of the four channels (theta_2_I/Q, theta_3_I/Q), an integral
+  torques as inputs, the filter on each of the four channels (theta_2_I/Q, theta_3_I/Q), an integral
   (default) or PI controller per channel and the delay; margins with the loop broken at
   ``torque_3_I`` (all other loops closed); the bandwidth of ``rate_2 -> rate_2_est`` is the
   prediction.

@@ -25,7 +25,7 @@ with the electrodes' ``K6`` (rigid rotor on the exact tether dynamic stiffness, 
 Williams); for the paper device the two tilt frequencies agree to ~4e-9 relative.
 
 Scale factor and bandwidth (conventions of :mod:`reduced_order.analysis.responses`)
-----------------------------------------------------------------------------------
+-----------------------------------------------------------------------------------
 Scale factor: sense amplitude of ``theta_3`` per rad/s of ``rate_2`` with the drive held at
 ``a sin(w_D t)``::
 

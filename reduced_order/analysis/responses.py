@@ -37,7 +37,7 @@ Closed forms used as predictions (and checked in ``tests/test_rom.py``)
   at which the response has been far from flat over most of the band below it.
 
 Validity of the baseband model (measured in ``tests/test_rom.py``)
------------------------------------------------------------------
+------------------------------------------------------------------
 * Its frequency response is what a demodulator measures in steady state for a sinusoidal rate,
   and ``y_I cos(w t) + y_Q sin(w t)`` rebuilds the full model's ``theta_3`` for any rate history
   (to ~1e-6, the drive back-reaction below).

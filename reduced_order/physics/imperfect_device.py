@@ -39,7 +39,7 @@ centroidal second moments are exact:
     I_12 = int xi1 xi2 dA = tan(s) w h^3 / 12.
 
 The principal axes are the A1, A2 axes turned about A3 by ``beta``,
-``tan(2 beta) = 2 I_12 / (I_11 - I_22)`` (|beta| < 45 deg, B1 the axis nearest A1), with the
+``tan(2 beta) = 2 I_12 / (I_11 - I_22)`` (``|beta| < 45 deg``, B1 the axis nearest A1), with the
 principal moments ``I_B1, I_B2`` (:func:`skewed_section`). Because ``I_11 - I_22`` is small for the
 nearly square Table-1 section (h/w = 1.095), ``beta`` is about 6 times the skew. A parallelogram is
 centrally symmetric, so its shear centre is the centroid: in the principal frame the two bending

@@ -1,4 +1,4 @@
-"""``gyro-fmu coupled``: coupled modes of an imperfect device (issue #6).
+"""``gyro-fmu coupled``: coupled modes of an imperfect device.
 
 ``gyro-fmu coupled [--preset P] [--set FIELD=VALUE ...] [--perturb PERTURBATION ...] [--modes N]
 [--bias V] [--gap M] [--json]`` prints the first coupled modes (frequency and dominant motion),
@@ -32,7 +32,7 @@ __all__ = ["add_coupled_arguments", "cmd_coupled", "coupled_analysis", "format_c
 MAX_MODES = 60
 #: largest --gap [m] (a sense gap of a millimetre is far outside MEMS practice)
 MAX_GAP = 1e-3
-#: largest |--bias| [V]
+#: largest ``|--bias|`` [V]
 MAX_BIAS = 1e3
 
 

@@ -30,7 +30,7 @@ __all__ = ["add_mode_matching_arguments", "cmd_modematch", "format_mode_matching
 MAX_SPLITS = 50
 #: largest target split accepted by the parser [Hz] (reachability is checked by the library)
 MAX_SPLIT_HZ = 1e6
-#: largest |--drift| (relative tilt-stiffness step)
+#: largest ``|--drift|`` (relative tilt-stiffness step)
 MAX_DRIFT = 0.05
 
 

@@ -16,7 +16,7 @@ from .output import print_json
 
 __all__ = ["parse_rates", "add_rate_argument", "cmd_rom", "cmd_bode", "format_rom_table"]
 
-#: largest |rate| accepted by --rate [rad/s] (1e6 rad/s is far beyond any die's motion)
+#: largest ``|rate|`` accepted by --rate [rad/s] (1e6 rad/s is far beyond any die's motion)
 MAX_RATE = 1e6
 
 
