@@ -241,7 +241,8 @@ def write_plots(runs: dict[str, SimResult], result: DemoResult, out_dir: str | o
     ax[0].plot(1e3 * tp, 1e3 * pred, ":", color="k", label="python-control prediction")
     ax[0].axhspan(1e3 * a_set * 0.99, 1e3 * a_set * 1.01, color="g", alpha=0.15,
                   label="setpoint +-1 %")
-    ax[0].axvline(1e3 * res["settling_time_s"], color="g", lw=0.8)
+    ax[0].axvline(1e3 * res["settling_time_s"], color="g", lw=0.8,
+                  label=f"settling time {1e3 * res['settling_time_s']:.2f} ms")
     ax[0].set_ylabel("amplitude [mrad]")
     ax[0].set_title(f"drive start-up: settling {1e3 * res['settling_time_s']:.2f} ms "
                     f"(predicted {1e3 * res['settling_time_predicted_s']:.2f} ms)")
@@ -272,8 +273,10 @@ def write_plots(runs: dict[str, SimResult], result: DemoResult, out_dir: str | o
                 b.plot(1e3 * r.time, 1e12 * np.abs(hilbert(r[ch])), color=c, lw=1.0,
                        label=f"|{ch}| (envelope)")
             b.set_ylabel("rebalance torque amplitude [pN m]")
-            b.legend(loc="lower right", fontsize=8)
-        a.legend(loc="upper left", fontsize=8)
+            # one legend for both scales (save_figure moves it off the curves)
+            b.legend(handles=a.get_lines() + b.get_lines(), loc="upper left", fontsize=8)
+        else:
+            a.legend(loc="upper left", fontsize=8)
     ax[-1, 0].set_xlabel("time [ms]")
     files.append(save_figure(fig, out / "sense_channels.png"))
 
@@ -361,7 +364,8 @@ def write_imperfect_plot(run: SimResult, result: DemoResult, out_dir: str | os.P
            label=f"rate_2_est - {step:g} rad/s")
     for j, (t0, t1, st) in enumerate(seg):
         if j < 2:
-            a.plot([1e3 * t0, 1e3 * t1], [st["rate_3_est"]] * 2, ":", color="k", lw=1.5)
+            a.plot([1e3 * t0, 1e3 * t1], [st["rate_3_est"]] * 2, ":", color="k", lw=1.5,
+                   label="python-control prediction" if j == 0 else None)
         if j > 0:
             a.plot([1e3 * t0, 1e3 * t1], [st["rate_2_est"] - step] * 2, ":", color="k", lw=1.5)
     lv = ([st["rate_3_est"] for _, _, st in seg[:2]]
@@ -371,7 +375,7 @@ def write_imperfect_plot(run: SimResult, result: DemoResult, out_dir: str | os.P
     a.set_ylim(lo - pad, hi + pad)
     c, cp = imp["cross_axis_ratio_measured"], imp["cross_axis_ratio_predicted"]
     a.set_title(f"cross-axis: rate_3_est per rate_2 {100 * c['rate_2']:.4g} % (predicted "
-                f"{100 * cp['rate_2']:.4g} %), rate_2_est per rate_3 {100 * c['rate_3']:.4g} % "
+                f"{100 * cp['rate_2']:.4g} %),\nrate_2_est per rate_3 {100 * c['rate_3']:.4g} % "
                 f"(predicted {100 * cp['rate_3']:.4g} %)", fontsize=10)
     a.set_ylabel("rate estimate [rad/s]")
     a.legend(loc="lower left", fontsize=8)
