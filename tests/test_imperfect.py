@@ -492,7 +492,7 @@ def test_monte_carlo_is_vectorised_exact_and_reproducible(paper_design, tmp_path
     assert np.allclose(again.tilt_split_hz, res.tilt_split_hz, rtol=1e-9, atol=1e-7)
     summary = res.summary()
     assert summary["tilt_split_hz"]["n"] == 24 and summary["tilt_split_hz"]["min"] >= 0
-    assert summary["abs_quadrature_deg_s_max"]["median"] > 100.0  # skew: large quadrature
+    assert summary["abs_quadrature_rad_s_max"]["median"] > np.radians(100.0)  # skew: large
     json.dumps(res.to_dict(samples=True))
     paths = plot_histograms(res, tmp_path)
     assert paths[0].exists() and paths[0].stat().st_size > 10_000

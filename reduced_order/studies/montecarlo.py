@@ -124,6 +124,11 @@ class Tolerances:
                              f"{self.distribution!r}")
 
 
+#: the quadrature summaries in deg/s of earlier releases, kept beside the rad/s ones in
+#: :meth:`MonteCarloResult.to_dict` for one release: {old key: its rad/s key}
+DEPRECATED_SUMMARY_KEYS = {"quadrature_deg_s_theta2": "quadrature_rad_s_theta2",
+                           "quadrature_deg_s_theta3": "quadrature_rad_s_theta3",
+                           "abs_quadrature_deg_s_max": "abs_quadrature_rad_s_max"}
 #: the reach of a normal tolerance, in standard deviations: a study whose tolerance reaches an
 #: impossible tether within it is refused (a draw beyond it, odds 6e-7, is a failed sample)
 NORMAL_REACH_SIGMA = 5.0
@@ -416,14 +421,14 @@ class MonteCarloResult:
         return int(self.drive_hz.size)
 
     def quantities(self) -> dict[str, np.ndarray]:
-        """The reported scalar distributions, one value per sample (SI, deg, deg/s, %)."""
+        """The reported scalar distributions, one value per sample (SI, deg, rad/s, %)."""
         return {
             "drive_hz": self.drive_hz,
             "tilt_split_hz": self.tilt_split_hz,
             "tilt_axis_deg": self.tilt_axis_deg,
-            "quadrature_deg_s_theta2": np.degrees(self.quadrature_rate[:, 0]),
-            "quadrature_deg_s_theta3": np.degrees(self.quadrature_rate[:, 1]),
-            "abs_quadrature_deg_s_max": np.degrees(np.max(np.abs(self.quadrature_rate), axis=1)),
+            "quadrature_rad_s_theta2": self.quadrature_rate[:, 0],
+            "quadrature_rad_s_theta3": self.quadrature_rate[:, 1],
+            "abs_quadrature_rad_s_max": np.max(np.abs(self.quadrature_rate), axis=1),
             "cross_axis_percent_theta2": 100.0 * self.cross_axis[:, 0],
             "cross_axis_percent_theta3": 100.0 * self.cross_axis[:, 1],
             "abs_cross_axis_percent_max": 100.0 * np.max(np.abs(self.cross_axis), axis=1),
@@ -446,8 +451,14 @@ class MonteCarloResult:
         samples : bool
             Include every sample's figures.
         """
+        summary = self.summary()
+        for old, new in DEPRECATED_SUMMARY_KEYS.items():  # the deg/s figures, for one release
+            summary[old] = {k: v if k == "n" else math.degrees(v)
+                            for k, v in summary[new].items()}
         out = {"n_samples": self.n_samples, "seed": self.seed,
-               "tolerances": asdict(self.tolerances), "summary": self.summary(),
+               "tolerances": asdict(self.tolerances), "summary": summary,
+               "deprecated_keys": {old: f"summary.{new} in deg/s, to be removed"
+                                   for old, new in DEPRECATED_SUMMARY_KEYS.items()},
                "n_fallback": self.n_fallback, "wall_time_s": self.wall_time_s}
         if samples:
             out["samples"] = {k: v.tolist() for k, v in self.quantities().items()}
@@ -745,8 +756,8 @@ def plot_histograms(result: MonteCarloResult, out_dir: str | Path, bins: int = 4
     fig, ax = new_figure(2, 2, figsize=(10, 7))
     panels = [
         (ax[0, 0], [q["tilt_split_hz"]], ["split"], "tilt mode split [Hz]"),
-        (ax[0, 1], [q["quadrature_deg_s_theta2"], q["quadrature_deg_s_theta3"]],
-         ["theta_2 channel", "theta_3 channel"], "quadrature (equivalent rate) [deg/s]"),
+        (ax[0, 1], [q["quadrature_rad_s_theta2"], q["quadrature_rad_s_theta3"]],
+         ["theta_2 channel", "theta_3 channel"], "quadrature (equivalent rate) [rad/s]"),
         (ax[1, 0], [q["cross_axis_percent_theta2"], q["cross_axis_percent_theta3"]],
          ["theta_2 channel", "theta_3 channel"], "cross-axis sensitivity [%]"),
         (ax[1, 1], [q["tilt_axis_deg"]], ["lower tilt mode"], "tilt principal axis from E2 [deg]"),
