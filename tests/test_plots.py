@@ -233,15 +233,12 @@ def _cli(args: list[str]) -> None:
     assert cli.main(args) == 0, args
 
 
-def _assert_readable(figures: dict[str, Figure], names: set[str], known: str = "") -> None:
-    """Fail when a figure of ``names`` has a problem; ``known``: the defects of a figure drawn
-    outside the plotting modules, reported to its owner (xfail while they last)."""
+def _assert_readable(figures: dict[str, Figure], names: set[str]) -> None:
+    """Fail when a figure of ``names`` has a problem."""
     assert names <= set(figures), sorted(figures)
     found = {name: figure_problems(figures[name]) for name in sorted(names)}
     if any(found.values()):
         text = "\n".join(f"{k}: {p}" for k, v in found.items() for p in v)
-        if known:
-            pytest.xfail(f"{known}:\n{text}")
         pytest.fail(text, pytrace=False)
 
 
@@ -259,16 +256,12 @@ def test_bode_figures(tmp_path, written, capsys):
 
 def test_backbone_figure(tmp_path, written, capsys):
     _cli(["backbone", "--fe-elements", "4", "--plot", str(tmp_path)])
-    _assert_readable(written, {"backbone"}, known=(
-        "reduced_order/analysis/backbone_plot.py: the a_1% and default-amplitude labels are "
-        "rotated texts over the curves, the right panel's a_1% and 1 % lines are unlabelled"))
+    _assert_readable(written, {"backbone"})
 
 
 def test_mode_matching_figure(tmp_path, written, capsys):
     _cli(["modematch", "--split-hz", "1550,100,10,1", "--plot", str(tmp_path)])
-    _assert_readable(written, {"modematch"}, known=(
-        "reduced_order/analysis/mode_matching.py: legend entry 'responses.py', unlabelled "
-        "target-split, drift-time and bias lines, no titles on three panels"))
+    _assert_readable(written, {"modematch"})
 
 
 @pytest.mark.parametrize("study, samples, limits", [

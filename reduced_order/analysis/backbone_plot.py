@@ -62,11 +62,11 @@ def plot_backbone(design: Design, result: Backbone, out_dir: str | Path) -> list
     # the 2 f_D stiffness modulation K_2 / K_mean moves the tilt frequency by about half of it
     ax.fill_between(mrad, tilt * (1 - depth / 2) / 1e3, tilt * (1 + depth / 2) / 1e3, alpha=0.2,
                     color="C3", label=r"tilt $\pm$ 2 f$_D$ modulation")
-    for x, style, name in ((result.a_1pct_rad, "-.", "a$_{1\\%}$"),
-                           (result.default_drive_amplitude_rad, ":", "default")):
-        ax.axvline(x * 1e3, color="0.5", ls=style, lw=0.9)
-        ax.text(x * 1e3, ax.get_ylim()[0], f" {name} = {x * 1e3:.3g} mrad ", fontsize=8,
-                va="bottom", ha="right", rotation=90, color="0.3")
+    a_1pct = f"a$_{{1\\%}}$ = {result.a_1pct_rad * 1e3:.4g} mrad (drive +1 %)"
+    default = f"default amplitude = {result.default_drive_amplitude_rad * 1e3:.3g} mrad"
+    ax.axvline(result.a_1pct_rad * 1e3, color="0.5", ls="-.", lw=0.9, label=a_1pct)
+    ax.axvline(result.default_drive_amplitude_rad * 1e3, color="0.5", ls=":", lw=0.9,
+               label=default)
     ax.set_xlabel("drive amplitude a [mrad]")
     ax.set_ylabel("frequency [kHz]")
     ax.legend(fontsize=8, loc="upper left")
@@ -74,8 +74,8 @@ def plot_backbone(design: Design, result: Backbone, out_dir: str | Path) -> list
     for y, label in ((drive / f0["drive"], "drive"), (tilt / f0["tilt"], "tilt"),
                      (bounce / f0["bounce"], "bounce")):
         ax2.plot(mrad, 100.0 * (y - 1.0), label=label)
-    ax2.axhline(1.0, color="0.5", ls="-.", lw=0.9)
-    ax2.axvline(result.a_1pct_rad * 1e3, color="0.5", ls="-.", lw=0.9)
+    ax2.axhline(1.0, color="0.5", ls="--", lw=0.9, label="1 % shift")
+    ax2.axvline(result.a_1pct_rad * 1e3, color="0.5", ls="-.", lw=0.9, label=a_1pct)
     ax2.set_xlabel("drive amplitude a [mrad]")
     ax2.set_ylabel("frequency shift [%]")
     ax2.legend(fontsize=8)

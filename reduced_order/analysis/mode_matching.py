@@ -1155,10 +1155,11 @@ def plot_mode_matching(design: Design, result: ModeMatching, out_dir: str | Path
     fig, axes = new_figure(2, 2, figsize=(11.0, 8.0))
     ax = axes[0, 0]
     ax.loglog(grid, curve_S, "-", label="closed form")
-    ax.loglog(split, [p.scale_factor_gain for p in tab], "o", label="responses.py")
+    ax.loglog(split, [p.scale_factor_gain for p in tab], "o", label="python-control (table)")
     ax.loglog(grid, tab[0].split_hz / grid, ":", label="1 / split")
     ax.set_xlabel(f"split f_T - f_D [Hz] (0 plotted at {floor} Hz)")
     ax.set_ylabel("scale factor |S| / untuned")
+    ax.set_title("Scale-factor gain vs mode split", fontsize=9)
     ax.legend()
     ax.grid(True, which="both", alpha=0.3)
     ax = axes[0, 1]
@@ -1166,24 +1167,30 @@ def plot_mode_matching(design: Design, result: ModeMatching, out_dir: str | Path
     ax.loglog(split, [p.bandwidth_ratio for p in tab], "o", label="python-control (aligned)")
     ax.set_xlabel("split f_T - f_D [Hz]")
     ax.set_ylabel("rate bandwidth (+-3 dB) / untuned")
+    ax.set_title("Rate bandwidth vs mode split", fontsize=9)
     ax.legend()
     ax.grid(True, which="both", alpha=0.3)
     run, lp = result.run, result.loop
     ax = axes[1, 0]
     ax.plot(run.time, run.split_hz, label="true split")
     ax.plot(run.time, run.measured_split_hz, "--", label="estimated split")
-    ax.axhline(lp.target_split_hz, color="k", lw=0.8)
-    ax.axvline(run.drift_time, color="grey", lw=0.8, ls=":")
+    target = f"target split {lp.target_split_hz:g} Hz"
+    drift = f"drift: K_T {100.0 * run.drift:+.2g} % at {run.drift_time:g} s"
+    ax.axhline(lp.target_split_hz, color="k", lw=0.8, label=target)
+    ax.axvline(run.drift_time, color="grey", lw=0.8, ls=":", label=drift)
     ax.set_ylim(lp.target_split_hz - 4.0 * abs(run.drift_open_loop_hz) - 5.0,
                 lp.target_split_hz + 4.0 * abs(run.drift_open_loop_hz) + 5.0)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("split [Hz]")
-    ax.set_title(f"bias loop: PM {lp.phase_margin_deg:.1f} deg, GM {lp.gain_margin_db:.1f} dB, "
-                 f"crossover {lp.crossover_hz:.2f} Hz", fontsize=9)
+    ax.set_title(f"Bias loop, split: PM {lp.phase_margin_deg:.1f} deg, GM "
+                 f"{lp.gain_margin_db:.1f} dB, crossover {lp.crossover_hz:.2f} Hz", fontsize=9)
     ax.legend()
     ax = axes[1, 1]
-    ax.plot(run.time, run.bias)
-    ax.axvline(run.drift_time, color="grey", lw=0.8, ls=":")
+    ax.plot(run.time, run.bias, label="commanded bias")
+    ax.axvline(run.drift_time, color="grey", lw=0.8, ls=":", label=drift)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("bias V [V]")
+    ax.set_title(f"Bias loop, tuning bias: peak {run.peak_bias:.3f} V, final "
+                 f"{run.bias[-1]:.3f} V", fontsize=9)
+    ax.legend(loc="lower right")
     return [save_figure(fig, Path(out_dir) / MODE_MATCHING_PNG)]
