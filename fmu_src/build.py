@@ -1,6 +1,10 @@
 """Build the project's FMUs: ``MemsGyro.fmu``, ``GyroSensor.fmu`` (and the electronics FMUs, see
 :func:`build_all`).
 
+:func:`build_all` also writes :data:`BUILD_STAMP_FILE` beside the FMUs: the package version and
+the digest of the sources they were built from (:func:`source_digest`), so that a folder of FMUs
+older than the sources is found (:func:`fmus_are_current`) and rebuilt instead of reused.
+
 Each FMU ships the code it needs in ``resources/`` under package names unique to it, so it runs
 where only numpy and scipy (and the importer) are installed, and several of our FMUs load in one
 Python process.
@@ -8,6 +12,7 @@ Python process.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
@@ -15,12 +20,23 @@ from pathlib import Path
 
 from reduced_order import preset
 from reduced_order.constants import FLICKER_CORNER, PICKOFF_NOISE, ROOM_TEMPERATURE
+from reduced_order.files import write_text
+from reduced_order.version import __version__
 
 from .electronics_build import build_electronics, electronics_defaults
 from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
 
-__all__ = ["MEMS_GYRO_MODEL_MODULES", "GYRO_SENSOR_MODEL_MODULES", "build_mems_gyro",
-           "gyro_sensor_defaults", "build_gyro_sensor", "build_all"]
+__all__ = ["MEMS_GYRO_MODEL_MODULES", "GYRO_SENSOR_MODEL_MODULES", "BUILD_STAMP_FILE",
+           "FMU_NAMES", "build_mems_gyro", "gyro_sensor_defaults", "build_gyro_sensor",
+           "build_all", "source_digest", "fmus_are_current"]
+
+#: the FMUs of :func:`build_all`, in its order
+FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor")
+#: the file beside the FMUs of :func:`build_all` naming the sources they were built from
+BUILD_STAMP_FILE = "fmus-build.json"
+#: the source files an FMU is built from, by suffix (the model code, the slaves, the runtime,
+#: and the code that computes the parameters' defaults)
+_SOURCE_SUFFIXES = (".py", ".c", ".h")
 
 #: reduced_order modules vendored into MemsGyro.fmu (numpy/scipy only)
 MEMS_GYRO_MODEL_MODULES = (
@@ -118,20 +134,75 @@ def build_gyro_sensor(out_dir: str | os.PathLike, preset_name: str = "paper",
                          resources=[defaults])
 
 
-def build_all(out_dir: str | os.PathLike = "out/fmus") -> list[Path]:
-    """Build every FMU of the project into ``out_dir``.
+def source_digest() -> str:
+    """SHA-256 (hex) of the package version and of every source an FMU is built from: the
+    Python and C files of ``reduced_order`` and ``fmu_src``.
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits; any change of those files changes it.
+    """
+    h = hashlib.sha256(f"mems-gyro-fmu {__version__}".encode())
+    for top in (REDUCED_ORDER_DIR, FMU_SRC_DIR):
+        for f in sorted(top.rglob("*")):
+            if f.suffix in _SOURCE_SUFFIXES and f.is_file() and "__pycache__" not in f.parts:
+                h.update(f"{top.name}/{f.relative_to(top).as_posix()}".encode() + b"\0"
+                         + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _stamp() -> dict:
+    return {"version": __version__, "source_digest": source_digest(),
+            "fmus": [f"{name}.fmu" for name in FMU_NAMES]}
+
+
+def fmus_are_current(out_dir: str | os.PathLike) -> bool:
+    """Whether ``out_dir`` holds every FMU of :func:`build_all`, built from the sources as they
+    are now (its :data:`BUILD_STAMP_FILE` names this version and :func:`source_digest`).
+
+    Parameters
+    ----------
+    out_dir : path
+        A folder of FMUs.
+
+    Returns
+    -------
+    bool
+        False when an FMU or the stamp is missing, unreadable or from other sources.
+    """
+    folder = Path(out_dir)
+    try:
+        stamp = json.loads((folder / BUILD_STAMP_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return stamp == _stamp() and all((folder / f"{n}.fmu").is_file() for n in FMU_NAMES)
+
+
+def build_all(out_dir: str | os.PathLike = "out/fmus", log=None) -> list[Path]:
+    """Build every FMU of the project into ``out_dir``, and the stamp of their sources.
 
     Parameters
     ----------
     out_dir : path
         Output folder (created).
+    log : callable, optional
+        ``log(message)``: a line before each FMU (each takes seconds).
 
     Returns
     -------
     list of pathlib.Path
         The FMU files: ``MemsGyro.fmu`` first, then the electronics FMUs and
-        ``GyroSensor.fmu``.
+        ``GyroSensor.fmu`` (:data:`FMU_NAMES`).
     """
+    say = log or (lambda message: None)
+    say("designing the electronics for the FMUs' defaults ...")
     electronics = electronics_defaults()
-    return [build_mems_gyro(out_dir), *build_electronics(out_dir, _defaults=electronics),
-            build_gyro_sensor(out_dir, electronics=electronics)]
+    say("building MemsGyro.fmu ...")
+    paths = [build_mems_gyro(out_dir)]
+    say("building DriveElectronics.fmu and SenseElectronics.fmu ...")
+    paths += build_electronics(out_dir, _defaults=electronics)
+    say("building GyroSensor.fmu ...")
+    paths.append(build_gyro_sensor(out_dir, electronics=electronics))
+    write_text(Path(out_dir) / BUILD_STAMP_FILE, json.dumps(_stamp(), indent=1) + "\n")
+    return paths

@@ -105,29 +105,43 @@ SENSOR_RECORD_S = 200.0
 
 
 def ensure_fmus(fmu_dir: str | os.PathLike, rebuild: bool = False, log=None) -> dict[str, Path]:
-    """Build the project's FMUs into ``fmu_dir`` unless they are all there already.
+    """Build the project's FMUs into ``fmu_dir`` unless they are there and current.
+
+    Current: built from the sources as they are now
+    (:func:`fmu_src.build.fmus_are_current`). FMUs built from other sources are rebuilt, with a
+    status line saying so; in a folder that cannot be written they are used as they are, with a
+    status line saying that.
 
     Parameters
     ----------
     fmu_dir : str or Path
         Folder of the FMUs (created).
     rebuild : bool
-        Build even if the FMUs are there.
+        Build even if the FMUs are current.
     log : callable, optional
-        ``log(message)`` for a status line.
+        ``log(message)`` for the status lines.
 
     Returns
     -------
     dict of str to Path
         The FMU files by role (``plant``, ``sensor``, ``drive``, ``sense``).
     """
-    paths = fmu_paths(fmu_dir)
-    if rebuild or not all(p.is_file() for p in paths.values()):
-        from fmu_src.build import build_all
+    from fmu_src.build import build_all, fmus_are_current
 
-        if log:
-            log(f"building the FMUs into {fmu_dir} ...")
-        build_all(fmu_dir)
+    say = log or (lambda message: None)
+    folder = Path(fmu_dir)
+    paths = fmu_paths(folder)
+    present = all(p.is_file() for p in paths.values())
+    if present and not rebuild and not fmus_are_current(folder):
+        if os.access(folder, os.W_OK | os.X_OK):
+            say(f"the FMUs in {folder} were built from other sources: rebuilding them")
+            rebuild = True
+        else:
+            say(f"the FMUs in {folder} were built from other sources, and the folder cannot be "
+                "written: using them as they are")
+    if rebuild or not present:
+        say(f"building the FMUs into {folder} ...")
+        build_all(folder, log=say)
     missing = [str(p) for p in paths.values() if not p.is_file()]
     if missing:
         raise RuntimeError(f"FMU build did not produce {missing}")
@@ -293,7 +307,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
              fmu_dir: str | os.PathLike | None = None, experiment: Experiment | None = None,
              modes=MODES, progress: bool = True, plots: bool = True, csv_every: int = 8,
              log=None, perturbations=DEFAULT_PERTURBATIONS,
-             imperfect_experiment: Experiment | None = None) -> DemoResult:
+             imperfect_experiment: Experiment | None = None, rebuild: bool = False) -> DemoResult:
     """Run the demo and write its files (see the module docstring).
 
     Parameters
@@ -303,7 +317,8 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
     backend : str
         ``"fmu"`` (default) or ``"python"`` (same electronics and plant code in-process).
     fmu_dir : path, optional
-        Folder of the FMUs (default ``out_dir/fmus``); built there if missing.
+        Folder of the FMUs (default ``out_dir/fmus``); built there if missing or built from
+        other sources (:func:`ensure_fmus`).
     experiment : Experiment, optional
     modes : sequence of str
         Sense modes to run.
@@ -322,6 +337,8 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         Timing of the imperfect run (default
         :data:`~system_examples.experiment.IMPERFECT_EXPERIMENT`, with ``steps_per_period``,
         ``rate_step`` and ``nco_offset`` of ``experiment`` when that is given).
+    rebuild : bool
+        Build the FMUs even if they are current.
 
     Returns
     -------
@@ -335,7 +352,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
     t0 = time.perf_counter()
     if backend == "fmu":
         fmu_dir = Path(fmu_dir) if fmu_dir is not None else out / "fmus"
-        ensure_fmus(fmu_dir, log=log)
+        ensure_fmus(fmu_dir, rebuild=rebuild, log=log)
     model, design = paper_design(exp.steps_per_period)
     runs: dict[str, SimResult] = {}
     analyses: dict[str, dict] = {}

@@ -270,7 +270,8 @@ def test_bode_and_build_take_json(tmp_path):
     fmus = strict_json(build.stdout)["fmus"]
     assert set(fmus) == {"MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor"}
     assert all(Path(p).is_file() for p in fmus.values())
-    assert "building the FMUs into" in build.stderr  # a line before a long silent step
+    for name in ("MemsGyro", "GyroSensor"):  # a line before each step of seconds
+        assert f"building {name}.fmu ..." in build.stderr, build.stderr
 
 
 @pytest.mark.parametrize("lines_read", [1, 0])

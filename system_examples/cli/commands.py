@@ -248,8 +248,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     from fmu_src.build import build_all
 
     out = out_dir(args, "out/fmus")
-    print(f"building the FMUs into {out} ...", file=sys.stderr, flush=True)
-    paths = build_all(out)
+    paths = build_all(out, log=lambda m: print(m, file=sys.stderr, flush=True))
     if args.json:
         print_json({"fmus": {p.stem: str(p) for p in paths}})
     else:
@@ -262,13 +261,23 @@ def cmd_build(args: argparse.Namespace) -> int:
 def add_demo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The ``demo``-only options."""
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
-                   help="folder of the FMUs (default OUT/fmus; built there if missing)")
+                   help="folder of the FMUs (default OUT/fmus; built there if missing or built "
+                        "from other sources)")
     p.add_argument("--perturb", nargs="+", action="extend", default=None, metavar="PERTURBATION",
                    help="tether deviations of the imperfect-device run, e.g. "
                         "tether1.width=-0.5%% tether2.angle=0.3deg tether3.skew=0.005deg "
                         "(grammar of 'gyro-fmu coupled'; default: the demo's set)")
     p.add_argument("--no-imperfect", action="store_true", help="skip the imperfect-device run")
+    add_rebuild_argument(p)
     return p
+
+
+def add_rebuild_argument(p: argparse.ArgumentParser) -> None:
+    """``--rebuild``: build the FMUs even if they are current (FMUs built from other sources are
+    rebuilt anyway)."""
+    p.add_argument("--rebuild", action="store_true",
+                   help="build the FMUs even if --fmu-dir holds current ones (FMUs built from "
+                        "other sources are rebuilt anyway)")
 
 
 def check_fmu_dir(path: str | Path, option: str) -> Path:
@@ -332,7 +341,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
         except _SETUP_ERRORS as exc:
             raise UserError(f"--perturb {' '.join(perturbations)}: no electronics can be "
                             f"designed for this device ({type(exc).__name__}: {exc})") from None
-    res = run_demo(out, fmu_dir=fmu_dir, progress=True, perturbations=perturbations)
+    res = run_demo(out, fmu_dir=fmu_dir, progress=True, perturbations=perturbations,
+                   rebuild=args.rebuild)
     if args.json:
         print_json(res, indent=None)
     else:
@@ -359,7 +369,9 @@ def add_noise_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         "instability is read only from a record of 10 times the tau of the "
                         "predicted Allan minimum (5e3 s for the paper device)")
     p.add_argument("--fmu-dir", default=None, metavar="DIR",
-                   help="folder of the FMUs (default OUT/fmus; built there if missing)")
+                   help="folder of the FMUs (default OUT/fmus; built there if missing or built "
+                        "from other sources)")
+    add_rebuild_argument(p)
     return p
 
 
@@ -373,7 +385,7 @@ def cmd_noise(args: argparse.Namespace) -> int:
     fmu_dir = check_fmu_dir(args.fmu_dir if args.fmu_dir is not None else out / "fmus",
                             "--fmu-dir" if args.fmu_dir is not None else "--out")
     design = design_from_args(args.preset, args.overrides)
-    ensure_fmus(fmu_dir, log=lambda m: print(m, file=sys.stderr))
+    ensure_fmus(fmu_dir, rebuild=args.rebuild, log=lambda m: print(m, file=sys.stderr))
     study = noise_study(design, fmu_dir, seconds=args.seconds, seed=args.seed,
                         temperature=args.temperature, sensor_seconds=args.sensor_seconds,
                         progress=True)
