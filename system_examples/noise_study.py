@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -226,7 +227,8 @@ def sensor_noise(design: Design, sensor_fmu: str | os.PathLike, noise: SensorNoi
 def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 1.0,
                 seed: int = 1, temperature: float = ROOM_TEMPERATURE,
                 pickoff_noise: float = PICKOFF_NOISE, flicker_corner: float = FLICKER_CORNER,
-                sensor_seconds: float = 1000.0, progress: Any = None) -> NoiseStudy:
+                sensor_seconds: float = 1000.0, progress: Any = None,
+                log: Callable[[str], None] | None = None) -> NoiseStudy:
     """The noise budget, and the rate noise of the carrier-level loop and of GyroSensor.fmu.
 
     Parameters
@@ -251,6 +253,8 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
         from a record at least 10 times the ``tau`` of the predicted Allan minimum long).
     progress : bool or callable, optional
         Passed to :meth:`system_examples.closed_loop.ClosedLoop.run`.
+    log : callable, optional
+        ``log(message)``: a line before each step that takes seconds.
 
     Returns
     -------
@@ -260,6 +264,8 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
     if not (math.isfinite(seconds) and seconds >= NOISE_MIN_RECORD_S):
         raise ValueError(f"the record must be at least {NOISE_MIN_RECORD_S:g} s long "
                          f"(got {seconds!r})")
+    say = log or (lambda message: None)
+    say("designing the electronics (python-control) ...")
     model = symmetric_modal_model(design)
     loops = design_electronics(model)
     paths = fmu_paths(fmu_dir)
@@ -286,6 +292,7 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
     tau, adev = allan_deviation(record, 1.0 / h)
     simulated = angle_random_walk(tau, adev, (ARW_TAU_MIN_S, 0.1 * seconds))
     noise = SensorNoise(temperature, pickoff_noise, flicker_corner)
+    say(f"GyroSensor.fmu: a {sensor_seconds:g} s noisy record for the long averaging times ...")
     long = sensor_noise(design, paths["sensor"], noise, seconds=sensor_seconds, seed=seed + 2,
                         loops=loops)
     return NoiseStudy(

@@ -388,7 +388,7 @@ def cmd_noise(args: argparse.Namespace) -> int:
     ensure_fmus(fmu_dir, rebuild=args.rebuild, log=lambda m: print(m, file=sys.stderr))
     study = noise_study(design, fmu_dir, seconds=args.seconds, seed=args.seed,
                         temperature=args.temperature, sensor_seconds=args.sensor_seconds,
-                        progress=True)
+                        progress=True, log=lambda m: print(m, file=sys.stderr, flush=True))
     if args.json:
         print_json({"preset": args.preset, "overrides": dict(args.overrides), **study.to_dict()})
     else:

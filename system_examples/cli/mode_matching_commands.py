@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 from .options import (
     UserError,
@@ -121,12 +122,21 @@ def format_mode_matching_table(out: dict) -> str:
 def cmd_modematch(args: argparse.Namespace) -> int:
     """``gyro-fmu modematch [--preset P] [--set FIELD=VALUE] [--split-hz LIST] [--json]
     [--out DIR]``."""
-    from reduced_order.analysis.mode_matching import DEFAULT_SPLITS_HZ, mode_matching
+    from reduced_order.analysis.mode_matching import (
+        DEFAULT_SPLITS_HZ,
+        bias_for_split,
+        mode_matching,
+    )
 
     splits = parse_splits(args.split_hz)
     plot_dir = check_out_dir(args.out, "--out") if args.out is not None else None
     design = design_from_args(args.preset, args.overrides)
-    result = mode_matching(design, DEFAULT_SPLITS_HZ if splits is None else splits,
+    targets = DEFAULT_SPLITS_HZ if splits is None else splits
+    for split in (*targets, args.loop_target_hz):  # a bad target fails before any progress line
+        bias_for_split(design, split)
+    print(f"modematch: the bias for {len(targets)} target splits (coupled solves) and the bias "
+          "loop (python-control, a simulated acquisition) ...", file=sys.stderr, flush=True)
+    result = mode_matching(design, targets,
                            loop_target_hz=args.loop_target_hz, drift=args.drift)
     print_design_result(args, result, format_mode_matching_table)
     if plot_dir is not None:
