@@ -18,6 +18,11 @@ open-loop run; ``runs`` has both), and per mode and axis (``{"open_loop": {"rate
 ``scale_factor_predicted``, ``cross_axis_ratio``, ``bias_rad_s``, ``bandwidth_hz_measured``,
 ``bandwidth_hz_predicted``; plus ``checks``, ``passed``, ``designs``, ``runtime``, ``files``.
 
+Design: ``run_demo(design=...)`` (``gyro-fmu demo --preset NAME --set FIELD=VALUE``; default
+preset ``paper``) runs every unit on that design: MemsGyro.fmu and GyroSensor.fmu get its fields,
+the electronics FMUs the loops designed for it, and the imperfect device's deviations apply to
+it; the results record ``preset`` and ``overrides``.
+
 Imperfect device: unless ``perturbations`` is empty the demo also runs, in open loop,
 the device with the tether deviations :data:`~system_examples.experiment.DEFAULT_PERTURBATIONS`
 (``gyro-fmu demo --perturb tether1.width=-1% ...`` to choose others, ``--no-imperfect`` to
@@ -54,15 +59,18 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from reduced_order.physics.design import Design
+
 from .closed_loop import SimResult
 from .experiment import (
     DEFAULT_PERTURBATIONS,
     IMPERFECT_EXPERIMENT,
     MODES,
     Experiment,
+    _design_or_paper,
+    design_model,
     fmu_paths,
     imperfect_setup,
-    paper_design,
     run_experiment,
 )
 from .jsonio import json_text, write_atomic
@@ -267,9 +275,9 @@ def _imperfect_summary(an: dict[str, Any], experiment: Experiment) -> tuple[dict
 
 
 def _sensor_summary(runs: dict[str, SimResult], analyses: dict[str, dict], sensor_fmu: Path,
-                    experiment: Experiment, model, loops) -> tuple[dict, dict, dict[str, Check]]:
+                    experiment: Experiment, model, loops, design: Design
+                    ) -> tuple[dict, dict, dict[str, Check]]:
     """(``res["sensor"]``, the sensor runs, checks): GyroSensor.fmu beside the symmetric runs."""
-    from reduced_order import preset
     from reduced_order.constants import FLICKER_CORNER, PICKOFF_NOISE, ROOM_TEMPERATURE
     from reduced_order.models.sensor import SensorNoise
 
@@ -279,7 +287,8 @@ def _sensor_summary(runs: dict[str, SimResult], analyses: dict[str, dict], senso
     for mode, run in runs.items():
         an = analyses[mode]
         sensor_runs[mode], cmp_ = sensor_beside(run, an["parameters"], sensor_fmu, model,
-                                                experiment.settle_s, experiment.lock_window_s)
+                                                experiment.settle_s, experiment.lock_window_s,
+                                                design=design)
         out["modes"][mode] = cmp_
         out["step_s"] = cmp_["step_s"]
         checks[f"sensor_rate_error.{mode}"] = _check(
@@ -294,7 +303,7 @@ def _sensor_summary(runs: dict[str, SimResult], analyses: dict[str, dict], senso
                 s["bandwidth_hz_measured"] / v["bandwidth_hz_measured"] - 1.0,
                 CRITERIA["sensor_bandwidth"][1])
     noise = SensorNoise(ROOM_TEMPERATURE, PICKOFF_NOISE, FLICKER_CORNER)
-    record = sensor_noise(preset("paper"), sensor_fmu, noise, seconds=SENSOR_RECORD_S,
+    record = sensor_noise(design, sensor_fmu, noise, seconds=SENSOR_RECORD_S,
                           loops=loops)
     out["noise"] = record.to_dict()
     arw = record.arw_deg_rt_h
@@ -303,11 +312,32 @@ def _sensor_summary(runs: dict[str, SimResult], analyses: dict[str, dict], senso
     return out, sensor_runs, checks
 
 
+def _design_source(device: Design, preset_name: str | None,
+                   overrides: dict[str, float] | None) -> dict[str, Any]:
+    """``{"preset", "overrides"}`` of the results: how the demo's design was given (as given,
+    or else as preset ``paper`` with the fields that differ from it; ``preset`` None if those
+    do not make the design)."""
+    from reduced_order import preset
+
+    if preset_name is not None:
+        return {"preset": preset_name, "overrides": dict(overrides or {})}
+    paper = preset("paper")
+    base = paper.parameter_values()
+    changed = {k: v for k, v in device.parameter_values().items() if base.get(k) != v}
+    try:
+        same = (paper.replace(**changed) if changed else paper) == device
+    except ValueError:
+        same = False
+    return {"preset": "paper" if same else None, "overrides": changed}
+
+
 def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
              fmu_dir: str | os.PathLike | None = None, experiment: Experiment | None = None,
              modes=MODES, progress: bool = True, plots: bool = True, csv_every: int = 8,
              log=None, perturbations=DEFAULT_PERTURBATIONS,
-             imperfect_experiment: Experiment | None = None, rebuild: bool = False) -> DemoResult:
+             imperfect_experiment: Experiment | None = None, rebuild: bool = False,
+             design: Design | None = None, preset_name: str | None = None,
+             overrides: dict[str, float] | None = None) -> DemoResult:
     """Run the demo and write its files (see the module docstring).
 
     Parameters
@@ -339,6 +369,15 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         ``rate_step`` and ``nco_offset`` of ``experiment`` when that is given).
     rebuild : bool
         Build the FMUs even if they are current.
+    design : Design, optional
+        The device (default: preset ``paper``): MemsGyro.fmu, GyroSensor.fmu and the python
+        backend get its design fields, the electronics are designed for it
+        (:func:`~system_examples.experiment.design_model`), and the imperfect device's
+        deviations apply to it.
+    preset_name, overrides : optional
+        How ``design`` was given (``--preset``, ``--set``), recorded as ``"preset"`` and
+        ``"overrides"`` in the results (default: preset ``"paper"`` and, as overrides, the
+        design's fields that differ from it).
 
     Returns
     -------
@@ -353,17 +392,21 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
     if backend == "fmu":
         fmu_dir = Path(fmu_dir) if fmu_dir is not None else out / "fmus"
         ensure_fmus(fmu_dir, rebuild=rebuild, log=log)
-    model, design = paper_design(exp.steps_per_period)
+    device = _design_or_paper(design)
+    source = _design_source(device, preset_name, overrides)
+    model, loops = design_model(device, exp.steps_per_period)
     runs: dict[str, SimResult] = {}
     analyses: dict[str, dict] = {}
     for mode in modes:
-        r, an = run_experiment(mode, backend, exp, fmu_dir=fmu_dir, progress=progress)
+        r, an = run_experiment(mode, backend, exp, fmu_dir=fmu_dir, progress=progress,
+                               design=device)
         runs[mode], analyses[mode] = r, an
-    res, checks, designs, summaries, runtime = _summary(analyses, design, exp)
+    res, checks, designs, summaries, runtime = _summary(analyses, loops, exp)
+    res = {**source, **res}
     sensor, sensor_runs = None, {}
     if backend == "fmu":
         sensor, sensor_runs, schecks = _sensor_summary(
-            runs, analyses, fmu_paths(fmu_dir)["sensor"], exp, model, design)
+            runs, analyses, fmu_paths(fmu_dir)["sensor"], exp, model, loops, device)
         checks.update(schecks)
     imperfect = None
     imp_run = None
@@ -375,7 +418,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
                                        rate_step=exp.rate_step, nco_offset=exp.nco_offset)
         else:
             iexp = IMPERFECT_EXPERIMENT
-        setup = imperfect_setup(perturbations, iexp.steps_per_period)
+        setup = imperfect_setup(perturbations, iexp.steps_per_period, device)
         imp_run, ian = run_experiment("open_loop", backend, iexp, fmu_dir=fmu_dir,
                                       progress=progress, imperfect=setup, label="imperfect")
         imperfect, ichecks = _imperfect_summary(ian, iexp)
@@ -411,7 +454,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
                         runtime=runtime, experiment=exp, backend=backend, imperfect=imperfect,
                         files=files, total_wall_s=math.nan, sensor=sensor)
     if plots:
-        files["png"] = [str(p) for p in write_plots(runs, result, out)]
+        files["png"] = [str(p) for p in write_plots(runs, result, out, design=device)]
         if imp_run is not None:
             files["png"].append(str(write_imperfect_plot(imp_run, result, out)))
         if sensor is not None:

@@ -13,6 +13,10 @@ One run per sense mode (``"open_loop"``, ``"force_rebalance"``)::
 in-process (``backend="python"``) and returns the record and its analysis
 (:func:`system_examples.loop_analysis.analyse`) next to the python-control predictions.
 
+Any design (``design=``, default preset ``paper``): the plant is its reduced-order model and the
+electronics are designed for it (:func:`design_model`, cached per design and step); the FMUs,
+built with the paper defaults, get every design field and loop parameter at instantiation.
+
 Imperfect device: with ``imperfect=`` (:func:`imperfect_setup`: tether deviations,
 e.g. :data:`DEFAULT_PERTURBATIONS`) the plant is the reduced-order model of that device
 (:func:`reduced_order.models.reductors.imperfect_modal_model`; MemsGyro.fmu gets the
@@ -47,6 +51,7 @@ from reduced_order.models.electronics import (
     DriveElectronics,
     SenseElectronics,
 )
+from reduced_order.physics.design import Design
 from reduced_order.signals import TETHER_DEVIATION_FIELDS
 
 from .closed_loop import ClosedLoop, SimResult
@@ -62,9 +67,9 @@ from .units import (
     PythonPlant,
 )
 
-__all__ = ["MODES", "FMU_NAMES", "Experiment", "paper_design", "fmu_paths", "run_experiment",
-           "DEFAULT_PERTURBATIONS", "IMPERFECT_EXPERIMENT", "ImperfectSetup", "imperfect_setup",
-           "compare_imperfect"]
+__all__ = ["MODES", "FMU_NAMES", "Experiment", "design_model", "paper_design", "fmu_paths",
+           "run_experiment", "DEFAULT_PERTURBATIONS", "IMPERFECT_EXPERIMENT", "ImperfectSetup",
+           "imperfect_setup", "compare_imperfect"]
 
 MODES = ("open_loop", "force_rebalance")
 FMU_NAMES = {"plant": "MemsGyro.fmu", "drive": "DriveElectronics.fmu",
@@ -145,22 +150,46 @@ IMPERFECT_EXPERIMENT = Experiment(t_first=0.030, t_second=0.055, t_end=0.080)
 _DESIGN_CACHE: dict[Any, Any] = {}
 
 
+def _design_or_paper(design: Design | None) -> Design:
+    """``design``, or preset ``paper`` for ``None``."""
+    from reduced_order import preset
+
+    return preset("paper") if design is None else design
+
+
+def design_model(design: Design | None = None,
+                 steps_per_period: int = STEPS_PER_DRIVE_PERIOD):
+    """(model, electronics design) of a symmetric device (cached per design and step;
+    python-control).
+
+    Parameters
+    ----------
+    design : Design, optional
+        The device (default: preset ``paper``).
+    steps_per_period : int
+        Communication steps per drive period of the loop designs [1].
+    """
+    design = _design_or_paper(design)
+    key = (design, int(steps_per_period))
+    if key not in _DESIGN_CACHE:
+        from reduced_order import symmetric_modal_model
+        from reduced_order.analysis.loops import default_step, design_electronics
+
+        model = symmetric_modal_model(design)
+        _DESIGN_CACHE[key] = (model, design_electronics(model,
+                                                        step=default_step(model, key[1])))
+    return _DESIGN_CACHE[key]
+
+
 def paper_design(steps_per_period: int = STEPS_PER_DRIVE_PERIOD):
-    """(model, electronics design) of preset ``paper`` (cached; python-control).
+    """(model, electronics design) of preset ``paper`` (:func:`design_model`, cached).
 
     Parameters
     ----------
     steps_per_period : int
         Communication steps per drive period of the loop designs [1].
     """
-    key = int(steps_per_period)
-    if key not in _DESIGN_CACHE:
-        from reduced_order import preset, symmetric_modal_model
-        from reduced_order.analysis.loops import default_step, design_electronics
-
-        model = symmetric_modal_model(preset("paper"))
-        _DESIGN_CACHE[key] = (model, design_electronics(model, step=default_step(model, key)))
-    return _DESIGN_CACHE[key]
+    return design_model(None, steps_per_period)
 
 
 @dataclass(frozen=True)
@@ -189,10 +218,18 @@ class ImperfectSetup:
     design: Any
     f_drive: float
 
+    @property
+    def nominal(self) -> Design:
+        """The nominal (symmetric) design the deviations apply to."""
+        return self.device.design
+
     def plant_parameters(self) -> dict[str, float]:
-        """MemsGyro.fmu parameters ``tether<j>_d_length ... tether<j>_skew`` (SI, rad)."""
-        return {name: float(getattr(self.deviations[j - 1], field))
-                for name, j, field in TETHER_DEVIATION_FIELDS}
+        """MemsGyro.fmu parameters: the nominal design's fields
+        (:meth:`~reduced_order.physics.design.Design.parameter_values`) and
+        ``tether<j>_d_length ... tether<j>_skew`` (SI, rad)."""
+        return {**self.nominal.parameter_values(),
+                **{name: float(getattr(self.deviations[j - 1], field))
+                   for name, j, field in TETHER_DEVIATION_FIELDS}}
 
     def prediction(self, scale_factor: float | None = None, rate_step: float = 1.0,
                    mode: str = "open_loop", rebalance_scale_factor: float | None = None
@@ -232,26 +269,29 @@ _IMPERFECT_CACHE: dict[Any, ImperfectSetup] = {}
 
 
 def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
-                    steps_per_period: int = STEPS_PER_DRIVE_PERIOD
-                    ) -> ImperfectSetup:
-    """The imperfect device of ``perturbations`` with electronics designed for it (cached).
+                    steps_per_period: int = STEPS_PER_DRIVE_PERIOD,
+                    design: Design | None = None) -> ImperfectSetup:
+    """The imperfect device of ``perturbations`` with electronics designed for it (cached per
+    deviations, step and design).
 
     Parameters
     ----------
     perturbations : sequence of str or of 4 TetherDeviation
         ``--perturb`` specs (:func:`reduced_order.physics.imperfect_tethers.parse_perturbations`,
-        e.g. :data:`DEFAULT_PERTURBATIONS`) or the four tethers' deviations.
+        e.g. :data:`DEFAULT_PERTURBATIONS`, parsed against ``design``) or the four tethers'
+        deviations.
     steps_per_period : int
         Communication steps per drive period (the designs' loop delay).
+    design : Design, optional
+        The nominal device the deviations apply to (default: preset ``paper``).
     """
-    from reduced_order import preset
     from reduced_order.analysis.loops import design_electronics
     from reduced_order.models.reductors import imperfect_modal_model
     from reduced_order.physics.imperfect_device import ImperfectDevice
     from reduced_order.physics.imperfect_tethers import TetherDeviation, parse_perturbations
 
     items = tuple(perturbations or ())
-    design = preset("paper")
+    design = _design_or_paper(design)
     if items and all(isinstance(d, TetherDeviation) for d in items):
         if len(items) != 4:
             raise ValueError(f"need 4 TetherDeviation (one per tether), got {len(items)}")
@@ -262,7 +302,7 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
     if all(d.is_zero() for d in devs):
         raise ValueError("the perturbations leave the device symmetric (no quadrature, "
                          "no cross-axis to compare)")
-    key = (devs, int(steps_per_period))
+    key = (devs, int(steps_per_period), design)
     if key not in _IMPERFECT_CACHE:
         device = ImperfectDevice(design, devs)
         model = imperfect_modal_model(device)
@@ -358,7 +398,14 @@ def fmu_paths(fmu_dir: str | os.PathLike) -> dict[str, Path]:
 
 
 def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_dir,
-           imperfect: ImperfectSetup | None = None, quadrature_control: bool = False):
+           imperfect: ImperfectSetup | None = None, quadrature_control: bool = False,
+           device: Design | None = None):
+    """(plant, drive, sense, f_drive, used parameters) of one run.
+
+    ``model`` and ``design`` (the electronics) are those of ``device`` (default: preset
+    ``paper``) or of ``imperfect``; the FMUs get every design field and loop parameter
+    explicitly, so FMUs built with the paper defaults run any design.
+    """
     fr = 1 if mode == "force_rebalance" else 0
     qc = {"quadrature_control": int(bool(quadrature_control))}
     if backend == "python":
@@ -376,20 +423,23 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
     for p in paths.values():
         if not p.is_file():
             raise ValueError(f"missing FMU {p} (run 'gyro-fmu build --out {fmu_dir}')")
+    if imperfect is not None:
+        plant_parameters = imperfect.plant_parameters()
+        f_model = imperfect.f_drive
+    else:
+        plant_parameters = _design_or_paper(device).parameter_values()
+        f_model = float(model.natural_frequencies_hz[0])
     plant = FmuUnit(paths["plant"], PLANT_INPUTS, PLANT_OUTPUTS, instance_name="gyro",
-                    parameters=imperfect.plant_parameters() if imperfect else None)
+                    parameters=plant_parameters)
     try:
         f_drive = float(plant.get(["f_drive"])[0])
-        if imperfect is None:  # the FMUs' defaults are the symmetric design's
-            dpar = {"f_center": f_drive * (1.0 + experiment.nco_offset)}
-            spar = {"force_rebalance": bool(fr), "quadrature_control": bool(quadrature_control)}
-        else:  # electronics designed for the imperfect device
-            if abs(f_drive / imperfect.f_drive - 1.0) > 1e-9:
-                raise RuntimeError(f"MemsGyro.fmu f_drive {f_drive!r} Hz differs from the "
-                                   f"imperfect model's {imperfect.f_drive!r} Hz")
-            dpar = {**design.drive_parameters(),
-                    "f_center": f_drive * (1.0 + experiment.nco_offset)}
-            spar = {**design.sense_parameters(fr), **qc}
+        if abs(f_drive / f_model - 1.0) > 1e-9:
+            raise RuntimeError(f"MemsGyro.fmu f_drive {f_drive!r} Hz differs from the "
+                               f"model's {f_model!r} Hz")
+        # the electronics designed for the device, every parameter set
+        dpar = {**design.drive_parameters(),
+                "f_center": f_drive * (1.0 + experiment.nco_offset)}
+        spar = {**design.sense_parameters(fr), **qc}
         drive = FmuUnit(paths["drive"], DRIVE_INPUTS, DRIVE_OUTPUTS, instance_name="drive",
                         parameters=dpar)
         sense = FmuUnit(paths["sense"], SENSE_INPUTS, SENSE_OUTPUTS, instance_name="sense",
@@ -405,7 +455,8 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
 def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | None = None,
                    fmu_dir: str | os.PathLike | None = None, progress: bool = False,
                    imperfect: ImperfectSetup | None = None, label: str | None = None,
-                   quadrature_control: bool = False) -> tuple[SimResult, dict[str, Any]]:
+                   quadrature_control: bool = False, design: Design | None = None
+                   ) -> tuple[SimResult, dict[str, Any]]:
     """Run the experiment in one sense mode.
 
     Parameters
@@ -429,6 +480,10 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
         Progress-bar label (default the mode).
     quadrature_control : bool
         Open loop: the sense electronics null the quadrature channels.
+    design : Design, optional
+        The (nominal) device (default: preset ``paper``): the plant's design fields and the
+        electronics designed for it (:func:`design_model`); with ``imperfect`` the nominal
+        device of its deviations (an :class:`ImperfectSetup` must have this one).
 
     Returns
     -------
@@ -439,18 +494,22 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     exp = experiment or Experiment()
+    device = design
     if imperfect is not None and not isinstance(imperfect, ImperfectSetup):
-        imperfect = imperfect_setup(imperfect, exp.steps_per_period)
+        imperfect = imperfect_setup(imperfect, exp.steps_per_period, device)
     if imperfect is None:
-        model, design = paper_design(exp.steps_per_period)
+        model, design = design_model(device, exp.steps_per_period)
     else:
+        if device is not None and device != imperfect.nominal:
+            raise ValueError("design differs from the nominal design of the imperfect setup")
+        device = imperfect.nominal
         model, design = imperfect.model, imperfect.design
         if abs(design.step * exp.steps_per_period * imperfect.f_drive - 1.0) > 1e-9:
             imperfect = imperfect_setup(imperfect.specs or imperfect.deviations,
-                                        exp.steps_per_period)
+                                        exp.steps_per_period, device)
             model, design = imperfect.model, imperfect.design
     plant, drive, sense, f_drive, used = _units(backend, mode, exp, model, design, fmu_dir,
-                                                imperfect, quadrature_control)
+                                                imperfect, quadrature_control, device)
     try:
         h = 1.0 / (exp.steps_per_period * f_drive)
         loop = ClosedLoop(plant, drive, sense, exp.profile(), h)

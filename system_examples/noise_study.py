@@ -65,7 +65,7 @@ from reduced_order.results import Result
 from .closed_loop import ClosedLoop
 from .experiment import fmu_paths
 from .profiles import RateProfile
-from .sensor_study import run_sensor
+from .sensor_study import run_sensor, sensor_parameters
 from .units import DRIVE_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS, SENSE_INPUTS, FmuUnit
 
 __all__ = ["SETTLE_S", "SENSOR_STEP_S", "NoiseStudy", "SensorNoiseRecord", "sensor_noise",
@@ -196,9 +196,13 @@ def sensor_noise(design: Design, sensor_fmu: str | os.PathLike, noise: SensorNoi
     loops = design_electronics(model) if loops is None else loops
     parameters = {"temperature": noise.temperature, "pickoff_noise": noise.pickoff_noise,
                   "flicker_corner": noise.flicker_corner, "adc_lsb": noise.adc_lsb}
+    # the device and the loops of the prediction; the calibration is GyroSensor's own of the
+    # device (0: the nominal one at the setpoint)
+    used = {"drive": loops.drive_parameters(), "sense": loops.sense_parameters(False)}
+    device = {**sensor_parameters(used, design=design), "scale_factor": 0.0,
+              "rebalance_scale_factor": 0.0, "noise_enabled": True}
     run = run_sensor(sensor_fmu, RateProfile(), seconds, SENSOR_STEP_S,
-                     {**design.parameter_values(), **parameters, "noise_seed": seed},
-                     instance_name="noise_sensor")
+                     {**device, **parameters, "noise_seed": seed}, instance_name="noise_sensor")
     tau, adev = allan_deviation(run["angle_2_increment"][1:] / SENSOR_STEP_S,
                                 1.0 / SENSOR_STEP_S)
     noise = adc_sampled(noise, model)

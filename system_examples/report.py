@@ -14,9 +14,10 @@ import numpy as np
 
 from reduced_order.analysis.noise_budget import BIAS_RECORD_FACTOR
 from reduced_order.analysis.plots import new_figure, save_figure
+from reduced_order.physics.design import Design
 
 from .closed_loop import SimResult
-from .experiment import paper_design
+from .experiment import design_model
 from .loop_analysis import true_amplitude
 from .results import DemoResult
 
@@ -206,8 +207,8 @@ def results_table(result: DemoResult) -> str:
     return "\n".join(lines)
 
 
-def write_plots(runs: dict[str, SimResult], result: DemoResult, out_dir: str | os.PathLike
-                ) -> list[Path]:
+def write_plots(runs: dict[str, SimResult], result: DemoResult, out_dir: str | os.PathLike,
+                design: Design | None = None) -> list[Path]:
     """Write drive.png, sense_channels.png and rate_estimates.png; returns their paths.
 
     Parameters
@@ -218,12 +219,15 @@ def write_plots(runs: dict[str, SimResult], result: DemoResult, out_dir: str | o
         The demo's figures (predictions drawn beside the runs).
     out_dir : str or Path
         Folder of the PNG files.
+    design : Design, optional
+        The symmetric device of the runs, whose model gives the predictions (default: the
+        paper preset).
     """
     res = result.to_dict()
     import control
 
     out = Path(out_dir)
-    _, design = paper_design(res["experiment"]["steps_per_period"])
+    _, loops = design_model(design, res["experiment"]["steps_per_period"])
     files = []
     first = runs[next(iter(runs))]
     t = first.time
@@ -235,7 +239,7 @@ def write_plots(runs: dict[str, SimResult], result: DemoResult, out_dir: str | o
     ax = ax[:, 0]
     amp = true_amplitude(first, f_d)
     tp = t[t < res["experiment"]["t_first"]]
-    pred = np.asarray(control.step_response(design.agc.closed_loop, tp).outputs).ravel() * a_set
+    pred = np.asarray(control.step_response(loops.agc.closed_loop, tp).outputs).ravel() * a_set
     ax[0].plot(1e3 * t, 1e3 * amp, label="drive amplitude (plant)")
     ax[0].plot(1e3 * t, 1e3 * first["amplitude_est"], "--", label="AGC estimate (demodulated)")
     ax[0].plot(1e3 * tp, 1e3 * pred, ":", color="k", label="python-control prediction")
@@ -289,8 +293,8 @@ def write_plots(runs: dict[str, SimResult], result: DemoResult, out_dir: str | o
             line, = a.plot(1e3 * r.time, r[f"rate_{axis}_est"], label=f"rate_{axis}_est")
             a.plot(1e3 * r.time, r[f"rate_{axis}"], "--", color=line.get_color(), lw=0.8,
                    label=f"rate_{axis} (table)")
-            sysp = (design.sense_filter.paths[f"rate_{axis}"] if mode == "open_loop" else
-                    design.force_rebalance.full_closed_loop[[f"rate_{axis}_est"], [f"rate_{axis}"]])
+            sysp = (loops.sense_filter.paths[f"rate_{axis}"] if mode == "open_loop" else
+                    loops.force_rebalance.full_closed_loop[[f"rate_{axis}_est"], [f"rate_{axis}"]])
             tt = r.time[r.time >= t0] - t0
             yp = np.asarray(control.step_response(sysp, tt).outputs).ravel() * exp["rate_step"]
             a.plot(1e3 * (tt + t0), yp, ":", color="k", lw=1.0,

@@ -26,11 +26,12 @@ import numpy as np
 
 from reduced_order.models.modal_model import ModalModel
 from reduced_order.models.sensor import lock_frequency
+from reduced_order.physics.design import Design
 from reduced_order.results import Result
 from reduced_order.signals import GYRO_SENSOR_OUTPUTS, RATES, names
 
 from .closed_loop import ClosedLoop, SimResult
-from .experiment import IMPERFECT_EXPERIMENT, ImperfectSetup, _units, paper_design
+from .experiment import IMPERFECT_EXPERIMENT, ImperfectSetup, _units, design_model
 from .loop_analysis import step_figures
 from .profiles import Ramp, RateProfile, Sine, Step
 from .units import FmuUnit
@@ -123,7 +124,8 @@ def carrier_drive_phase(carrier: SimResult, t: float, carrier_frequency: float) 
 
 def sensor_parameters(used: dict[str, dict[str, float]],
                       imperfect: ImperfectSetup | None = None,
-                      drive_phase: float = 0.0) -> dict[str, float]:
+                      drive_phase: float = 0.0, design: Design | None = None
+                      ) -> dict[str, float]:
     """GyroSensor.fmu parameters for the device and electronics of a carrier-level run.
 
     Parameters
@@ -131,14 +133,21 @@ def sensor_parameters(used: dict[str, dict[str, float]],
     used : dict
         ``{"drive": {...}, "sense": {...}}``: the electronics FMUs' parameters of the run.
     imperfect : ImperfectSetup, optional
-        The imperfect device (its tether deviations).
+        The imperfect device (its nominal design's fields and its tether deviations).
     drive_phase : float
         GyroSensor's drive phase at t = 0 [rad] (:func:`carrier_drive_phase`).
+    design : Design, optional
+        The symmetric device's design fields (without ``imperfect``; default: the FMU's
+        defaults, preset ``paper``).
     """
     d, s = used["drive"], used["sense"]
+    if imperfect is not None:
+        device = imperfect.plant_parameters()
+    else:
+        device = design.parameter_values() if design is not None else {}
     return {
         "drive_phase": drive_phase,
-        **(imperfect.plant_parameters() if imperfect is not None else {}),
+        **device,
         "drive_amplitude_setpoint": d["amplitude_setpoint"], "agc_kp": d["agc_kp"],
         "agc_ki": d["agc_ki"], "drive_lpf_cutoff": d["lpf_cutoff"],
         "drive_lpf_order": d["lpf_order"],
@@ -201,8 +210,8 @@ def rate_errors(carrier: SimResult, sensor: SimResult, profile: RateProfile
 
 def sensor_beside(carrier: SimResult, used: dict[str, dict[str, float]],
                   sensor_fmu: str | os.PathLike, model: ModalModel, settle_s: float,
-                  lock_window_s: float, imperfect: ImperfectSetup | None = None
-                  ) -> tuple[SimResult, dict[str, Any]]:
+                  lock_window_s: float, imperfect: ImperfectSetup | None = None,
+                  design: Design | None = None) -> tuple[SimResult, dict[str, Any]]:
     """Run GyroSensor.fmu on the profile of a carrier-level run, with its device and electronics.
 
     GyroSensor takes the run's communication step, so that a rate step falls on the same
@@ -222,6 +231,8 @@ def sensor_beside(carrier: SimResult, used: dict[str, dict[str, float]],
         The step analysis windows of the run [s] (:func:`step_figures`).
     imperfect : ImperfectSetup, optional
         The imperfect device of the run.
+    design : Design, optional
+        The symmetric device of the run (its design fields; :func:`sensor_parameters`).
 
     Returns
     -------
@@ -235,7 +246,7 @@ def sensor_beside(carrier: SimResult, used: dict[str, dict[str, float]],
     fr = bool(used["sense"]["force_rebalance"])
     phase = carrier_drive_phase(carrier, profile.steps()[0].t0, lock_frequency(model, fr))
     sensor = run_sensor(sensor_fmu, profile, t_end, step,
-                        sensor_parameters(used, imperfect, phase))
+                        sensor_parameters(used, imperfect, phase, design))
     axes = step_figures(sensor.time, sensor.data, profile.steps(), settle_s, lock_window_s)
     for figures in axes.values():
         figures.pop("window_s")
@@ -250,7 +261,8 @@ def _zero_rate(result: SimResult, keys: tuple[str, ...]) -> dict[str, float]:
 
 
 def compare_with_carrier_loop(fmu_dir: str | os.PathLike, mode: str = "open_loop",
-                              imperfect: ImperfectSetup | None = None) -> SensorComparison:
+                              imperfect: ImperfectSetup | None = None,
+                              design: Design | None = None) -> SensorComparison:
     """Run the carrier-level loop and GyroSensor.fmu on :data:`COMPARISON_PROFILE`.
 
     Parameters
@@ -261,18 +273,21 @@ def compare_with_carrier_loop(fmu_dir: str | os.PathLike, mode: str = "open_loop
         ``"open_loop"`` or ``"force_rebalance"``.
     imperfect : ImperfectSetup, optional
         An imperfect device (:func:`system_examples.experiment.imperfect_setup`), with
-        electronics designed for it; default the symmetric paper device.
+        electronics designed for it; default the symmetric device ``design``.
+    design : Design, optional
+        The symmetric device (default: preset ``paper``); ignored with ``imperfect`` (its
+        nominal design is used).
 
     Returns
     -------
     SensorComparison
     """
     if imperfect is None:
-        model, design = paper_design(_EXP.steps_per_period)
+        model, loops = design_model(design, _EXP.steps_per_period)
     else:
-        model, design = imperfect.model, imperfect.design
-    plant, drive, sense, f_drive, used = _units("fmu", mode, _EXP, model, design, fmu_dir,
-                                                imperfect)
+        model, loops = imperfect.model, imperfect.design
+    plant, drive, sense, f_drive, used = _units("fmu", mode, _EXP, model, loops, fmu_dir,
+                                                imperfect, device=design)
     try:
         h = 1.0 / (_EXP.steps_per_period * f_drive)
         carrier = ClosedLoop(plant, drive, sense, COMPARISON_PROFILE, h).run(
@@ -282,7 +297,7 @@ def compare_with_carrier_loop(fmu_dir: str | os.PathLike, mode: str = "open_loop
         for u in (sense, drive, plant):
             u.close()
     sensor = sensor_beside(carrier, used, Path(fmu_dir) / "GyroSensor.fmu", model,
-                           _EXP.settle_s, _EXP.lock_window_s, imperfect)[0]
+                           _EXP.settle_s, _EXP.lock_window_s, imperfect, design)[0]
     # the sensor at the carrier loop's communication points (both hold the rates over a step:
     # interpolate the smooth filtered outputs linearly)
     err = rate_errors(carrier, sensor, COMPARISON_PROFILE)

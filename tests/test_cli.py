@@ -119,6 +119,7 @@ BAD_INPUTS = [
     (["demo", "--perturb", "tether1.width=-0.5"], "unit is required"),
     (["demo", "--perturb", "tether1.width=0%"], "all zero"),
     (["demo", "--no-imperfect", "--perturb", "tether1.width=1%"], "exclude"),
+    (["demo", "--set", "tether_width=-1"], "tether_width"),
     # the command itself
     ([], "required"),
     (["frobnicate"], "invalid choice"),

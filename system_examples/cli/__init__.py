@@ -163,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 "deviation of the carrier-level loop (short tau) and of "
                                 "GyroSensor.fmu (long tau); allan.png into --out (default "
                                 "out/noise)."))
-    add_demo_arguments(command("demo", [JSON, OUT], cmd_demo,
+    add_demo_arguments(command("demo", [DESIGN, JSON, OUT], cmd_demo,
                                "the main job: build the FMUs, run the closed loop, report",
                                "Build the FMUs if needed, run the closed-loop fmpy "
                                "co-simulation, print the results and write the plots and "

@@ -312,21 +312,33 @@ def check_fmu_dir(path: str | Path, option: str) -> Path:
 _SETUP_ERRORS = (ValueError, ArithmeticError, RuntimeError, IndexError)
 
 
+def _design_text(preset_name: str, overrides: list[tuple[str, float]]) -> str:
+    """``--preset NAME --set FIELD=VALUE ...`` for a message."""
+    return " ".join([f"--preset {preset_name}", *(f"--set {k}={v:g}" for k, v in overrides)])
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """``gyro-fmu demo``: exit status 0 if every criterion passes, 1 if one fails."""
     from reduced_order.physics.imperfect_tethers import parse_perturbations
-    from reduced_order.physics.presets import preset
     from system_examples.demo import run_demo
     from system_examples.experiment import (
         DEFAULT_PERTURBATIONS,
         IMPERFECT_EXPERIMENT,
+        Experiment,
+        design_model,
         imperfect_setup,
     )
     from system_examples.report import results_table
 
+    design = design_from_args(args.preset, args.overrides)  # before anything is built
     out = out_dir(args, "out/demo")
     fmu_dir = check_fmu_dir(args.fmu_dir if args.fmu_dir is not None else out / "fmus",
                             "--fmu-dir" if args.fmu_dir is not None else "--out")
+    try:  # the device's model and its electronics (kept for the run)
+        design_model(design, Experiment().steps_per_period)
+    except _SETUP_ERRORS as exc:
+        raise UserError(f"{_design_text(args.preset, args.overrides)}: no electronics can be "
+                        f"designed for this device ({type(exc).__name__}: {exc})") from None
     if args.no_imperfect:
         if args.perturb:
             raise UserError("--perturb and --no-imperfect exclude each other")
@@ -334,15 +346,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     else:
         perturbations = tuple(args.perturb) if args.perturb else tuple(DEFAULT_PERTURBATIONS)
         # bad specs fail before the (long) runs
-        if all(d.is_zero() for d in parse_perturbations(perturbations, preset("paper"))):
+        if all(d.is_zero() for d in parse_perturbations(perturbations, design)):
             raise UserError("--perturb: the deviations are all zero (use --no-imperfect)")
         try:  # the device and its electronics (kept for the run)
-            imperfect_setup(perturbations, IMPERFECT_EXPERIMENT.steps_per_period)
+            imperfect_setup(perturbations, IMPERFECT_EXPERIMENT.steps_per_period, design)
         except _SETUP_ERRORS as exc:
             raise UserError(f"--perturb {' '.join(perturbations)}: no electronics can be "
                             f"designed for this device ({type(exc).__name__}: {exc})") from None
     res = run_demo(out, fmu_dir=fmu_dir, progress=True, perturbations=perturbations,
-                   rebuild=args.rebuild)
+                   rebuild=args.rebuild, design=design, preset_name=args.preset,
+                   overrides=dict(args.overrides))
     if args.json:
         print_json(res, indent=None)
     else:
