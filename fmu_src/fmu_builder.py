@@ -46,6 +46,7 @@ from .runtime import (
     BOOTSTRAP_FILE,
     BRIDGE_FILE,
     CONFIG_FILE,
+    PROBE_FILE,
     RUNTIME_DIR,
     SLAVE_SPEC_FILE,
     compile_runtime,
@@ -369,7 +370,8 @@ def build_fmu(
     for r in res:
         if not r.exists():
             raise ValueError(f"resource {r} does not exist")
-    runtime_sources = sorted(RUNTIME_DIR.glob("*.[ch]")) + [RUNTIME_DIR / BOOTSTRAP_FILE]
+    runtime_sources = sorted(RUNTIME_DIR.glob("*.[ch]")) + [RUNTIME_DIR / BOOTSTRAP_FILE,
+                                                             RUNTIME_DIR / PROBE_FILE]
     digest = _content_digest([script, *pkgs, *res, *runtime_sources])
     module_name = module_name or f"{script.stem}_{digest[:10]}"
     _check_valid_name(module_name, "module name")
@@ -377,7 +379,7 @@ def build_fmu(
     aliases = {p.name.removesuffix(fmu_package_name("")): p.name for p in pkgs
                if p.name.endswith(fmu_package_name(""))}
     shipped = [module_name, *provided, *(r.name for r in res), BOOTSTRAP_FILE, SLAVE_SPEC_FILE,
-               CONFIG_FILE]
+               CONFIG_FILE, PROBE_FILE]
     if len(set(shipped)) != len(shipped):
         raise ValueError(f"names clash inside resources/: {shipped}")
     allowed = frozenset(allowed_imports) | provided | set(aliases)
@@ -404,6 +406,7 @@ def build_fmu(
             identifier = slave_class.__name__
             xml = model_description(slave_class, identifier, guid)
         shutil.copy2(RUNTIME_DIR / BOOTSTRAP_FILE, stage / BOOTSTRAP_FILE)
+        shutil.copy2(RUNTIME_DIR / PROBE_FILE, stage / PROBE_FILE)  # run by the binary
         (stage / SLAVE_SPEC_FILE).write_text(json.dumps(
             {"module": module_name, "class": identifier, "guid": guid}, indent=1))
         (stage / CONFIG_FILE).write_text(python_config_text())

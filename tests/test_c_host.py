@@ -16,6 +16,12 @@ with a message in the host's logger; the host carries on and exits by itself, an
 process as it was (a later ``fmi2Instantiate`` with a good configuration works); once Python
 has failed part way through its start it cannot be started again in that process, and every
 later ``fmi2Instantiate`` says so.
+
+The Python of a C host is found at run time (``GYRO_FMU_PYTHON``, ``GYRO_FMU_PYTHON_CONFIG``, the
+recorded interpreter if it still exists, ``python3`` on ``PATH``; each python probed first): an
+FMU whose recorded interpreter is gone runs on a venv first on ``PATH`` as the unbroken one
+does, ``GYRO_FMU_PYTHON`` is tried first, and with no Python that fits one message names every
+candidate and why it was rejected.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +42,12 @@ from fmi_host import (
     run_host,
 )
 
-from fmu_src.runtime import CONFIG_FILE, python_config_text
+from fmu_src.runtime import (
+    CONFIG_ENVIRONMENT_VARIABLE,
+    CONFIG_FILE,
+    PYTHON_ENVIRONMENT_VARIABLE,
+    python_config_text,
+)
 
 #: relative agreement of host and fmpy (each output relative to its largest magnitude)
 RTOL = 1e-12
@@ -340,9 +352,10 @@ def _other_python() -> Path | None:
 
 
 def test_python_of_another_minor_version_starts(fmi_host, gyro_fmu, tmp_path):
-    """A configuration naming another Python version (without numpy): that interpreter starts,
-    in UTF-8 mode (the FMU is unpacked in a folder named with 'ü'), and the slave's import
-    error is reported through the logger."""
+    """A configuration naming another Python version (without numpy), given with
+    GYRO_FMU_PYTHON_CONFIG (used as it is, not probed): that interpreter starts, in UTF-8 mode
+    (the FMU is unpacked in a folder named with 'ü'), and the slave's import error is reported
+    through the logger, saying what to install."""
     exe = _other_python()
     if exe is None:
         pytest.skip("no other CPython >= 3.11 with a shared libpython beside this one")
@@ -352,8 +365,168 @@ def test_python_of_another_minor_version_starts(fmi_host, gyro_fmu, tmp_path):
               " print(m.python_config_text(), end='')")
     config = subprocess.run([str(exe), "-c", script, str(runtime)], capture_output=True,
                             text=True, timeout=60, check=True).stdout
+    cfg = tmp_path / "other.cfg"
+    cfg.write_text(config, encoding="utf-8")
     _, _, proc = run_host(fmi_host, gyro_fmu, {}, {"rate_3": np.zeros(3)}, ["theta_1"], 2e-6, 3,
-                          tmp_path / NON_ASCII, config=config, expect_instance=False)
+                          tmp_path / NON_ASCII, env={CONFIG_ENVIRONMENT_VARIABLE: str(cfg)},
+                          expect_instance=False)
     assert proc.returncode == 0, (proc.returncode, proc.stderr[-4000:])
     errors = _fmu_errors(proc.stderr)
     assert len(errors) == 1 and "No module named 'numpy'" in errors[0], proc.stderr
+    assert "numpy is not importable in this Python" in errors[0], errors
+    assert "pip install numpy scipy" in errors[0], errors
+
+
+# ------------------------------------------------------------------------------------------------
+# the Python of a C host, found at run time
+
+def _moved_away(fmu: Path, workdir: Path) -> Path:
+    """A copy of ``fmu`` whose recorded interpreter is gone: ``executable``, ``home`` and
+    ``libpython`` of its ``resources/gyrofmu_python.cfg`` name paths that do not exist."""
+    text = zipfile.ZipFile(fmu).read(f"resources/{CONFIG_FILE}").decode()
+    lines = []
+    for line in text.splitlines():
+        key, _, value = line.partition("=")
+        if key in ("executable", "home", "libpython"):
+            line = f"{key}=/nonexistent/gone{value}"
+        lines.append(line)
+    workdir.mkdir(parents=True, exist_ok=True)
+    out = workdir / fmu.name
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == f"resources/{CONFIG_FILE}":
+                data = ("\n".join(lines) + "\n").encode()
+            dst.writestr(item, data)
+    return out
+
+
+def _path_env(bin_dir: str | Path, **extra: str) -> dict:
+    """The environment of ``env -i PATH=<bin_dir>:/usr/bin:/bin`` (and ``extra``)."""
+    return {"PATH": f"{bin_dir}:/usr/bin:/bin", **extra}
+
+
+def _warnings(stderr: str, instance: str = "MemsGyro") -> list[str]:
+    return re.findall(rf"^\[{instance}\] fmi2Warning \w+: (.*)$", stderr, re.M)
+
+
+@pytest.fixture(scope="session")
+def system_site_venv(tmp_path_factory) -> Path | None:
+    """A venv made with ``--system-site-packages`` on this interpreter's base Python, if that
+    base has numpy and scipy itself (None otherwise); nothing is installed into it."""
+    base = Path(sys.base_prefix) / "bin" / f"python{sys.version_info[0]}.{sys.version_info[1]}"
+    if not base.is_file():
+        return None
+    check = subprocess.run([str(base), "-I", "-c", "import numpy, scipy"], capture_output=True,
+                           timeout=60)
+    if check.returncode != 0:
+        return None
+    venv = tmp_path_factory.mktemp("venvs") / "system_site"
+    subprocess.run([str(base), "-m", "venv", "--system-site-packages", "--without-pip",
+                    str(venv)], check=True, capture_output=True, timeout=120)
+    return venv
+
+
+@pytest.fixture(scope="session")
+def bare_venv(tmp_path_factory) -> Path:
+    """A venv on this interpreter's base Python without numpy or scipy."""
+    base = Path(sys.base_prefix) / "bin" / f"python{sys.version_info[0]}.{sys.version_info[1]}"
+    venv = tmp_path_factory.mktemp("venvs") / "bare"
+    subprocess.run([str(base), "-m", "venv", "--without-pip", str(venv)], check=True,
+                   capture_output=True, timeout=120)
+    return venv
+
+
+def _experiment():
+    n, h = 40, 2e-6
+    params, inputs = _profile("MemsGyro", h, n)
+    return params, inputs, ["theta_1", "theta_2", "theta_3"], h, n
+
+
+@pytest.mark.parametrize("which", ["test venv", "system-site venv"])
+def test_recorded_python_gone_uses_python3_on_path(fmi_host, gyro_fmu, tmp_path, which,
+                                                   system_site_venv):
+    """The recorded interpreter no longer exists: python3 on PATH is probed and runs the FMU,
+    as the unbroken FMU runs; a warning names the recorded one and why it was skipped."""
+    if which == "test venv":
+        bin_dir = Path(sys.executable).parent
+    elif system_site_venv is None:
+        pytest.skip("this interpreter's base Python has no numpy/scipy of its own")
+    else:
+        bin_dir = system_site_venv / "bin"
+    params, inputs, outputs, h, n = _experiment()
+    t_ref, y_ref, proc = run_host(fmi_host, gyro_fmu, params, inputs, outputs, h, n,
+                                  tmp_path / "unbroken")
+    _assert_ran(proc, "unbroken MemsGyro")
+    moved = _moved_away(gyro_fmu, tmp_path / "moved")
+    t, y, proc = run_host(fmi_host, moved, params, inputs, outputs, h, n, tmp_path / "run",
+                          env=_path_env(bin_dir))
+    _assert_ran(proc, f"MemsGyro on {which}")
+    assert np.array_equal(t, t_ref) and len(t) == n + 1
+    _assert_agree(y_ref, y, f"MemsGyro on {which}")
+    assert _fmu_errors(proc.stderr) == [], proc.stderr
+    (warning,) = _warnings(proc.stderr)
+    assert f"python3 on PATH ({bin_dir / 'python3'})" in warning, warning
+    assert "recorded /nonexistent/gone" in warning and "not found" in warning, warning
+
+
+def test_gyro_fmu_python_is_tried_first(fmi_host, gyro_fmu, tmp_path, bare_venv):
+    """GYRO_FMU_PYTHON wins: a python without numpy there is probed and rejected (the warning
+    says so), and the next candidate runs the FMU; a good one there is used although the
+    recorded interpreter is gone and PATH holds none."""
+    params, inputs, outputs, h, n = _experiment()
+    t_ref, y_ref, _ = run_fmpy(gyro_fmu, params, inputs, outputs, h, n)
+    bare = bare_venv / "bin" / "python"
+    _, y, proc = run_host(fmi_host, gyro_fmu, params, inputs, outputs, h, n, tmp_path / "a",
+                          env={PYTHON_ENVIRONMENT_VARIABLE: str(bare)})
+    _assert_ran(proc, "MemsGyro, GYRO_FMU_PYTHON without numpy")
+    _assert_agree(y_ref, y, "MemsGyro, GYRO_FMU_PYTHON without numpy")
+    (warning,) = _warnings(proc.stderr)
+    assert f"GYRO_FMU_PYTHON={bare}: numpy missing, scipy missing" in warning, warning
+    assert "running on the recorded Python" in warning, warning
+
+    moved = _moved_away(gyro_fmu, tmp_path / "moved")
+    _, y, proc = run_host(fmi_host, moved, params, inputs, outputs, h, n, tmp_path / "b",
+                          env={"PATH": "/nonexistent",
+                               PYTHON_ENVIRONMENT_VARIABLE: sys.executable})
+    _assert_ran(proc, "MemsGyro, GYRO_FMU_PYTHON")
+    _assert_agree(y_ref, y, "MemsGyro, GYRO_FMU_PYTHON")
+    assert _fmu_errors(proc.stderr) == [] and _warnings(proc.stderr) == [], proc.stderr
+
+
+def test_no_suitable_python(fmi_host, gyro_fmu, tmp_path):
+    """Nothing fits (recorded interpreter gone, no python3 on PATH, no GYRO_FMU_* variables):
+    fmi2Instantiate returns NULL with one message naming each candidate and why it was
+    rejected; the host carries on and exits 0."""
+    moved = _moved_away(gyro_fmu, tmp_path / "moved")
+    _, _, proc = run_host(fmi_host, moved, {}, {"rate_3": np.zeros(3)}, ["theta_1"], 2e-6, 3,
+                          tmp_path / "run", env={"PATH": "/nonexistent"}, expect_instance=False)
+    assert proc.returncode == 0, (proc.returncode, proc.stderr[-4000:])
+    assert re.search(r"^fmi_host: fmi2Instantiate returned NULL, as the plan expects$",
+                     proc.stderr, re.M), proc.stderr
+    (error,) = _fmu_errors(proc.stderr)
+    cfg = tmp_path / "run" / "MemsGyro" / "resources" / CONFIG_FILE
+    recorded = _config_value("executable")[0]
+    v = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    assert error == (
+        f"no Python to run this FMU on: GYRO_FMU_PYTHON not set; GYRO_FMU_PYTHON_CONFIG not set; "
+        f"recorded /nonexistent/gone{recorded} ({cfg}): not found; "
+        f"python3 on PATH: not found (PATH=/nonexistent); set GYRO_FMU_PYTHON to the python "
+        f"executable of an environment with Python {v} (a shared libpython), numpy and scipy"
+    ), error
+    print(error)
+
+
+def test_probe_rejects_another_version(fmi_host, gyro_fmu, tmp_path):
+    """A python of another minor version than the build's is rejected by the probe (the bridge
+    is compiled for the build's), and so is a path that is not a python."""
+    exe = _other_python()
+    if exe is None:
+        pytest.skip("no other CPython >= 3.11 with a shared libpython beside this one")
+    _, _, proc = run_host(fmi_host, gyro_fmu, {}, {"rate_3": np.zeros(3)}, ["theta_1"], 2e-6, 3,
+                          tmp_path / "run", env={PYTHON_ENVIRONMENT_VARIABLE: str(exe)})
+    _assert_ran(proc, "MemsGyro")
+    (warning,) = _warnings(proc.stderr)
+    v = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    assert re.search(rf"GYRO_FMU_PYTHON={re.escape(str(exe))}: Python 3\.\d+, but this FMU's "
+                     rf"runtime is built for Python {re.escape(v)}", warning), warning

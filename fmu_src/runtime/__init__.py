@@ -13,7 +13,11 @@ An FMU built by :func:`fmu_src.fmu_builder.build_fmu` holds
   not ASCII work in any locale), and never ending the host (a Python that cannot start fails
   ``fmi2Instantiate`` with a message in the host's logger);
 * ``resources/gyrofmu_bootstrap.py`` (:mod:`fmu_src.runtime.gyrofmu_bootstrap`), which imports
-  the slave class once per process, and ``resources/gyrofmu_slave.json`` naming it.
+  the slave class once per process, and ``resources/gyrofmu_slave.json`` naming it;
+* ``resources/gyrofmu_probe.py`` (:mod:`fmu_src.runtime.gyrofmu_probe`), which the binary runs
+  in a short subprocess to judge a Python before it loads it into a C host (the search order:
+  ``GYRO_FMU_PYTHON``, ``GYRO_FMU_PYTHON_CONFIG``, the recorded interpreter, ``python3`` on
+  ``PATH``; :file:`fmi2_loader.c`).
 
 Both libraries are compiled from source by the system C compiler (``CC``, else ``cc`` or
 ``gcc``) with the FMI 2.0 headers that ship with fmpy; the Python headers come from this
@@ -24,19 +28,19 @@ from __future__ import annotations
 
 import atexit
 import functools
+import importlib.util
 import os
 import shutil
-import site
 import subprocess
-import sys
 import sysconfig
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["RUNTIME_DIR", "BRIDGE_FILE", "CONFIG_FILE", "BOOTSTRAP_FILE", "SLAVE_SPEC_FILE",
-           "CONFIG_ENVIRONMENT_VARIABLE", "RuntimeBinaries", "compile_runtime",
-           "python_config_text", "fmi_headers_dir", "c_compiler"]
+           "PROBE_FILE", "CONFIG_ENVIRONMENT_VARIABLE", "PYTHON_ENVIRONMENT_VARIABLE",
+           "RuntimeBinaries", "compile_runtime", "python_config_text", "fmi_headers_dir",
+           "c_compiler"]
 
 RUNTIME_DIR = Path(__file__).resolve().parent
 #: file names inside an FMU (the C sources use the same names)
@@ -44,6 +48,9 @@ BRIDGE_FILE = "gyrofmu_python.so"
 CONFIG_FILE = "gyrofmu_python.cfg"
 BOOTSTRAP_FILE = "gyrofmu_bootstrap.py"
 SLAVE_SPEC_FILE = "gyrofmu_slave.json"
+PROBE_FILE = "gyrofmu_probe.py"
+#: names a python executable a C host runs the FMU on (probed first: the first choice)
+PYTHON_ENVIRONMENT_VARIABLE = "GYRO_FMU_PYTHON"
 #: names another runtime configuration file (same format) that overrides the FMU's own
 CONFIG_ENVIRONMENT_VARIABLE = "GYRO_FMU_PYTHON_CONFIG"
 _FLAGS = ("-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
@@ -129,15 +136,14 @@ def compile_runtime() -> RuntimeBinaries:
     return binaries
 
 
-def _libpython() -> str:
-    """Path of this interpreter's shared libpython ('' if Python is linked statically)."""
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        return ""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    for name in (sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY")):
-        if name and (Path(libdir) / name).is_file():
-            return str(Path(libdir) / name)
-    return ""
+@functools.lru_cache(maxsize=1)
+def _probe():
+    """:mod:`gyrofmu_probe`, loaded from its file (this module may itself be loaded by path, by
+    a Python that cannot import the package)."""
+    spec = importlib.util.spec_from_file_location("gyrofmu_probe", RUNTIME_DIR / PROBE_FILE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def python_config_text() -> str:
@@ -145,18 +151,18 @@ def python_config_text() -> str:
 
     A C host without Python loads ``libpython``, starts it with ``home`` (``sys.base_prefix``)
     and ``executable`` (``sys.executable``), and adds each ``site`` directory (this
-    environment's site-packages, where numpy and scipy are) with ``site.addsitedir``. Write the
-    text to a file and point :data:`CONFIG_ENVIRONMENT_VARIABLE` at it to run an FMU on another
-    Python than the one that built it. Before Python is started, ``home`` must be a directory
-    holding the standard library of that libpython's version (``lib/python3.X``).
+    environment's site-packages, where numpy and scipy are) with ``site.addsitedir``.
+    ``version`` (major.minor) is the version ``gyrofmu_python.so`` is compiled for: a python
+    found at run time must have it. Write the text to a file and point
+    :data:`CONFIG_ENVIRONMENT_VARIABLE` at it to run an FMU on another Python than the one that
+    built it. Before Python is started, ``home`` must be a directory holding the standard
+    library of that libpython's version (``lib/python3.X``).
 
     Returns
     -------
     str
-        ``key=value`` lines.
+        ``key=value`` lines (:func:`gyrofmu_probe.config_lines`).
     """
-    sites = [p for p in site.getsitepackages() if Path(p).is_dir()]
     lines = ["# Python runtime of this FMU (fmu_src.runtime.python_config_text)",
-             f"libpython={_libpython()}", f"home={sys.base_prefix}",
-             f"executable={sys.executable}", *(f"site={p}" for p in sites)]
+             *_probe().config_lines()]
     return "\n".join(lines) + "\n"

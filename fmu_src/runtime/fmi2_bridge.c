@@ -4,7 +4,8 @@
  * python_start.c, linked into the same library).
  *
  * - Interpreter: a Python host's running interpreter is used. Otherwise one is started
- *   (python_start.c: isolated, in UTF-8 mode, with the home and program name of
+ *   (python_start.c: isolated, in UTF-8 mode, with the home and program name of the
+ *   configuration the loader chose and handed over with gyrofmu_use_config, else of
  *   resources/gyrofmu_python.cfg; a Python that cannot start fails fmi2Instantiate with a
  *   message and never ends the host) and its site directories are added; it is never
  *   finalised (the process exits cleanly; Python's stdout is not flushed: log via FMI).
@@ -89,6 +90,8 @@ typedef struct {
 
 static pthread_mutex_t init_lock = PTHREAD_MUTEX_INITIALIZER;
 static PyObject *slave_class = NULL; /* this FMU's slave class (one per loaded binary) */
+static gyrofmu_config given_config;   /* the runtime the loader chose (gyrofmu_use_config) */
+static int config_given = 0;
 
 /* ------------------------------------------------------------------ logging */
 static void log_message(const Instance *in, fmi2Status status, const char *category,
@@ -172,7 +175,8 @@ static int ensure_interpreter(const char *resources, char *err, size_t errlen) {
     int i;
     PyObject *site, *dir, *r = NULL;
     if (Py_IsInitialized()) return 0;
-    if (gyrofmu_read_config(resources, &cfg, err, errlen) != 0) return -1;
+    if (config_given) cfg = given_config;
+    else if (gyrofmu_read_config(resources, &cfg, err, errlen) != 0) return -1;
     if (gyrofmu_start_python(&cfg, err, errlen) != 0) return -1;
     site = PyImport_ImportModule("site");
     for (i = 0; site != NULL && i < cfg.n_site; i++) {
@@ -193,6 +197,15 @@ static int ensure_interpreter(const char *resources, char *err, size_t errlen) {
     Py_DECREF(site);
     PyEval_SaveThread(); /* release the GIL: every call takes it with PyGILState_Ensure */
     return 0;
+}
+
+/* The Python runtime the next fmi2Instantiate starts if the process has no interpreter yet:
+ * the loader's choice (fmi2_loader.c), made before it loaded that runtime's libpython. */
+EXPORT void gyrofmu_use_config(const gyrofmu_config *cfg) {
+    pthread_mutex_lock(&init_lock);
+    given_config = *cfg;
+    config_given = 1;
+    pthread_mutex_unlock(&init_lock);
 }
 
 /* The slave class, imported by resources/gyrofmu_bootstrap.py (GIL held); NULL on error. */

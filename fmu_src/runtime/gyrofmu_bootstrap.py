@@ -6,6 +6,8 @@ The slave module and its vendored packages carry names unique to the FMU's conte
 (``fmu_src.fmu_builder``), so they are imported with the ordinary import system: the slave module
 is imported once, stays in ``sys.modules`` under that name, and later instances (also of another
 extraction of the same FMU) reuse it. ``resources/`` is on ``sys.path`` only during that import.
+A Python without numpy or scipy (which every slave imports) fails with a message that says what
+to install.
 
 Standard library only; shipped as ``resources/gyrofmu_bootstrap.py``.
 """
@@ -13,6 +15,9 @@ Standard library only; shipped as ``resources/gyrofmu_bootstrap.py``.
 import importlib
 import json
 import sys
+
+#: the packages every slave needs from the Python it runs on
+NEEDED = ("numpy", "scipy")
 
 
 def load(resources: str, guid: str) -> type:
@@ -39,6 +44,12 @@ def load(resources: str, guid: str) -> type:
         sys.path.insert(0, resources)
         try:
             module = importlib.import_module(spec["module"])
+        except ImportError as e:
+            package = (e.name or "").partition(".")[0]
+            if package not in NEEDED:
+                raise
+            raise ImportError(f"{package} is not importable in this Python ({sys.executable}: "
+                              f"{e}): pip install {' '.join(NEEDED)}", name=e.name) from e
         finally:
             if resources in sys.path:
                 sys.path.remove(resources)

@@ -3,10 +3,13 @@
  * environment variable GYRO_FMU_PYTHON_CONFIG.
  *
  * The file holds "key=value" lines; '#' starts a comment line:
+ *   version=3.11                              major.minor of the build interpreter
  *   libpython=/path/to/libpython3.11.so.1.0   the shared library a C host loads
  *   home=/path/to/prefix                      sys.base_prefix of the build interpreter
  *   executable=/path/to/venv/bin/python       sys.executable of the build interpreter
  *   site=/path/to/site-packages               one line per directory added with site.addsitedir
+ *
+ * A python found at run time (fmi2_loader.c) answers the same lines (resources/gyrofmu_probe.py).
  *
  * Shared by the loader (fmi2_loader.c) and the Python bridge (fmi2_bridge.c, python_start.c;
  * functions are static inline: not every file uses each).
@@ -21,10 +24,12 @@
 
 #define GYROFMU_CONFIG_FILE "gyrofmu_python.cfg"
 #define GYROFMU_CONFIG_ENV "GYRO_FMU_PYTHON_CONFIG"
+#define GYROFMU_PYTHON_ENV "GYRO_FMU_PYTHON"
 #define GYROFMU_MAX_SITE 16
 #define GYROFMU_PATH_MAX 4096
 
 typedef struct {
+    char version[16]; /* "major.minor", "" if not recorded */
     char libpython[GYROFMU_PATH_MAX];
     char home[GYROFMU_PATH_MAX];
     char executable[GYROFMU_PATH_MAX];
@@ -40,42 +45,45 @@ static inline void gyrofmu_copy(char *dst, const char *src, size_t cap) {
     dst[n] = '\0';
 }
 
-/* Reads the configuration: the file named by GYRO_FMU_PYTHON_CONFIG if set, else
- * <resources>/gyrofmu_python.cfg. Returns 0 on success, else writes a message to err. */
-static inline int gyrofmu_read_config(const char *resources, gyrofmu_config *cfg, char *err,
-                                      size_t errlen) {
-    const char *override = getenv(GYROFMU_CONFIG_ENV);
+/* Takes one line of a configuration (without its line end); other keys are ignored. */
+static inline void gyrofmu_config_line(gyrofmu_config *cfg, char *line) {
+    char *eq, *value;
+    if (line[0] == '#') return;
+    eq = strchr(line, '=');
+    if (eq == NULL) return;
+    *eq = '\0';
+    value = eq + 1;
+    if (strcmp(line, "version") == 0) {
+        gyrofmu_copy(cfg->version, value, sizeof cfg->version);
+    } else if (strcmp(line, "libpython") == 0) {
+        gyrofmu_copy(cfg->libpython, value, sizeof cfg->libpython);
+    } else if (strcmp(line, "home") == 0) {
+        gyrofmu_copy(cfg->home, value, sizeof cfg->home);
+    } else if (strcmp(line, "executable") == 0) {
+        gyrofmu_copy(cfg->executable, value, sizeof cfg->executable);
+    } else if (strcmp(line, "site") == 0 && cfg->n_site < GYROFMU_MAX_SITE) {
+        gyrofmu_copy(cfg->site[cfg->n_site++], value, GYROFMU_PATH_MAX);
+    }
+    *eq = '=';
+}
+
+/* Reads the configuration file at path (cfg->source is set to it). Returns 0 on success, else
+ * writes a message to err. */
+static inline int gyrofmu_read_config_file(const char *path, gyrofmu_config *cfg, char *err,
+                                           size_t errlen) {
     char line[GYROFMU_PATH_MAX + 32];
     FILE *f;
     memset(cfg, 0, sizeof *cfg);
-    if (override != NULL && override[0] != '\0') {
-        gyrofmu_copy(cfg->source, override, sizeof cfg->source);
-    } else {
-        snprintf(cfg->source, sizeof cfg->source, "%s/%s", resources, GYROFMU_CONFIG_FILE);
-    }
+    gyrofmu_copy(cfg->source, path, sizeof cfg->source);
     f = fopen(cfg->source, "r");
     if (f == NULL) {
         snprintf(err, errlen, "cannot read the Python runtime configuration %s", cfg->source);
         return -1;
     }
     while (fgets(line, sizeof line, f) != NULL) {
-        char *eq, *value;
         size_t n = strlen(line);
         while (n > 0 && (line[n - 1] == '\n' || line[n - 1] == '\r')) line[--n] = '\0';
-        if (n == 0 || line[0] == '#') continue;
-        eq = strchr(line, '=');
-        if (eq == NULL) continue;
-        *eq = '\0';
-        value = eq + 1;
-        if (strcmp(line, "libpython") == 0) {
-            gyrofmu_copy(cfg->libpython, value, sizeof cfg->libpython);
-        } else if (strcmp(line, "home") == 0) {
-            gyrofmu_copy(cfg->home, value, sizeof cfg->home);
-        } else if (strcmp(line, "executable") == 0) {
-            gyrofmu_copy(cfg->executable, value, sizeof cfg->executable);
-        } else if (strcmp(line, "site") == 0 && cfg->n_site < GYROFMU_MAX_SITE) {
-            gyrofmu_copy(cfg->site[cfg->n_site++], value, GYROFMU_PATH_MAX);
-        }
+        gyrofmu_config_line(cfg, line);
     }
     fclose(f);
     if (cfg->libpython[0] == '\0') {
@@ -83,6 +91,22 @@ static inline int gyrofmu_read_config(const char *resources, gyrofmu_config *cfg
         return -1;
     }
     return 0;
+}
+
+/* <resources>/gyrofmu_python.cfg: the configuration recorded at build time. */
+static inline void gyrofmu_recorded_config_path(const char *resources, char *out, size_t cap) {
+    snprintf(out, cap, "%s/%s", resources, GYROFMU_CONFIG_FILE);
+}
+
+/* Reads the configuration: the file named by GYRO_FMU_PYTHON_CONFIG if set, else
+ * <resources>/gyrofmu_python.cfg. Returns 0 on success, else writes a message to err. */
+static inline int gyrofmu_read_config(const char *resources, gyrofmu_config *cfg, char *err,
+                                      size_t errlen) {
+    const char *override = getenv(GYROFMU_CONFIG_ENV);
+    char path[GYROFMU_PATH_MAX];
+    if (override != NULL && override[0] != '\0') gyrofmu_copy(path, override, sizeof path);
+    else gyrofmu_recorded_config_path(resources, path, sizeof path);
+    return gyrofmu_read_config_file(path, cfg, err, errlen);
 }
 
 /* The resources directory of an FMU: the fmuResourceLocation URI if it names an existing
