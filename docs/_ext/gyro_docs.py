@@ -30,7 +30,8 @@ from typing import Any
 from docutils import nodes
 from docutils.parsers.rst import Directive
 
-FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor")
+from fmu_src.build import FMU_NAMES
+
 COLUMNS = ("name", "causality", "variability", "type", "unit", "start", "min", "max",
            "description")
 #: terminal width of the generated --help texts (argparse reads COLUMNS)
