@@ -54,9 +54,9 @@ from fmpy.fmi2 import (  # noqa: E402
 from fmu_slave import STRAY, logged_slave  # noqa: E402
 from fmu_state import join_state, split_state  # noqa: E402
 
+from fmu_src.build import FMU_NAMES  # noqa: E402
 from reduced_order.constants import FMU_STEP_SIZE, SENSOR_STEP_SIZE  # noqa: E402
 
-FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor")
 H = FMU_STEP_SIZE  # the FMUs' DefaultExperiment step [s]
 F_DRIVE = 14700.0  # about the paper device's drive frequency [Hz]
 W = 2.0 * math.pi * F_DRIVE

@@ -21,9 +21,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2Error
 from fmu_state import CHECKSUM_SIZE, join_state, split_state
 
+from fmu_src.build import FMU_NAMES
 from fmu_src.slave_base import VALUE_LIMIT
 
-FMU_NAMES = ("MemsGyro", "GyroSensor", "DriveElectronics", "SenseElectronics")
 N_MUTATIONS = 1000  # at least this many per FMU
 #: the size of a typical input by its unit
 SIGNAL_SCALE = {"rad/s": 0.5, "N.m": 1e-12, "N": 1e-9, "m/s2": 1.0, "rad": 1e-4, "1": 0.4,

@@ -38,6 +38,7 @@ from fmpy.fmi2 import (
 )
 from fmu_slave import logged_slave
 
+from fmu_src.build import FMU_NAMES
 from reduced_order.constants import SENSOR_GROWTH_LIMIT
 from reduced_order.models.reductors import imperfect_modal_model, symmetric_modal_model
 from reduced_order.models.sensor import SensorElectronics, nominal_calibration, sensor_model
@@ -46,7 +47,6 @@ from reduced_order.physics.imperfect_device import ImperfectDevice
 from reduced_order.physics.imperfect_tethers import deviations_from_parameters
 from reduced_order.signals import TETHER_DEVIATIONS
 
-FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor")
 #: the FMUs whose initialisation builds a device model (tens of milliseconds per edge)
 HEAVY = ("MemsGyro", "GyroSensor")
 STEPS = 20
