@@ -142,3 +142,16 @@ def test_fmu_vendored_modules_need_only_numpy_and_scipy():
                      [node.module] if isinstance(node, ast.ImportFrom) and not node.level else [])
             for name in names:
                 assert name.split(".")[0] in allowed, f"{path.name}: import {name}"
+
+
+def test_the_coriolis_gain_is_computed_in_one_place():
+    """``g a w`` is ``ModalModel.coriolis_gain``; no other module multiplies the coupling
+    coefficient by an amplitude itself."""
+    import re
+
+    product = re.compile(r"\.g \* [A-Za-z_][A-Za-z_0-9]* \*")
+    found = [f"{name}:{k}" for name, path in MODULES.items()
+             if name != "reduced_order.models.modal_model"
+             for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1)
+             if product.search(line)]
+    assert not found, found

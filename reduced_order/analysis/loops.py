@@ -515,7 +515,7 @@ def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE
     h = default_step(model) if step is None else float(step)
     F = butterworth_filter(lpf_order, lpf_cutoff_hz)
     w_d = TWO_PI * float(model.natural_frequencies_hz[0])
-    k_fr = model.g * amplitude * w_d
+    k_fr = model.coriolis_gain(amplitude, w_d)
     # scale on the direct channel theta_3_I <- torque_3_I
     sb = sense_baseband(model, amplitude, with_torque=True)
     P33 = control.ss(sb[["theta_3_I"], ["torque_3_I"]])
@@ -616,7 +616,7 @@ def design_quadrature_control(model: ModalModel, amplitude: float = DRIVE_AMPLIT
     L = -control.ss(control.interconnect(blocks, inputs=["u_3_Q"], outputs=["c_3_Q"],
                                          check_unused=False))
     T = control.feedback(L, 1.0)
-    k_fr = model.g * amplitude * TWO_PI * float(model.natural_frequencies_hz[0])
+    k_fr = model.coriolis_gain(amplitude)
     gains = {"qc_ki": ki, "qc_torque_limit": 1.5 * k_fr * quadrature_range}
     preds = {"settling_time_s": _settling_time(T, 30.0 / wc)[0],
              "closed_loop_stable": float(_is_stable(T))}

@@ -401,7 +401,8 @@ def scale_factor_closed_form(model: ModalModel, drive_amplitude: float = DRIVE_A
     M, K, C = model.mass, model.stiffness, model.damping
     wD = math.sqrt(K[0] / M[0])
     wT2 = K[2] / M[2]
-    return complex(model.g * drive_amplitude * wD / (M[2] * (wT2 - wD**2 + 1j * wD * C[2] / M[2])))
+    return complex(model.coriolis_gain(drive_amplitude, wD)
+                   / (M[2] * (wT2 - wD**2 + 1j * wD * C[2] / M[2])))
 
 
 def aligned_sense_path(model: ModalModel, drive_amplitude: float = DRIVE_AMPLITUDE

@@ -130,7 +130,7 @@ def thermomechanical_arw(model: ModalModel, drive_amplitude: float = DRIVE_AMPLI
     2.92
     """
     S = coriolis_response(model, drive_amplitude, carrier)  # g a w H
-    k = model.g * drive_amplitude * carrier_frequency(model, carrier)
+    k = model.coriolis_gain(drive_amplitude, carrier_frequency(model, carrier))
     s_tau = thermomechanical_force_psd(model, temperature)[2, 2]
     return float(np.sqrt(s_tau) * abs(S) / (k * abs(S.real)))
 

@@ -474,7 +474,7 @@ def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPL
     if not (math.isfinite(W) and W != 0.0):
         raise ValueError(f"rate_step must be a finite non-zero rate [rad/s], got {W!r}")
     if mode == "force_rebalance" and rebalance_scale_factor is None:
-        rebalance_scale_factor = mm.g * a * 2.0 * np.pi * float(mm.natural_frequencies_hz[0])
+        rebalance_scale_factor = mm.coriolis_gain(a)
     out_at = lambda rates: sense_chain_outputs(  # noqa: E731
         mm, a, sf, rates, mode=mode, rebalance_scale_factor=rebalance_scale_factor)
     s0, s2, s23 = out_at((0.0, 0.0, 0.0)), out_at((0.0, W, 0.0)), out_at((0.0, W, W))

@@ -123,7 +123,7 @@ def sense_baseband(model: ModalModel, drive_amplitude: float, carrier: float | N
     """
     w = carrier_frequency(model, carrier)
     bb = baseband_model(_tilt_lti(model), w, name="tilt_bb")
-    k = model.g * drive_amplitude * w  # Coriolis torque amplitude per rad/s [N m s]
+    k = model.coriolis_gain(drive_amplitude, w)  # Coriolis torque per rad/s [N m s]
     coriolis = control.ss([], [], [], [[0.0, -k], [0.0, 0.0], [k, 0.0], [0.0, 0.0]],
                           inputs=["rate_2", "rate_3"],
                           outputs=["cor_2_I", "cor_2_Q", "cor_3_I", "cor_3_Q"], name="coriolis")
@@ -164,4 +164,4 @@ def coriolis_response(model: ModalModel, drive_amplitude: float, carrier: float 
     """
     w = carrier_frequency(model, carrier)
     H = 1.0 / (model.stiffness[2] - model.mass[2] * w**2 + 1j * w * model.damping[2])
-    return complex(model.g * drive_amplitude * w * H)
+    return complex(model.coriolis_gain(drive_amplitude, w) * H)

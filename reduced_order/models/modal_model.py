@@ -147,6 +147,21 @@ class ModalModel(Result):
         out[1], out[2] = sorted(tilt)
         return out
 
+    def coriolis_gain(self, drive_amplitude: float, carrier: float | None = None) -> float:
+        """``g a w``: the Coriolis torque amplitude on a tilt coordinate per unit rate about
+        the other in-plane axis, with the drive at amplitude ``a`` and circular frequency ``w``
+        [N m s/rad]; the force-rebalance calibration (``rebalance_scale_factor``).
+
+        Parameters
+        ----------
+        drive_amplitude : float
+            Drive amplitude ``a`` [rad].
+        carrier : float, optional
+            Drive circular frequency ``w`` [rad/s] (default: the drive natural frequency).
+        """
+        w = 2.0 * np.pi * float(self.natural_frequencies_hz[0]) if carrier is None else carrier
+        return float(self.g * drive_amplitude * w)
+
     @property
     def angular_gain(self) -> float:
         """``g / M_T``, the sense-mode angular gain [1] (about 2 for a flat rotor)."""

@@ -363,7 +363,7 @@ def nominal_calibration(model: ModalModel, drive_amplitude: float) -> tuple[floa
     """
     w = TWO_PI * float(model.natural_frequencies_hz[0])
     h = 1.0 / (model.stiffness[2] - model.mass[2] * w * w + 1j * w * model.damping[2])
-    k = model.g * drive_amplitude * w
+    k = model.coriolis_gain(drive_amplitude, w)
     return float((k * h).real), float(k)
 
 
