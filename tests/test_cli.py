@@ -120,6 +120,7 @@ BAD_INPUTS = [
     (["demo", "--perturb", "tether1.width=0%"], "all zero"),
     (["demo", "--no-imperfect", "--perturb", "tether1.width=1%"], "exclude"),
     (["demo", "--set", "tether_width=-1"], "tether_width"),
+    (["demo", "--set", "tether_width=1e-8"], "too low for these electronics"),
     # the command itself
     ([], "required"),
     (["frobnicate"], "invalid choice"),

@@ -302,3 +302,17 @@ def test_electronics_reject_bad_parameters_naming_them(design, cls, name, value)
     params[name] = value
     with pytest.raises(ValueError, match=f"'{name}'"):
         cls.from_parameters(params)
+
+
+def test_a_drive_too_slow_for_the_demodulators_is_refused_naming_the_limit(paper_design):
+    """A drive resonance below twice the drive low-pass cut-off: no design, a named reason."""
+    from dataclasses import replace
+
+    from reduced_order.analysis.loops import CARRIER_TO_CUTOFF, design_electronics
+
+    slow = symmetric_modal_model(replace(paper_design, tether_width=1e-8))
+    f = float(slow.natural_frequencies_hz[0])
+    assert f < CARRIER_TO_CUTOFF * 2500.0
+    with pytest.raises(ValueError, match=r"drive resonance \(4\.8\d Hz\) is too low .* drive "
+                                         r"low-pass cut-off \(2500 Hz\)"):
+        design_electronics(slow)

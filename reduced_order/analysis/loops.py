@@ -64,7 +64,7 @@ __all__ = [
     "butterworth_filter", "pade_delay", "margins", "default_step", "drive_envelope",
     "design_agc", "design_pll", "design_sense_filter", "design_force_rebalance",
     "design_quadrature_control",
-    "design_electronics",
+    "CARRIER_TO_CUTOFF", "design_electronics",
 ]
 
 TWO_PI = 2.0 * math.pi
@@ -746,6 +746,11 @@ class ElectronicsDesign:
                 "sense_parameters": self.sense_parameters()}
 
 
+#: the least ratio of the drive resonance to the highest demodulator cut-off or loop
+#: crossover of :func:`design_electronics` (the paper device: 14.7 kHz over 2.5 kHz, 5.9)
+CARRIER_TO_CUTOFF = 2.0
+
+
 def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
                        step: float | None = None, *, pll_crossover_hz: float = 300.0,
                        agc_crossover_hz: float = 150.0, drive_lpf: tuple[int, float] = (4, 2500.0),
@@ -765,7 +770,22 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
         Loop crossovers [Hz] (the last: quadrature control).
     drive_lpf, sense_lpf : (int, float)
         (order, cut-off [Hz]) of the demodulator low-pass filters.
+
+    Raises
+    ------
+    ValueError
+        A drive resonance below :data:`CARRIER_TO_CUTOFF` times a demodulator low-pass
+        cut-off or a loop crossover: the demodulators cannot separate the baseband from the
+        carrier's harmonics there, and no loop of these choices can be designed.
     """
+    f_drive = float(model.natural_frequencies_hz[0])
+    limits = {"drive low-pass cut-off": drive_lpf[1], "sense low-pass cut-off": sense_lpf[1],
+              "PLL crossover": pll_crossover_hz, "AGC crossover": agc_crossover_hz}
+    name, highest = max(limits.items(), key=lambda item: item[1])
+    if not f_drive >= CARRIER_TO_CUTOFF * highest:
+        raise ValueError(f"the drive resonance ({f_drive:.4g} Hz) is too low for these "
+                         f"electronics: it must be at least {CARRIER_TO_CUTOFF:g} times the "
+                         f"{name} ({highest:g} Hz)")
     h = default_step(model) if step is None else float(step)
     pll = design_pll(model, pll_crossover_hz, lpf_order=drive_lpf[0], lpf_cutoff_hz=drive_lpf[1],
                      step=h)
