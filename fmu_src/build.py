@@ -19,7 +19,6 @@ import tempfile
 from pathlib import Path
 
 from reduced_order import preset
-from reduced_order.constants import FLICKER_CORNER, PICKOFF_NOISE, ROOM_TEMPERATURE
 from reduced_order.files import write_text
 from reduced_order.version import __version__
 
@@ -99,8 +98,7 @@ def gyro_sensor_defaults(preset_name: str = "paper", electronics: tuple | None =
         "drive_lpf_cutoff": drive["lpf_cutoff"], "drive_lpf_order": drive["lpf_order"],
         "drive_phase": 0.0, "rate_step_kick": 0,
         "lpf_cutoff": sense["lpf_cutoff"], "lpf_order": sense["lpf_order"],
-        "temperature": ROOM_TEMPERATURE, "pickoff_noise": PICKOFF_NOISE,
-        "flicker_corner": FLICKER_CORNER, "adc_lsb": 0.0, "noise_enabled": 1, "noise_seed": 1,
+        "noise_enabled": 1,  # the other noise parameters start at their signal defaults
     }
 
 

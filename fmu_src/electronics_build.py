@@ -17,7 +17,7 @@ from pathlib import Path
 
 from reduced_order import preset, symmetric_modal_model
 from reduced_order.analysis.loops import design_electronics
-from reduced_order.constants import FLICKER_CORNER, FMU_STEP_SIZE, FMU_STOP_TIME, PICKOFF_NOISE
+from reduced_order.constants import FMU_STEP_SIZE, FMU_STOP_TIME
 from reduced_order.version import __version__
 
 from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
@@ -26,8 +26,8 @@ __all__ = ["electronics_defaults", "build_drive_electronics", "build_sense_elect
            "build_electronics"]
 
 #: reduced_order modules vendored into the electronics FMUs (numpy/scipy only)
-ELECTRONICS_MODULES = ("signals", "version", "models.electronics", "models.random_stream",
-                       "models.flicker")
+ELECTRONICS_MODULES = ("signals", "constants", "version", "models.electronics",
+                       "models.random_stream", "models.flicker")
 
 
 def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
@@ -37,10 +37,9 @@ def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
     step = {"_experiment": {"start_time": 0.0, "stop_time": FMU_STOP_TIME,
                             "step_size": FMU_STEP_SIZE}, "_preset": preset_name,
             "_version": __version__}
-    noise = {"pickoff_noise": PICKOFF_NOISE, "adc_lsb": 0.0, "noise_enabled": 0, "noise_seed": 1}
+    noise = {"noise_enabled": 0}  # the other noise parameters start at their signal defaults
     return ({**design.drive_parameters(), **step, "_noise": noise},
-            {**design.sense_parameters(False), **step,
-             "_noise": {**noise, "flicker_corner": FLICKER_CORNER}},
+            {**design.sense_parameters(False), **step, "_noise": noise},
             design.to_dict())
 
 

@@ -52,7 +52,7 @@ from pathlib import Path
 
 import numpy as np
 from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, declare
-from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME, ROOM_TEMPERATURE
+from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME
 from memsgyro_model.models.geometric_nonlinearity import geometric_nonlinearity
 from memsgyro_model.models.noise import ThermalNoise
 from memsgyro_model.models.nonlinear_stepper import NonlinearStepper
@@ -99,7 +99,7 @@ class MemsGyro(GyroSlaveBase):
         + declare(TETHER_DEVIATIONS, "parameter", start=0.0)
         + declare(INITIAL_CONDITIONS, "parameter", start=0.0)
         + declare(MEMS_GYRO_NOISE_PARAMETERS, "parameter",
-                  start={"temperature": ROOM_TEMPERATURE, "noise_enabled": 0, "noise_seed": 1})
+                  start={"noise_enabled": 0})
         + declare(MEMS_GYRO_OPTIONS, "parameter", start={"geometric_nonlinearity": 0,
                                                          "rate_step_kick": 0})
         + declare(MEMS_GYRO_INPUTS, "input", start=0.0, array="_buf", index=_BUFFER_INDEX)

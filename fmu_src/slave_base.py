@@ -315,7 +315,8 @@ def declare(signals: Iterable[Any], causality: str, *, start: Any = None,
     causality : str
         Their FMI causality.
     start : float or mapping, optional
-        One start value for all, or a mapping from name to start value.
+        One start value for all, or a mapping from name to start value; a signal it does not
+        name starts at its ``default`` (if it has one).
     array : str, optional
         The signals are ``array[0]``, ``array[1]``, ... in order; or give ``index`` as a mapping
         from name to index in ``kwargs``.
@@ -326,6 +327,8 @@ def declare(signals: Iterable[Any], causality: str, *, start: Any = None,
     out = []
     for i, s in enumerate(signals):
         value = start.get(s.name) if isinstance(start, Mapping) else start
+        if value is None:
+            value = getattr(s, "default", None)
         idx = None if array is None else (index[s.name] if index is not None else i)
         out.append(Var(s.name, causality, s.unit, s.description,
                        start=None if value is None else float(value), array=array, index=idx,

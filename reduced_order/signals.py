@@ -26,6 +26,8 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from .constants import FLICKER_CORNER, PICKOFF_NOISE, ROOM_TEMPERATURE
+
 __all__ = [
     "Signal", "Interface", "names", "signal", "DRIVE_ELECTRONICS", "SENSE_ELECTRONICS",
     "RATES", "MECHANICAL_INPUTS", "COORDINATES", "STATES", "MEMS_GYRO_INPUTS",
@@ -59,6 +61,9 @@ class Signal:
         The documented range of the value, both ends included, in ``unit`` (``None``: no
         bound). An FMU writes them as the variable's ``min`` and ``max``: a parameter outside
         fails initialisation, an input outside rejects the step.
+    default : float or None
+        The start value of a parameter in every FMU that has it, unless the FMU declares
+        another (``None``: each FMU declares its own).
     """
 
     name: str
@@ -67,6 +72,7 @@ class Signal:
     type: str = "Real"
     minimum: float | None = None
     maximum: float | None = None
+    default: float | None = None
 
     def range_text(self) -> str:
         """The documented range as text, e.g. ``"[0, 1e+06] rad/s"`` (``""``: unbounded).
@@ -253,25 +259,26 @@ MEMS_GYRO_OPTIONS = (
 NOISE_SWITCHES = (
     Signal("noise_enabled", "1", "true: the noise sources act", "Boolean"),
     Signal("noise_seed", "1", "seed of the noise (equal seeds give equal noise)", "Integer",
-           minimum=0, maximum=2 ** 31 - 1),
+           minimum=0, maximum=2 ** 31 - 1, default=1),
 )
 #: temperature of the Brownian forces (0: none) [K]: up to well above silicon's operating range
 _TEMPERATURE = Signal("temperature", "K",
                       "temperature of the Brownian (thermomechanical) forces (0: none)",
-                      minimum=0.0, maximum=1000.0)
+                      minimum=0.0, maximum=1000.0, default=ROOM_TEMPERATURE)
 #: noise parameters of MemsGyro.fmu
 MEMS_GYRO_NOISE_PARAMETERS = (_TEMPERATURE,) + NOISE_SWITCHES
 #: the readout noise: densities up to a milliradian per root hertz (no readout at all), ADC
 #: steps up to 10 mrad (a few steps over the drive amplitude), 1/f corners up to 10 kHz
 _PICKOFF_NOISE = Signal("pickoff_noise", "rad/sqrt(Hz)",
                         "input-referred angle noise density of each pickoff readout (white)",
-                        minimum=0.0, maximum=1e-3)
+                        minimum=0.0, maximum=1e-3, default=PICKOFF_NOISE)
 _ADC_LSB = Signal("adc_lsb", "rad", "quantisation step of the angle inputs' ADC (0: off)",
-                  minimum=0.0, maximum=0.01)
+                  minimum=0.0, maximum=0.01, default=0.0)
 _FLICKER_CORNER = Signal(
     "flicker_corner", "Hz",
     "1/f corner of the sense readout: about the carrier its noise density is pickoff_noise^2 "
-    "(1 + flicker_corner/|f - f_drive|) (0: white only)", minimum=0.0, maximum=1e4)
+    "(1 + flicker_corner/|f - f_drive|) (0: white only)", minimum=0.0, maximum=1e4,
+    default=FLICKER_CORNER)
 #: noise parameters of the electronics FMUs: the readout of each angle input
 DRIVE_ELECTRONICS_NOISE_PARAMETERS = (_PICKOFF_NOISE, _ADC_LSB) + NOISE_SWITCHES
 SENSE_ELECTRONICS_NOISE_PARAMETERS = (_PICKOFF_NOISE, _FLICKER_CORNER, _ADC_LSB) + NOISE_SWITCHES

@@ -353,3 +353,24 @@ def test_gyro_sensor_agc_without_integral_gain_holds_an_amplitude_below_the_setp
         assert 0.5 * setpoint < amplitude < 0.999 * setpoint
     finally:
         inst.free()
+
+
+def test_shared_parameters_start_at_their_declared_default_in_every_fmu(units):
+    """A parameter several FMUs share (the noise densities, corner, ADC step, temperature and
+    seed) starts at the one default of its declaration in each of them."""
+    from reduced_order import signals
+
+    declared = {s.name: s for group in (signals.MEMS_GYRO_NOISE_PARAMETERS,
+                                        signals.SENSE_ELECTRONICS_NOISE_PARAMETERS,
+                                        signals.GYRO_SENSOR_NOISE_PARAMETERS)
+                for s in group if s.default is not None}
+    assert {"temperature", "pickoff_noise", "flicker_corner", "adc_lsb", "noise_seed"} <= set(
+        declared)
+    seen = 0
+    for unit in units.values():
+        for v in unit.parameters:
+            if v.name in declared:
+                assert _number(v.start, v.type) == float(declared[v.name].default), (
+                    unit.name, v.name, v.start)
+                seen += 1
+    assert seen >= 12  # temperature and seed in MemsGyro; the readout in the other three
