@@ -56,7 +56,7 @@ from collections import Counter
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 
@@ -519,18 +519,11 @@ def _resolve(scheduler: Any, n_samples: int, study: str, n_workers: int | None) 
     return scheduler  # a distributed.Client (checked by _client)
 
 
-def _progress_writer(progress: Any) -> Callable[[int, int, float], None]:
+def _progress_writer(progress: Any, total: int) -> Callable[[int, int, float], None]:
     if callable(progress) and not hasattr(progress, "write"):
         return lambda done, total, t0: progress(done, total)
-    stream: TextIO | None = sys.stderr if progress is True else (progress or None)
-    bars: dict[int, Callable[[int, float], None]] = {}  # one bar per total
-
-    def show(done: int, total: int, t0: float) -> None:
-        if total not in bars:
-            bars[total] = _progress_bar(stream, total)
-        bars[total](done, t0)
-
-    return show
+    show = _progress_bar(sys.stderr if progress is True else (progress or None), total)
+    return lambda done, total, t0: show(done, t0)
 
 
 def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = None, *,
@@ -608,7 +601,7 @@ def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = No
         raise ValueError(f"retries must be a non-negative integer, got {retries!r}")
     yield_estimate(0, 1, confidence)  # checks the confidence
     sched = _resolve(scheduler, n, study, n_workers)
-    report = _progress_writer(progress)
+    report = _progress_writer(progress, n)
 
     kept = {name: np.full(n, np.nan) for name in summary_quantities(_empty_columns(study), study)}
     solved = np.zeros(n, dtype=bool)
