@@ -278,6 +278,7 @@ def _wrap_rotated(text: Any, height_px: float, renderer: Any) -> None:
     _wrap(text, height_px, renderer)
     text.set_rotation(90)
 
+
 _PANELS = {
     "drive": (("U", r"$U_2$"), ("Delta", r"$\Delta_{23}$")),
     "tilt": (("U", r"$U_1$"), ("Delta", r"$\Delta_{13}$"),

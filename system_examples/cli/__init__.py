@@ -6,11 +6,11 @@ shared options (``--preset``, ``--set FIELD=VALUE``, ``--json``, ``--out DIR``) 
 in :mod:`system_examples.cli.options`; ``--json`` output is strict
 JSON (:mod:`system_examples.cli.output`).
 
-Exit status (:data:`EXIT_STATUS`): 0 success, 1 a criterion failed (``demo``), 2 a bad argument
-or a design the solvers cannot handle (one line ``gyro-fmu: error: <message>`` on stderr, never a
-traceback), 3 an internal error (a bug: one line, the traceback with ``GYRO_FMU_DEBUG=1``), 130
-Ctrl-C (one line ``gyro-fmu: interrupted``), 141 stdout closed early
-(``gyro-fmu modes | head -1``).
+Exit status (:data:`system_examples.cli.options.EXIT_STATUS`): 0 success, 1 a criterion failed
+(``demo``), 2 a bad argument or a design the solvers cannot handle (one line
+``gyro-fmu: error: <message>`` on stderr, never a traceback), 3 an internal error (a bug: one
+line, the traceback with ``GYRO_FMU_DEBUG=1``), 130 Ctrl-C (one line ``gyro-fmu: interrupted``),
+141 stdout closed early (``gyro-fmu modes | head -1``).
 
 :func:`run` is the process's entry point (``python -m system_examples.cli``): :func:`main`, then
 the exit handlers under the same Ctrl-C handling, then the process leaves at once, so that a
@@ -47,18 +47,22 @@ from .commands import (
 )
 from .coupled_commands import add_coupled_arguments, cmd_coupled
 from .mode_matching_commands import add_mode_matching_arguments, cmd_modematch
-from .options import DESIGN, JSON, OUT, add_plot_out_argument
+from .options import (
+    BROKEN_PIPE,
+    DESIGN,
+    EXIT_STATUS,
+    INTERNAL_ERROR,
+    INTERRUPTED,
+    JSON,
+    OUT,
+    USAGE_ERROR,
+    add_plot_out_argument,
+)
 from .rom_commands import add_rate_argument, cmd_bode, cmd_rom
 
 __all__ = ["main", "run", "build_parser"]
 
 PROG = "gyro-fmu"
-#: the exit statuses of every command {status: meaning}
-EXIT_STATUS = {0: "success", 1: "a criterion failed", 2: "a bad argument (usage)",
-               3: "an internal error", 130: "interrupted (Ctrl-C)",
-               141: "stdout closed early"}
-#: the status of an internal error (a bug)
-INTERNAL_ERROR = 3
 #: errors of a run on a design inside the bounds that the solvers cannot handle (exit 2)
 SOLVER_ERRORS = (ValueError, RuntimeError, ArithmeticError, np.linalg.LinAlgError, OSError,
                  MemoryError)
@@ -187,7 +191,7 @@ def _quiet_broken_pipe() -> int:
         os.dup2(devnull, sys.stdout.fileno())
     except (OSError, ValueError):  # stdout without a file descriptor (tests)
         pass
-    return 141
+    return BROKEN_PIPE
 
 
 class _CtrlC:
@@ -226,7 +230,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args = build_parser().parse_args(argv)
             except _UsageError as exc:
                 _fail(stderr, f"error: {exc}")
-                return 2
+                return USAGE_ERROR
             except SystemExit as exc:  # --help, --version
                 return int(exc.code or 0)
             try:
@@ -237,14 +241,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return _quiet_broken_pipe()
             except KeyboardInterrupt:
                 _fail(stderr, "interrupted")
-                return 130
+                return INTERRUPTED
             except Exception as exc:
                 if ctrl_c.received:  # the failure of an FMU interrupted in its own code
                     _fail(stderr, "interrupted")
-                    return 130
+                    return INTERRUPTED
                 if isinstance(exc, SOLVER_ERRORS):
                     _fail(stderr, f"error: {exc}")
-                    return 2
+                    return USAGE_ERROR
                 # a bug: one line, the traceback only on request
                 if os.environ.get(DEBUG_VARIABLE):
                     raise
@@ -257,7 +261,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return status
     except KeyboardInterrupt:  # during the parse or the warnings
         _fail(stderr, "interrupted")
-        return 130
+        return INTERRUPTED
     finally:
         sys.stderr = saved
 
@@ -291,17 +295,17 @@ def run(argv: Sequence[str] | None = None) -> NoReturn:
         The arguments (default ``sys.argv[1:]``).
     """
     status = main(argv)
-    told = status == 130
+    told = status == INTERRUPTED
 
     def interrupted(signum: int, frame: object) -> None:
         nonlocal status, told
         if not told:
             _fail(_LineTracker(sys.stderr), "interrupted")
             told = True
-        if status == 130:  # interrupted before: leave now
+        if status == INTERRUPTED:  # interrupted before: leave now
             _flush_std_streams()
-            os._exit(130)
-        status = 130
+            os._exit(INTERRUPTED)
+        status = INTERRUPTED
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, interrupted)

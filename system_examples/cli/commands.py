@@ -9,7 +9,15 @@ from pathlib import Path
 
 from reduced_order.constants import NOISE_MIN_RECORD_S
 
-from .options import UserError, check_out_dir, design_from_args, integer_type, number_type, out_dir
+from .options import (
+    CRITERION_FAILED,
+    UserError,
+    check_out_dir,
+    design_from_args,
+    integer_type,
+    number_type,
+    out_dir,
+)
 from .output import name_written, print_json
 
 __all__ = ["cmd_fields", "cmd_modes", "cmd_montecarlo", "cmd_build", "cmd_demo", "cmd_noise",
@@ -361,7 +369,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     else:
         print(results_table(res))
         print("\nwrote " + ", ".join(res.files["csv"] + res.files["png"] + [res.files["json"]]))
-    return 0 if res.passed else 1
+    return 0 if res.passed else CRITERION_FAILED
 
 
 # ------------------------------------------------------------------------------ noise

@@ -24,8 +24,18 @@ from pathlib import Path
 from reduced_order.physics.design import Design
 from reduced_order.physics.presets import PRESETS
 
-__all__ = ["UserError", "number", "integer", "number_type", "integer_type", "DESIGN", "JSON",
-           "OUT", "add_plot_out_argument", "design_from_args", "out_dir", "check_out_dir"]
+__all__ = ["EXIT_STATUS", "CRITERION_FAILED", "USAGE_ERROR", "INTERNAL_ERROR", "INTERRUPTED",
+           "BROKEN_PIPE", "UserError", "number", "integer", "number_type", "integer_type",
+           "DESIGN", "JSON", "OUT", "add_plot_out_argument", "design_from_args", "out_dir",
+           "check_out_dir"]
+
+#: the exit statuses besides 0: a criterion failed (demo), a bad argument, an internal error
+#: (a bug), Ctrl-C and a closed stdout
+CRITERION_FAILED, USAGE_ERROR, INTERNAL_ERROR, INTERRUPTED, BROKEN_PIPE = 1, 2, 3, 130, 141
+#: the exit statuses of every command {status: meaning}
+EXIT_STATUS = {0: "success", CRITERION_FAILED: "a criterion failed",
+               USAGE_ERROR: "a bad argument (usage)", INTERNAL_ERROR: "an internal error",
+               INTERRUPTED: "interrupted (Ctrl-C)", BROKEN_PIPE: "stdout closed early"}
 
 _FLOAT = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _INT = re.compile(r"[+-]?[0-9]+")
