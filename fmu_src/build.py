@@ -44,7 +44,7 @@ MEMS_GYRO_MODEL_MODULES = (
     "models.modal_model", "models.reductors", "models.stepper", "models.random_stream",
     "models.rate_sampling", "models.covariance",
     "models.noise", "physics.nonlinear_tether", "models.drive_curve",
-    "models.geometric_nonlinearity", "models.nonlinear_stepper",
+    "models.geometric_nonlinearity", "models.nonlinear_stepper", "models.plant",
 )
 #: reduced_order modules vendored into GyroSensor.fmu (numpy/scipy only)
 GYRO_SENSOR_MODEL_MODULES = MEMS_GYRO_MODEL_MODULES + ("models.electronics", "models.flicker",

@@ -8,7 +8,7 @@ time and read from ``resources/DriveElectronics_defaults.json``.
 
 from driveelec_base.slave_base import AlgorithmSlave, GyroSlaveBase
 from driveelec_model.models.electronics import DriveElectronics as DriveAlgorithm
-from driveelec_model.models.random_stream import NormalStream
+from driveelec_model.models.readout import Readout
 from driveelec_model.signals import DRIVE_ELECTRONICS_NOISE_PARAMETERS
 
 
@@ -17,5 +17,5 @@ class DriveElectronics(AlgorithmSlave, GyroSlaveBase):
 
     algorithm_class = DriveAlgorithm
     noise_parameters = DRIVE_ELECTRONICS_NOISE_PARAMETERS
-    noise_stream = NormalStream
+    readout_class = Readout
 

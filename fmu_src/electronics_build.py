@@ -27,7 +27,7 @@ __all__ = ["electronics_defaults", "build_drive_electronics", "build_sense_elect
 
 #: reduced_order modules vendored into the electronics FMUs (numpy/scipy only)
 ELECTRONICS_MODULES = ("signals", "constants", "version", "models.electronics",
-                       "models.random_stream", "models.flicker")
+                       "models.random_stream", "models.flicker", "models.readout")
 
 
 def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:

@@ -54,13 +54,9 @@ import numpy as np
 from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, declare
 from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME
 from memsgyro_model.models.geometric_nonlinearity import geometric_nonlinearity
-from memsgyro_model.models.noise import ThermalNoise
-from memsgyro_model.models.nonlinear_stepper import NonlinearStepper
-from memsgyro_model.models.rate_sampling import RateSampling
-from memsgyro_model.models.reductors import imperfect_modal_model, symmetric_modal_model
-from memsgyro_model.models.stepper import BUFFER, STATE_POSITIONS, ExactStepper
+from memsgyro_model.models.plant import BUFFER_INDEX, Plant
+from memsgyro_model.models.reductors import device_modal_model
 from memsgyro_model.physics.design import Design
-from memsgyro_model.physics.imperfect_device import ImperfectDevice
 from memsgyro_model.physics.imperfect_tethers import deviations_from_parameters
 from memsgyro_model.signals import (
     INITIAL_CONDITIONS,
@@ -75,11 +71,6 @@ from memsgyro_model.version import __version__
 
 _DEFAULTS = json.loads(Path(__file__).with_name("memsgyro_defaults.json").read_text())
 _PARAMETERS = Design.parameters()
-_BUFFER_INDEX = {name: i for i, name in enumerate(BUFFER)}
-_STATE_SLOTS = list(STATE_POSITIONS)  # buffer slots of the ModalModel states
-_VELOCITY_SLOTS = _STATE_SLOTS[4:]  # buffer slots of the modal velocities
-_RATE_SLOTS = slice(_BUFFER_INDEX["rate_1"], _BUFFER_INDEX["rate_3"] + 1)
-_TORQUE_SLOTS = slice(_BUFFER_INDEX["torque_1"], _BUFFER_INDEX["torque_3"] + 1)
 #: the largest displacement of each coordinate, that of its initial condition [rad, m]
 _DISPLACEMENT_BOUND = {p.name.removeprefix("initial_"): p.maximum for p in INITIAL_CONDITIONS}
 
@@ -102,20 +93,14 @@ class MemsGyro(GyroSlaveBase):
                   start={"noise_enabled": 0})
         + declare(MEMS_GYRO_OPTIONS, "parameter", start={"geometric_nonlinearity": 0,
                                                          "rate_step_kick": 0})
-        + declare(MEMS_GYRO_INPUTS, "input", start=0.0, array="_buf", index=_BUFFER_INDEX)
-        + declare(MEMS_GYRO_OUTPUTS, "output", array="_buf", index=_BUFFER_INDEX, depends_on=())
+        + declare(MEMS_GYRO_INPUTS, "input", start=0.0, array="_buf", index=BUFFER_INDEX)
+        + declare(MEMS_GYRO_OUTPUTS, "output", array="_buf", index=BUFFER_INDEX, depends_on=())
         + declare(MEMS_GYRO_CALCULATED, "calculatedParameter")
     )
 
     def allocate(self) -> None:
         # self._buf: states, held inputs and rates (stepper.BUFFER), a view of the Real table
-        self._stepper = None
-        self._nonlinear = None  # NonlinearStepper with geometric_nonlinearity, else None
-        self._noise = None
-        self._jump = np.zeros((4, 3))  # velocity jump per unit rate step (ModalModel rows 4..7)
-        self._inertial_torque = np.zeros(3)  # torque_1..3 per unit angular acceleration
-        self._sampling = RateSampling()
-        self._held = np.zeros(6)  # the host's torque_1..3 and rate_1..3 over a step
+        self._plant = None
 
     def _design(self) -> Design:
         return Design(**{p.name: float(getattr(self, p.name)) for p in _PARAMETERS})
@@ -130,29 +115,22 @@ class MemsGyro(GyroSlaveBase):
 
     def compute_initial(self) -> None:
         design = self._design()
-        deviations = self._deviations(design)
-        if all(d.is_zero() for d in deviations):
-            model = symmetric_modal_model(design)
-        else:
-            model = imperfect_modal_model(ImperfectDevice(design, deviations))
-        self._stepper = ExactStepper(model)
-        self._nonlinear = (NonlinearStepper(model, geometric_nonlinearity(design))
-                           if self.geometric_nonlinearity else None)
-        self._jump = model.angular_acceleration_input()[4:]
-        self._inertial_torque = -np.asarray(model.inertial_participation, dtype=float)
-        self._sampling = RateSampling(bool(self.rate_step_kick))
-        offset = _BUFFER_INDEX["rate_1"]
+        model = device_modal_model(design, self._deviations(design))
+        self._plant = Plant(
+            model, geometric_nonlinearity(design) if self.geometric_nonlinearity else None,
+            rate_step_kick=bool(self.rate_step_kick),
+            noise_seed=self.noise_seed if self.noise_enabled else None,
+            temperature=self.temperature, buffer=self._buf)
+        offset = BUFFER_INDEX["rate_1"]
         self._rate_derivatives = self.derivative_view("_buf", offset, offset + 3)
-        self._noise = (ThermalNoise(model, self.temperature, self.noise_seed)
-                       if self.noise_enabled else None)
         f = model.coupled_frequencies_hz()
         self.f_drive, self.f_tilt, self.f_bounce = float(f[0]), float(f[1]), float(f[3])
         self.tilt_split = float(f[2] - f[1])
         self.angular_gain = float(model.angular_gain)
         for p in MEMS_GYRO_OUTPUTS:
-            self._buf[_BUFFER_INDEX[p.name]] = 0.0
+            self._buf[BUFFER_INDEX[p.name]] = 0.0
         for p in INITIAL_CONDITIONS:
-            self._buf[_BUFFER_INDEX[p.name.removeprefix("initial_")]] = float(getattr(self, p.name))
+            self._buf[BUFFER_INDEX[p.name.removeprefix("initial_")]] = float(getattr(self, p.name))
 
         # the range of the outputs (a step that leaves it is discarded, a state outside it
         # refused): displacements as the initial conditions, rates of change that times the
@@ -164,47 +142,14 @@ class MemsGyro(GyroSlaveBase):
             self._fmi_real_bounds[:, self._fmi_layout[p.name][1]] = (-bound, bound)
 
     def discard_step(self) -> None:
-        self._stepper.restore_decision_snapshot(self._decision)
-        self._sampling.undo()  # the tables (and the jump) are restored
-        if self._noise is not None:
-            self._noise.undo()
+        self._plant.undo()  # the tables (and the jump) are restored
 
     def extra_state(self) -> dict:
-        # which step sizes the stepper expands about anchors (it decides how a step rounds),
-        # where the noise generator is, and the rates of the last step (the next jump)
-        return {"stepper": self._stepper.decision_state(),
-                "noise": None if self._noise is None else self._noise.state(),
-                "rates_before": self._sampling.state()}
+        return self._plant.state()
 
     def restore_extra_state(self, values: dict) -> None:
-        if set(values) != {"stepper", "noise", "rates_before"} or (values["noise"] is None) != (
-                self._noise is None):
-            raise ValueError("the FMU state does not match this instance's noise setting")
-        RateSampling().restore(values["rates_before"])  # validates
-        self._stepper.restore_decision_state(values["stepper"])
-        self._sampling.restore(values["rates_before"])
-        if self._noise is not None:
-            self._noise.restore(values["noise"])
+        self._plant.restore(values)
 
     def advance(self, current_time: float, step_size: float) -> bool:
-        self._decision = self._stepper.decision_snapshot()
-        buf = self._buf
-        motion = self._sampling.step(tuple(buf[_RATE_SLOTS].tolist()), step_size,
-                                     tuple(self._rate_derivatives.tolist()))
-        if any(motion.jump):  # the impulse of a true rate step
-            buf[_VELOCITY_SLOTS] += self._jump @ motion.jump
-        smooth = any(motion.acceleration)
-        if smooth:  # the inertial torques and the mean rate over the step, then the host's
-            self._held[:3], self._held[3:] = buf[_TORQUE_SLOTS], buf[_RATE_SLOTS]
-            buf[_TORQUE_SLOTS] += self._inertial_torque * motion.acceleration
-            buf[_RATE_SLOTS] = motion.mean_rates(step_size)
-        if self._nonlinear is None:
-            self._stepper.advance(buf, step_size)
-        else:
-            self._nonlinear.advance(buf, step_size)
-        if self._noise is not None:  # the Brownian increment of the step
-            buf[_STATE_SLOTS] += self._noise.increment(step_size,
-                                                       tuple(buf[_RATE_SLOTS].tolist()))
-        if smooth:
-            buf[_TORQUE_SLOTS], buf[_RATE_SLOTS] = self._held[:3], self._held[3:]
+        self._plant.advance(step_size, tuple(self._rate_derivatives.tolist()))
         return True

@@ -8,8 +8,7 @@ time and read from ``resources/SenseElectronics_defaults.json``.
 
 from senseelec_base.slave_base import AlgorithmSlave, GyroSlaveBase
 from senseelec_model.models.electronics import SenseElectronics as SenseAlgorithm
-from senseelec_model.models.flicker import FlickerNoise
-from senseelec_model.models.random_stream import NormalStream
+from senseelec_model.models.readout import Readout
 from senseelec_model.signals import SENSE_ELECTRONICS_NOISE_PARAMETERS
 
 
@@ -18,6 +17,5 @@ class SenseElectronics(AlgorithmSlave, GyroSlaveBase):
 
     algorithm_class = SenseAlgorithm
     noise_parameters = SENSE_ELECTRONICS_NOISE_PARAMETERS
-    noise_stream = NormalStream
-    flicker_class = FlickerNoise
+    readout_class = Readout
 

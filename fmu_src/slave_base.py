@@ -777,28 +777,22 @@ class AlgorithmSlave:
     A mixin before :class:`GyroSlaveBase`. Subclasses set ``algorithm_class``: a class with
     ``INTERFACE`` (a ``reduced_order.signals.Interface``: description, parameters, inputs and
     outputs in the algorithm's order) and ``from_parameters(dict)`` returning an object with
-    ``state`` and ``outputs`` arrays, updated in place, and ``step(h, *inputs)``. The build
-    ships ``<ClassName>_defaults.json`` beside the slave module: the parameter start values,
+    ``state`` and ``outputs`` arrays, updated in place, and ``step(h, *inputs)``; and
+    ``readout_class`` (``reduced_order.models.readout.Readout``), which steps the algorithm
+    behind the readout noise of the FMU's noise parameters. The build ships
+    ``<ClassName>_defaults.json`` beside the slave module: the parameter start values,
     ``"_noise"`` (the noise parameters' start values), ``"_experiment"`` (the
     :class:`DefaultExperiment` fields) and ``"_version"``. The description, the variables, the
     default experiment and the version are derived from these. The algorithm's outputs are the
-    FMU's output slots (a view of the Real table); its state ``_x`` and the noise generators'
-    states are part of the FMU state. With ``noise_enabled``, every input in rad (the angle
-    readouts) gets white noise of one-sided density ``pickoff_noise^2``, sampled at the step;
-    with a ``flicker_corner`` parameter > 0 (the sense readout) also the 1/f noise of
-    ``flicker_class`` on each demodulated channel, modulated onto the references
-    (``f_I ref_cos + f_Q ref_sin``, so that the demodulator returns ``f_I``, ``f_Q``); with
-    ``adc_lsb`` > 0 the angle inputs are then rounded to multiples of ``adc_lsb``.
+    FMU's output slots (a view of the Real table); its state ``_x`` and the readout's noise
+    streams are part of the FMU state.
     """
 
     algorithm_class: ClassVar[Any] = None
-    #: the noise parameters (``pickoff_noise``, ``noise_enabled``, ``noise_seed``; defaults
-    #: ``"_noise"`` in the defaults file) and the class of the normal stream that draws the
-    #: pickoff noise (``reduced_order.models.random_stream.NormalStream``)
+    readout_class: ClassVar[Any] = None
+    #: the noise parameters (``noise_enabled``, ``noise_seed``, ``pickoff_noise``, ...;
+    #: defaults ``"_noise"`` in the defaults file)
     noise_parameters: ClassVar[tuple[Any, ...]] = ()
-    noise_stream: ClassVar[Any] = None
-    #: the class of the flicker noise (``reduced_order.models.flicker.FlickerNoise``)
-    flicker_class: ClassVar[Any] = None
     defaults: ClassVar[Mapping[str, Any]] = {}
     state_attributes = ("_x",)
 
@@ -816,19 +810,12 @@ class AlgorithmSlave:
                              + declare(interface.inputs, "input", start=0.0, array="_u")
                              + declare(interface.outputs, "output", array="_y", depends_on=()))
             cls.default_experiment = DefaultExperiment(**cls.defaults["_experiment"])
-            inputs = [s.name for s in interface.inputs]
-            cls._pickoff_inputs = [i for i, s in enumerate(interface.inputs)
-                                   if s.unit == "rad"]  # the angle readouts
-            cls._references = ([inputs.index("ref_cos"), inputs.index("ref_sin")]
-                               if "ref_cos" in inputs else None)
         super().__init_subclass__(**kwargs)
 
     def allocate(self) -> None:
         self._x = np.zeros(0)
         self._algorithm = None
-        self._pickoff = None
-        self._flicker = None
-        self._lsb = 0.0
+        self._readout = None
 
     def _noise_value(self, name: str) -> float:
         """A noise parameter's value (0 when this FMU does not have it)."""
@@ -847,16 +834,10 @@ class AlgorithmSlave:
         algorithm.outputs = self._y  # the algorithm writes the FMU's output slots in place
         self._algorithm = algorithm
         self._x = algorithm.state
-        self._x_saved = np.empty_like(self._x)
-        self._pickoff = (self.noise_stream(self.noise_seed, len(self._pickoff_inputs))
-                         if self.noise_enabled else None)
-        corner = self._noise_value("flicker_corner")
-        if self.noise_enabled and corner > 0.0 and self.pickoff_noise > 0.0:
-            # two channels (I, Q) per angle input, a stream of its own (seed offset 2^31)
-            self._flicker = self.flicker_class(self.pickoff_noise, corner,
-                                               2 * len(self._pickoff_inputs),
-                                               self.noise_seed + 2 ** 31)
-        self._lsb = self._noise_value("adc_lsb") if self.noise_enabled else 0.0
+        self._readout = self.readout_class(
+            algorithm, noise_seed=self.noise_seed if self.noise_enabled else None,
+            pickoff_noise=self.pickoff_noise, flicker_corner=self._noise_value("flicker_corner"),
+            adc_lsb=self._noise_value("adc_lsb"))
 
     def on_state_restored(self) -> None:
         if self._x is not self._algorithm.state:  # _apply_state replaced it: wrong shape
@@ -864,49 +845,14 @@ class AlgorithmSlave:
                              f"this instance {self._algorithm.state.size}")
 
     def advance(self, current_time: float, step_size: float) -> bool:
-        np.copyto(self._x_saved, self._x)
-        u = self._u.tolist()
-        if self._pickoff is not None:  # white readout noise sampled at 1/h: variance S / (2 h)
-            sigma = self.pickoff_noise / math.sqrt(2.0 * step_size)
-            for i, xi in zip(self._pickoff_inputs, self._pickoff.draw().tolist()):
-                u[i] += sigma * xi
-        if self._flicker is not None:  # f_I cos + f_Q sin: the demodulator returns f_I, f_Q
-            f = self._flicker.step(step_size).tolist()
-            c, s = (u[i] for i in self._references)
-            for k, i in enumerate(self._pickoff_inputs):
-                u[i] += f[2 * k] * c + f[2 * k + 1] * s
-        if self._lsb > 0.0:  # the ADC
-            for i in self._pickoff_inputs:
-                u[i] = self._lsb * round(u[i] / self._lsb)
-        self._algorithm.step(step_size, *u)
+        self._readout.step(step_size, self._u.tolist())
         return True
 
     def discard_step(self) -> None:
-        np.copyto(self._x, self._x_saved)
-        if self._pickoff is not None:
-            self._pickoff.undo()
-        if self._flicker is not None:
-            self._flicker.undo()
+        self._readout.undo()
 
     def extra_state(self) -> dict[str, Any]:
-        flicker = None
-        if self._flicker is not None:  # floats survive JSON exactly (repr round-trips)
-            flicker = {"stream": self._flicker.state(),
-                       "processes": self._flicker.processes.ravel().tolist()}
-        return {"pickoff": None if self._pickoff is None else self._pickoff.state(),
-                "flicker": flicker}
+        return self._readout.state()
 
     def restore_extra_state(self, values: Mapping[str, Any]) -> None:
-        if (set(values) != {"pickoff", "flicker"}
-                or (values["pickoff"] is None) != (self._pickoff is None)
-                or (values["flicker"] is None) != (self._flicker is None)):
-            raise ValueError("the FMU state does not match this instance's noise setting")
-        if self._flicker is not None:
-            processes = np.asarray(values["flicker"]["processes"], dtype=float)
-            if (processes.size != self._flicker.processes.size
-                    or not np.all(np.isfinite(processes))):
-                raise ValueError("the FMU state's flicker processes do not fit this instance")
-            self._flicker.restore(values["flicker"]["stream"])
-            self._flicker.processes[...] = processes.reshape(self._flicker.processes.shape)
-        if self._pickoff is not None:
-            self._pickoff.restore(values["pickoff"])
+        self._readout.restore(values)

@@ -4,8 +4,8 @@
   ``get_outputs``, ``close``;
 * :class:`FmuUnit` -- an FMI 2.0 co-simulation FMU through fmpy's :class:`fmpy.fmi2.FMU2Slave`
   with preallocated ctypes buffers;
-* :class:`PythonPlant`, :class:`PythonElectronics` -- the same plant stepper and electronics
-  in-process (the FMUs carry copies of that code).
+* :class:`PythonPlant`, :class:`PythonElectronics` -- the same plant step and readout in-process
+  (the FMUs carry copies of that code).
 """
 
 from __future__ import annotations
@@ -14,16 +14,15 @@ import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import numpy as np
-
+from reduced_order.constants import PICKOFF_NOISE, ROOM_TEMPERATURE
 from reduced_order.models.electronics import (
     DRIVE_OUTPUTS,
     SENSE_OUTPUTS,
     DriveElectronics,
     SenseElectronics,
 )
-from reduced_order.models.modal_model import STATE_NAMES
-from reduced_order.models.rate_sampling import RateSampling
+from reduced_order.models.plant import BUFFER_INDEX, Plant
+from reduced_order.models.readout import Readout
 from reduced_order.signals import (
     DRIVE_ELECTRONICS_INPUTS,
     MECHANICAL_INPUTS,
@@ -86,18 +85,14 @@ class Unit:
 
 
 class PythonPlant(Unit):
-    """The reduced-order model stepped exactly in-process (the MemsGyro FMU's integrator).
+    """The plant in-process: MemsGyro.fmu's communication step
+    (:class:`reduced_order.models.plant.Plant`) without the FMU around it.
 
-    As MemsGyro.fmu, the rate inputs are samples of a smooth motion by default: the die's
-    angular acceleration over a step is the change from the previous sample over the step, whose
-    inertial torques ``-b W'`` add to the held torques; with ``rate_step_kick`` a change ``dW``
-    is a true rate step, an impulse that makes the state jump by ``B_W dW``
-    (:meth:`reduced_order.models.modal_model.ModalModel.angular_acceleration_input`) before the
-    step (:class:`reduced_order.models.rate_sampling.RateSampling`). None before the first step.
-
-    With ``nonlinearity`` (MemsGyro's ``geometric_nonlinearity``) the plant is
-    stepped as the FMU then is, by
-    :class:`reduced_order.models.nonlinear_stepper.NonlinearStepper`.
+    As MemsGyro.fmu, the rate inputs are samples of a smooth motion by default, and with
+    ``rate_step_kick`` a change is a true rate step; with ``nonlinearity`` (MemsGyro's
+    ``geometric_nonlinearity``) the tethers' stretching terms act; with ``noise_seed`` (its
+    ``noise_enabled`` and ``noise_seed``) the Brownian forces of the damping at ``temperature``.
+    Equal parameters and seeds give MemsGyro.fmu's record.
 
     Parameters
     ----------
@@ -107,73 +102,73 @@ class PythonPlant(Unit):
         The device's geometric-nonlinearity terms (default: the linear model).
     rate_step_kick : bool
         A change of the rate inputs is a true rate step (default false: a smooth motion).
+    noise_seed : int, optional
+        Seed of the Brownian forces (default: no noise).
+    temperature : float
+        Temperature of the Brownian forces [K].
     """
 
     inputs = PLANT_INPUTS
     outputs = PLANT_OUTPUTS
-    _OUTPUT_STATES = [STATE_NAMES.index(n) for n in PLANT_OUTPUTS]
+    _INPUT_SLOTS = [BUFFER_INDEX[n] for n in PLANT_INPUTS]
+    _OUTPUT_SLOTS = [BUFFER_INDEX[n] for n in PLANT_OUTPUTS]
 
-    def __init__(self, model, nonlinearity=None, rate_step_kick: bool = False) -> None:
-        from reduced_order.models.nonlinear_stepper import NonlinearStepper
-        from reduced_order.models.stepper import ExactStepper
-
+    def __init__(self, model, nonlinearity=None, rate_step_kick: bool = False,
+                 noise_seed: int | None = None, temperature: float = ROOM_TEMPERATURE) -> None:
         self.model = model
-        coupled = model.is_coupled
         # the MemsGyro FMU's f_drive: the coupled drive frequency of an imperfect device
-        self.f_drive = float(model.coupled_frequencies_hz()[0] if coupled
+        self.f_drive = float(model.coupled_frequencies_hz()[0] if model.is_coupled
                              else model.natural_frequencies_hz[0])
-        self._stepper = (ExactStepper(model) if nonlinearity is None
-                         else NonlinearStepper(model, nonlinearity))
-        self._x = np.zeros(8)
-        self._u = np.zeros(5)
-        self._rates = (0.0, 0.0, 0.0)
-        self._jump = model.angular_acceleration_input()
-        self._inertial_torque = -np.asarray(model.inertial_participation, dtype=float)
-        self._sampling = RateSampling(rate_step_kick)
+        self._plant = Plant(model, nonlinearity, rate_step_kick=rate_step_kick,
+                            noise_seed=noise_seed, temperature=temperature)
+        self._buf = self._plant.buffer
 
     def set_inputs(self, values: Sequence[float]) -> None:
-        self._rates = (values[0], values[1], values[2])
-        self._u[0] = values[3]
-        self._u[1] = values[4]
-        self._u[2] = values[5]
+        self._buf[self._INPUT_SLOTS] = values
 
     def do_step(self, t: float, h: float) -> None:
-        motion = self._sampling.step(self._rates, h)
-        if any(motion.jump):
-            self._x = self._x + self._jump @ motion.jump
-        u = self._u
-        if any(motion.acceleration):  # the inertial torques on torque_1..3
-            u = u.copy()
-            u[:3] += self._inertial_torque * motion.acceleration
-        self._x = self._stepper.step(self._x, h, motion.rates, u)
+        self._plant.advance(h)
 
     def get_outputs(self) -> list[float]:
-        return self._x[self._OUTPUT_STATES].tolist()
+        return self._buf[self._OUTPUT_SLOTS].tolist()
 
 
 class PythonElectronics(Unit):
-    """The discrete-time drive or sense electronics run in-process as a unit.
+    """The discrete-time drive or sense electronics run in-process as a unit, behind the
+    readout of the electronics FMUs (:class:`reduced_order.models.readout.Readout`).
 
     Parameters
     ----------
     electronics : DriveElectronics or SenseElectronics
         The algorithm (:mod:`reduced_order.models.electronics`).
+    noise_seed : int, optional
+        Seed of the readout noise (the FMU's ``noise_enabled`` and ``noise_seed``; default: no
+        noise).
+    pickoff_noise : float
+        Pickoff noise density [rad/sqrt(Hz)].
+    flicker_corner : float
+        1/f corner of the demodulated channels [Hz] (sense electronics; 0: none).
+    adc_lsb : float
+        Quantisation step of the angle inputs [rad] (0: none).
     """
 
-    def __init__(self, electronics: DriveElectronics | SenseElectronics) -> None:
+    def __init__(self, electronics: DriveElectronics | SenseElectronics, *,
+                 noise_seed: int | None = None, pickoff_noise: float = PICKOFF_NOISE,
+                 flicker_corner: float = 0.0, adc_lsb: float = 0.0) -> None:
         self.electronics = electronics
         if isinstance(electronics, DriveElectronics):
             self.inputs, self.outputs = DRIVE_INPUTS, DRIVE_OUTPUTS
         else:
             self.inputs, self.outputs = SENSE_INPUTS, SENSE_OUTPUTS
         self._u: Sequence[float] = (0.0,) * len(self.inputs)
-        self._step = electronics.step
+        self._readout = Readout(electronics, noise_seed=noise_seed, pickoff_noise=pickoff_noise,
+                                flicker_corner=flicker_corner, adc_lsb=adc_lsb)
 
     def set_inputs(self, values: Sequence[float]) -> None:
         self._u = values
 
     def do_step(self, t: float, h: float) -> None:
-        self._step(h, *self._u)
+        self._readout.step(h, self._u)
 
     def get_outputs(self) -> list[float]:
         return self.electronics.outputs.tolist()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -21,13 +22,13 @@ import numpy as np
 from ..physics.coupling import gyroscopic_coefficients, inertial_participation
 from ..physics.design import Design
 from ..physics.imperfect_device import ImperfectDevice, analyse_frequencies
-from ..physics.imperfect_tethers import ROM_COORDINATES
+from ..physics.imperfect_tethers import ROM_COORDINATES, TetherDeviation
 from ..physics.modes import ModalAnalysis, modal_analysis
 from ..results import Result
 from .modal_model import ModalModel
 
-__all__ = ["symmetric_modal_model", "modal_model_from_analysis", "tilt_damping", "ReducedMatrices",
-           "reduced_matrices", "imperfect_modal_model"]
+__all__ = ["symmetric_modal_model", "device_modal_model", "modal_model_from_analysis",
+           "tilt_damping", "ReducedMatrices", "reduced_matrices", "imperfect_modal_model"]
 
 
 def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
@@ -231,3 +232,24 @@ def imperfect_modal_model(device: ImperfectDevice, omega_ref: float | None = Non
         return nominal
     red = reduced_matrices(device, omega_ref)
     return dataclasses.replace(nominal, mass_matrix=red.M, stiffness_matrix=red.K)
+
+
+def device_modal_model(design: Design, deviations: Sequence[TetherDeviation]) -> ModalModel:
+    """The modal model of a device given by its design and its four tethers' deviations: the
+    symmetric device's (:func:`symmetric_modal_model`) when no tether deviates, else the
+    imperfect device's (:func:`imperfect_modal_model`).
+
+    Parameters
+    ----------
+    design : Design
+        The nominal design.
+    deviations : sequence of TetherDeviation
+        One per tether (:mod:`reduced_order.physics.imperfect_tethers`).
+
+    Returns
+    -------
+    ModalModel
+    """
+    if all(d.is_zero() for d in deviations):
+        return symmetric_modal_model(design)
+    return imperfect_modal_model(ImperfectDevice(design, tuple(deviations)))
