@@ -6,14 +6,23 @@ LocalCluster of 1 worker, one run each, 50 no-op tasks: a check that the benchma
 ``distributed`` is in the ``test`` and ``distributed`` extras). For each study it measures the
 devices per second (best of the repeats) serially (``scheduler="none"``) and on a LocalCluster of
 each worker count (single-threaded worker processes, warmed up first so that the workers' imports
-are not timed), the median cost of one :func:`sensor_figures` call, with the results streamed to a
-CSV file as in a real run; the wall time of one batch where it ran; the scheduler's overhead per
-batch (wall time x workers / batches - batch time) and its rate of no-op tasks. From these it
-predicts the throughput on a cluster of W single-threaded workers (one per core): ``min(W b /
-(t_batch + t_overhead), b R)`` with ``b`` devices per batch, ``t_batch`` the time of a full batch at
-the serial rate, ``t_overhead`` that of the largest LocalCluster and ``R`` the scheduler's task
-rate, and the time of a million-device study. The machine's load average is reported: on shared
-cores the LocalCluster's batches run slower than the serial ones.
+are not timed), with the results streamed to a CSV file as in a real run; the wall time of one
+batch where it ran; the scheduler's overhead per batch (wall time x workers / batches - batch
+time) and its rate of no-op tasks. From these it predicts the throughput on a cluster of W
+single-threaded workers (one per core): ``min(W b / (t_batch + t_overhead), b R)`` with ``b``
+devices per batch, ``t_batch`` the time of a full batch at the serial rate, ``t_overhead`` that
+of the largest LocalCluster and ``R`` the scheduler's task rate, and the time of a million-device
+study. The machine's load average is reported: on shared cores the LocalCluster's batches run
+slower than the serial ones.
+
+The sensor study's cost per device, part by part, on one batch of the study's size: the batch
+solve of the modes (:func:`solve_modal_batch`), the reduced models it adds
+(``reduced_models=True``), the median :func:`sensor_figures` call from such a model (as the study
+makes it), and the median reduced model of one device condensed on its own
+(:func:`imperfect_modal_model`, what each device cost before the batch solve gave its model).
+Accuracy check: the largest relative difference between the figures from the batch's models and
+those of :func:`sensor_figures` condensing each device itself (``TARGET_DIFFERENCE``; they are
+bitwise equal); the run fails (exit status 1) above it.
 """
 
 from __future__ import annotations
@@ -21,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -28,13 +38,18 @@ from pathlib import Path
 import numpy as np
 
 from reduced_order import preset
+from reduced_order.models.reductors import imperfect_modal_model
+from reduced_order.physics.imperfect_device import ImperfectDevice
 from reduced_order.physics.imperfect_tethers import deviations_from_arrays
-from reduced_order.studies.distributed import run_study
+from reduced_order.studies.distributed import STUDIES, run_study
 from reduced_order.studies.montecarlo import Tolerances, sample_device_deviations, solve_modal_batch
 from reduced_order.studies.sensor_figures import sensor_figures
 
 #: cluster sizes of the prediction [workers]
 PREDICTED_WORKERS = (1, 2, 8, 32, 128, 512)
+#: largest accepted relative difference of the sensor figures from the batch's reduced models to
+#: those of each device's own reduction
+TARGET_DIFFERENCE = 1e-12
 
 
 def _noop(i: int) -> int:
@@ -55,18 +70,43 @@ def _timed(design, study: str, n: int, folder: Path, repeat: int, **kw) -> dict:
             "overhead_per_batch_s": overhead, "failed": res.status_counts["failed"]}
 
 
-def _sensor_figures_ms(design, n: int = 20) -> float:
-    """Median wall time of :func:`sensor_figures` per device [ms] (omega_ref given, as in the
-    study)."""
+def _relative_difference(a: dict[str, float], b: dict[str, float]) -> float:
+    """Largest ``|a - b| / |a|`` over the figures (0 where both are 0)."""
+    return max((abs(a[k] - b[k]) / abs(a[k]) if a[k] != 0.0 else float(b[k] != 0.0))
+               for k in a)
+
+
+def _sensor_costs(design, n: int = STUDIES["sensor"], repeat: int = 3) -> dict:
+    """The sensor study's cost per device, part by part [ms] (module docstring), on the first
+    ``n`` devices (the study's batch size at most), and the accuracy check's difference."""
+    n = min(n, STUDIES["sensor"])
     dev = sample_device_deviations(0, range(n), Tolerances())
-    drive_hz = solve_modal_batch(design, dev)["drive_hz"]
-    times = []
-    for j in range(n):
+    solve_modal_batch(design, dev, reduced_models=True)  # warm-up: the nominal design's caches
+    plain, with_models = [], []
+    for _ in range(repeat):
         t0 = time.perf_counter()
-        sensor_figures(design, deviations_from_arrays(dev, j),
-                       omega_ref=2.0 * np.pi * drive_hz[j])
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
+        solve_modal_batch(design, dev)
+        t1 = time.perf_counter()
+        cols = solve_modal_batch(design, dev, reduced_models=True)
+        plain.append(t1 - t0)
+        with_models.append(time.perf_counter() - t1)
+    figures, reduction, worst = [], [], 0.0
+    for j in range(n):
+        deviations, omega_ref = deviations_from_arrays(dev, j), 2.0 * np.pi * cols["drive_hz"][j]
+        own = sensor_figures(design, deviations, omega_ref=omega_ref)  # first: the warm-up too
+        t0 = time.perf_counter()
+        given = sensor_figures(design, deviations, omega_ref=omega_ref, model=cols["model"][j])
+        t1 = time.perf_counter()
+        imperfect_modal_model(ImperfectDevice(design, deviations), omega_ref)
+        reduction.append(time.perf_counter() - t1)
+        figures.append(t1 - t0)
+        worst = max(worst, _relative_difference(own, given))
+    return {"devices": n,
+            "modal_batch_ms_per_device": 1e3 * min(plain) / n,
+            "batch_reduced_models_ms_per_device": 1e3 * (min(with_models) - min(plain)) / n,
+            "sensor_figures_ms_per_device": 1e3 * float(np.median(figures)),
+            "own_reduced_model_ms_per_device": 1e3 * float(np.median(reduction)),
+            "max_relative_figure_difference": worst}
 
 
 def _scheduler_task_rate(client, n_tasks: int = 1000) -> float:
@@ -77,7 +117,8 @@ def _scheduler_task_rate(client, n_tasks: int = 1000) -> float:
 
 
 def run(modal_samples: int = 2000, sensor_samples: int = 200,
-        workers: tuple[int, ...] = (1, 2), repeat: int = 3, figures_devices: int = 20,
+        workers: tuple[int, ...] = (1, 2), repeat: int = 3,
+        figures_devices: int = STUDIES["sensor"],
         noop_tasks: int = 1000) -> dict:
     """Measure both studies serially and on LocalClusters (best of ``repeat`` runs each);
     predict the cluster scaling (``figures_devices`` timed :func:`sensor_figures` calls,
@@ -87,9 +128,8 @@ def run(modal_samples: int = 2000, sensor_samples: int = 200,
     design = preset("paper")
     studies = {"modal": modal_samples, "sensor": sensor_samples}
     out: dict = {"cores": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
-                 "repeat": repeat,
-                 "sensor_figures_ms_per_device": _sensor_figures_ms(design, figures_devices),
-                 "studies": {}}
+                 "repeat": repeat, "sensor_costs": _sensor_costs(design, figures_devices),
+                 "target_max_relative_figure_difference": TARGET_DIFFERENCE, "studies": {}}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         for study, n in studies.items():
@@ -126,7 +166,7 @@ def run(modal_samples: int = 2000, sensor_samples: int = 200,
     return out
 
 
-def main() -> None:
+def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--modal-samples", type=int, default=2000, help="devices of the modal study")
     p.add_argument("--sensor-samples", type=int, default=200,
@@ -149,12 +189,18 @@ def main() -> None:
     if min(workers) < 1 or args.repeat < 1 or min(args.modal_samples, args.sensor_samples) < 1:
         p.error("--workers, --repeat and the sample counts must be >= 1")
     r = run(args.modal_samples, args.sensor_samples, workers, args.repeat, **extra)
+    costs = r["sensor_costs"]
+    ok = costs["max_relative_figure_difference"] <= TARGET_DIFFERENCE
     if args.json:
         print(json.dumps(r, indent=2))
-        return
+        return 0 if ok else 1
     print(f"{r['cores']} cores, 1-min load average {r['load_average_1min']:.1f}; scheduler "
-          f"{r['scheduler_tasks_per_s']:.0f} no-op tasks/s; sensor_figures "
-          f"{r['sensor_figures_ms_per_device']:.1f} ms per device")
+          f"{r['scheduler_tasks_per_s']:.0f} no-op tasks/s")
+    print(f"sensor study per device ({costs['devices']} in a batch): modal batch solve "
+          f"{costs['modal_batch_ms_per_device']:.2f} ms, its reduced models "
+          f"{costs['batch_reduced_models_ms_per_device']:.2f} ms, sensor_figures "
+          f"{costs['sensor_figures_ms_per_device']:.2f} ms (a device's own reduced model: "
+          f"{costs['own_reduced_model_ms_per_device']:.2f} ms)")
     for study, runs in r["studies"].items():
         print(f"\n{study} study")
         print(f"  {'run':<10}{'devices':>9}{'workers':>9}{'batch':>7}{'devices/s':>11}"
@@ -169,7 +215,11 @@ def main() -> None:
         print("  predicted on a cluster: " + "; ".join(
             f"{w} workers {v['devices_per_s']:.0f}/s ({v['million_devices_min']:.1f} min per 1e6)"
             for w, v in runs["predicted_cluster"].items()))
+    print(f"\naccuracy check: largest relative difference of the sensor figures from the batch's "
+          f"reduced models to each device's own {costs['max_relative_figure_difference']:.2e} "
+          f"(target <= {TARGET_DIFFERENCE:g}) {'PASS' if ok else 'FAIL'}")
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

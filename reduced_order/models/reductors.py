@@ -28,7 +28,8 @@ from ..results import Result
 from .modal_model import ModalModel
 
 __all__ = ["symmetric_modal_model", "device_modal_model", "modal_model_from_analysis",
-           "tilt_damping", "ReducedMatrices", "reduced_matrices", "imperfect_modal_model"]
+           "tilt_damping", "ReducedMatrices", "reduced_matrices", "condensation_frequencies",
+           "linearised_mass_stiffness", "imperfect_modal_model"]
 
 
 def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
@@ -191,18 +192,57 @@ def reduced_matrices(device: ImperfectDevice, omega_ref: float | None = None,
     """
     if omega_ref is None:
         omega_ref = analyse_frequencies(device)["drive"]
+    Ds = [device.condensed_dynamic_matrix(w) for w in condensation_frequencies(omega_ref, rel_step)]
+    M, K = linearised_mass_stiffness(Ds, omega_ref, rel_step)
+    nominal = symmetric_modal_model(device.design)
+    return ReducedMatrices(coordinates=ROM_COORDINATES, omega_ref=float(omega_ref), M=M, K=K,
+                           C=nominal.damping_matrix, D_ref=Ds[2], g=nominal.g)
+
+
+def condensation_frequencies(omega_ref: float, rel_step: float = 2e-3) -> list[float]:
+    """The frequencies at which :func:`reduced_matrices` evaluates the condensed dynamic matrix
+    [rad/s].
+
+    ``sqrt(omega_ref^2 + k rel_step omega_ref^2)`` for ``k = -2 ... 2``.
+
+    Parameters
+    ----------
+    omega_ref : float
+        Reference circular frequency [rad/s], > 0.
+    rel_step : float
+        Relative step in ``omega^2``.
+    """
     w2 = float(omega_ref) ** 2
     if not math.isfinite(w2) or w2 <= 0.0:
         raise ValueError(f"omega_ref must be a positive frequency, got {omega_ref!r}")
     h = rel_step * w2
-    Ds = {k: device.condensed_dynamic_matrix(math.sqrt(w2 + k * h)) for k in (-2, -1, 0, 1, 2)}
-    dD = (Ds[-2] - 8.0 * Ds[-1] + 8.0 * Ds[1] - Ds[2]) / (12.0 * h)
+    return [math.sqrt(w2 + k * h) for k in (-2, -1, 0, 1, 2)]
+
+
+def linearised_mass_stiffness(dynamic: Sequence[np.ndarray], omega_ref: float,
+                              rel_step: float = 2e-3) -> tuple[np.ndarray, np.ndarray]:
+    """Mass and stiffness from the condensed dynamic matrices at the
+    :func:`condensation_frequencies`.
+
+    ``M = -dD/d omega^2`` (a fourth-order central difference) and
+    ``K = D(omega_ref) + omega_ref^2 M``, both symmetrised.
+
+    Parameters
+    ----------
+    dynamic : sequence of 5 ndarray, shape (4, 4)
+        The condensed dynamic matrices at the five frequencies, in their order.
+    omega_ref : float
+        Reference circular frequency [rad/s].
+    rel_step : float
+        Relative step in ``omega^2``.
+    """
+    w2 = float(omega_ref) ** 2
+    h = rel_step * w2
+    D = dict(zip((-2, -1, 0, 1, 2), dynamic))
+    dD = (D[-2] - 8.0 * D[-1] + 8.0 * D[1] - D[2]) / (12.0 * h)
     M = -0.5 * (dD + dD.T)
-    K = Ds[0] + w2 * M
-    K = 0.5 * (K + K.T)
-    nominal = symmetric_modal_model(device.design)
-    return ReducedMatrices(coordinates=ROM_COORDINATES, omega_ref=float(omega_ref), M=M, K=K,
-                           C=nominal.damping_matrix, D_ref=Ds[0], g=nominal.g)
+    K = D[0] + w2 * M
+    return M, 0.5 * (K + K.T)
 
 
 def imperfect_modal_model(device: ImperfectDevice, omega_ref: float | None = None) -> ModalModel:

@@ -11,7 +11,9 @@ histograms.
   axis, quadrature, cross-axis, in-phase leak). ``"sensor"``: the modal figures and, per device,
   the sensor figures of its reduced model on the experiment's rate profile
   (:func:`~reduced_order.studies.sensor_figures.sensor_figures`: scale factor per axis, bias,
-  quadrature, cross-axis, scale-factor mismatch, ARW).
+  quadrature, cross-axis, scale-factor mismatch, ARW); the modes are solved once per device:
+  the batch solve also condenses each device's reduced model at its drive frequency
+  (``solve_modal_batch(..., reduced_models=True)``), and the sensor figures start from it.
 * Schedulers (dask.distributed's own machinery: ``Client.map`` with ``retries``,
   ``as_completed`` for streaming and progress). ``"local"``: a ``LocalCluster`` of
   ``n_workers`` single-threaded worker processes on this machine (default: one per core);
@@ -37,7 +39,7 @@ histograms.
   (:func:`summary_quantities`, about 10 floats per sample) stay in memory.
 
 Batch size: by default 250 devices for the modal study (the vectorised solver's sweet spot,
-about 0.3 s per batch) and 16 for the sensor study (about 0.3 s), fewer when the study would
+about 0.3 s per batch) and 16 for the sensor study (about 0.05 s), fewer when the study would
 give less than four batches per worker. ``benchmarks/distributed_montecarlo.py`` measures the
 throughput and the scheduler overhead.
 """
@@ -342,7 +344,7 @@ def run_batch(design: Design, tolerances: Tolerances, study: str, seed: int, sta
     t0 = time.perf_counter()
     idx = np.arange(int(start), int(stop))
     dev = sample_device_deviations(seed, idx, tolerances)
-    cols = solve_modal_batch(design, dev)
+    cols = solve_modal_batch(design, dev, reduced_models=study == "sensor")
     if study == "sensor":
         figures = {name: np.full(idx.size, np.nan) for name in SENSOR_FIGURES}
         for j, i in enumerate(idx):
@@ -351,7 +353,8 @@ def run_batch(design: Design, tolerances: Tolerances, study: str, seed: int, sta
             try:
                 row = sensor_figures(design, deviations_from_arrays(dev, j),
                                      seed=_noise_seed(seed, int(i)),
-                                     omega_ref=2.0 * np.pi * cols["drive_hz"][j])
+                                     omega_ref=2.0 * np.pi * cols["drive_hz"][j],
+                                     model=cols["model"][j])
             except SOLVE_ERRORS as exc:
                 cols["status"][j], cols["reason"][j] = "failed", failure_reason(exc)
                 continue

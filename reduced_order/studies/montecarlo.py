@@ -20,6 +20,14 @@ solver (:mod:`reduced_order.physics.imperfect_device`):
 Samples whose first modes are not, in order, drive, tilt, tilt, bounce (identified by their
 kinetic-energy shares), or whose brackets fail, are solved again with the scalar solver.
 
+On request (``solve_modal_batch(..., reduced_models=True)``, the sensor-level study) the batch
+also yields each device's reduced-order model condensed at its drive frequency, from the same
+tether arrays and drive roots: the dynamic matrices of the whole batch at the five condensation
+frequencies of :func:`reduced_order.models.reductors.reduced_matrices` are evaluated together,
+and each model is bitwise that of
+:func:`~reduced_order.models.reductors.imperfect_modal_model` (its scalar reduction of one
+device).
+
 Sampling: ``distribution="uniform"`` draws each deviation uniformly in ``[-tol, +tol]``;
 ``"normal"`` draws it with standard deviation ``tol``. A :class:`numpy.random.Generator` with the
 given seed makes the study reproducible. A study whose tolerances reach an impossible tether --
@@ -41,6 +49,7 @@ Run ``gyro-fmu montecarlo --samples 1000 --out out/montecarlo`` for the table an
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -52,7 +61,12 @@ from typing import TextIO
 import numpy as np
 
 from ..analysis.coupled import analyse, sense_metrics
-from ..models.reductors import symmetric_modal_model
+from ..models.modal_model import ModalModel
+from ..models.reductors import (
+    condensation_frequencies,
+    linearised_mass_stiffness,
+    symmetric_modal_model,
+)
 from ..physics.design import Design
 from ..physics.imperfect_device import ImperfectDevice, condense_in_plane
 from ..physics.imperfect_tethers import (
@@ -296,13 +310,57 @@ class _Batch:
         r = design.rotor_mass_properties
         self.mass = np.array([r.mass, r.mass, r.mass, r.J1, r.J2, r.J3])
         self.scale = 1.0 / np.sqrt(self.mass)
+        self.dev = dev
 
-    def dynamic(self, omega: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
-        """``K(omega) - omega^2 M_R`` of the (sub-)batch, shape (n, 6, 6)."""
+    def dynamic(self, omega: np.ndarray, idx: np.ndarray | None = None,
+                omega_squared: np.ndarray | None = None) -> np.ndarray:
+        """``K(omega) - omega^2 M_R`` of the (sub-)batch, shape (n, 6, 6) (``omega_squared``:
+        the squares of ``omega`` [rad^2/s^2] when the caller has them)."""
         arr = self.arrays if idx is None else self.arrays.take(idx)
         K = arr.dynamic_stiffness(omega)
         K = 0.5 * (K + np.swapaxes(K, 1, 2))
-        return K - (omega**2)[:, None, None] * np.diag(self.mass)
+        w2 = omega**2 if omega_squared is None else omega_squared
+        return K - w2[:, None, None] * np.diag(self.mass)
+
+    def reduced_models(self, omega_ref: np.ndarray, idx: np.ndarray) -> list[ModalModel]:
+        """Reduced-order models of the devices ``idx`` condensed at ``omega_ref`` [rad/s].
+
+        :func:`~reduced_order.models.reductors.imperfect_modal_model` of each device, bitwise:
+        the same condensation frequencies and difference formula
+        (:func:`~reduced_order.models.reductors.reduced_matrices`), with the dynamic matrices of
+        every device at all of them in one evaluation. The few scalars per device (``omega^2``,
+        the step, the frequencies and their squares) are Python floats, as in the scalar
+        reduction, so that they round alike.
+
+        Parameters
+        ----------
+        omega_ref : ndarray, shape (m,)
+            Condensation frequency of each device [rad/s].
+        idx : ndarray of int, shape (m,)
+            The devices in the batch.
+
+        Returns
+        -------
+        list of ModalModel
+            One per device of ``idx``.
+        """
+        nominal = symmetric_modal_model(self.design)
+        shape = (self.arrays.n, 4)
+        symmetric = np.all([np.all(np.broadcast_to(np.asarray(self.dev[k]) == 0.0, shape), axis=1)
+                            for k in DEVIATION_FIELDS], axis=0)  # no deviation: the nominal model
+        omega = [condensation_frequencies(w) for w in omega_ref.tolist()]
+        stencil = len(omega[0])
+        D = condense_in_plane(self.dynamic(np.array(omega).ravel(), np.repeat(idx, stencil),
+                                           np.array([w ** 2 for ws in omega for w in ws])))
+        D = D.reshape(len(idx), stencil, 4, 4)
+        models = []
+        for j, i in enumerate(idx):
+            if symmetric[i]:
+                models.append(nominal)
+                continue
+            M, K = linearised_mass_stiffness(list(D[j]), omega_ref[j])
+            models.append(dataclasses.replace(nominal, mass_matrix=M, stiffness_matrix=K))
+        return models
 
     def scaled_eigvals(self, omega: np.ndarray, idx: np.ndarray) -> np.ndarray:
         s = self.scale
@@ -479,8 +537,11 @@ def _progress_bar(stream: TextIO | None, total: int) -> Callable[[int, float], N
     return show
 
 
-def _solve_batch(design: Design, dev: dict[str, np.ndarray], guess: np.ndarray) -> dict:
-    """Batched exact solution of one batch; returns per-sample arrays and a fallback mask."""
+def _solve_batch(design: Design, dev: dict[str, np.ndarray], guess: np.ndarray,
+                 reduced_models: bool = False) -> dict:
+    """Batched exact solution of one batch; returns per-sample arrays and a fallback mask, and
+    with ``reduced_models`` the reduced-order model of each solved sample at its drive
+    frequency (``"model"``: object array, None where the batch failed)."""
     b = _Batch(design, dev)
     n = b.arrays.n
     roots = np.empty((n, 4))
@@ -509,9 +570,20 @@ def _solve_batch(design: Design, dev: dict[str, np.ndarray], guess: np.ndarray) 
     nominal = symmetric_modal_model(design)
     Z = Dc + 1j * wD[:, None, None] * nominal.damping_matrix
     sm = sense_metrics(Z, nominal.g, wD)
-    return {"f": safe / (2 * np.pi), "split": split, "axis": axis,
-            "k": np.stack([Dc[:, 0, 1], Dc[:, 0, 2]], axis=1), "quad": sm["quadrature_rate"],
-            "cross": sm["cross_axis"], "zro": sm["zero_rate_output"], "failed": failed}
+    f = safe / (2 * np.pi)
+    out = {"f": f, "split": split, "axis": axis,
+           "k": np.stack([Dc[:, 0, 1], Dc[:, 0, 2]], axis=1), "quad": sm["quadrature_rate"],
+           "cross": sm["cross_axis"], "zro": sm["zero_rate_output"], "failed": failed}
+    if reduced_models:
+        out["model"] = np.full(n, None, dtype=object)
+        good = np.nonzero(~failed)[0]
+        try:  # condensed at the reported drive frequency, 2 pi drive_hz
+            models = b.reduced_models(2.0 * np.pi * f[good, 0], good) if good.size else []
+        except SOLVE_ERRORS:  # none: each device's own reduction meets (and reports) the fault
+            models = []
+        for i, model in zip(good, models):
+            out["model"][i] = model
+    return out
 
 
 def _solve_scalar(design: Design, dev: dict[str, np.ndarray], i: int) -> dict:
@@ -551,7 +623,8 @@ def _as_batch(scalar: dict) -> dict:
     return {key: np.asarray(v, dtype=float)[None] for key, v in scalar.items()}
 
 
-def solve_modal_batch(design: Design, deviations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+def solve_modal_batch(design: Design, deviations: dict[str, np.ndarray],
+                      reduced_models: bool = False) -> dict[str, np.ndarray]:
     """Modal figures of a batch of devices, every sample reported with its status.
 
     The batch is solved together (vectorised, as :func:`run_monte_carlo`). A sample the batch
@@ -567,17 +640,25 @@ def solve_modal_batch(design: Design, deviations: dict[str, np.ndarray]) -> dict
         Nominal design.
     deviations : dict
         ``{field: ndarray (n, 4)}`` [m or rad] (:func:`sample_device_deviations`).
+    reduced_models : bool
+        Also return each sample's reduced-order model, condensed at its drive frequency
+        ``2 pi drive_hz`` from the batch's own solve (module docstring).
 
     Returns
     -------
     dict
         ``status`` and ``reason`` (object arrays of str, ``reason`` empty unless failed) and
-        every :data:`MODAL_FIGURES` key, each an array of length n.
+        every :data:`MODAL_FIGURES` key, each an array of length n; with ``reduced_models``
+        also ``model``: an object array of
+        :class:`~reduced_order.models.modal_model.ModalModel`, bitwise
+        ``imperfect_modal_model(ImperfectDevice(design, deviations of the sample), 2 pi
+        drive_hz)``, None where the sample was solved alone by the scalar solver or failed.
     """
     n = int(np.shape(deviations["width"])[0])
     out = {name: np.full(n, np.nan) for name in MODAL_FIGURES}
     status = np.full(n, "ok", dtype=object)
     reason = np.full(n, "", dtype=object)
+    models = np.full(n, None, dtype=object)
     guess = 2.0 * np.pi * symmetric_modal_model(design).natural_frequencies_hz
 
     def fail(i: int, exc: BaseException) -> None:
@@ -586,18 +667,22 @@ def solve_modal_batch(design: Design, deviations: dict[str, np.ndarray]) -> dict
     parts: list[tuple[np.ndarray, dict]] = []
     if n:
         try:
-            parts.append((np.arange(n), _solve_batch(design, deviations, guess)))
+            parts.append((np.arange(n), _solve_batch(design, deviations, guess,
+                                                     reduced_models)))
         except SOLVE_ERRORS:
             for i in range(n):
                 try:
                     one = {key: v[i:i + 1] for key, v in deviations.items()}
-                    parts.append((np.array([i]), _solve_batch(design, one, guess)))
+                    parts.append((np.array([i]), _solve_batch(design, one, guess,
+                                                              reduced_models)))
                 except SOLVE_ERRORS as exc:
                     fail(i, exc)
     for idx, res in parts:
         good = ~res["failed"]
         for name, values in _batch_columns(res).items():
             out[name][idx[good]] = values[good]
+        if reduced_models:
+            models[idx[good]] = res["model"][good]
         for j in np.nonzero(res["failed"])[0]:
             i = int(idx[j])
             try:
@@ -608,7 +693,8 @@ def solve_modal_batch(design: Design, deviations: dict[str, np.ndarray]) -> dict
             for name, values in _batch_columns(scalar).items():
                 out[name][i] = values[0]
             status[i] = "fallback"
-    return {"status": status, "reason": reason, **out}
+    extra = {"model": models} if reduced_models else {}
+    return {"status": status, "reason": reason, **out, **extra}
 
 
 def distribution_summary(quantities: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:

@@ -8,7 +8,10 @@ figures, by running its GyroSensor model on a rate profile:
 1. the device's reduced-order model,
    :func:`~reduced_order.models.reductors.imperfect_modal_model` of the
    :class:`~reduced_order.physics.imperfect_device.ImperfectDevice` (condensed at ``omega_ref``,
-   by default at the device's own drive frequency);
+   by default at the device's own drive frequency), or the same model given as ``model`` (the
+   sensor-level study takes it from its batch solve of the modes,
+   :func:`~reduced_order.studies.montecarlo.solve_modal_batch` with ``reduced_models``, instead
+   of condensing every device a second time);
 2. its baseband sensor (:func:`reduced_order.models.sensor.sensor_model`, the model of
    GyroSensor.fmu) with the electronics designed once for the nominal design
    (:func:`~reduced_order.analysis.loops.design_electronics`, cached per process) and
@@ -22,7 +25,8 @@ figures, by running its GyroSensor model on a rate profile:
    python-control (:func:`~reduced_order.analysis.sensor.noise_budget`).
 
 The figures are deterministic: ``seed`` is accepted for a noisy simulation and not used. Cost:
-about 20 ms per device (``benchmarks/distributed_montecarlo.py`` measures it).
+about 2 ms per device from a given model, 1 ms more to condense the device when it is not given
+(``benchmarks/distributed_montecarlo.py`` measures both).
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from ..analysis.loops import ElectronicsDesign, design_electronics
 from ..analysis.noise_budget import deg_per_root_hour
 from ..analysis.sensor import adc_sampled, noise_budget, sensor_electronics
 from ..constants import DRIVE_AMPLITUDE, PICKOFF_NOISE, ROOM_TEMPERATURE
+from ..models.modal_model import ModalModel
 from ..models.reductors import imperfect_modal_model, symmetric_modal_model
 from ..models.sensor import SensorNoise, SensorStepper, nominal_calibration, sensor_model
 from ..physics.design import Design
@@ -76,8 +81,8 @@ def _nominal(design: Design, drive_amplitude: float) -> ElectronicsDesign:
 
 def sensor_figures(design: Design, deviations: Sequence[TetherDeviation], seed: int | None = None,
                    omega_ref: float | None = None, drive_amplitude: float = DRIVE_AMPLITUDE,
-                   rate_step: float = 1.0, temperature: float = ROOM_TEMPERATURE
-                   ) -> dict[str, float]:
+                   rate_step: float = 1.0, temperature: float = ROOM_TEMPERATURE,
+                   model: ModalModel | None = None) -> dict[str, float]:
     """Sensor figures of one device (see the module docstring for what they are and how).
 
     Parameters
@@ -97,6 +102,10 @@ def sensor_figures(design: Design, deviations: Sequence[TetherDeviation], seed: 
         Rate step of the profile [rad/s].
     temperature : float
         Temperature of the thermomechanical noise [K].
+    model : ModalModel, optional
+        The device's reduced-order model when it is known already: that of ``deviations``
+        condensed at ``omega_ref`` (then neither is used again). Default
+        ``imperfect_modal_model(ImperfectDevice(design, deviations), omega_ref)``.
 
     Returns
     -------
@@ -109,7 +118,8 @@ def sensor_figures(design: Design, deviations: Sequence[TetherDeviation], seed: 
         A deviation the device cannot take (e.g. a negative width).
     """
     del seed  # the figures are deterministic (module docstring)
-    model = imperfect_modal_model(ImperfectDevice(design, tuple(deviations)), omega_ref)
+    if model is None:
+        model = imperfect_modal_model(ImperfectDevice(design, tuple(deviations)), omega_ref)
     loops = _nominal(design, float(drive_amplitude))
     sf, k = nominal_calibration(model, drive_amplitude)  # trimmed to the device
     electronics = dataclasses.replace(sensor_electronics(loops, model), scale_factor=sf,
