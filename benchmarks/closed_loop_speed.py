@@ -56,8 +56,7 @@ def run(sim_ms: float = 20.0, fmu_dir: str | None = None, cycles: int = 5000) ->
     from reduced_order.models.electronics import DriveElectronics, SenseElectronics
 
     model, design = paper_design()
-    f_d = float(model.natural_frequencies_hz[0])
-    h = 1.0 / (32 * f_d)
+    h = model.communication_step()
     t_end = 1e-3 * sim_ms
     profile = step_pair(0.4 * t_end, 0.7 * t_end, 1.0)
     tmp = tempfile.TemporaryDirectory(prefix="bench_fmus_")

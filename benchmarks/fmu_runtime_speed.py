@@ -48,10 +48,9 @@ Targets (of the issue; judged from the ``api`` figures and printed as PASS/FAIL,
   <= 1.5 x MemsGyro at constant rates;
 * the closed loop on the new FMUs >= 3 x faster than on pythonfmu's binary.
 
-pythonfmu is the ``bench`` extra (``pip install '.[bench]'``). Without it the full run stops with
-one line unless ``--skip-pythonfmu`` is given (then only the new runtime is timed and the
-targets against pythonfmu are ``n/a``); ``--smoke`` (200 cycles, 200 loop steps, one repeat: a
-check that the benchmark runs) skips the pythonfmu cases by itself when pythonfmu is missing.
+With ``--skip-pythonfmu`` only the new runtime is timed and the targets against pythonfmu are
+``n/a``; ``--smoke`` is 200 cycles, 200 loop steps and one repeat (a check that the benchmark
+runs).
 
 Run (takes a few minutes): ``python benchmarks/fmu_runtime_speed.py [--steps N]
 [--closed-loop-steps N] [--repeats N] [--fmu-dir DIR] [--skip-pythonfmu] [--smoke] [--json]``.
@@ -61,7 +60,6 @@ from __future__ import annotations
 
 import argparse
 import atexit
-import importlib.util
 import json
 import math
 import os
@@ -677,11 +675,6 @@ def _loop_setup() -> tuple[dict, dict]:
     return io, wiring
 
 
-def pythonfmu_installed() -> bool:
-    """Whether ``pythonfmu`` (the ``bench`` extra) can be imported."""
-    return importlib.util.find_spec("pythonfmu") is not None
-
-
 def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
         commit: str = PYTHONFMU_COMMIT, log=None, fmu_dir: Path | None = None,
         with_pythonfmu: bool = True) -> dict:
@@ -729,7 +722,9 @@ def run(steps: int = 5000, loop_steps: int = 3000, repeats: int = 5,
         probe = Instance(str(new["plant"]), (), (), "probe")
         f_drive = probe.real("f_drive")
         probe.close()
-        h = 1.0 / f_drive / 32
+        from reduced_order.models.modal_model import communication_step
+
+        h = communication_step(f_drive)
         fr = {"sense": {"force_rebalance": 1}}
 
         worker_info = None
@@ -929,7 +924,7 @@ def main() -> None:
                    help="time the new runtime only (no pythonfmu, no FMUs of --commit)")
     p.add_argument("--smoke", action="store_true",
                    help="tiny run (200 cycles, 200 loop steps, 1 repeat) to check that the "
-                        "benchmark runs; skips the pythonfmu cases if pythonfmu is missing")
+                        "benchmark runs")
     p.add_argument("--json", action="store_true", help="print JSON only")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
@@ -942,14 +937,6 @@ def main() -> None:
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     with_pythonfmu = not args.skip_pythonfmu
-    if with_pythonfmu and not pythonfmu_installed():
-        if not args.smoke:
-            print("pythonfmu is not installed (pip install '.[bench]'); --skip-pythonfmu times "
-                  "the new runtime alone", file=sys.stderr)
-            sys.exit(2)
-        print("pythonfmu is not installed (pip install '.[bench]'): smoke run of the new "
-              "runtime only", file=sys.stderr)
-        with_pythonfmu = False
     result = run(args.steps, args.closed_loop_steps, args.repeats, args.commit,
                  log=None if args.json else lambda s: print(s, file=sys.stderr, flush=True),
                  fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None,

@@ -81,7 +81,7 @@ def speed(gyro: Path, null: Path, n_steps: int, repeats: int = 5) -> dict:
     """Median us per cycle for NullGyro, MemsGyro at constant rates, MemsGyro with a new rate
     every step (a 200 Hz sine on rate_2 and a ramp on rate_3)."""
     model = symmetric_modal_model(preset("paper"))
-    h = 1.0 / model.natural_frequencies_hz[0] / 32
+    h = model.communication_step()
     t = h * np.arange(n_steps)
     const = np.zeros((n_steps, 8))
     const[:, 1] = 10.0

@@ -77,7 +77,7 @@ def run(n_steps: int = 5000, repeats: int = 7) -> dict:
     """Time every case (passes interleaved across cases, so that a varying machine load hits
     all alike; the fastest pass of each case is kept); return a JSON-able dict."""
     model = symmetric_modal_model(preset("paper"))
-    h = float(1.0 / model.natural_frequencies_hz[0] / 32)
+    h = model.communication_step()
     cases = {name: _Case(model, steps, rates)
              for name, (steps, rates) in _cases(h, n_steps).items()}
     first = {name: c.time() for name, c in cases.items()}  # warm-up: anchors, eigen memos

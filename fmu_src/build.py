@@ -20,14 +20,15 @@ from pathlib import Path
 
 from reduced_order import preset
 from reduced_order.files import write_text
+from reduced_order.models.sensor import gyro_sensor_parameters
 from reduced_order.version import __version__
 
 from .electronics_build import build_electronics, electronics_defaults
-from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
+from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu
 
-__all__ = ["MEMS_GYRO_MODEL_MODULES", "GYRO_SENSOR_MODEL_MODULES", "BUILD_STAMP_FILE",
+__all__ = ["BUILD_STAMP_FILE",
            "FMU_NAMES", "build_mems_gyro", "gyro_sensor_defaults", "build_gyro_sensor",
-           "build_all", "source_digest", "fmus_are_current"]
+           "slave_defaults", "build_all", "source_digest", "fmus_are_current"]
 
 #: the FMUs of :func:`build_all`, in its order
 FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor")
@@ -37,21 +38,8 @@ BUILD_STAMP_FILE = "fmus-build.json"
 #: and the code that computes the parameters' defaults)
 _SOURCE_SUFFIXES = (".py", ".c", ".h")
 
-#: reduced_order modules vendored into MemsGyro.fmu (numpy/scipy only)
-MEMS_GYRO_MODEL_MODULES = (
-    "version", "signals", "constants", "results", "physics.design", "physics.tether",
-    "physics.modes", "physics.coupling", "physics.imperfect_tethers", "physics.imperfect_device",
-    "models.modal_model", "models.reductors", "models.stepper", "models.random_stream",
-    "models.rate_sampling", "models.covariance",
-    "models.noise", "physics.nonlinear_tether", "models.drive_curve",
-    "models.geometric_nonlinearity", "models.nonlinear_stepper", "models.plant",
-)
-#: reduced_order modules vendored into GyroSensor.fmu (numpy/scipy only)
-GYRO_SENSOR_MODEL_MODULES = MEMS_GYRO_MODEL_MODULES + ("models.electronics", "models.flicker",
-                                                     "models.sensor")
-
-
-def build_mems_gyro(out_dir: str | os.PathLike, preset_name: str = "paper") -> Path:
+def build_mems_gyro(out_dir: str | os.PathLike, preset_name: str = "paper",
+                    runtime: str = "project") -> Path:
     """Build ``MemsGyro.fmu`` with the parameter defaults of ``preset_name``.
 
     Parameters
@@ -60,20 +48,19 @@ def build_mems_gyro(out_dir: str | os.PathLike, preset_name: str = "paper") -> P
         Output folder (created).
     preset_name : str
         Preset whose (fitted) design gives the parameters' start values.
+    runtime : str
+        The FMI binary (:func:`~fmu_src.fmu_builder.build_fmu`).
 
     Returns
     -------
     pathlib.Path
         The FMU file.
     """
-    design = preset(preset_name)
     with tempfile.TemporaryDirectory(prefix="memsgyro_build_") as tmp:
-        base = vendor_base("memsgyro_base", tmp)
-        model = vendor_package(REDUCED_ORDER_DIR, MEMS_GYRO_MODEL_MODULES, "memsgyro_model", tmp)
         defaults = Path(tmp) / "memsgyro_defaults.json"
-        defaults.write_text(json.dumps(design.parameter_values(), indent=1))
-        return build_fmu(FMU_SRC_DIR / "mems_gyro_slave.py", out_dir, packages=[base, model],
-                         resources=[defaults])
+        defaults.write_text(json.dumps(slave_defaults(defaults.name, preset_name), indent=1))
+        return build_fmu(FMU_SRC_DIR / "mems_gyro_slave.py", out_dir, [defaults],
+                         alias="memsgyro", runtime=runtime)
 
 
 def gyro_sensor_defaults(preset_name: str = "paper", electronics: tuple | None = None) -> dict:
@@ -91,19 +78,15 @@ def gyro_sensor_defaults(preset_name: str = "paper", electronics: tuple | None =
     drive, sense, _ = electronics or electronics_defaults(preset_name)
     return {
         **preset(preset_name).parameter_values(),
-        "drive_amplitude_setpoint": drive["amplitude_setpoint"], "force_rebalance": 0,
+        **gyro_sensor_parameters(drive, sense), "force_rebalance": 0,
         "scale_factor": 0.0, "rebalance_scale_factor": 0.0,  # 0: the nominal calibration
-        "fr_kp": sense["fr_kp"], "fr_ki": sense["fr_ki"],
-        "agc_kp": drive["agc_kp"], "agc_ki": drive["agc_ki"],
-        "drive_lpf_cutoff": drive["lpf_cutoff"], "drive_lpf_order": drive["lpf_order"],
         "drive_phase": 0.0, "rate_step_kick": 0,
-        "lpf_cutoff": sense["lpf_cutoff"], "lpf_order": sense["lpf_order"],
         "noise_enabled": 1,  # the other noise parameters start at their signal defaults
     }
 
 
 def build_gyro_sensor(out_dir: str | os.PathLike, preset_name: str = "paper",
-                      electronics: tuple | None = None) -> Path:
+                      electronics: tuple | None = None, runtime: str = "project") -> Path:
     """Build ``GyroSensor.fmu`` with the parameter defaults of ``preset_name``.
 
     Parameters
@@ -115,6 +98,8 @@ def build_gyro_sensor(out_dir: str | os.PathLike, preset_name: str = "paper",
     electronics : tuple, optional
         :func:`~fmu_src.electronics_build.electronics_defaults` of the preset, if already
         computed.
+    runtime : str
+        The FMI binary (:func:`~fmu_src.fmu_builder.build_fmu`).
 
     Returns
     -------
@@ -122,14 +107,38 @@ def build_gyro_sensor(out_dir: str | os.PathLike, preset_name: str = "paper",
         The FMU file.
     """
     with tempfile.TemporaryDirectory(prefix="gyrosensor_build_") as tmp:
-        base = vendor_base("gyrosensor_base", tmp)
-        model = vendor_package(REDUCED_ORDER_DIR, GYRO_SENSOR_MODEL_MODULES, "gyrosensor_model",
-                               tmp)
         defaults = Path(tmp) / "gyrosensor_defaults.json"
-        defaults.write_text(json.dumps(gyro_sensor_defaults(preset_name, electronics),
+        defaults.write_text(json.dumps(slave_defaults(defaults.name, preset_name, electronics),
                                        indent=1))
-        return build_fmu(FMU_SRC_DIR / "gyro_sensor_slave.py", out_dir, packages=[base, model],
-                         resources=[defaults])
+        return build_fmu(FMU_SRC_DIR / "gyro_sensor_slave.py", out_dir, [defaults],
+                         alias="gyrosensor", runtime=runtime)
+
+
+def slave_defaults(file_name: str, preset_name: str = "paper",
+                   electronics: tuple | None = None) -> dict:
+    """The start values a build writes to ``resources/<file_name>`` beside a slave module
+    (read by :func:`fmu_src.slave_base.build_defaults`).
+
+    Parameters
+    ----------
+    file_name : str
+        ``memsgyro_defaults.json``, ``gyrosensor_defaults.json``,
+        ``DriveElectronics_defaults.json`` or ``SenseElectronics_defaults.json``.
+    preset_name : str
+        Preset of the device and of the loop designs.
+    electronics : tuple, optional
+        :func:`~fmu_src.electronics_build.electronics_defaults` of the preset, if already
+        computed.
+    """
+    if file_name == "memsgyro_defaults.json":
+        return preset(preset_name).parameter_values()
+    if file_name == "gyrosensor_defaults.json":
+        return gyro_sensor_defaults(preset_name, electronics)
+    drive, sense, _ = electronics or electronics_defaults(preset_name)
+    by_file = {"DriveElectronics_defaults.json": drive, "SenseElectronics_defaults.json": sense}
+    if file_name not in by_file:
+        raise ValueError(f"no slave reads defaults from {file_name!r}")
+    return by_file[file_name]
 
 
 def source_digest() -> str:
@@ -150,19 +159,22 @@ def source_digest() -> str:
     return h.hexdigest()
 
 
-def _stamp() -> dict:
-    return {"version": __version__, "source_digest": source_digest(),
+def _stamp(runtime: str) -> dict:
+    return {"version": __version__, "source_digest": source_digest(), "runtime": runtime,
             "fmus": [f"{name}.fmu" for name in FMU_NAMES]}
 
 
-def fmus_are_current(out_dir: str | os.PathLike) -> bool:
+def fmus_are_current(out_dir: str | os.PathLike, runtime: str = "project") -> bool:
     """Whether ``out_dir`` holds every FMU of :func:`build_all`, built from the sources as they
-    are now (its :data:`BUILD_STAMP_FILE` names this version and :func:`source_digest`).
+    are now with FMI binary ``runtime`` (its :data:`BUILD_STAMP_FILE` names this version,
+    :func:`source_digest` and the runtime).
 
     Parameters
     ----------
     out_dir : path
         A folder of FMUs.
+    runtime : str
+        The FMI binary they must have (:func:`~fmu_src.fmu_builder.build_fmu`).
 
     Returns
     -------
@@ -174,10 +186,11 @@ def fmus_are_current(out_dir: str | os.PathLike) -> bool:
         stamp = json.loads((folder / BUILD_STAMP_FILE).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return False
-    return stamp == _stamp() and all((folder / f"{n}.fmu").is_file() for n in FMU_NAMES)
+    return stamp == _stamp(runtime) and all((folder / f"{n}.fmu").is_file() for n in FMU_NAMES)
 
 
-def build_all(out_dir: str | os.PathLike = "out/fmus", log=None) -> list[Path]:
+def build_all(out_dir: str | os.PathLike = "out/fmus", log=None, runtime: str = "project"
+              ) -> list[Path]:
     """Build every FMU of the project into ``out_dir``, and the stamp of their sources.
 
     Parameters
@@ -186,6 +199,9 @@ def build_all(out_dir: str | os.PathLike = "out/fmus", log=None) -> list[Path]:
         Output folder (created).
     log : callable, optional
         ``log(message)``: a line before each FMU (each takes seconds).
+    runtime : str
+        The FMI binary: ``"project"`` (the project's runtime, default) or ``"pythonfmu"``
+        (pythonfmu's builder and binary; :func:`~fmu_src.fmu_builder.build_fmu`).
 
     Returns
     -------
@@ -197,10 +213,10 @@ def build_all(out_dir: str | os.PathLike = "out/fmus", log=None) -> list[Path]:
     say("designing the electronics for the FMUs' defaults ...")
     electronics = electronics_defaults()
     say("building MemsGyro.fmu ...")
-    paths = [build_mems_gyro(out_dir)]
+    paths = [build_mems_gyro(out_dir, runtime=runtime)]
     say("building DriveElectronics.fmu and SenseElectronics.fmu ...")
-    paths += build_electronics(out_dir, _defaults=electronics)
+    paths += build_electronics(out_dir, _defaults=electronics, runtime=runtime)
     say("building GyroSensor.fmu ...")
-    paths.append(build_gyro_sensor(out_dir, electronics=electronics))
-    write_text(Path(out_dir) / BUILD_STAMP_FILE, json.dumps(_stamp(), indent=1) + "\n")
+    paths.append(build_gyro_sensor(out_dir, electronics=electronics, runtime=runtime))
+    write_text(Path(out_dir) / BUILD_STAMP_FILE, json.dumps(_stamp(runtime), indent=1) + "\n")
     return paths

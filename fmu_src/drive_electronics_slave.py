@@ -6,10 +6,10 @@ designs of the preset (:func:`reduced_order.analysis.loops.design_electronics`),
 time and read from ``resources/DriveElectronics_defaults.json``.
 """
 
-from driveelec_base.slave_base import AlgorithmSlave, GyroSlaveBase
-from driveelec_model.models.electronics import DriveElectronics as DriveAlgorithm
-from driveelec_model.models.readout import Readout
-from driveelec_model.signals import DRIVE_ELECTRONICS_NOISE_PARAMETERS
+from fmu_src.slave_base import AlgorithmSlave, GyroSlaveBase
+from reduced_order.models.electronics import DriveElectronics as DriveAlgorithm
+from reduced_order.models.readout import Readout
+from reduced_order.signals import DRIVE_ELECTRONICS_NOISE_PARAMETERS
 
 
 class DriveElectronics(AlgorithmSlave, GyroSlaveBase):

@@ -4,8 +4,8 @@
 The parameter defaults of both FMUs are computed here, at build time, from the modal model of
 the preset and the python-control loop designs
 (:func:`reduced_order.analysis.loops.design_electronics`), and shipped as JSON in
-``resources/``; the electronics code (:mod:`reduced_order.models.electronics`, numpy and scipy
-only) is vendored under package names unique to each FMU.
+``resources/``; the electronics code the slaves import (:mod:`reduced_order.models.electronics`,
+numpy and scipy only) is vendored under package names unique to each FMU.
 """
 
 from __future__ import annotations
@@ -20,14 +20,10 @@ from reduced_order.analysis.loops import design_electronics
 from reduced_order.constants import FMU_STEP_SIZE, FMU_STOP_TIME
 from reduced_order.version import __version__
 
-from .fmu_builder import FMU_SRC_DIR, REDUCED_ORDER_DIR, build_fmu, vendor_base, vendor_package
+from .fmu_builder import FMU_SRC_DIR, build_fmu
 
 __all__ = ["electronics_defaults", "build_drive_electronics", "build_sense_electronics",
            "build_electronics"]
-
-#: reduced_order modules vendored into the electronics FMUs (numpy/scipy only)
-ELECTRONICS_MODULES = ("signals", "constants", "version", "models.electronics",
-                       "models.random_stream", "models.flicker", "models.readout")
 
 
 def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
@@ -43,39 +39,39 @@ def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
             design.to_dict())
 
 
-def _build(slave: str, stem: str, model_name: str, defaults: dict, report: dict, out_dir
-           ) -> Path:
+def _build(slave: str, stem: str, model_name: str, defaults: dict, report: dict, out_dir,
+           runtime: str) -> Path:
     with tempfile.TemporaryDirectory(prefix=f"{stem}_build_") as tmp:
-        base = vendor_base(f"{stem}_base", tmp)
-        pkg = vendor_package(REDUCED_ORDER_DIR, ELECTRONICS_MODULES, f"{stem}_model", tmp)
         # read by fmu_src.slave_base.AlgorithmSlave
         dfile = Path(tmp) / f"{model_name}_defaults.json"
         dfile.write_text(json.dumps(defaults, indent=1))
         rfile = Path(tmp) / f"{model_name}_design.json"
         rfile.write_text(json.dumps(report, indent=1, default=float))
-        return build_fmu(FMU_SRC_DIR / slave, out_dir, packages=[base, pkg],
-                         resources=[dfile, rfile])
+        return build_fmu(FMU_SRC_DIR / slave, out_dir, [dfile, rfile], alias=stem,
+                         runtime=runtime)
 
 
 def build_drive_electronics(out_dir: str | os.PathLike, preset_name: str = "paper",
-                            _defaults=None) -> Path:
-    """Build ``DriveElectronics.fmu`` into ``out_dir``; returns its path."""
+                            _defaults=None, runtime: str = "project") -> Path:
+    """Build ``DriveElectronics.fmu`` into ``out_dir`` (FMI binary ``runtime``, see
+    :func:`~fmu_src.fmu_builder.build_fmu`); returns its path."""
     drive, _, report = _defaults or electronics_defaults(preset_name)
     return _build("drive_electronics_slave.py", "driveelec", "DriveElectronics", drive, report,
-                  out_dir)
+                  out_dir, runtime)
 
 
 def build_sense_electronics(out_dir: str | os.PathLike, preset_name: str = "paper",
-                            _defaults=None) -> Path:
-    """Build ``SenseElectronics.fmu`` into ``out_dir``; returns its path."""
+                            _defaults=None, runtime: str = "project") -> Path:
+    """Build ``SenseElectronics.fmu`` into ``out_dir`` (FMI binary ``runtime``, see
+    :func:`~fmu_src.fmu_builder.build_fmu`); returns its path."""
     _, sense, report = _defaults or electronics_defaults(preset_name)
     return _build("sense_electronics_slave.py", "senseelec", "SenseElectronics", sense, report,
-                  out_dir)
+                  out_dir, runtime)
 
 
 def build_electronics(out_dir: str | os.PathLike = "out/fmus", preset_name: str = "paper",
-                      _defaults=None) -> list[Path]:
+                      _defaults=None, runtime: str = "project") -> list[Path]:
     """Build both electronics FMUs (one design computation); returns their paths."""
     d = _defaults or electronics_defaults(preset_name)
-    return [build_drive_electronics(out_dir, preset_name, d),
-            build_sense_electronics(out_dir, preset_name, d)]
+    return [build_drive_electronics(out_dir, preset_name, d, runtime),
+            build_sense_electronics(out_dir, preset_name, d, runtime)]

@@ -1,9 +1,15 @@
 """Build the project's FMUs: FMI 2.0 co-simulation archives around a Python slave class.
 
 :func:`build_fmu` writes ``modelDescription.xml`` from the slave's declarations
-(:mod:`fmu_src.model_description`), puts the project's own FMI binary into ``binaries/linux64/``
-(:mod:`fmu_src.runtime`, compiled from C source) and the slave module with everything it imports
-into ``resources/``.
+(:mod:`fmu_src.model_description`), puts an FMI binary into ``binaries/`` and the slave module with
+everything it imports into ``resources/``. The binary is the project's own (default;
+:mod:`fmu_src.runtime`, compiled from C source, ``linux64``) or pythonfmu's (``runtime=
+"pythonfmu"``: packed by pythonfmu's builder, its ``linux64`` and ``win64`` binaries).
+
+A slave script imports the project by its canonical names (``from reduced_order.models.plant
+import Plant``, ``from fmu_src.slave_base import GyroSlaveBase``) and pythonfmu as itself, so it
+runs in the source tree. The modules it needs are found from its imports, and from theirs
+(:func:`vendored_modules`), and copied into ``resources/``.
 
 Module naming: inside a Python importer all FMUs share one interpreter and one
 ``sys.modules``, and a module name that is already imported is not imported again, so two FMUs
@@ -12,10 +18,12 @@ whose modules share a name would clash. Therefore
 * the slave script ships under a module name that carries a digest of the script, of everything
   vendored with it and of the runtime (``null_slave_1a2b3c4d5e``); the same digest gives the
   GUID;
-* helper code goes in as packages with names unique to the FMU and version, made by
-  :func:`vendor_package` (``memsgyro_model_0_1_0``); the slave script imports them by their
-  alias (``memsgyro_model``) and :func:`build_fmu` rewrites those imports.
-  :func:`vendor_base` vendors :mod:`fmu_src.slave_base` the same way.
+* the vendored modules go in as packages with names unique to the FMU and version, made by
+  :func:`vendor_package` (``memsgyro_model_<version>`` for ``reduced_order``,
+  ``memsgyro_base_<version>`` for ``fmu_src``, ``memsgyro_pythonfmu_<version>`` for
+  pythonfmu), and every import of them is rewritten to those names. With pythonfmu's binary,
+  pythonfmu stays ``pythonfmu``: its builder ships its own copy, and its binary looks the slave
+  class up by the name of its base class.
 
 The build imports the staged slave once in this process to read its declarations; ``sys.path``
 and ``sys.modules`` are restored afterwards.
@@ -27,6 +35,7 @@ import ast
 import contextlib
 import hashlib
 import importlib
+import importlib.util
 import json
 import os
 import shutil
@@ -38,7 +47,7 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from reduced_order.files import write_whole
+from reduced_order.files import write_bytes, write_whole
 from reduced_order.version import __version__
 
 from .model_description import model_description
@@ -52,17 +61,19 @@ from .runtime import (
     compile_runtime,
     python_config_text,
 )
+from .slave_base import PYTHONFMU_DESCRIPTION_FILE
 
 __all__ = [
     "FMU_SRC_DIR",
     "REDUCED_ORDER_DIR",
-    "BASE_MODULES",
+    "PYTHONFMU_DIR",
+    "VENDORED_PACKAGES",
+    "RUNTIMES",
+    "vendored_modules",
     "ALLOWED_IMPORTS",
     "NULL_SLAVE",
-    "NULL_PACKAGES",
     "fmu_package_name",
     "vendor_package",
-    "vendor_base",
     "build_fmu",
     "build_null_fmu",
 ]
@@ -70,13 +81,21 @@ __all__ = [
 FMU_SRC_DIR = Path(__file__).resolve().parent
 #: the physics package, whose numpy/scipy-only modules the FMUs vendor
 REDUCED_ORDER_DIR = FMU_SRC_DIR.parent / "reduced_order"
-#: modules of this package that a slave needs inside its FMU
-BASE_MODULES: tuple[str, ...] = ("slave_base",)
+#: pythonfmu's Python package (its slave base class ships inside every FMU)
+PYTHONFMU_DIR = Path(importlib.util.find_spec("pythonfmu").origin).parent
+#: the packages a slave script imports by their canonical names and the FMU vendors: name ->
+#: (suffix of the vendored package's alias, source folder)
+VENDORED_PACKAGES: dict[str, tuple[str, Path]] = {
+    "reduced_order": ("model", REDUCED_ORDER_DIR),
+    "fmu_src": ("base", FMU_SRC_DIR),
+    "pythonfmu": ("pythonfmu", PYTHONFMU_DIR),
+}
+#: the FMI binaries an FMU can be packed with
+RUNTIMES = ("project", "pythonfmu")
 #: third-party top-level packages an FMU may import (besides the standard library)
 ALLOWED_IMPORTS: frozenset[str] = frozenset({"numpy", "scipy"})
-#: the do-nothing benchmark slave and the aliases of the packages it imports
+#: the do-nothing benchmark slave
 NULL_SLAVE = FMU_SRC_DIR / "null_slave.py"
-NULL_PACKAGES = ("nullgyro_base", "nullgyro_model")
 
 #: the platform folder of the binaries (the only platform built here)
 PLATFORM = "linux64"
@@ -151,6 +170,7 @@ def vendor_package(
     dest: str | os.PathLike | None = None,
     *,
     allowed_imports: Iterable[str] = ALLOWED_IMPORTS,
+    aliases: Mapping[str, str] | None = None,
 ) -> Path:
     """Copy selected modules, keeping their sub-package layout, into a package unique to one FMU.
 
@@ -170,6 +190,9 @@ def vendor_package(
         directory, left for the caller to delete).
     allowed_imports : iterable of str
         Third-party top-level packages the modules may import.
+    aliases : mapping, optional
+        Other packages the modules may import absolutely ``{name: vendored name}``; those
+        imports are rewritten to the vendored names in the copies.
 
     Returns
     -------
@@ -185,7 +208,8 @@ def vendor_package(
     src_root = Path(src_root)
     new_name = fmu_package_name(alias)
     _check_valid_name(new_name, "package name")
-    allowed = frozenset(allowed_imports)
+    aliases = dict(aliases or {})
+    allowed = frozenset(allowed_imports) | set(aliases)
     selected = list(dict.fromkeys(modules))
     for mod in selected:
         path = src_root.joinpath(*mod.split(".")).with_suffix(".py")
@@ -216,30 +240,97 @@ def vendor_package(
             if not init.exists():
                 init.write_text(f'"""Vendored from {src_root.name}/ for one FMU (generated)."""\n',
                                 encoding="utf-8")
-        shutil.copy2(src_root.joinpath(*parts).with_suffix(".py"),
-                     pkg.joinpath(*parts).with_suffix(".py"))
+        source = src_root.joinpath(*parts).with_suffix(".py")
+        pkg.joinpath(*parts).with_suffix(".py").write_text(
+            _rewrite_aliases(source.read_text(encoding="utf-8"), source, aliases),
+            encoding="utf-8")
     return pkg
 
 
-def vendor_base(alias: str, dest: str | os.PathLike | None = None) -> Path:
-    """Vendor :data:`BASE_MODULES` (``slave_base``) as package ``alias``.
+def _module_file(root: Path, module: str) -> Path | None:
+    """The file of dotted ``module`` below ``root`` (None: not a module file there)."""
+    path = root.joinpath(*module.split(".")).with_suffix(".py") if module else None
+    return path if path is not None and path.is_file() else None
 
-    The slave script then imports ``from <alias>.slave_base import GyroSlaveBase, Var``.
+
+def vendored_modules(slave_script: str | os.PathLike) -> dict[str, tuple[str, ...]]:
+    """The modules of each of :data:`VENDORED_PACKAGES` that a slave script needs: those it
+    imports, and those they import, relatively or absolutely, in turn.
 
     Parameters
     ----------
-    alias : str
-        Name the slave script imports; see :func:`vendor_package`.
-    dest : path, optional
-        Directory in which the package directory is created (default: a new temporary
-        directory, left for the caller to delete).
+    slave_script : path
+        The slave's Python file.
 
     Returns
     -------
-    pathlib.Path
-        The package directory ``dest/<alias>_<version>``.
+    dict
+        ``{package name: dotted modules below it}`` (sorted), for the packages it uses.
+
+    Raises
+    ------
+    ValueError
+        If an import names a package folder rather than a module of it.
     """
-    return vendor_package(FMU_SRC_DIR, BASE_MODULES, alias, dest)
+    found: dict[str, set[str]] = {}
+    todo: list[tuple[Path, str | None, str]] = [(Path(slave_script), None, "")]
+    while todo:
+        path, owner, module_path = todo.pop()
+        for lineno, level, module, names in _imports(path):
+            if level:
+                if owner is None:
+                    continue  # the build refuses it
+                root, target = owner, _resolve_relative(module_path, level, module)
+            else:
+                root, _, target = module.partition(".")
+            if root not in VENDORED_PACKAGES or target is None:
+                continue
+            folder = VENDORED_PACKAGES[root][1]
+            targets = ([target] if _module_file(folder, target)
+                       else [f"{target}.{n}".lstrip(".") for n in names])
+            for t in targets:
+                file = _module_file(folder, t)
+                if file is None:
+                    raise ValueError(f"{path.name}:{lineno}: {root}.{t} is not a module file "
+                                     "(import the module, not its package)")
+                if t not in found.setdefault(root, set()):
+                    found[root].add(t)
+                    todo.append((file, root, t))
+    return {root: tuple(sorted(mods)) for root, mods in found.items()}
+
+
+def vendor_imports(slave_script: str | os.PathLike, alias: str, dest: str | os.PathLike,
+                   runtime: str = "project") -> tuple[list[Path], dict[str, str]]:
+    """Vendor what a slave script imports (:func:`vendored_modules`) for one FMU.
+
+    Parameters
+    ----------
+    slave_script : path
+        The slave's Python file.
+    alias : str
+        The FMU's short name: ``reduced_order`` becomes ``<alias>_model_<version>``,
+        ``fmu_src`` ``<alias>_base_<version>``, pythonfmu ``<alias>_pythonfmu_<version>``
+        (:func:`fmu_package_name`).
+    dest : path
+        Folder in which the packages are created.
+    runtime : str
+        One of :data:`RUNTIMES`; with ``"pythonfmu"`` pythonfmu is not vendored here (its
+        builder ships it as ``pythonfmu``).
+
+    Returns
+    -------
+    (list of Path, dict)
+        The package folders and ``{canonical name: vendored name}``.
+    """
+    modules = vendored_modules(slave_script)
+    aliases = {root: fmu_package_name(f"{alias}_{VENDORED_PACKAGES[root][0]}")
+               for root in modules}
+    if runtime == "pythonfmu" and modules.pop("pythonfmu", None) is not None:
+        aliases["pythonfmu"] = "pythonfmu"
+    packages = [vendor_package(VENDORED_PACKAGES[root][1], mods,
+                               f"{alias}_{VENDORED_PACKAGES[root][0]}", dest, aliases=aliases)
+                for root, mods in modules.items()]
+    return packages, aliases
 
 
 def _rewrite_aliases(source: str, path: Path, aliases: Mapping[str, str]) -> str:
@@ -314,9 +405,10 @@ def _slave_class(module: Any) -> type:
 def build_fmu(
     slave_script: str | os.PathLike,
     out_dir: str | os.PathLike,
-    packages: Sequence[str | os.PathLike] = (),
     resources: Sequence[str | os.PathLike] = (),
     *,
+    alias: str,
+    runtime: str = "project",
     module_name: str | None = None,
     allowed_imports: Iterable[str] = ALLOWED_IMPORTS,
     documentation: str | os.PathLike | None = None,
@@ -327,20 +419,23 @@ def build_fmu(
     ----------
     slave_script : path
         Python file defining one :class:`~fmu_src.slave_base.GyroSlaveBase` subclass. It may
-        import only the standard library, ``allowed_imports`` and the ``packages``.
+        import the standard library, ``allowed_imports``, pythonfmu and the modules of the
+        project (:data:`VENDORED_PACKAGES`; vendored by :func:`vendor_imports`).
     out_dir : path
         Directory for the FMU, named ``<ClassName>.fmu`` (created if missing). The FMU is
         packed under a new temporary name there and renamed into place: an FMU of that name is
         replaced (a symbolic link too, never written through), and an interrupted build leaves
         the previous one.
-    packages : sequence of path
-        Package directories to ship in ``resources/`` (from :func:`vendor_package` /
-        :func:`vendor_base`); their names must be unique to this FMU.
     resources : sequence of path
         Extra data files or directories copied into ``resources/``.
+    alias : str
+        The FMU's short name, from which the vendored packages are named (unique per FMU).
+    runtime : str
+        The FMI binary, one of :data:`RUNTIMES`: ``"project"`` (default, the project's runtime)
+        or ``"pythonfmu"`` (pythonfmu's builder and binary).
     module_name : str, optional
         Module name of the slave inside the FMU; default ``<script stem>_<digest>``, where the
-        digest covers the script, the packages, the resources and the runtime sources.
+        digest covers the script, the vendored modules, the resources and the runtime.
     allowed_imports : iterable of str
         Third-party top-level packages the slave script may import.
     documentation : path, optional
@@ -354,43 +449,39 @@ def build_fmu(
     Raises
     ------
     ValueError
-        On a forbidden import, a clashing name, bad variable metadata or units, or a slave
-        without a ``default_experiment``.
+        On a forbidden import, a clashing name, bad variable metadata or units, a slave
+        without a ``default_experiment`` or an unknown runtime.
     RuntimeError
         If the runtime cannot be compiled (no C compiler or headers).
     """
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {', '.join(RUNTIMES)} (got {runtime!r})")
     script = Path(slave_script).resolve()
     out_dir = Path(out_dir).resolve()
-    pkgs = [Path(p).resolve() for p in packages]
     res = [Path(r).resolve() for r in resources]
-    for p in pkgs:
-        if not (p / "__init__.py").is_file():
-            raise ValueError(f"{p} is not a package directory (no __init__.py)")
-        _check_valid_name(p.name, "package name")
     for r in res:
         if not r.exists():
             raise ValueError(f"resource {r} does not exist")
-    runtime_sources = sorted(RUNTIME_DIR.glob("*.[ch]")) + [RUNTIME_DIR / BOOTSTRAP_FILE,
-                                                             RUNTIME_DIR / PROBE_FILE]
-    digest = _content_digest([script, *pkgs, *res, *runtime_sources])
-    module_name = module_name or f"{script.stem}_{digest[:10]}"
-    _check_valid_name(module_name, "module name")
-    provided = {p.name for p in pkgs} | {r.stem for r in res if r.suffix == ".py"}
-    aliases = {p.name.removesuffix(fmu_package_name("")): p.name for p in pkgs
-               if p.name.endswith(fmu_package_name(""))}
-    shipped = [module_name, *provided, *(r.name for r in res), BOOTSTRAP_FILE, SLAVE_SPEC_FILE,
-               CONFIG_FILE, PROBE_FILE]
-    if len(set(shipped)) != len(shipped):
-        raise ValueError(f"names clash inside resources/: {shipped}")
-    allowed = frozenset(allowed_imports) | provided | set(aliases)
+    allowed = frozenset(allowed_imports) | set(VENDORED_PACKAGES)
     for lineno, level, module, _ in _imports(script):
         if level:
             raise ValueError(f"{script.name}:{lineno}: a slave script cannot use relative imports")
         _check_absolute(script, lineno, module, allowed)
-    binaries = compile_runtime()
-    guid = "{" + str(uuid.UUID(digest[:32])) + "}"
 
     with tempfile.TemporaryDirectory(prefix="fmu_stage_") as tmp:
+        pkgs, aliases = vendor_imports(script, alias, Path(tmp) / "vendored", runtime)
+        runtime_files = (sorted(RUNTIME_DIR.glob("*.[ch]")) + [RUNTIME_DIR / BOOTSTRAP_FILE,
+                                                               RUNTIME_DIR / PROBE_FILE]
+                         if runtime == "project" else [PYTHONFMU_DIR])
+        digest = _content_digest([script, *pkgs, *res, *runtime_files])
+        module_name = module_name or f"{script.stem}_{digest[:10]}"
+        _check_valid_name(module_name, "module name")
+        provided = {p.name for p in pkgs} | {r.stem for r in res if r.suffix == ".py"}
+        shipped = [module_name, *provided, *(r.name for r in res), BOOTSTRAP_FILE,
+                   SLAVE_SPEC_FILE, CONFIG_FILE, PROBE_FILE, PYTHONFMU_DESCRIPTION_FILE]
+        if len(set(shipped)) != len(shipped):
+            raise ValueError(f"names clash inside resources/: {shipped}")
+        guid = "{" + str(uuid.UUID(digest[:32])) + "}"
         stage = Path(tmp) / "resources"
         stage.mkdir()
         staged_script = stage / f"{module_name}.py"
@@ -405,6 +496,10 @@ def build_fmu(
             slave_class = _slave_class(importlib.import_module(module_name))
             identifier = slave_class.__name__
             xml = model_description(slave_class, identifier, guid)
+        if runtime == "pythonfmu":
+            return _pack_with_pythonfmu(stage, staged_script, [module_name, *provided], xml,
+                                        out_dir, documentation)
+        binaries = compile_runtime()
         shutil.copy2(RUNTIME_DIR / BOOTSTRAP_FILE, stage / BOOTSTRAP_FILE)
         shutil.copy2(RUNTIME_DIR / PROBE_FILE, stage / PROBE_FILE)  # run by the binary
         (stage / SLAVE_SPEC_FILE).write_text(json.dumps(
@@ -430,6 +525,31 @@ def build_fmu(
     return dest
 
 
+#: what pythonfmu's binary can do, set on ``<CoSimulation>`` by its builder (no input
+#: derivatives; the FMU state through the slave's own serialisation)
+PYTHONFMU_CAPABILITIES = {
+    "needsExecutionTool": True, "canHandleVariableCommunicationStepSize": True,
+    "canInterpolateInputs": False, "canBeInstantiatedOnlyOncePerProcess": False,
+    "canGetAndSetFMUstate": True, "canSerializeFMUstate": True,
+}
+
+
+def _pack_with_pythonfmu(stage: Path, script: Path, modules: Sequence[str], xml: bytes,
+                         out_dir: Path, documentation: str | os.PathLike | None) -> Path:
+    """Pack a staged slave with pythonfmu's builder: its binaries, its own copy of pythonfmu,
+    the project's modelDescription (:meth:`~fmu_src.slave_base.GyroSlaveBase.to_xml`)."""
+    from pythonfmu import FmuBuilder
+
+    (stage / PYTHONFMU_DESCRIPTION_FILE).write_bytes(xml)
+    files = [f for f in stage.iterdir() if f != script]
+    with tempfile.TemporaryDirectory(prefix="pythonfmu_out_") as out, \
+            _isolated_imports(stage, modules):
+        built = FmuBuilder.build_FMU(script, dest=out, project_files=files,
+                                     documentation_folder=documentation,
+                                     **PYTHONFMU_CAPABILITIES)
+        return write_bytes(out_dir / built.name, built.read_bytes())
+
+
 def build_null_fmu(out_dir: str | os.PathLike) -> Path:
     """Build ``NullGyro.fmu``, the do-nothing benchmark baseline (:mod:`fmu_src.null_slave`).
 
@@ -443,8 +563,4 @@ def build_null_fmu(out_dir: str | os.PathLike) -> Path:
     pathlib.Path
         Path of ``NullGyro.fmu``.
     """
-    with tempfile.TemporaryDirectory(prefix="fmu_vendor_") as tmp:
-        base = vendor_base(NULL_PACKAGES[0], tmp)
-        model = vendor_package(REDUCED_ORDER_DIR, ("signals", "version", "constants"),
-                               NULL_PACKAGES[1], tmp)
-        return build_fmu(NULL_SLAVE, out_dir, packages=[base, model])
+    return build_fmu(NULL_SLAVE, out_dir, alias="nullgyro")

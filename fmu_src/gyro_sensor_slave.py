@@ -25,33 +25,29 @@ With ``rate_step_kick`` a change of the inputs is a true rate step instead, whos
 the tilt with the phase set by ``drive_phase``
 (:class:`reduced_order.models.rate_sampling.RateSampling`).
 
-Runs with numpy and scipy only: the model code is vendored into ``resources/`` as
-``gyrosensor_model``; the defaults are ``resources/gyrosensor_defaults.json``.
+Runs with numpy and scipy only: the build vendors the modules this file imports into
+``resources/``; the defaults are ``resources/gyrosensor_defaults.json``.
 """
 
-import json
-from pathlib import Path
 
 import numpy as np
-from gyrosensor_base.slave_base import DefaultExperiment, GyroSlaveBase, declare
-from gyrosensor_model.constants import (
+
+from fmu_src.slave_base import DefaultExperiment, GyroSlaveBase, build_defaults, declare
+from reduced_order.constants import (
     SENSOR_GROWTH_LIMIT,
     SENSOR_STEP_SIZE,
     SENSOR_STOP_TIME,
-    STEPS_PER_DRIVE_PERIOD,
 )
-from gyrosensor_model.models.reductors import imperfect_modal_model, symmetric_modal_model
-from gyrosensor_model.models.sensor import (
+from reduced_order.models.reductors import device_modal_model, symmetric_modal_model
+from reduced_order.models.sensor import (
     SensorElectronics,
     SensorNoise,
     SensorStepper,
-    nominal_calibration,
     sensor_model,
 )
-from gyrosensor_model.physics.design import Design
-from gyrosensor_model.physics.imperfect_device import ImperfectDevice
-from gyrosensor_model.physics.imperfect_tethers import deviations_from_parameters
-from gyrosensor_model.signals import (
+from reduced_order.physics.design import Design
+from reduced_order.physics.imperfect_tethers import deviations_from_parameters
+from reduced_order.signals import (
     GYRO_SENSOR_INPUTS,
     GYRO_SENSOR_NOISE_PARAMETERS,
     GYRO_SENSOR_OUTPUTS,
@@ -59,9 +55,9 @@ from gyrosensor_model.signals import (
     TETHER_DEVIATIONS,
     names,
 )
-from gyrosensor_model.version import __version__
+from reduced_order.version import __version__
 
-_DEFAULTS = json.loads(Path(__file__).with_name("gyrosensor_defaults.json").read_text())
+_DEFAULTS = build_defaults(__file__, "gyrosensor_defaults.json")
 _PARAMETERS = Design.parameters()
 #: the parameters of each closed loop of the sensor model
 _LOOP_PARAMETERS = {"drive": ("agc_kp", "agc_ki", "drive_lpf_cutoff", "drive_lpf_order"),
@@ -98,15 +94,8 @@ class GyroSensor(GyroSlaveBase):
         return design, deviations
 
     def _electronics(self, nominal) -> SensorElectronics:
-        a = self.drive_amplitude_setpoint
-        sf, k = nominal_calibration(nominal, a)
-        return SensorElectronics(
-            drive_amplitude=a, scale_factor=self.scale_factor or sf,
-            rebalance_scale_factor=self.rebalance_scale_factor or k,
-            force_rebalance=bool(self.force_rebalance), fr_kp=self.fr_kp, fr_ki=self.fr_ki,
-            lpf_cutoff=self.lpf_cutoff, lpf_order=self.lpf_order, agc_kp=self.agc_kp,
-            agc_ki=self.agc_ki, drive_lpf_cutoff=self.drive_lpf_cutoff,
-            drive_lpf_order=self.drive_lpf_order)
+        return SensorElectronics.from_parameters(
+            {p.name: getattr(self, p.name) for p in GYRO_SENSOR_PARAMETERS}, nominal)
 
     def validate_parameters(self) -> None:
         # the ranges are checked; the relations between them: ValueError names the field
@@ -115,12 +104,11 @@ class GyroSensor(GyroSlaveBase):
     def compute_initial(self) -> None:
         design, deviations = self._device()
         nominal = symmetric_modal_model(design)
-        model = (nominal if all(d.is_zero() for d in deviations)
-                 else imperfect_modal_model(ImperfectDevice(design, deviations)))
+        model = device_modal_model(design, deviations)
         noise = None
         if self.noise_enabled:
             # the ADC samples at the carrier-level electronics step, T_drive / 32
-            h_adc = 1.0 / (STEPS_PER_DRIVE_PERIOD * float(nominal.natural_frequencies_hz[0]))
+            h_adc = nominal.communication_step()
             noise = SensorNoise(self.temperature, self.pickoff_noise, self.flicker_corner,
                                 self.adc_lsb, h_adc)
         sensor = sensor_model(model, self._electronics(nominal), noise)

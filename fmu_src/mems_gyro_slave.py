@@ -40,25 +40,25 @@ nonlinear and Coriolis torques integrated to order 12 on substeps of at most T_d
 result depends on the buffer and the step size only, so the FMU state is unchanged. Off (the
 default) the FMU steps exactly as without the option.
 
-Runs with numpy and scipy only: the model code is vendored into ``resources/`` as
-``memsgyro_model`` and the parameter defaults (preset ``paper``, fitted at build time) are
-read from ``resources/memsgyro_defaults.json``. The slave runs on the project's FMI runtime
-(:mod:`fmu_src.slave_base`): the buffer ``_buf`` is a view of the FMU's Real variables.
+Runs with numpy and scipy only: the build vendors the modules this file imports into
+``resources/`` (:func:`fmu_src.fmu_builder.vendored_modules`), and the parameter defaults
+(preset ``paper``, fitted at build time) are read from ``resources/memsgyro_defaults.json``. The
+slave (a :class:`pythonfmu.Fmi2Slave`, :mod:`fmu_src.slave_base`) runs on the project's FMI
+runtime or on pythonfmu's: the buffer ``_buf`` is a view of the FMU's Real variables.
 """
 
-import json
 import math
-from pathlib import Path
 
 import numpy as np
-from memsgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, declare
-from memsgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME
-from memsgyro_model.models.geometric_nonlinearity import geometric_nonlinearity
-from memsgyro_model.models.plant import BUFFER_INDEX, Plant
-from memsgyro_model.models.reductors import device_modal_model
-from memsgyro_model.physics.design import Design
-from memsgyro_model.physics.imperfect_tethers import deviations_from_parameters
-from memsgyro_model.signals import (
+
+from fmu_src.slave_base import DefaultExperiment, GyroSlaveBase, build_defaults, declare
+from reduced_order.constants import FMU_STEP_SIZE, FMU_STOP_TIME
+from reduced_order.models.geometric_nonlinearity import geometric_nonlinearity
+from reduced_order.models.plant import BUFFER_INDEX, Plant
+from reduced_order.models.reductors import device_modal_model
+from reduced_order.physics.design import Design
+from reduced_order.physics.imperfect_tethers import deviations_from_parameters
+from reduced_order.signals import (
     INITIAL_CONDITIONS,
     MEMS_GYRO_CALCULATED,
     MEMS_GYRO_INPUTS,
@@ -67,9 +67,9 @@ from memsgyro_model.signals import (
     MEMS_GYRO_OUTPUTS,
     TETHER_DEVIATIONS,
 )
-from memsgyro_model.version import __version__
+from reduced_order.version import __version__
 
-_DEFAULTS = json.loads(Path(__file__).with_name("memsgyro_defaults.json").read_text())
+_DEFAULTS = build_defaults(__file__, "memsgyro_defaults.json")
 _PARAMETERS = Design.parameters()
 #: the largest displacement of each coordinate, that of its initial condition [rad, m]
 _DISPLACEMENT_BOUND = {p.name.removeprefix("initial_"): p.maximum for p in INITIAL_CONDITIONS}

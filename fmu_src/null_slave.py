@@ -6,10 +6,10 @@ through the same :class:`GyroSlaveBase` runtime, and its outputs stay at zero. B
 :func:`fmu_src.fmu_builder.build_null_fmu`.
 """
 
-from nullgyro_base.slave_base import DefaultExperiment, GyroSlaveBase, declare
-from nullgyro_model.constants import FMU_STEP_SIZE, FMU_STOP_TIME
-from nullgyro_model.signals import MEMS_GYRO_INPUTS, MEMS_GYRO_OUTPUTS
-from nullgyro_model.version import __version__
+from fmu_src.slave_base import DefaultExperiment, GyroSlaveBase, declare
+from reduced_order.constants import FMU_STEP_SIZE, FMU_STOP_TIME
+from reduced_order.signals import MEMS_GYRO_INPUTS, MEMS_GYRO_OUTPUTS
+from reduced_order.version import __version__
 
 
 class NullGyro(GyroSlaveBase):

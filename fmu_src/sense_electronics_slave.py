@@ -6,10 +6,10 @@ model, filter and force-rebalance gains from the python-control designs) are com
 time and read from ``resources/SenseElectronics_defaults.json``.
 """
 
-from senseelec_base.slave_base import AlgorithmSlave, GyroSlaveBase
-from senseelec_model.models.electronics import SenseElectronics as SenseAlgorithm
-from senseelec_model.models.readout import Readout
-from senseelec_model.signals import SENSE_ELECTRONICS_NOISE_PARAMETERS
+from fmu_src.slave_base import AlgorithmSlave, GyroSlaveBase
+from reduced_order.models.electronics import SenseElectronics as SenseAlgorithm
+from reduced_order.models.readout import Readout
+from reduced_order.signals import SENSE_ELECTRONICS_NOISE_PARAMETERS
 
 
 class SenseElectronics(AlgorithmSlave, GyroSlaveBase):

@@ -44,6 +44,7 @@ Standard library and numpy only: vendored into each FMU under a package name uni
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import math
 import operator
@@ -55,6 +56,10 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+from pythonfmu.fmi2slave import Fmi2Slave
+from pythonfmu.logmsg import LogMsg
+
+from reduced_order.signals import interval_text
 
 __all__ = [
     "Var",
@@ -66,6 +71,8 @@ __all__ = [
     "check_positive",
     "check_range",
     "FMI_STATUS",
+    "PYTHONFMU_DESCRIPTION_FILE",
+    "build_defaults",
 ]
 
 #: FMI 2.0 status codes of the log queue
@@ -91,7 +98,30 @@ _DERIVATIVES = "input_derivatives"  # the FMU state's array of the input derivat
 _TABLE_DTYPES = (np.dtype("<f8"), np.dtype("<i4"), np.dtype("<i4"))
 _TABLE_NAMES = ("real", "integer", "boolean")
 _MODES = ("Instantiated", "Initialization", "Step", "Terminated")
+#: the modelDescription the build hands pythonfmu's builder, in the staged resources
+PYTHONFMU_DESCRIPTION_FILE = "pythonfmu_model_description.xml"
+#: class attributes of a slave that pythonfmu's Fmi2Slave.__init__ sets to None per instance
+_CLASS_DECLARATIONS = ("author", "description", "version", "default_experiment")
 
+
+
+def build_defaults(module_file: str, file_name: str) -> dict[str, Any]:
+    """The start values the build ships beside a slave module, ``resources/<file_name>``; in
+    the source tree, where there is no such file, those the build would write
+    (``fmu_src.build.slave_defaults``).
+
+    Parameters
+    ----------
+    module_file : str
+        The slave module's ``__file__``.
+    file_name : str
+        The defaults file's name.
+    """
+    path = Path(module_file).with_name(file_name)
+    if path.is_file():
+        return json.loads(path.read_text(encoding="utf-8"))
+    # only in the source tree (an FMU always has the file): the build's own computation
+    return importlib.import_module("fmu_src.build").slave_defaults(file_name)
 
 class ParameterError(ValueError):
     """A parameter value is invalid; the message names the parameter.
@@ -285,9 +315,7 @@ class Var:
 
     def range_text(self) -> str:
         """The documented range as text, e.g. ``"[0, 8]"`` or ``"[1e-06, 0.01] m"``."""
-        low, high = self.bounds
-        unit = "" if self.unit == "1" else f" {self.unit}"
-        return f"[{low:.6g}, {high:.6g}]{unit}"
+        return interval_text(*self.bounds, self.unit)
 
     def access(self) -> int:
         """The access flags of the FMI binary: when may a host set this variable."""
@@ -347,8 +375,12 @@ def _slot_property(kind: int, slot: int, convert: Any) -> property:
     return property(get, put)
 
 
-class GyroSlaveBase:
+class GyroSlaveBase(Fmi2Slave):
     """An FMU slave with declared variables, value tables, a full FMU state and guarded steps.
+
+    A :class:`pythonfmu.Fmi2Slave`: the project's FMI binary calls the ``_fmi_*`` methods and
+    works on the value tables directly; pythonfmu's binary calls the Fmi2Slave methods
+    (``get_real``, ``do_step``, ...), which run the same model on the same tables.
 
     Subclasses set the class attributes and override the hooks:
 
@@ -398,6 +430,7 @@ class GyroSlaveBase:
     _fmi_names: ClassVar[tuple[tuple[str, ...], ...]] = ((), (), ())
     _fmi_start: ClassVar[tuple[np.ndarray, ...]] = ()
     _fmi_parameter_slots: ClassVar[tuple[np.ndarray, ...]] = ()
+    _fmi_real_inputs: ClassVar[np.ndarray] = np.zeros(0, dtype=int)
     _fmi_bounds: ClassVar[tuple[np.ndarray, ...]] = ()
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
@@ -455,6 +488,8 @@ class GyroSlaveBase:
         cls._fmi_start = tuple(
             np.array([0 if v.start is None else v.start for v in row], dtype=dt)
             for row, dt in zip(by_slot, _TABLE_DTYPES))
+        cls._fmi_real_inputs = np.array(
+            [i for i, v in enumerate(by_slot[0]) if v.causality == "input"], dtype=int)
         cls._fmi_parameter_slots = tuple(
             np.array([i for i, v in enumerate(row) if v.causality == "parameter"], dtype=int)
             for row in by_slot)
@@ -480,10 +515,16 @@ class GyroSlaveBase:
         return slot + sum(len(cls._fmi_names[k]) for k in range(kind))
 
     # ------------------------------------------------------------------ construction
-    def __init__(self, instance_name: str = "instance", resources: str = ".") -> None:
+    def __init__(self, instance_name: str = "instance", resources: str = ".", **kwargs: Any
+                 ) -> None:
+        super().__init__(instance_name=instance_name, resources=resources, **kwargs)
+        for name in _CLASS_DECLARATIONS:  # the class declares them, not None per instance
+            self.__dict__.pop(name, None)
         cls = type(self)
-        self.instance_name = instance_name
         self.resources = Path(resources)
+        #: pythonfmu's binary passes its logger; the project's binary does not
+        self._pythonfmu_host = "logger" in kwargs
+        self._pythonfmu_mode, self._pythonfmu_time = 0, 0.0
         self._fmi_tables = tuple(start.copy() for start in cls._fmi_start)
         #: the range of each Real value, rows minimum and maximum: an input outside it rejects
         #: the step, a step that leaves any value outside it is discarded, a state outside it
@@ -567,7 +608,10 @@ class GyroSlaveBase:
         category : str
             FMI log category.
         """
-        self._fmi_log.append((FMI_STATUS[status], category, message))
+        if self._pythonfmu_host:
+            self.log_queue.append(LogMsg(FMI_STATUS[status], category, message))
+        else:
+            self._fmi_log.append((FMI_STATUS[status], category, message))
 
     def _check_parameter_ranges(self) -> None:
         """Raise :class:`ParameterError` naming the first parameter outside its documented
@@ -757,6 +801,125 @@ class GyroSlaveBase:
         return header["mode"], float(header["time"])
 
 
+    # ------------------------------------------------------------------ pythonfmu's binary
+    # The same FMI behaviour where pythonfmu's binary lets the slave decide (an input or a
+    # step outside the ranges is fmi2Discard, the state unchanged); its binary turns every
+    # exception into fmi2Fatal and has no input derivatives.
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        self._pythonfmu_time = float(start_time)
+
+    def enter_initialization_mode(self) -> None:
+        self._fmi_enter_initialization()
+        self._pythonfmu_mode = _MODES.index("Initialization")
+
+    def exit_initialization_mode(self) -> None:
+        self._fmi_exit_initialization()
+        self._pythonfmu_mode = _MODES.index("Step")
+
+    def terminate(self) -> None:
+        self._fmi_terminate()
+        self._pythonfmu_mode = _MODES.index("Terminated")
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        cls = type(self)
+        reals = self._fmi_tables[0]
+        low, high = self._fmi_real_bounds
+        inputs = cls._fmi_real_inputs
+        bad = inputs[~((reals[inputs] >= low[inputs]) & (reals[inputs] <= high[inputs]))]
+        if bad.size:
+            i = int(bad[0])
+            self.log(f"fmi2DoStep: input '{cls._fmi_names[0][i]}' = {reals[i]!r} lies "
+                     f"outside its range [{low[i]:.6g}, {high[i]:.6g}] at t = "
+                     f"{current_time!r} s; step rejected, state unchanged", "warning",
+                     "logStatusWarning")
+            return False
+        before = reals.copy()
+        try:
+            accepted = self.advance(current_time, step_size) is not False
+        except (ArithmeticError, RuntimeWarning):
+            accepted = False
+        if not (accepted and np.all((reals >= low) & (reals <= high))):
+            reals[...] = before
+            self.discard_step()
+            self.log(f"fmi2DoStep: the step from t = {current_time!r} s with h = {step_size!r} s "
+                     "was rejected or left a range; state unchanged", "warning",
+                     "logStatusWarning")
+            return False
+        self._pythonfmu_time = current_time + step_size
+        return True
+
+    def _slot(self, kind: int, vr: int) -> int:
+        """The slot in table ``kind`` of value reference ``vr`` (:meth:`value_reference`)."""
+        names = type(self)._fmi_names
+        slot = vr - sum(len(n) for n in names[:kind])
+        if not 0 <= slot < len(names[kind]):
+            raise ValueError(f"no {_TYPES[kind]} variable has value reference {vr}")
+        return slot
+
+    def _get(self, kind: int, vrs: Iterable[int], convert: Any) -> list[Any]:
+        table = self._fmi_tables[kind]
+        return [convert(table[self._slot(kind, vr)]) for vr in vrs]
+
+    def _set(self, kind: int, vrs: Iterable[int], values: Iterable[Any]) -> None:
+        cls = type(self)
+        stepping = self._pythonfmu_mode >= _MODES.index("Step")
+        for vr, value in zip(vrs, values):
+            slot = self._slot(kind, vr)
+            if not cls._fmi_access[kind][slot] & (_SET_STEPPING if stepping else _SET_BEFORE_STEP):
+                raise ValueError(f"variable '{cls._fmi_names[kind][slot]}' cannot be set in "
+                                 f"{_MODES[self._pythonfmu_mode]} mode")
+            self._fmi_tables[kind][slot] = value
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return self._get(0, vrs, float)
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        return self._get(1, vrs, int)
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        return self._get(2, vrs, bool)
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        if vrs:
+            raise ValueError("this FMU has no String variables")
+        return []
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._set(0, vrs, values)
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._set(1, vrs, values)
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._set(2, vrs, [int(bool(v)) for v in values])
+
+    def set_string(self, vrs: list[int], values: list[str]) -> None:
+        self.get_string(vrs)
+
+    def _get_fmu_state(self) -> bytes:
+        return self._fmi_get_state(self._pythonfmu_mode, self._pythonfmu_time)
+
+    def _set_fmu_state(self, state: bytes) -> None:
+        self._pythonfmu_mode, self._pythonfmu_time = self._fmi_set_state(
+            state, self._pythonfmu_mode, self._pythonfmu_time)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: bytes) -> bytes:
+        return bytes(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> bytes:
+        return bytes(state)
+
+    def to_xml(self, model_options: Mapping[str, str] | None = None) -> Any:
+        """The project's modelDescription (:data:`PYTHONFMU_DESCRIPTION_FILE` in the resources,
+        written by the build) for pythonfmu's builder, which then sets its binary's capability
+        flags on ``<CoSimulation>``."""
+        from xml.etree.ElementTree import fromstring
+
+        return fromstring((Path(self.resources) / PYTHONFMU_DESCRIPTION_FILE).read_bytes())
+
 def _check_extra_values(value: Any) -> None:
     """Raise ``ValueError`` if a float in the JSON values ``value`` is not finite or beyond
     :data:`VALUE_LIMIT` (integers, such as random-generator states, are not bounded)."""
@@ -798,9 +961,8 @@ class AlgorithmSlave:
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         if cls.algorithm_class is not None:
-            module_file = Path(sys.modules[cls.__module__].__file__)
-            cls.defaults = json.loads(
-                module_file.with_name(f"{cls.__name__}_defaults.json").read_text())
+            cls.defaults = build_defaults(sys.modules[cls.__module__].__file__,
+                                          f"{cls.__name__}_defaults.json")
             interface = cls.algorithm_class.INTERFACE
             cls.description = interface.description
             cls.version = cls.defaults["_version"]

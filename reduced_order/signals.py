@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from .constants import FLICKER_CORNER, PICKOFF_NOISE, ROOM_TEMPERATURE
 
 __all__ = [
+    "interval_text",
     "Signal", "Interface", "names", "signal", "DRIVE_ELECTRONICS", "SENSE_ELECTRONICS",
     "RATES", "MECHANICAL_INPUTS", "COORDINATES", "STATES", "MEMS_GYRO_INPUTS",
     "MEMS_GYRO_OUTPUTS", "MEMS_GYRO_CALCULATED", "NOISE_SWITCHES", "MEMS_GYRO_NOISE_PARAMETERS",
@@ -42,6 +43,24 @@ __all__ = [
     "SENSE_ESTIMATES", "RATE_DERIVATIVES", "MEMS_GYRO_OPTIONS", "RATE_STEP_KICK",
 ]
 
+
+
+def interval_text(low: float | None, high: float | None, unit: str = "1") -> str:
+    """A closed range as text, the unit after it: ``"[-1e+06, 1e+06] rad/s"``.
+
+    Parameters
+    ----------
+    low, high : float or None
+        The ends (6 significant digits; None: infinite).
+    unit : str
+        The unit (``"1"``: none).
+
+    >>> interval_text(0.0, 8.0), interval_text(1e-6, None, "m")
+    ('[0, 8]', '[1e-06, inf] m')
+    """
+    lo = "-inf" if low is None else f"{low:.6g}"
+    hi = "inf" if high is None else f"{high:.6g}"
+    return f"[{lo}, {hi}]" + ("" if unit == "1" else f" {unit}")
 
 @dataclass(frozen=True)
 class Signal:
@@ -82,10 +101,7 @@ class Signal:
         """
         if self.minimum is None and self.maximum is None:
             return ""
-        low = "-inf" if self.minimum is None else f"{self.minimum:.6g}"
-        high = "inf" if self.maximum is None else f"{self.maximum:.6g}"
-        unit = "" if self.unit == "1" else f" {self.unit}"
-        return f"[{low}, {high}]{unit}"
+        return interval_text(self.minimum, self.maximum, self.unit)
 
     def contains(self, value: float) -> bool:
         """Whether ``value`` lies in the documented range (NaN never does; a Boolean is 0 or 1).

@@ -58,7 +58,9 @@ __all__ = ["UNITS", "CONNECTIONS", "ClosedLoop", "SimResult", "Progress"]
 #: are the rates)
 UNITS = ("table", "plant", "drive", "sense")
 #: (source unit, output) -> (destination unit, input): every input of every unit is fed by one
-#: output, wired by name as :func:`control.interconnect` does
+#: output, wired by name as :func:`control.interconnect` does; the one wiring of the loop
+#: (the importer scripts in ``docs/importers``, which run without the project, write out the
+#: same wires)
 CONNECTIONS = (
     *((("table", r), ("plant", r)) for r in names(RATES)),
     (("drive", "torque_1"), ("plant", "torque_1")),

@@ -67,8 +67,8 @@ from .experiment import (
     IMPERFECT_EXPERIMENT,
     MODES,
     Experiment,
-    _design_or_paper,
     design_model,
+    design_or_paper,
     fmu_paths,
     imperfect_setup,
     run_experiment,
@@ -392,7 +392,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
     if backend == "fmu":
         fmu_dir = Path(fmu_dir) if fmu_dir is not None else out / "fmus"
         ensure_fmus(fmu_dir, rebuild=rebuild, log=log)
-    device = _design_or_paper(design)
+    device = design_or_paper(design)
     source = _design_source(device, preset_name, overrides)
     model, loops = design_model(device, exp.steps_per_period)
     runs: dict[str, SimResult] = {}

@@ -51,6 +51,7 @@ from reduced_order.models.electronics import (
     DriveElectronics,
     SenseElectronics,
 )
+from reduced_order.models.modal_model import communication_step
 from reduced_order.physics.design import Design
 from reduced_order.signals import TETHER_DEVIATION_FIELDS
 
@@ -67,9 +68,9 @@ from .units import (
     PythonPlant,
 )
 
-__all__ = ["MODES", "FMU_NAMES", "Experiment", "design_model", "paper_design", "fmu_paths",
-           "run_experiment", "DEFAULT_PERTURBATIONS", "IMPERFECT_EXPERIMENT", "ImperfectSetup",
-           "imperfect_setup", "compare_imperfect"]
+__all__ = ["MODES", "FMU_NAMES", "Experiment", "design_or_paper", "design_model", "paper_design",
+           "fmu_paths", "run_experiment", "DEFAULT_PERTURBATIONS", "IMPERFECT_EXPERIMENT",
+           "ImperfectSetup", "imperfect_setup", "compare_imperfect"]
 
 MODES = ("open_loop", "force_rebalance")
 FMU_NAMES = {"plant": "MemsGyro.fmu", "drive": "DriveElectronics.fmu",
@@ -150,8 +151,14 @@ IMPERFECT_EXPERIMENT = Experiment(t_first=0.030, t_second=0.055, t_end=0.080)
 _DESIGN_CACHE: dict[Any, Any] = {}
 
 
-def _design_or_paper(design: Design | None) -> Design:
-    """``design``, or preset ``paper`` for ``None``."""
+def design_or_paper(design: Design | None) -> Design:
+    """``design``, or preset ``paper`` for ``None``.
+
+    Parameters
+    ----------
+    design : Design or None
+        The device.
+    """
     from reduced_order import preset
 
     return preset("paper") if design is None else design
@@ -169,15 +176,15 @@ def design_model(design: Design | None = None,
     steps_per_period : int
         Communication steps per drive period of the loop designs [1].
     """
-    design = _design_or_paper(design)
+    design = design_or_paper(design)
     key = (design, int(steps_per_period))
     if key not in _DESIGN_CACHE:
         from reduced_order import symmetric_modal_model
-        from reduced_order.analysis.loops import default_step, design_electronics
+        from reduced_order.analysis.loops import design_electronics
 
         model = symmetric_modal_model(design)
         _DESIGN_CACHE[key] = (model, design_electronics(model,
-                                                        step=default_step(model, key[1])))
+                                                        step=model.communication_step(key[1])))
     return _DESIGN_CACHE[key]
 
 
@@ -205,10 +212,12 @@ class ImperfectSetup:
     model : reduced_order.ModalModel
         :func:`~reduced_order.models.reductors.imperfect_modal_model` of the device.
     design : reduced_order.analysis.loops.ElectronicsDesign
-        :func:`~reduced_order.analysis.loops.design_electronics` of ``model`` at
-        ``h = 1 / (steps f_drive)``.
+        :func:`~reduced_order.analysis.loops.design_electronics` of ``model`` at its
+        communication step ``h = 1 / (steps f_drive)``
+        (:meth:`~reduced_order.models.modal_model.ModalModel.communication_step`).
     f_drive : float
-        Coupled drive frequency [Hz] (MemsGyro.fmu's ``f_drive``).
+        Coupled drive frequency [Hz] (MemsGyro.fmu's ``f_drive``,
+        :attr:`~reduced_order.models.modal_model.ModalModel.drive_frequency_hz`).
     """
 
     specs: tuple[str, ...]
@@ -291,7 +300,7 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
     from reduced_order.physics.imperfect_tethers import TetherDeviation, parse_perturbations
 
     items = tuple(perturbations or ())
-    design = _design_or_paper(design)
+    design = design_or_paper(design)
     if items and all(isinstance(d, TetherDeviation) for d in items):
         if len(items) != 4:
             raise ValueError(f"need 4 TetherDeviation (one per tether), got {len(items)}")
@@ -306,10 +315,10 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
     if key not in _IMPERFECT_CACHE:
         device = ImperfectDevice(design, devs)
         model = imperfect_modal_model(device)
-        f_drive = float(model.coupled_frequencies_hz()[0])
-        h = 1.0 / (int(steps_per_period) * f_drive)
-        _IMPERFECT_CACHE[key] = ImperfectSetup(specs, devs, device, model,
-                                               design_electronics(model, step=h), f_drive)
+        _IMPERFECT_CACHE[key] = ImperfectSetup(
+            specs, devs, device, model,
+            design_electronics(model, step=model.communication_step(steps_per_period)),
+            model.drive_frequency_hz)
     setup = _IMPERFECT_CACHE[key]
     if setup.specs != specs:
         setup = ImperfectSetup(specs, *(getattr(setup, k) for k in
@@ -427,8 +436,8 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
         plant_parameters = imperfect.plant_parameters()
         f_model = imperfect.f_drive
     else:
-        plant_parameters = _design_or_paper(device).parameter_values()
-        f_model = float(model.natural_frequencies_hz[0])
+        plant_parameters = design_or_paper(device).parameter_values()
+        f_model = model.drive_frequency_hz
     plant = FmuUnit(paths["plant"], PLANT_INPUTS, PLANT_OUTPUTS, instance_name="gyro",
                     parameters=plant_parameters)
     try:
@@ -504,14 +513,15 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
             raise ValueError("design differs from the nominal design of the imperfect setup")
         device = imperfect.nominal
         model, design = imperfect.model, imperfect.design
-        if abs(design.step * exp.steps_per_period * imperfect.f_drive - 1.0) > 1e-9:
+        if not math.isclose(design.step, communication_step(imperfect.f_drive,
+                                                            exp.steps_per_period), rel_tol=1e-9):
             imperfect = imperfect_setup(imperfect.specs or imperfect.deviations,
                                         exp.steps_per_period, device)
             model, design = imperfect.model, imperfect.design
     plant, drive, sense, f_drive, used = _units(backend, mode, exp, model, design, fmu_dir,
                                                 imperfect, quadrature_control, device)
     try:
-        h = 1.0 / (exp.steps_per_period * f_drive)
+        h = communication_step(f_drive, exp.steps_per_period)
         loop = ClosedLoop(plant, drive, sense, exp.profile(), h)
         result = loop.run(exp.t_end, progress=progress, label=f"{label or mode:>15s}")
     finally:

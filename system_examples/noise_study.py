@@ -54,9 +54,9 @@ from reduced_order.constants import (
     NOISE_MIN_RECORD_S,
     PICKOFF_NOISE,
     ROOM_TEMPERATURE,
-    STEPS_PER_DRIVE_PERIOD,
 )
 from reduced_order.models.electronics import DRIVE_OUTPUTS, SENSE_OUTPUTS
+from reduced_order.models.modal_model import communication_step
 from reduced_order.models.reductors import symmetric_modal_model
 from reduced_order.models.sensor import SensorNoise
 from reduced_order.physics.design import Design
@@ -285,7 +285,7 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
                              parameters={**loops.sense_parameters(False), "noise_enabled": True,
                                          "noise_seed": seed + 1, "pickoff_noise": pickoff_noise,
                                          "flicker_corner": flicker_corner}))
-        h = 1.0 / (STEPS_PER_DRIVE_PERIOD * f_drive)
+        h = communication_step(f_drive)
         run = ClosedLoop(*units, RateProfile(), h).run(SETTLE_S + seconds, progress=progress,
                                                         label="noise")
     finally:

@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from reduced_order.models.modal_model import ModalModel
-from reduced_order.models.sensor import lock_frequency
+from reduced_order.models.modal_model import ModalModel, communication_step
+from reduced_order.models.sensor import gyro_sensor_parameters, lock_frequency
 from reduced_order.physics.design import Design
 from reduced_order.results import Result
 from reduced_order.signals import GYRO_SENSOR_OUTPUTS, RATES, names
@@ -131,7 +131,8 @@ def sensor_parameters(used: dict[str, dict[str, float]],
     Parameters
     ----------
     used : dict
-        ``{"drive": {...}, "sense": {...}}``: the electronics FMUs' parameters of the run.
+        ``{"drive": {...}, "sense": {...}}``: the electronics FMUs' parameters of the run
+        (GyroSensor's of them: :func:`~reduced_order.models.sensor.gyro_sensor_parameters`).
     imperfect : ImperfectSetup, optional
         The imperfect device (its nominal design's fields and its tether deviations).
     drive_phase : float
@@ -140,7 +141,6 @@ def sensor_parameters(used: dict[str, dict[str, float]],
         The symmetric device's design fields (without ``imperfect``; default: the FMU's
         defaults, preset ``paper``).
     """
-    d, s = used["drive"], used["sense"]
     if imperfect is not None:
         device = imperfect.plant_parameters()
     else:
@@ -148,11 +148,7 @@ def sensor_parameters(used: dict[str, dict[str, float]],
     return {
         "drive_phase": drive_phase,
         **device,
-        "drive_amplitude_setpoint": d["amplitude_setpoint"], "agc_kp": d["agc_kp"],
-        "agc_ki": d["agc_ki"], "drive_lpf_cutoff": d["lpf_cutoff"],
-        "drive_lpf_order": d["lpf_order"],
-        **{k: s[k] for k in ("scale_factor", "rebalance_scale_factor", "force_rebalance",
-                             "fr_kp", "fr_ki", "lpf_cutoff", "lpf_order")},
+        **gyro_sensor_parameters(used["drive"], used["sense"]),
         "noise_enabled": False,
     }
 
@@ -289,7 +285,7 @@ def compare_with_carrier_loop(fmu_dir: str | os.PathLike, mode: str = "open_loop
     plant, drive, sense, f_drive, used = _units("fmu", mode, _EXP, model, loops, fmu_dir,
                                                 imperfect, device=design)
     try:
-        h = 1.0 / (_EXP.steps_per_period * f_drive)
+        h = communication_step(f_drive, _EXP.steps_per_period)
         carrier = ClosedLoop(plant, drive, sense, COMPARISON_PROFILE, h).run(
             COMPARISON_END_S, label="carrier")
         carrier.meta["profile"] = COMPARISON_PROFILE

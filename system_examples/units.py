@@ -116,9 +116,7 @@ class PythonPlant(Unit):
     def __init__(self, model, nonlinearity=None, rate_step_kick: bool = False,
                  noise_seed: int | None = None, temperature: float = ROOM_TEMPERATURE) -> None:
         self.model = model
-        # the MemsGyro FMU's f_drive: the coupled drive frequency of an imperfect device
-        self.f_drive = float(model.coupled_frequencies_hz()[0] if model.is_coupled
-                             else model.natural_frequencies_hz[0])
+        self.f_drive = model.drive_frequency_hz  # the MemsGyro FMU's f_drive
         self._plant = Plant(model, nonlinearity, rate_step_kick=rate_step_kick,
                             noise_seed=noise_seed, temperature=temperature)
         self._buf = self._plant.buffer

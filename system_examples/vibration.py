@@ -350,9 +350,8 @@ def anisodamping_study(perturbations: Sequence[str] = DEFAULT_PERTURBATIONS,
                "+": base.replace(Q_tilt_2=q2, Q_tilt_3=q3, damping_axis_angle=angle),
                "-": base.replace(Q_tilt_2=q2, Q_tilt_3=q3, damping_axis_angle=-angle)}
     models = {k: imperfect_modal_model(ImperfectDevice(d, devs)) for k, d in designs.items()}
-    f_drive = float(models["iso"].coupled_frequencies_hz()[0])
     electronics = design_electronics(models["iso"],
-                                     step=1.0 / (int(steps_per_period) * f_drive))
+                                     step=models["iso"].communication_step(steps_per_period))
     sf = electronics.sense_parameters()["scale_factor"]
     cases = {}
     for key, model in models.items():

@@ -16,11 +16,15 @@ those inside functions included, and resolved to the module it names. The layers
 
 A module may import from its own layer and below; the import graph has no cycle; the modules
 vendored into the FMUs import nothing but the standard library, numpy and scipy (and each other).
+A derived value has one home (the Coriolis gain, the communication step, GyroSensor's electronics
+parameters, the wiring of the three-unit loop): a pattern of the forms it has been written in
+finds a second computation of it in any other module.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 import sys
 from pathlib import Path
 
@@ -129,29 +133,142 @@ def test_no_import_cycles():
     assert not cycles, "\n".join(cycles)
 
 
-def test_fmu_vendored_modules_need_only_numpy_and_scipy():
-    """What goes into the FMUs runs where only numpy and scipy are installed."""
-    from fmu_src.build import MEMS_GYRO_MODEL_MODULES
-    from fmu_src.electronics_build import ELECTRONICS_MODULES
+SLAVES = ("mems_gyro_slave", "gyro_sensor_slave", "drive_electronics_slave",
+          "sense_electronics_slave", "null_slave")
 
-    allowed = {"numpy", "scipy"} | set(sys.stdlib_module_names)
-    for mod in {*MEMS_GYRO_MODEL_MODULES, *ELECTRONICS_MODULES}:
-        path = MODULES[f"reduced_order.{mod}"]
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
-                     [node.module] if isinstance(node, ast.ImportFrom) and not node.level else [])
-            for name in names:
-                assert name.split(".")[0] in allowed, f"{path.name}: import {name}"
+
+def test_the_walk_reads_the_fmu_slaves():
+    """The slaves import the project by its canonical names, so the layer checks above see
+    them."""
+    for slave in SLAVES:
+        found = {m.split(".")[0] for _, m in imports(f"fmu_src.{slave}")}
+        assert {"reduced_order", "fmu_src"} <= found, slave
+
+
+@pytest.mark.parametrize("slave", SLAVES)
+def test_fmu_vendored_modules_need_only_numpy_and_scipy(slave):
+    """What goes into an FMU (the modules its slave imports, and theirs) runs where only numpy
+    and scipy are installed."""
+    from fmu_src.fmu_builder import VENDORED_PACKAGES, vendored_modules
+
+    allowed = {"numpy", "scipy"} | set(sys.stdlib_module_names) | set(VENDORED_PACKAGES)
+    vendored = vendored_modules(ROOT / "fmu_src" / f"{slave}.py")
+    assert "models.modal_model" in vendored["reduced_order"] or slave != "mems_gyro_slave"
+    for root, modules in vendored.items():
+        folder = VENDORED_PACKAGES[root][1]
+        for mod in modules:
+            path = folder.joinpath(*mod.split(".")).with_suffix(".py")
+            for node in ast.walk(ast.parse(path.read_text())):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                         [node.module] if isinstance(node, ast.ImportFrom) and not node.level
+                         else [])
+                for name in names:
+                    assert name.split(".")[0] in allowed, f"{root}.{mod}: import {name}"
+
+
+def second_computations(pattern: str, home: str) -> list[str]:
+    """``module:line`` of every line of a module other than ``home`` that matches ``pattern``."""
+    found = re.compile(pattern)
+    return [f"{name}:{k}" for name, path in MODULES.items() if name != home
+            for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1)
+            if found.search(line)]
 
 
 def test_the_coriolis_gain_is_computed_in_one_place():
     """``g a w`` is ``ModalModel.coriolis_gain``; no other module multiplies the coupling
     coefficient by an amplitude itself."""
-    import re
-
-    product = re.compile(r"\.g \* [A-Za-z_][A-Za-z_0-9]* \*")
-    found = [f"{name}:{k}" for name, path in MODULES.items()
-             if name != "reduced_order.models.modal_model"
-             for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1)
-             if product.search(line)]
+    found = second_computations(r"\.g \* [A-Za-z_][A-Za-z_0-9]* \*",
+                                "reduced_order.models.modal_model")
     assert not found, found
+
+
+#: a communication step computed from a drive frequency: ``1 / (N f)`` with N the steps per
+#: period (a name or the literal 32), a drive period over ``N``, or a step checked against
+#: ``N f``
+STEP_COMPUTATION = (r"1(?:\.0)? / \((?:int\()?(?:\w+\.)*(?:steps_per_period|STEPS_PER_DRIVE_PERIOD"
+                    r"|32)\b\)? \*"
+                    r"|/ (?:int\()?(?:\w+\.)*(?:steps_per_period|STEPS_PER_DRIVE_PERIOD)\b"
+                    r"|\bstep \* (?:\w+\.)*steps_per_period\b")
+
+
+def test_the_communication_step_is_computed_in_one_place():
+    """``h = 1 / (N f_D)`` is ``reduced_order.models.modal_model.communication_step`` (and
+    ``ModalModel.communication_step`` at the frequency the drive loop locks to); no other module
+    divides by the steps per period itself."""
+    found = second_computations(STEP_COMPUTATION, "reduced_order.models.modal_model")
+    assert not found, found
+
+
+#: GyroSensor's drive demodulator filter parameters given a value (a dict entry or a keyword)
+SENSOR_MAPPING = r"\bdrive_lpf_(?:cutoff|order)[\"']?(?::|=(?!=))"
+
+
+def test_the_sensor_electronics_are_mapped_in_one_place():
+    """The electronics FMUs' parameters become GyroSensor.fmu's in
+    ``reduced_order.models.sensor.gyro_sensor_parameters``, and GyroSensor's become the sensor
+    model's electronics in ``SensorElectronics.from_parameters``; no other module assigns the
+    drive demodulator filter's parameters under GyroSensor's names."""
+    found = second_computations(SENSOR_MAPPING, "reduced_order.models.sensor")
+    assert not found, found
+
+
+#: a wire of the three-unit loop written out, an output to the input of the same name:
+#: ``(("drive", "torque_1"), ("plant", "torque_1"))`` or ``("drive::torque_1", "gyro::torque_1")``
+WIRE = (r"\(\([\"'](?:table|plant|gyro|drive|sense)[\"'], [\"'](\w+)[\"']\), "
+        r"\([\"'](?:plant|gyro|drive|sense)[\"'], [\"']\1[\"']\)"
+        r"|[\"'](?:plant|gyro|drive|sense)::(\w+)[\"'], [\"'](?:plant|gyro|drive|sense)::\2[\"']")
+
+
+def test_the_loop_is_wired_in_one_place():
+    """The plant, drive and sense electronics are connected by
+    ``system_examples.closed_loop.CONNECTIONS``; no other module writes out a wire."""
+    found = second_computations(WIRE, "system_examples.closed_loop")
+    assert not found, found
+
+
+def _importer_wires(path: Path) -> set[tuple[tuple[str, str], tuple[str, str]]]:
+    """The ``WIRES`` of an importer script, as ``((unit, output), (unit, input))`` with the
+    plant named as in ``CONNECTIONS``."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    (value,) = [node.value for node in tree.body if isinstance(node, ast.Assign)
+                and [getattr(t, "id", None) for t in node.targets] == ["WIRES"]]
+
+    def end(x) -> tuple[str, str]:
+        unit, name = x.split("::") if isinstance(x, str) else x
+        return ("plant" if unit == "gyro" else unit, name)
+
+    return {(end(src), end(dst)) for src, dst in ast.literal_eval(value)}
+
+
+@pytest.mark.parametrize("script", ["libcosim_loop.py", "ecos_loop.py"])
+def test_the_importer_scripts_wire_the_loop_as_the_master(script):
+    """The importer scripts under ``docs/importers`` run without the project installed, so they
+    write their wires out: they are ``CONNECTIONS`` with open-loop sense (no rebalance
+    torques) and the rate a start value instead of the rate table's wires."""
+    from system_examples.closed_loop import CONNECTIONS
+
+    expected = {(src, dst) for src, dst in CONNECTIONS
+                if src[0] != "table" and not (src[0] == "sense" and dst[0] == "plant")}
+    assert _importer_wires(ROOT / "docs" / "importers" / script) == expected
+
+
+@pytest.mark.parametrize("pattern, line, found", [
+    (STEP_COMPUTATION, "h = 1.0 / (STEPS_PER_DRIVE_PERIOD * f_drive)", True),
+    (STEP_COMPUTATION, "h = 1.0 / (int(steps_per_period) * f_drive)", True),
+    (STEP_COMPUTATION, "h = 1.0 / (exp.steps_per_period * f_drive)", True),
+    (STEP_COMPUTATION, "h = 1.0 / (32 * f_d)", True),
+    (STEP_COMPUTATION, "h = T_drive / steps_per_period", True),
+    (STEP_COMPUTATION, "if abs(design.step * exp.steps_per_period * f - 1.0) > 1e-9:", True),
+    (STEP_COMPUTATION, "h = communication_step(f_drive, exp.steps_per_period)", False),
+    (STEP_COMPUTATION, "dt = 1.0 / (SUBSTEPS_PER_DRIVE_PERIOD * f)", False),
+    (STEP_COMPUTATION, "``h = 1 / (steps_per_period f_drive)``", False),
+    (SENSOR_MAPPING, '"drive_lpf_cutoff": drive["lpf_cutoff"],', True),
+    (SENSOR_MAPPING, "drive_lpf_order=self.drive_lpf_order)", True),
+    (SENSOR_MAPPING, 'Signal("drive_lpf_cutoff", "Hz", "cut-off")', False),
+    (WIRE, '(("sense", "torque_2"), ("plant", "torque_2")),', True),
+    (WIRE, '("drive::f_est", "sense::f_est")', True),
+    (WIRE, 'for unit, name in (("gyro", "MemsGyro"), ("drive", "DriveElectronics")):', False),
+])
+def test_the_patterns_find_a_second_computation(pattern, line, found):
+    """The checker itself: the forms each derived value has been written in."""
+    assert bool(re.search(pattern, line)) == found

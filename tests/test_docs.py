@@ -109,7 +109,7 @@ def test_cli_reference_covers_every_command():
 
 @pytest.mark.slow
 def test_sphinx_builds_with_warnings_as_errors(tmp_path):
-    out = subprocess.run([sys.executable, "-m", "sphinx", "-W", "-q", "-b", "html",
+    out = subprocess.run([sys.executable, "-m", "sphinx", "-W", "-q", "-j", "auto", "-b", "html",
                           "-d", str(tmp_path / "doctrees"), str(DOCS), str(tmp_path / "html")],
                          capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert out.returncode == 0, out.stderr[-5000:]

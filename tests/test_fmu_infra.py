@@ -48,13 +48,14 @@ from fmu_src.fmu_builder import (  # noqa: E402
     build_fmu,
     build_null_fmu,
     fmu_package_name,
-    vendor_base,
     vendor_package,
+    vendored_modules,
 )
 from fmu_src.slave_base import GyroSlaveBase, ParameterError, Var, check_range  # noqa: E402
 from fmu_src.units import base_exponents  # noqa: E402
 
-BASE_PKG = "lagtest_fmubase_1"
+#: the test FMUs' short name: their vendored packages are lagtest_base_<version>, ...
+LAG_ALIAS = "lagtest"
 
 LAG_SOURCE = '''
 """First-order lag y' = (gain u - y) / tau, exact zero-order-hold step (test slave)."""
@@ -62,7 +63,7 @@ import math
 
 import numpy as np
 
-from {base}.slave_base import DefaultExperiment, GyroSlaveBase, Var, check_positive
+from fmu_src.slave_base import DefaultExperiment, GyroSlaveBase, Var, check_positive
 
 
 class Lag(GyroSlaveBase):
@@ -144,25 +145,20 @@ print("SURVIVED", res["y"][-1])
 def _write_lag(directory: Path, gain: float) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     script = directory / "lag_slave.py"
-    script.write_text(LAG_SOURCE.format(base=BASE_PKG, gain=repr(gain)))
+    script.write_text(LAG_SOURCE.format(gain=repr(gain)))
     return script
 
 
 @pytest.fixture(scope="module")
-def base_pkg(tmp_path_factory) -> Path:
-    return vendor_base(BASE_PKG, tmp_path_factory.mktemp("vendor"))
-
-
-@pytest.fixture(scope="module")
-def lag_fmu(tmp_path_factory, base_pkg) -> Path:
+def lag_fmu(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("lag_a")
-    return build_fmu(_write_lag(d / "src", 2.0), d / "out", packages=[base_pkg])
+    return build_fmu(_write_lag(d / "src", 2.0), d / "out", alias=LAG_ALIAS)
 
 
 @pytest.fixture(scope="module")
-def lag_fmu_b(tmp_path_factory, base_pkg) -> Path:
+def lag_fmu_b(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("lag_b")
-    return build_fmu(_write_lag(d / "src", 3.0), d / "out", packages=[base_pkg])
+    return build_fmu(_write_lag(d / "src", 3.0), d / "out", alias=LAG_ALIAS)
 
 
 @pytest.fixture(scope="module")
@@ -290,7 +286,7 @@ def test_module_names_unique_and_self_contained(lag_fmu, lag_fmu_b):
         assert spec["class"] == "Lag"
         assert spec["guid"] == read_model_description(str(path)).guid
         assert module.startswith("lag_slave_") and f"resources/{module}.py" in files
-        assert f"resources/{fmu_package_name(BASE_PKG)}/slave_base.py" in files
+        assert f"resources/{fmu_package_name(LAG_ALIAS + '_base')}/slave_base.py" in files
         assert {"binaries/linux64/Lag.so", "binaries/linux64/gyrofmu_python.so",
                 "resources/gyrofmu_bootstrap.py", "resources/gyrofmu_python.cfg"} <= set(files)
         assert not any("fmu_src" in f or "__pycache__" in f for f in files)
@@ -516,7 +512,7 @@ def test_array_variables_are_views_of_the_real_table():
     assert reals[cls.value_reference("k")] == 3.0
 
 
-def test_vendoring_and_build_reject_foreign_imports(tmp_path, base_pkg):
+def test_vendoring_and_build_reject_foreign_imports(tmp_path):
     src = tmp_path / "src"
     src.mkdir()
     (src / "a.py").write_text("from .b import f\n")
@@ -528,10 +524,29 @@ def test_vendoring_and_build_reject_foreign_imports(tmp_path, base_pkg):
         vendor_package(src, ["a"], "vendortest_pkg_2", tmp_path / "v2")
     with pytest.raises(ValueError, match="reduced_order"):
         vendor_package(src, ["c"], "vendortest_pkg_3", tmp_path / "v3")
-    script = tmp_path / "uses_project.py"
-    script.write_text("from fmu_src.slave_base import GyroSlaveBase\n")
-    with pytest.raises(ValueError, match="fmu_src"):
-        build_fmu(script, tmp_path / "out", packages=[base_pkg])
+    script = tmp_path / "uses_the_master.py"
+    script.write_text("from system_examples.closed_loop import ClosedLoop\n")
+    with pytest.raises(ValueError, match="system_examples"):
+        build_fmu(script, tmp_path / "out", alias="vendortest")
+    script = tmp_path / "imports_a_package.py"
+    script.write_text("from reduced_order import models\n")
+    with pytest.raises(ValueError, match="not a module file"):
+        vendored_modules(script)
+
+
+def test_the_vendored_modules_are_the_imports_and_theirs(tmp_path):
+    """A slave importing one model module gets that module and what it imports, relatively or
+    through another vendored package (the slave base's signal declarations), and nothing
+    else."""
+    script = tmp_path / "slave.py"
+    script.write_text("from fmu_src.slave_base import GyroSlaveBase\n"
+                      "from reduced_order.models.rate_sampling import RateSampling\n")
+    found = vendored_modules(script)
+    # rate_sampling imports only the standard library; slave_base imports the signals, and
+    # they the constants
+    assert found["reduced_order"] == ("constants", "models.rate_sampling", "signals")
+    assert found["fmu_src"] == ("slave_base",)
+    assert "fmi2slave" in found["pythonfmu"] and "builder" not in found["pythonfmu"]
 
 
 def test_discarded_step_is_discard_whatever_the_hosts_warning_filters(lag_fmu):

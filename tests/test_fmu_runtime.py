@@ -335,7 +335,8 @@ def test_instantiate_free_cycles_leak_no_memory_and_leave_imports_alone(fmu_dir,
     report = json.loads(proc.stdout.split("REPORT", 1)[1])
     assert sorted(report) == sorted(FMU_NAMES)
     for name, r in report.items():
-        assert len(r["own"]) == 3, (name, r["own"])  # the slave module, base and model packages
+        # the slave module and the vendored base, model and pythonfmu packages
+        assert len(r["own"]) == 4, (name, r["own"])
         assert r["path_changed"] == [], (name, r["path_changed"])  # sys.path exactly as before
         # the FMU's modules, all loaded from the FMU; nothing else of a foreign origin
         assert {m.split(".")[0] for m in r["first_own"]} == set(r["own"]), (name, r["first_own"])

@@ -12,7 +12,6 @@ import scipy.signal
 from reduced_order import preset, symmetric_modal_model
 from reduced_order.analysis.loops import (
     butterworth_filter,
-    default_step,
     design_agc,
     design_electronics,
     design_force_rebalance,
@@ -185,7 +184,7 @@ def test_force_rebalance_design(design):
 
 
 def test_designs_adapt_to_other_choices():
-    h = default_step(MODEL, 16)
+    h = MODEL.communication_step(16)
     assert h == pytest.approx(1 / (16 * F_D))
     pll = design_pll(MODEL, 200.0, step=h)
     agc = design_agc(MODEL, 0.005, 80.0, step=h)

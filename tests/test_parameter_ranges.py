@@ -40,10 +40,9 @@ from fmu_slave import logged_slave
 
 from fmu_src.build import FMU_NAMES
 from reduced_order.constants import SENSOR_GROWTH_LIMIT
-from reduced_order.models.reductors import imperfect_modal_model, symmetric_modal_model
-from reduced_order.models.sensor import SensorElectronics, nominal_calibration, sensor_model
+from reduced_order.models.reductors import device_modal_model, symmetric_modal_model
+from reduced_order.models.sensor import SensorElectronics, sensor_model
 from reduced_order.physics.design import FIELD_ORDER, Design
-from reduced_order.physics.imperfect_device import ImperfectDevice
 from reduced_order.physics.imperfect_tethers import deviations_from_parameters
 from reduced_order.signals import TETHER_DEVIATIONS
 
@@ -222,16 +221,8 @@ def _unstable_sensor(unit: Unit, values: dict) -> bool:
     nominal = symmetric_modal_model(design)
     deviations = deviations_from_parameters(design, {s.name: p[s.name]
                                                      for s in TETHER_DEVIATIONS})
-    model = (nominal if all(d.is_zero() for d in deviations)
-             else imperfect_modal_model(ImperfectDevice(design, deviations)))
-    sf, k = nominal_calibration(nominal, p["drive_amplitude_setpoint"])
-    e = SensorElectronics(
-        drive_amplitude=p["drive_amplitude_setpoint"], scale_factor=p["scale_factor"] or sf,
-        rebalance_scale_factor=p["rebalance_scale_factor"] or k,
-        force_rebalance=bool(p["force_rebalance"]), fr_kp=p["fr_kp"], fr_ki=p["fr_ki"],
-        lpf_cutoff=p["lpf_cutoff"], lpf_order=p["lpf_order"], agc_kp=p["agc_kp"],
-        agc_ki=p["agc_ki"], drive_lpf_cutoff=p["drive_lpf_cutoff"],
-        drive_lpf_order=p["drive_lpf_order"])
+    model = device_modal_model(design, deviations)
+    e = SensorElectronics.from_parameters(p, nominal)
     return sensor_model(model, e).unstable_loop(SENSOR_GROWTH_LIMIT) is not None
 
 

@@ -54,14 +54,14 @@ import control
 import numpy as np
 import scipy.signal
 
-from ..constants import DRIVE_AMPLITUDE, STEPS_PER_DRIVE_PERIOD
+from ..constants import DRIVE_AMPLITUDE
 from ..models.baseband import coriolis_response, drive_baseband, sense_baseband
 from ..models.modal_model import ModalModel
 from .responses import bandwidth_hz
 
 __all__ = [
     "LoopDesign", "FilterDesign", "ElectronicsDesign",
-    "butterworth_filter", "pade_delay", "margins", "default_step", "drive_envelope",
+    "butterworth_filter", "pade_delay", "margins", "drive_envelope",
     "design_agc", "design_pll", "design_sense_filter", "design_force_rebalance",
     "design_quadrature_control",
     "CARRIER_TO_CUTOFF", "design_electronics",
@@ -112,19 +112,6 @@ def pade_delay(delay: float) -> control.StateSpace:
     if delay <= 0.0:
         return control.ss([], [], [], [[1.0]])
     return control.ss([[-2.0 / delay]], [[1.0]], [[4.0 / delay]], [[-1.0]])
-
-
-def default_step(model: ModalModel, steps_per_period: int = STEPS_PER_DRIVE_PERIOD) -> float:
-    """Communication step ``1 / (steps_per_period f_drive)`` [s].
-
-    Parameters
-    ----------
-    model : ModalModel
-        The device (its drive natural frequency).
-    steps_per_period : int
-        Communication steps per drive period [1].
-    """
-    return 1.0 / (steps_per_period * float(model.natural_frequencies_hz[0]))
 
 
 def _freq_grid(lo_hz: float = 0.1, hi_hz: float = 2e6, n: int = 3000) -> np.ndarray:
@@ -276,7 +263,7 @@ def _scale_pi(plant_f: control.LTI, crossover_hz: float, zero_hz: float) -> tupl
 
 # --------------------------------------------------------------------------- drive loops
 def _drive_common(model: ModalModel, lpf_order: int, lpf_cutoff_hz: float, step: float | None):
-    h = default_step(model) if step is None else float(step)
+    h = model.communication_step() if step is None else float(step)
     F = butterworth_filter(lpf_order, lpf_cutoff_hz)
     D = pade_delay(h)
     tau = 2.0 * model.mass[0] / model.damping[0]  # drive envelope time constant 2 Q / w_D
@@ -322,7 +309,9 @@ def design_agc(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, crossover_
     lpf_order, lpf_cutoff_hz : int, float
         Drive demodulator low-pass (Butterworth).
     step : float, optional
-        Communication step [s] (default :func:`default_step`), the loop delay.
+        Communication step [s] (default
+        :meth:`~reduced_order.models.modal_model.ModalModel.communication_step`), the loop
+        delay.
     torque_headroom : float
         ``torque_limit`` = this times the steady drive torque at the setpoint.
 
@@ -512,7 +501,7 @@ def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE
         three channel loops closed; closed loop ``rate_2 -> rate_2_est``; predictions
         ``bandwidth_hz``, ``scale_factor`` (DC gain, 1), ``settling_time_s``.
     """
-    h = default_step(model) if step is None else float(step)
+    h = model.communication_step() if step is None else float(step)
     F = butterworth_filter(lpf_order, lpf_cutoff_hz)
     w_d = TWO_PI * float(model.natural_frequencies_hz[0])
     k_fr = model.coriolis_gain(amplitude, w_d)
@@ -599,7 +588,7 @@ def design_quadrature_control(model: ModalModel, amplitude: float = DRIVE_AMPLIT
         disturbance at the plant input; predictions ``settling_time_s``,
         ``closed_loop_stable``.
     """
-    h = default_step(model) if step is None else float(step)
+    h = model.communication_step() if step is None else float(step)
     F = butterworth_filter(lpf_order, lpf_cutoff_hz)
     wc = TWO_PI * crossover_hz
     sb = sense_baseband(model, amplitude, with_torque=True)
@@ -765,7 +754,9 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
     amplitude : float
         Drive amplitude setpoint [rad].
     step : float, optional
-        Communication step [s] (default ``T_drive / 32``).
+        Communication step [s] (default
+        :meth:`~reduced_order.models.modal_model.ModalModel.communication_step`,
+        ``T_drive / 32``).
     pll_crossover_hz, agc_crossover_hz, fr_crossover_hz, qc_crossover_hz : float
         Loop crossovers [Hz] (the last: quadrature control).
     drive_lpf, sense_lpf : (int, float)
@@ -786,7 +777,7 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
         raise ValueError(f"the drive resonance ({f_drive:.4g} Hz) is too low for these "
                          f"electronics: it must be at least {CARRIER_TO_CUTOFF:g} times the "
                          f"{name} ({highest:g} Hz)")
-    h = default_step(model) if step is None else float(step)
+    h = model.communication_step() if step is None else float(step)
     pll = design_pll(model, pll_crossover_hz, lpf_order=drive_lpf[0], lpf_cutoff_hz=drive_lpf[1],
                      step=h)
     agc = design_agc(model, amplitude, agc_crossover_hz, lpf_order=drive_lpf[0],

@@ -36,14 +36,14 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from ..constants import ARW_TAU_MIN_S, STEPS_PER_DRIVE_PERIOD
+from ..constants import ARW_TAU_MIN_S
 from ..models.flicker import FLICKER_BAND_HZ
 from ..models.modal_model import ModalModel
 from ..models.sensor import (
     SensorElectronics,
     SensorModel,
     SensorNoise,
-    nominal_calibration,
+    gyro_sensor_parameters,
     sensor_model,
 )
 from ..results import Result
@@ -79,13 +79,10 @@ def sensor_electronics(design: ElectronicsDesign, nominal: ModalModel,
         Sense mode.
     """
     drive, sense = design.drive_parameters(), design.sense_parameters(force_rebalance)
-    sf, k = nominal_calibration(nominal, design.amplitude)
-    return SensorElectronics(
-        drive_amplitude=design.amplitude, scale_factor=sf, rebalance_scale_factor=k,
-        force_rebalance=bool(force_rebalance), fr_kp=sense["fr_kp"], fr_ki=sense["fr_ki"],
-        lpf_cutoff=sense["lpf_cutoff"], lpf_order=int(sense["lpf_order"]),
-        agc_kp=drive["agc_kp"], agc_ki=drive["agc_ki"], drive_lpf_cutoff=drive["lpf_cutoff"],
-        drive_lpf_order=int(drive["lpf_order"]))
+    # a calibration of 0: the nominal device's at the setpoint
+    return SensorElectronics.from_parameters(
+        {**gyro_sensor_parameters(drive, sense), "scale_factor": 0.0,
+         "rebalance_scale_factor": 0.0}, nominal)
 
 
 def gyro_sensor(model: ModalModel, nominal: ModalModel | None = None, *,
@@ -130,8 +127,7 @@ def adc_sampled(noise: SensorNoise, nominal: ModalModel) -> SensorNoise:
     """
     if noise.adc_sample_interval != 0.0:
         return noise
-    h = 1.0 / (STEPS_PER_DRIVE_PERIOD * float(nominal.natural_frequencies_hz[0]))
-    return dataclasses.replace(noise, adc_sample_interval=h)
+    return dataclasses.replace(noise, adc_sample_interval=nominal.communication_step())
 
 
 def gyro_sensor_lti(sensor: SensorModel, name: str = "gyro_sensor") -> control.StateSpace:

@@ -28,16 +28,18 @@ reductors). numpy and scipy only: vendored into the MemsGyro FMU.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import eigh
 
+from ..constants import STEPS_PER_DRIVE_PERIOD
 from ..results import Result
 from ..signals import COORDINATES, MECHANICAL_INPUTS, RATES, STATES, names
 
 __all__ = ["COORDINATE_NAMES", "STATE_NAMES", "STATE_UNITS", "INPUT_NAMES", "INPUT_UNITS",
-           "RATE_NAMES", "ModalModel"]
+           "RATE_NAMES", "ModalModel", "communication_step"]
 
 COORDINATE_NAMES = names(COORDINATES)
 STATE_NAMES = names(STATES)
@@ -45,6 +47,47 @@ STATE_UNITS = tuple(s.unit for s in STATES)
 INPUT_NAMES = names(MECHANICAL_INPUTS)
 INPUT_UNITS = tuple(s.unit for s in MECHANICAL_INPUTS)
 RATE_NAMES = names(RATES)
+
+
+def communication_step(f_drive_hz: float, steps_per_period: int = STEPS_PER_DRIVE_PERIOD
+                       ) -> float:
+    """Communication step ``h = 1 / (N f_D)`` of the carrier-level co-simulation [s].
+
+    Parameters
+    ----------
+    f_drive_hz : float
+        Drive frequency ``f_D`` [Hz]: the frequency the drive loop locks to
+        (:attr:`ModalModel.drive_frequency_hz`, MemsGyro.fmu's ``f_drive``).
+    steps_per_period : int
+        Communication steps per drive period ``N`` [1].
+
+    Returns
+    -------
+    float
+        The step [s].
+
+    Raises
+    ------
+    ValueError
+        A drive frequency that is not a positive finite number, or ``steps_per_period`` not an
+        integer of at least 1.
+
+    >>> communication_step(1000.0, 4)
+    0.00025
+    """
+    try:
+        f = float(f_drive_hz)
+    except (TypeError, ValueError):
+        f = math.nan
+    if not (math.isfinite(f) and f > 0.0):
+        raise ValueError(f"f_drive_hz must be a positive finite frequency [Hz], got {f_drive_hz!r}")
+    try:
+        n = int(steps_per_period)
+    except (TypeError, ValueError, OverflowError):
+        n = 0
+    if isinstance(steps_per_period, bool) or n != steps_per_period or n < 1:
+        raise ValueError(f"steps_per_period must be an integer >= 1, got {steps_per_period!r}")
+    return 1.0 / (n * f)
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,6 +169,26 @@ class ModalModel(Result):
     def natural_frequencies_hz(self) -> np.ndarray:
         """Undamped natural frequencies of the (uncoupled) drive, tilt, tilt, bounce [Hz]."""
         return np.sqrt(self.stiffness / self.mass) / (2.0 * np.pi)
+
+    @property
+    def drive_frequency_hz(self) -> float:
+        """The drive frequency the drive loop locks to at zero rate, MemsGyro.fmu's ``f_drive``
+        [Hz]: the drive frequency of the coupled (M, K) (:meth:`coupled_frequencies_hz`) for an
+        imperfect device (:attr:`is_coupled`), the natural one otherwise (there the two agree
+        to a few units in the last place)."""
+        f = self.coupled_frequencies_hz() if self.is_coupled else self.natural_frequencies_hz
+        return float(f[0])
+
+    def communication_step(self, steps_per_period: int = STEPS_PER_DRIVE_PERIOD) -> float:
+        """Communication step ``1 / (N f_D)`` at :attr:`drive_frequency_hz` [s]
+        (:func:`communication_step`).
+
+        Parameters
+        ----------
+        steps_per_period : int
+            Communication steps per drive period ``N`` [1].
+        """
+        return communication_step(self.drive_frequency_hz, steps_per_period)
 
     def coupled_frequencies_hz(self) -> np.ndarray:
         """Undamped frequencies of the coupled (M, K) [Hz], ordered as the coordinates: each

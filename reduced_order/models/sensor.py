@@ -61,6 +61,7 @@ depend on the step. numpy and scipy only: vendored into GyroSensor.fmu.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,12 +79,47 @@ from .random_stream import NormalStream
 from .rate_sampling import RateSampling
 
 __all__ = ["SensorElectronics", "SensorNoise", "SensorModel", "SensorStepper", "SENSE_CHANNELS",
-           "baseband_matrices", "lock_frequency", "nominal_calibration", "sensor_model"]
+           "baseband_matrices", "lock_frequency", "nominal_calibration", "sensor_model",
+           "gyro_sensor_parameters"]
 
 #: the demodulated sense channels, in the order of the electronics
 SENSE_CHANNELS = ("theta_2_I", "theta_2_Q", "theta_3_I", "theta_3_Q")
 _OUTPUT_NAMES = names(GYRO_SENSOR_OUTPUTS)
 TWO_PI = 2.0 * math.pi
+#: GyroSensor.fmu's sense-chain parameters: those of SenseElectronics.fmu of the same name
+_SENSE_PARAMETERS = ("scale_factor", "rebalance_scale_factor", "force_rebalance", "fr_kp", "fr_ki",
+                     "lpf_cutoff", "lpf_order")
+
+
+def gyro_sensor_parameters(drive: Mapping[str, float], sense: Mapping[str, float]
+                           ) -> dict[str, float]:
+    """GyroSensor.fmu's electronics parameters from those of the electronics FMUs.
+
+    The drive loop's are DriveElectronics.fmu's (``amplitude_setpoint`` becomes
+    ``drive_amplitude_setpoint``, ``lpf_cutoff`` and ``lpf_order`` the ``drive_lpf_*``), the
+    sense chain's are SenseElectronics.fmu's of the same name.
+
+    Parameters
+    ----------
+    drive : mapping
+        DriveElectronics.fmu's parameters (SI), e.g.
+        :meth:`~reduced_order.analysis.loops.ElectronicsDesign.drive_parameters`.
+    sense : mapping
+        SenseElectronics.fmu's parameters (SI), e.g.
+        :meth:`~reduced_order.analysis.loops.ElectronicsDesign.sense_parameters`.
+
+    Returns
+    -------
+    dict
+        ``drive_amplitude_setpoint`` [rad], ``agc_kp`` [N m/rad], ``agc_ki`` [N m/(rad s)],
+        ``drive_lpf_cutoff`` [Hz], ``drive_lpf_order`` [1], ``scale_factor`` [s],
+        ``rebalance_scale_factor`` [N m s/rad], ``force_rebalance`` [1], ``fr_kp`` [N m/rad],
+        ``fr_ki`` [N m/(rad s)], ``lpf_cutoff`` [Hz], ``lpf_order`` [1].
+    """
+    return {"drive_amplitude_setpoint": drive["amplitude_setpoint"],
+            "agc_kp": drive["agc_kp"], "agc_ki": drive["agc_ki"],
+            "drive_lpf_cutoff": drive["lpf_cutoff"], "drive_lpf_order": drive["lpf_order"],
+            **{name: sense[name] for name in _SENSE_PARAMETERS}}
 
 
 @dataclass(frozen=True)
@@ -122,6 +158,30 @@ class SensorElectronics:
     agc_ki: float
     drive_lpf_cutoff: float
     drive_lpf_order: int
+
+    @classmethod
+    def from_parameters(cls, parameters: Mapping[str, float], nominal: ModalModel
+                        ) -> SensorElectronics:
+        """The electronics of GyroSensor.fmu's parameter values.
+
+        Parameters
+        ----------
+        parameters : mapping
+            At least the parameters of :func:`gyro_sensor_parameters` (SI); a ``scale_factor``
+            or ``rebalance_scale_factor`` of 0 means the nominal device's calibration at the
+            setpoint (:func:`nominal_calibration`).
+        nominal : ModalModel
+            The nominal (symmetric) device.
+        """
+        p = parameters
+        a = p["drive_amplitude_setpoint"]
+        sf, k = nominal_calibration(nominal, a)
+        return cls(drive_amplitude=a, scale_factor=p["scale_factor"] or sf,
+                   rebalance_scale_factor=p["rebalance_scale_factor"] or k,
+                   force_rebalance=bool(p["force_rebalance"]), fr_kp=p["fr_kp"],
+                   fr_ki=p["fr_ki"], lpf_cutoff=p["lpf_cutoff"], lpf_order=int(p["lpf_order"]),
+                   agc_kp=p["agc_kp"], agc_ki=p["agc_ki"], drive_lpf_cutoff=p["drive_lpf_cutoff"],
+                   drive_lpf_order=int(p["drive_lpf_order"]))
 
 
 @dataclass(frozen=True)

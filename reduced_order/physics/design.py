@@ -16,7 +16,7 @@ import math
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
-from ..signals import Signal
+from ..signals import Signal, interval_text
 
 __all__ = ["RotorMassProperties", "Design", "SectionProperties", "section_properties",
            "torsional_rigidity", "range_text", "check_in_range", "FIELD_ORDER"]
@@ -44,9 +44,7 @@ def range_text(spec: dict[str, Any]) -> str:
     str
         The interval followed by the unit.
     """
-    lo, hi = spec["bounds"]
-    unit = "" if spec["unit"] == "1" else f" {spec['unit']}"
-    return f"in [{lo:g}, {hi:g}]{unit}"
+    return "in " + interval_text(*spec["bounds"], spec["unit"])
 
 
 def check_in_range(name: str, value: Any, spec: dict[str, Any]) -> None:

@@ -35,6 +35,7 @@ from reduced_order.version import __version__
 
 from .backbone_commands import add_backbone_arguments, cmd_backbone
 from .commands import (
+    add_build_arguments,
     add_demo_arguments,
     add_montecarlo_arguments,
     add_noise_arguments,
@@ -156,10 +157,11 @@ def build_parser() -> argparse.ArgumentParser:
                                      "in-process or on dask.distributed, results streamed to "
                                      "disk; yield against limits with its confidence interval; "
                                      "histograms into --out."))
-    command("build", [JSON, OUT], cmd_build, "build MemsGyro.fmu, the electronics FMUs and "
-            "GyroSensor.fmu",
-            "Build MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu and GyroSensor.fmu "
-            "(the baseband sensor for system simulators) into --out (default out/fmus).")
+    add_build_arguments(command("build", [JSON, OUT], cmd_build, "build MemsGyro.fmu, the "
+                                "electronics FMUs and GyroSensor.fmu",
+                                "Build MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu "
+                                "and GyroSensor.fmu (the baseband sensor for system simulators) "
+                                "into --out (default out/fmus)."))
     add_noise_arguments(command("noise", [DESIGN, JSON, OUT], cmd_noise,
                                 "rate noise: the budget, ARW and bias instability",
                                 "The noise budget of the sensor (thermomechanical, pickoff, "

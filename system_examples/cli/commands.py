@@ -20,7 +20,8 @@ from .options import (
 )
 from .output import name_written, print_json
 
-__all__ = ["cmd_fields", "cmd_modes", "cmd_montecarlo", "cmd_build", "cmd_demo", "cmd_noise",
+__all__ = ["cmd_fields", "cmd_modes", "cmd_montecarlo", "add_build_arguments", "cmd_build",
+           "cmd_demo", "cmd_noise",
            "add_montecarlo_arguments", "add_demo_arguments", "add_noise_arguments", "MAX_SAMPLES",
            "TOLERANCE_OPTIONS", "check_fmu_dir"]
 
@@ -128,7 +129,7 @@ def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentPar
                    help="modal: modal figures of each device (vectorised exact solver); sensor: "
                         "also each device's reduced model on the rate profile (scale factor per "
                         "axis, bias, quadrature, cross-axis, scale-factor mismatch, ARW), "
-                        "15 to 20 ms per device (default modal)")
+                        "about 4 ms per device (default modal)")
     p.add_argument("--samples", type=integer_type(1, MAX_SAMPLES), default=1000, metavar="N",
                    help=f"number of devices, 1 to {MAX_SAMPLES:g} (default 1000)")
     p.add_argument("--seed", type=integer_type(0, 2**63 - 1), default=0,
@@ -251,12 +252,25 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------ build
+def add_build_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The ``build``-only options."""
+    from fmu_src.fmu_builder import RUNTIMES
+
+    p.add_argument("--runtime", choices=RUNTIMES, default=RUNTIMES[0],
+                   help="the FMUs' FMI binary: the project's runtime (default; finds a Python "
+                        "at run time) or pythonfmu's builder and binary (linux64 and win64; "
+                        "its limits: docs/importers.md)")
+    return p
+
+
 def cmd_build(args: argparse.Namespace) -> int:
-    """``gyro-fmu build [--out DIR] [--json]``: the FMU paths, one per line (or as JSON)."""
+    """``gyro-fmu build [--out DIR] [--runtime R] [--json]``: the FMU paths, one per line (or
+    as JSON)."""
     from fmu_src.build import build_all
 
     out = out_dir(args, "out/fmus")
-    paths = build_all(out, log=lambda m: print(m, file=sys.stderr, flush=True))
+    paths = build_all(out, log=lambda m: print(m, file=sys.stderr, flush=True),
+                      runtime=args.runtime)
     if args.json:
         print_json({"fmus": {p.stem: str(p) for p in paths}})
     else:
