@@ -497,6 +497,8 @@ def build_fmu(
             identifier = slave_class.__name__
             xml = model_description(slave_class, identifier, guid)
         if runtime == "pythonfmu":
+            with staged_script.open("a", encoding="utf-8") as f:
+                f.write(PYTHONFMU_NAMESPACE_HOLD.format(base=aliases["fmu_src"]))
             return _pack_with_pythonfmu(stage, staged_script, [module_name, *provided], xml,
                                         out_dir, documentation)
         binaries = compile_runtime()
@@ -525,6 +527,12 @@ def build_fmu(
     return dest
 
 
+#: appended to a slave script packed with pythonfmu: each run of the script's code holds one
+#: more reference to its namespace (:data:`fmu_src.slave_base.PYTHONFMU_HELD_NAMESPACES`), the one
+#: pythonfmu 0.7.0's binary releases each time it instantiates the slave; without it a slave
+#: module with few functions of its own is freed at the second instantiation in a process
+PYTHONFMU_NAMESPACE_HOLD = ("\n\n__import__('{base}.slave_base', fromlist=['_'])"
+                            ".PYTHONFMU_HELD_NAMESPACES.append(globals())\n")
 #: what pythonfmu's binary can do, set on ``<CoSimulation>`` by its builder (no input
 #: derivatives; the FMU state through the slave's own serialisation)
 PYTHONFMU_CAPABILITIES = {

@@ -100,6 +100,11 @@ _TABLE_NAMES = ("real", "integer", "boolean")
 _MODES = ("Instantiated", "Initialization", "Step", "Terminated")
 #: the modelDescription the build hands pythonfmu's builder, in the staged resources
 PYTHONFMU_DESCRIPTION_FILE = "pythonfmu_model_description.xml"
+#: the slave modules' namespaces, one entry per run of a module's code under pythonfmu's binary:
+#: pythonfmu 0.7.0 releases a reference to the namespace each time it instantiates the slave
+#: (it runs the module's code again in it), and each run adds one back here (appended by the
+#: build to the slave script it packs with pythonfmu)
+PYTHONFMU_HELD_NAMESPACES: list[dict[str, Any]] = []
 #: class attributes of a slave that pythonfmu's Fmi2Slave.__init__ sets to None per instance
 _CLASS_DECLARATIONS = ("author", "description", "version", "default_experiment")
 

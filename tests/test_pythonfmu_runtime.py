@@ -65,6 +65,26 @@ def test_pythonfmu_packs_each_fmu_with_its_binaries(pythonfmu_dir, name):
     assert fmpy_validate(path) == []
 
 
+REPEAT = textwrap.dedent("""
+    import sys
+    from fmpy import simulate_fmu
+    for path in sys.argv[1:]:
+        for _ in range(3):
+            simulate_fmu(path, stop_time=1e-5)
+    print("survived")
+""")
+
+
+def test_each_fmu_instantiates_again_and_again_in_one_process(pythonfmu_dir):
+    """pythonfmu 0.7.0's binary releases a reference to the slave module's namespace at each
+    instantiation; the build holds one more per run, so three runs of each FMU in one process
+    do not free it (the electronics FMUs crashed at the second)."""
+    out = subprocess.run([sys.executable, "-c", REPEAT,
+                          *(str(pythonfmu_dir / f"{n}.fmu") for n in FMU_NAMES)],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and "survived" in out.stdout, (out.returncode, out.stderr[-2000:])
+
+
 def _simulate(path, out):
     subprocess.run([sys.executable, "-c", SIMULATE, str(path), str(out)], check=True,
                    capture_output=True, timeout=300)
