@@ -133,13 +133,14 @@ def test_no_import_cycles():
     assert not cycles, "\n".join(cycles)
 
 
-SLAVES = ("mems_gyro_slave", "gyro_sensor_slave", "drive_electronics_slave",
-          "sense_electronics_slave", "null_slave")
+#: the FMU slave modules (``fmu_src/*_slave.py``)
+SLAVES = tuple(sorted(p.stem for p in (ROOT / "fmu_src").glob("*_slave.py")))
 
 
 def test_the_walk_reads_the_fmu_slaves():
     """The slaves import the project by its canonical names, so the layer checks above see
     them."""
+    assert len(SLAVES) == 5, SLAVES  # MemsGyro, the two electronics, GyroSensor, NullGyro
     for slave in SLAVES:
         found = {m.split(".")[0] for _, m in imports(f"fmu_src.{slave}")}
         assert {"reduced_order", "fmu_src"} <= found, slave

@@ -3,11 +3,12 @@ give the same noisy record for the same seeds."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
 from reduced_order.analysis.loops import design_electronics
-from reduced_order.constants import STEPS_PER_DRIVE_PERIOD
 from reduced_order.models.electronics import (
     DRIVE_OUTPUTS,
     SENSE_OUTPUTS,
@@ -36,8 +37,12 @@ PROFILE = RateProfile([Sine(2, 0.4, 300.0), Step(3, 0.002, 0.3)])
 T_END = 0.006
 
 
+#: the loop designs of a model, designed once (python-control, about 1.6 s)
+_design = functools.cache(design_electronics)
+
+
 def _loops(model):
-    loops = design_electronics(model)
+    loops = _design(model)
     sense = {**loops.sense_parameters(False), "flicker_corner": CORNER, "adc_lsb": LSB}
     return loops.drive_parameters(), sense
 
@@ -78,7 +83,7 @@ def _run(units, h):
 
 @pytest.fixture(scope="module")
 def records(fmu_dir, paper_design, paper_model):
-    h = 1.0 / (STEPS_PER_DRIVE_PERIOD * float(paper_model.natural_frequencies_hz[0]))
+    h = paper_model.communication_step()
     return (_run(_fmu_units(fmu_dir, paper_design, paper_model), h),
             _run(_python_units(paper_model), h))
 
