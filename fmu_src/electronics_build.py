@@ -18,6 +18,7 @@ from pathlib import Path
 from reduced_order import preset, symmetric_modal_model
 from reduced_order.analysis.loops import design_electronics
 from reduced_order.constants import FMU_STEP_SIZE, FMU_STOP_TIME
+from reduced_order.physics.design import Design
 from reduced_order.version import __version__
 
 from .fmu_builder import FMU_SRC_DIR, build_fmu
@@ -26,9 +27,11 @@ __all__ = ["electronics_defaults", "build_drive_electronics", "build_sense_elect
            "build_electronics"]
 
 
-def electronics_defaults(preset_name: str = "paper") -> tuple[dict, dict, dict]:
-    """(drive defaults, sense defaults, design report) for a preset, from the loop designs."""
-    model = symmetric_modal_model(preset(preset_name))
+def electronics_defaults(preset_name: str = "paper", design: Design | None = None
+                         ) -> tuple[dict, dict, dict]:
+    """(drive defaults, sense defaults, design report) from the loop designs for a preset, or
+    for ``design`` (a preset with changed fields) when given."""
+    model = symmetric_modal_model(design or preset(preset_name))
     design = design_electronics(model)
     step = {"_experiment": {"start_time": 0.0, "stop_time": FMU_STOP_TIME,
                             "step_size": FMU_STEP_SIZE}, "_preset": preset_name,

@@ -10,6 +10,7 @@ InitialUnknowns); the elements follow the order of the FMI 2.0 schema.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from typing import Any
 
 from reduced_order.version import __version__
@@ -45,7 +46,8 @@ def _number(value: float, kind: str) -> str:
     return repr(float(value))  # shortest exact round trip
 
 
-def model_description(slave_class: Any, model_identifier: str, guid: str) -> bytes:
+def model_description(slave_class: Any, model_identifier: str, guid: str,
+                      source_files: Sequence[str] = ()) -> bytes:
     """modelDescription.xml for a :class:`~fmu_src.slave_base.GyroSlaveBase` subclass.
 
     Parameters
@@ -57,6 +59,9 @@ def model_description(slave_class: Any, model_identifier: str, guid: str) -> byt
         The CoSimulation modelIdentifier (the binary's name).
     guid : str
         The FMU's GUID.
+    source_files : sequence of str
+        The C files in ``sources/`` an importer compiles the binary from (``<SourceFiles>``;
+        none for an FMU whose binary runs Python).
 
     Returns
     -------
@@ -76,9 +81,13 @@ def model_description(slave_class: Any, model_identifier: str, guid: str) -> byt
         "description": slave_class.description, "author": slave_class.author,
         "version": slave_class.version, "generationTool": f"mems-gyro-fmu {__version__}",
         "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
-    ET.SubElement(root, "CoSimulation", {
+    co_simulation = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model_identifier, **_CO_SIMULATION,
         "canInterpolateInputs": "true" if slave_class.input_derivatives else "false"})
+    if source_files:
+        files = ET.SubElement(co_simulation, "SourceFiles")
+        for name in source_files:
+            ET.SubElement(files, "File", {"name": name})
     units = sorted({v.unit for v in slave_class.variables if v.type == "Real"})
     defs = ET.SubElement(root, "UnitDefinitions")
     for name in units:
