@@ -1,0 +1,540 @@
+"""GyroSensor.fmu as a native FMU: the baseband sensor model's data for ``gyrosensor.c``.
+
+The C model steps the linear baseband sensor of :func:`reduced_order.models.sensor.sensor_model`
+exactly (:class:`~reduced_order.models.sensor.SensorStepper`'s maps), with the same run-time
+parameters as the Python GyroSensor.fmu except the device's geometry, the tether deviations and
+the two filter orders, which fix the model's structure and are designed here.
+
+At build time this module writes the continuous-time model as an affine function of a small
+coefficient vector ``p``: ``A(p) = sum_k p_k A_k`` (``p_0 = 1``), likewise ``B_u``, ``C`` and the
+noise intensity ``W = B_w B_w^T`` (:data:`COEFFICIENTS`), one set per value of the structural
+switch ``force_rebalance``. The C code computes ``p`` from the run-time parameters
+(:func:`coefficients` is the same computation in Python): the carrier (the PLL's lock frequency,
+a root the C finds with scipy's Brent method), the damping matrix entries from the quality
+factors and the damping axis angle, the loop gains, the filter cut-offs, the calibrations and
+the noise intensities. The 1/f processes of the sense readout, whose number depends on
+``flicker_corner``, are appended by the C code (:func:`assemble` does the same here).
+
+:func:`gyro_sensor_data` checks the decomposition before it writes it: at the build-time values
+and at random run-time parameter points, with and without force rebalance, the assembled
+matrices equal those of ``sensor_model`` to 1e-13 relative (:data:`AFFINE_TOLERANCE`), or it
+raises.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from reduced_order.constants import BOLTZMANN, SENSOR_GROWTH_LIMIT
+from reduced_order.models.flicker import FLICKER_BAND_HZ, flicker_gains, flicker_poles
+from reduced_order.models.reductors import device_modal_model, symmetric_modal_model
+from reduced_order.models.sensor import (
+    SENSE_CHANNELS,
+    SensorElectronics,
+    SensorNoise,
+    baseband_matrices,
+    sensor_model,
+)
+from reduced_order.physics.design import Design
+from reduced_order.physics.imperfect_tethers import deviations_from_parameters
+from reduced_order.signals import (
+    GYRO_SENSOR_NOISE_PARAMETERS,
+    GYRO_SENSOR_PARAMETERS,
+    TETHER_DEVIATIONS,
+    names,
+)
+
+from .spec import NativeSpec
+
+__all__ = ["GYRO_SENSOR", "COEFFICIENTS", "AFFINE_TOLERANCE", "RUN_TIME_DESIGN",
+           "coefficients", "assemble", "affine_error", "gyro_sensor_data"]
+
+TWO_PI = 2.0 * math.pi
+#: the coefficients p_k of the affine model, in the order of gyrosensor.c's enum
+COEFFICIENTS = (
+    "one",          # 1
+    "carrier",      # w [rad/s]: the baseband rotation
+    "c_drive",      # damping matrix entries [N m s/rad, N s/m]
+    "c_tilt_22", "c_tilt_23", "c_tilt_33", "c_bounce",
+    "coriolis",     # a w [rad^2/s]: the nominal drive's Coriolis torques per rate
+    "agc_kp", "agc_ki", "agc_kp_a", "agc_ki_a",   # the AGC PI and its setpoint terms
+    "drive_lpf_w", "lpf_w",                       # 2 pi cut-off [rad/s]
+    "fr_kp", "fr_ki",                             # rebalance PI
+    "inv_sf",       # 1 / scale_factor [1/s]
+    "fr_kp_k", "inv_k",                           # fr_kp / k, 1 / k (k the rebalance calibration)
+    "kt_c_drive", "kt_c_tilt_22", "kt_c_tilt_23", "kt_c_tilt_33", "kt_c_bounce",  # k_B T c
+    "readout_drive", "readout_sense",             # (pickoff^2 + lsb^2 h_adc / 6) (2 pi f_c)^2
+)
+_K = {name: k for k, name in enumerate(COEFFICIENTS)}
+#: the largest relative difference between the assembled matrices and sensor_model's
+AFFINE_TOLERANCE = 1e-13
+#: design parameters that stay run-time parameters of the native FMU (the damping)
+RUN_TIME_DESIGN = ("Q_drive", "Q_tilt", "Q_bounce", "Q_tilt_2", "Q_tilt_3", "damping_axis_angle")
+_DAMPING_ENTRIES = ((0, 0), (1, 1), (1, 2), (2, 2), (3, 3))  # c_drive ... c_bounce
+_N_OUTPUTS = 7
+_RANDOM_POINTS = 3  # per sense mode, besides the build-time values
+
+
+# ------------------------------------------------------------------------------ the device
+def _device(values: dict[str, Any]):
+    """``(design, deviations, nominal, model)`` of the parameter values."""
+    design = Design(**{p.name: float(values[p.name]) for p in Design.parameters()})
+    deviations = deviations_from_parameters(
+        design, {p.name: float(values.get(p.name, 0.0)) for p in TETHER_DEVIATIONS})
+    return design, deviations, symmetric_modal_model(design), device_modal_model(design,
+                                                                                  deviations)
+
+
+def _critical(design: Design) -> np.ndarray:
+    """``omega_i M_i`` of the four modes [N m s/rad, N s/m]: the damping at Q = 1, exactly as
+    :func:`~reduced_order.models.reductors.modal_model_from_analysis` forms it."""
+    unit = design.replace(Q_drive=1.0, Q_tilt=1.0, Q_bounce=1.0, Q_tilt_2=0.0, Q_tilt_3=0.0,
+                          damping_axis_angle=0.0)
+    return np.diag(symmetric_modal_model(unit).damping_matrix).copy()
+
+
+def _damping_entries(critical: np.ndarray, values: dict[str, Any]) -> tuple[float, ...]:
+    """``(c_11, c_22, c_23, c_33, c_44)`` of the damping matrix (gyrosensor.c: the same
+    operations as :func:`~reduced_order.models.reductors.tilt_damping`)."""
+    q2 = float(values["Q_tilt_2"]) or float(values["Q_tilt"])
+    q3 = float(values["Q_tilt_3"]) or float(values["Q_tilt"])
+    angle = float(values["damping_axis_angle"])
+    c, s = math.cos(angle), math.sin(angle)
+    p2, p3 = critical[1] / q2, critical[1] / q3
+    return (critical[0] / float(values["Q_drive"]),
+            (c * p2) * c + (-s * p3) * (-s), (c * p2) * s + (-s * p3) * c,
+            (s * p2) * s + (c * p3) * c, critical[3] / float(values["Q_bounce"]))
+
+
+def _value(values: dict[str, Any], name: str) -> float:
+    """A parameter's value, or its signal default when ``values`` lacks it."""
+    if name in values:
+        return float(values[name])
+    signal = {s.name: s for s in GYRO_SENSOR_PARAMETERS + GYRO_SENSOR_NOISE_PARAMETERS}[name]
+    return float(signal.default or 0.0)
+
+
+def coefficients(values: dict[str, Any], critical: np.ndarray, nominal, carrier: float,
+                 h_adc: float) -> np.ndarray:
+    """The coefficient vector ``p`` (:data:`COEFFICIENTS`) of the run-time parameter values, as
+    gyrosensor.c computes it.
+
+    Parameters
+    ----------
+    values : dict
+        Parameter values by name (SI).
+    critical : ndarray
+        ``omega_i M_i`` of the modes (:func:`_critical`).
+    nominal : ModalModel
+        The nominal device (its calibration).
+    carrier : float
+        The lock frequency [rad/s].
+    h_adc : float
+        The ADC's sample interval [s].
+    """
+    p = np.zeros(len(COEFFICIENTS))
+    a = _value(values, "drive_amplitude_setpoint")
+    cd = _damping_entries(critical, values)
+    p[_K["one"]] = 1.0
+    p[_K["carrier"]] = carrier
+    for k, c in enumerate(cd):
+        p[_K["c_drive"] + k] = c
+    p[_K["coriolis"]] = a * carrier
+    kp, ki = _value(values, "agc_kp"), _value(values, "agc_ki")
+    p[_K["agc_kp"]], p[_K["agc_ki"]] = kp, ki
+    p[_K["agc_kp_a"]], p[_K["agc_ki_a"]] = kp * a, ki * a
+    wd = TWO_PI * _value(values, "drive_lpf_cutoff")
+    ws = TWO_PI * _value(values, "lpf_cutoff")
+    p[_K["drive_lpf_w"]], p[_K["lpf_w"]] = wd, ws
+    fr_kp = _value(values, "fr_kp")
+    p[_K["fr_kp"]], p[_K["fr_ki"]] = fr_kp, _value(values, "fr_ki")
+    sf0, k0 = _calibration(nominal, a, cd[3])
+    sf = _value(values, "scale_factor") or sf0
+    k = _value(values, "rebalance_scale_factor") or k0
+    p[_K["inv_sf"]] = 1.0 / sf
+    p[_K["fr_kp_k"]], p[_K["inv_k"]] = fr_kp / k, 1.0 / k
+    kt = BOLTZMANN * _value(values, "temperature")
+    for j, c in enumerate(cd):
+        p[_K["kt_c_drive"] + j] = kt * c
+    pickoff, lsb = _value(values, "pickoff_noise"), _value(values, "adc_lsb")
+    r2 = pickoff * pickoff + lsb * lsb * h_adc / 6.0
+    p[_K["readout_drive"]], p[_K["readout_sense"]] = r2 * wd * wd, r2 * ws * ws
+    return p
+
+
+def _calibration(nominal, a: float, c33: float) -> tuple[float, float]:
+    """:func:`~reduced_order.models.sensor.nominal_calibration` from the tilt damping ``c33``
+    (gyrosensor.c: the same formula with real arithmetic)."""
+    w = TWO_PI * float(nominal.natural_frequencies_hz[0])
+    x = float(nominal.stiffness[2]) - float(nominal.mass[2]) * w * w
+    y = w * c33
+    k = float(nominal.g) * a * w
+    return k * x / (x * x + y * y), k
+
+
+# ------------------------------------------------------------------------ affine parts
+class _Layout(dict):
+    """Slices of the core states (all but the 1/f processes) of one sense mode."""
+
+    def __init__(self, nd: int, ns: int, fr: bool) -> None:
+        super().__init__()
+        self["mech"] = slice(0, 16)
+        self["dlpf"] = slice(16, 16 + nd)
+        self["agc"] = 16 + nd
+        start = 17 + nd
+        self["slpf"] = [slice(start + c * ns, start + (c + 1) * ns) for c in range(4)]
+        start += 4 * ns
+        self["frs"] = list(range(start, start + 4)) if fr else []
+        self.nc = start + (4 if fr else 0)  # dynamic core states
+        self.n0 = self.nc + 2                 # with the delta angles
+        self["angles"] = slice(self.nc, self.n0)
+
+
+def _unit_butterworth(order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`~reduced_order.models.electronics.butterworth_ss` at ``w = 1``: the filter of
+    cut-off ``w`` is ``(w A, w B, C)`` (each entry of the original is ``w`` times one of
+    these, the same product)."""
+    n = int(order)
+    A, B, C = np.zeros((n, n)), np.zeros(n), np.zeros(n)
+    src, i = None, 0
+    if n % 2:
+        A[0, 0], B[0] = -1.0, 1.0
+        src, i = 0, 1
+    for k in range(n // 2):
+        zeta = math.sin(math.pi * (2 * k + 1) / (2 * n))
+        a, b = i, i + 1
+        A[a, b], A[b, a], A[b, b] = 1.0, -1.0, -2.0 * zeta
+        if src is None:
+            B[b] = 1.0
+        else:
+            A[b, src] += 1.0
+        src, i = a, i + 2
+    C[src] = 1.0
+    return A, B, C
+
+
+class _Parts:
+    """The matrices ``A_k, B_k, C_k, W_k`` of one sense mode (dense, per coefficient)."""
+
+    def __init__(self, model, nd: int, ns: int, fr: bool) -> None:
+        lay = self.layout = _Layout(nd, ns, fr)
+        n, K = lay.n0, len(COEFFICIENTS)
+        self.A, self.B = np.zeros((K, n, n)), np.zeros((K, n, 4))
+        self.C, self.W = np.zeros((K, _N_OUTPUTS, n)), np.zeros((K, n, n))
+        self.bd, self.bs = _unit_butterworth(nd), _unit_butterworth(ns)
+        self._mechanics(model)
+        self._drive_loop()
+        filtered = self._sense_filters()
+        self._sense_outputs(filtered, fr)
+        self._noise()
+
+    def _mechanics(self, model) -> None:
+        lay, mech = self.layout, self.layout["mech"]
+        n = lay.n0
+        Minv = np.linalg.inv(model.mass_matrix)
+        Am = np.block([[np.zeros((4, 4)), np.eye(4)],
+                       [-Minv @ model.stiffness_matrix, np.zeros((4, 4))]])
+        Bm = np.vstack([np.zeros((4, 4)), Minv])
+        Cq = np.hstack([np.eye(4), np.zeros((4, 4))])
+        A0, Bb, Cb = baseband_matrices(Am, Bm, Cq, 0.0)
+        self.A[_K["one"], mech, mech] = A0
+        self.A[_K["carrier"], mech, mech] = baseband_matrices(np.zeros((8, 8)), Bm, Cq, 1.0)[0]
+        for k, (i, j) in enumerate(_DAMPING_ENTRIES):
+            E = np.zeros((4, 4))
+            E[i, j] = E[j, i] = 1.0
+            Ad = np.zeros((8, 8))
+            Ad[4:, 4:] = -Minv @ E
+            self.A[_K["c_drive"] + k, mech, mech] = baseband_matrices(Ad, Bm, Cq, 0.0)[0]
+        self.force_in = {(j, c): np.pad(Bb[:, 2 * j + k], (0, n - 16))
+                         for j in range(4) for k, c in enumerate("IQ")}
+        self.channel = {(j, c): np.pad(Cb[2 * j + k], (0, n - 16))
+                        for j in range(4) for k, c in enumerate("IQ")}
+        for r in range(3):  # Coriolis torques of the drive per rate, times a w
+            W = np.zeros(3)
+            W[r] = 1.0
+            cor = -model.gyroscopic(W)[:, 0]
+            for j in range(4):
+                self.B[_K["coriolis"], :, r] += self.force_in[(j, "I")] * cor[j]
+
+    def _drive_loop(self) -> None:
+        lay = self.layout
+        dlpf, agc, n = lay["dlpf"], lay["agc"], lay.n0
+        Ad, Bd, Cd = self.bd
+        self.A[_K["drive_lpf_w"], dlpf, dlpf] = Ad
+        self.A[_K["drive_lpf_w"], dlpf, :] += np.outer(Bd, self.channel[(0, "Q")])
+        amp = self.amp = np.zeros(n)
+        amp[dlpf] = Cd
+        f1 = self.force_in[(0, "I")]
+        self.A[_K["agc_ki"], agc, :] = -amp
+        self.B[_K["agc_ki_a"], agc, 3] = 1.0
+        self.A[_K["agc_kp"]] += np.outer(f1, -amp)
+        self.A[_K["one"], :, agc] += f1
+        self.B[_K["agc_kp_a"], :, 3] += f1
+
+    def _sense_filters(self) -> dict[str, np.ndarray]:
+        lay, n = self.layout, self.layout.n0
+        As, Bs, Cs = self.bs
+        filtered = {}
+        for sl, ch in zip(lay["slpf"], SENSE_CHANNELS):
+            j, c = int(ch[6]) - 1, ch[-1]
+            self.A[_K["lpf_w"], sl, sl] = As
+            self.A[_K["lpf_w"], sl, :] += np.outer(Bs, self.channel[(j, c)])
+            m = np.zeros(n)
+            m[sl] = Cs
+            filtered[ch] = m
+        return filtered
+
+    def _sense_outputs(self, filtered: dict[str, np.ndarray], fr: bool) -> None:
+        lay, n = self.layout, self.layout.n0
+        C = self.C
+        sign = {"theta_3_I": (0, 1.0), "theta_2_I": (1, -1.0), "theta_3_Q": (2, 1.0),
+                "theta_2_Q": (3, -1.0)}
+        if not fr:
+            for ch, (row, s) in sign.items():
+                C[_K["inv_sf"], row] = s * filtered[ch]
+        else:  # u = -(kp m + integrator): rate = -u / k (axis 3), u / k (axis 2)
+            for idx, ch in zip(lay["frs"], SENSE_CHANNELS):
+                j, c = int(ch[6]) - 1, ch[-1]
+                e = np.zeros(n)
+                e[idx] = 1.0
+                self.A[_K["fr_ki"], idx, :] = filtered[ch]
+                self.A[_K["fr_kp"]] += np.outer(self.force_in[(j, c)], -filtered[ch])
+                self.A[_K["one"]] += np.outer(self.force_in[(j, c)], -e)
+                row, s = sign[ch]
+                C[_K["fr_kp_k"], row] = s * filtered[ch]
+                C[_K["inv_k"], row] = s * e
+        C[_K["one"], 4] = self.amp
+        self.A[:, lay["angles"], :] = C[:, 0:2, :]
+        C[_K["one"], 5:7, lay["angles"]] = np.eye(2)
+
+    def _noise(self) -> None:
+        lay = self.layout
+        for k, (i, j) in enumerate(_DAMPING_ENTRIES):  # 4 k_B T C on each envelope component
+            E = np.zeros((4, 4))
+            E[i, j] = E[j, i] = 1.0
+            for c in "IQ":
+                F = np.column_stack([self.force_in[(m, c)] for m in range(4)])
+                self.W[_K["kt_c_drive"] + k] += 4.0 * F @ E @ F.T
+        Bd, Bs = self.bd[1], self.bs[1]
+        self.W[_K["readout_drive"], lay["dlpf"], lay["dlpf"]] = np.outer(Bd, Bd)
+        for sl in lay["slpf"]:
+            self.W[_K["readout_sense"], sl, sl] = np.outer(Bs, Bs)
+
+
+# ----------------------------------------------------------------------------- assembly
+def _flicker_poles(values: dict[str, Any], noisy: bool) -> np.ndarray:
+    on = (noisy and _value(values, "flicker_corner") > 0.0
+          and _value(values, "pickoff_noise") > 0.0)
+    return flicker_poles(_value(values, "flicker_corner")) if on else np.zeros(0)
+
+
+def assemble(parts: _Parts, p: np.ndarray, values: dict[str, Any], noisy: bool):
+    """``(A, B_u, C, W)`` of the full model (the core, the 1/f processes before the delta
+    angles) at the coefficients ``p``, as gyrosensor.c assembles it."""
+    lay = parts.layout
+    nf = _flicker_poles(values, noisy)
+    nc, n = lay.nc, lay.n0 + 4 * nf.size
+    where = np.r_[np.arange(nc), np.arange(nc, lay.n0) + 4 * nf.size]  # core -> full
+    A, B, C, W = np.zeros((n, n)), np.zeros((n, 4)), np.zeros((_N_OUTPUTS, n)), np.zeros((n, n))
+    A[np.ix_(where, where)] = np.tensordot(p, parts.A, 1)
+    B[where] = np.tensordot(p, parts.B, 1)
+    C[:, where] = np.tensordot(p, parts.C, 1)
+    W[np.ix_(where, where)] = np.tensordot(p, parts.W, 1)
+    if nf.size:
+        b2 = flicker_gains(_value(values, "pickoff_noise"), _value(values, "flicker_corner"),
+                           nf) ** 2
+        bs = parts.bs[1]
+        for c, sl in enumerate(lay["slpf"]):
+            for k in range(nf.size):
+                i = nc + c * nf.size + k
+                A[i, i] = -nf[k]
+                A[sl, i] = p[_K["lpf_w"]] * bs
+                W[i, i] = b2[k]
+    return A, B, C, W
+
+
+# ------------------------------------------------------------------------ verification
+def _python_sensor(values: dict[str, Any], noisy: bool):
+    """sensor_model of the Python GyroSensor.fmu at these values, and its carrier."""
+    _, _, nominal, model = _device(values)
+    electronics = SensorElectronics.from_parameters(
+        {s.name: _value(values, s.name) for s in GYRO_SENSOR_PARAMETERS}, nominal)
+    noise = None
+    if noisy:
+        noise = SensorNoise(_value(values, "temperature"), _value(values, "pickoff_noise"),
+                            _value(values, "flicker_corner"), _value(values, "adc_lsb"),
+                            nominal.communication_step())
+    return sensor_model(model, electronics, noise)
+
+
+def _entrywise_error(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest relative difference of two matrices entry by entry (inf if their shapes or
+    their patterns of nonzero entries differ)."""
+    if a.shape != b.shape or np.any((a == 0.0) != (b == 0.0)):
+        return math.inf
+    nz = b != 0.0
+    return float(np.max(np.abs(a[nz] - b[nz]) / np.abs(b[nz]))) if np.any(nz) else 0.0
+
+
+def _check_point(parts: _Parts, values: dict[str, Any], critical: np.ndarray, nominal,
+                 h_adc: float) -> float:
+    """The largest relative error of the assembled model against sensor_model's at
+    ``values`` (without and with noise); raise if it exceeds :data:`AFFINE_TOLERANCE`."""
+    fr = bool(values["force_rebalance"])
+    worst = 0.0
+    for noisy in (False, True):
+        ref = _python_sensor(values, noisy)
+        A, B, C, W = assemble(parts, coefficients(values, critical, nominal, ref.carrier, h_adc),
+                              values, noisy)
+        errors = {"A": _entrywise_error(A, ref.A), "B_u": _entrywise_error(B, ref.B_u),
+                  "C": _entrywise_error(C, ref.C)}
+        if noisy:
+            errors["W"] = _entrywise_error(W, ref.B_w @ ref.B_w.T)
+        bad = {k: e for k, e in errors.items() if not e <= AFFINE_TOLERANCE}
+        if bad:
+            raise ValueError(f"the affine sensor model differs from sensor_model "
+                             f"(force_rebalance={fr}, noise={noisy}): relative errors {bad}")
+        worst = max(worst, *errors.values())
+    return worst
+
+
+def _random_point(values: dict[str, Any], rng: np.random.Generator, fr: bool) -> dict:
+    """Run-time parameters drawn around the build-time values (the structure kept)."""
+    v = dict(values)
+    loguniform = lambda lo, hi: float(math.exp(rng.uniform(math.log(lo), math.log(hi))))  # noqa: E731
+    v.update(Q_drive=loguniform(100.0, 1e5), Q_tilt=loguniform(100.0, 1e5),
+             Q_bounce=loguniform(10.0, 1e4),
+             Q_tilt_2=loguniform(100.0, 1e5) if rng.random() < 0.7 else 0.0,
+             Q_tilt_3=loguniform(100.0, 1e5) if rng.random() < 0.7 else 0.0,
+             damping_axis_angle=float(rng.uniform(-1.5, 1.5)), force_rebalance=int(fr),
+             temperature=float(rng.uniform(1.0, 500.0)), pickoff_noise=loguniform(1e-13, 1e-9),
+             flicker_corner=loguniform(0.01, 1e3), adc_lsb=loguniform(1e-9, 1e-5))
+    for name in ("drive_amplitude_setpoint", "agc_kp", "agc_ki", "drive_lpf_cutoff",
+                 "lpf_cutoff", "fr_ki"):
+        v[name] = _value(values, name) * loguniform(0.5, 2.0)
+    v["fr_kp"] = float(_value(values, "agc_kp") * rng.uniform(0.0, 1.0))
+    if rng.random() < 0.5:
+        v["scale_factor"] = float(rng.uniform(-2.0, 2.0))
+        v["rebalance_scale_factor"] = float(rng.uniform(1e-12, 1e-9))
+    return v
+
+
+def _verify(parts: dict[bool, _Parts], values: dict[str, Any], critical: np.ndarray, nominal,
+            h_adc: float) -> float:
+    """Check the decomposition at the build-time values and at random points of both sense
+    modes, and the damping from the design's quality factors exactly as the modal model forms
+    it; return the largest relative error of the matrices."""
+    rng = np.random.default_rng(20240611)
+    worst = 0.0
+    for fr in (False, True):
+        points = [dict(values, force_rebalance=int(fr))]
+        points += [_random_point(values, rng, fr) for _ in range(_RANDOM_POINTS)]
+        for v in points:
+            _, _, nom, model = _device(v)
+            cd = _damping_entries(critical, v)
+            want = np.array(model.damping_matrix)[[0, 1, 1, 2, 3], [0, 1, 2, 2, 3]]
+            if not np.allclose(cd, want, rtol=1e-15, atol=0.0):
+                raise ValueError("the damping matrix does not follow the quality factors "
+                                 f"as baked ({cd} != {want})")
+            worst = max(worst, _check_point(parts[fr], v, critical, nom, h_adc))
+    return worst
+
+
+def affine_error(values: dict[str, Any]) -> float:
+    """The largest relative error (entry by entry) of the affine model against
+    ``sensor_model`` over the verification points of :func:`gyro_sensor_data` (it raises
+    beyond :data:`AFFINE_TOLERANCE`).
+
+    Parameters
+    ----------
+    values : dict
+        Every parameter's build-time value by name (SI).
+    """
+    design, _, nominal, model = _device(values)
+    nd, ns = int(values["drive_lpf_order"]), int(values["lpf_order"])
+    parts = {fr: _Parts(model, nd, ns, fr) for fr in (False, True)}
+    return _verify(parts, values, _critical(design), nominal,
+                   float(nominal.communication_step()))
+
+
+# ----------------------------------------------------------------------------- the data
+def _sparse(stack: np.ndarray) -> tuple[list[float], int]:
+    """``[k, row, col, value, ...]`` of the nonzero entries of ``stack[k]`` and their count."""
+    k, r, c = np.nonzero(stack)
+    out = np.column_stack([k, r, c, stack[k, r, c]]).ravel()
+    return [float(x) for x in out], int(k.size)
+
+
+def _mode_data(prefix: str, parts: _Parts) -> dict[str, Any]:
+    lay = parts.layout
+    drive = np.zeros(lay.nc)
+    drive[:lay["agc"] + 1] = 1.0  # mechanics, drive filter, AGC: the drive loop's states
+    data: dict[str, Any] = {f"{prefix}NC": int(lay.nc), f"{prefix}DRIVE_LOOP": list(drive)}
+    for name, stack in (("A", parts.A), ("B", parts.B), ("C", parts.C), ("W", parts.W)):
+        entries, count = _sparse(stack)
+        data[f"{prefix}{name}"] = entries
+        data[f"{prefix}{name}_NNZ"] = count
+    return data
+
+
+def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
+    """The C constants of the native GyroSensor.fmu (``GS_*``) from the build-time parameter
+    values; raises ValueError if the affine decomposition does not reproduce sensor_model.
+
+    Parameters
+    ----------
+    values : dict
+        Every parameter's build-time value by name (SI): the design's fields, the tether
+        deviations, the electronics and noise parameters.
+
+    Returns
+    -------
+    dict
+        Floats, ints and lists of floats (row-major arrays).
+    """
+    design, _, nominal, model = _device(values)
+    nd, ns = int(values["drive_lpf_order"]), int(values["lpf_order"])
+    critical = _critical(design)
+    h_adc = float(nominal.communication_step())
+    parts = {fr: _Parts(model, nd, ns, fr) for fr in (False, True)}
+    _verify(parts, values, critical, nominal, h_adc)
+    kick = 2.0 * model.angular_acceleration_input()
+    sense = parts[False].layout["slpf"][0].start
+    data: dict[str, Any] = {
+        "GS_DRIVE_LPF_ORDER": nd, "GS_LPF_ORDER": ns, "GS_SENSE_LPF_START": int(sense),
+        "GS_SENSE_B": [float(x) for x in parts[False].bs[1]],
+        "GS_N_COEFFICIENTS": len(COEFFICIENTS),
+        "GS_DEVICE_M": [float(x) for x in np.ravel(model.mass_matrix)],
+        "GS_DEVICE_K": [float(x) for x in np.ravel(model.stiffness_matrix)],
+        "GS_LOCK_W0": TWO_PI * float(model.natural_frequencies_hz[0]),
+        "GS_CRITICAL": [float(x) for x in critical],
+        "GS_CAL_W": TWO_PI * float(nominal.natural_frequencies_hz[0]),
+        "GS_CAL_K33": float(nominal.stiffness[2]), "GS_CAL_M33": float(nominal.mass[2]),
+        "GS_G": float(nominal.g), "GS_H_ADC": h_adc,
+        "GS_KICK": [float(x) for x in np.ravel(kick)],
+        "GS_GROWTH_LIMIT": float(SENSOR_GROWTH_LIMIT), "GS_BOLTZMANN": float(BOLTZMANN),
+        "GS_FLICKER_LO_HZ": float(FLICKER_BAND_HZ[0]),
+        "GS_FLICKER_HI_HZ": float(FLICKER_BAND_HZ[1]),
+    }
+    data.update(_mode_data("GS_OL_", parts[False]))
+    data.update(_mode_data("GS_FR_", parts[True]))
+    return data
+
+
+#: parameters fixed at build time: the geometry (the modal model), the tether deviations and
+#: the two filter orders (the number of states)
+_CONSTANT = frozenset(
+    {p.name for p in Design.parameters() if p.name not in RUN_TIME_DESIGN}
+    | set(names(TETHER_DEVIATIONS)) | {"drive_lpf_order", "lpf_order"})
+
+GYRO_SENSOR = NativeSpec(
+    name="GyroSensor",
+    slave="fmu_src.gyro_sensor_slave:GyroSensor",
+    sources=("gyrosensor.c",),
+    constant_parameters=_CONSTANT,
+    removed=frozenset(),
+    data=gyro_sensor_data,
+)
