@@ -52,3 +52,14 @@ def gyro_fmu(fmu_dir) -> Path:
 def sensor_fmu(fmu_dir) -> Path:
     """The session's GyroSensor.fmu."""
     return fmu_dir / "GyroSensor.fmu"
+
+
+@pytest.fixture(scope="session")
+def native_fmu_dir(tmp_path_factory) -> Path:
+    """Folder holding the four native FMUs of the paper device (built once)."""
+    from fmu_src.native_build import NATIVE_FMUS, build_native_all
+
+    d = tmp_path_factory.mktemp("native_fmus")
+    paths = build_native_all(d)
+    assert [p.name for p in paths] == [f"{n}.fmu" for n in NATIVE_FMUS], paths
+    return d

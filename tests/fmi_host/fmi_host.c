@@ -6,9 +6,17 @@
  * environment (env -i) it shows whether an FMU binary needs anything from the environment
  * (LD_PRELOAD, PYTHONPATH, ...) to load and run.
  *
+ * The same source builds a Windows host (x86_64-w64-mingw32-gcc -static: no DLL but the
+ * system's): LoadLibraryExW / GetProcAddress / FreeLibrary instead of dlopen / dlsym / dlclose,
+ * the command line read as UTF-16 (CommandLineToArgvW) and kept in UTF-8, files opened with
+ * _wfopen, so paths that are not ASCII work in any code page. Numbers are read and written by
+ * mingw's C99 strtod and printf (__USE_MINGW_ANSI_STDIO), which round-trip a double exactly as
+ * glibc's do.
+ *
  * Usage: fmi_host BINARY GUID RESOURCE_URI PLAN_CSV OUT_CSV
  *
  *   BINARY        binaries/linux64/<modelIdentifier>.so of an extracted FMU
+ *                 (binaries/win64/<modelIdentifier>.dll for the Windows host)
  *   GUID          the guid of modelDescription.xml
  *   RESOURCE_URI  file:///.../resources
  *   PLAN_CSV      the experiment, lines (any order, the u rows in step order):
@@ -34,9 +42,9 @@
  * Calling sequence: the attempts, fmi2Instantiate, fmi2SetupExperiment (no tolerance, start 0, no
  * stop time), fmi2EnterInitializationMode, the params, fmi2ExitInitializationMode, outputs at
  * t = 0, then per step k = 0..N-1: fmi2SetReal(inputs of row k), fmi2DoStep(k*H, H, fmi2True),
- * fmi2GetReal(outputs); then fmi2Terminate, fmi2FreeInstance, dlclose. After a failed step the
- * host asks fmi2GetRealStatus(fmi2LastSuccessfulTime), as a master does after fmi2Discard, and
- * reports the answer.
+ * fmi2GetReal(outputs); then fmi2Terminate, fmi2FreeInstance, dlclose (FreeLibrary). After a
+ * failed step the host asks fmi2GetRealStatus(fmi2LastSuccessfulTime), as a master does after
+ * fmi2Discard, and reports the answer.
  *
  * Exit status: 0 success (also: fmi2Instantiate returned NULL as the plan expects); 1 usage, plan
  * or output-file error; 2 an FMI call returned a status other than fmi2OK / fmi2Warning (or
@@ -45,7 +53,15 @@
  */
 #define _POSIX_C_SOURCE 200809L
 
+#ifdef _WIN32
+/* C99 printf and strtod (exact round trip of a double), not msvcrt's */
+#define __USE_MINGW_ANSI_STDIO 1
+#define WIN32_LEAN_AND_MEAN
+#include <windows.h>
+#include <shellapi.h>
+#else
 #include <dlfcn.h>
+#endif
 #include <errno.h>
 #include <limits.h>
 #include <stdarg.h>
@@ -61,7 +77,177 @@
 #define EXIT_LOAD 3
 
 /* ------------------------------------------------------------------------------------------ */
-/* the FMI functions used, resolved with dlsym                                                 */
+/* the platform: loading a shared library, opening a file                                      */
+
+#ifdef _WIN32
+typedef HMODULE Library;
+
+/* UTF-8 to a new UTF-16 string (free it); NULL on failure */
+static wchar_t *wide_of(const char *text)
+{
+    int n = MultiByteToWideChar(CP_UTF8, MB_ERR_INVALID_CHARS, text, -1, NULL, 0);
+    wchar_t *wide;
+
+    if (n <= 0)
+        return NULL;
+    wide = malloc((size_t)n * sizeof *wide);
+    if (wide != NULL &&
+        MultiByteToWideChar(CP_UTF8, MB_ERR_INVALID_CHARS, text, -1, wide, n) != n) {
+        free(wide);
+        wide = NULL;
+    }
+    return wide;
+}
+
+/* UTF-16 to a new UTF-8 string (free it); NULL on failure */
+static char *utf8_of(const wchar_t *wide)
+{
+    int n = WideCharToMultiByte(CP_UTF8, 0, wide, -1, NULL, 0, NULL, NULL);
+    char *text;
+
+    if (n <= 0)
+        return NULL;
+    text = malloc((size_t)n);
+    if (text != NULL && WideCharToMultiByte(CP_UTF8, 0, wide, -1, text, n, NULL, NULL) != n) {
+        free(text);
+        text = NULL;
+    }
+    return text;
+}
+
+static const char *library_error(void)
+{
+    static char message[512];
+    DWORD code = GetLastError();
+    DWORD n = FormatMessageA(FORMAT_MESSAGE_FROM_SYSTEM | FORMAT_MESSAGE_IGNORE_INSERTS, NULL,
+                             code, 0, message, (DWORD)sizeof message, NULL);
+
+    while (n > 0 && (message[n - 1] == '\n' || message[n - 1] == '\r' || message[n - 1] == ' '))
+        message[--n] = '\0';
+    if (n == 0)
+        snprintf(message, sizeof message, "error %lu", (unsigned long)code);
+    else
+        snprintf(message + n, sizeof message - n, " (error %lu)", (unsigned long)code);
+    return message;
+}
+
+/* the DLL's own folder is searched for its dependencies, as an FMU's binaries need */
+static Library library_open(const char *path)
+{
+    wchar_t *wide = wide_of(path);
+    Library library;
+
+    if (wide == NULL) {
+        SetLastError(ERROR_NO_UNICODE_TRANSLATION);
+        return NULL;
+    }
+    library = LoadLibraryExW(wide, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
+    free(wide);
+    return library;
+}
+
+static void *library_symbol(Library library, const char *name)
+{
+    FARPROC symbol = GetProcAddress(library, name);
+    void *p;
+
+    /* ISO C has no cast between object and function pointers; the sizes agree on Win64 */
+    memcpy(&p, &symbol, sizeof p);
+    return p;
+}
+
+static void library_close(Library library)
+{
+    FreeLibrary(library);
+}
+
+static FILE *open_file(const char *path, const char *mode)
+{
+    wchar_t *wide_path = wide_of(path), *wide_mode = wide_of(mode);
+    FILE *file = NULL;
+
+    if (wide_path != NULL && wide_mode != NULL)
+        file = _wfopen(wide_path, wide_mode);
+    else
+        errno = EINVAL;
+    free(wide_path);
+    free(wide_mode);
+    return file;
+}
+#else
+typedef void *Library;
+
+static const char *library_error(void)
+{
+    const char *why = dlerror();
+    return why != NULL ? why : "symbol is NULL";
+}
+
+static Library library_open(const char *path)
+{
+    return dlopen(path, RTLD_NOW | RTLD_LOCAL);
+}
+
+static void *library_symbol(Library library, const char *name)
+{
+    dlerror();
+    return dlsym(library, name);
+}
+
+static void library_close(Library library)
+{
+    dlclose(library);
+}
+
+static FILE *open_file(const char *path, const char *mode)
+{
+    return fopen(path, mode);
+}
+#endif
+
+static char *copy_string(const char *text)
+{
+    size_t n = strlen(text) + 1;
+    char *copy = malloc(n);
+
+    if (copy != NULL)
+        memcpy(copy, text, n);
+    return copy;
+}
+
+/* One line of file into *line (grown as needed, the line end kept as read); returns its
+ * length, or -1 at the end of the file or on an error (getline is POSIX, not C99). */
+static long read_line(char **line, size_t *size, FILE *file)
+{
+    size_t length = 0;
+
+    if (*line == NULL || *size < 128) {
+        char *grown = realloc(*line, 128);
+        if (grown == NULL)
+            return -1;
+        *line = grown;
+        *size = 128;
+    }
+    for (;;) {
+        if (fgets(*line + length, (int)(*size - length), file) == NULL)
+            return length > 0 && !ferror(file) ? (long)length : -1;
+        length += strlen(*line + length);
+        if (length > 0 && (*line)[length - 1] == '\n')
+            return (long)length;
+        if (length + 1 >= *size) {
+            char *grown = realloc(*line, 2 * *size);
+            if (grown == NULL)
+                return -1;
+            *line = grown;
+            *size *= 2;
+        } else if (feof(file) || ferror(file)) {
+            return ferror(file) ? -1 : (long)length;
+        }
+    }
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* the FMI functions used, resolved with dlsym (GetProcAddress)                                */
 
 typedef struct {
     fmi2GetVersionTYPE *getVersion;
@@ -81,16 +267,13 @@ typedef struct {
 
 /* Look up one symbol and store it in a function pointer (memcpy: ISO C has no cast between
  * object and function pointers; POSIX guarantees the representations agree). */
-static int resolve(void *library, const char *name, void *slot, size_t slot_size)
+static int resolve(Library library, const char *name, void *slot, size_t slot_size)
 {
-    void *symbol;
+    void *symbol = library_symbol(library, name);
 
-    dlerror();
-    symbol = dlsym(library, name);
     if (symbol == NULL) {
-        const char *why = dlerror();
         fprintf(stderr, "fmi_host: the FMU binary lacks the FMI function %s (%s)\n", name,
-                why != NULL ? why : "symbol is NULL");
+                library_error());
         return 0;
     }
     memcpy(slot, &symbol, slot_size);
@@ -99,7 +282,7 @@ static int resolve(void *library, const char *name, void *slot, size_t slot_size
 
 #define RESOLVE(field, name) ok = resolve(library, name, &api->field, sizeof api->field) && ok
 
-static int resolve_api(void *library, FmiApi *api)
+static int resolve_api(Library library, FmiApi *api)
 {
     int ok = 1;
 
@@ -233,12 +416,13 @@ static int parse_real(const char *text, double *value)
     return *end == '\0' && !(errno == ERANGE && (*value > 1.0 || *value < -1.0));
 }
 
-static int parse_long(const char *text, long min, long max, long *value)
+/* long long: a long is 32 bits on Windows */
+static int parse_long(const char *text, long long min, long long max, long long *value)
 {
     char *end;
 
     errno = 0;
-    *value = strtol(text, &end, 10);
+    *value = strtoll(text, &end, 10);
     if (end == text || errno == ERANGE)
         return 0;
     while (*end == ' ' || *end == '\t')
@@ -248,10 +432,10 @@ static int parse_long(const char *text, long min, long max, long *value)
 
 static int parse_vr(const char *text, fmi2ValueReference *vr)
 {
-    long value;
+    long long value;
 
     /* fmi2ValueReference is a 32-bit unsigned int */
-    if (!parse_long(text, 0, (long)UINT_MAX < LONG_MAX ? (long)UINT_MAX : LONG_MAX, &value))
+    if (!parse_long(text, 0, UINT_MAX, &value))
         return 0;
     *vr = (fmi2ValueReference)value;
     return 1;
@@ -285,7 +469,7 @@ static int parse_param(Plan *plan, char **f, long nf, const char *path, size_t l
 {
     Param *grown;
     Param p;
-    long integer;
+    long long integer;
 
     memset(&p, 0, sizeof p);
     if (nf != 4)
@@ -357,7 +541,7 @@ static int parse_attempt(Plan *plan, char **f, long nf, const char *path, size_t
     if (grown == NULL)
         return plan_error(path, line_no, "out of memory");
     plan->attempts = grown;
-    plan->attempts[plan->n_attempts] = strdup(f[1]);
+    plan->attempts[plan->n_attempts] = copy_string(f[1]);
     if (plan->attempts[plan->n_attempts] == NULL)
         return plan_error(path, line_no, "out of memory");
     plan->n_attempts++;
@@ -372,16 +556,16 @@ static int read_plan(const char *path, Plan *plan)
     char **fields = NULL;
     size_t max_fields = 0;
     size_t line_no = 0;
-    ssize_t length;
+    long length;
     int ok = 1;
 
     memset(plan, 0, sizeof *plan);
-    file = fopen(path, "r");
+    file = open_file(path, "r");
     if (file == NULL) {
         fprintf(stderr, "fmi_host: cannot open the plan %s: %s\n", path, strerror(errno));
         return 0;
     }
-    while (ok && (length = getline(&line, &line_size, file)) != -1) {
+    while (ok && (length = read_line(&line, &line_size, file)) != -1) {
         long nf;
         line_no++;
         while (length > 0 && (line[length - 1] == '\n' || line[length - 1] == '\r'))
@@ -406,7 +590,7 @@ static int read_plan(const char *path, Plan *plan)
         } else if (strcmp(fields[0], "param") == 0) {
             ok = parse_param(plan, fields, nf, path, line_no);
         } else if (strcmp(fields[0], "step") == 0) {
-            long n;
+            long long n;
             if (plan->have_step)
                 ok = plan_error(path, line_no, "a second step line");
             else if (nf != 3 || !parse_real(fields[1], &plan->h) || !(plan->h > 0.0) ||
@@ -599,6 +783,11 @@ static const char *instance_name_of(const char *binary, char *buffer, size_t siz
     const char *base = strrchr(binary, '/');
     char *dot;
 
+#ifdef _WIN32
+    const char *backslash = strrchr(binary, '\\');
+    if (backslash != NULL && (base == NULL || backslash > base))
+        base = backslash;
+#endif
     base = base != NULL ? base + 1 : binary;
     snprintf(buffer, size, "%s", base);
     dot = strrchr(buffer, '.');
@@ -607,14 +796,14 @@ static const char *instance_name_of(const char *binary, char *buffer, size_t siz
     return buffer;
 }
 
-int main(int argc, char **argv)
+static int run(int argc, char **argv)
 {
     /* the FMU may keep the pointer to the callbacks: they must outlive the instance */
     static fmi2CallbackFunctions callbacks;
     const char *binary, *guid, *resource_uri, *plan_path, *out_path;
     char instance_name[256];
     const char *version;
-    void *library;
+    Library library;
     FmiApi api;
     Plan plan;
     FILE *out;
@@ -638,15 +827,15 @@ int main(int argc, char **argv)
         return EXIT_USAGE;
     }
 
-    library = dlopen(binary, RTLD_NOW | RTLD_LOCAL);
+    library = library_open(binary);
     if (library == NULL) {
-        fprintf(stderr, "fmi_host: cannot load %s: %s\n", binary, dlerror());
+        fprintf(stderr, "fmi_host: cannot load %s: %s\n", binary, library_error());
         plan_free(&plan);
         return EXIT_LOAD;
     }
     memset(&api, 0, sizeof api);
     if (!resolve_api(library, &api)) {
-        dlclose(library);
+        library_close(library);
         plan_free(&plan);
         return EXIT_LOAD;
     }
@@ -654,15 +843,16 @@ int main(int argc, char **argv)
     if (version == NULL || strcmp(version, fmi2Version) != 0) {
         fprintf(stderr, "fmi_host: fmi2GetVersion returned \"%s\", expected \"%s\"\n",
                 version != NULL ? version : "(null)", fmi2Version);
-        dlclose(library);
+        library_close(library);
         plan_free(&plan);
         return EXIT_LOAD;
     }
 
-    out = fopen(out_path, "w");
+    /* binary: the same bytes (line ends) on every platform */
+    out = open_file(out_path, "wb");
     if (out == NULL) {
         fprintf(stderr, "fmi_host: cannot create %s: %s\n", out_path, strerror(errno));
-        dlclose(library);
+        library_close(library);
         plan_free(&plan);
         return EXIT_USAGE;
     }
@@ -701,7 +891,42 @@ int main(int argc, char **argv)
         fprintf(stderr, "fmi_host: error writing %s: %s\n", out_path, strerror(errno));
         result = EXIT_USAGE;
     }
-    dlclose(library);
+    library_close(library);
     plan_free(&plan);
     return result;
 }
+
+#ifdef _WIN32
+/* The arguments as UTF-16 (the char argv of Windows is in the ANSI code page, which cannot
+ * hold every path), converted to UTF-8 for run. */
+int main(void)
+{
+    int argc = 0, i, result;
+    wchar_t **wide = CommandLineToArgvW(GetCommandLineW(), &argc);
+    char **argv;
+
+    if (wide == NULL) {
+        fprintf(stderr, "fmi_host: cannot read the command line\n");
+        return EXIT_USAGE;
+    }
+    argv = calloc((size_t)argc + 1, sizeof *argv);
+    for (i = 0; argv != NULL && i < argc; i++) {
+        argv[i] = utf8_of(wide[i]);
+        if (argv[i] == NULL) {
+            fprintf(stderr, "fmi_host: argument %d is not valid UTF-16\n", i);
+            break;
+        }
+    }
+    LocalFree(wide);
+    result = argv != NULL && i == argc ? run(argc, argv) : EXIT_USAGE;
+    for (i = 0; argv != NULL && i < argc; i++)
+        free(argv[i]);
+    free(argv);
+    return result;
+}
+#else
+int main(int argc, char **argv)
+{
+    return run(argc, argv);
+}
+#endif
