@@ -46,6 +46,13 @@ difference of the rate estimates (outside the tilt's angular-acceleration ring a
 its scale factor and bandwidth next to the carrier loop's, and the Allan deviation of a 200 s
 noisy record at 10 ms against the python-control prediction
 (:func:`system_examples.noise_study.sensor_noise`); checks ``sensor_*``, plot ``sensor.png``.
+
+Native GyroSensor (FMU backend, when a C compiler ``cc`` is installed): the demo builds the
+native GyroSensor.fmu of its device (steps in C, no Python at run time;
+:mod:`fmu_src.native_build`) into ``<out>/native-fmus`` and runs it beside the Python
+GyroSensor.fmu on the same runs, noise off: ``res["sensor"]["native"]`` holds the largest
+difference of every output relative to its full scale, check ``sensor_native.<mode>``
+(:data:`CRITERIA`).
 """
 
 from __future__ import annotations
@@ -58,6 +65,8 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from reduced_order.physics.design import Design
 
@@ -79,9 +88,9 @@ from .noise_study import sensor_noise
 from .quadrature_study import ZERO_RATE_FLOOR, compare_quadrature_control
 from .report import write_imperfect_plot, write_plots, write_sensor_plot
 from .results import Check, DemoResult
-from .sensor_study import sensor_beside
+from .sensor_study import SENSOR_OUTPUT_NAMES, sensor_beside
 
-__all__ = ["CRITERIA", "ensure_fmus", "run_demo"]
+__all__ = ["CRITERIA", "NATIVE_DIR_NAME", "ensure_fmus", "ensure_native_sensor", "run_demo"]
 
 #: the acceptance criteria: name -> (description, limit)
 CRITERIA = {
@@ -107,7 +116,10 @@ CRITERIA = {
     "sensor_scale_factor": ("|SF_GyroSensor / SF_carrier - 1|", 1e-3),
     "sensor_bandwidth": ("|BW_GyroSensor / BW_carrier - 1|", 0.05),
     "sensor_arw": ("|ARW_GyroSensor / ARW_pred - 1| (long tau)", 0.15),
+    "sensor_native": ("max |native - Python GyroSensor| / full scale (noise off)", 1e-9),
 }
+#: the folder (in the demo's output folder) of the native GyroSensor.fmu of the demo's device
+NATIVE_DIR_NAME = "native-fmus"
 #: GyroSensor's noisy record in the demo [s] (at 10 ms: about a second of wall time)
 SENSOR_RECORD_S = 200.0
 
@@ -154,6 +166,58 @@ def ensure_fmus(fmu_dir: str | os.PathLike, rebuild: bool = False, log=None) -> 
     if missing:
         raise RuntimeError(f"FMU build did not produce {missing}")
     return paths
+
+
+def ensure_native_sensor(native_dir: str | os.PathLike, design: Design, log=None
+                         ) -> Path | None:
+    """Build the native GyroSensor.fmu of ``design`` (its steps in C) into ``native_dir``.
+
+    Returns None, with a status line, when there is no C compiler (``cc``): the demo then runs
+    the Python FMUs only.
+
+    Parameters
+    ----------
+    native_dir : str or Path
+        Folder of the FMU (created).
+    design : Design
+        The demo's device.
+    log : callable, optional
+        ``log(message)`` for the status lines.
+    """
+    import shutil
+
+    from fmu_src.native_build import LINUX_COMPILER, build_native_fmu, native_spec, native_values
+
+    say = log or (lambda message: None)
+    if shutil.which(LINUX_COMPILER) is None:
+        say(f"no C compiler ({LINUX_COMPILER}): the native GyroSensor.fmu is not built")
+        return None
+    say(f"building the native GyroSensor.fmu into {native_dir} ...")
+    spec = native_spec("GyroSensor")
+    return build_native_fmu(spec, native_dir, native_values(spec, design=design),
+                            windows=False)
+
+
+def _native_sensor_summary(runs: dict[str, SimResult], analyses: dict[str, dict],
+                           sensor_runs: dict[str, SimResult], native_fmu: Path,
+                           experiment: Experiment, model, design: Design
+                           ) -> tuple[dict, dict[str, Check]]:
+    """(``res["sensor"]["native"]``, checks): the native GyroSensor.fmu beside the Python one,
+    on the same runs, noise off."""
+    out: dict[str, Any] = {"fmu": str(native_fmu), "modes": {}}
+    checks = {}
+    for mode, run in runs.items():
+        native, figures = sensor_beside(run, analyses[mode]["parameters"], native_fmu, model,
+                                        experiment.settle_s, experiment.lock_window_s,
+                                        design=design)
+        python = sensor_runs[mode]
+        worst = max(float(np.max(np.abs(native.data[k] - python.data[k])))
+                    / max(float(np.max(np.abs(python.data[k]))), 1e-300)
+                    for k in SENSOR_OUTPUT_NAMES)
+        out["modes"][mode] = {"max_difference_relative": worst,
+                              "speed_sim_s_per_wall_s": figures["speed_sim_s_per_wall_s"]}
+        checks[f"sensor_native.{mode}"] = _check(worst, CRITERIA["sensor_native"][1])
+    return out, checks
 
 
 def _check(value: float, limit: float) -> Check:
@@ -408,6 +472,11 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         sensor, sensor_runs, schecks = _sensor_summary(
             runs, analyses, fmu_paths(fmu_dir)["sensor"], exp, model, loops, device)
         checks.update(schecks)
+        native = ensure_native_sensor(out / NATIVE_DIR_NAME, device, log)
+        if native is not None:
+            sensor["native"], nchecks = _native_sensor_summary(runs, analyses, sensor_runs,
+                                                               native, exp, model, device)
+            checks.update(nchecks)
     imperfect = None
     imp_run = None
     if perturbations:

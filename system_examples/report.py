@@ -184,6 +184,14 @@ def results_table(result: DemoResult) -> str:
             f"  (at tau = {nz['bias_instability_tau_s']:.3g} s: the record needs "
             f"{BIAS_RECORD_FACTOR * nz['bias_instability_tau_s']:.3g} s)",
         ]
+        nat = sen.get("native")
+        if nat:
+            lines.append("  native GyroSensor.fmu (steps in C, no Python) beside the Python one:")
+            for mode, v in nat["modes"].items():
+                lines.append(f"    {mode.replace('_', ' ') + ': largest difference':<34s} "
+                             f"{v['max_difference_relative']:>16.2g} "
+                             f"{'< 1e-9 of full scale':>18s}  {ok('sensor_native.' + mode)} "
+                             f"({v['speed_sim_s_per_wall_s']:.0f} simulated s per wall s)")
     dz = res["designs"]
     lines += ["", "loop designs (python-control, averaged models):"]
     for key, label in (("pll", "PLL"), ("agc", "AGC"), ("force_rebalance", "force rebalance")):

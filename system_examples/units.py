@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -195,6 +196,18 @@ def _extracted(path: Path) -> str:
     return d
 
 
+def _settable(md, parameters: Mapping[str, float], fmu_name: str) -> dict[str, float]:
+    """``parameters`` without the FMU's constants, each of which must have the value given."""
+    constants = {v.name: v for v in md.modelVariables if v.variability == "constant"}
+    for name in parameters.keys() & constants.keys():
+        start = str(constants[name].start)
+        built = float({"true": 1.0, "false": 0.0}.get(start, start))
+        if not math.isclose(float(parameters[name]), built, rel_tol=1e-12, abs_tol=1e-300):
+            raise ValueError(f"{fmu_name} was built with {name} = {built:g}, the run needs "
+                             f"{float(parameters[name]):g}: build it for this device")
+    return {k: v for k, v in parameters.items() if k not in constants}
+
+
 class FmuUnit(Unit):
     """An FMI 2.0 co-simulation FMU driven through fmpy's ``FMU2Slave``.
 
@@ -206,7 +219,8 @@ class FmuUnit(Unit):
         The variables the master sets / reads each step, in that order.
     parameters : mapping, optional
         Start values to set before initialisation ``{name: value}`` (Real, Integer or
-        Boolean variables).
+        Boolean variables). A parameter that the FMU has as a constant (a native FMU's design,
+        fixed when it was built) is not set but must have that value (``ValueError``).
     instance_name : str, optional
     unzip_dir : path, optional
         An extracted copy of the FMU to use (default: extracted once per process into a
@@ -226,6 +240,7 @@ class FmuUnit(Unit):
         missing = [n for n in (*inputs, *outputs, *(parameters or {})) if n not in self.vr]
         if missing:
             raise ValueError(f"{self.path.name} has no variable(s) {missing}")
+        parameters = _settable(self.md, parameters or {}, self.path.name)
         self.unzip_dir = str(unzip_dir) if unzip_dir is not None else _extracted(self.path)
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,

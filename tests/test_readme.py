@@ -177,6 +177,11 @@ def run_page(page: str, tmp_path: Path, request, languages: tuple[str, ...]) -> 
         for link in (tmp_path / "out" / "demo" / "fmus", tmp_path / "out" / "fmus"):
             if not link.exists():
                 os.symlink(fmu_dir, link, target_is_directory=True)
+    if any("native-fmus" in e.code for e in runnable):
+        link = tmp_path / "out" / "demo" / "native-fmus"
+        link.parent.mkdir(parents=True, exist_ok=True)
+        if not link.exists():
+            os.symlink(request.getfixturevalue("native_fmu_dir"), link, target_is_directory=True)
     env = {**os.environ, "MPLBACKEND": "Agg",
            "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
     failures: list[str] = []

@@ -157,11 +157,14 @@ def build_parser() -> argparse.ArgumentParser:
                                      "in-process or on dask.distributed, results streamed to "
                                      "disk; yield against limits with its confidence interval; "
                                      "histograms into --out."))
-    add_build_arguments(command("build", [JSON, OUT], cmd_build, "build MemsGyro.fmu, the "
-                                "electronics FMUs and GyroSensor.fmu",
+    add_build_arguments(command("build", [DESIGN, JSON, OUT], cmd_build, "build MemsGyro.fmu, "
+                                "the electronics FMUs and GyroSensor.fmu",
                                 "Build MemsGyro.fmu, DriveElectronics.fmu, SenseElectronics.fmu "
                                 "and GyroSensor.fmu (the baseband sensor for system simulators) "
-                                "into --out (default out/fmus)."))
+                                "into --out (default out/fmus): Python FMUs that take the design "
+                                "as parameters, or with --native one device's FMUs with their "
+                                "steps in C and no Python at run time (default out/native-fmus)."
+                                ))
     add_noise_arguments(command("noise", [DESIGN, JSON, OUT], cmd_noise,
                                 "rate noise: the budget, ARW and bias instability",
                                 "The noise budget of the sensor (thermomechanical, pickoff, "

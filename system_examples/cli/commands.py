@@ -256,27 +256,65 @@ def add_build_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The ``build``-only options."""
     from fmu_src.fmu_builder import RUNTIMES
 
-    p.add_argument("--runtime", choices=RUNTIMES, default=RUNTIMES[0],
-                   help="the FMUs' FMI binary: the project's runtime (default; finds a Python "
-                        "at run time) or pythonfmu's builder and binary (linux64 and win64; "
-                        "its limits: docs/importers.md)")
+    p.add_argument("--runtime", choices=RUNTIMES, default=None,
+                   help="the Python FMUs' FMI binary: the project's runtime (default; finds a "
+                        "Python at run time) or pythonfmu's builder and binary (linux64 and "
+                        "win64; its limits: docs/importers.md)")
+    p.add_argument("--native", action="store_true",
+                   help="build native FMUs instead: the device designed now (--preset, --set, "
+                        "--perturb), each step in C, no Python at run time (linux64, and win64 "
+                        "when x86_64-w64-mingw32-gcc is installed)")
+    p.add_argument("--perturb", nargs="+", action="extend", default=[], metavar="PERTURBATION",
+                   help="with --native: tether deviations of the device, e.g. "
+                        "tether1.width=-0.5%% tether2.angle=0.3deg (grammar of 'gyro-fmu "
+                        "coupled')")
     return p
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    """``gyro-fmu build [--out DIR] [--runtime R] [--json]``: the FMU paths, one per line (or
-    as JSON)."""
-    from fmu_src.build import build_all
+    """``gyro-fmu build [--out DIR] [--runtime R | --native [--preset P] [--set F=V ...]
+    [--perturb SPEC ...]] [--json]``: the FMU paths, one per line (or as JSON)."""
+    if args.native:
+        paths = _build_native(args)
+    else:
+        if args.overrides or args.perturb or args.preset != "paper":
+            raise UserError("--preset, --set and --perturb need --native (the Python FMUs take "
+                            "the design as parameters at run time)")
+        from fmu_src.build import build_all
 
-    out = out_dir(args, "out/fmus")
-    paths = build_all(out, log=lambda m: print(m, file=sys.stderr, flush=True),
-                      runtime=args.runtime)
+        paths = build_all(out_dir(args, "out/fmus"),
+                          log=lambda m: print(m, file=sys.stderr, flush=True),
+                          runtime=args.runtime or "project")
     if args.json:
         print_json({"fmus": {p.stem: str(p) for p in paths}})
     else:
         for path in paths:
             print(path)
     return 0
+
+
+def _build_native(args: argparse.Namespace) -> list[Path]:
+    """The native FMUs of ``gyro-fmu build --native``."""
+    import warnings
+
+    from fmu_src.native_build import build_native_all
+    from reduced_order.physics.imperfect_tethers import parse_perturbations
+
+    if args.runtime is not None:
+        raise UserError("--runtime is for the Python FMUs; --native FMUs run no Python")
+    design = design_from_args(args.preset, args.overrides)
+    try:
+        parse_perturbations(args.perturb, design)
+    except ValueError as exc:
+        raise UserError(f"--perturb: {exc}") from None
+    out = out_dir(args, "out/native-fmus")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        paths = build_native_all(out, args.preset, dict(args.overrides), args.perturb,
+                                 log=lambda m: print(m, file=sys.stderr, flush=True))
+    for message in {str(w.message) for w in caught}:
+        print(f"warning: {message}", file=sys.stderr)
+    return paths
 
 
 # ------------------------------------------------------------------------------ demo
