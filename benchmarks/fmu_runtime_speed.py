@@ -219,8 +219,9 @@ def profile(kind: str, n: int, h: float, f_drive: float, seed: int = 1
     Parameters
     ----------
     kind : str
-        One of :data:`GYRO_PROFILES` (the 8 MemsGyro inputs), ``"drive"`` (``theta_1``) or
-        ``"sense"`` (``theta_2, theta_3, ref_cos, ref_sin, f_est``).
+        One of :data:`GYRO_PROFILES` (the 8 MemsGyro inputs), ``"drive"`` (``theta_1``),
+        ``"sense"`` (``theta_2, theta_3, ref_cos, ref_sin, f_est``) or ``"rates"`` (GyroSensor's
+        ``rate_1..3``, changing every step: sines and a ramp).
     n : int
         Number of cycles.
     h : float
@@ -248,6 +249,10 @@ def profile(kind: str, n: int, h: float, f_drive: float, seed: int = 1
     elif kind == "sense":
         u = np.column_stack([1e-6 * np.cos(w * t), 1e-6 * np.sin(w * t), np.cos(w * t),
                              np.sin(w * t), np.full(n, f_drive)])
+    elif kind == "rates":
+        u = np.column_stack([0.1 * np.sin(2.0 * math.pi * 5.0 * t),
+                             np.sin(2.0 * math.pi * 10.0 * t) + t / max(t[-1], h),
+                             0.5 * np.cos(2.0 * math.pi * 3.0 * t)])
     elif kind in GYRO_PROFILES:
         u = np.zeros((n, len(GYRO_INPUTS)))
         u[:, 1] = 10.0

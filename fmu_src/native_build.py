@@ -47,6 +47,7 @@ from reduced_order.physics.imperfect_tethers import parse_perturbations
 from reduced_order.physics.presets import preset
 from reduced_order.signals import TETHER_DEVIATION_FIELDS
 
+from .build import FMU_NAMES, gyro_sensor_defaults
 from .model_description import model_description
 from .native.spec import NativeSpec
 
@@ -64,8 +65,10 @@ _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 LINUX_COMPILER = "cc"
 WINDOWS_COMPILER = "x86_64-w64-mingw32-gcc"
 _FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra")
-#: the native FMUs by name, in build order: ``module:attribute`` of each NativeSpec
-NATIVE_FMUS = {
+#: the native FMUs, in build order: every FMU of the project
+NATIVE_FMUS = FMU_NAMES
+#: ``module:attribute`` of each native FMU's NativeSpec
+_SPECS = {
     "MemsGyro": "fmu_src.native.memsgyro_data:MEMS_GYRO",
     "DriveElectronics": "fmu_src.native.electronics_data:DRIVE_ELECTRONICS",
     "SenseElectronics": "fmu_src.native.electronics_data:SENSE_ELECTRONICS",
@@ -84,8 +87,8 @@ def _load(target: str) -> Any:
 
 
 def native_spec(name: str) -> NativeSpec:
-    """The :class:`NativeSpec` of the native FMU ``name`` (a key of :data:`NATIVE_FMUS`)."""
-    return _load(NATIVE_FMUS[name])
+    """The :class:`NativeSpec` of the native FMU ``name`` (one of :data:`NATIVE_FMUS`)."""
+    return _load(_SPECS[name])
 
 
 def native_values(spec: NativeSpec, preset_name: str = "paper",
@@ -112,8 +115,6 @@ def native_values(spec: NativeSpec, preset_name: str = "paper",
     dict
         Parameter name to value (SI units; Integer and Boolean values as int).
     """
-    from .build import gyro_sensor_defaults
-
     if design is None:
         design = preset(preset_name)
         if overrides:

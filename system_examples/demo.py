@@ -215,7 +215,8 @@ def _native_sensor_summary(runs: dict[str, SimResult], analyses: dict[str, dict]
                     / max(float(np.max(np.abs(python.data[k]))), 1e-300)
                     for k in SENSOR_OUTPUT_NAMES)
         out["modes"][mode] = {"max_difference_relative": worst,
-                              "speed_sim_s_per_wall_s": figures["speed_sim_s_per_wall_s"]}
+                              "step_us": 1e6 * figures["step_s"]
+                              / figures["speed_sim_s_per_wall_s"]}
         checks[f"sensor_native.{mode}"] = _check(worst, CRITERIA["sensor_native"][1])
     return out, checks
 

@@ -191,7 +191,7 @@ def results_table(result: DemoResult) -> str:
                 lines.append(f"    {mode.replace('_', ' ') + ': largest difference':<34s} "
                              f"{v['max_difference_relative']:>16.2g} "
                              f"{'< 1e-9 of full scale':>18s}  {ok('sensor_native.' + mode)} "
-                             f"({v['speed_sim_s_per_wall_s']:.0f} simulated s per wall s)")
+                             f"({v['step_us']:.1f} us per step)")
     dz = res["designs"]
     lines += ["", "loop designs (python-control, averaged models):"]
     for key, label in (("pll", "PLL"), ("agc", "AGC"), ("force_rebalance", "force rebalance")):

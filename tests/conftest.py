@@ -56,10 +56,18 @@ def sensor_fmu(fmu_dir) -> Path:
 
 @pytest.fixture(scope="session")
 def native_fmu_dir(tmp_path_factory) -> Path:
-    """Folder holding the four native FMUs of the paper device (built once)."""
-    from fmu_src.native_build import NATIVE_FMUS, build_native_all
+    """Folder holding the four native FMUs of the paper device (built once, by the command
+    line: ``gyro-fmu build --native``)."""
+    import contextlib
+    import io
+    import json
+
+    from fmu_src.native_build import NATIVE_FMUS
+    from system_examples.cli import main
 
     d = tmp_path_factory.mktemp("native_fmus")
-    paths = build_native_all(d)
-    assert [p.name for p in paths] == [f"{n}.fmu" for n in NATIVE_FMUS], paths
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["build", "--native", "--out", str(d), "--json"]) == 0
+    assert list(json.loads(out.getvalue())["fmus"]) == list(NATIVE_FMUS)
     return d

@@ -216,6 +216,6 @@ def test_instantiate_and_free_do_not_grow_the_process(native_fmus, name):
     for _ in range(20):  # warm-up: fmpy's and the allocator's own first allocations
         cycle()
     before = _rss_kib()
-    for _ in range(200):
+    for _ in range(100):
         cycle()
-    assert _rss_kib() - before < 1024  # KiB over 200 cycles
+    assert _rss_kib() - before < 512  # KiB over 100 cycles (one instance's memos: 10-100 KiB)

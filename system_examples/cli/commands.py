@@ -273,7 +273,7 @@ def add_build_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def cmd_build(args: argparse.Namespace) -> int:
     """``gyro-fmu build [--out DIR] [--runtime R | --native [--preset P] [--set F=V ...]
-    [--perturb SPEC ...]] [--json]``: the FMU paths, one per line (or as JSON)."""
+    [--perturb PERTURBATION ...]] [--json]``: the FMU paths, one per line (or as JSON)."""
     if args.native:
         paths = _build_native(args)
     else:
@@ -295,26 +295,23 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 def _build_native(args: argparse.Namespace) -> list[Path]:
     """The native FMUs of ``gyro-fmu build --native``."""
-    import warnings
+    import shutil
 
-    from fmu_src.native_build import build_native_all
+    from fmu_src.native_build import LINUX_COMPILER, build_native_all
     from reduced_order.physics.imperfect_tethers import parse_perturbations
 
     if args.runtime is not None:
         raise UserError("--runtime is for the Python FMUs; --native FMUs run no Python")
+    if shutil.which(LINUX_COMPILER) is None:
+        raise UserError(f"--native needs a C compiler ({LINUX_COMPILER}) on PATH")
     design = design_from_args(args.preset, args.overrides)
     try:
         parse_perturbations(args.perturb, design)
     except ValueError as exc:
         raise UserError(f"--perturb: {exc}") from None
-    out = out_dir(args, "out/native-fmus")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        paths = build_native_all(out, args.preset, dict(args.overrides), args.perturb,
-                                 log=lambda m: print(m, file=sys.stderr, flush=True))
-    for message in {str(w.message) for w in caught}:
-        print(f"warning: {message}", file=sys.stderr)
-    return paths
+    return build_native_all(out_dir(args, "out/native-fmus"), args.preset,
+                            dict(args.overrides), args.perturb,
+                            log=lambda m: print(m, file=sys.stderr, flush=True))
 
 
 # ------------------------------------------------------------------------------ demo
