@@ -50,6 +50,7 @@ from reduced_order.signals import TETHER_DEVIATION_FIELDS
 from .build import FMU_NAMES, gyro_sensor_defaults
 from .model_description import model_description
 from .native.spec import NativeSpec
+from .slave_base import VALUE_LIMIT
 
 __all__ = ["NATIVE_DIR", "CORE_SOURCES", "NATIVE_FMUS", "LINUX_COMPILER", "WINDOWS_COMPILER",
            "native_values", "native_variables", "data_source", "build_native_fmu",
@@ -185,6 +186,7 @@ def data_source(variables: Sequence[Any], input_derivatives: Sequence[str], guid
              "#include <math.h>", '#include "native_model.h"', "",
              f'const char NATIVE_GUID[] = "{guid}";',
              f"const int NATIVE_N_VARIABLES = {len(variables)};",
+             f"const double NATIVE_VALUE_LIMIT = {_c_number(VALUE_LIMIT)};",
              "const NvVariable NATIVE_VARIABLES[] = {"]
     for v in variables:
         low, high = v.bounds

@@ -52,8 +52,6 @@ static const char *const PARAMETER_NAMES[N_PARAMETERS] = {
     "f_center", "amplitude_setpoint", "pll_kp", "pll_ki", "pll_range", "agc_kp", "agc_ki",
     "torque_limit", "lpf_cutoff", "lpf_order"};
 
-/* the bound of a Real value without a range of its own (slave_base.VALUE_LIMIT) */
-#define VALUE_LIMIT 1e30
 
 typedef struct {
     int vr_theta_1;
@@ -75,14 +73,10 @@ static void release(NativeInstance *inst)
     native_set_model_data(inst, NULL);
 }
 
+/* the value reference of a variable into *vr: 0, or 1 (logged) if the FMU has none */
 static int find(NativeInstance *inst, const char *name, int *vr)
 {
-    *vr = native_vr(name);
-    if (*vr < 0) {
-        native_error(inst, "DriveElectronics: the FMU has no variable '%s'", name);
-        return 1;
-    }
-    return 0;
+    return (*vr = native_require(inst, name)) < 0;
 }
 
 static int initialize(NativeInstance *inst)
@@ -147,11 +141,6 @@ static int initialize(NativeInstance *inst)
     v[m->vr_out[OUT_AMPLITUDE_EST]] = 0.0;
     v[m->vr_out[OUT_PHASE_ERROR]] = 0.0;
     v[m->vr_out[OUT_TORQUE_AMPLITUDE]] = u;
-    for (k = 0; k < N_OUTPUTS; k++) { /* unbounded Reals: VALUE_LIMIT, as the Python FMU */
-        const NvVariable *var = &NATIVE_VARIABLES[m->vr_out[k]];
-        native_set_bounds(inst, m->vr_out[k], isinf(var->min) ? -VALUE_LIMIT : var->min,
-                          isinf(var->max) ? VALUE_LIMIT : var->max);
-    }
     return 0;
 fail:
     release(inst);

@@ -27,6 +27,7 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "native_damping.h"
 #include "native_linalg.h"
 #include "native_model.h"
 
@@ -112,11 +113,6 @@ typedef struct {
 } Model;
 
 /* ---------------------------------------------------------------- small helpers --------- */
-
-static double par(NativeInstance *inst, const char *name) {
-    int vr = native_vr(name);
-    return vr >= 0 ? native_values(inst)[vr] : 0.0;
-}
 
 static double sign_of(double a, double b) { return b >= 0.0 ? fabs(a) : -fabs(a); }
 
@@ -462,34 +458,34 @@ static double lock_frequency(const double *cd, int fr) {
 
 /* ---------------------------------------------------------------- coefficients ---------- */
 
-/* the damping matrix entries c_11, c_22, c_23, c_33, c_44 (reductors.tilt_damping) */
-static void damping_entries(NativeInstance *inst, double *c) {
-    const double q2 = par(inst, "Q_tilt_2") != 0.0 ? par(inst, "Q_tilt_2") : par(inst, "Q_tilt");
-    const double q3 = par(inst, "Q_tilt_3") != 0.0 ? par(inst, "Q_tilt_3") : par(inst, "Q_tilt");
-    const double angle = par(inst, "damping_axis_angle");
-    const double co = cos(angle), si = sin(angle);
-    const double p2 = GS_CRITICAL[1] / q2, p3 = GS_CRITICAL[1] / q3;
-    c[0] = GS_CRITICAL[0] / par(inst, "Q_drive");
-    c[1] = (co * p2) * co + (-si * p3) * (-si);
-    c[2] = (co * p2) * si + (-si * p3) * co;
-    c[3] = (si * p2) * si + (co * p3) * co;
-    c[4] = GS_CRITICAL[3] / par(inst, "Q_bounce");
+/* the damping matrix entries c_11, c_22, c_23, c_33, c_44 (native_damping.h); -1 if the tilt
+ * quality factors break their relation */
+static int damping_entries(NativeInstance *inst, double *c) {
+    double q2, q3, tilt[4];
+    if (nd_tilt_quality_factors(inst, &q2, &q3) != 0) return -1;
+    nd_tilt_block(GS_CRITICAL[1], q2, q3, native_value(inst, "damping_axis_angle"), tilt);
+    c[0] = GS_CRITICAL[0] / native_value(inst, "Q_drive");
+    c[1] = tilt[0];
+    c[2] = tilt[1];
+    c[3] = tilt[3];
+    c[4] = GS_CRITICAL[3] / native_value(inst, "Q_bounce");
+    return 0;
 }
 
 /* p of gyrosensor_data.coefficients, the carrier w [rad/s] given */
 static void coefficients(NativeInstance *inst, const double *c, double w, double *p) {
-    const double a = par(inst, "drive_amplitude_setpoint");
-    const double kp = par(inst, "agc_kp"), ki = par(inst, "agc_ki"), fr_kp = par(inst, "fr_kp");
-    const double wd = GS_TWO_PI * par(inst, "drive_lpf_cutoff");
-    const double ws = GS_TWO_PI * par(inst, "lpf_cutoff");
+    const double a = native_value(inst, "drive_amplitude_setpoint");
+    const double kp = native_value(inst, "agc_kp"), ki = native_value(inst, "agc_ki"), fr_kp = native_value(inst, "fr_kp");
+    const double wd = GS_TWO_PI * native_value(inst, "drive_lpf_cutoff");
+    const double ws = GS_TWO_PI * native_value(inst, "lpf_cutoff");
     /* nominal_calibration: Re(g a w / (K33 - M33 w^2 + j w c33)) and g a w at w = GS_CAL_W */
     const double x = GS_CAL_K33 - GS_CAL_M33 * GS_CAL_W * GS_CAL_W, y = GS_CAL_W * c[3];
     const double k0 = GS_G * a * GS_CAL_W, sf0 = k0 * x / (x * x + y * y);
-    const double sf = par(inst, "scale_factor") != 0.0 ? par(inst, "scale_factor") : sf0;
-    const double k = par(inst, "rebalance_scale_factor") != 0.0
-                         ? par(inst, "rebalance_scale_factor") : k0;
-    const double kt = GS_BOLTZMANN * par(inst, "temperature");
-    const double pick = par(inst, "pickoff_noise"), lsb = par(inst, "adc_lsb");
+    const double sf = native_value(inst, "scale_factor") != 0.0 ? native_value(inst, "scale_factor") : sf0;
+    const double k = native_value(inst, "rebalance_scale_factor") != 0.0
+                         ? native_value(inst, "rebalance_scale_factor") : k0;
+    const double kt = GS_BOLTZMANN * native_value(inst, "temperature");
+    const double pick = native_value(inst, "pickoff_noise"), lsb = native_value(inst, "adc_lsb");
     const double r2 = pick * pick + lsb * lsb * GS_H_ADC / 6.0;
     memset(p, 0, sizeof(double) * N_COEFFICIENTS);
     p[P_ONE] = 1.0;
@@ -506,7 +502,7 @@ static void coefficients(NativeInstance *inst, const double *c, double w, double
     p[P_DRIVE_LPF_W] = wd;
     p[P_LPF_W] = ws;
     p[P_FR_KP] = fr_kp;
-    p[P_FR_KI] = par(inst, "fr_ki");
+    p[P_FR_KI] = native_value(inst, "fr_ki");
     p[P_INV_SF] = 1.0 / sf;
     p[P_FR_KP_K] = fr_kp / k;
     p[P_INV_K] = 1.0 / k;
@@ -516,7 +512,7 @@ static void coefficients(NativeInstance *inst, const double *c, double w, double
 
 /* the 1/f processes of models/flicker.py: poles [rad/s] and intensities b^2 [rad^2/s] */
 static int flicker(NativeInstance *inst, int noisy, double *poles, double *b2) {
-    const double fc = par(inst, "flicker_corner"), pick = par(inst, "pickoff_noise");
+    const double fc = native_value(inst, "flicker_corner"), pick = native_value(inst, "pickoff_noise");
     double lo, hi;
     int nf;
     if (!noisy || !(fc > 0.0) || !(pick > 0.0)) return 0;
@@ -648,8 +644,8 @@ static void unstable(NativeInstance *inst, const char *loop, double re, const ch
     native_error(inst, "the %s loop is unstable for this device (it grows at %.3g 1/s, beyond "
                  "%g 1/s): its parameters (%s = %g, %s = %g, %s = %g, %s = %g) must suit the "
                  "device's design parameters", loop, re, GS_GROWTH_LIMIT, names[0],
-                 par(inst, names[0]), names[1], par(inst, names[1]), names[2],
-                 par(inst, names[2]), names[3], par(inst, names[3]));
+                 native_value(inst, names[0]), names[1], native_value(inst, names[1]), names[2],
+                 native_value(inst, names[2]), names[3], native_value(inst, names[3]));
 }
 
 /* SensorModel.unstable_loop(SENSOR_GROWTH_LIMIT), and rho = the spectral radius of A */
@@ -974,16 +970,9 @@ static int allocate(NativeInstance *inst, Model *g) {
     return 0;
 }
 
-/* the parameters' relations that the ranges cannot express (Design.__post_init__) */
+/* the baked data fit this file (the tilt quality factors' relation is checked with the
+ * damping) */
 static int check_parameters(NativeInstance *inst) {
-    static const char *const NAMES[2] = {"Q_tilt_2", "Q_tilt_3"};
-    for (int i = 0; i < 2; i++) {
-        const double q = par(inst, NAMES[i]);
-        if (q != 0.0 && q < 0.1) {
-            native_error(inst, "%s must be 0 (= Q_tilt) or at least 0.1, got %g", NAMES[i], q);
-            return -1;
-        }
-    }
     if (GS_N_COEFFICIENTS != N_COEFFICIENTS) {
         native_error(inst, "the baked data have %d coefficients, the model %d",
                      GS_N_COEFFICIENTS, N_COEFFICIENTS);
@@ -996,12 +985,12 @@ static int check_parameters(NativeInstance *inst) {
 static int build(NativeInstance *inst, Model *g) {
     double c[5], cd[16] = {0.0};
     Variant v;
-    g->fr = par(inst, "force_rebalance") != 0.0;
-    g->kick = par(inst, "rate_step_kick") != 0.0;
-    g->noisy = par(inst, "noise_enabled") != 0.0;
-    g->drive_phase = par(inst, "drive_phase");
+    g->fr = native_value(inst, "force_rebalance") != 0.0;
+    g->kick = native_value(inst, "rate_step_kick") != 0.0;
+    g->noisy = native_value(inst, "noise_enabled") != 0.0;
+    g->drive_phase = native_value(inst, "drive_phase");
     variant(g->fr, &v);
-    damping_entries(inst, c);
+    if (damping_entries(inst, c) != 0) return -1;
     cd[0] = c[0];
     cd[5] = c[1];
     cd[6] = cd[9] = c[2];
@@ -1043,7 +1032,7 @@ static int initialize(NativeInstance *inst) {
     for (int i = 0; i < 3; i++) g->vr_in[i] = native_vr(INPUT_NAMES[i]);
     for (int i = 0; i < GS_OUTPUTS; i++) g->vr_out[i] = native_vr(OUTPUT_NAMES[i]);
     if (build(inst, g) != 0) return -1;
-    native_seed(inst, 0, (uint64_t)par(inst, "noise_seed"));
+    native_seed(inst, 0, (uint64_t)native_value(inst, "noise_seed"));
     /* dynamic state: x (n), the previous rate sample (3), whether there is one (1) */
     x = native_dynamic(inst, g->n + 4);
     if (x == NULL) return native_error(inst, "out of memory"), -1;

@@ -48,6 +48,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "native_damping.h"
 #include "native_linalg.h"
 #include "native_model.h"
 
@@ -174,24 +175,18 @@ static int inverse_mass(double *Minv) {
 /* ============================================================ the equations ============= */
 
 /* the quality factors (Q_2, Q_3) of the tilt pair along its damping axes: 0 means Q_tilt */
-static void tilt_quality_factors(const double *v, double q_tilt, int vr2, int vr3,
-                                 double *q2, double *q3) {
-    *q2 = v[vr2] != 0.0 ? v[vr2] : q_tilt;
-    *q3 = v[vr3] != 0.0 ? v[vr3] : q_tilt;
-}
-
-/* C (4 x 4) [N m s/rad, N s/m]: diag(omega M / Q) with the tilt block
- * R(angle) diag(omega_T M_T / Q_2, omega_T M_T / Q_3) R(angle)^T (reductors.tilt_damping) */
+/* C (4 x 4) [N m s/rad, N s/m]: diag(omega M / Q) with the tilt pair's block of its own
+ * principal axes (native_damping.h) */
 static void damping_matrix(double q_drive, double q2, double q3, double q_bounce,
                            double angle, double *C) {
-    double c = cos(angle), s = sin(angle);
-    double a = MG_CRITICAL[1] / q2, b = MG_CRITICAL[1] / q3;
+    double tilt[4];
+    nd_tilt_block(MG_CRITICAL[1], q2, q3, angle, tilt);
     memset(C, 0, sizeof(double) * NQ * NQ);
     C[0] = MG_CRITICAL[0] / q_drive;
-    C[1 * NQ + 1] = (c * a) * c + (-s * b) * (-s);
-    C[1 * NQ + 2] = (c * a) * s + (-s * b) * c;
-    C[2 * NQ + 1] = (s * a) * c + (c * b) * (-s);
-    C[2 * NQ + 2] = (s * a) * s + (c * b) * c;
+    C[1 * NQ + 1] = tilt[0];
+    C[1 * NQ + 2] = tilt[1];
+    C[2 * NQ + 1] = tilt[2];
+    C[2 * NQ + 2] = tilt[3];
     C[3 * NQ + 3] = MG_CRITICAL[2] / q_bounce;
 }
 
@@ -728,53 +723,23 @@ static int step(NativeInstance *inst, double t, double h) {
 
 /* ============================================================ initialisation ============ */
 
-/* the value reference of name into *vr; 0, or -1 (logged) if the FMU has no such variable */
-static int require_vr(NativeInstance *inst, const char *name, int *vr) {
-    *vr = native_vr(name);
-    if (*vr >= 0) return 0;
-    native_error(inst, "MemsGyro: the FMU has no variable %s", name);
-    return -1;
-}
-
 static int resolve_references(NativeInstance *inst, Memo *m) {
     int bad = 0;
-    for (int r = 0; r < NS; r++) bad |= require_vr(inst, STATE_NAMES[r], &m->vr_state[r]);
-    for (int j = 0; j < NU; j++) bad |= require_vr(inst, INPUT_NAMES[j], &m->vr_input[j]);
-    for (int i = 0; i < 3; i++) bad |= require_vr(inst, RATE_NAMES[i], &m->vr_rate[i]);
-    return bad;
-}
-
-/* the value of parameter name (logged error and NAN if the FMU has none) */
-static double parameter(NativeInstance *inst, const char *name) {
-    int vr;
-    if (require_vr(inst, name, &vr) != 0) return NAN;
-    return native_values(inst)[vr];
-}
-
-/* Q_tilt_2 and Q_tilt_3: 0 (= Q_tilt) or at least Q_tilt's minimum (Design) */
-static int check_tilt_quality_factors(NativeInstance *inst) {
-    static const char *const names[2] = {"Q_tilt_2", "Q_tilt_3"};
-    int vr = native_vr("Q_tilt"), bad = 0;
-    double q_min = vr >= 0 ? NATIVE_VARIABLES[vr].min : 0.1;
-    for (int k = 0; k < 2; k++) {
-        double q = parameter(inst, names[k]);
-        if (q != 0.0 && !(q >= q_min)) {
-            native_error(inst, "parameter %s must be 0 (= Q_tilt) or at least %g, got %.17g",
-                         names[k], q_min, q);
-            bad = -1;
-        }
-    }
-    return bad;
+    for (int r = 0; r < NS; r++)
+        bad |= (m->vr_state[r] = native_require(inst, STATE_NAMES[r])) < 0;
+    for (int j = 0; j < NU; j++)
+        bad |= (m->vr_input[j] = native_require(inst, INPUT_NAMES[j])) < 0;
+    for (int i = 0; i < 3; i++)
+        bad |= (m->vr_rate[i] = native_require(inst, RATE_NAMES[i])) < 0;
+    return bad ? -1 : 0;
 }
 
 /* the damping matrix C [N m s/rad, N s/m] from the run-time quality factors */
 static int run_time_damping(NativeInstance *inst, double *C) {
-    double q_tilt = parameter(inst, "Q_tilt"), q2, q3;
-    int vr2 = native_vr("Q_tilt_2"), vr3 = native_vr("Q_tilt_3");
-    if (vr2 < 0 || vr3 < 0 || check_tilt_quality_factors(inst) != 0) return -1;
-    tilt_quality_factors(native_values(inst), q_tilt, vr2, vr3, &q2, &q3);
-    damping_matrix(parameter(inst, "Q_drive"), q2, q3, parameter(inst, "Q_bounce"),
-                   parameter(inst, "damping_axis_angle"), C);
+    double q2, q3;
+    if (nd_tilt_quality_factors(inst, &q2, &q3) != 0) return -1;
+    damping_matrix(native_value(inst, "Q_drive"), q2, q3, native_value(inst, "Q_bounce"),
+                   native_value(inst, "damping_axis_angle"), C);
     return all_finite(NQ * NQ, C) ? 0 : -1;
 }
 
@@ -812,15 +777,15 @@ static int build_equations(NativeInstance *inst, Memo *m) {
     build_scales(m->gen, m->scale);
     build_blocks(m);
     build_reach(m);
-    build_intensity(Minv, C, parameter(inst, "temperature"), m->intensity);
+    build_intensity(Minv, C, native_value(inst, "temperature"), m->intensity);
     build_noise_blocks(m);
     return 0;
 }
 
 /* the options and the noise: seeds stream 0 */
 static int read_options(NativeInstance *inst, Memo *m) {
-    double kick = parameter(inst, "rate_step_kick"), on = parameter(inst, "noise_enabled");
-    double temperature = parameter(inst, "temperature"), seed = parameter(inst, "noise_seed");
+    double kick = native_value(inst, "rate_step_kick"), on = native_value(inst, "noise_enabled");
+    double temperature = native_value(inst, "temperature"), seed = native_value(inst, "noise_seed");
     if (!isfinite(kick) || !isfinite(on) || !isfinite(temperature) || !isfinite(seed))
         return -1;
     m->kick = kick != 0.0;
@@ -852,7 +817,7 @@ static int initial_outputs(NativeInstance *inst, const Memo *m) {
         native_set_bounds(inst, m->vr_state[r], -MG_OUTPUT_BOUNDS[r], MG_OUTPUT_BOUNDS[r]);
     }
     for (int a = 0; a < NQ; a++) {
-        double x0 = parameter(inst, INITIAL_NAMES[a]);
+        double x0 = native_value(inst, INITIAL_NAMES[a]);
         if (!isfinite(x0)) return -1;
         v[m->vr_state[COORDINATE_POS[a]]] = x0;
     }

@@ -127,6 +127,17 @@ int native_vr(const char *name) {
     return -1;
 }
 
+int native_require(NativeInstance *inst, const char *name) {
+    int vr = native_vr(name);
+    if (vr < 0) native_error(inst, "the FMU has no variable %s", name);
+    return vr;
+}
+
+double native_value(NativeInstance *inst, const char *name) {
+    int vr = native_require(inst, name);
+    return vr < 0 ? NAN : inst->values[vr];
+}
+
 double *native_values(NativeInstance *inst) { return inst->values; }
 
 double native_derivative(NativeInstance *inst, int vr) {
@@ -222,13 +233,21 @@ static NativeInstance *instance(fmi2Component c) { return (NativeInstance *)c; }
 
 static int is_parameter(int vr) { return NATIVE_VARIABLES[vr].causality == NV_PARAMETER; }
 
+/* the default bounds of every variable: its range, or +-NATIVE_VALUE_LIMIT where it has none */
+static void default_bounds(NativeInstance *inst) {
+    for (int i = 0; i < NATIVE_N_VARIABLES; i++) {
+        const NvVariable *v = &NATIVE_VARIABLES[i];
+        inst->lo[i] = isinf(v->min) ? -NATIVE_VALUE_LIMIT : v->min;
+        inst->hi[i] = isinf(v->max) ? NATIVE_VALUE_LIMIT : v->max;
+    }
+}
+
 static void reset_values(NativeInstance *inst) {
     for (int i = 0; i < NATIVE_N_VARIABLES; i++) {
         inst->values[i] = NATIVE_VARIABLES[i].start;
-        inst->lo[i] = NATIVE_VARIABLES[i].min;
-        inst->hi[i] = NATIVE_VARIABLES[i].max;
         inst->derivative[i] = 0.0;
     }
+    default_bounds(inst);
     inst->has_derivative = 0;
     memset(inst->streams, 0, sizeof inst->streams);
 }
@@ -263,10 +282,7 @@ static int check_value(NativeInstance *inst, int vr, double value, int log_it) {
 
 static int run_initialize(NativeInstance *inst) {
     release_model(inst);
-    for (int i = 0; i < NATIVE_N_VARIABLES; i++) {
-        inst->lo[i] = NATIVE_VARIABLES[i].min;
-        inst->hi[i] = NATIVE_VARIABLES[i].max;
-    }
+    default_bounds(inst);
     if (NATIVE_MODEL.initialize(inst) != 0) {
         if (NATIVE_MODEL.release) NATIVE_MODEL.release(inst);
         inst->model = NULL;

@@ -61,12 +61,19 @@ typedef struct {
 extern const char NATIVE_GUID[];
 extern const int NATIVE_N_VARIABLES;
 extern const NvVariable NATIVE_VARIABLES[];
+/* the bound of a Real output without a range of its own (the Python FMUs' limit) */
+extern const double NATIVE_VALUE_LIMIT;
 /* defined by the model file */
 extern const NativeModel NATIVE_MODEL;
 
 /* ---- what the core gives a model ---- */
 /* the value reference of a variable; -1 if the FMU has no such variable */
 int native_vr(const char *name);
+/* the value reference of a variable the model needs; -1, with an error logged, if the FMU has
+ * no such variable */
+int native_require(NativeInstance *inst, const char *name);
+/* the value of a variable the model needs; NaN, with an error logged, if the FMU has none */
+double native_value(NativeInstance *inst, const char *name);
 /* every variable's value by value reference */
 double *native_values(NativeInstance *inst);
 /* the order-1 derivative the host set for input vr for the coming step (0 if none) */
@@ -83,7 +90,8 @@ void native_set_model_data(NativeInstance *inst, void *data);
 /* memory through the host's callbacks (zeroed); native_free(NULL) does nothing */
 void *native_alloc(NativeInstance *inst, size_t count, size_t size);
 void native_free(NativeInstance *inst, void *p);
-/* bounds of a Real output that a step must keep (default: the variable's min and max) */
+/* bounds of a Real output that a step must keep (default: the variable's min and max, or
+ * +-NATIVE_VALUE_LIMIT where it has none) */
 void native_set_bounds(NativeInstance *inst, int vr, double lo, double hi);
 /* seeded standard normal streams (part of the FMU state) */
 #define NATIVE_STREAMS 4

@@ -168,12 +168,6 @@ int nr_butterworth(int order, double cutoff_hz, double *A, double *B)
 }
 
 /* ------------------------------------------------------------------ the readout */
-static double parameter(NativeInstance *inst, const char *name)
-{
-    int vr = native_vr(name);
-    return vr < 0 ? 0.0 : native_values(inst)[vr];
-}
-
 /* flicker.flicker_poles: 2 pi 10^k, k from log10(1e-5) up to log10(min(1e3, 100 f_c)) */
 static int flicker_poles(double corner_hz, double *poles)
 {
@@ -206,11 +200,12 @@ int nr_readout_setup(NativeInstance *inst, NrReadout *r, int n_angles, const int
         r->angle[k] = angle[k];
     r->ref_cos = ref_cos;
     r->ref_sin = ref_sin;
-    r->noisy = parameter(inst, "noise_enabled") != 0.0;
-    r->seed = (uint64_t)parameter(inst, "noise_seed");
-    r->density = parameter(inst, "pickoff_noise");
-    r->lsb = r->noisy ? parameter(inst, "adc_lsb") : 0.0;
-    corner = parameter(inst, "flicker_corner");
+    r->noisy = native_value(inst, "noise_enabled") != 0.0;
+    r->seed = (uint64_t)native_value(inst, "noise_seed");
+    r->density = native_value(inst, "pickoff_noise");
+    r->lsb = r->noisy ? native_value(inst, "adc_lsb") : 0.0;
+    /* the drive readout has no 1/f part */
+    corner = native_vr("flicker_corner") < 0 ? 0.0 : native_value(inst, "flicker_corner");
     r->flicker = r->noisy && corner > 0.0 && r->density > 0.0 && ref_cos >= 0 && ref_sin >= 0;
     if (r->flicker) {
         /* flicker.flicker_gains: sqrt(4 p^2 f_c ln(10) w_k), in Python's order */

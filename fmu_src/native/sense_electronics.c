@@ -66,8 +66,6 @@ static const char *const PARAMETER_NAMES[N_PARAMETERS] = {
     "torque_limit", "quadrature_control", "qc_ki", "qc_torque_limit", "lpf_cutoff",
     "lpf_order"};
 
-/* the bound of a Real value without a range of its own (slave_base.VALUE_LIMIT) */
-#define VALUE_LIMIT 1e30
 
 typedef struct {
     int vr_in[N_INPUTS];
@@ -90,14 +88,10 @@ static void release(NativeInstance *inst)
     native_set_model_data(inst, NULL);
 }
 
+/* the value reference of a variable into *vr: 0, or 1 (logged) if the FMU has none */
 static int find(NativeInstance *inst, const char *name, int *vr)
 {
-    *vr = native_vr(name);
-    if (*vr < 0) {
-        native_error(inst, "SenseElectronics: the FMU has no variable '%s'", name);
-        return 1;
-    }
-    return 0;
+    return (*vr = native_require(inst, name)) < 0;
 }
 
 static int initialize(NativeInstance *inst)
@@ -165,13 +159,8 @@ static int initialize(NativeInstance *inst)
     }
     memset(x, 0, sizeof(double) * (size_t)m->n_dynamic); /* filters and integrators empty */
     nr_readout_start(inst, &m->readout, x + m->flicker_offset);
-    for (k = 0; k < N_OUTPUTS; k++) { /* SenseElectronics.reset: all outputs zero */
-        const NvVariable *var = &NATIVE_VARIABLES[m->vr_out[k]];
+    for (k = 0; k < N_OUTPUTS; k++) /* SenseElectronics.reset: all outputs zero */
         v[m->vr_out[k]] = 0.0;
-        /* unbounded Reals: VALUE_LIMIT, as the Python FMU */
-        native_set_bounds(inst, m->vr_out[k], isinf(var->min) ? -VALUE_LIMIT : var->min,
-                          isinf(var->max) ? VALUE_LIMIT : var->max);
-    }
     return 0;
 fail:
     release(inst);
