@@ -277,7 +277,7 @@ def build_native_fmu(spec: NativeSpec, out_dir: str | os.PathLike,
     if windows is None:
         windows = shutil.which(WINDOWS_COMPILER) is not None
         if not windows:
-            warnings.warn(f"{WINDOWS_COMPILER} is not installed: {spec.name}.fmu gets no win64 "
+            warnings.warn(f"{WINDOWS_COMPILER} is not installed: the native FMUs get no win64 "
                           "binary (apt-get install gcc-mingw-w64-x86-64)", stacklevel=2)
     variables = native_variables(spec, values)
     description = _description_class(spec, variables)
@@ -299,15 +299,14 @@ def build_native_fmu(spec: NativeSpec, out_dir: str | os.PathLike,
             shutil.copy2(_fmi_header_dir() / name, sources / name)
         (sources / files[-1]).write_text(data_source(variables, description.input_derivatives,
                                                      guid, data), encoding="utf-8")
-        binaries = {"linux64": f"{spec.name}.so"}
-        (stage / "binaries" / "linux64").mkdir(parents=True)
-        _compile(LINUX_COMPILER, sources, files, stage / "binaries" / "linux64" /
-                 binaries["linux64"], windows=False)
+        platforms = [("linux64", LINUX_COMPILER, ".so")]
         if windows:
-            binaries["win64"] = f"{spec.name}.dll"
-            (stage / "binaries" / "win64").mkdir(parents=True)
-            _compile(WINDOWS_COMPILER, sources, files, stage / "binaries" / "win64" /
-                     binaries["win64"], windows=True)
+            platforms.append(("win64", WINDOWS_COMPILER, ".dll"))
+        for platform, compiler, suffix in platforms:
+            (stage / "binaries" / platform).mkdir(parents=True)
+            _compile(compiler, sources, files,
+                     stage / "binaries" / platform / f"{spec.name}{suffix}",
+                     windows=platform == "win64")
         members = sorted(p for p in stage.rglob("*") if p.is_file())
 
         def pack(f: Any) -> None:
