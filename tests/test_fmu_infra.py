@@ -567,3 +567,17 @@ def test_discarded_step_is_discard_whatever_the_hosts_warning_filters(lag_fmu):
     inst.set(u=1.0)
     assert (status, inst.state() == blob) == (fmi2Discard, True), inst.messages
     inst.free()
+
+
+def test_every_c_source_the_builds_compile_is_installed():
+    """The C sources and headers of the runtime and of the native FMUs are package data: an
+    installed package (not only the source tree) builds the FMUs."""
+    import fnmatch
+    import tomllib
+
+    data = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"][
+        "package-data"]
+    for f in sorted((REPO / "fmu_src").rglob("*")):
+        if f.suffix in (".c", ".h"):
+            package = ".".join(f.parent.relative_to(REPO).parts)
+            assert any(fnmatch.fnmatch(f.name, pattern) for pattern in data.get(package, ())), f
