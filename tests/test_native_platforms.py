@@ -73,7 +73,8 @@ def _missing(tool: str, install: str) -> None:
     """Skip (fail under CI) a test that needs ``tool``."""
     message = f"{tool} is not installed ({install})"
     if os.environ.get("CI"):
-        pytest.fail(f"{message}: CI installs it, so the wine tests must run", pytrace=False)
+        pytest.fail(f"{message}: CI installs it, so the tests that need it must run",
+                    pytrace=False)
     pytest.skip(message)
 
 
@@ -399,7 +400,7 @@ def _without(fmu: Path, member: str, target: Path) -> Path:
 @pytest.mark.parametrize("name", FMU_NAMES)
 def test_fmpy_compile_rebuilds_the_linux64_binary(native_fmu_dir, tmp_path, name):
     if shutil.which("cmake") is None:
-        pytest.skip("cmake is not installed (fmpy compile needs it)")
+        _missing("cmake", "fmpy compile needs it: apt-get install cmake")
     from fmpy import extract, simulate_fmu
     from fmpy.build import build_platform_binary
     from fmpy.util import create_zip_archive
