@@ -33,7 +33,7 @@ from scipy.linalg import solve_discrete_lyapunov
 from scipy.signal import welch
 
 from fmu_src.native.electronics_data import DRIVE_ELECTRONICS, SENSE_ELECTRONICS
-from fmu_src.native_build import build_native_fmu, native_values
+from fmu_src.native_build import native_values
 from reduced_order.models.electronics import (
     DRIVE_OUTPUTS,
     SENSE_OUTPUTS,
@@ -51,12 +51,9 @@ AGREEMENT = 1e-10
 
 
 @pytest.fixture(scope="module")
-def native_dir(tmp_path_factory) -> Path:
+def native_dir(native_fmu_dir) -> Path:
     """The native DriveElectronics.fmu and SenseElectronics.fmu of the paper device."""
-    d = tmp_path_factory.mktemp("native_electronics")
-    for spec in (DRIVE_ELECTRONICS, SENSE_ELECTRONICS):
-        build_native_fmu(spec, d, native_values(spec))
-    return d
+    return native_fmu_dir
 
 
 @pytest.fixture(scope="module")

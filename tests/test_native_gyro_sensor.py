@@ -35,10 +35,9 @@ NOISE_OFF = {"noise_enabled": False}
 
 
 @pytest.fixture(scope="module")
-def native_sensor(tmp_path_factory):
+def native_sensor(native_fmu_dir):
     """The native GyroSensor.fmu of the paper device (the defaults of the Python FMU)."""
-    return build_native_fmu(GYRO_SENSOR, tmp_path_factory.mktemp("native_sensor"),
-                            native_values(GYRO_SENSOR), windows=False)
+    return native_fmu_dir / "GyroSensor.fmu"
 
 
 @pytest.fixture(scope="module")

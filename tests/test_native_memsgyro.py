@@ -48,12 +48,9 @@ def device_model(values: dict):
 
 
 @pytest.fixture(scope="module")
-def paper_native(tmp_path_factory):
+def paper_native(native_fmu_dir):
     """``(native MemsGyro.fmu of the paper device, its build-time values)``."""
-    values = device_values()
-    path = build_native_fmu(MEMS_GYRO, tmp_path_factory.mktemp("native_paper"), values,
-                            windows=False)
-    return path, values
+    return native_fmu_dir / "MemsGyro.fmu", device_values()
 
 
 @pytest.fixture(scope="module")
