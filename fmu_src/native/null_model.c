@@ -2,7 +2,10 @@
  * a benchmark baseline and the test model of the core). */
 #include "native_model.h"
 
-static int initialize(NativeInstance *inst) { return native_dynamic(inst, 0) == NULL ? 0 : 0; }
+static int initialize(NativeInstance *inst) {
+    (void)inst;
+    return 0;
+}
 
 static int step(NativeInstance *inst, double t, double h) {
     (void)inst;
