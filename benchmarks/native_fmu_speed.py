@@ -51,6 +51,7 @@ import fmu_runtime_speed as frs  # noqa: E402  (the sibling benchmark's FMU driv
 
 from fmu_src.build import build_all  # noqa: E402
 from fmu_src.native_build import build_native_all  # noqa: E402
+from fmu_src.runtime import c_compiler, fmi_headers_dir  # noqa: E402
 from reduced_order.constants import SENSOR_STEP_SIZE  # noqa: E402
 from reduced_order.models.modal_model import communication_step  # noqa: E402
 
@@ -64,12 +65,10 @@ TARGETS = {"GyroSensor cycle / PyNull": 0.8, "MemsGyro cycle / PyNull": 0.7,
 
 
 def compile_step_loop(dest: Path) -> Path:
-    """``benchmarks/native_step_loop.c`` compiled with ``cc -O2`` into ``dest``."""
-    import fmpy
-
-    headers = Path(fmpy.__file__).resolve().parent / "c-code"
+    """``benchmarks/native_step_loop.c`` compiled with ``-O2`` into ``dest`` (the FMUs' C
+    compiler and FMI headers)."""
     exe = dest / "native_step_loop"
-    subprocess.run(["cc", "-std=c99", "-O2", f"-I{headers}",
+    subprocess.run([*c_compiler().split(), "-std=c99", "-O2", f"-I{fmi_headers_dir()}",
                     str(Path(__file__).resolve().parent / "native_step_loop.c"), "-ldl", "-lm",
                     "-o", str(exe)], check=True)
     return exe

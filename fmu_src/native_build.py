@@ -14,7 +14,8 @@ Python. For each FMU (a :class:`~fmu_src.native.spec.NativeSpec`):
 4. ``sources/``: the FMI core (``native_fmu.c``), the linear algebra, the model's C and the data
    file, the headers, listed in ``modelDescription.xml``'s ``<SourceFiles>`` (so ``fmpy
    compile`` and any importer can build them);
-5. ``binaries/linux64/<id>.so`` with the C compiler ``cc``, and ``binaries/win64/<id>.dll``
+5. ``binaries/linux64/<id>.so`` with the C compiler of the Python FMUs' runtime (``$CC``, else
+   ``cc`` or ``gcc``), and ``binaries/win64/<id>.dll``
    with ``x86_64-w64-mingw32-gcc`` when that is installed (otherwise a warning).
 
 The compiler flags keep IEEE double arithmetic (``-ffp-contract=off``, no fast-math), so the
@@ -50,9 +51,10 @@ from reduced_order.signals import TETHER_DEVIATION_FIELDS
 from .build import FMU_NAMES, gyro_sensor_defaults
 from .model_description import model_description
 from .native.spec import NativeSpec
+from .runtime import c_compiler, fmi_headers_dir
 from .slave_base import VALUE_LIMIT
 
-__all__ = ["NATIVE_DIR", "CORE_SOURCES", "NATIVE_FMUS", "LINUX_COMPILER", "WINDOWS_COMPILER",
+__all__ = ["NATIVE_DIR", "CORE_SOURCES", "NATIVE_FMUS", "WINDOWS_COMPILER",
            "native_values", "native_variables", "data_source", "build_native_fmu",
            "build_native_all", "native_spec"]
 
@@ -62,8 +64,7 @@ NATIVE_DIR = Path(__file__).resolve().parent / "native"
 CORE_SOURCES = ("native_fmu.c", "native_linalg.c")
 #: the FMI 2.0 headers (the standard's, as fmpy ships them) copied into ``sources/``
 _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-#: the C compilers of the two platforms
-LINUX_COMPILER = "cc"
+#: the C compiler of the win64 binaries (the linux64 one: :func:`fmu_src.runtime.c_compiler`)
 WINDOWS_COMPILER = "x86_64-w64-mingw32-gcc"
 _FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra")
 #: the native FMUs, in build order: every FMU of the project
@@ -227,18 +228,12 @@ def _description_class(spec: NativeSpec, variables: Sequence[Any]) -> type:
     })
 
 
-def _fmi_header_dir() -> Path:
-    import fmpy
-
-    return Path(fmpy.__file__).resolve().parent / "c-code"
-
-
 def _compile(compiler: str, sources: Path, files: Sequence[str], target: Path,
              windows: bool) -> None:
     """Compile the shared library ``target`` from ``files`` in ``sources``."""
     flags = [*_FLAGS, "-shared", f"-I{sources}"]
     flags += ["-static-libgcc"] if windows else ["-fPIC", "-fvisibility=hidden"]
-    command = [compiler, *flags, "-o", str(target), *(str(sources / f) for f in files)]
+    command = [*compiler.split(), *flags, "-o", str(target), *(str(sources / f) for f in files)]
     if not windows:
         command.append("-lm")
     done = subprocess.run(command, capture_output=True, text=True, check=False)
@@ -270,10 +265,9 @@ def build_native_fmu(spec: NativeSpec, out_dir: str | os.PathLike,
     Raises
     ------
     RuntimeError
-        If a compiler fails or ``cc`` is missing.
+        If a compiler fails or there is none (:func:`~fmu_src.runtime.c_compiler`).
     """
-    if shutil.which(LINUX_COMPILER) is None:
-        raise RuntimeError(f"a C compiler ({LINUX_COMPILER}) is needed to build native FMUs")
+    linux_compiler = c_compiler()
     if windows is None:
         windows = shutil.which(WINDOWS_COMPILER) is not None
         if not windows:
@@ -296,10 +290,10 @@ def build_native_fmu(spec: NativeSpec, out_dir: str | os.PathLike,
         for name in [*files[:-1], *(p.name for p in NATIVE_DIR.glob("*.h"))]:
             shutil.copy2(NATIVE_DIR / name, sources / name)
         for name in _FMI_HEADERS:
-            shutil.copy2(_fmi_header_dir() / name, sources / name)
+            shutil.copy2(fmi_headers_dir() / name, sources / name)
         (sources / files[-1]).write_text(data_source(variables, description.input_derivatives,
                                                      guid, data), encoding="utf-8")
-        platforms = [("linux64", LINUX_COMPILER, ".so")]
+        platforms = [("linux64", linux_compiler, ".so")]
         if windows:
             platforms.append(("win64", WINDOWS_COMPILER, ".dll"))
         for platform, compiler, suffix in platforms:

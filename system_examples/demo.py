@@ -47,7 +47,7 @@ its scale factor and bandwidth next to the carrier loop's, and the Allan deviati
 noisy record at 10 ms against the python-control prediction
 (:func:`system_examples.noise_study.sensor_noise`); checks ``sensor_*``, plot ``sensor.png``.
 
-Native GyroSensor (FMU backend, when a C compiler ``cc`` is installed): the demo builds the
+Native GyroSensor (FMU backend, when a C compiler is installed): the demo builds the
 native GyroSensor.fmu of its device (steps in C, no Python at run time;
 :mod:`fmu_src.native_build`) into ``<out>/native-fmus`` and runs it beside the Python
 GyroSensor.fmu on the same runs, noise off: ``res["sensor"]["native"]`` holds the largest
@@ -172,8 +172,8 @@ def ensure_native_sensor(native_dir: str | os.PathLike, design: Design, log=None
                          ) -> Path | None:
     """Build the native GyroSensor.fmu of ``design`` (its steps in C) into ``native_dir``.
 
-    Returns None, with a status line, when there is no C compiler (``cc``): the demo then runs
-    the Python FMUs only.
+    Returns None, with a status line, when there is no C compiler
+    (:func:`fmu_src.runtime.c_compiler`): the demo then runs the Python FMUs only.
 
     Parameters
     ----------
@@ -184,13 +184,14 @@ def ensure_native_sensor(native_dir: str | os.PathLike, design: Design, log=None
     log : callable, optional
         ``log(message)`` for the status lines.
     """
-    import shutil
-
-    from fmu_src.native_build import LINUX_COMPILER, build_native_fmu, native_spec, native_values
+    from fmu_src.native_build import build_native_fmu, native_spec, native_values
+    from fmu_src.runtime import c_compiler
 
     say = log or (lambda message: None)
-    if shutil.which(LINUX_COMPILER) is None:
-        say(f"no C compiler ({LINUX_COMPILER}): the native GyroSensor.fmu is not built")
+    try:
+        c_compiler()
+    except RuntimeError as exc:
+        say(f"the native GyroSensor.fmu is not built: {exc}")
         return None
     say(f"building the native GyroSensor.fmu into {native_dir} ...")
     spec = native_spec("GyroSensor")

@@ -48,6 +48,7 @@ from pathlib import Path, PurePosixPath, PureWindowsPath
 
 import numpy as np
 
+from fmu_src.native_build import WINDOWS_COMPILER
 from fmu_src.runtime import c_compiler, fmi_headers_dir
 
 #: the host's C source
@@ -60,7 +61,6 @@ EXIT_OK, EXIT_USAGE, EXIT_FMI_STATUS, EXIT_LOAD = 0, 1, 2, 3
 LAST_SUCCESSFUL_TIME = "lastSuccessfulTime"
 
 #: the cross compiler of the Windows host, and the programs that run it
-WINDOWS_COMPILER = "x86_64-w64-mingw32-gcc"
 WINE, WINESERVER = "wine", "wineserver"
 
 #: the platforms :func:`run_host` runs: the FMU binary folder and the binary's suffix

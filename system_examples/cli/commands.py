@@ -295,15 +295,16 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 def _build_native(args: argparse.Namespace) -> list[Path]:
     """The native FMUs of ``gyro-fmu build --native``."""
-    import shutil
-
-    from fmu_src.native_build import LINUX_COMPILER, build_native_all
+    from fmu_src.native_build import build_native_all
+    from fmu_src.runtime import c_compiler
     from reduced_order.physics.imperfect_tethers import parse_perturbations
 
     if args.runtime is not None:
         raise UserError("--runtime is for the Python FMUs; --native FMUs run no Python")
-    if shutil.which(LINUX_COMPILER) is None:
-        raise UserError(f"--native needs a C compiler ({LINUX_COMPILER}) on PATH")
+    try:
+        c_compiler()
+    except RuntimeError as exc:
+        raise UserError(f"--native: {exc}") from None
     design = design_from_args(args.preset, args.overrides)
     try:
         parse_perturbations(args.perturb, design)
