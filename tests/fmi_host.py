@@ -84,15 +84,18 @@ def compile_host(build_dir: str | os.PathLike) -> Path:
     RuntimeError
         No C compiler, or the compilation failed (with the compiler's messages).
     """
-    compiler = c_compiler().split()
-    build_dir = Path(build_dir)
-    build_dir.mkdir(parents=True, exist_ok=True)
-    exe = build_dir / "fmi_host"
+    return _compile_host(c_compiler().split(), Path(build_dir) / "fmi_host", ["-ldl"], "")
+
+
+def _compile_host(compiler: list[str], exe: Path, tail: list[str], what: str) -> Path:
+    """Compile :data:`HOST_SOURCE` into ``exe`` with ``-std=c99 -O2 -Wall -Wextra -Werror`` and
+    fmpy's FMI headers; ``tail``: the options after the source (libraries)."""
+    exe.parent.mkdir(parents=True, exist_ok=True)
     cmd = [*compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{fmi_headers_dir()}",
-           str(HOST_SOURCE), "-ldl", "-o", str(exe)]
+           str(HOST_SOURCE), *tail, "-o", str(exe)]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     if out.returncode != 0:
-        raise RuntimeError(f"compiling the FMI host failed ({' '.join(cmd)}):\n"
+        raise RuntimeError(f"compiling the {what}FMI host failed ({' '.join(cmd)}):\n"
                            f"{out.stdout}{out.stderr}")
     return exe
 
@@ -112,16 +115,8 @@ def compile_windows_host(build_dir: str | os.PathLike) -> Path:
     if shutil.which(WINDOWS_COMPILER) is None:
         raise RuntimeError(f"{WINDOWS_COMPILER} is not installed "
                            "(apt-get install gcc-mingw-w64-x86-64)")
-    build_dir = Path(build_dir)
-    build_dir.mkdir(parents=True, exist_ok=True)
-    exe = build_dir / "fmi_host.exe"
-    cmd = [WINDOWS_COMPILER, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-static",
-           f"-I{fmi_headers_dir()}", str(HOST_SOURCE), "-lshell32", "-o", str(exe)]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    if out.returncode != 0:
-        raise RuntimeError(f"compiling the Windows FMI host failed ({' '.join(cmd)}):\n"
-                           f"{out.stdout}{out.stderr}")
-    return exe
+    return _compile_host([WINDOWS_COMPILER, "-static"], Path(build_dir) / "fmi_host.exe",
+                         ["-lshell32"], "Windows ")
 
 
 # ------------------------------------------------------------------------------------------------
