@@ -26,7 +26,7 @@ def test_design_fields_default_to_the_isotropic_damping():
     """Q_tilt_2 = Q_tilt_3 = 0 mean Q_tilt: the default model is bit for bit the diagonal one;
     the fields are FMU parameters (Design.parameters) and a bad value names the field."""
     names = [p.name for p in DESIGN.parameters()]
-    assert names[-3:] == ["Q_tilt_2", "Q_tilt_3", "damping_axis_angle"]
+    assert {"Q_tilt_2", "Q_tilt_3", "damping_axis_angle"} <= set(names)
     assert DESIGN.tilt_quality_factors == (DESIGN.Q_tilt, DESIGN.Q_tilt)
     m = symmetric_modal_model(DESIGN)
     w, M = 2 * np.pi * m.natural_frequencies_hz, m.mass

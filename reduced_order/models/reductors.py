@@ -28,8 +28,8 @@ from ..results import Result
 from .modal_model import ModalModel
 
 __all__ = ["symmetric_modal_model", "device_modal_model", "modal_model_from_analysis",
-           "tilt_damping", "ReducedMatrices", "reduced_matrices", "condensation_frequencies",
-           "linearised_mass_stiffness", "imperfect_modal_model"]
+           "tilt_damping", "drive_tilt_damping", "ReducedMatrices", "reduced_matrices",
+           "condensation_frequencies", "linearised_mass_stiffness", "imperfect_modal_model"]
 
 
 def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
@@ -37,7 +37,8 @@ def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
 
     The first drive, tilt (twice) and bounce modes at unit rotor motion; damping
     ``C = diag(omega M / Q)`` from the design's quality factors, except for the tilt pair
-    (:func:`tilt_damping`: anisodamping); g and g23 from the modal fields
+    (:func:`tilt_damping`: anisodamping), with the drive-tilt damping coupling of
+    :func:`drive_tilt_damping`; g and g23 from the modal fields
     (:func:`~reduced_order.physics.coupling.gyroscopic_coefficients`); ``m_B*`` is the rotor mass
     plus the tethers' ``int lambda U`` of the bounce shape; the inertial participations
     ``(b_D, b_T, b_T)`` from the modal fields
@@ -63,6 +64,7 @@ def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
         lambda s: s["U"])
     C = np.diag(w * M / Q)
     C[1:3, 1:3] = tilt_damping(w[1] * M[1], d.tilt_quality_factors, d.damping_axis_angle)
+    C = drive_tilt_damping(C, (d.damping_coupling_2, d.damping_coupling_3))
     return ModalModel(mass_matrix=np.diag(M), damping_matrix=C,
                       stiffness_matrix=np.diag(w**2 * M), g=c.g, g23=c.g23,
                       g_rigid=c.g_rigid, bounce_participation=float(m_star),
@@ -102,6 +104,51 @@ def tilt_damping(critical: float, quality_factors: tuple[float, float],
     R = np.array([[c, -s], [s, c]])
     Cp = np.diag([critical / quality_factors[0], critical / quality_factors[1]])
     return R @ Cp @ R.T
+
+
+def drive_tilt_damping(damping: np.ndarray, couplings: tuple[float, float]) -> np.ndarray:
+    """The damping matrix with the drive-tilt damping coupling.
+
+    ``C_1k = C_k1 = kappa_k sqrt(C_11 C_kk)`` for the tilts k = 2, 3 (rows 1 and 2 of the ROM
+    coordinates): a force on theta_k in phase with the drive velocity. At the drive motion
+    ``theta_1 = a sin(phi)`` it is the torque ``C_1k a w cos(phi)``, in phase with the Coriolis
+    torque ``g W a w cos(phi)`` of the rate that acts on theta_k (theta_2 carries ``-g W3``,
+    theta_3 carries ``g W2``), so it reads as a rate bias ``C_1k / g`` on that axis, whatever
+    the readout.
+
+    Parameters
+    ----------
+    damping : ndarray, shape (4, 4)
+        Symmetric damping matrix without the coupling [N m s/rad, N s/m].
+    couplings : tuple of 2 floats
+        ``(kappa_2, kappa_3)`` [1] (``damping_coupling_2``, ``damping_coupling_3``).
+
+    Returns
+    -------
+    ndarray, shape (4, 4)
+        The damping matrix (a new array; ``damping`` itself when both are 0).
+
+    Raises
+    ------
+    ValueError
+        If the couplings make the damping matrix indefinite (an active damper).
+
+    >>> drive_tilt_damping(np.diag([4.0, 1.0, 1.0, 1.0]), (0.5, 0.0))[0].tolist()
+    [4.0, 1.0, 0.0, 0.0]
+    """
+    if not any(couplings):
+        return damping
+    C = np.array(damping, dtype=float)
+    for k, kappa in zip((1, 2), couplings):
+        C[0, k] = C[k, 0] = kappa * math.sqrt(C[0, 0] * C[k, k])
+    try:
+        np.linalg.cholesky(C)
+    except np.linalg.LinAlgError:
+        raise ValueError(
+            f"damping_coupling_2 = {couplings[0]:g} and damping_coupling_3 = {couplings[1]:g} "
+            "make the damping matrix indefinite (an active damper) with this tilt damping"
+        ) from None
+    return C
 
 
 @lru_cache(maxsize=64)

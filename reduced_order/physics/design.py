@@ -185,6 +185,21 @@ class Design:
     damping_axis_angle : float
         Angle about E1 from E2 to the first damping principal axis of the tilt pair [rad]
         (default 0: the damping axes are the die axes).
+    damping_coupling_2, damping_coupling_3 : float
+        Drive-tilt damping coupling kappa_k [1]: the damping matrix gets
+        ``C_1k = C_k1 = kappa_k sqrt(C_11 C_kk)`` (k = 2, 3: theta_2, theta_3), the force on a
+        tilt in phase with the drive velocity; it reads as the rate bias ``C_1k / g`` (default 0).
+    youngs_modulus_tc : float
+        Temperature coefficient of Young's modulus [1/K]: ``E(T) = E (1 + tc (T - T0))``, and
+        the shear modulus with it (default -64e-6 /K, single-crystal silicon).
+    thermal_expansion : float
+        Linear thermal expansion coefficient alpha [1/K]: every length scales by
+        ``1 + alpha (T - T0)``, the mass conserved (default 2.6e-6 /K, silicon).
+    q_temperature_exponent : float
+        Exponent n of the quality factors over temperature, ``Q(T) = Q (T0 / T)^n`` [1]
+        (default 0: Q independent of temperature).
+    reference_temperature : float
+        Temperature T0 at which the other fields hold [K] (default 300 K).
     """
 
     attach_radius: float = field(default=250e-6, metadata=_spec(
@@ -226,6 +241,18 @@ class Design:
     damping_axis_angle: float = field(default=0.0, metadata=_spec(
         "rad", "angle about E1 from E2 to the tilt pair's first damping axis", -math.pi / 2,
         math.pi / 2))
+    damping_coupling_2: float = field(default=0.0, metadata=_spec(
+        "1", "drive-tilt damping coupling kappa_2: C_12 = kappa_2 sqrt(C_11 C_22)", -0.5, 0.5))
+    damping_coupling_3: float = field(default=0.0, metadata=_spec(
+        "1", "drive-tilt damping coupling kappa_3: C_13 = kappa_3 sqrt(C_11 C_33)", -0.5, 0.5))
+    youngs_modulus_tc: float = field(default=-64e-6, metadata=_spec(
+        "1/K", "temperature coefficient of Young's and the shear modulus", -1e-3, 1e-3))
+    thermal_expansion: float = field(default=2.6e-6, metadata=_spec(
+        "1/K", "linear thermal expansion coefficient of every length", -1e-4, 1e-4))
+    q_temperature_exponent: float = field(default=0.0, metadata=_spec(
+        "1", "exponent n of the quality factors, Q(T) = Q (T0/T)^n", -5.0, 5.0))
+    reference_temperature: float = field(default=300.0, metadata=_spec(
+        "K", "temperature T0 at which the design's values hold", 1.0, 1000.0))
 
     def __post_init__(self) -> None:
         for f in fields(self):
