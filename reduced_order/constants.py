@@ -12,7 +12,7 @@ __all__ = [
     "DRIVE_AMPLITUDE", "STEPS_PER_DRIVE_PERIOD", "MIN_STEPS_PER_DRIVE_PERIOD",
     "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE", "PICKOFF_NOISE",
     "ARW_TAU_MIN_S", "NOISE_MIN_RECORD_S", "FLICKER_CORNER", "SENSOR_STOP_TIME",
-    "SENSOR_STEP_SIZE", "SENSOR_GROWTH_LIMIT",
+    "SENSOR_STEP_SIZE", "SENSOR_GROWTH_LIMIT", "SENSOR_TEMPERATURE_STEP",
 ]
 
 #: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
@@ -67,3 +67,8 @@ SENSOR_STEP_SIZE = 1e-3
 #: low-pass keeps the AGC from the drive mode's image at twice the carrier, which then grows
 #: slowly: 0.024 1/s for the paper device at Q_drive 1e9)
 SENSOR_GROWTH_LIMIT = 1.0 / SENSOR_STOP_TIME
+#: GyroSensor.fmu follows its die_temperature input by rebuilding its model at the input's
+#: temperature whenever the input has moved by more than this from the temperature of the model
+#: in use [K] (in between the model is held: with the drive frequency's -31 ppm/K the scale
+#: factor held over 0.1 K is off by a few ppm)
+SENSOR_TEMPERATURE_STEP = 0.1
