@@ -48,7 +48,9 @@ Anisodamping (:func:`anisodamping_study`)
     diagonal equals the mean's and the anisodamping bias is the off-diagonal term alone: it
     changes sign with the angle. The python-control prediction
     (:func:`reduced_order.analysis.sense_chain.sense_chain_outputs`, exact for the full coupled
-    model) and the co-simulation are compared with and without it.
+    model) and the co-simulation are compared with and without it. This is the open-loop
+    bias: in force rebalance the tilt motion is nulled, the damping has no tilt velocity to act
+    on and the anisodamping bias is zero (``run_loop(..., force_rebalance=True)``).
 """
 
 from __future__ import annotations
@@ -82,8 +84,9 @@ ESTIMATES = names(SENSE_ESTIMATES)
 
 
 def run_loop(model: ModalModel, design: Any, profile: RateProfile, t_end: float,
-             nco_offset: float = Experiment.nco_offset) -> SimResult:
-    """One open-loop-sense co-simulation in-process: :class:`~system_examples.units.PythonPlant`
+             nco_offset: float = Experiment.nco_offset, force_rebalance: bool = False
+             ) -> SimResult:
+    """One co-simulation in-process: :class:`~system_examples.units.PythonPlant`
     of ``model`` (with the die's angular acceleration, as MemsGyro.fmu) and the
     electronics of ``design``, the drive's NCO started ``nco_offset`` off the drive frequency.
 
@@ -100,6 +103,8 @@ def run_loop(model: ModalModel, design: Any, profile: RateProfile, t_end: float,
         End time [s].
     nco_offset : float
         Relative detuning of the NCO at start [1].
+    force_rebalance : bool
+        Sense mode: open loop (default) or force rebalance.
 
     Returns
     -------
@@ -109,7 +114,8 @@ def run_loop(model: ModalModel, design: Any, profile: RateProfile, t_end: float,
     dp = design.drive_parameters()
     dp["f_center"] = plant.f_drive * (1.0 + nco_offset)
     drive = PythonElectronics(DriveElectronics.from_parameters(dp))
-    sense = PythonElectronics(SenseElectronics.from_parameters(design.sense_parameters()))
+    sense = PythonElectronics(SenseElectronics.from_parameters(
+        design.sense_parameters(force_rebalance)))
     return ClosedLoop(plant, drive, sense, profile, design.step).run(t_end)
 
 

@@ -12,11 +12,18 @@ import pytest
 from fmu_slave import initialized_slave
 
 from reduced_order import preset, symmetric_modal_model
+from reduced_order.analysis.coupled import sense_metrics
+from reduced_order.analysis.loops import design_electronics
+from reduced_order.analysis.mode_matching import bias_for_split, tuned_modal_model
 from reduced_order.analysis.sense_chain import sense_chain_outputs
 from reduced_order.constants import DRIVE_AMPLITUDE
-from reduced_order.models.reductors import tilt_damping
+from reduced_order.models.reductors import imperfect_modal_model, tilt_damping
 from reduced_order.models.statespace import gyro_lti
-from system_examples.vibration import anisodamping_study
+from reduced_order.physics.imperfect_device import ImperfectDevice
+from reduced_order.physics.imperfect_tethers import parse_perturbations
+from system_examples.experiment import DEFAULT_PERTURBATIONS
+from system_examples.profiles import RateProfile
+from system_examples.vibration import _window_means, anisodamping_study, run_loop
 
 DESIGN = preset("paper")
 ANISO = {"Q_tilt_2": 2000.0, "Q_tilt_3": 500.0, "damping_axis_angle": math.radians(30.0)}
@@ -109,3 +116,58 @@ def test_fmu_takes_the_anisodamping_parameters(gyro_fmu):
     ref = ref[[1, 2, 5, 6]].T
     assert np.max(np.abs(got - ref) / np.max(np.abs(ref), axis=0)) < 1e-6
     assert np.max(np.abs(got[:, 1])) > 1e-5 * 1e-3  # theta_3 driven through c_23
+
+
+def test_no_anisodamping_bias_in_force_rebalance(study):
+    """Force rebalance nulls the tilt motion at the carrier, so the tilt damping has no
+    velocity to act on: the anisodamping bias is exactly zero. The demo's imperfect device at
+    +45 deg against its isotropic twin (the +-8.8e-3 / 5.1e-3 rad/s of open loop): python-control
+    gives 6e-18 rad/s (bound 1e-12 of the open-loop bias), the carrier-level loop 2e-7 rad/s
+    (2.3e-5 of it, its settling residue at 30 ms; bound 1e-4)."""
+    base = preset("paper")
+    devs = parse_perturbations(tuple(DEFAULT_PERTURBATIONS), base)
+    designs = {"iso": base.replace(Q_tilt=800.0),
+               "+": base.replace(Q_tilt_2=2000.0, Q_tilt_3=500.0,
+                                 damping_axis_angle=math.pi / 4)}
+    models = {k: imperfect_modal_model(ImperfectDevice(d, devs)) for k, d in designs.items()}
+    electronics = design_electronics(models["iso"])
+    sp = electronics.sense_parameters(True)
+    pred, run = {}, {}
+    for key, model in models.items():
+        pred[key] = sense_chain_outputs(model, electronics.amplitude, sp["scale_factor"],
+                                        mode="force_rebalance",
+                                        rebalance_scale_factor=sp["rebalance_scale_factor"]
+                                        ).outputs
+        run[key] = _window_means(run_loop(model, electronics, RateProfile(), 0.030,
+                                          force_rebalance=True), 0.025, 0.030)
+    for name in ("rate_2_est", "rate_3_est"):
+        open_loop = abs(study.bias["+"]["predicted"][name])
+        assert abs(pred["+"][name] - pred["iso"][name]) < 1e-12 * open_loop, name
+        assert abs(run["+"][name] - run["iso"][name]) < 1e-4 * open_loop, name
+
+
+def test_at_mode_match_anisodamping_is_a_cross_axis_coupling():
+    """At mode match the tilt pair answers a force through its damping alone,
+    theta = (j w C_T)^-1 F: the off-diagonal c_23 turns a rate about one axis into the other
+    tilt, in the Coriolis phase. The cross-axis of the theta_2 channel is c_23 / c_33, of the
+    theta_3 channel c_23 / c_22: (c_2 - c_3) / (c_2 + c_3) sin 2f = -0.6 for Q 2000 / 500 at
+    45 deg (the sense metrics of the tuned model, to 1e-9). Untuned (1550 Hz split) it is
+    w c_23 / D = 0.37 % in magnitude and in quadrature with the direct response (in phase
+    2.3e-5)."""
+    design = DESIGN.replace(**{**ANISO, "damping_axis_angle": math.pi / 4})
+    for split in (None, 0.0):
+        model = tuned_modal_model(design, 0.0 if split is None else
+                                  bias_for_split(design, split).bias)
+        w = 2 * np.pi * model.natural_frequencies_hz[0]
+        Z = model.stiffness_matrix - w * w * model.mass_matrix + 1j * w * model.damping_matrix
+        sm = sense_metrics(Z, model.g, np.asarray(w))
+        C = model.damping_matrix
+        if split is None:
+            D = model.stiffness[1] - model.mass[1] * w * w
+            np.testing.assert_allclose(sm["cross_axis_abs"], abs(w * C[1, 2] / D), rtol=1e-3)
+            assert np.all(np.abs(sm["cross_axis"]) < 1e-2 * sm["cross_axis_abs"])
+        else:
+            np.testing.assert_allclose(sm["cross_axis"], [C[1, 2] / C[2, 2], C[1, 2] / C[1, 1]],
+                                       rtol=1e-9)
+            np.testing.assert_allclose(sm["cross_axis"], (1 / 2000 - 1 / 500)
+                                       / (1 / 2000 + 1 / 500), rtol=1e-9)

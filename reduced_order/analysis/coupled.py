@@ -1,5 +1,6 @@
 """Imperfection figures of a device from its reduced model at the drive frequency: tilt split
-and axes, drive-tilt coupling, quadrature, cross-axis and zero-rate output.
+and axes, drive-tilt coupling, quadrature, cross-axis and zero-rate output (with the bias of the
+drive-tilt damping coupling, :func:`damping_coupling_bias`, beside it in closed form).
 
 numpy only.
 """
@@ -14,7 +15,7 @@ import numpy as np
 from ..models.reductors import symmetric_modal_model
 from ..physics.imperfect_device import CoupledMode, ImperfectDevice, identify_modes
 
-__all__ = ["sense_metrics", "CoupledAnalysis", "analyse"]
+__all__ = ["sense_metrics", "damping_coupling_bias", "CoupledAnalysis", "analyse"]
 
 
 def sense_metrics(Z: np.ndarray, g: float, omega: np.ndarray) -> dict[str, np.ndarray]:
@@ -70,6 +71,35 @@ def sense_metrics(Z: np.ndarray, g: float, omega: np.ndarray) -> dict[str, np.nd
             "zero_rate_output": np.real(quad / direct), "scale_factor": direct}
 
 
+def damping_coupling_bias(damping: np.ndarray, g: float) -> tuple[float, float]:
+    """Closed-form rate bias of the drive-tilt damping coupling, per channel [rad/s].
+
+    The damping torque ``-C_k1 theta_1'`` on theta_k is in phase with the drive velocity, as
+    the Coriolis torque of the rate that theta_k measures (``-g W3 theta_1'`` on theta_2,
+    ``+g W2 theta_1'`` on theta_3): the theta_2 channel reads ``W3 = C_12 / g``, the theta_3
+    channel ``W2 = -C_13 / g``, in open loop (the same transfer function carries bias and rate)
+    and in force rebalance (the torque that nulls it reads the same) alike.
+
+    Parameters
+    ----------
+    damping : ndarray, shape (4, 4)
+        Damping matrix ``C`` in ROM coordinates [N m s/rad, N s/m].
+    g : float
+        Gyroscopic coupling [kg m^2].
+
+    Returns
+    -------
+    tuple of 2 floats
+        ``(C_12 / g, -C_13 / g)``: the theta_2 channel (``rate_3_est``) and the theta_3 channel
+        (``rate_2_est``) [rad/s].
+
+    >>> damping_coupling_bias(np.array([[1.0, 2.0, 3.0, 0], [2, 1, 0, 0], [3, 0, 1, 0],
+    ...                                 [0, 0, 0, 1]]), 4.0)
+    (0.5, -0.75)
+    """
+    C = np.asarray(damping, dtype=float)
+    return float(C[0, 1] / g) + 0.0, float(-C[0, 2] / g) + 0.0  # no -0.0
+
 
 @dataclass(frozen=True)
 class CoupledAnalysis:
@@ -97,7 +127,12 @@ class CoupledAnalysis:
         Cross-axis sensitivity of the theta_2 (W3-measuring) and theta_3 (W2-measuring) channels
         [1], from the reduced model at the drive frequency (:func:`sense_metrics`).
     zero_rate_output : tuple of float
-        In-phase leak of the quadrature [rad/s].
+        Zero-rate output in the Coriolis phase [rad/s]: the in-phase leak of the quadrature and
+        the bias of the drive-tilt damping coupling (the drive force on the tilt's row of
+        ``K - w^2 M + i w C``, both).
+    damping_coupling_bias : tuple of float
+        The damping coupling's part of it in closed form, ``(C_12 / g, -C_13 / g)`` [rad/s]
+        (:func:`damping_coupling_bias`).
     g : float
         Gyroscopic coupling used [kg m^2].
     """
@@ -113,6 +148,7 @@ class CoupledAnalysis:
     quadrature_rate: tuple[float, float]
     cross_axis: tuple[float, float]
     zero_rate_output: tuple[float, float]
+    damping_coupling_bias: tuple[float, float]
     g: float
 
     def to_dict(self) -> dict:
@@ -156,5 +192,7 @@ def analyse(device: ImperfectDevice, n_modes: int = 6) -> CoupledAnalysis:
         tilt_high_hz=hi.frequency_hz, bounce_hz=mb.frequency_hz, tilt_split_hz=split,
         tilt_axis_deg=axis, drive_tilt_coupling=(float(Dc[0, 1]), float(Dc[0, 2])),
         quadrature_rate=pair(sm["quadrature_rate"]), cross_axis=pair(sm["cross_axis"]),
-        zero_rate_output=pair(sm["zero_rate_output"]), g=nominal.g)
+        zero_rate_output=pair(sm["zero_rate_output"]),
+        damping_coupling_bias=damping_coupling_bias(nominal.damping_matrix, nominal.g),
+        g=nominal.g)
 

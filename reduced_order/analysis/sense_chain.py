@@ -3,7 +3,8 @@ the sense chain, for any (imperfect) reduced model.
 
 :func:`imperfect_sense_prediction` predicts the open-loop (or force-rebalance) sense outputs of
 the electronics for a coupled model (:func:`reduced_order.models.reductors.imperfect_modal_model`):
-quadrature, in-phase zero-rate output, scale factors and cross-axis ratios, from
+quadrature, in-phase zero-rate output (with the closed-form bias of the drive-tilt damping
+coupling beside it, :func:`damping_coupling_outputs`), scale factors and cross-axis ratios, from
 :func:`control.evalfr` of :func:`~reduced_order.models.statespace.gyro_lti` at the PLL's lock
 frequency (:func:`drive_lock_frequency`) and the electronics' demodulation conventions
 (:func:`sense_chain_outputs`). The results are typed (:class:`SenseChainOutputs`,
@@ -30,7 +31,7 @@ from .responses import Model, quality_factor, rate_vector
 
 __all__ = ["SenseChainOutputs", "StepFigures", "AnalyseFigures", "SensePrediction",
            "drive_lock_frequency", "open_loop_estimates", "sense_chain_outputs",
-           "quadrature_controlled_outputs",
+           "quadrature_controlled_outputs", "damping_coupling_outputs",
            "imperfect_sense_prediction"]
 
 SENSE_ESTIMATE_NAMES = names(SENSE_ESTIMATES)
@@ -151,6 +152,10 @@ class SensePrediction(Result):
         The estimates at each rate: ``"zero"``, ``"rate_2"``, ``"rate_2_3"`` [rad/s].
     imperfect_analyse : AnalyseFigures or None
         With ``device``: the :func:`~reduced_order.analysis.coupled.analyse` comparison.
+    damping_coupling_bias : dict of str to float or None
+        The drive-tilt damping coupling's part of ``zero_rate`` in closed form,
+        ``rate_2_est = -C_13 / g``, ``rate_3_est = C_12 / g`` [rad/s]
+        (:func:`damping_coupling_outputs`; the same in both modes).
     """
 
     mode: str
@@ -165,6 +170,32 @@ class SensePrediction(Result):
     small_signal: dict[str, StepFigures]
     states: dict[str, dict[str, float]]
     imperfect_analyse: AnalyseFigures | None = None
+    damping_coupling_bias: dict[str, float] | None = None
+
+
+def damping_coupling_outputs(model: Model) -> dict[str, float]:
+    """Closed-form zero-rate outputs of the drive-tilt damping coupling [rad/s].
+
+    The torque ``-C_k1 theta_1'`` on theta_k is in phase with the drive velocity, as the
+    Coriolis torque of the rate theta_k measures, so it reads as that rate: ``rate_3_est =
+    C_12 / g`` (theta_2 carries ``-g W3 theta_1'``) and ``rate_2_est = -C_13 / g`` (theta_3
+    carries ``+g W2 theta_1'``), in open loop and in force rebalance
+    (:func:`reduced_order.analysis.coupled.damping_coupling_bias`).
+
+    Parameters
+    ----------
+    model : Design or ModalModel
+
+    Returns
+    -------
+    dict of str to float
+        ``rate_2_est``, ``rate_3_est`` [rad/s].
+    """
+    from .coupled import damping_coupling_bias
+
+    mm = modal_model(model)
+    on_theta_2, on_theta_3 = damping_coupling_bias(mm.damping_matrix, mm.g)
+    return {"rate_2_est": on_theta_3, "rate_3_est": on_theta_2}
 
 
 def drive_lock_frequency(model: Model, rates: Sequence[float] = (0.0, 0.0, 0.0)) -> float:
@@ -425,7 +456,9 @@ def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPL
     ``(0, W, W)`` (the PLL re-locks at each, :func:`drive_lock_frequency`) this predicts
 
     * at zero rate: the quadrature outputs ``quadrature_2_est``, ``quadrature_3_est`` and the
-      in-phase zero-rate outputs (bias) ``rate_2_est``, ``rate_3_est`` [rad/s];
+      in-phase zero-rate outputs (bias) ``rate_2_est``, ``rate_3_est`` [rad/s], the latter
+      with the drive-tilt damping coupling's part in closed form beside them
+      (``damping_coupling_bias``, :func:`damping_coupling_outputs`);
     * per step (``"rate_2"``: (0,0,0) -> (0,W,0); ``"rate_3"``: (0,W,0) -> (0,W,W)), with the
       same definitions as :func:`system_examples.loop_analysis.analyse`: ``scale_factor`` (change of
       the stepped axis' estimate / W), ``cross_axis_ratio`` (change of the other axis' estimate
@@ -515,4 +548,4 @@ def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPL
         zero_rate=dict(s0.outputs), channels_zero_rate=dict(s0.channels), axes=axes,
         small_signal=small, states={"zero": s0.outputs, "rate_2": s2.outputs,
                                     "rate_2_3": s23.outputs},
-        imperfect_analyse=figures)
+        imperfect_analyse=figures, damping_coupling_bias=damping_coupling_outputs(mm))

@@ -188,7 +188,9 @@ class Design:
     damping_coupling_2, damping_coupling_3 : float
         Drive-tilt damping coupling kappa_k [1]: the damping matrix gets
         ``C_1k = C_k1 = kappa_k sqrt(C_11 C_kk)`` (k = 2, 3: theta_2, theta_3), the force on a
-        tilt in phase with the drive velocity; it reads as the rate bias ``C_1k / g`` (default 0).
+        tilt in phase with the drive velocity; it reads as a rate bias on the axis whose
+        Coriolis torque acts on that tilt, ``C_12 / g`` on ``rate_3_est`` and ``-C_13 / g`` on
+        ``rate_2_est``, in open loop and in force rebalance alike (default 0).
     youngs_modulus_tc : float
         Temperature coefficient of Young's modulus [1/K]: ``E(T) = E (1 + tc (T - T0))``, and
         the shear modulus with it (default -64e-6 /K, single-crystal silicon).

@@ -11,7 +11,11 @@ histograms.
   axis, quadrature, cross-axis, in-phase leak). ``"sensor"``: the modal figures and, per device,
   the sensor figures of its reduced model on the experiment's rate profile
   (:func:`~reduced_order.studies.sensor_figures.sensor_figures`: scale factor per axis, bias,
-  quadrature, cross-axis, scale-factor mismatch, ARW); the modes are solved once per device:
+  quadrature, cross-axis, scale-factor mismatch, ARW), with each device's drive-tilt damping
+  couplings drawn when :attr:`~reduced_order.studies.montecarlo.Tolerances.damping_coupling` is
+  not 0 (:func:`~reduced_order.studies.montecarlo.sample_damping_couplings`, its own stream of
+  the sample's seed sequence; columns ``damping_coupling_2``, ``damping_coupling_3``); the
+  modes are solved once per device:
   the batch solve also condenses each device's reduced model at its drive frequency
   (``solve_modal_batch(..., reduced_models=True)``), and the sensor figures start from it.
 * Schedulers (dask.distributed's own machinery: ``Client.map`` with ``retries``,
@@ -73,6 +77,7 @@ from .montecarlo import (
     check_tolerances,
     distribution_summary,
     failure_reason,
+    sample_damping_couplings,
     sample_device_deviations,
     sample_seed_sequence,
     solve_modal_batch,
@@ -215,10 +220,16 @@ def default_batch_size(study: str, n_samples: int, n_workers: int = 1) -> int:
     return max(1, int(size))
 
 
+#: the per-sample damping-coupling columns (with a non-zero ``Tolerances.damping_coupling``)
+DAMPING_COUPLING_COLUMNS = ("damping_coupling_2", "damping_coupling_3")
+
+
 def _deviation_columns(tolerances: Tolerances) -> list[str]:
-    """``<field>_<tether>`` [m or rad] of each deviation field with a non-zero tolerance."""
-    return [f"{name}_{j + 1}" for name in DEVIATION_FIELDS if getattr(tolerances, name) != 0.0
-            for j in range(4)]
+    """``<field>_<tether>`` [m or rad] of each deviation field with a non-zero tolerance, and the
+    drawn damping couplings [1] when they are drawn."""
+    tethers = [f"{name}_{j + 1}" for name in DEVIATION_FIELDS
+               if getattr(tolerances, name) != 0.0 for j in range(4)]
+    return tethers + (list(DAMPING_COUPLING_COLUMNS) if tolerances.damping_coupling else [])
 
 
 def study_columns(study: str, tolerances: Tolerances) -> list[str]:
@@ -228,7 +239,8 @@ def study_columns(study: str, tolerances: Tolerances) -> list[str]:
     (:data:`~reduced_order.studies.montecarlo.MODAL_FIGURES`), for the sensor study the sensor
     figures (:data:`~reduced_order.studies.sensor_figures.SENSOR_FIGURES`), then the sampled
     deviation of each tether for every field with a non-zero tolerance (``width_1`` ...
-    ``width_4`` [m], ``skew_1`` ... [rad], ...).
+    ``width_4`` [m], ``skew_1`` ... [rad], ...) and, when they are drawn, the damping couplings
+    ``damping_coupling_2``, ``damping_coupling_3`` [1].
 
     Parameters
     ----------
@@ -345,6 +357,11 @@ def run_batch(design: Design, tolerances: Tolerances, study: str, seed: int, sta
     idx = np.arange(int(start), int(stop))
     dev = sample_device_deviations(seed, idx, tolerances)
     cols = solve_modal_batch(design, dev, reduced_models=study == "sensor")
+    kappa = None
+    if tolerances.damping_coupling:
+        kappa = sample_damping_couplings(seed, idx, tolerances.damping_coupling,
+                                         (design.damping_coupling_2, design.damping_coupling_3))
+        cols.update(zip(DAMPING_COUPLING_COLUMNS, kappa.T))
     if study == "sensor":
         figures = {name: np.full(idx.size, np.nan) for name in SENSOR_FIGURES}
         for j, i in enumerate(idx):
@@ -354,7 +371,8 @@ def run_batch(design: Design, tolerances: Tolerances, study: str, seed: int, sta
                 row = sensor_figures(design, deviations_from_arrays(dev, j),
                                      seed=_noise_seed(seed, int(i)),
                                      omega_ref=2.0 * np.pi * cols["drive_hz"][j],
-                                     model=cols["model"][j])
+                                     model=cols["model"][j],
+                                     damping_coupling=None if kappa is None else kappa[j])
             except SOLVE_ERRORS as exc:
                 cols["status"][j], cols["reason"][j] = "failed", failure_reason(exc)
                 continue
@@ -594,6 +612,9 @@ def run_study(design: Design, n_samples: int, tolerances: Tolerances | None = No
     sample_seed_sequence(seed, 0)  # checks the seed
     tol = tolerances or Tolerances()
     check_tolerances(design, tol)
+    if tol.damping_coupling and study != "sensor":
+        raise ValueError("a damping-coupling tolerance applies to the sensor study only (the "
+                         "modal figures take the design's damping)")
     limits = limits or Limits()
     limits.check_available(STUDY_QUANTITIES[study], study)
     if n_workers is not None and (isinstance(n_workers, bool) or n_workers < 1):

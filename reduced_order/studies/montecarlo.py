@@ -79,7 +79,7 @@ from ..progress import ProgressBar
 
 __all__ = ["Tolerances", "NORMAL_REACH_SIGMA", "tolerance_problems",
            "check_tolerances", "sample_deviations", "sample_seed_sequence",
-           "sample_device_deviations",
+           "sample_device_deviations", "sample_damping_couplings",
            "MODAL_FIGURES", "SOLVE_ERRORS", "solve_modal_batch", "failure_reason",
            "distribution_summary", "summary_table", "MonteCarloResult", "run_monte_carlo",
            "plot_histograms"]
@@ -117,7 +117,12 @@ class Tolerances:
         Half-range (uniform) or standard deviation (normal) of each tether's deviation.
         Defaults: width 0.1 um, skew 0.5 deg, the others 0.
     distribution : str
-        ``"uniform"`` or ``"normal"``.
+        ``"uniform"`` or ``"normal"`` (of the tether deviations).
+    damping_coupling : float
+        Standard deviation of the drive-tilt damping couplings ``kappa_2``, ``kappa_3``
+        (``damping_coupling_2``, ``damping_coupling_3``) [1], drawn normal about the design's
+        values for every device (:func:`sample_damping_couplings`); default 0. The sensor-level
+        study only: the modal figures take the design's damping.
     """
 
     width: float = 0.1e-6
@@ -126,9 +131,10 @@ class Tolerances:
     thickness: float = 0.0
     angle: float = 0.0
     distribution: str = "uniform"
+    damping_coupling: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in DEVIATION_FIELDS:
+        for name in (*DEVIATION_FIELDS, "damping_coupling"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0.0:
                 raise ValueError(f"tolerance {name} must be a finite non-negative number, "
@@ -155,7 +161,9 @@ def tolerance_problems(design: Design, tolerances: Tolerances) -> dict[str, str]
     (normal). Impossible: a length, width or thickness
     (:data:`~reduced_order.physics.imperfect_tethers.NOMINAL_DIMENSIONS`) of zero or less,
     or a length reaching the attachment radius (the anchors at radius ``R - L`` > 0), as
-    :class:`~reduced_order.physics.imperfect_tethers.TetherArrays` refuses them.
+    :class:`~reduced_order.physics.imperfect_tethers.TetherArrays` refuses them; and a damping
+    coupling whose :data:`NORMAL_REACH_SIGMA` reach about the design's leaves the range of
+    ``damping_coupling_2`` (``"damping_coupling"``).
 
     Parameters
     ----------
@@ -170,6 +178,16 @@ def tolerance_problems(design: Design, tolerances: Tolerances) -> dict[str, str]
         ``{field: reason}``, empty when every sample can be built.
     """
     out = {}
+    sigma = tolerances.damping_coupling
+    if sigma:
+        spec = {q.name: q for q in Design.parameters()}["damping_coupling_2"]
+        lo, hi = spec.minimum, spec.maximum
+        widest = max(abs(design.damping_coupling_2), abs(design.damping_coupling_3))
+        if widest + NORMAL_REACH_SIGMA * sigma > min(-lo, hi):
+            out["damping_coupling"] = (
+                f"{NORMAL_REACH_SIGMA:g} sigma = {NORMAL_REACH_SIGMA * sigma:.6g} of the "
+                f"drive-tilt damping coupling about the design's {widest:g} leaves its range "
+                f"[{lo:g}, {hi:g}]")
     kind = tolerances.distribution
     for name, nominal_field in NOMINAL_DIMENSIONS.items():
         tol = getattr(tolerances, name)
@@ -271,6 +289,37 @@ def sample_seed_sequence(seed: int, index: int) -> np.random.SeedSequence:
     if not isinstance(index, (int, np.integer)) or index < 0:
         raise ValueError(f"sample index must be a non-negative integer, got {index!r}")
     return np.random.SeedSequence(int(seed), spawn_key=(int(index),))
+
+
+def sample_damping_couplings(seed: int, indices: range | np.ndarray, sigma: float,
+                             nominal: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """Drive-tilt damping couplings ``(kappa_2, kappa_3)`` of the samples ``indices`` [1].
+
+    Sample ``i`` draws ``nominal + normal(0, sigma, 2)`` from its own generator,
+    ``default_rng(sample_seed_sequence(seed, i).spawn(2)[1])``: a stream of its own beside the
+    deviations (the sample's sequence itself) and the sensor noise (its first child), so the
+    device's tethers do not depend on ``sigma`` and the draw not on the batch.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the study (>= 0).
+    indices : range or ndarray of int
+        Sample indices.
+    sigma : float
+        Standard deviation [1] (:attr:`Tolerances.damping_coupling`).
+    nominal : tuple of 2 floats
+        The design's ``(damping_coupling_2, damping_coupling_3)`` [1].
+
+    Returns
+    -------
+    ndarray, shape (len(indices), 2)
+        ``kappa_2``, ``kappa_3`` per sample, rows in the order of ``indices``.
+    """
+    rows = [np.random.default_rng(sample_seed_sequence(seed, i).spawn(2)[1]).normal(
+        0.0, float(sigma), 2) for i in indices]
+    base = np.asarray(nominal, dtype=float)
+    return base + np.array(rows).reshape(-1, 2)
 
 
 def sample_device_deviations(seed: int, indices: range | np.ndarray, tolerances: Tolerances

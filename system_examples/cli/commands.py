@@ -31,7 +31,8 @@ MAX_SAMPLES = 1_000_000
 #: the ``montecarlo`` tolerance options: {Tolerances field: (option, SI value of one unit)}
 TOLERANCE_OPTIONS = {"width": ("--width-um", 1e-6), "skew": ("--skew-deg", math.pi / 180.0),
                      "length": ("--length-um", 1e-6), "thickness": ("--thickness-um", 1e-6),
-                     "angle": ("--angle-deg", math.pi / 180.0)}
+                     "angle": ("--angle-deg", math.pi / 180.0),
+                     "damping_coupling": ("--damping-coupling", 1.0)}
 
 
 # ------------------------------------------------------------------------------ fields
@@ -142,6 +143,12 @@ def add_montecarlo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentPar
     p.add_argument(opt["length"], type=tol, default=0.0, help="length tolerance [um]")
     p.add_argument(opt["thickness"], type=tol, default=0.0, help="thickness tolerance [um]")
     p.add_argument(opt["angle"], type=tol, default=0.0, help="angular-position tolerance [deg]")
+    p.add_argument(opt["damping_coupling"], type=number_type(0.0, 0.1), default=0.0,
+                   metavar="SIGMA",
+                   help="sensor study: each device draws its drive-tilt damping couplings "
+                        "damping_coupling_2, damping_coupling_3 normal about the design's with "
+                        "this standard deviation, 0 to 0.1 [1] (default 0); their bias C_1k / g "
+                        "is in the bias figures")
     p.add_argument("--distribution", choices=("uniform", "normal"), default="uniform",
                    help="uniform in +-tolerance, or normal with the tolerance as sigma; a "
                         "length, width or thickness tolerance must not reach a tether of zero "
@@ -219,6 +226,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     limits = Limits.from_file(args.limits_file) if args.limits_file is not None else None
     limits = Limits.from_specs(args.limit_specs, limits)
     tol = _tolerances(args, design)
+    if tol.damping_coupling and args.study != "sensor":
+        raise UserError("--damping-coupling applies to --study sensor only")
     res = run_study(design, args.samples, tol, study=args.study, seed=args.seed,
                     scheduler=args.scheduler, n_workers=args.workers, batch_size=args.batch_size,
                     limits=limits, results_path=results, histogram_dir=out,

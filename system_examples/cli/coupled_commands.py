@@ -82,6 +82,10 @@ def format_coupled_table(result, specs: Sequence[str], preset_name: str) -> str:
         f"(g = {result.g:.5g} kg m^2)",
         f"cross-axis            theta_2 channel {100 * c2:+.4g} %, theta_3 channel "
         f"{100 * c3:+.4g} %",
+        f"zero-rate output      theta_2 channel {result.zero_rate_output[0]:+.5g} rad/s, "
+        f"theta_3 channel {result.zero_rate_output[1]:+.5g} rad/s (of it the damping coupling "
+        f"C12/g = {result.damping_coupling_bias[0]:+.5g}, -C13/g = "
+        f"{result.damping_coupling_bias[1]:+.5g} rad/s)",
     ]
     return "\n".join(lines)
 
