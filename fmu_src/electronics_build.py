@@ -6,6 +6,12 @@ the preset and the python-control loop designs
 (:func:`reduced_order.analysis.loops.design_electronics`), and shipped as JSON in
 ``resources/``; the electronics code the slaves import (:mod:`reduced_order.models.electronics`,
 numpy and scipy only) is vendored under package names unique to each FMU.
+
+Beside the linear calibration each defaults file carries the operating point's
+(``"_operating_point"``): the device with the tethers' stretching at the default amplitude
+setpoint (:func:`reduced_order.models.operating_point.operating_point`), ``f_center = f_D(a)``
+for the drive and ``scale_factor``, ``rebalance_scale_factor`` for the sense electronics,
+which the FMUs' ``geometric_nonlinearity`` uses (:mod:`fmu_src.electronics_options`).
 """
 
 from __future__ import annotations
@@ -18,6 +24,8 @@ from pathlib import Path
 from reduced_order import preset, symmetric_modal_model
 from reduced_order.analysis.loops import design_electronics
 from reduced_order.constants import FMU_STEP_SIZE, FMU_STOP_TIME
+from reduced_order.models.geometric_nonlinearity import geometric_nonlinearity
+from reduced_order.models.operating_point import operating_point
 from reduced_order.physics.design import Design
 from reduced_order.version import __version__
 
@@ -30,16 +38,22 @@ __all__ = ["electronics_defaults", "build_drive_electronics", "build_sense_elect
 def electronics_defaults(preset_name: str = "paper", design: Design | None = None
                          ) -> tuple[dict, dict, dict]:
     """(drive defaults, sense defaults, design report) from the loop designs for a preset, or
-    for ``design`` (a preset with changed fields) when given."""
-    model = symmetric_modal_model(design or preset(preset_name))
+    for ``design`` (a preset with changed fields) when given; each defaults dict with the
+    operating point's calibration at the setpoint (``"_operating_point"``)."""
+    device = design or preset(preset_name)
+    model = symmetric_modal_model(device)
     design = design_electronics(model)
+    point = operating_point(model, geometric_nonlinearity(device), design.amplitude)
     step = {"_experiment": {"start_time": 0.0, "stop_time": FMU_STOP_TIME,
                             "step_size": FMU_STEP_SIZE}, "_preset": preset_name,
             "_version": __version__}
     noise = {"noise_enabled": 0}  # the other noise parameters start at their signal defaults
-    return ({**design.drive_parameters(), **step, "_noise": noise},
-            {**design.sense_parameters(False), **step, "_noise": noise},
-            design.to_dict())
+    return ({**design.drive_parameters(), **step, "_noise": noise,
+             "_operating_point": {"f_center": point.drive_frequency_hz}},
+            {**design.sense_parameters(False), **step, "_noise": noise,
+             "_operating_point": {"scale_factor": point.scale_factor,
+                                  "rebalance_scale_factor": point.rebalance_scale_factor}},
+            {**design.to_dict(), "operating_point": point.to_dict()})
 
 
 def _build(slave: str, stem: str, model_name: str, defaults: dict, report: dict, out_dir,

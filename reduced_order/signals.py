@@ -35,12 +35,13 @@ __all__ = [
     "MEMS_GYRO_OUTPUTS", "MEMS_GYRO_CALCULATED", "NOISE_SWITCHES", "MEMS_GYRO_NOISE_PARAMETERS",
     "DRIVE_ELECTRONICS_NOISE_PARAMETERS", "SENSE_ELECTRONICS_NOISE_PARAMETERS",
     "GYRO_SENSOR_INPUTS", "GYRO_SENSOR_OUTPUTS", "GYRO_SENSOR_PARAMETERS",
-    "GYRO_SENSOR_NOISE_PARAMETERS",
+    "GYRO_SENSOR_NOISE_PARAMETERS", "DIE_TEMPERATURE",
     "INITIAL_CONDITIONS", "DEVIATION_KINDS",
     "TETHER_DEVIATIONS", "TETHER_DEVIATION_FIELDS",
     "DRIVE_ELECTRONICS_INPUTS", "DRIVE_ELECTRONICS_OUTPUTS", "DRIVE_ELECTRONICS_PARAMETERS",
     "SENSE_ELECTRONICS_INPUTS", "SENSE_ELECTRONICS_OUTPUTS", "SENSE_ELECTRONICS_PARAMETERS",
     "SENSE_ESTIMATES", "RATE_DERIVATIVES", "MEMS_GYRO_OPTIONS", "RATE_STEP_KICK",
+    "DRIVE_ELECTRONICS_OPTIONS", "SENSE_ELECTRONICS_OPTIONS", "GYRO_SENSOR_OPTIONS",
 ]
 
 
@@ -270,6 +271,29 @@ MEMS_GYRO_OPTIONS = (
            "bounce stiffening); false: the linear model", "Boolean"),
     RATE_STEP_KICK,
 )
+#: the electronics FMUs' switch for a plant with the tethers' stretching: the calibration at the
+#: operating point of the default setpoint, baked at build time
+DRIVE_ELECTRONICS_OPTIONS = (
+    Signal("geometric_nonlinearity", "1",
+           "true: for a plant with the tethers' stretching, f_center left at its start value "
+           "is the drive frequency f_D(a) of the backbone at the default amplitude setpoint "
+           "(an explicit value wins); false: the linear drive frequency", "Boolean", default=0),
+)
+SENSE_ELECTRONICS_OPTIONS = (
+    Signal("geometric_nonlinearity", "1",
+           "true: for a plant with the tethers' stretching, scale_factor and "
+           "rebalance_scale_factor left at their start values are the operating point's at the "
+           "default amplitude setpoint (open-loop scale factor with the stretching, g a "
+           "w_D(a)); explicit values win; false: the linear calibration", "Boolean", default=0),
+)
+#: GyroSensor.fmu's switch of the tethers' stretching
+GYRO_SENSOR_OPTIONS = (
+    Signal("geometric_nonlinearity", "1",
+           "true: the tethers' stretching at the operating point of the setpoint (drive at "
+           "f_D(a), tilt and bounce stiffening and its 2 f_D modulation), and a scale_factor or "
+           "rebalance_scale_factor of 0 is the operating point's calibration; false: the "
+           "linear model", "Boolean", default=0),
+)
 
 #: the switch and the seed of every FMU's noise
 NOISE_SWITCHES = (
@@ -277,10 +301,15 @@ NOISE_SWITCHES = (
     Signal("noise_seed", "1", "seed of the noise (equal seeds give equal noise)", "Integer",
            minimum=0, maximum=2 ** 31 - 1, default=1),
 )
-#: temperature of the Brownian forces (0: none) [K]: up to well above silicon's operating range
-_TEMPERATURE = Signal("temperature", "K",
-                      "temperature of the Brownian (thermomechanical) forces (0: none)",
-                      minimum=0.0, maximum=1000.0, default=ROOM_TEMPERATURE)
+#: the die's temperature [K]: up to well above silicon's operating range; 0 is the switch "no
+#: Brownian forces" (the material then stays at the design's reference_temperature)
+_TEMPERATURE_RANGE = (0.0, 1000.0)
+_TEMPERATURE_TEXT = ("the material (Young's modulus, lengths, Q about reference_temperature) and "
+                     "the Brownian (thermomechanical) forces (0: no Brownian forces, the material "
+                     "at reference_temperature)")
+_TEMPERATURE = Signal("temperature", "K", "temperature of the die: " + _TEMPERATURE_TEXT,
+                      minimum=_TEMPERATURE_RANGE[0], maximum=_TEMPERATURE_RANGE[1],
+                      default=ROOM_TEMPERATURE)
 #: noise parameters of MemsGyro.fmu
 MEMS_GYRO_NOISE_PARAMETERS = (_TEMPERATURE,) + NOISE_SWITCHES
 #: the readout noise: densities up to a milliradian per root hertz (no readout at all), ADC
@@ -425,7 +454,13 @@ SENSE_ELECTRONICS_PARAMETERS = (
 
 # ------------------------------------------------------------------------------ the sensor
 #: GyroSensor.fmu: the whole sensor at baseband, rate in, measured rate out
-GYRO_SENSOR_INPUTS = RATES
+#: the die's temperature, sampled at the start of each step; the model follows it in steps of
+#: SENSOR_TEMPERATURE_STEP (no input derivative: the model is held between rebuilds)
+DIE_TEMPERATURE = Signal("die_temperature", "K",
+                         "temperature of the die, sets " + _TEMPERATURE_TEXT,
+                         minimum=_TEMPERATURE_RANGE[0], maximum=_TEMPERATURE_RANGE[1],
+                         default=ROOM_TEMPERATURE)
+GYRO_SENSOR_INPUTS = RATES + (DIE_TEMPERATURE,)
 GYRO_SENSOR_OUTPUTS = SENSE_ESTIMATES + (
     Signal("drive_amplitude", "rad", "drive amplitude measured by the AGC"),
     Signal("angle_2_increment", "rad",
@@ -455,8 +490,7 @@ GYRO_SENSOR_PARAMETERS = (
            "inertial forcing on the tilt", minimum=-2.0 * math.pi, maximum=2.0 * math.pi),
     RATE_STEP_KICK,
 ) + _LPF
-GYRO_SENSOR_NOISE_PARAMETERS = (_TEMPERATURE, _PICKOFF_NOISE, _FLICKER_CORNER,
-                                _ADC_LSB) + NOISE_SWITCHES
+GYRO_SENSOR_NOISE_PARAMETERS = (_PICKOFF_NOISE, _FLICKER_CORNER, _ADC_LSB) + NOISE_SWITCHES
 
 # later groups win: a device signal keeps its device meaning where an electronics unit reads it
 DRIVE_ELECTRONICS = Interface(

@@ -47,6 +47,16 @@ its scale factor and bandwidth next to the carrier loop's, and the Allan deviati
 noisy record at 10 ms against the python-control prediction
 (:func:`system_examples.noise_study.sensor_noise`); checks ``sensor_*``, plot ``sensor.png``.
 
+Geometric nonlinearity: ``run_demo(geometric_nonlinearity=True)`` (``gyro-fmu demo
+--geometric-nonlinearity``) puts the tethers' stretching into MemsGyro.fmu and GyroSensor.fmu
+(their ``geometric_nonlinearity``) and designs the electronics at the operating point of the
+drive amplitude (:func:`reduced_order.analysis.loops.design_electronics` with ``nonlinearity``:
+``f_center = f_D(a)``, the calibration with the stretching, the loops on the mechanics there),
+for the symmetric and the imperfect runs; the checks then hold at the operating point (the PLL
+locks to ``f_D(a)``, the scale factor is 1). The results record ``geometric_nonlinearity`` and
+the ``operating_point`` (:class:`reduced_order.models.operating_point.OperatingPoint`). The
+native GyroSensor.fmu does not model the stretching, so it is not compared then.
+
 Native GyroSensor (FMU backend, when a C compiler is installed): the demo builds the
 native GyroSensor.fmu of its device (steps in C, no Python at run time;
 :mod:`fmu_src.native_build`) into ``<out>/native-fmus`` and runs it beside the Python
@@ -403,7 +413,8 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
              log=None, perturbations=DEFAULT_PERTURBATIONS,
              imperfect_experiment: Experiment | None = None, rebuild: bool = False,
              design: Design | None = None, preset_name: str | None = None,
-             overrides: dict[str, float] | None = None) -> DemoResult:
+             overrides: dict[str, float] | None = None,
+             geometric_nonlinearity: bool = False) -> DemoResult:
     """Run the demo and write its files (see the module docstring).
 
     Parameters
@@ -444,6 +455,9 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         How ``design`` was given (``--preset``, ``--set``), recorded as ``"preset"`` and
         ``"overrides"`` in the results (default: preset ``"paper"`` and, as overrides, the
         design's fields that differ from it).
+    geometric_nonlinearity : bool
+        The tethers' stretching in the plant and GyroSensor, the electronics at its operating
+        point (module docstring).
 
     Returns
     -------
@@ -460,21 +474,30 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         ensure_fmus(fmu_dir, rebuild=rebuild, log=log)
     device = design_or_paper(design)
     source = _design_source(device, preset_name, overrides)
-    model, loops = design_model(device, exp.steps_per_period)
+    geometric = bool(geometric_nonlinearity)
+    _, loops = design_model(device, exp.steps_per_period, geometric)
+    model = loops.model  # at the operating point with the stretching (the lock frequency)
     runs: dict[str, SimResult] = {}
     analyses: dict[str, dict] = {}
     for mode in modes:
         r, an = run_experiment(mode, backend, exp, fmu_dir=fmu_dir, progress=progress,
-                               design=device)
+                               design=device, geometric_nonlinearity=geometric)
         runs[mode], analyses[mode] = r, an
     res, checks, designs, summaries, runtime = _summary(analyses, loops, exp)
-    res = {**source, **res}
+    res = {**source, "geometric_nonlinearity": geometric, **res}
+    if loops.operating_point is not None:
+        res["operating_point"] = loops.operating_point.to_dict()
     sensor, sensor_runs = None, {}
     if backend == "fmu":
         sensor, sensor_runs, schecks = _sensor_summary(
             runs, analyses, fmu_paths(fmu_dir)["sensor"], exp, model, loops, device)
         checks.update(schecks)
-        native = ensure_native_sensor(out / NATIVE_DIR_NAME, device, log)
+        native = None
+        if geometric:
+            (log or (lambda m: None))("the native GyroSensor.fmu does not model the tethers' "
+                                      "stretching: not compared")
+        else:
+            native = ensure_native_sensor(out / NATIVE_DIR_NAME, device, log)
         if native is not None:
             sensor["native"], nchecks = _native_sensor_summary(runs, analyses, sensor_runs,
                                                                native, exp, model, device)
@@ -489,7 +512,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
                                        rate_step=exp.rate_step, nco_offset=exp.nco_offset)
         else:
             iexp = IMPERFECT_EXPERIMENT
-        setup = imperfect_setup(perturbations, iexp.steps_per_period, device)
+        setup = imperfect_setup(perturbations, iexp.steps_per_period, device, geometric)
         imp_run, ian = run_experiment("open_loop", backend, iexp, fmu_dir=fmu_dir,
                                       progress=progress, imperfect=setup, label="imperfect")
         imperfect, ichecks = _imperfect_summary(ian, iexp)

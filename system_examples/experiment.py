@@ -29,6 +29,15 @@ sense mode (``analysis["imperfect"]``; in force rebalance the predicted cross-ax
 in-phase bias are ~0: nulling the tilt motion removes the elastic tilt-tilt path, and the quadrature
 estimate becomes the rebalanced quadrature torque per ``g a w``).
 
+Geometric nonlinearity: with ``geometric_nonlinearity=True`` (or an :class:`ImperfectSetup`
+made with it) MemsGyro.fmu (or the in-process plant) gets the tethers' stretching
+(``geometric_nonlinearity``), and the electronics are designed at the operating point of the
+setpoint (:func:`reduced_order.analysis.loops.design_electronics` with ``nonlinearity``: the NCO
+starts ``nco_offset`` from ``f_D(a)``, the calibration is the operating point's); the
+electronics FMUs get ``geometric_nonlinearity`` too (every calibration is set explicitly, so it
+only records the choice). The analysis measures the lock against ``f_D(a)``; the communication
+step stays ``1 / (N f_drive)`` of MemsGyro.fmu's linear ``f_drive``.
+
 :data:`IMPERFECT_EXPERIMENT` starts the rate steps later (30 ms) than the default: with
 2.4 rad/s of quadrature, the PLL's decaying phase error (about 5e-5 rad at 15-20 ms, 1e-6 rad
 after 25 ms) would leak ``quadrature x phase error`` into the in-phase channels of the zero-rate
@@ -165,8 +174,9 @@ def design_or_paper(design: Design | None) -> Design:
 
 
 def design_model(design: Design | None = None,
-                 steps_per_period: int = STEPS_PER_DRIVE_PERIOD):
-    """(model, electronics design) of a symmetric device (cached per design and step;
+                 steps_per_period: int = STEPS_PER_DRIVE_PERIOD,
+                 geometric_nonlinearity: bool = False):
+    """(model, electronics design) of a symmetric device (cached per design, step and option;
     python-control).
 
     Parameters
@@ -175,17 +185,29 @@ def design_model(design: Design | None = None,
         The device (default: preset ``paper``).
     steps_per_period : int
         Communication steps per drive period of the loop designs [1].
+    geometric_nonlinearity : bool
+        Design the electronics at the operating point of the tethers' stretching
+        (:func:`reduced_order.analysis.loops.design_electronics` with ``nonlinearity``; the
+        model stays the linear one, the design's ``model`` is the one at the operating point).
     """
     design = design_or_paper(design)
-    key = (design, int(steps_per_period))
+    key = (design, int(steps_per_period), bool(geometric_nonlinearity))
     if key not in _DESIGN_CACHE:
         from reduced_order import symmetric_modal_model
         from reduced_order.analysis.loops import design_electronics
 
         model = symmetric_modal_model(design)
-        _DESIGN_CACHE[key] = (model, design_electronics(model,
-                                                        step=model.communication_step(key[1])))
+        _DESIGN_CACHE[key] = (model, design_electronics(
+            model, step=model.communication_step(key[1]),
+            nonlinearity=_terms(design) if key[2] else None))
     return _DESIGN_CACHE[key]
+
+
+def _terms(design: Design):
+    """The stretching terms of ``design`` (MemsGyro.fmu's ``geometric_nonlinearity``)."""
+    from reduced_order.models.geometric_nonlinearity import geometric_nonlinearity
+
+    return geometric_nonlinearity(design)
 
 
 def paper_design(steps_per_period: int = STEPS_PER_DRIVE_PERIOD):
@@ -232,6 +254,12 @@ class ImperfectSetup:
         """The nominal (symmetric) design the deviations apply to."""
         return self.device.design
 
+    @property
+    def geometric_nonlinearity(self) -> bool:
+        """Whether the plant has the tethers' stretching (the electronics are designed at its
+        operating point)."""
+        return self.design.operating_point is not None
+
     def plant_parameters(self) -> dict[str, float]:
         """MemsGyro.fmu parameters: the nominal design's fields
         (:meth:`~reduced_order.physics.design.Design.parameter_values`) and
@@ -260,7 +288,9 @@ class ImperfectSetup:
         sf = sp["scale_factor"] if scale_factor is None else scale_factor
         k = (sp["rebalance_scale_factor"] if rebalance_scale_factor is None
              else rebalance_scale_factor)
-        return imperfect_sense_prediction(self.model, self.design.amplitude, sf, rate_step,
+        # with the stretching: the mechanics at the operating point (mean stiffening)
+        model = self.design.model if self.geometric_nonlinearity else self.model
+        return imperfect_sense_prediction(model, self.design.amplitude, sf, rate_step,
                                           device=self.device, mode=mode,
                                           rebalance_scale_factor=k)
 
@@ -279,9 +309,10 @@ _IMPERFECT_CACHE: dict[Any, ImperfectSetup] = {}
 
 def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
                     steps_per_period: int = STEPS_PER_DRIVE_PERIOD,
-                    design: Design | None = None) -> ImperfectSetup:
+                    design: Design | None = None,
+                    geometric_nonlinearity: bool = False) -> ImperfectSetup:
     """The imperfect device of ``perturbations`` with electronics designed for it (cached per
-    deviations, step and design).
+    deviations, step, design and option).
 
     Parameters
     ----------
@@ -293,6 +324,9 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
         Communication steps per drive period (the designs' loop delay).
     design : Design, optional
         The nominal device the deviations apply to (default: preset ``paper``).
+    geometric_nonlinearity : bool
+        The plant has the tethers' stretching (the nominal design's terms): the electronics
+        are designed at the operating point of the device.
     """
     from reduced_order.analysis.loops import design_electronics
     from reduced_order.models.reductors import imperfect_modal_model
@@ -311,13 +345,14 @@ def imperfect_setup(perturbations=DEFAULT_PERTURBATIONS,
     if all(d.is_zero() for d in devs):
         raise ValueError("the perturbations leave the device symmetric (no quadrature, "
                          "no cross-axis to compare)")
-    key = (devs, int(steps_per_period), design)
+    key = (devs, int(steps_per_period), design, bool(geometric_nonlinearity))
     if key not in _IMPERFECT_CACHE:
         device = ImperfectDevice(design, devs)
         model = imperfect_modal_model(device)
         _IMPERFECT_CACHE[key] = ImperfectSetup(
             specs, devs, device, model,
-            design_electronics(model, step=model.communication_step(steps_per_period)),
+            design_electronics(model, step=model.communication_step(steps_per_period),
+                               nonlinearity=_terms(design) if key[3] else None),
             model.drive_frequency_hz)
     setup = _IMPERFECT_CACHE[key]
     if setup.specs != specs:
@@ -413,15 +448,22 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
 
     ``model`` and ``design`` (the electronics) are those of ``device`` (default: preset
     ``paper``) or of ``imperfect``; the FMUs get every design field and loop parameter
-    explicitly, so FMUs built with the paper defaults run any design.
+    explicitly, so FMUs built with the paper defaults run any design. Electronics designed at
+    the operating point (``design.operating_point``) make the plant's ``geometric_nonlinearity``
+    true and start the NCO ``nco_offset`` from the operating point's drive frequency.
     """
     fr = 1 if mode == "force_rebalance" else 0
     qc = {"quadrature_control": int(bool(quadrature_control))}
+    nonlinear = design.operating_point is not None
+    terms = None
+    if nonlinear:
+        terms = _terms(imperfect.nominal if imperfect is not None else design_or_paper(device))
     if backend == "python":
-        plant = PythonPlant(model)
+        plant = PythonPlant(model, terms)
         f_drive = plant.f_drive
         dp = design.drive_parameters()
-        dp["f_center"] = f_drive * (1.0 + experiment.nco_offset)
+        f_nco = design.model.drive_frequency_hz if nonlinear else f_drive
+        dp["f_center"] = f_nco * (1.0 + experiment.nco_offset)
         drive = PythonElectronics(DriveElectronics.from_parameters(dp))
         sp = {**design.sense_parameters(fr), **qc}
         sense = PythonElectronics(SenseElectronics.from_parameters(sp))
@@ -438,6 +480,8 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
     else:
         plant_parameters = design_or_paper(device).parameter_values()
         f_model = model.drive_frequency_hz
+    if nonlinear:
+        plant_parameters = {**plant_parameters, "geometric_nonlinearity": True}
     plant = FmuUnit(paths["plant"], PLANT_INPUTS, PLANT_OUTPUTS, instance_name="gyro",
                     parameters=plant_parameters)
     try:
@@ -446,8 +490,9 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
             raise RuntimeError(f"MemsGyro.fmu f_drive {f_drive!r} Hz differs from the "
                                f"model's {f_model!r} Hz")
         # the electronics designed for the device, every parameter set
+        f_nco = design.model.drive_frequency_hz if nonlinear else f_drive
         dpar = {**design.drive_parameters(),
-                "f_center": f_drive * (1.0 + experiment.nco_offset)}
+                "f_center": f_nco * (1.0 + experiment.nco_offset)}
         spar = {**design.sense_parameters(fr), **qc}
         drive = FmuUnit(paths["drive"], DRIVE_INPUTS, DRIVE_OUTPUTS, instance_name="drive",
                         parameters=dpar)
@@ -458,14 +503,17 @@ def _units(backend: str, mode: str, experiment: Experiment, model, design, fmu_d
         raise
     used = {"drive": dict(zip(DriveElectronics.PARAMETERS, drive.get(DriveElectronics.PARAMETERS))),
             "sense": dict(zip(SenseElectronics.PARAMETERS, sense.get(SenseElectronics.PARAMETERS)))}
+    if nonlinear:  # the option of the electronics FMUs (GyroSensor's beside the run)
+        for unit in used.values():
+            unit["geometric_nonlinearity"] = 1
     return plant, drive, sense, f_drive, used
 
 
 def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | None = None,
                    fmu_dir: str | os.PathLike | None = None, progress: bool = False,
                    imperfect: ImperfectSetup | None = None, label: str | None = None,
-                   quadrature_control: bool = False, design: Design | None = None
-                   ) -> tuple[SimResult, dict[str, Any]]:
+                   quadrature_control: bool = False, design: Design | None = None,
+                   geometric_nonlinearity: bool = False) -> tuple[SimResult, dict[str, Any]]:
     """Run the experiment in one sense mode.
 
     Parameters
@@ -493,6 +541,10 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
         The (nominal) device (default: preset ``paper``): the plant's design fields and the
         electronics designed for it (:func:`design_model`); with ``imperfect`` the nominal
         device of its deviations (an :class:`ImperfectSetup` must have this one).
+    geometric_nonlinearity : bool
+        The plant with the tethers' stretching and the electronics designed at its operating
+        point (module docstring); with ``imperfect`` its own choice
+        (:func:`imperfect_setup`) is used, and this must agree with it.
 
     Returns
     -------
@@ -505,18 +557,22 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
     exp = experiment or Experiment()
     device = design
     if imperfect is not None and not isinstance(imperfect, ImperfectSetup):
-        imperfect = imperfect_setup(imperfect, exp.steps_per_period, device)
+        imperfect = imperfect_setup(imperfect, exp.steps_per_period, device,
+                                    geometric_nonlinearity)
     if imperfect is None:
-        model, design = design_model(device, exp.steps_per_period)
+        model, design = design_model(device, exp.steps_per_period, geometric_nonlinearity)
     else:
         if device is not None and device != imperfect.nominal:
             raise ValueError("design differs from the nominal design of the imperfect setup")
+        if geometric_nonlinearity and not imperfect.geometric_nonlinearity:
+            raise ValueError("geometric_nonlinearity needs an imperfect setup made with it")
         device = imperfect.nominal
         model, design = imperfect.model, imperfect.design
         if not math.isclose(design.step, communication_step(imperfect.f_drive,
                                                             exp.steps_per_period), rel_tol=1e-9):
             imperfect = imperfect_setup(imperfect.specs or imperfect.deviations,
-                                        exp.steps_per_period, device)
+                                        exp.steps_per_period, device,
+                                        imperfect.geometric_nonlinearity)
             model, design = imperfect.model, imperfect.design
     plant, drive, sense, f_drive, used = _units(backend, mode, exp, model, design, fmu_dir,
                                                 imperfect, quadrature_control, device)
@@ -527,14 +583,16 @@ def run_experiment(mode: str, backend: str = "fmu", experiment: Experiment | Non
     finally:
         for u in (sense, drive, plant):
             u.close()
+    # the frequency the drive locks to: f_D(a) at the operating point
+    f_lock = f_drive if design.operating_point is None else design.model.drive_frequency_hz
     result.meta.update({"mode": mode, "backend": backend, "profile": exp.profile(),
-                        "f_drive": f_drive, "parameters": used, "experiment": asdict(exp)})
+                        "f_drive": f_lock, "parameters": used, "experiment": asdict(exp)})
     preds = {
         "settling_time_s": design.agc.predictions["settling_time_s"],
         "lock_time_s": design.pll.predictions["lock_time_s"],
         "axes": design.sense_predictions(mode),
     }
-    analysis = analyse(result, f_drive=f_drive, amplitude_setpoint=design.amplitude,
+    analysis = analyse(result, f_drive=f_lock, amplitude_setpoint=design.amplitude,
                        settle_s=exp.settle_s, lock_window_s=exp.lock_window_s).to_dict()
     analysis["predictions"] = preds
     analysis["mode"] = mode

@@ -9,7 +9,9 @@
   0.2 % at 32 elements);
 * the backbone: the exact period against the Duffing elliptic integral, monotone, a_1% by its
   definition, the rounding rule, tilt and bounce stiffening against the first-order
-  perturbation;
+  perturbation; the scale-factor columns (the operating point's: rows at 1 mrad and the
+  default amplitude, the force-rebalance ratio is the drive shift, a_SF1% by its definition,
+  the sensitivity d ln SF / d ln a);
 * ``gyro-fmu backbone``: JSON shape, table, plot, one-line errors.
 """
 
@@ -172,7 +174,7 @@ def test_exact_period_is_the_duffing_elliptic_integral():
 def test_backbone_monotone_and_a_1pct_by_its_definition(result):
     amps = [p.amplitude_rad for p in result.backbone]
     assert amps == sorted(amps)
-    assert set(amps) >= {0.001, 0.005, 0.01, result.a_1pct_rad}
+    assert set(amps) >= {0.001, DRIVE_AMPLITUDE, 0.005, 0.01, result.a_1pct_rad}
     for key in ("drive_hz", "tilt_hz", "bounce_hz"):
         values = [getattr(p, key) for p in result.backbone]
         assert all(a < b for a, b in zip(values, values[1:])), key
@@ -225,6 +227,43 @@ def test_tilt_and_bounce_stiffening_first_order(paper_design, result):
         assert mod == pytest.approx(dK, rel=1e-3)
 
 
+def test_scale_factor_columns(paper_design, paper_model, result):
+    """Each row's scale factor is the operating point of the orbit of that peak
+    (:func:`operating_point` with ``peak=True``); 1 mrad and 2 mrad read 1.010-1.018 and
+    1.045-1.067 of the linear calibration (the carrier-level check is
+    ``tests/test_operating_point.py``); force rebalance reads 1 + drive shift (1e-12); the ratio
+    rises monotonically, so a_SF1% is where it is 1.01 (1e-10), below a_1% (the scale factor
+    is about seven times more sensitive), and the sensitivity at the default amplitude is the
+    log-derivative of a SF ratio (1 + ...; measured 1.110)."""
+    from reduced_order.models.geometric_nonlinearity import geometric_nonlinearity
+    from reduced_order.models.operating_point import operating_point
+
+    terms = geometric_nonlinearity(paper_design, result.rod)
+    rows = {p.amplitude_rad: p for p in result.backbone}
+    assert 1.010 <= rows[0.001].scale_factor_ratio <= 1.018
+    assert 1.045 <= rows[DRIVE_AMPLITUDE].scale_factor_ratio <= 1.067
+    for p in result.backbone:
+        assert p.rebalance_scale_factor_ratio == pytest.approx(1 + p.drive_shift, rel=1e-12)
+        if p.tilt_stable:
+            q = operating_point(paper_model, terms, p.amplitude_rad, peak=True)
+            assert p.scale_factor_ratio == q.scale_factor_ratio
+            assert p.scale_factor_rad_per_rad_s == pytest.approx(
+                p.scale_factor_ratio * q.linear_scale_factor, rel=1e-14)
+    stable = [p.scale_factor_ratio for p in result.backbone if p.tilt_stable]
+    assert all(a < b for a, b in zip(stable, stable[1:]))
+    assert not rows[0.01].tilt_stable  # the parametric resonance of the tilt
+    a_sf = result.a_sf_1pct_rad
+    assert operating_point(paper_model, terms, a_sf, peak=True).scale_factor_ratio \
+        == pytest.approx(1.01, abs=1e-10)
+    assert 0.5 * DRIVE_AMPLITUDE > a_sf > result.a_1pct_rad / 4
+    a, e = DRIVE_AMPLITUDE, 1e-3
+    sf = [operating_point(paper_model, terms, a * (1 + s), peak=True).scale_factor
+          for s in (e, -e)]
+    assert result.scale_factor_sensitivity == pytest.approx(
+        np.log(sf[0] / sf[1]) / np.log((1 + e) / (1 - e)), rel=1e-6)
+    assert 1.05 < result.scale_factor_sensitivity < 1.2
+
+
 def test_backbone_rejects_bad_amplitudes(paper_design):
     for bad in ((0.5,), (0.0,), (float("nan"),), ("0.01",)):
         with pytest.raises(ValueError, match="amplitudes"):
@@ -235,13 +274,20 @@ def test_backbone_rejects_bad_amplitudes(paper_design):
 def test_cli_json_shape(capsys):
     assert cli.main(["backbone", "--json", "--fe-elements", "8"]) == 0
     data = strict_json(capsys.readouterr().out)
-    assert {"a_1pct_rad", "drive_cubic_stiffness", "backbone"} <= set(data)
+    assert {"a_1pct_rad", "a_sf_1pct_rad", "scale_factor_sensitivity", "drive_cubic_stiffness",
+            "backbone"} <= set(data)
     assert data["preset"] == "paper"
     for point in data["backbone"]:
-        assert {"amplitude_rad", "drive_hz", "tilt_hz", "bounce_hz"} <= set(point)
-        assert all(isinstance(point[k], float) for k in point)
+        assert {"amplitude_rad", "drive_hz", "tilt_hz", "bounce_hz", "scale_factor_rad_per_rad_s",
+                "scale_factor_ratio", "rebalance_scale_factor_ratio", "tilt_stable"} <= set(point)
+        assert isinstance(point["tilt_stable"], bool)
+        for k, v in point.items():
+            if point["tilt_stable"] or not k.startswith("scale_factor"):
+                assert isinstance(v, (float, bool)), k
+            else:  # the tilt in the parametric resonance: no steady scale factor
+                assert v is None or k.endswith("_note"), k
     amps = [p["amplitude_rad"] for p in data["backbone"]]
-    for a in (0.001, data["a_1pct_rad"], 0.005, 0.01):
+    for a in (0.001, DRIVE_AMPLITUDE, data["a_1pct_rad"], 0.005, 0.01):
         assert a in amps
     assert data["fe_check"]["n_elements"] == 8
     json.dumps(data)
@@ -251,6 +297,7 @@ def test_cli_table_and_plot(capsys, tmp_path):
     assert cli.main(["backbone", "--fe-elements", "0", "--plot", str(tmp_path / "p")]) == 0
     out = capsys.readouterr()
     assert "a_1% = 0.0022970" in out.out and "default drive amplitude 0.002 rad" in out.out
+    assert "a_SF1% = 0.00086" in out.out and "SF ratio" in out.out
     assert "FE check" not in out.out
     assert (tmp_path / "p" / "backbone.png").stat().st_size > 10_000
     assert "wrote" in out.err

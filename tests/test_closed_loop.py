@@ -144,7 +144,8 @@ def test_model_description_contract(fmu_dir, name):
             assert real.get("unit") in units, sv.get("name")
         else:  # FMI 2.0 Integer and Boolean carry no unit: the switches and the filter order
             assert sv.get("name") in ("lpf_order", "force_rebalance", "quadrature_control",
-                                      "noise_enabled", "noise_seed"), sv.get("name")
+                                      "noise_enabled", "noise_seed",
+                                      "geometric_nonlinearity"), sv.get("name")
     inputs, outputs = ((DRIVE_INPUTS, DRIVE_OUTPUTS) if name.startswith("Drive")
                        else (SENSE_INPUTS, SENSE_OUTPUTS))
     assert [n for n, sv in variables.items() if sv.get("causality") == "input"] == list(inputs)

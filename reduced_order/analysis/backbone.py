@@ -36,6 +36,17 @@ at ``2 f_D``: ``K(t) = K_mean + K_2 cos(2 omega t) + ...`` (trapezoidal rule ove
 spectrally accurate). The reported tilt and bounce frequencies are
 ``f(0) sqrt(K_mean / K(0))``; the modulation is the relative depth ``K_2 / K_mean`` of the
 parametric ``2 f_D`` term.
+
+Scale factor. At each amplitude the operating point of the reduced-order model with the
+stretching (:func:`reduced_order.models.operating_point.operating_point`, the same drive curve
+and the tilt and bounce terms of :mod:`reduced_order.models.geometric_nonlinearity`) gives the
+open-loop scale factor by harmonic balance, the mean stiffening and half the ``2 f_D``
+modulation acting on the in-phase (Coriolis) tilt, and its ratio to the linear model's ``Re S``
+at the same amplitude: what a sensor calibrated on the linear model reads; the force-rebalance
+calibration ``g a w_D(a)`` moves by ``f_D(a) / f_D(0)`` only. ``a_SF1%`` solves
+``|SF(a) / Re S(a) - 1| = 0.01`` (:func:`a_sf_1pct`), the linear range by the scale factor; the
+sensitivity ``d ln SF / d ln a`` at the default amplitude is 1 for the linear model (SF is
+proportional to a) plus the stretching's part, about ``2 c a^2``.
 """
 
 from __future__ import annotations
@@ -44,7 +55,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
+from ..constants import DRIVE_AMPLITUDE
 from ..models.drive_curve import (
     MAX_AMPLITUDE,
     MAX_FIT_RESIDUAL,
@@ -56,6 +69,10 @@ from ..models.drive_curve import (
     fit_drive_curve,
     rod_curve,
 )
+from ..models.geometric_nonlinearity import GeometricNonlinearity, geometric_nonlinearity
+from ..models.modal_model import ModalModel
+from ..models.operating_point import operating_point
+from ..models.reductors import symmetric_modal_model
 from ..physics.design import Design
 from ..physics.modes import modal_analysis
 from ..physics.nonlinear_fem import fe_drive_curve
@@ -68,9 +85,14 @@ from ..physics.nonlinear_tether import (
 from ..results import Result
 
 __all__ = ["DriveCurve", "BackbonePoint", "FECheck", "Backbone", "REPORTED_AMPLITUDES",
-           "SHIFT_1PCT", "MAX_AMPLITUDE", "MAX_FIT_RESIDUAL", "chebyshev_angles", "fit_drive_curve",
-           "rod_curve",
-           "fe_curve", "default_drive_amplitude", "a_1pct", "backbone_point", "backbone"]
+           "BACKBONE_AMPLITUDES", "SHIFT_1PCT", "MAX_AMPLITUDE", "MAX_FIT_RESIDUAL",
+           "chebyshev_angles", "fit_drive_curve", "rod_curve", "fe_curve",
+           "default_drive_amplitude", "a_1pct", "a_sf_1pct", "scale_factor_sensitivity",
+           "backbone_point", "backbone"]
+
+#: the rows of :func:`backbone` besides a_1%: the reported amplitudes and the default drive
+#: amplitude [rad]
+BACKBONE_AMPLITUDES = tuple(sorted(set(REPORTED_AMPLITUDES) | {DRIVE_AMPLITUDE}))
 
 _CYCLE = 2.0 * np.pi * np.arange(32) / 32  # trapezoidal nodes of one drive period
 
@@ -129,6 +151,16 @@ class BackbonePoint(Result):
         Relative ``2 f_D`` stiffness modulation ``K_2 / K_mean`` of tilt and bounce [1].
     tension_mean_n : float
         Cycle-mean tension of a tether [N].
+    scale_factor_rad_per_rad_s : float
+        Open-loop scale factor with the stretching (harmonic balance at the operating point;
+        NaN inside the tilt's parametric resonance) [rad per rad/s].
+    scale_factor_ratio : float
+        That over the linear model's ``Re S`` at the same amplitude [1].
+    rebalance_scale_factor_ratio : float
+        ``g a w_D(a) / (g a w_D(0))`` = ``f_D(a) / f_D(0)``: the force-rebalance scale factor
+        against the linear calibration [1].
+    tilt_stable : bool
+        False inside the tilt's parametric resonance of the ``2 f_D`` modulation.
     """
 
     amplitude_rad: float
@@ -139,6 +171,10 @@ class BackbonePoint(Result):
     tilt_modulation: float
     bounce_modulation: float
     tension_mean_n: float
+    scale_factor_rad_per_rad_s: float
+    scale_factor_ratio: float
+    rebalance_scale_factor_ratio: float
+    tilt_stable: bool
 
 
 @dataclass(frozen=True)
@@ -190,8 +226,15 @@ class Backbone(Result):
         ``3 K3 / (8 K1)``: ``f_D(a) / f_D(0) - 1 ~ this * a^2`` for small a [1/rad^2].
     linear_hz : dict
         The linear first drive, tilt and bounce frequencies [Hz].
+    a_sf_1pct_rad : float
+        Amplitude at which the open-loop scale factor has moved by 1 % from the linear
+        model's (:func:`a_sf_1pct`; NaN if it does not within the fitted range) [rad].
+    scale_factor_sensitivity : float
+        ``d ln SF / d ln a`` of the open-loop scale factor at the default drive amplitude [1]
+        (1 for the linear model).
     backbone : tuple of BackbonePoint
-        Ascending amplitudes, including 0.001, a_1%, 0.005 and 0.01 rad.
+        Ascending amplitudes, including 0.001, the default drive amplitude 0.002, a_1%, 0.005
+        and 0.01 rad.
     rod : DriveCurve
         The rod's fitted drive curve.
     fe_check : FECheck or None
@@ -204,6 +247,8 @@ class Backbone(Result):
     drive_linear_stiffness: float
     stretch_coefficient: float
     duffing_shift_coefficient: float
+    a_sf_1pct_rad: float
+    scale_factor_sensitivity: float
     linear_hz: dict
     backbone: tuple[BackbonePoint, ...]
     rod: DriveCurve
@@ -218,9 +263,10 @@ def _cycle_stiffness(design: Design, curve: DriveCurve, amplitude: float, stiffn
     return float(np.mean(K)), float(2.0 * np.mean(K * np.cos(2.0 * _CYCLE))), float(np.mean(N))
 
 
-def backbone_point(design: Design, curve: DriveCurve, linear_hz: dict, amplitude: float
+def backbone_point(design: Design, curve: DriveCurve, linear_hz: dict, amplitude: float,
+                   model: ModalModel | None = None, terms: GeometricNonlinearity | None = None
                    ) -> BackbonePoint:
-    """Drive, tilt and bounce frequencies at one drive amplitude.
+    """Drive, tilt and bounce frequencies and the scale factor at one drive amplitude.
 
     Parameters
     ----------
@@ -232,19 +278,84 @@ def backbone_point(design: Design, curve: DriveCurve, linear_hz: dict, amplitude
         Linear ``"drive"``, ``"tilt"``, ``"bounce"`` frequencies [Hz].
     amplitude : float
         Drive amplitude [rad].
+    model : ModalModel, optional
+        The device's reduced-order model (default: ``symmetric_modal_model(design)``).
+    terms : GeometricNonlinearity, optional
+        Its stretching terms on ``curve`` (default:
+        ``geometric_nonlinearity(design, curve)``).
 
     Returns
     -------
     BackbonePoint
     """
-    ratio = float(curve.frequency_ratio(amplitude))
+    model = symmetric_modal_model(design) if model is None else model
+    terms = geometric_nonlinearity(design, curve) if terms is None else terms
+    point = operating_point(model, terms, amplitude, peak=True)  # the orbit of this peak
+    ratio = point.drive_frequency_ratio  # the curve's exact period
     Kt, Kt2, N = _cycle_stiffness(design, curve, amplitude, tilt_stiffness)
     Kb, Kb2, _ = _cycle_stiffness(design, curve, amplitude, bounce_stiffness)
     Kt0, Kb0 = tilt_stiffness(design, 0.0), bounce_stiffness(design, 0.0)
     return BackbonePoint(float(amplitude), linear_hz["drive"] * ratio,
                          linear_hz["tilt"] * math.sqrt(Kt / Kt0),
                          linear_hz["bounce"] * math.sqrt(Kb / Kb0), ratio - 1.0, Kt2 / Kt,
-                         Kb2 / Kb, N)
+                         Kb2 / Kb, N, point.scale_factor, point.scale_factor_ratio,
+                         point.rebalance_scale_factor_ratio, point.tilt_stable)
+
+
+def a_sf_1pct(model: ModalModel, terms: GeometricNonlinearity) -> float:
+    """The smallest drive amplitude at which the open-loop scale factor with the stretching is
+    1 % off the linear model's (``|scale_factor_ratio - 1| = 0.01``,
+    :attr:`~reduced_order.models.operating_point.OperatingPoint.scale_factor_ratio`) [rad].
+
+    The ratio is sampled on 64 amplitudes up to the terms' fitted range (a sample inside the
+    tilt's parametric resonance ends the search) and the first crossing refined (brentq).
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device.
+    terms : GeometricNonlinearity
+        Its stretching terms.
+
+    Returns
+    -------
+    float
+        The amplitude [rad], NaN if the scale factor moves by less than 1 % over the range.
+    """
+    def g(a: float) -> float:
+        return (abs(operating_point(model, terms, a, peak=True).scale_factor_ratio - 1.0)
+                - SHIFT_1PCT)
+
+    grid = terms.theta_max * np.arange(1, 65) / 64
+    lo = 0.0
+    for a in grid:
+        value = g(float(a))
+        if not math.isfinite(value):
+            break
+        if value >= 0.0:
+            return float(brentq(g, max(lo, 1e-6 * a), float(a), xtol=1e-14, rtol=1e-12))
+        lo = float(a)
+    return math.nan
+
+
+def scale_factor_sensitivity(model: ModalModel, terms: GeometricNonlinearity,
+                             amplitude: float) -> float:
+    """``d ln SF / d ln a`` of the open-loop scale factor with the stretching at ``amplitude``
+    (central difference, relative step 1e-4; 1 for the linear model, SF ~ a) [1].
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device.
+    terms : GeometricNonlinearity
+        Its stretching terms.
+    amplitude : float
+        Drive amplitude [rad].
+    """
+    e = 1e-4
+    hi, lo = (operating_point(model, terms, amplitude * (1.0 + s * e), peak=True).scale_factor
+              for s in (1.0, -1.0))
+    return float(math.log(hi / lo) / math.log((1.0 + e) / (1.0 - e)))
 
 
 def _check_amplitudes(amplitudes) -> list[float]:
@@ -275,16 +386,17 @@ def a_1pct(design: Design) -> float:
     return covering_rod_curve(design, REPORTED_AMPLITUDES[-1]).amplitude_for_shift(SHIFT_1PCT)
 
 
-def backbone(design: Design, amplitudes=REPORTED_AMPLITUDES, fe_elements: int | None = 32
+def backbone(design: Design, amplitudes=BACKBONE_AMPLITUDES, fe_elements: int | None = 32
              ) -> Backbone:
-    """Backbone, tilt and bounce stiffening and a_1% of ``design``.
+    """Backbone, tilt and bounce stiffening, scale factor, a_1% and a_SF1% of ``design``.
 
     Parameters
     ----------
     design : Design
         The device.
     amplitudes : sequence of float
-        Drive amplitudes to report besides a_1%, each in ``(0, MAX_AMPLITUDE]`` [rad].
+        Drive amplitudes to report besides a_1%, each in ``(0, MAX_AMPLITUDE]`` [rad]
+        (default :data:`BACKBONE_AMPLITUDES`).
     fe_elements : int or None
         Elements per tether of the FE check (``None``: no check).
 
@@ -304,7 +416,10 @@ def backbone(design: Design, amplitudes=REPORTED_AMPLITUDES, fe_elements: int | 
     a1 = rod.amplitude_for_shift(SHIFT_1PCT)
     analysis = modal_analysis(design, 1)
     linear_hz = {k: analysis.first(k).frequency_hz for k in ("drive", "tilt", "bounce")}
-    points = tuple(backbone_point(design, rod, linear_hz, a) for a in sorted(set(amps + [a1])))
+    model = symmetric_modal_model(design)
+    terms = geometric_nonlinearity(design, rod)
+    points = tuple(backbone_point(design, rod, linear_hz, a, model, terms)
+                   for a in sorted(set(amps + [a1])))
     K1 = rod.linear_stiffness
     K3 = drive_cubic_stiffness(design)
     check = None
@@ -315,5 +430,8 @@ def backbone(design: Design, amplitudes=REPORTED_AMPLITUDES, fe_elements: int | 
         s_fe = tuple(float(fe.frequency_ratio(a)) - 1.0 for a in compared)
         check = FECheck(int(fe_elements), compared, s_rod, s_fe,
                         tuple(f / r - 1.0 for f, r in zip(s_fe, s_rod)), fe.cubic_stiffness, fe)
-    return Backbone(a1, default_drive_amplitude(a1), K3, K1, drive_stretch_coefficient(design),
-                    3.0 * K3 / (8.0 * K1), linear_hz, points, rod, check)
+    default = default_drive_amplitude(a1)
+    return Backbone(a1, default, K3, K1, drive_stretch_coefficient(design),
+                    3.0 * K3 / (8.0 * K1), a_sf_1pct(model, terms),
+                    scale_factor_sensitivity(model, terms, default), linear_hz, points, rod,
+                    check)

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..models.geometric_nonlinearity import geometric_nonlinearity
+from ..models.reductors import symmetric_modal_model
 from ..physics.design import Design
 from .backbone import Backbone, backbone_point
 from .plots import new_figure, save_figure
@@ -20,12 +22,16 @@ BACKBONE_PNG = "backbone.png"
 
 
 def plot_backbone(design: Design, result: Backbone, out_dir: str | Path) -> list[Path]:
-    """Write ``backbone.png``: f_D(a) and f_T(a) (left), the relative shifts (right).
+    """Write ``backbone.png``: f_D(a) and f_T(a) (left), the relative shifts (middle), the
+    scale factor against the linear calibration (right).
 
     Left: the drive backbone from the nonlinear rod (exact period), its first-order harmonic
     balance and the corotational FE (when checked), and the tilt frequency with its ``2 f_D``
-    modulation band; a_1% and the default amplitude are marked. Right: the relative drive, tilt
-    and bounce frequency shifts [%].
+    modulation band; a_1% and the default amplitude are marked. Middle: the relative drive, tilt
+    and bounce frequency shifts [%]. Right, on logarithmic axes: the open-loop and
+    force-rebalance scale factors over the linear model's, minus 1 (``SF ratio - 1``,
+    ``f_D(a) / f_D(0) - 1``), with the 1 % line, a_SF1% and a_1%, and the tilt's parametric
+    resonance shaded.
 
     Parameters
     ----------
@@ -44,14 +50,15 @@ def plot_backbone(design: Design, result: Backbone, out_dir: str | Path) -> list
     rod = result.rod
     a = np.linspace(0.0, rod.theta_max, 81)
     f0 = result.linear_hz
-    points = [backbone_point(design, rod, f0, float(x)) for x in a[1:]]
+    model, terms = symmetric_modal_model(design), geometric_nonlinearity(design, rod)
+    points = [backbone_point(design, rod, f0, float(x), model, terms) for x in a[1:]]
     tilt = np.array([f0["tilt"]] + [p.tilt_hz for p in points])
     bounce = np.array([f0["bounce"]] + [p.bounce_hz for p in points])
     depth = np.array([0.0] + [p.tilt_modulation for p in points])
     drive = f0["drive"] * rod.frequency_ratio(a)
     mrad = a * 1e3
-    fig, axes = new_figure(1, 2, figsize=(11.0, 4.4))
-    ax, ax2 = axes[0]
+    fig, axes = new_figure(1, 3, figsize=(16.0, 4.4))
+    ax, ax2, ax3 = axes[0]
     ax.plot(mrad, drive / 1e3, label="drive, nonlinear rod (exact period)")
     ax.plot(mrad, f0["drive"] * rod.harmonic_balance_ratio(a) / 1e3, "--",
             label="drive, harmonic balance")
@@ -80,6 +87,23 @@ def plot_backbone(design: Design, result: Backbone, out_dir: str | Path) -> list
     ax2.set_ylabel("frequency shift [%]")
     ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
+    sf = np.array([p.scale_factor_ratio - 1.0 for p in points])
+    fr = np.array([p.rebalance_scale_factor_ratio - 1.0 for p in points])
+    stable = np.array([p.tilt_stable for p in points])
+    ax3.loglog(mrad[1:][stable], 100.0 * sf[stable], label="open loop (SF / Re S - 1)")
+    ax3.loglog(mrad[1:], 100.0 * fr, "--", label="force rebalance (f_D(a) / f_D(0) - 1)")
+    if not stable.all():
+        ax3.axvspan(mrad[1:][~stable][0], mrad[-1], color="0.85",
+                    label="tilt in parametric resonance")
+    ax3.axhline(1.0, color="0.5", ls="--", lw=0.9, label="1 %")
+    ax3.axvline(result.a_sf_1pct_rad * 1e3, color="C3", ls="-.", lw=0.9,
+                label=f"a$_{{SF1\\%}}$ = {result.a_sf_1pct_rad * 1e3:.3g} mrad")
+    ax3.axvline(result.a_1pct_rad * 1e3, color="0.5", ls="-.", lw=0.9, label=a_1pct)
+    ax3.set_ylim(top=100.0)  # the open-loop curve diverges at the parametric resonance
+    ax3.set_xlabel("drive amplitude a [mrad]")
+    ax3.set_ylabel("scale factor against the linear calibration - 1 [%]")
+    ax3.legend(fontsize=8, loc="upper left")
+    ax3.grid(alpha=0.3, which="both")
     fig.suptitle(f"Drive backbone (geometric nonlinearity): K3 = "
                  f"{result.drive_cubic_stiffness:.4g} N m/rad$^3$, a$_{{1\\%}}$ = "
                  f"{result.a_1pct_rad * 1e3:.3f} mrad", fontsize=10)

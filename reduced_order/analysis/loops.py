@@ -37,6 +37,15 @@ above its DC gain (the filtered open-loop path is 24 dB below its DC gain at the
 closed loops have 60 deg of phase margin or more), so each is also the first frequency 3 dB
 below DC, :func:`control.bandwidth`.
 
+Operating point: with the tethers' stretching (:func:`design_electronics` with
+``nonlinearity``) every loop is designed on the mechanics at the operating point of the setpoint
+(:func:`~reduced_order.models.operating_point.operating_model`: the drive at ``f_D(a)``, tilt and
+bounce with their mean stiffening), the sense paths also with the ``2 f_D`` tilt stiffness
+modulation (:func:`~reduced_order.models.operating_point.modulation_feedback`, a static feedback of
+the demodulated tilt onto the baseband tilt torques), and the calibration is the operating
+point's (:func:`~reduced_order.models.operating_point.operating_point`: ``scale_factor``,
+``g a w_D(a)``, ``f_center = f_D(a)``).
+
 Delay: the electronics see the plant outputs of the same communication point and their outputs
 are held by the plant over the next step; with the carrier timing compensated in the
 electronics (:mod:`reduced_order.models.electronics`) the envelope is delayed by about one step
@@ -56,7 +65,15 @@ import scipy.signal
 
 from ..constants import DRIVE_AMPLITUDE
 from ..models.baseband import coriolis_response, drive_baseband, sense_baseband
+from ..models.geometric_nonlinearity import GeometricNonlinearity
 from ..models.modal_model import ModalModel
+from ..models.operating_point import (
+    ENVELOPE_CHANNELS,
+    OperatingPoint,
+    modulation_feedback,
+    operating_model,
+    operating_point,
+)
 from .responses import bandwidth_hz
 
 __all__ = [
@@ -392,20 +409,47 @@ def _tilt_split_hz(model: ModalModel) -> float:
     return float(f[1] - f[0])
 
 
+def _sense_baseband(model: ModalModel, amplitude: float, modulation: np.ndarray | None,
+                    with_torque: bool = False) -> control.StateSpace:
+    """:func:`~reduced_order.models.baseband.sense_baseband`, with the ``2 f_D`` tilt stiffness
+    modulation closed around it when given (``modulation``:
+    :func:`~reduced_order.models.operating_point.modulation_feedback`, the tilt rows and
+    columns; a static feedback of ``theta_j_I, theta_j_Q`` onto ``torque_j_I, torque_j_Q``)."""
+    sb = sense_baseband(model, amplitude, with_torque=True)
+    if modulation is not None:
+        tilt = [(j, c) for j in (1, 2) for c in "IQ"]
+        keys = [ENVELOPE_CHANNELS.index(ch) for ch in tilt]
+        ins = [sb.input_labels.index(f"torque_{j + 1}_{c}") for j, c in tilt]
+        outs = [sb.output_labels.index(f"theta_{j + 1}_{c}") for j, c in tilt]
+        if np.any(sb.D[np.ix_(outs, ins)]):
+            raise ValueError("the sense baseband has a direct torque-to-tilt term")
+        fb = np.asarray(sb.B)[:, ins] @ modulation[np.ix_(keys, keys)] @ np.asarray(sb.C)[outs]
+        sb = control.ss(sb.A + fb, sb.B, sb.C, sb.D, inputs=sb.input_labels,
+                        outputs=sb.output_labels, states=sb.state_labels, name=sb.name)
+    return sb if with_torque else sb[:, ["rate_2", "rate_3"]]
+
+
 def design_sense_filter(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, order: int = 4,
-                        cutoff_hz: float = 250.0) -> FilterDesign:
+                        cutoff_hz: float = 250.0, *, point: OperatingPoint | None = None,
+                        modulation: np.ndarray | None = None) -> FilterDesign:
     """Sense demodulator low-pass and the open-loop (calibrated) sense path.
 
     Parameters
     ----------
     model : ModalModel
-        The device.
+        The device (at its operating point with ``point``).
     amplitude : float
         Drive amplitude [rad].
     order : int
         Order of the Butterworth demodulator filters [1].
     cutoff_hz : float
         Their -3 dB frequency [Hz].
+    point : OperatingPoint, optional
+        The operating point with the tethers' stretching: its ``scale_factor`` is the
+        calibration ``Re S`` (the mechanical scale factor).
+    modulation : ndarray, optional
+        The ``2 f_D`` stiffness modulation at baseband
+        (:func:`~reduced_order.models.operating_point.modulation_feedback`) in the sense path.
 
     Returns
     -------
@@ -418,8 +462,12 @@ def design_sense_filter(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, o
         path's gain at the mode split, where the baseband tilt response peaks), ``settling_time_s``.
     """
     F = butterworth_filter(order, cutoff_hz)
-    S = coriolis_response(model, amplitude)
-    sb = sense_baseband(model, amplitude)
+    sb = _sense_baseband(model, amplitude, modulation)
+    if point is None:
+        S = coriolis_response(model, amplitude)
+    else:  # the in-phase part of the operating point; its quadrature from the sense path
+        S = complex(point.scale_factor,
+                    -float(np.real(_gain_at(sb[["theta_3_Q"], ["rate_2"]], 0.0))))
     paths = {
         "rate_2": control.ss(control.series(control.ss(sb[["theta_3_I"], ["rate_2"]]), F))
         * (1.0 / S.real),
@@ -447,11 +495,12 @@ def design_sense_filter(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE, o
 
 def _fr_blocks(model: ModalModel, amplitude: float, F: control.StateSpace, h: float,
                kp: float, ki: float, open_at: str | None = None,
-               chans: tuple[str, ...] = ("2_I", "2_Q", "3_I", "3_Q")):
+               chans: tuple[str, ...] = ("2_I", "2_Q", "3_I", "3_Q"),
+               modulation: np.ndarray | None = None):
     """Force-rebalance interconnection blocks of the channels ``chans`` (the others have no
     torque); ``open_at`` names a channel (``"3_I"``) whose controller output is renamed
     ``c_<ch>`` and whose torque input becomes external ``u_<ch>``."""
-    sb = sense_baseband(model, amplitude, with_torque=True)
+    sb = _sense_baseband(model, amplitude, modulation, with_torque=True)
     Fs = control.ss(F)
     Ds = control.ss(pade_delay(h))
     C = control.ss([[0.0]], [[ki]], [[1.0]], [[kp]])
@@ -471,7 +520,8 @@ def _fr_blocks(model: ModalModel, amplitude: float, F: control.StateSpace, h: fl
 def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
                            crossover_hz: float = 40.0, zero_ratio: float = 0.0,
                            lpf_order: int = 4, lpf_cutoff_hz: float = 250.0,
-                           step: float | None = None, rate_range: float = 10.0) -> LoopDesign:
+                           step: float | None = None, rate_range: float = 10.0, *,
+                           modulation: np.ndarray | None = None) -> LoopDesign:
     """Force rebalance: per-channel integral (or PI) control nulling the demodulated tilt.
 
     Parameters
@@ -492,6 +542,8 @@ def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE
         Communication step (loop delay) [s].
     rate_range : float
         Largest rate to rebalance [rad/s]; ``torque_limit = 1.5 g a w rate_range``.
+    modulation : ndarray, optional
+        The ``2 f_D`` stiffness modulation at baseband (:func:`design_sense_filter`).
 
     Returns
     -------
@@ -506,7 +558,7 @@ def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE
     w_d = TWO_PI * float(model.natural_frequencies_hz[0])
     k_fr = model.coriolis_gain(amplitude, w_d)
     # scale on the direct channel theta_3_I <- torque_3_I
-    sb = sense_baseband(model, amplitude, with_torque=True)
+    sb = _sense_baseband(model, amplitude, modulation, with_torque=True)
     P33 = control.ss(sb[["theta_3_I"], ["torque_3_I"]])
     wz = zero_ratio * crossover_hz
     if wz > 0:
@@ -516,15 +568,16 @@ def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE
         ki = wc / abs(_gain_at(P33 * F * pade_delay(h), wc))
         k = 0.0
     for _ in range(3):  # refine the gain on the true broken loop (other channels closed)
-        blocks, C = _fr_blocks(model, amplitude, F, h, k, ki, open_at="3_I")
+        blocks, C = _fr_blocks(model, amplitude, F, h, k, ki, open_at="3_I",
+                               modulation=modulation)
         G = control.interconnect(blocks, inputs=["u_3_I"], outputs=["c_3_I"], check_unused=False)
         L = -control.ss(G)
         g = abs(_gain_at(L, TWO_PI * crossover_hz))
         k, ki = k / g, ki / g
-    blocks, C = _fr_blocks(model, amplitude, F, h, k, ki, open_at="3_I")
+    blocks, C = _fr_blocks(model, amplitude, F, h, k, ki, open_at="3_I", modulation=modulation)
     L = -control.ss(control.interconnect(blocks, inputs=["u_3_I"], outputs=["c_3_I"],
                                          check_unused=False))
-    blocks, C = _fr_blocks(model, amplitude, F, h, k, ki)
+    blocks, C = _fr_blocks(model, amplitude, F, h, k, ki, modulation=modulation)
     est = control.ss([], [], [], [[-1.0 / k_fr, 0.0], [0.0, 1.0 / k_fr]],
                      inputs=["u_3_I", "u_2_I"], outputs=["rate_2_est", "rate_3_est"], name="est")
     cl = control.ss(control.interconnect(blocks + [est], inputs=["rate_2", "rate_3"],
@@ -556,7 +609,8 @@ QUADRATURE_CHANNELS = ("2_Q", "3_Q")
 def design_quadrature_control(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
                               crossover_hz: float = 40.0, lpf_order: int = 4,
                               lpf_cutoff_hz: float = 250.0, step: float | None = None,
-                              quadrature_range: float = 2000.0) -> LoopDesign:
+                              quadrature_range: float = 2000.0, *,
+                              modulation: np.ndarray | None = None) -> LoopDesign:
     """Quadrature control: integral control of the two quadrature channels in open
     loop, the torque in phase with the drive displacement (``torque_j = u_jQ sin phi``).
 
@@ -579,6 +633,8 @@ def design_quadrature_control(model: ModalModel, amplitude: float = DRIVE_AMPLIT
     quadrature_range : float
         Largest quadrature to null, in rate units [rad/s]; ``qc_torque_limit = 1.5 g a w
         quadrature_range``.
+    modulation : ndarray, optional
+        The ``2 f_D`` stiffness modulation at baseband (:func:`design_sense_filter`).
 
     Returns
     -------
@@ -591,17 +647,17 @@ def design_quadrature_control(model: ModalModel, amplitude: float = DRIVE_AMPLIT
     h = model.communication_step() if step is None else float(step)
     F = butterworth_filter(lpf_order, lpf_cutoff_hz)
     wc = TWO_PI * crossover_hz
-    sb = sense_baseband(model, amplitude, with_torque=True)
+    sb = _sense_baseband(model, amplitude, modulation, with_torque=True)
     P33 = control.ss(sb[["theta_3_Q"], ["torque_3_Q"]])
     ki = wc / abs(_gain_at(P33 * F * pade_delay(h), wc))
     for _ in range(3):  # refine on the true broken loop (the other quadrature loop closed)
         blocks, _ = _fr_blocks(model, amplitude, F, h, 0.0, ki, open_at="3_Q",
-                               chans=QUADRATURE_CHANNELS)
+                               chans=QUADRATURE_CHANNELS, modulation=modulation)
         L = -control.ss(control.interconnect(blocks, inputs=["u_3_Q"], outputs=["c_3_Q"],
                                              check_unused=False))
         ki /= abs(_gain_at(L, wc))
     blocks, C = _fr_blocks(model, amplitude, F, h, 0.0, ki, open_at="3_Q",
-                           chans=QUADRATURE_CHANNELS)
+                           chans=QUADRATURE_CHANNELS, modulation=modulation)
     L = -control.ss(control.interconnect(blocks, inputs=["u_3_Q"], outputs=["c_3_Q"],
                                          check_unused=False))
     T = control.feedback(L, 1.0)
@@ -637,6 +693,9 @@ class ElectronicsDesign:
         Communication step the designs assume [s].
     quadrature_control : LoopDesign, optional
         Quadrature control (open loop).
+    operating_point : OperatingPoint, optional
+        With the tethers' stretching: the operating point the loops are designed at (``model``
+        is then :func:`~reduced_order.models.operating_point.operating_model` of the device).
     """
 
     model: ModalModel
@@ -648,9 +707,15 @@ class ElectronicsDesign:
     drive_lpf: tuple[int, float]
     step: float
     quadrature_control: LoopDesign | None = None
+    operating_point: OperatingPoint | None = None
+
+    def _option(self) -> dict[str, int]:
+        """The electronics FMUs' ``geometric_nonlinearity`` of a design at the operating point."""
+        return {} if self.operating_point is None else {"geometric_nonlinearity": 1}
 
     def drive_parameters(self) -> dict[str, float]:
-        """Parameters of :class:`reduced_order.models.electronics.DriveElectronics` (SI)."""
+        """Parameters of :class:`reduced_order.models.electronics.DriveElectronics` (SI); at the
+        operating point also DriveElectronics.fmu's ``geometric_nonlinearity`` (1)."""
         f_d = float(self.model.natural_frequencies_hz[0])
         return {
             "f_center": f_d,
@@ -663,10 +728,12 @@ class ElectronicsDesign:
             "torque_limit": self.agc.gains["torque_limit"],
             "lpf_cutoff": self.drive_lpf[1],
             "lpf_order": self.drive_lpf[0],
+            **self._option(),
         }
 
     def sense_parameters(self, force_rebalance: bool = False) -> dict[str, float]:
-        """Parameters of :class:`reduced_order.models.electronics.SenseElectronics` (SI).
+        """Parameters of :class:`reduced_order.models.electronics.SenseElectronics` (SI); at the
+        operating point also SenseElectronics.fmu's ``geometric_nonlinearity`` (1).
 
         Parameters
         ----------
@@ -687,6 +754,7 @@ class ElectronicsDesign:
             "torque_limit": fr["torque_limit"],
             "lpf_cutoff": self.sense_filter.cutoff_hz,
             "lpf_order": self.sense_filter.order,
+            **self._option(),
         }
 
     def predictions(self) -> dict[str, float]:
@@ -731,6 +799,8 @@ class ElectronicsDesign:
                                     "axes": self.sense_predictions("force_rebalance")},
                 **({"quadrature_control": self.quadrature_control.to_dict()}
                    if self.quadrature_control else {}),
+                **({"operating_point": self.operating_point.to_dict()}
+                   if self.operating_point is not None else {}),
                 "drive_parameters": self.drive_parameters(),
                 "sense_parameters": self.sense_parameters()}
 
@@ -745,12 +815,14 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
                        agc_crossover_hz: float = 150.0, drive_lpf: tuple[int, float] = (4, 2500.0),
                        sense_lpf: tuple[int, float] = (4, 250.0),
                        fr_crossover_hz: float = 40.0,
-                       qc_crossover_hz: float = 40.0) -> ElectronicsDesign:
+                       qc_crossover_hz: float = 40.0,
+                       nonlinearity: GeometricNonlinearity | None = None) -> ElectronicsDesign:
     """All four designs with the default choices (see the individual design functions).
 
     Parameters
     ----------
     model : ModalModel
+        The device (linear).
     amplitude : float
         Drive amplitude setpoint [rad].
     step : float, optional
@@ -761,14 +833,28 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
         Loop crossovers [Hz] (the last: quadrature control).
     drive_lpf, sense_lpf : (int, float)
         (order, cut-off [Hz]) of the demodulator low-pass filters.
+    nonlinearity : GeometricNonlinearity, optional
+        The device's stretching terms: design at the operating point of ``amplitude``
+        (:func:`~reduced_order.models.operating_point.operating_point`; the module docstring),
+        for a plant with ``geometric_nonlinearity``. The default step stays the linear
+        model's (the co-simulation's step follows MemsGyro.fmu's ``f_drive``).
 
     Raises
     ------
     ValueError
         A drive resonance below :data:`CARRIER_TO_CUTOFF` times a demodulator low-pass
         cut-off or a loop crossover: the demodulators cannot separate the baseband from the
-        carrier's harmonics there, and no loop of these choices can be designed.
+        carrier's harmonics there, and no loop of these choices can be designed; with
+        ``nonlinearity``, an amplitude outside the terms' fitted range or in the tilt's
+        parametric resonance (no steady scale factor).
     """
+    h = model.communication_step() if step is None else float(step)
+    point = modulation = None
+    if nonlinearity is not None:
+        point = operating_point(model, nonlinearity, amplitude)
+        _ = point.calibration  # ValueError: no steady scale factor there
+        modulation = modulation_feedback(model, point)
+        model = operating_model(model, point)
     f_drive = float(model.natural_frequencies_hz[0])
     limits = {"drive low-pass cut-off": drive_lpf[1], "sense low-pass cut-off": sense_lpf[1],
               "PLL crossover": pll_crossover_hz, "AGC crossover": agc_crossover_hz}
@@ -777,15 +863,15 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
         raise ValueError(f"the drive resonance ({f_drive:.4g} Hz) is too low for these "
                          f"electronics: it must be at least {CARRIER_TO_CUTOFF:g} times the "
                          f"{name} ({highest:g} Hz)")
-    h = model.communication_step() if step is None else float(step)
     pll = design_pll(model, pll_crossover_hz, lpf_order=drive_lpf[0], lpf_cutoff_hz=drive_lpf[1],
                      step=h)
     agc = design_agc(model, amplitude, agc_crossover_hz, lpf_order=drive_lpf[0],
                      lpf_cutoff_hz=drive_lpf[1], step=h)
-    sf = design_sense_filter(model, amplitude, sense_lpf[0], sense_lpf[1])
+    sf = design_sense_filter(model, amplitude, sense_lpf[0], sense_lpf[1], point=point,
+                             modulation=modulation)
     fr = design_force_rebalance(model, amplitude, fr_crossover_hz, lpf_order=sense_lpf[0],
-                                lpf_cutoff_hz=sense_lpf[1], step=h)
+                                lpf_cutoff_hz=sense_lpf[1], step=h, modulation=modulation)
     qc = design_quadrature_control(model, amplitude, qc_crossover_hz, lpf_order=sense_lpf[0],
-                                   lpf_cutoff_hz=sense_lpf[1], step=h)
+                                   lpf_cutoff_hz=sense_lpf[1], step=h, modulation=modulation)
     return ElectronicsDesign(model, amplitude, pll, agc, sf, fr, (int(drive_lpf[0]),
-                             float(drive_lpf[1])), h, qc)
+                             float(drive_lpf[1])), h, qc, point)

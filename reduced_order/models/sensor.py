@@ -73,8 +73,16 @@ from ..signals import GYRO_SENSOR_OUTPUTS, names
 from .covariance import covariance_factor, noise_support
 from .electronics import butterworth_ss
 from .flicker import flicker_gains, flicker_poles
+from .geometric_nonlinearity import GeometricNonlinearity
 from .modal_model import COORDINATE_NAMES, ModalModel
 from .noise import step_covariance
+from .operating_point import (
+    ENVELOPE_CHANNELS,
+    modulation_feedback,
+    operating_calibration,
+    operating_model,
+    operating_point,
+)
 from .random_stream import NormalStream
 from .rate_sampling import RateSampling
 
@@ -89,6 +97,8 @@ TWO_PI = 2.0 * math.pi
 #: GyroSensor.fmu's sense-chain parameters: those of SenseElectronics.fmu of the same name
 _SENSE_PARAMETERS = ("scale_factor", "rebalance_scale_factor", "force_rebalance", "fr_kp", "fr_ki",
                      "lpf_cutoff", "lpf_order")
+#: GyroSensor.fmu's options that SenseElectronics.fmu has too (taken when it has them)
+_SENSE_OPTIONS = ("geometric_nonlinearity",)
 
 
 def gyro_sensor_parameters(drive: Mapping[str, float], sense: Mapping[str, float]
@@ -97,7 +107,9 @@ def gyro_sensor_parameters(drive: Mapping[str, float], sense: Mapping[str, float
 
     The drive loop's are DriveElectronics.fmu's (``amplitude_setpoint`` becomes
     ``drive_amplitude_setpoint``, ``lpf_cutoff`` and ``lpf_order`` the ``drive_lpf_*``), the
-    sense chain's are SenseElectronics.fmu's of the same name.
+    sense chain's are SenseElectronics.fmu's of the same name; a ``geometric_nonlinearity`` of
+    the sense parameters (electronics at the operating point of the tethers' stretching) is
+    GyroSensor.fmu's too.
 
     Parameters
     ----------
@@ -114,12 +126,14 @@ def gyro_sensor_parameters(drive: Mapping[str, float], sense: Mapping[str, float
         ``drive_amplitude_setpoint`` [rad], ``agc_kp`` [N m/rad], ``agc_ki`` [N m/(rad s)],
         ``drive_lpf_cutoff`` [Hz], ``drive_lpf_order`` [1], ``scale_factor`` [s],
         ``rebalance_scale_factor`` [N m s/rad], ``force_rebalance`` [1], ``fr_kp`` [N m/rad],
-        ``fr_ki`` [N m/(rad s)], ``lpf_cutoff`` [Hz], ``lpf_order`` [1].
+        ``fr_ki`` [N m/(rad s)], ``lpf_cutoff`` [Hz], ``lpf_order`` [1] (and
+        ``geometric_nonlinearity`` [1] when the sense parameters have it).
     """
     return {"drive_amplitude_setpoint": drive["amplitude_setpoint"],
             "agc_kp": drive["agc_kp"], "agc_ki": drive["agc_ki"],
             "drive_lpf_cutoff": drive["lpf_cutoff"], "drive_lpf_order": drive["lpf_order"],
-            **{name: sense[name] for name in _SENSE_PARAMETERS}}
+            **{name: sense[name] for name in _SENSE_PARAMETERS},
+            **{name: sense[name] for name in _SENSE_OPTIONS if name in sense}}
 
 
 @dataclass(frozen=True)
@@ -160,7 +174,8 @@ class SensorElectronics:
     drive_lpf_order: int
 
     @classmethod
-    def from_parameters(cls, parameters: Mapping[str, float], nominal: ModalModel
+    def from_parameters(cls, parameters: Mapping[str, float], nominal: ModalModel,
+                        nonlinearity: GeometricNonlinearity | None = None
                         ) -> SensorElectronics:
         """The electronics of GyroSensor.fmu's parameter values.
 
@@ -169,13 +184,17 @@ class SensorElectronics:
         parameters : mapping
             At least the parameters of :func:`gyro_sensor_parameters` (SI); a ``scale_factor``
             or ``rebalance_scale_factor`` of 0 means the nominal device's calibration at the
-            setpoint (:func:`nominal_calibration`).
+            setpoint (:func:`nominal_calibration`, or with ``nonlinearity`` the operating
+            point's, :func:`~reduced_order.models.operating_point.operating_calibration`).
         nominal : ModalModel
             The nominal (symmetric) device.
+        nonlinearity : GeometricNonlinearity, optional
+            The nominal device's stretching terms (GyroSensor.fmu's ``geometric_nonlinearity``).
         """
         p = parameters
         a = p["drive_amplitude_setpoint"]
-        sf, k = nominal_calibration(nominal, a)
+        sf, k = (nominal_calibration(nominal, a) if nonlinearity is None
+                 else operating_calibration(nominal, nonlinearity, a))
         return cls(drive_amplitude=a, scale_factor=p["scale_factor"] or sf,
                    rebalance_scale_factor=p["rebalance_scale_factor"] or k,
                    force_rebalance=bool(p["force_rebalance"]), fr_kp=p["fr_kp"],
@@ -440,8 +459,17 @@ class _Layout:
 
 
 def sensor_model(model: ModalModel, electronics: SensorElectronics,
-                 noise: SensorNoise | None = None) -> SensorModel:
+                 noise: SensorNoise | None = None,
+                 nonlinearity: GeometricNonlinearity | None = None) -> SensorModel:
     """The baseband sensor: mechanics, drive loop and sense chain as one linear system.
+
+    With ``nonlinearity`` (the tethers' stretching, GyroSensor.fmu's ``geometric_nonlinearity``)
+    the mechanics are those at the operating point of the setpoint
+    (:mod:`reduced_order.models.operating_point`): the drive at the stiffness of its exact
+    period, so the carrier is ``w_D(a)``; tilt and bounce with their cycle-mean stiffening; and
+    their ``2 f_D`` modulation as the real-linear coupling of each envelope with its conjugate
+    (:func:`~reduced_order.models.operating_point.modulation_feedback`), which makes it count
+    half in the in-phase (Coriolis) channel.
 
     Parameters
     ----------
@@ -451,14 +479,28 @@ def sensor_model(model: ModalModel, electronics: SensorElectronics,
         The drive and sense electronics (calibration, loop gains, filters).
     noise : SensorNoise, optional
         The noise sources (default: none; the noise inputs are then absent).
+    nonlinearity : GeometricNonlinearity, optional
+        The stretching terms (default: the linear model).
 
     Returns
     -------
     SensorModel
+
+    Raises
+    ------
+    ValueError
+        With ``nonlinearity``: a setpoint whose drive orbit leaves the terms' fitted range, or
+        at which the tilt is in the parametric resonance of its modulation.
     """
     e = electronics
     a = float(e.drive_amplitude)
     fr = bool(e.force_rebalance)
+    modulation = None
+    if nonlinearity is not None:
+        point = operating_point(model, nonlinearity, a)
+        _ = point.calibration  # ValueError: the tilt in the parametric resonance
+        modulation = modulation_feedback(model, point)
+        model = operating_model(model, point)
     w = lock_frequency(model, fr)
     M, Cd, K = model.mass_matrix, model.damping_matrix, model.stiffness_matrix
     Minv = np.linalg.inv(M)
@@ -490,6 +532,10 @@ def sensor_model(model: ModalModel, electronics: SensorElectronics,
     A[mech, mech] = Ab
     force_in = {(j, c): Bb[:, 2 * j + k] for j in range(4) for k, c in enumerate("IQ")}
     channel = {(j, c): Cb[2 * j + k] for j in range(4) for k, c in enumerate("IQ")}
+    if modulation is not None:  # the 2 f_D stiffness: envelope forces from the envelopes
+        for r, c in zip(*np.nonzero(modulation)):
+            A[mech, mech] += modulation[r, c] * np.outer(force_in[ENVELOPE_CHANNELS[r]],
+                                                         channel[ENVELOPE_CHANNELS[c]])
 
     # Coriolis torques of the nominal drive a w cos(phi): -g W3 a w on theta_2, g W2 a w on
     # theta_3 (I channel); -G(Omega)[:, 0] a w in general
@@ -608,6 +654,11 @@ class SensorStepper:
     The matrices are computed in balanced coordinates (:func:`scipy.linalg.matrix_balance`,
     powers of two) and kept for the last few step sizes.
 
+    :meth:`retarget` adopts a rebuilt model of the same layout (GyroSensor.fmu's model at
+    another die temperature) between two steps: the state vector carries over as it is, the rate
+    sampling's memory and the noise stream continue, and the drive phase stays continuous (the
+    carrier changes, the phase ``phi`` at the switch does not).
+
     Parameters
     ----------
     sensor : SensorModel
@@ -624,24 +675,21 @@ class SensorStepper:
     ----------
     sampling : RateSampling
         The rule and memory (the previous sample) of the rate inputs.
+    drive_phase : float
+        The drive phase at t = 0 of the model in use [rad] (:meth:`retarget` moves it).
     """
 
     _MEMO = 8
 
     def __init__(self, sensor: SensorModel, seed: int | None = None,
                  drive_phase: float = 0.0, rate_step_kick: bool = False) -> None:
-        self.sensor = sensor
-        self.drive_phase = float(drive_phase)
         self.sampling = RateSampling(rate_step_kick)
         n = sensor.A.shape[0]
-        _, (scale, _) = matrix_balance(np.hstack([np.vstack([sensor.A, np.zeros((4, n))]),
-                                                  np.vstack([sensor.B_u, np.zeros((4, 4))])]),
-                                       permute=False, separate=True)
-        self._d = scale[:n]
+        self._adopt(sensor, float(drive_phase))
         self._noisy = seed is not None and sensor.B_w.shape[1] > 0
         self._stream = NormalStream(seed, n) if self._noisy else None
         self._seed = seed
-        self._memo: dict[float, np.ndarray] = {}
+        self._pending = self._last = None  # the model in use before a retarget (for undo)
         # [x, rates, 1, rate ramp, inertial (W' cos phi, W' sin phi or dW ...), noise]
         z = self._work = np.zeros(n + 13 + (n if self._noisy else 0))
         z[n + 3] = 1.0
@@ -649,6 +697,53 @@ class SensorStepper:
         self._z_ramp, self._z_inertial = z[n + 4:n + 7], z[n + 7:n + 13]
         out = self._out = np.empty(n + sensor.C.shape[0])  # [x, outputs]
         self._out_state, self._outputs = out[:n], out[n:]
+
+    def _adopt(self, sensor: SensorModel, drive_phase: float,
+               memo: dict[float, np.ndarray] | None = None, scale: np.ndarray | None = None
+               ) -> None:
+        """Make ``sensor`` the model in use (its balancing scale and an empty memo)."""
+        self.sensor = sensor
+        self.drive_phase = drive_phase
+        if scale is None:
+            n = sensor.A.shape[0]
+            _, (balance, _) = matrix_balance(
+                np.hstack([np.vstack([sensor.A, np.zeros((4, n))]),
+                           np.vstack([sensor.B_u, np.zeros((4, 4))])]),
+                permute=False, separate=True)
+            scale = balance[:n]
+        self._d = scale
+        self._memo: dict[float, np.ndarray] = {} if memo is None else memo
+
+    def _config(self) -> tuple:
+        return (self.sensor, self.drive_phase, self._memo, self._d)
+
+    def retarget(self, sensor: SensorModel, t: float) -> None:
+        """Adopt ``sensor`` (a rebuilt model of the same layout) from time ``t`` on.
+
+        The state vector, the rate sampling's memory and the noise stream carry over; the drive
+        phase at t = 0 moves so that the phase ``phi(t) = w t + drive_phase`` is continuous at
+        ``t``. The next :meth:`undo` takes back this retarget with the step after it.
+
+        Parameters
+        ----------
+        sensor : SensorModel
+            The new model: the same states, inputs, outputs and noise inputs.
+        t : float
+            Time of the switch, the start of the next step [s].
+
+        Raises
+        ------
+        ValueError
+            A model of another layout.
+        """
+        old = self.sensor
+        if (sensor.A.shape != old.A.shape or sensor.B_w.shape != old.B_w.shape
+                or sensor.state_names != old.state_names
+                or sensor.noise_names != old.noise_names):
+            raise ValueError("a rebuilt sensor model must keep the layout of the one in use")
+        if self._pending is None:
+            self._pending = self._config()
+        self._adopt(sensor, self.drive_phase + (old.carrier - sensor.carrier) * float(t))
 
     def initial_state(self) -> np.ndarray:
         """The locked sensor at zero rate, with the noise states drawn from their stationary
@@ -759,6 +854,7 @@ class SensorStepper:
             The outputs (a view, valid until the next step) [rad/s, rad]; the delta angles are
             those of this step.
         """
+        self._last, self._pending = self._pending, None
         M = self._memo.get(h)
         if M is None:
             M = self.matrix(h)
@@ -785,35 +881,53 @@ class SensorStepper:
         return self._outputs
 
     def undo(self) -> None:
-        """Take back the noise draw and the rate sample of the last step (a rejected step; the
-        caller restores ``x``)."""
+        """Take back the noise draw and the rate sample of the last step, and a
+        :meth:`retarget` made just before it (a rejected step; the caller restores ``x``)."""
         self.sampling.undo()
         if self._noisy:
             self._stream.undo()
+        if self._last is not None:
+            self._adopt(*self._last)
+            self._last = None
 
     def state(self) -> dict:
-        """The stepper's state besides ``x``: the previous rate sample and the noise stream."""
+        """The stepper's state besides ``x``: the previous rate sample, the noise stream and the
+        drive phase at t = 0 of the model in use."""
         return {"rates_before": self.sampling.state(),
-                "noise": self._stream.state() if self._noisy else None}
+                "noise": self._stream.state() if self._noisy else None,
+                "drive_phase": self.drive_phase}
 
-    def restore(self, state: dict) -> None:
+    def restore(self, state: dict, sensor: SensorModel | None = None) -> None:
         """Restore a :meth:`state`; ``ValueError`` (and no change) if it does not fit.
 
         Parameters
         ----------
         state : dict
             From :meth:`state`.
+        sensor : SensorModel, optional
+            The model that was in use in that state (same layout), when it is not the one in
+            use now.
         """
         try:
-            before, noise = state["rates_before"], state["noise"]
-            if set(state) != {"rates_before", "noise"} or (noise is None) != (not self._noisy):
+            before, noise, phase = state["rates_before"], state["noise"], state["drive_phase"]
+            if (set(state) != {"rates_before", "noise", "drive_phase"}
+                    or (noise is None) != (not self._noisy)
+                    or not (isinstance(phase, float) and math.isfinite(phase))):
                 raise ValueError
             RateSampling().restore(before)  # validates
+            if sensor is not None and (sensor.A.shape != self.sensor.A.shape
+                                       or sensor.noise_names != self.sensor.noise_names):
+                raise ValueError
         except (KeyError, TypeError, ValueError):
-            raise ValueError("not a state of this sensor (previous rates, noise setting)") from None
+            raise ValueError("not a state of this sensor (previous rates, noise setting, "
+                             "drive phase)") from None
         if self._noisy:
             self._stream.restore(noise)
         self.sampling.restore(before)
+        if sensor is not None:
+            self._adopt(sensor, phase)
+        self.drive_phase = phase
+        self._pending = self._last = None
 
 
 def _doubled_covariance(A: np.ndarray, BBt: np.ndarray, h: float) -> np.ndarray:

@@ -1,7 +1,8 @@
 """The ``gyro-fmu`` command line.
 
-``gyro-fmu fields | modes | rom | bode | coupled | backbone | modematch | montecarlo | build |
-noise | demo``, and ``gyro-fmu --version``; every command has ``--help`` and ``--json``. The
+``gyro-fmu fields | modes | rom | bode | coupled | backbone | modematch | temperature |
+montecarlo | build | noise | demo``, and ``gyro-fmu --version``; every command has ``--help``
+and ``--json``. The
 shared options (``--preset``, ``--set FIELD=VALUE``, ``--json``, ``--out DIR``) are defined once
 in :mod:`system_examples.cli.options`; ``--json`` output is strict
 JSON (:mod:`system_examples.cli.output`).
@@ -60,6 +61,7 @@ from .options import (
     add_plot_out_argument,
 )
 from .rom_commands import add_rate_argument, cmd_bode, cmd_rom
+from .temperature_commands import add_temperature_arguments, cmd_temperature
 
 __all__ = ["main", "run", "build_parser"]
 
@@ -140,6 +142,16 @@ def build_parser() -> argparse.ArgumentParser:
                                    "backbone f_D(a), the drive-induced tilt and bounce "
                                    "stiffening, a_1% and the default drive amplitude, checked "
                                    "against a corotational FE."))
+    add_temperature_arguments(command("temperature", [DESIGN, JSON], cmd_temperature,
+                                      "the sensor over temperature: frequencies, scale "
+                                      "factor, bias and quadrature drift",
+                                      "The device's material over temperature (Young's "
+                                      "modulus, thermal expansion, Q) with the electronics "
+                                      "calibrated at the reference temperature: the drive, "
+                                      "tilt and bounce frequencies and their TCF, the split, "
+                                      "the open-loop and force-rebalance scale-factor drift "
+                                      "against their closed forms, bias and quadrature; "
+                                      "temperature.png into --out."))
     add_mode_matching_arguments(command("modematch", [DESIGN, JSON], cmd_modematch,
                                         "mode matching: electrostatic tilt tuning and its "
                                         "bias loop",

@@ -1,4 +1,5 @@
-"""``gyro-fmu backbone``: the drive backbone, tilt and bounce stiffening, a_1%.
+"""``gyro-fmu backbone``: the drive backbone, tilt and bounce stiffening, the scale factor with
+the stretching, a_1% and a_SF1%.
 
 One library call, :func:`reduced_order.analysis.backbone.backbone`, printed as a table or strict
 JSON; ``--out DIR`` writes ``backbone.png``
@@ -40,15 +41,22 @@ def format_backbone_table(result: dict) -> str:
         f"tension N = E A c theta^2, c = {result['stretch_coefficient']:.4f}",
         f"  a_1% = {result['a_1pct_rad']:.6g} rad (drive +1 %); "
         f"default drive amplitude {result['default_drive_amplitude_rad']:g} rad",
+        f"  a_SF1% = {result['a_sf_1pct_rad']:.6g} rad (open-loop scale factor +1 %); "
+        f"d ln SF / d ln a = {result['scale_factor_sensitivity']:.4f} at the default amplitude",
         "",
         f"  {'a [rad]':>10}{'f_D [Hz]':>12}{'shift':>9}{'f_T [Hz]':>12}{'T 2f mod':>10}"
-        f"{'f_B [Hz]':>12}{'B 2f mod':>10}{'N mean [N]':>12}",
+        f"{'f_B [Hz]':>12}{'B 2f mod':>10}{'N mean [N]':>12}{'SF ratio':>10}{'FR ratio':>10}",
     ]
     for p in result["backbone"]:
+        sf = p["scale_factor_ratio"]
+        sf_text = f"{sf:>10.5f}" if p["tilt_stable"] else f"{'(tilt)':>10}"
         lines.append(f"  {p['amplitude_rad']:>10.5g}{p['drive_hz']:>12.2f}"
                      f"{100 * p['drive_shift']:>8.3f}%{p['tilt_hz']:>12.2f}"
                      f"{100 * p['tilt_modulation']:>9.3f}%{p['bounce_hz']:>12.2f}"
-                     f"{100 * p['bounce_modulation']:>9.3f}%{p['tension_mean_n']:>12.4g}")
+                     f"{100 * p['bounce_modulation']:>9.3f}%{p['tension_mean_n']:>12.4g}"
+                     f"{sf_text}{p['rebalance_scale_factor_ratio']:>10.5f}")
+    lines.append("  SF ratio: open-loop scale factor over the linear model's; FR ratio: "
+                 "force rebalance (f_D(a) / f_D(0)); (tilt): parametric resonance of the tilt")
     check = result.get("fe_check")
     if check:
         lines.append("")

@@ -335,6 +335,10 @@ def add_demo_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         "tether1.width=-0.5%% tether2.angle=0.3deg tether3.skew=0.005deg "
                         "(grammar of 'gyro-fmu coupled'; default: the demo's set)")
     p.add_argument("--no-imperfect", action="store_true", help="skip the imperfect-device run")
+    p.add_argument("--geometric-nonlinearity", action="store_true",
+                   help="the tethers' stretching in MemsGyro.fmu and GyroSensor.fmu, with the "
+                        "electronics designed and calibrated at the operating point of the drive "
+                        "amplitude (the checks then hold there)")
     add_rebuild_argument(p)
     return p
 
@@ -401,8 +405,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     out = out_dir(args, "out/demo")
     fmu_dir = check_fmu_dir(args.fmu_dir if args.fmu_dir is not None else out / "fmus",
                             "--fmu-dir" if args.fmu_dir is not None else "--out")
+    geometric = bool(args.geometric_nonlinearity)
     try:  # the device's model and its electronics (kept for the run)
-        design_model(design, Experiment().steps_per_period)
+        design_model(design, Experiment().steps_per_period, geometric)
     except _SETUP_ERRORS as exc:
         raise UserError(f"{_design_text(args.preset, args.overrides)}: no electronics can be "
                         f"designed for this device ({type(exc).__name__}: {exc})") from None
@@ -416,13 +421,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
         if all(d.is_zero() for d in parse_perturbations(perturbations, design)):
             raise UserError("--perturb: the deviations are all zero (use --no-imperfect)")
         try:  # the device and its electronics (kept for the run)
-            imperfect_setup(perturbations, IMPERFECT_EXPERIMENT.steps_per_period, design)
+            imperfect_setup(perturbations, IMPERFECT_EXPERIMENT.steps_per_period, design,
+                            geometric)
         except _SETUP_ERRORS as exc:
             raise UserError(f"--perturb {' '.join(perturbations)}: no electronics can be "
                             f"designed for this device ({type(exc).__name__}: {exc})") from None
     res = run_demo(out, fmu_dir=fmu_dir, progress=True, perturbations=perturbations,
                    rebuild=args.rebuild, design=design, preset_name=args.preset,
-                   overrides=dict(args.overrides))
+                   overrides=dict(args.overrides), geometric_nonlinearity=geometric)
     if args.json:
         print_json(res, indent=None)
     else:
