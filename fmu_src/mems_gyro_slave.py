@@ -6,13 +6,19 @@ parameters fails initialisation with a log message naming the parameter), solves
 problem and assembles the modal equations with Coriolis coupling. Non-zero per-tether deviations
 (``tether<j>_d_length`` ... ``tether<j>_skew``) switch to the six-degree-of-freedom model of the
 imperfect device (:mod:`reduced_order.physics.imperfect_device`), whose elastic coupling
-produces quadrature and cross-axis sensitivity. Each communication step is the exact
-zero-order-hold map of those equations for the held inputs and rates (any step size, variable
-steps allowed). With ``noise_enabled`` the Brownian forces of the damping (fluctuation-
-dissipation, ``temperature``) add the exact noise increment of each step, seeded by
-``noise_seed`` (:class:`reduced_order.models.noise.ThermalNoise`). The state, the held inputs
-and the rates live in one array that the FMU state saves (with the stepper's decision state and
-the noise generator's), so a restore repeats the trajectory.
+produces quadrature and cross-axis sensitivity. The die's ``temperature`` sets the material
+(Young's modulus, thermal expansion and quality factors about the design's
+``reference_temperature``, :mod:`reduced_order.physics.temperature`): the model is the device's
+at the reference scaled by similarity
+(:func:`reduced_order.models.temperature.modal_model_at_temperature`), and the calculated
+parameters (``f_drive`` ...) are those of the device at ``temperature``; at the reference it is
+the very model of the reference, and 0 (no Brownian forces) leaves the material there. Each
+communication step is the exact zero-order-hold map of those equations for the held inputs and
+rates (any step size, variable steps allowed). With ``noise_enabled`` the Brownian forces of the
+damping (fluctuation-dissipation, at ``temperature``) add the exact noise increment of each
+step, seeded by ``noise_seed`` (:class:`reduced_order.models.noise.ThermalNoise`). The state,
+the held inputs and the rates live in one array that the FMU state saves (with the stepper's
+decision state and the noise generator's), so a restore repeats the trajectory.
 
 The die's angular acceleration ``W'`` acts on the rotation modes as the inertial torques
 ``-b W'`` (``b`` = :attr:`~reduced_order.models.modal_model.ModalModel.inertial_participation`).
@@ -34,7 +40,8 @@ Geometric nonlinearity: with the Boolean parameter ``geometric_nonlinearity`` th
 modal equations gain the tethers' stretching terms
 (:mod:`reduced_order.models.geometric_nonlinearity`, computed at initialisation from the design
 parameters by the nonlinear rod, about 15 ms; an imperfect device gets its nominal design's
-terms), and each step is the Lawson-Gauss collocation of
+terms; they are relative and angle-based, the same at every temperature), and each step is the
+Lawson-Gauss collocation of
 :class:`reduced_order.models.nonlinear_stepper.NonlinearStepper` (exact linear propagator, the
 nonlinear and Coriolis torques integrated to order 12 on substeps of at most T_drive / 32). Its
 result depends on the buffer and the step size only, so the FMU state is unchanged. Off (the
@@ -56,8 +63,10 @@ from reduced_order.constants import FMU_STEP_SIZE, FMU_STOP_TIME
 from reduced_order.models.geometric_nonlinearity import geometric_nonlinearity
 from reduced_order.models.plant import BUFFER_INDEX, Plant
 from reduced_order.models.reductors import device_modal_model
+from reduced_order.models.temperature import device_at_temperature
 from reduced_order.physics.design import Design
 from reduced_order.physics.imperfect_tethers import deviations_from_parameters
+from reduced_order.physics.temperature import material_scaling
 from reduced_order.signals import (
     INITIAL_CONDITIONS,
     MEMS_GYRO_CALCULATED,
@@ -80,7 +89,8 @@ class MemsGyro(GyroSlaveBase):
 
     description = ("Dual-axis MEMS gyroscope (rigid rotor on four Green-Naghdi rod tethers): "
                    "first drive, tilt and bounce modes with Coriolis coupling, exact ZOH stepping; "
-                   "optional geometric (tether stretching) nonlinearity")
+                   "material and Brownian forces at the die temperature; optional geometric "
+                   "(tether stretching) nonlinearity")
     version = __version__
     default_experiment = DefaultExperiment(0.0, FMU_STOP_TIME, FMU_STEP_SIZE)
     input_derivatives = tuple(p.name for p in MEMS_GYRO_INPUTS if p.name.startswith("rate_"))
@@ -111,11 +121,15 @@ class MemsGyro(GyroSlaveBase):
 
     def validate_parameters(self) -> None:
         # the ranges are checked; the relations between them: ValueError names the field
-        self._deviations(self._design())
+        design = self._design()
+        self._deviations(design)
+        if self.temperature:  # the material model at the temperature (0: no Brownian forces)
+            material_scaling(design, self.temperature)
 
     def compute_initial(self) -> None:
         design = self._design()
-        model = device_modal_model(design, self._deviations(design))
+        model = device_at_temperature(device_modal_model(design, self._deviations(design)),
+                                      design, self.temperature)
         self._plant = Plant(
             model, geometric_nonlinearity(design) if self.geometric_nonlinearity else None,
             rate_step_kick=bool(self.rate_step_kick),

@@ -12,7 +12,7 @@ __all__ = [
     "DRIVE_AMPLITUDE", "STEPS_PER_DRIVE_PERIOD", "MIN_STEPS_PER_DRIVE_PERIOD",
     "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE", "PICKOFF_NOISE",
     "ARW_TAU_MIN_S", "NOISE_MIN_RECORD_S", "FLICKER_CORNER", "SENSOR_STOP_TIME",
-    "SENSOR_STEP_SIZE", "SENSOR_GROWTH_LIMIT", "SENSOR_TEMPERATURE_STEP",
+    "SENSOR_STEP_SIZE", "SENSOR_GROWTH_LIMIT", "SENSOR_TEMPERATURE_STEP", "CELSIUS_ZERO",
 ]
 
 #: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
@@ -45,6 +45,8 @@ FMU_STEP_SIZE = 2e-6
 BOLTZMANN = 1.380649e-23
 #: default temperature of the noise analysis [K]
 ROOM_TEMPERATURE = 300.0
+#: 0 degrees Celsius in kelvin [K]
+CELSIUS_ZERO = 273.15
 #: default pickoff noise density [rad/sqrt(Hz)]: a capacitive readout of 1 fm/sqrt(Hz) at the
 #: 250 um rotor rim (well below the thermomechanical floor of the paper device)
 PICKOFF_NOISE = 4e-12

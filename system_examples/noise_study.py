@@ -194,7 +194,7 @@ def sensor_noise(design: Design, sensor_fmu: str | os.PathLike, noise: SensorNoi
     """
     model = symmetric_modal_model(design)
     loops = design_electronics(model) if loops is None else loops
-    parameters = {"temperature": noise.temperature, "pickoff_noise": noise.pickoff_noise,
+    parameters = {"die_temperature": noise.temperature, "pickoff_noise": noise.pickoff_noise,
                   "flicker_corner": noise.flicker_corner, "adc_lsb": noise.adc_lsb}
     # the device and the loops of the prediction; the calibration is GyroSensor's own of the
     # device (0: the nominal one at the setpoint)
@@ -247,7 +247,10 @@ def noise_study(design: Design, fmu_dir: str | os.PathLike, *, seconds: float = 
     seed : int
         ``noise_seed`` of MemsGyro.fmu (SenseElectronics.fmu gets ``seed + 1``).
     temperature : float
-        Temperature [K].
+        Temperature of the Brownian forces [K] (0: none), the die temperature of MemsGyro.fmu
+        and GyroSensor.fmu (which set their material with it, 0 leaving it at the design's
+        ``reference_temperature``); the prediction and the electronics are the design's at its
+        reference temperature.
     pickoff_noise : float
         Readout noise density of the tilt pickoffs [rad/sqrt(Hz)].
     flicker_corner : float

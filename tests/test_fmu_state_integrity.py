@@ -27,7 +27,7 @@ from fmu_src.slave_base import VALUE_LIMIT
 N_MUTATIONS = 1000  # at least this many per FMU
 #: the size of a typical input by its unit
 SIGNAL_SCALE = {"rad/s": 0.5, "N.m": 1e-12, "N": 1e-9, "m/s2": 1.0, "rad": 1e-4, "1": 0.4,
-                "Hz": 1.5e4}
+                "Hz": 1.5e4, "K": 300.0}
 
 
 class Instance:

@@ -8,6 +8,7 @@ import functools
 import numpy as np
 import pytest
 
+from reduced_order import preset
 from reduced_order.analysis.loops import design_electronics
 from reduced_order.models.electronics import (
     DRIVE_OUTPUTS,
@@ -15,6 +16,7 @@ from reduced_order.models.electronics import (
     DriveElectronics,
     SenseElectronics,
 )
+from reduced_order.models.temperature import device_at_temperature
 from system_examples.closed_loop import ClosedLoop
 from system_examples.experiment import fmu_paths
 from system_examples.profiles import RateProfile, Sine, Step
@@ -50,7 +52,9 @@ def _loops(model):
 def _python_units(model, seeds=SEEDS):
     drive, sense = _loops(model)
     noise = {"pickoff_noise": PICKOFF}
-    return (PythonPlant(model, noise_seed=seeds["plant"], temperature=TEMPERATURE),
+    # the plant at the die temperature: MemsGyro.fmu's material at TEMPERATURE
+    hot = device_at_temperature(model, preset("paper"), TEMPERATURE)
+    return (PythonPlant(hot, noise_seed=seeds["plant"], temperature=TEMPERATURE),
             PythonElectronics(DriveElectronics.from_parameters(drive),
                               noise_seed=seeds["drive"], **noise),
             PythonElectronics(SenseElectronics.from_parameters(

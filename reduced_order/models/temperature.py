@@ -15,8 +15,20 @@ without a new modal analysis. With ``p = (1, 1, 1, 0)`` the length powers of the
 
 It is exact for the symmetric and the imperfect device alike (the tether deviations are lengths
 and angles, scaled with the rest), and equals the modal analysis of
-:func:`~reduced_order.physics.temperature.design_at_temperature` to rounding. numpy only:
-vendored into the FMUs.
+:func:`~reduced_order.physics.temperature.design_at_temperature` to rounding.
+
+The terms of the geometric nonlinearity
+(:class:`~reduced_order.models.geometric_nonlinearity.GeometricNonlinearity`) need no scaling:
+they are relative to the model's own stiffnesses and functions of the drive angle, and the
+stretching of a tether under a given angle is a ratio of lengths (the tension over the axial
+stiffness), which the similarity keeps. The nominal design's terms at T0 are those of
+:func:`~reduced_order.physics.temperature.design_at_temperature` at any T (the functions
+``d(theta_1^2), t(theta_1), b(theta_1)`` agree to 1e-11).
+
+:func:`device_at_temperature` is the rule of the FMUs' temperature parameters: a temperature of 0
+stands for "no Brownian forces" and leaves the material at the reference temperature.
+
+numpy only: vendored into the FMUs.
 """
 
 from __future__ import annotations
@@ -25,10 +37,11 @@ import dataclasses
 
 import numpy as np
 
-from ..physics.temperature import MaterialScaling
+from ..physics.design import Design
+from ..physics.temperature import MaterialScaling, material_scaling
 from .modal_model import ModalModel
 
-__all__ = ["modal_model_at_temperature"]
+__all__ = ["modal_model_at_temperature", "device_at_temperature"]
 
 #: the power of the length scale of each ROM coordinate's generalised mass (rad: 1, m: 0)
 _LENGTH_POWER = np.array([1.0, 1.0, 1.0, 0.0])
@@ -62,3 +75,26 @@ def modal_model_at_temperature(model: ModalModel, scaling: MaterialScaling) -> M
         damping_matrix=model.damping_matrix * (scaling.frequency_ratio / q) * DD,
         g=model.g * s**2, g23=model.g23 * s**2, g_rigid=model.g_rigid * s**2,
         inertial_participation=b)
+
+
+def device_at_temperature(model: ModalModel, design: Design, temperature: float) -> ModalModel:
+    """The device's model at the temperature of an FMU's temperature parameter or input.
+
+    Parameters
+    ----------
+    model : ModalModel
+        The device (symmetric or imperfect) at the design's reference temperature.
+    design : Design
+        Its nominal design (the material's temperature coefficients).
+    temperature : float
+        Temperature [K]; 0 (the switch "no Brownian forces") leaves the material at the
+        reference temperature.
+
+    Returns
+    -------
+    ModalModel
+        ``model`` itself at the reference temperature and at 0.
+    """
+    if float(temperature) == 0.0:
+        return model
+    return modal_model_at_temperature(model, material_scaling(design, temperature))
