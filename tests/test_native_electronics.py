@@ -58,8 +58,9 @@ def native_dir(native_fmu_dir) -> Path:
 
 @pytest.fixture(scope="module")
 def values() -> dict:
-    """The build-time parameter values of both FMUs, by FMU name."""
-    return {s.name: native_values(s) for s in (DRIVE_ELECTRONICS, SENSE_ELECTRONICS)}
+    """The build-time values of both FMUs' parameters that the native FMUs have, by FMU name."""
+    return {s.name: {k: v for k, v in native_values(s).items() if k not in s.removed}
+            for s in (DRIVE_ELECTRONICS, SENSE_ELECTRONICS)}
 
 
 #: the extracted FMUs of this module's runs, by FMU file

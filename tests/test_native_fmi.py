@@ -25,9 +25,12 @@ from fmu_src.native_build import NATIVE_FMUS, build_native_fmu, native_values
 
 NAMES = ["NullGyro", *NATIVE_FMUS]
 LAST_SUCCESSFUL_TIME = 2  # fmi2StatusKind fmi2LastSuccessfulTime
-#: the size of a typical input by its unit
+#: the size of a typical input's variation by its unit (a die temperature [K] about room
+#: temperature: the GyroSensor model is rebuilt every few steps)
 SIGNAL_SCALE = {"rad/s": 0.5, "N.m": 1e-12, "N": 1e-9, "m/s2": 1.0, "rad": 1e-4, "1": 0.4,
-                "Hz": 1.5e4}
+                "Hz": 1.5e4, "K": 0.3}
+#: the value a typical input varies about, by its unit (default 0)
+SIGNAL_OFFSET = {"K": 300.0}
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +56,7 @@ class Stepper:
         inputs = [v for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
         self.inputs = [v.valueReference for v in inputs]
         self.scale = [SIGNAL_SCALE[v.unit] for v in inputs]
+        self.offset = [SIGNAL_OFFSET.get(v.unit, 0.0) for v in inputs]
         self.outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
         if instantiate_only:
             return
@@ -72,8 +76,9 @@ class Stepper:
         """``n`` steps; the outputs after each."""
         out = []
         for _ in range(n):
-            self.fmu.setReal(self.inputs, [a * (1.0 + math.sin(0.1 * (self.k + j)))
-                                           for j, a in enumerate(self.scale)])
+            self.fmu.setReal(self.inputs, [b + a * (1.0 + math.sin(0.1 * (self.k + j)))
+                                           for j, (a, b) in enumerate(zip(self.scale,
+                                                                          self.offset))])
             self.fmu.doStep(self.k * self.h, self.h)
             self.k += 1
             out.append(self.fmu.getReal(self.outputs))

@@ -2,8 +2,9 @@
 time) against the Python GyroSensor.fmu: the affine model against sensor_model, the same
 outputs through fmpy's FMU2Slave with the noise off (a rate profile of ramps, a step and a sine;
 open loop and force rebalance; changed run-time parameters; true rate steps at a drive phase;
-input derivatives; a variable step; an imperfect device), the same loop-stability errors, the
-angle random walk with the noise on, and an FMU state restore."""
+input derivatives; a variable step; an imperfect device; the drive-tilt damping coupling; a die
+temperature ramp), the same loop-stability errors, the angle random walk with the noise on, and
+FMU state restores (also across a rebuild at another die temperature)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ from fmu_src.native.gyrosensor_data import AFFINE_TOLERANCE, GYRO_SENSOR, affine
 from fmu_src.native_build import build_native_fmu, native_values
 from reduced_order.analysis.noise_budget import allan_deviation, angle_random_walk
 from reduced_order.constants import ARW_TAU_MIN_S
+from reduced_order.models.reductors import symmetric_modal_model
+from reduced_order.physics.design import Design
 from reduced_order.signals import GYRO_SENSOR_OUTPUTS, TETHER_DEVIATIONS
 from system_examples.experiment import DEFAULT_PERTURBATIONS
 
@@ -64,8 +67,8 @@ def unzipped(path) -> str:
     return extract(str(path))
 
 
-def run(path, start: dict, rates: np.ndarray, h=H, derivatives: np.ndarray | None = None
-        ) -> np.ndarray:
+def run(path, start: dict, rates: np.ndarray, h=H, derivatives: np.ndarray | None = None,
+        temperatures: np.ndarray | None = None) -> np.ndarray:
     """The outputs at t = 0 and after each step (rows) of one run.
 
     Parameters
@@ -80,6 +83,8 @@ def run(path, start: dict, rates: np.ndarray, h=H, derivatives: np.ndarray | Non
         The step(s) [s].
     derivatives : ndarray, shape (n, 3), optional
         Their time derivatives for each step [rad/s^2] (fmi2SetRealInputDerivatives).
+    temperatures : ndarray, shape (n,), optional
+        The die temperature input of each step [K] (default: its start value).
     """
     steps = np.broadcast_to(np.asarray(h, dtype=float), (rates.shape[0],))
     fmu, vr = initialized_slave(path, "gs", start, unzip_dir=unzipped(path))
@@ -91,6 +96,8 @@ def run(path, start: dict, rates: np.ndarray, h=H, derivatives: np.ndarray | Non
             fmu.setReal(ins, [float(x) for x in r])
             if derivatives is not None:
                 fmu.setRealInputDerivatives(ins, [1, 1, 1], [float(x) for x in derivatives[k]])
+            if temperatures is not None:
+                fmu.setReal([vr["die_temperature"]], [float(temperatures[k])])
             fmu.doStep(t, float(steps[k]))
             t += float(steps[k])
             y.append(fmu.getReal(outs))
@@ -143,7 +150,9 @@ def test_constant_parameters_are_the_structure():
     for name in ("Q_drive", "Q_tilt", "Q_tilt_2", "Q_tilt_3", "Q_bounce", "damping_axis_angle",
                  "agc_kp", "agc_ki", "fr_kp", "fr_ki", "drive_lpf_cutoff", "lpf_cutoff",
                  "drive_amplitude_setpoint", "scale_factor", "rebalance_scale_factor",
-                 "force_rebalance", "rate_step_kick", "drive_phase", "temperature",
+                 "force_rebalance", "rate_step_kick", "drive_phase", "damping_coupling_2",
+                 "damping_coupling_3", "youngs_modulus_tc", "thermal_expansion",
+                 "q_temperature_exponent", "reference_temperature",
                  "pickoff_noise", "flicker_corner", "adc_lsb", "noise_enabled", "noise_seed"):
         assert name not in constant, name
 
@@ -317,3 +326,79 @@ def test_state_restore_repeats_the_noisy_run(native_sensor):
         fmu.terminate()
     finally:
         fmu.freeInstance()
+
+
+# ------------------------------------------------------- damping coupling, temperature
+def test_drive_tilt_damping_coupling_reads_as_a_rate_bias(sensor_fmu, native_sensor):
+    """kappa_2 = 1e-4 at zero rate, force rebalance: the two FMUs agree, and the settled
+    rate_3_est is the bias C_12 / g of the damping coupling (the rebalance nulls the tilt, so
+    only its calibration g a w_D against the lock frequency stands between them; measured
+    6e-14 apart)."""
+    start = {**NOISE_OFF, "force_rebalance": True, "damping_coupling_2": 1e-4}
+    rates = np.zeros((400, 3))
+    python, native = run(sensor_fmu, start, rates), run(native_sensor, start, rates)
+    for name in ("rate_3_est", "drive_amplitude", "angle_3_increment"):  # the excited outputs
+        k = OUTPUTS.index(name)
+        assert np.max(np.abs(native[:, k] - python[:, k])) <= AGREEMENT * np.max(
+            np.abs(python[:, k])), name
+    values = native_values(GYRO_SENSOR)
+    design = Design(**{p.name: float(values[p.name]) for p in Design.parameters()})
+    model = symmetric_modal_model(design.replace(damping_coupling_2=1e-4))
+    bias = model.damping_matrix[0, 1] / model.g
+    assert native[-1, OUTPUTS.index("rate_3_est")] == pytest.approx(bias, rel=1e-6)
+    assert abs(native[-1, OUTPUTS.index("rate_2_est")]) < 1e-3 * bias
+
+
+def die_ramp(n: int = 240, t0: float = 330.0, t1: float = 338.0) -> np.ndarray:
+    """A die temperature ramp [K] over n steps: a rebuild every three steps."""
+    return np.linspace(t0, t1, n)
+
+
+@pytest.mark.parametrize("fr", [False, True], ids=["open_loop", "force_rebalance"])
+def test_a_die_temperature_ramp_agrees(sensor_fmu, native_sensor, fr):
+    """A die temperature ramp from 330 K (the model built there) over 8 K with the rate
+    profile, Q falling with temperature: the native model follows it as the Python one does
+    (rebuilds, drive phase, calibration at the reference), within 1e-9 of full scale; and the
+    temperature matters far beyond that (against the run held at 330 K)."""
+    temperatures = die_ramp()
+    rates = profile(temperatures.size)
+    start = {**NOISE_OFF, "force_rebalance": fr, "q_temperature_exponent": 1.0,
+             "die_temperature": temperatures[0]}
+    python = run(sensor_fmu, start, rates, temperatures=temperatures)
+    native = run(native_sensor, start, rates, temperatures=temperatures)
+    assert_agree(python, native, "ramp")
+    held = run(native_sensor, start, rates)
+    scale = np.max(np.abs(python), axis=0)
+    assert np.max(np.abs(held - native)[:, :2] / scale[:2]) > 1e3 * AGREEMENT
+
+
+def test_state_restore_across_a_rebuild(native_sensor):
+    """A state saved at 300 K, restored after the model was rebuilt at 305 K (into the same
+    and into a fresh instance): the steps after it, which rebuild again, repeat bit for bit;
+    within 0.1 K of the model's temperature the input changes nothing."""
+    def steps(fmu, vr, t0: float, n: int, temperature: float) -> list:
+        values = []
+        for k in range(n):
+            fmu.setReal([vr["rate_2"], vr["die_temperature"]], [0.5 * (k % 3), temperature])
+            fmu.doStep(t0 + k * H, H)
+            values.append(fmu.getReal([vr[n] for n in OUTPUTS]))
+        return values
+
+    fmu, vr = initialized_slave(native_sensor, "restore", {"noise_seed": 3})
+    fresh, _ = initialized_slave(native_sensor, "fresh", {"noise_seed": 9})
+    try:
+        steps(fmu, vr, 0.0, 10, 300.0)
+        state = fmu.serializeFMUstate(fmu.getFMUstate())
+        first = steps(fmu, vr, 0.01, 20, 305.0)
+        fmu.setFMUstate(fmu.deSerializeFMUstate(state))
+        assert steps(fmu, vr, 0.01, 20, 305.0) == first
+        fresh.setFMUstate(fresh.deSerializeFMUstate(state))
+        assert steps(fresh, vr, 0.01, 20, 305.0) == first
+        fmu.setFMUstate(fmu.deSerializeFMUstate(state))
+        held = steps(fmu, vr, 0.01, 5, 300.0)
+        fmu.setFMUstate(fmu.deSerializeFMUstate(state))
+        assert steps(fmu, vr, 0.01, 5, 300.09) == held  # within 0.1 K: the model is held
+    finally:
+        for f in (fmu, fresh):
+            f.terminate()
+            f.freeInstance()

@@ -2,19 +2,22 @@
 MemsGyro.fmu: the same trajectories through fmpy's FMU2Slave (noise off, rates changing every
 step, a resonant drive torque; smooth, kicked and input-derivative rates; a variable step; runs
 that switch between constant and variable steps, taking the same path as the Python stepper at
-every step), the Brownian noise's equipartition, and an FMU state restore that repeats the
-trajectory (also across the point where a step size gets its Dyson anchors)."""
+every step; the drive-tilt damping coupling; the material at other temperatures), the
+Brownian noise's equipartition, and an FMU state restore that repeats the trajectory (also
+across the point where a step size gets its Dyson anchors)."""
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import struct
 
 import numpy as np
 import pytest
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmu_slave import initialized_slave
+from fmu_slave import initialized_slave, logged_slave
 
 from fmu_src.native.memsgyro_data import MEMS_GYRO
 from fmu_src.native_build import build_native_fmu, native_values
@@ -22,6 +25,7 @@ from reduced_order.constants import BOLTZMANN
 from reduced_order.models.reductors import device_modal_model
 from reduced_order.physics.design import Design
 from reduced_order.physics.imperfect_tethers import deviations_from_parameters
+from reduced_order.physics.temperature import material_scaling
 from reduced_order.signals import MEMS_GYRO_OUTPUTS, TETHER_DEVIATIONS
 
 OUTPUTS = tuple(p.name for p in MEMS_GYRO_OUTPUTS)
@@ -158,6 +162,78 @@ def test_damping_parameters_agree_with_the_python_fmu(gyro_fmu, paper_native):
              "Q_bounce": 20.0, "damping_axis_angle": 0.3, "initial_theta_2": 1e-5,
              "initial_x_1": 1e-11}
     assert np.max(compare(gyro_fmu, paper_native, 600, start)) < AGREEMENT
+
+
+def test_drive_tilt_damping_coupling_agrees_with_the_python_fmu(gyro_fmu, paper_native):
+    """Run-time drive-tilt damping couplings kappa_2, kappa_3 (measured 1.4e-13)."""
+    start = {"damping_coupling_2": 1e-4, "damping_coupling_3": -3e-4, "Q_drive": 2000.0}
+    assert np.max(compare(gyro_fmu, paper_native, 600, start)) < AGREEMENT
+
+
+def init_messages(path, start: dict) -> str:
+    """The log of an initialisation of the FMU at ``path`` that must fail."""
+    md = read_model_description(str(path))
+    fmu, messages = logged_slave(extract(str(path)), md.guid, md.coSimulation.modelIdentifier,
+                                 "refused")
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        fmu.setReal([vr[n] for n in start], [float(x) for x in start.values()])
+        fmu.enterInitializationMode()
+        with pytest.raises(FMICallException):
+            fmu.exitInitializationMode()
+    finally:
+        fmu.freeInstance()
+    return " ".join(m for _, _, m in messages)
+
+
+def test_an_active_damper_fails_initialisation_as_in_python(gyro_fmu, paper_native):
+    """Couplings that make the damping matrix indefinite (strong anisodamping at 45 degrees):
+    both FMUs refuse them with the same message."""
+    start = {"Q_tilt_2": 100.0, "Q_tilt_3": 1e4, "damping_axis_angle": math.pi / 4,
+             "damping_coupling_2": 0.5, "damping_coupling_3": -0.5}
+    pattern = r"damping_coupling_2 = \S+ and damping_coupling_3 = \S+ make the damping matrix " \
+              r"indefinite \(an active damper\) with this tilt damping"
+    want = re.search(pattern, init_messages(gyro_fmu, start))
+    got = re.search(pattern, init_messages(paper_native[0], start))
+    assert want and got and got.group(0) == want.group(0)
+
+
+#: the material of the temperature runs: Q falling with temperature
+WARM_MATERIAL = {"q_temperature_exponent": 1.5}
+
+
+@pytest.mark.parametrize("temperature", [233.15, 358.15])
+def test_the_material_at_temperature_agrees_with_the_python_fmu(gyro_fmu, imperfect_native,
+                                                                temperature):
+    """The imperfect device at -40 C and 85 C (frequencies, inertias, damping scaled by
+    similarity): within 1e-10 of full scale (measured 1.9e-13, 8.2e-14)."""
+    start = {**WARM_MATERIAL, "temperature": temperature, "damping_coupling_3": 1e-4}
+    assert np.max(compare(gyro_fmu, imperfect_native, 600, start)) < AGREEMENT
+
+
+def test_calculated_parameters_follow_the_temperature(gyro_fmu, paper_native):
+    """At 358.15 K f_drive, f_tilt, f_bounce and tilt_split are the Python FMU's (to rounding)
+    and those at 298.15 K times the material's frequency ratio sqrt(e s) of the two
+    temperatures; angular_gain = g / M_T keeps its value."""
+    path, values = paper_native
+    design = Design(**{p.name: float(values[p.name]) for p in Design.parameters()})
+    hot, room = ({**WARM_MATERIAL, "temperature": t} for t in (358.15, 298.15))
+    native_hot, native_room = (np.array(calculated_parameters(path, s)) for s in (hot, room))
+    np.testing.assert_allclose(native_hot, calculated_parameters(gyro_fmu, hot), rtol=1e-13)
+    ratio = (material_scaling(design, 358.15).frequency_ratio
+             / material_scaling(design, 298.15).frequency_ratio)
+    assert ratio < 1.0 - 1e-3  # silicon softens: about -31 ppm/K
+    np.testing.assert_allclose(native_hot, native_room * [ratio, ratio, ratio, 1.0, ratio],
+                               rtol=1e-13)
+
+
+def test_temperature_zero_leaves_the_material_at_the_reference(paper_native):
+    """temperature 0 (no Brownian forces): the device of reference_temperature."""
+    path, values = paper_native
+    reference = {"temperature": values["reference_temperature"]}
+    assert calculated_parameters(path, {"temperature": 0.0}) == calculated_parameters(
+        path, reference)
 
 
 def test_rate_step_kick_agrees_with_the_python_fmu(gyro_fmu, paper_native):

@@ -7,8 +7,9 @@
  * one set per sense mode (force_rebalance false / true), and checks it against sensor_model.
  * At initialisation this file computes p from the run-time parameters (the carrier is the PLL's
  * lock frequency, found with scipy's Brent method on the same function as lock_frequency;
- * the damping from the quality factors and the damping axis; the calibrations at the
- * setpoint; the gains, cut-offs and noise intensities), appends the 1/f processes of the sense
+ * the damping from the quality factors, the damping axis and the drive-tilt couplings; the
+ * calibrations at the setpoint; the gains, cut-offs and noise intensities), appends the 1/f
+ * processes of the sense
  * readout (models/flicker.py), checks the loops' stability from the eigenvalues (Hessenberg
  * QR) as SensorModel.unstable_loop does, and draws the stationary initial state
  * (SensorStepper.initial_state: the Lyapunov solution by exact doubling of the step
@@ -20,6 +21,17 @@
  * exponential, no allocation. The states are balanced by exact powers of two; an integrator of
  * zero gain (agc_ki or fr_ki 0) keeps its value exactly.
  *
+ * The die temperature (input die_temperature [K]) sets the mechanics (the device scaled by
+ * similarity, native_temperature.h: each baked entry times e^a s^b with its baked powers, the
+ * damping scaled in the coefficients), the Brownian noise temperature and so the lock
+ * frequency; the calibrations stay those of the design's reference temperature. The model is
+ * built at the input's value at initialisation and rebuilt at the start of a step whenever the
+ * input differs from the temperature of the model in use by more than GS_TEMPERATURE_STEP
+ * (held in between): the state vector carries over, the noise stream continues, and the drive
+ * phase at t = 0 moves so that the phase at the switch is continuous. The temperature of the
+ * model in use and that phase are part of the dynamic state; the model in memory is a memo of
+ * them (rebuilt when a restored state or a rejected step changes them).
+ *
  * Units: SI throughout (rad, rad/s, s, N m, K); states in the units of sensor_model.
  */
 #include <float.h>
@@ -30,6 +42,7 @@
 #include "native_damping.h"
 #include "native_linalg.h"
 #include "native_model.h"
+#include "native_temperature.h"
 
 /* ---------------------------------------------------------------- baked data ------------ */
 /* GyroSensor_data.c (fmu_src/native/gyrosensor_data.py, gyro_sensor_data) */
@@ -40,7 +53,9 @@ extern const double GS_LOCK_W0;                    /* drive natural frequency [r
 extern const double GS_CRITICAL[];                 /* omega_i M_i [N m s/rad, N s/m] */
 extern const double GS_CAL_W, GS_CAL_K33, GS_CAL_M33, GS_G; /* nominal calibration */
 extern const double GS_H_ADC;                      /* ADC sample interval [s] */
-extern const double GS_KICK[];                     /* 2 J, 8 x 3 */
+extern const double GS_KICK[];                     /* 2 J, 8 x 3, at the reference */
+extern const double GS_KICK_S_POWER[];             /* the power of s of each entry of 2 J */
+extern const double GS_TEMPERATURE_STEP;           /* rebuild beyond this change [K] */
 extern const double GS_GROWTH_LIMIT, GS_BOLTZMANN; /* [1/s], [J/K] */
 extern const double GS_FLICKER_LO_HZ, GS_FLICKER_HI_HZ;
 extern const int GS_OL_NC, GS_OL_A_NNZ, GS_OL_B_NNZ, GS_OL_C_NNZ, GS_OL_W_NNZ;
@@ -50,11 +65,16 @@ extern const double GS_FR_DRIVE_LOOP[], GS_FR_A[], GS_FR_B[], GS_FR_C[], GS_FR_W
 
 /* the coefficients p_k, in the order of gyrosensor_data.COEFFICIENTS */
 enum {
-    P_ONE, P_CARRIER, P_C_DRIVE, P_C_TILT_22, P_C_TILT_23, P_C_TILT_33, P_C_BOUNCE, P_CORIOLIS,
+    P_ONE, P_CARRIER, P_C_DRIVE, P_C_TILT_22, P_C_TILT_23, P_C_TILT_33, P_C_BOUNCE,
+    P_C_DRIVE_TILT_2, P_C_DRIVE_TILT_3, P_CORIOLIS,
     P_AGC_KP, P_AGC_KI, P_AGC_KP_A, P_AGC_KI_A, P_DRIVE_LPF_W, P_LPF_W, P_FR_KP, P_FR_KI,
     P_INV_SF, P_FR_KP_K, P_INV_K, P_KT_C_DRIVE, P_KT_C_TILT_22, P_KT_C_TILT_23, P_KT_C_TILT_33,
-    P_KT_C_BOUNCE, P_READOUT_DRIVE, P_READOUT_SENSE, N_COEFFICIENTS
+    P_KT_C_BOUNCE, P_KT_C_DRIVE_TILT_2, P_KT_C_DRIVE_TILT_3, P_READOUT_DRIVE, P_READOUT_SENSE,
+    N_COEFFICIENTS
 };
+#define N_DAMPING 7 /* damping entries c_drive ... c_drive_tilt_3 */
+/* their positions in the 4 x 4 damping matrix (row-major) */
+static const int DAMPING_POS[N_DAMPING] = {0, 5, 6, 10, 15, 1, 2};
 
 #define GS_PI 3.141592653589793
 #define GS_TWO_PI (2.0 * GS_PI)
@@ -67,6 +87,13 @@ enum {
 #define GS_MAX_DOUBLINGS 160 /* stationary covariance: up to 2^160 times the first step */
 #define GS_PIVOT_FLOOR 1e-10 /* covariance factor: models/covariance.py PIVOT_FLOOR */
 #define GS_MAX_FLICKER 16    /* 1/f processes per channel at most */
+#define GS_ENTRY 6           /* a baked entry: (k, row, col, value, power of e, power of s) */
+/* the dynamic state after x (n): the previous rate sample (3), whether there is one, the
+ * temperature of the model in use [K] and the drive phase at t = 0 of that model [rad] */
+#define DYN_BEFORE 0
+#define DYN_TEMPERATURE 4
+#define DYN_PHASE 5
+#define N_DYN_EXTRA 6
 
 static const char *const INPUT_NAMES[3] = {"rate_1", "rate_2", "rate_3"};
 static const char *const OUTPUT_NAMES[GS_OUTPUTS] = {
@@ -92,8 +119,12 @@ typedef struct {
 
 typedef struct {
     int n, nc, nf, fr, kick, noisy;
+    double temperature;  /* the die temperature of the model [K] (NaN: none built) */
+    NtScaling sc;        /* its material ratios */
+    double dev_m[16], dev_k[16], dev_c[16]; /* the device's M, K, C at it [SI] */
+    double lock_w0;      /* its drive natural frequency [rad/s] */
+    double c_ref[16];    /* the damping matrix at the reference temperature [SI] */
     double carrier;      /* [rad/s] */
-    double drive_phase;  /* [rad] */
     double p[N_COEFFICIENTS];
     double poles[GS_MAX_FLICKER], flicker_b2[GS_MAX_FLICKER];
     double *A, *B, *C, *W;  /* SI: n x n, n x 4, 7 x n, n x n */
@@ -109,7 +140,8 @@ typedef struct {
     double *xn, *u, *v;     /* u = [x, v, z] */
     Step memo[GS_MEMO];
     int next;
-    int vr_in[3], vr_out[GS_OUTPUTS];
+    int vr_in[3], vr_out[GS_OUTPUTS], vr_temperature;
+    Variant variant;
 } Model;
 
 /* ---------------------------------------------------------------- small helpers --------- */
@@ -343,14 +375,16 @@ static int eig_extremes(int m, double *a, double *re_max, double *abs_max, doubl
 
 /* Re of the drive's dynamic stiffness Schur complement Z_11 - Z_1f Z_ff^-1 Z_f1 at w [rad/s]
  * over the free modes (lock_frequency): Z = K - w^2 M + j w C, complex as (re, im) pairs */
-static double re_schur(double w, const double *cd, int fr) {
+static double re_schur(const Model *g, double w) {
+    const double *cd = g->dev_c;
+    const int fr = g->fr;
     static const int OPEN[3] = {1, 2, 3}, HELD[1] = {3};
     const int *fm = fr ? HELD : OPEN;
     const int nfree = fr ? 1 : 3;
     double zr[4][4], zi[4][4], mr[3][4], mi[3][4], sr = 0.0, si = 0.0;
     for (int i = 0; i < 4; i++)
         for (int j = 0; j < 4; j++) {
-            zr[i][j] = GS_DEVICE_K[4 * i + j] - w * w * GS_DEVICE_M[4 * i + j];
+            zr[i][j] = g->dev_k[4 * i + j] - w * w * g->dev_m[4 * i + j];
             zi[i][j] = w * cd[4 * i + j];
         }
     /* [Z_ff | Z_f1] by Gaussian elimination, pivots by |re| + |im| (LAPACK's cabs1) */
@@ -397,9 +431,9 @@ static double re_schur(double w, const double *cd, int fr) {
 }
 
 /* scipy.optimize.brentq (scipy/optimize/Zeros/brentq.c) on re_schur in [xa, xb] */
-static double brent(double xa, double xb, double xtol, double rtol, const double *cd, int fr) {
+static double brent(const Model *g, double xa, double xb, double xtol, double rtol) {
     double xpre = xa, xcur = xb, xblk = 0.0, fblk = 0.0, spre = 0.0, scur = 0.0;
-    double fpre = re_schur(xpre, cd, fr), fcur = re_schur(xcur, cd, fr);
+    double fpre = re_schur(g, xpre), fcur = re_schur(g, xcur);
     if (fpre == 0.0) return xpre;
     if (fcur == 0.0) return xcur;
     for (int i = 0; i < 100; i++) {
@@ -438,61 +472,74 @@ static double brent(double xa, double xb, double xtol, double rtol, const double
         xpre = xcur;
         fpre = fcur;
         xcur += fabs(scur) > delta ? scur : (sbis > 0.0 ? delta : -delta);
-        fcur = re_schur(xcur, cd, fr);
+        fcur = re_schur(g, xcur);
     }
     return xcur;
 }
 
 /* lock_frequency: the carrier [rad/s], or a negative number if no root is bracketed */
-static double lock_frequency(const double *cd, int fr) {
-    const double w0 = GS_LOCK_W0;
+static double lock_frequency(const Model *g) {
+    const double w0 = g->lock_w0;
     double span = 1e-3 * w0;
     int found = 0;
     for (int i = 0; i < 60 && !found; i++) {
-        if (re_schur(w0 - span, cd, fr) * re_schur(w0 + span, cd, fr) < 0.0) found = 1;
+        if (re_schur(g, w0 - span) * re_schur(g, w0 + span) < 0.0) found = 1;
         else span *= 1.5;
     }
     if (!found) return -1.0;
-    return brent(w0 - span, w0 + span, 1e-13 * w0, 4.0 * DBL_EPSILON, cd, fr);
+    return brent(g, w0 - span, w0 + span, 1e-13 * w0, 4.0 * DBL_EPSILON);
 }
 
 /* ---------------------------------------------------------------- coefficients ---------- */
 
-/* the damping matrix entries c_11, c_22, c_23, c_33, c_44 (native_damping.h); -1 if the tilt
- * quality factors break their relation */
-static int damping_entries(NativeInstance *inst, double *c) {
-    double q2, q3, tilt[4];
+/* the damping matrix at the reference temperature (native_damping.h) in g->c_ref; -1 if the
+ * tilt quality factors break their relation or the couplings make it indefinite */
+static int reference_damping(NativeInstance *inst, Model *g) {
+    double q2, q3, tilt[4], *c = g->c_ref;
     if (nd_tilt_quality_factors(inst, &q2, &q3) != 0) return -1;
     nd_tilt_block(GS_CRITICAL[1], q2, q3, native_value(inst, "damping_axis_angle"), tilt);
+    memset(c, 0, sizeof(double) * 16);
     c[0] = GS_CRITICAL[0] / native_value(inst, "Q_drive");
-    c[1] = tilt[0];
-    c[2] = tilt[1];
-    c[3] = tilt[3];
-    c[4] = GS_CRITICAL[3] / native_value(inst, "Q_bounce");
+    c[5] = tilt[0];
+    c[6] = c[9] = tilt[1];
+    c[10] = tilt[3];
+    c[15] = GS_CRITICAL[3] / native_value(inst, "Q_bounce");
+    return nd_drive_tilt_coupling(inst, c);
+}
+
+/* the device at the die temperature t [K]: the material ratios, M, K, C scaled by similarity
+ * and the drive natural frequency; -1 outside the material model */
+static int device_at(NativeInstance *inst, Model *g, double t) {
+    if (nt_device_scaling(inst, t, &g->sc) != 0) return -1;
+    nt_scale_matrix(&g->sc, 1.0, GS_DEVICE_M, g->dev_m);
+    nt_scale_matrix(&g->sc, g->sc.e * g->sc.s, GS_DEVICE_K, g->dev_k);
+    nt_scale_matrix(&g->sc, nt_frequency_ratio(&g->sc) / g->sc.q, g->c_ref, g->dev_c);
+    g->lock_w0 = GS_LOCK_W0 * nt_frequency_ratio(&g->sc);
     return 0;
 }
 
-/* p of gyrosensor_data.coefficients, the carrier w [rad/s] given */
-static void coefficients(NativeInstance *inst, const double *c, double w, double *p) {
+/* p of gyrosensor_data.coefficients at the model's die temperature, the carrier w [rad/s]
+ * given: the damping at the die temperature, the calibration at the reference */
+static void coefficients(NativeInstance *inst, const Model *g, double w, double *p) {
     const double a = native_value(inst, "drive_amplitude_setpoint");
     const double kp = native_value(inst, "agc_kp"), ki = native_value(inst, "agc_ki"), fr_kp = native_value(inst, "fr_kp");
     const double wd = GS_TWO_PI * native_value(inst, "drive_lpf_cutoff");
     const double ws = GS_TWO_PI * native_value(inst, "lpf_cutoff");
     /* nominal_calibration: Re(g a w / (K33 - M33 w^2 + j w c33)) and g a w at w = GS_CAL_W */
-    const double x = GS_CAL_K33 - GS_CAL_M33 * GS_CAL_W * GS_CAL_W, y = GS_CAL_W * c[3];
+    const double x = GS_CAL_K33 - GS_CAL_M33 * GS_CAL_W * GS_CAL_W, y = GS_CAL_W * g->c_ref[10];
     const double k0 = GS_G * a * GS_CAL_W, sf0 = k0 * x / (x * x + y * y);
     const double sf = native_value(inst, "scale_factor") != 0.0 ? native_value(inst, "scale_factor") : sf0;
     const double k = native_value(inst, "rebalance_scale_factor") != 0.0
                          ? native_value(inst, "rebalance_scale_factor") : k0;
-    const double kt = GS_BOLTZMANN * native_value(inst, "temperature");
+    const double kt = GS_BOLTZMANN * g->temperature;
     const double pick = native_value(inst, "pickoff_noise"), lsb = native_value(inst, "adc_lsb");
     const double r2 = pick * pick + lsb * lsb * GS_H_ADC / 6.0;
     memset(p, 0, sizeof(double) * N_COEFFICIENTS);
     p[P_ONE] = 1.0;
     p[P_CARRIER] = w;
-    for (int j = 0; j < 5; j++) {
-        p[P_C_DRIVE + j] = c[j];
-        p[P_KT_C_DRIVE + j] = kt * c[j];
+    for (int j = 0; j < N_DAMPING; j++) {
+        p[P_C_DRIVE + j] = g->dev_c[DAMPING_POS[j]];
+        p[P_KT_C_DRIVE + j] = kt * g->dev_c[DAMPING_POS[j]];
     }
     p[P_CORIOLIS] = a * w;
     p[P_AGC_KP] = kp;
@@ -532,20 +579,27 @@ static int flicker(NativeInstance *inst, int noisy, double *poles, double *b2) {
 /* the full state index of a core index (the delta angles follow the 1/f processes) */
 static int full_index(const Model *g, int i) { return i < g->nc ? i : i + 4 * g->nf; }
 
-/* M += sum_k p_k M_k over one baked sparse matrix; rows / cols map to the full states */
+/* M += sum_k p_k M_k over one baked sparse matrix, each entry at the die temperature (times
+ * e^a s^b); rows / cols map to the full states */
 static void add_sparse(const Model *g, const double *sp, int nnz, double *M, int cols,
                        int map_rows, int map_cols) {
     for (int e = 0; e < nnz; e++) {
-        const double *q = sp + 4 * e;
+        const double *q = sp + GS_ENTRY * e;
         int r = (int)q[1], c = (int)q[2];
+        double v = q[3];
+        if (q[4] != 0.0 || q[5] != 0.0) v *= pow(g->sc.e, q[4]) * pow(g->sc.s, q[5]);
         if (map_rows) r = full_index(g, r);
         if (map_cols) c = full_index(g, c);
-        M[(size_t)r * cols + c] += g->p[(int)q[0]] * q[3];
+        M[(size_t)r * cols + c] += g->p[(int)q[0]] * v;
     }
 }
 
 static void assemble(Model *g, const Variant *v) {
     const int n = g->n, ns = GS_LPF_ORDER;
+    memset(g->A, 0, sizeof(double) * (size_t)n * n);
+    memset(g->W, 0, sizeof(double) * (size_t)n * n);
+    memset(g->B, 0, sizeof(double) * (size_t)n * GS_INPUTS);
+    memset(g->C, 0, sizeof(double) * (size_t)GS_OUTPUTS * n);
     add_sparse(g, v->sp[0], v->nnz[0], g->A, n, 1, 1);
     add_sparse(g, v->sp[1], v->nnz[1], g->B, GS_INPUTS, 1, 0);
     add_sparse(g, v->sp[2], v->nnz[2], g->C, n, 0, 1);
@@ -619,10 +673,11 @@ static void balance_model(Model *g) {
         for (int j = 0; j < GS_INPUTS; j++)
             g->Bs[(size_t)i * GS_INPUTS + j] = g->B[(size_t)i * GS_INPUTS + j] / g->d[i];
     }
-    for (int r = 0; r < 8; r++) /* cos phi on Re, -sin phi on Im */
+    for (int r = 0; r < 8; r++) /* cos phi on Re, -sin phi on Im; 2 J at the die temperature */
         for (int j = 0; j < 3; j++) {
-            g->inertial[(size_t)r * 6 + j] = GS_KICK[3 * r + j] / g->d[r];
-            g->inertial[(size_t)(r + 8) * 6 + 3 + j] = -GS_KICK[3 * r + j] / g->d[r + 8];
+            const double kick = GS_KICK[3 * r + j] * pow(g->sc.s, GS_KICK_S_POWER[3 * r + j]);
+            g->inertial[(size_t)r * 6 + j] = kick / g->d[r];
+            g->inertial[(size_t)(r + 8) * 6 + 3 + j] = -kick / g->d[r + 8];
         }
 }
 
@@ -640,10 +695,12 @@ static int core_eigen(Model *g, const int *keep, double *re, double *mod) {
     return eig_extremes(m, a, re, mod, g->work + (size_t)m * m);
 }
 
-static void unstable(NativeInstance *inst, const char *loop, double re, const char *const *names) {
-    native_error(inst, "the %s loop is unstable for this device (it grows at %.3g 1/s, beyond "
-                 "%g 1/s): its parameters (%s = %g, %s = %g, %s = %g, %s = %g) must suit the "
-                 "device's design parameters", loop, re, GS_GROWTH_LIMIT, names[0],
+static void unstable(NativeInstance *inst, const Model *g, const char *loop, double re,
+                     const char *const *names) {
+    native_error(inst, "the %s loop is unstable for this device at %g K (it grows at %.3g 1/s, "
+                 "beyond %g 1/s): its parameters (%s = %g, %s = %g, %s = %g, %s = %g) must suit "
+                 "the device's design parameters", loop, g->temperature, re, GS_GROWTH_LIMIT,
+                 names[0],
                  native_value(inst, names[0]), names[1], native_value(inst, names[1]), names[2],
                  native_value(inst, names[2]), names[3], native_value(inst, names[3]));
 }
@@ -658,10 +715,10 @@ static int check_loops(NativeInstance *inst, Model *g, const Variant *v) {
     if (g->nc > 256) return native_error(inst, "too many states (%d)", g->nc), -1;
     for (int i = 0; i < g->nc; i++) keep[i] = is_live(g, i) && v->drive[i] != 0.0;
     if (core_eigen(g, keep, &re, &mod) != 0) goto no_convergence;
-    if (!(re <= GS_GROWTH_LIMIT)) return unstable(inst, "drive", re, DRIVE), -1;
+    if (!(re <= GS_GROWTH_LIMIT)) return unstable(inst, g, "drive", re, DRIVE), -1;
     for (int i = 0; i < g->nc; i++) keep[i] = is_live(g, i);
     if (core_eigen(g, keep, &re, &mod) != 0) goto no_convergence;
-    if (!(re <= GS_GROWTH_LIMIT)) return unstable(inst, "force-rebalance", re, FR), -1;
+    if (!(re <= GS_GROWTH_LIMIT)) return unstable(inst, g, "force-rebalance", re, FR), -1;
     g->rho = mod;
     for (int k = 0; k < g->nf; k++) g->rho = fmax(g->rho, g->poles[k]);
     return 0;
@@ -981,36 +1038,45 @@ static int check_parameters(NativeInstance *inst) {
     return 0;
 }
 
-/* the model of the parameters: the coefficients, the assembled matrices, the loops */
-static int build(NativeInstance *inst, Model *g) {
-    double c[5], cd[16] = {0.0};
-    Variant v;
+/* the model at the die temperature t [K] (the layout allocated): the device, the carrier, the
+ * coefficients, the assembled and balanced matrices, the loops; the step maps forgotten. On
+ * failure the model is marked as none (NaN temperature). */
+static int model_at(NativeInstance *inst, Model *g, double t) {
+    g->temperature = NAN;
+    for (int i = 0; i < GS_MEMO; i++) g->memo[i].h = 0.0;
+    g->next = 0;
+    if (device_at(inst, g, t) != 0) return -1;
+    g->carrier = lock_frequency(g);
+    if (!(g->carrier > 0.0)) {
+        native_error(inst, "the drive loop finds no lock frequency near the drive natural "
+                     "frequency %g rad/s", g->lock_w0);
+        return -1;
+    }
+    g->temperature = t;
+    coefficients(inst, g, g->carrier, g->p);
+    assemble(g, &g->variant);
+    for (int i = 0; i < g->n - 2; i++) g->frozen[i] = !is_live(g, i);
+    balance_model(g);
+    if (check_loops(inst, g, &g->variant) != 0) {
+        g->temperature = NAN;
+        return -1;
+    }
+    return 0;
+}
+
+/* the model of the parameters at the die temperature t [K]: the structure (sense mode, 1/f
+ * processes), the damping at the reference, the allocation, then model_at */
+static int build(NativeInstance *inst, Model *g, double t) {
     g->fr = native_value(inst, "force_rebalance") != 0.0;
     g->kick = native_value(inst, "rate_step_kick") != 0.0;
     g->noisy = native_value(inst, "noise_enabled") != 0.0;
-    g->drive_phase = native_value(inst, "drive_phase");
-    variant(g->fr, &v);
-    if (damping_entries(inst, c) != 0) return -1;
-    cd[0] = c[0];
-    cd[5] = c[1];
-    cd[6] = cd[9] = c[2];
-    cd[10] = c[3];
-    cd[15] = c[4];
-    g->carrier = lock_frequency(cd, g->fr);
-    if (!(g->carrier > 0.0)) {
-        native_error(inst, "the drive loop finds no lock frequency near the drive natural "
-                     "frequency %g rad/s", GS_LOCK_W0);
-        return -1;
-    }
-    coefficients(inst, c, g->carrier, g->p);
+    variant(g->fr, &g->variant);
+    if (reference_damping(inst, g) != 0) return -1;
     g->nf = flicker(inst, g->noisy, g->poles, g->flicker_b2);
-    g->nc = v.nc;
-    g->n = v.nc + 4 * g->nf + 2;
+    g->nc = g->variant.nc;
+    g->n = g->variant.nc + 4 * g->nf + 2;
     if (allocate(inst, g) != 0) return native_error(inst, "out of memory"), -1;
-    assemble(g, &v);
-    for (int i = 0; i < g->n - 2; i++) g->frozen[i] = !is_live(g, i);
-    balance_model(g);
-    return check_loops(inst, g, &v);
+    return model_at(inst, g, t);
 }
 
 static void outputs(NativeInstance *inst, const Model *g, const double *x) {
@@ -1031,12 +1097,15 @@ static int initialize(NativeInstance *inst) {
     native_set_model_data(inst, g);
     for (int i = 0; i < 3; i++) g->vr_in[i] = native_vr(INPUT_NAMES[i]);
     for (int i = 0; i < GS_OUTPUTS; i++) g->vr_out[i] = native_vr(OUTPUT_NAMES[i]);
-    if (build(inst, g) != 0) return -1;
+    if ((g->vr_temperature = native_require(inst, "die_temperature")) < 0) return -1;
+    if (build(inst, g, native_values(inst)[g->vr_temperature]) != 0) return -1;
     native_seed(inst, 0, (uint64_t)native_value(inst, "noise_seed"));
-    /* dynamic state: x (n), the previous rate sample (3), whether there is one (1) */
-    x = native_dynamic(inst, g->n + 4);
+    /* dynamic state: x (n), then the previous rate sample, the model's temperature and phase */
+    x = native_dynamic(inst, g->n + N_DYN_EXTRA);
     if (x == NULL) return native_error(inst, "out of memory"), -1;
-    memset(x, 0, sizeof(double) * (size_t)(g->n + 4));
+    memset(x, 0, sizeof(double) * (size_t)(g->n + N_DYN_EXTRA));
+    x[g->n + DYN_TEMPERATURE] = g->temperature;
+    x[g->n + DYN_PHASE] = native_value(inst, "drive_phase");
     if (initial_state(inst, g, x) != 0) return -1;
     outputs(inst, g, x);
     native_info(inst, "GyroSensor: %d states (%d 1/f), carrier %.17g rad/s, spectral radius "
@@ -1044,7 +1113,8 @@ static int initialize(NativeInstance *inst) {
     return 0;
 }
 
-/* RateSampling.step: v = [rates, 1, ramp, inertial (W' or dW times cos phi, sin phi)] */
+/* RateSampling.step: v = [rates, 1, ramp, inertial (W' or dW times cos phi, sin phi)];
+ * before: the dynamic state after x (DYN_BEFORE ...) */
 static void step_inputs(NativeInstance *inst, Model *g, double *before, double t, double h) {
     const double *values = native_values(inst);
     double now[3], ramp[3] = {0.0, 0.0, 0.0}, in[3] = {0.0, 0.0, 0.0};
@@ -1060,7 +1130,7 @@ static void step_inputs(NativeInstance *inst, Model *g, double *before, double t
         for (int i = 0; i < 3; i++) in[i] = g->kick ? now[i] - before[i] : (now[i] - before[i]) / h;
     }
     {
-        const double phi = g->carrier * t + g->drive_phase, c = cos(phi), s = sin(phi);
+        const double phi = g->carrier * t + before[DYN_PHASE], c = cos(phi), s = sin(phi);
         const int any = in[0] != 0.0 || in[1] != 0.0 || in[2] != 0.0;
         for (int i = 0; i < 3; i++) {
             g->v[i] = now[i];
@@ -1074,11 +1144,37 @@ static void step_inputs(NativeInstance *inst, Model *g, double *before, double t
     }
 }
 
+/* the model of the step from t [s]: the one of the dynamic state's temperature (rebuilt if a
+ * restored state or a rejected step changed it), rebuilt at the die temperature input when
+ * that differs from it by more than GS_TEMPERATURE_STEP, the drive phase at t = 0 moved to
+ * keep the phase at t; 0, or -1 if a model cannot be built */
+static int follow_temperature(NativeInstance *inst, Model *g, double *extra, double t) {
+    const double wanted = native_values(inst)[g->vr_temperature];
+    double before;
+    if (!(g->temperature == extra[DYN_TEMPERATURE])
+        && model_at(inst, g, extra[DYN_TEMPERATURE]) != 0)
+        return -1;
+    if (!(fabs(wanted - extra[DYN_TEMPERATURE]) > GS_TEMPERATURE_STEP)) return 0;
+    before = g->carrier;
+    if (model_at(inst, g, wanted) != 0) return -1;
+    native_info(inst, "GyroSensor: the model rebuilt at %.17g K (carrier %.17g rad/s)", wanted,
+                g->carrier);
+    extra[DYN_PHASE] += (before - g->carrier) * t;
+    extra[DYN_TEMPERATURE] = wanted;
+    return 0;
+}
+
 static int step(NativeInstance *inst, double t, double h) {
     Model *g = native_model_data(inst);
-    double *x = native_dynamic(inst, g->n + 4), *u = g->u;
+    double *x = native_dynamic(inst, g->n + N_DYN_EXTRA), *u = g->u;
     const int n = g->n;
-    Step *s = step_for(inst, g, h);
+    Step *s;
+    if (follow_temperature(inst, g, x + n, t) != 0) {
+        native_warning(inst, "GyroSensor: no model at the die temperature %g K: step rejected",
+                       native_values(inst)[g->vr_temperature]);
+        return 1;
+    }
+    s = step_for(inst, g, h);
     if (s == NULL) return 1;
     step_inputs(inst, g, x + n, t, h);
     memcpy(u, x, sizeof(double) * (size_t)n);

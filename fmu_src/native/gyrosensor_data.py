@@ -11,14 +11,23 @@ noise intensity ``W = B_w B_w^T`` (:data:`COEFFICIENTS`), one set per value of t
 switch ``force_rebalance``. The C code computes ``p`` from the run-time parameters
 (:func:`coefficients` is the same computation in Python): the carrier (the PLL's lock frequency,
 a root the C finds with scipy's Brent method), the damping matrix entries from the quality
-factors and the damping axis angle, the loop gains, the filter cut-offs, the calibrations and
-the noise intensities. The 1/f processes of the sense readout, whose number depends on
-``flicker_corner``, are appended by the C code (:func:`assemble` does the same here).
+factors, the damping axis angle and the drive-tilt damping couplings, the loop gains, the
+filter cut-offs, the calibrations and the noise intensities. The 1/f processes of the sense
+readout, whose number depends on ``flicker_corner``, are appended by the C code
+(:func:`assemble` does the same here).
+
+The die temperature T scales the device by similarity
+(:func:`~reduced_order.models.temperature.device_at_temperature`: the modulus ratio ``e``, the
+length ratio ``s``): every entry of the parts ``A_k, B_k, C_k, W_k`` is then its value at the
+reference temperature times ``e^a s^b`` with small integer powers (a rotation's inertia goes as
+``s^2``, its stiffness as ``e s^3``), which the build finds from the parts of the device scaled
+by ``e = 2`` and by ``s = 2`` and bakes with each entry; the damping and the noise temperature
+enter through the coefficients. The calibrations stay those of the reference temperature.
 
 :func:`gyro_sensor_data` checks the decomposition before it writes it: at the build-time values
-and at random run-time parameter points, with and without force rebalance, the assembled
-matrices equal those of ``sensor_model`` to 1e-13 relative (:data:`AFFINE_TOLERANCE`), or it
-raises.
+and at random run-time parameter points (die temperatures included), with and without force
+rebalance, the assembled matrices equal those of ``sensor_model`` of the device at that
+temperature to 1e-13 relative (:data:`AFFINE_TOLERANCE`), or it raises.
 """
 
 from __future__ import annotations
@@ -28,9 +37,13 @@ from typing import Any
 
 import numpy as np
 
-from reduced_order.constants import BOLTZMANN, SENSOR_GROWTH_LIMIT
+from reduced_order.constants import BOLTZMANN, SENSOR_GROWTH_LIMIT, SENSOR_TEMPERATURE_STEP
 from reduced_order.models.flicker import FLICKER_BAND_HZ, flicker_gains, flicker_poles
-from reduced_order.models.reductors import device_modal_model, symmetric_modal_model
+from reduced_order.models.reductors import (
+    device_modal_model,
+    drive_tilt_damping,
+    symmetric_modal_model,
+)
 from reduced_order.models.sensor import (
     SENSE_CHANNELS,
     SensorElectronics,
@@ -38,16 +51,19 @@ from reduced_order.models.sensor import (
     baseband_matrices,
     sensor_model,
 )
+from reduced_order.models.temperature import device_at_temperature, modal_model_at_temperature
 from reduced_order.physics.design import Design
 from reduced_order.physics.imperfect_tethers import deviations_from_parameters
+from reduced_order.physics.temperature import MaterialScaling, material_scaling
 from reduced_order.signals import (
+    DIE_TEMPERATURE,
     GYRO_SENSOR_NOISE_PARAMETERS,
     GYRO_SENSOR_PARAMETERS,
     TETHER_DEVIATIONS,
     names,
 )
 
-from .spec import NativeSpec
+from .spec import NOT_NATIVE, NativeSpec
 
 __all__ = ["GYRO_SENSOR", "COEFFICIENTS", "AFFINE_TOLERANCE", "RUN_TIME_DESIGN",
            "coefficients", "assemble", "affine_error", "gyro_sensor_data"]
@@ -57,8 +73,8 @@ TWO_PI = 2.0 * math.pi
 COEFFICIENTS = (
     "one",          # 1
     "carrier",      # w [rad/s]: the baseband rotation
-    "c_drive",      # damping matrix entries [N m s/rad, N s/m]
-    "c_tilt_22", "c_tilt_23", "c_tilt_33", "c_bounce",
+    "c_drive",      # damping matrix entries at the die temperature [N m s/rad, N s/m]
+    "c_tilt_22", "c_tilt_23", "c_tilt_33", "c_bounce", "c_drive_tilt_2", "c_drive_tilt_3",
     "coriolis",     # a w [rad^2/s]: the nominal drive's Coriolis torques per rate
     "agc_kp", "agc_ki", "agc_kp_a", "agc_ki_a",   # the AGC PI and its setpoint terms
     "drive_lpf_w", "lpf_w",                       # 2 pi cut-off [rad/s]
@@ -66,14 +82,21 @@ COEFFICIENTS = (
     "inv_sf",       # 1 / scale_factor [1/s]
     "fr_kp_k", "inv_k",                           # fr_kp / k, 1 / k (k the rebalance calibration)
     "kt_c_drive", "kt_c_tilt_22", "kt_c_tilt_23", "kt_c_tilt_33", "kt_c_bounce",  # k_B T c
+    "kt_c_drive_tilt_2", "kt_c_drive_tilt_3",
     "readout_drive", "readout_sense",             # (pickoff^2 + lsb^2 h_adc / 6) (2 pi f_c)^2
 )
 _K = {name: k for k, name in enumerate(COEFFICIENTS)}
 #: the largest relative difference between the assembled matrices and sensor_model's
 AFFINE_TOLERANCE = 1e-13
-#: design parameters that stay run-time parameters of the native FMU (the damping)
-RUN_TIME_DESIGN = ("Q_drive", "Q_tilt", "Q_bounce", "Q_tilt_2", "Q_tilt_3", "damping_axis_angle")
-_DAMPING_ENTRIES = ((0, 0), (1, 1), (1, 2), (2, 2), (3, 3))  # c_drive ... c_bounce
+#: design parameters that stay run-time parameters of the native FMU: the damping and the
+#: material over temperature
+RUN_TIME_DESIGN = ("Q_drive", "Q_tilt", "Q_bounce", "Q_tilt_2", "Q_tilt_3", "damping_axis_angle",
+                   "damping_coupling_2", "damping_coupling_3", "youngs_modulus_tc",
+                   "thermal_expansion", "q_temperature_exponent", "reference_temperature")
+#: the damping matrix entries of the coefficients c_drive ... c_drive_tilt_3
+_DAMPING_ENTRIES = ((0, 0), (1, 1), (1, 2), (2, 2), (3, 3), (0, 1), (0, 2))
+#: the scalings of the parts from which the powers of e and s of each entry are read
+_UNIT_E, _UNIT_S = MaterialScaling(0.0, 2.0, 1.0, 1.0), MaterialScaling(0.0, 1.0, 2.0, 1.0)
 _N_OUTPUTS = 7
 _RANDOM_POINTS = 3  # per sense mode, besides the build-time values
 
@@ -92,21 +115,45 @@ def _critical(design: Design) -> np.ndarray:
     """``omega_i M_i`` of the four modes [N m s/rad, N s/m]: the damping at Q = 1, exactly as
     :func:`~reduced_order.models.reductors.modal_model_from_analysis` forms it."""
     unit = design.replace(Q_drive=1.0, Q_tilt=1.0, Q_bounce=1.0, Q_tilt_2=0.0, Q_tilt_3=0.0,
-                          damping_axis_angle=0.0)
+                          damping_axis_angle=0.0, damping_coupling_2=0.0, damping_coupling_3=0.0)
     return np.diag(symmetric_modal_model(unit).damping_matrix).copy()
 
 
-def _damping_entries(critical: np.ndarray, values: dict[str, Any]) -> tuple[float, ...]:
-    """``(c_11, c_22, c_23, c_33, c_44)`` of the damping matrix (gyrosensor.c: the same
-    operations as :func:`~reduced_order.models.reductors.tilt_damping`)."""
+def _damping_matrix(critical: np.ndarray, values: dict[str, Any]) -> np.ndarray:
+    """The damping matrix at the reference temperature [N m s/rad, N s/m] (gyrosensor.c: the
+    same operations as :func:`~reduced_order.models.reductors.tilt_damping`, then
+    :func:`~reduced_order.models.reductors.drive_tilt_damping`, whose ValueError names the
+    couplings of an indefinite matrix)."""
     q2 = float(values["Q_tilt_2"]) or float(values["Q_tilt"])
     q3 = float(values["Q_tilt_3"]) or float(values["Q_tilt"])
     angle = float(values["damping_axis_angle"])
     c, s = math.cos(angle), math.sin(angle)
     p2, p3 = critical[1] / q2, critical[1] / q3
-    return (critical[0] / float(values["Q_drive"]),
-            (c * p2) * c + (-s * p3) * (-s), (c * p2) * s + (-s * p3) * c,
-            (s * p2) * s + (c * p3) * c, critical[3] / float(values["Q_bounce"]))
+    C = np.diag([critical[0] / float(values["Q_drive"]), 0.0, 0.0,
+                 critical[3] / float(values["Q_bounce"])])
+    C[1, 1], C[1, 2] = (c * p2) * c + (-s * p3) * (-s), (c * p2) * s + (-s * p3) * c
+    C[2, 1], C[2, 2] = (s * p2) * c + (c * p3) * (-s), (s * p2) * s + (c * p3) * c
+    return drive_tilt_damping(C, (float(values["damping_coupling_2"]),
+                                  float(values["damping_coupling_3"])))
+
+
+def _damping_entries(C: np.ndarray) -> tuple[float, ...]:
+    """The entries of the coefficients c_drive ... c_drive_tilt_3 of a damping matrix."""
+    return tuple(float(C[i, j]) for i, j in _DAMPING_ENTRIES)
+
+
+def _scaling(design: Design, temperature: float) -> MaterialScaling:
+    """The material's ratios of a die temperature (0: the reference temperature), as
+    :func:`~reduced_order.models.temperature.device_at_temperature` applies them."""
+    if float(temperature) == 0.0:
+        return MaterialScaling(design.reference_temperature, 1.0, 1.0, 1.0)
+    return material_scaling(design, temperature)
+
+
+def _scaled_damping(C: np.ndarray, sc: MaterialScaling) -> np.ndarray:
+    """The damping matrix at the scaling (modal_model_at_temperature's operations)."""
+    d = np.array([sc.length_ratio] * 3 + [1.0])
+    return C * (sc.frequency_ratio / sc.quality_ratio) * np.outer(d, d)
 
 
 def _value(values: dict[str, Any], name: str) -> float:
@@ -118,7 +165,7 @@ def _value(values: dict[str, Any], name: str) -> float:
 
 
 def coefficients(values: dict[str, Any], critical: np.ndarray, nominal, carrier: float,
-                 h_adc: float) -> np.ndarray:
+                 h_adc: float, temperature: float) -> np.ndarray:
     """The coefficient vector ``p`` (:data:`COEFFICIENTS`) of the run-time parameter values, as
     gyrosensor.c computes it.
 
@@ -129,15 +176,20 @@ def coefficients(values: dict[str, Any], critical: np.ndarray, nominal, carrier:
     critical : ndarray
         ``omega_i M_i`` of the modes (:func:`_critical`).
     nominal : ModalModel
-        The nominal device (its calibration).
+        The nominal device at the reference temperature (its calibration).
     carrier : float
         The lock frequency [rad/s].
     h_adc : float
         The ADC's sample interval [s].
+    temperature : float
+        The die temperature of the model [K] (0: no Brownian forces, the material at the
+        reference temperature).
     """
     p = np.zeros(len(COEFFICIENTS))
     a = _value(values, "drive_amplitude_setpoint")
-    cd = _damping_entries(critical, values)
+    design = Design(**{f.name: float(values[f.name]) for f in Design.parameters()})
+    reference = _damping_matrix(critical, values)
+    cd = _damping_entries(_scaled_damping(reference, _scaling(design, temperature)))
     p[_K["one"]] = 1.0
     p[_K["carrier"]] = carrier
     for k, c in enumerate(cd):
@@ -151,12 +203,12 @@ def coefficients(values: dict[str, Any], critical: np.ndarray, nominal, carrier:
     p[_K["drive_lpf_w"]], p[_K["lpf_w"]] = wd, ws
     fr_kp = _value(values, "fr_kp")
     p[_K["fr_kp"]], p[_K["fr_ki"]] = fr_kp, _value(values, "fr_ki")
-    sf0, k0 = _calibration(nominal, a, cd[3])
+    sf0, k0 = _calibration(nominal, a, float(reference[2, 2]))
     sf = _value(values, "scale_factor") or sf0
     k = _value(values, "rebalance_scale_factor") or k0
     p[_K["inv_sf"]] = 1.0 / sf
     p[_K["fr_kp_k"]], p[_K["inv_k"]] = fr_kp / k, 1.0 / k
-    kt = BOLTZMANN * _value(values, "temperature")
+    kt = BOLTZMANN * float(temperature)
     for j, c in enumerate(cd):
         p[_K["kt_c_drive"] + j] = kt * c
     pickoff, lsb = _value(values, "pickoff_noise"), _value(values, "adc_lsb")
@@ -324,6 +376,42 @@ class _Parts:
             self.W[_K["readout_sense"], sl, sl] = np.outer(Bs, Bs)
 
 
+_STACKS = ("A", "B", "C", "W")
+
+
+def _powers(model, nd: int, ns: int, fr: bool) -> _Parts:
+    """The parts of ``model`` (the device at the reference temperature) with, in
+    ``parts.powers[name]``, the integer powers ``(a, b)`` of ``e`` and ``s`` of every entry of
+    each stack: the entry of the device at ``(e, s)`` is ``e^a s^b`` times it. Read from the
+    parts of the device scaled by ``e = 2`` and by ``s = 2``; ValueError if an entry does not
+    scale as a power of both (or its pattern changes)."""
+    parts = _Parts(model, nd, ns, fr)
+    scaled = [_Parts(modal_model_at_temperature(model, sc), nd, ns, fr)
+              for sc in (_UNIT_E, _UNIT_S)]
+    parts.powers = {}
+    for name in _STACKS:
+        ref = getattr(parts, name)
+        nz = ref != 0.0
+        powers = []
+        for other in scaled:
+            ratio = np.ones_like(ref)
+            ratio[nz] = getattr(other, name)[nz] / ref[nz]
+            power = np.rint(np.log2(ratio))
+            if (np.any((getattr(other, name) != 0.0) != nz)
+                    or not np.all(np.abs(ratio / np.exp2(power) - 1.0) <= 1e-12)):
+                raise ValueError(f"an entry of the sensor model's {name} does not scale as a "
+                                 "power of the material's ratios")
+            powers.append(power.astype(int))
+        parts.powers[name] = tuple(powers)
+    return parts
+
+
+def _scaled_stack(parts: _Parts, name: str, sc: MaterialScaling) -> np.ndarray:
+    """A stack of ``parts`` at the scaling: each entry times ``e^a s^b``."""
+    a, b = parts.powers[name]
+    return getattr(parts, name) * (sc.modulus_ratio ** a * sc.length_ratio ** b)
+
+
 # ----------------------------------------------------------------------------- assembly
 def _flicker_poles(values: dict[str, Any], noisy: bool) -> np.ndarray:
     on = (noisy and _value(values, "flicker_corner") > 0.0
@@ -331,18 +419,20 @@ def _flicker_poles(values: dict[str, Any], noisy: bool) -> np.ndarray:
     return flicker_poles(_value(values, "flicker_corner")) if on else np.zeros(0)
 
 
-def assemble(parts: _Parts, p: np.ndarray, values: dict[str, Any], noisy: bool):
+def assemble(parts: _Parts, p: np.ndarray, values: dict[str, Any], noisy: bool,
+             scaling: MaterialScaling):
     """``(A, B_u, C, W)`` of the full model (the core, the 1/f processes before the delta
-    angles) at the coefficients ``p``, as gyrosensor.c assembles it."""
+    angles) at the coefficients ``p`` and the material scaling of the die temperature, as
+    gyrosensor.c assembles it."""
     lay = parts.layout
     nf = _flicker_poles(values, noisy)
     nc, n = lay.nc, lay.n0 + 4 * nf.size
     where = np.r_[np.arange(nc), np.arange(nc, lay.n0) + 4 * nf.size]  # core -> full
     A, B, C, W = np.zeros((n, n)), np.zeros((n, 4)), np.zeros((_N_OUTPUTS, n)), np.zeros((n, n))
-    A[np.ix_(where, where)] = np.tensordot(p, parts.A, 1)
-    B[where] = np.tensordot(p, parts.B, 1)
-    C[:, where] = np.tensordot(p, parts.C, 1)
-    W[np.ix_(where, where)] = np.tensordot(p, parts.W, 1)
+    A[np.ix_(where, where)] = np.tensordot(p, _scaled_stack(parts, "A", scaling), 1)
+    B[where] = np.tensordot(p, _scaled_stack(parts, "B", scaling), 1)
+    C[:, where] = np.tensordot(p, _scaled_stack(parts, "C", scaling), 1)
+    W[np.ix_(where, where)] = np.tensordot(p, _scaled_stack(parts, "W", scaling), 1)
     if nf.size:
         b2 = flicker_gains(_value(values, "pickoff_noise"), _value(values, "flicker_corner"),
                            nf) ** 2
@@ -357,14 +447,16 @@ def assemble(parts: _Parts, p: np.ndarray, values: dict[str, Any], noisy: bool):
 
 
 # ------------------------------------------------------------------------ verification
-def _python_sensor(values: dict[str, Any], noisy: bool):
-    """sensor_model of the Python GyroSensor.fmu at these values, and its carrier."""
-    _, _, nominal, model = _device(values)
+def _python_sensor(values: dict[str, Any], noisy: bool, temperature: float):
+    """sensor_model of the Python GyroSensor.fmu at these values and die temperature [K], and
+    its carrier."""
+    design, _, nominal, model = _device(values)
+    model = device_at_temperature(model, design, temperature)
     electronics = SensorElectronics.from_parameters(
         {s.name: _value(values, s.name) for s in GYRO_SENSOR_PARAMETERS}, nominal)
     noise = None
     if noisy:
-        noise = SensorNoise(_value(values, "temperature"), _value(values, "pickoff_noise"),
+        noise = SensorNoise(float(temperature), _value(values, "pickoff_noise"),
                             _value(values, "flicker_corner"), _value(values, "adc_lsb"),
                             nominal.communication_step())
     return sensor_model(model, electronics, noise)
@@ -384,11 +476,13 @@ def _check_point(parts: _Parts, values: dict[str, Any], critical: np.ndarray, no
     """The largest relative error of the assembled model against sensor_model's at
     ``values`` (without and with noise); raise if it exceeds :data:`AFFINE_TOLERANCE`."""
     fr = bool(values["force_rebalance"])
+    design = Design(**{f.name: float(values[f.name]) for f in Design.parameters()})
+    temperature = float(values.get(DIE_TEMPERATURE.name, DIE_TEMPERATURE.default))
     worst = 0.0
     for noisy in (False, True):
-        ref = _python_sensor(values, noisy)
-        A, B, C, W = assemble(parts, coefficients(values, critical, nominal, ref.carrier, h_adc),
-                              values, noisy)
+        ref = _python_sensor(values, noisy, temperature)
+        p = coefficients(values, critical, nominal, ref.carrier, h_adc, temperature)
+        A, B, C, W = assemble(parts, p, values, noisy, _scaling(design, temperature))
         errors = {"A": _entrywise_error(A, ref.A), "B_u": _entrywise_error(B, ref.B_u),
                   "C": _entrywise_error(C, ref.C)}
         if noisy:
@@ -410,7 +504,13 @@ def _random_point(values: dict[str, Any], rng: np.random.Generator, fr: bool) ->
              Q_tilt_2=loguniform(100.0, 1e5) if rng.random() < 0.7 else 0.0,
              Q_tilt_3=loguniform(100.0, 1e5) if rng.random() < 0.7 else 0.0,
              damping_axis_angle=float(rng.uniform(-1.5, 1.5)), force_rebalance=int(fr),
-             temperature=float(rng.uniform(1.0, 500.0)), pickoff_noise=loguniform(1e-13, 1e-9),
+             pickoff_noise=loguniform(1e-13, 1e-9),
+             damping_coupling_2=float(rng.uniform(-0.01, 0.01)),
+             damping_coupling_3=float(rng.uniform(-0.01, 0.01)),
+             q_temperature_exponent=float(rng.uniform(-2.0, 2.0)),
+             youngs_modulus_tc=_value(values, "youngs_modulus_tc") * loguniform(0.5, 2.0),
+             thermal_expansion=_value(values, "thermal_expansion") * loguniform(0.5, 2.0),
+             **{DIE_TEMPERATURE.name: float(rng.uniform(200.0, 420.0))},
              flicker_corner=loguniform(0.01, 1e3), adc_lsb=loguniform(1e-9, 1e-5))
     for name in ("drive_amplitude_setpoint", "agc_kp", "agc_ki", "drive_lpf_cutoff",
                  "lpf_cutoff", "fr_ki"):
@@ -429,13 +529,14 @@ def _verify(parts: dict[bool, _Parts], values: dict[str, Any], critical: np.ndar
     it; return the largest relative error of the matrices."""
     rng = np.random.default_rng(20240611)
     worst = 0.0
+    rows, cols = zip(*_DAMPING_ENTRIES)
     for fr in (False, True):
         points = [dict(values, force_rebalance=int(fr))]
         points += [_random_point(values, rng, fr) for _ in range(_RANDOM_POINTS)]
         for v in points:
             _, _, nom, model = _device(v)
-            cd = _damping_entries(critical, v)
-            want = np.array(model.damping_matrix)[[0, 1, 1, 2, 3], [0, 1, 2, 2, 3]]
+            cd = _damping_entries(_damping_matrix(critical, v))
+            want = np.array(model.damping_matrix)[list(rows), list(cols)]
             if not np.allclose(cd, want, rtol=1e-15, atol=0.0):
                 raise ValueError("the damping matrix does not follow the quality factors "
                                  f"as baked ({cd} != {want})")
@@ -455,16 +556,18 @@ def affine_error(values: dict[str, Any]) -> float:
     """
     design, _, nominal, model = _device(values)
     nd, ns = int(values["drive_lpf_order"]), int(values["lpf_order"])
-    parts = {fr: _Parts(model, nd, ns, fr) for fr in (False, True)}
+    parts = {fr: _powers(model, nd, ns, fr) for fr in (False, True)}
     return _verify(parts, values, _critical(design), nominal,
                    float(nominal.communication_step()))
 
 
 # ----------------------------------------------------------------------------- the data
-def _sparse(stack: np.ndarray) -> tuple[list[float], int]:
-    """``[k, row, col, value, ...]`` of the nonzero entries of ``stack[k]`` and their count."""
+def _sparse(stack: np.ndarray, powers: tuple[np.ndarray, np.ndarray]) -> tuple[list[float], int]:
+    """``[k, row, col, value, a, b, ...]`` of the nonzero entries of ``stack[k]`` (with the
+    powers of e and s of each) and their count."""
     k, r, c = np.nonzero(stack)
-    out = np.column_stack([k, r, c, stack[k, r, c]]).ravel()
+    a, b = (p[k, r, c] for p in powers)
+    out = np.column_stack([k, r, c, stack[k, r, c], a, b]).ravel()
     return [float(x) for x in out], int(k.size)
 
 
@@ -473,11 +576,27 @@ def _mode_data(prefix: str, parts: _Parts) -> dict[str, Any]:
     drive = np.zeros(lay.nc)
     drive[:lay["agc"] + 1] = 1.0  # mechanics, drive filter, AGC: the drive loop's states
     data: dict[str, Any] = {f"{prefix}NC": int(lay.nc), f"{prefix}DRIVE_LOOP": list(drive)}
-    for name, stack in (("A", parts.A), ("B", parts.B), ("C", parts.C), ("W", parts.W)):
-        entries, count = _sparse(stack)
+    for name in _STACKS:
+        entries, count = _sparse(getattr(parts, name), parts.powers[name])
         data[f"{prefix}{name}"] = entries
         data[f"{prefix}{name}_NNZ"] = count
     return data
+
+
+def _kick_power(model, kick: np.ndarray) -> np.ndarray:
+    """The power of ``s`` of each entry of the rate-step jump ``kick`` (8 x 3): ``-M^-1 b`` goes
+    as ``s^2 / (d_i s)``; the modulus ratio does not enter. ValueError if an entry does not
+    scale so."""
+    unit = [2.0 * modal_model_at_temperature(model, sc).angular_acceleration_input()
+            for sc in (_UNIT_E, _UNIT_S)]
+    nz = kick != 0.0
+    ratio = np.ones_like(kick)
+    ratio[nz] = unit[1][nz] / kick[nz]
+    power = np.rint(np.log2(ratio))
+    if (np.any(unit[0] != kick) and not np.allclose(unit[0], kick, rtol=1e-14, atol=0.0)) \
+            or not np.all(np.abs(ratio / np.exp2(power) - 1.0) <= 1e-12):
+        raise ValueError("the rate-step jump does not scale as a power of the length ratio")
+    return power
 
 
 def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
@@ -499,9 +618,10 @@ def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
     nd, ns = int(values["drive_lpf_order"]), int(values["lpf_order"])
     critical = _critical(design)
     h_adc = float(nominal.communication_step())
-    parts = {fr: _Parts(model, nd, ns, fr) for fr in (False, True)}
+    parts = {fr: _powers(model, nd, ns, fr) for fr in (False, True)}
     _verify(parts, values, critical, nominal, h_adc)
     kick = 2.0 * model.angular_acceleration_input()
+    kick_power = _kick_power(model, kick)
     sense = parts[False].layout["slpf"][0].start
     data: dict[str, Any] = {
         "GS_DRIVE_LPF_ORDER": nd, "GS_LPF_ORDER": ns, "GS_SENSE_LPF_START": int(sense),
@@ -515,6 +635,8 @@ def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
         "GS_CAL_K33": float(nominal.stiffness[2]), "GS_CAL_M33": float(nominal.mass[2]),
         "GS_G": float(nominal.g), "GS_H_ADC": h_adc,
         "GS_KICK": [float(x) for x in np.ravel(kick)],
+        "GS_KICK_S_POWER": [float(x) for x in np.ravel(kick_power)],
+        "GS_TEMPERATURE_STEP": float(SENSOR_TEMPERATURE_STEP),
         "GS_GROWTH_LIMIT": float(SENSOR_GROWTH_LIMIT), "GS_BOLTZMANN": float(BOLTZMANN),
         "GS_FLICKER_LO_HZ": float(FLICKER_BAND_HZ[0]),
         "GS_FLICKER_HI_HZ": float(FLICKER_BAND_HZ[1]),
@@ -535,6 +657,6 @@ GYRO_SENSOR = NativeSpec(
     slave="fmu_src.gyro_sensor_slave:GyroSensor",
     sources=("gyrosensor.c",),
     constant_parameters=_CONSTANT,
-    removed=frozenset(),
+    removed=NOT_NATIVE,
     data=gyro_sensor_data,
 )

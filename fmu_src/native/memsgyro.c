@@ -3,9 +3,12 @@
  *
  * Equations (ModalModel, SI): M q'' + (C + G(W)) q' + K q = B u - b W' (+ Brownian forces),
  * q = (theta_1, theta_2, theta_3 [rad], x_1 [m]), u = (torque_1..3 [N m], force_1 [N],
- * accel_1 [m/s^2]); M, K, g, g23, b, m_B* baked at build time (memsgyro_data.py), the damping
- * C = diag(omega M / Q) with the tilt anisodamping built here from the run-time quality
- * factors and damping_axis_angle.
+ * accel_1 [m/s^2]); M, K, g, g23, b, m_B* baked at build time at the design's reference
+ * temperature (memsgyro_data.py), the damping C = diag(omega M / Q) with the tilt anisodamping
+ * and the drive-tilt damping coupling built here from the run-time quality factors,
+ * damping_axis_angle and damping_coupling_2/3 (native_damping.h); then the whole model is
+ * scaled by similarity to the material at the run-time `temperature` (native_temperature.h),
+ * the calculated parameters and the output bounds with it.
  *
  * Buffer coordinates (reduced_order.models.stepper.BUFFER): z = (theta_1..3, theta_1..3_dot,
  * x_1, x_1_dot, torque_1..3, force_1, accel_1), 13 entries; the rates W = (rate_1..3) [rad/s].
@@ -51,8 +54,9 @@
 #include "native_damping.h"
 #include "native_linalg.h"
 #include "native_model.h"
+#include "native_temperature.h"
 
-/* ---- baked at build time (memsgyro_data.py) ---- */
+/* ---- baked at build time (memsgyro_data.py): the device at its reference temperature ---- */
 extern const double MG_MASS[16];        /* M [kg m^2 ... kg], row-major, coordinates q */
 extern const double MG_STIFFNESS[16];   /* K [N m/rad ... N/m] */
 extern const double MG_G;               /* drive-tilt gyroscopic coupling g [kg m^2] */
@@ -112,6 +116,16 @@ typedef struct {
     int rate_dependent; /* the rates couple its velocities */
 } Block;
 
+/* the device at the run-time temperature (modal_model_at_temperature of the baked one) */
+typedef struct {
+    double mass[NQ * NQ];      /* D M D [kg m^2 ... kg] */
+    double stiffness[NQ * NQ]; /* e s D K D [N m/rad ... N/m] */
+    double damping[NQ * NQ];   /* sqrt(e s) / q D C D [N m s/rad ... N s/m] */
+    double g, g23;             /* s^2 g, s^2 g23 [kg m^2] */
+    double inertial[3];        /* s^2 b [kg m^2] */
+    double frequency_ratio;    /* sqrt(e s) [1] */
+} Device;
+
 /* the memoised data of one (h, anchor) */
 typedef struct {
     int used;
@@ -121,6 +135,7 @@ typedef struct {
 } Anchor;
 
 typedef struct {
+    Device dev;
     int vr_state[NS], vr_input[NU], vr_rate[3];
     int kick, noisy;
     double gen[NZ * NZ];         /* [[A0, B], [0, 0]], buffer coordinates */
@@ -162,11 +177,11 @@ static double max_abs(int n, const double *a) {
     return v;
 }
 
-/* M^-1 (4 x 4) of the baked mass matrix; 0 or -1 if singular */
-static int inverse_mass(double *Minv) {
+/* M^-1 (4 x 4) of the device's mass matrix; 0 or -1 if singular */
+static int inverse_mass(const Device *dev, double *Minv) {
     double M[NQ * NQ];
     int piv[NQ];
-    memcpy(M, MG_MASS, sizeof M);
+    memcpy(M, dev->mass, sizeof M);
     memset(Minv, 0, sizeof(double) * NQ * NQ);
     for (int i = 0; i < NQ; i++) Minv[i * NQ + i] = 1.0;
     return nl_solve(NQ, NQ, M, Minv, piv);
@@ -174,9 +189,9 @@ static int inverse_mass(double *Minv) {
 
 /* ============================================================ the equations ============= */
 
-/* the quality factors (Q_2, Q_3) of the tilt pair along its damping axes: 0 means Q_tilt */
-/* C (4 x 4) [N m s/rad, N s/m]: diag(omega M / Q) with the tilt pair's block of its own
- * principal axes (native_damping.h) */
+/* C (4 x 4) at the reference temperature [N m s/rad, N s/m]: diag(omega M / Q) with the tilt
+ * pair's block of its own principal axes (native_damping.h; the drive-tilt coupling is added
+ * by the caller) */
 static void damping_matrix(double q_drive, double q2, double q3, double q_bounce,
                            double angle, double *C) {
     double tilt[4];
@@ -191,25 +206,26 @@ static void damping_matrix(double q_drive, double q2, double q3, double q_bounce
 }
 
 /* G_i (4 x 4): the gyroscopic matrix per unit rate about E(i+1) [kg m^2] */
-static void gyroscopic_unit(int i, double *G) {
+static void gyroscopic_unit(const Device *dev, int i, double *G) {
     memset(G, 0, sizeof(double) * NQ * NQ);
     if (i == 0) {
-        G[1 * NQ + 2] = -MG_G23;
-        G[2 * NQ + 1] = MG_G23;
+        G[1 * NQ + 2] = -dev->g23;
+        G[2 * NQ + 1] = dev->g23;
     } else if (i == 1) {
-        G[0 * NQ + 2] = MG_G;
-        G[2 * NQ + 0] = -MG_G;
+        G[0 * NQ + 2] = dev->g;
+        G[2 * NQ + 0] = -dev->g;
     } else {
-        G[0 * NQ + 1] = -MG_G;
-        G[1 * NQ + 0] = MG_G;
+        G[0 * NQ + 1] = -dev->g;
+        G[1 * NQ + 0] = dev->g;
     }
 }
 
 /* the generator [[A0, B], [0, 0]] in buffer coordinates:
  * A0 = [[0, I], [-M^-1 K, -M^-1 C]], B = [0; M^-1 Bq], Bq = [I4 | (0, 0, 0, -m_B*)] */
-static void build_generator(const double *Minv, const double *C, double *gen) {
+static void build_generator(const Device *dev, const double *Minv, double *gen) {
     double MK[NQ * NQ], MC[NQ * NQ], Bq[NQ * NU], MB[NQ * NU];
-    nl_matmul(NQ, NQ, NQ, Minv, MG_STIFFNESS, MK);
+    const double *C = dev->damping;
+    nl_matmul(NQ, NQ, NQ, Minv, dev->stiffness, MK);
     nl_matmul(NQ, NQ, NQ, Minv, C, MC);
     memset(Bq, 0, sizeof Bq);
     for (int a = 0; a < NQ; a++) Bq[a * NU + a] = 1.0;
@@ -228,10 +244,11 @@ static void build_generator(const double *Minv, const double *C, double *gen) {
 }
 
 /* A_i = d A / d W_i = [[0, 0], [0, -M^-1 G_i]] in buffer coordinates */
-static void build_rate_generators(const double *Minv, double dgen[3][NZ * NZ]) {
+static void build_rate_generators(const Device *dev, const double *Minv,
+                                  double dgen[3][NZ * NZ]) {
     double G[NQ * NQ], MG[NQ * NQ];
     for (int i = 0; i < 3; i++) {
-        gyroscopic_unit(i, G);
+        gyroscopic_unit(dev, i, G);
         nl_matmul(NQ, NQ, NQ, Minv, G, MG);
         memset(dgen[i], 0, sizeof(double) * NZ * NZ);
         for (int a = 0; a < NQ; a++)
@@ -241,9 +258,9 @@ static void build_rate_generators(const double *Minv, double dgen[3][NZ * NZ]) {
 }
 
 /* the velocity jump per unit rate step, -M^-1 diag(b) (rows: the velocities q') [1, m/rad] */
-static void build_jump(const double *Minv, double *jump) {
+static void build_jump(const Device *dev, const double *Minv, double *jump) {
     for (int a = 0; a < NQ; a++)
-        for (int i = 0; i < 3; i++) jump[a * 3 + i] = Minv[a * NQ + i] * -MG_INERTIAL[i];
+        for (int i = 0; i < 3; i++) jump[a * 3 + i] = Minv[a * NQ + i] * -dev->inertial[i];
 }
 
 /* noise intensity L L^T = 2 k_B T M^-1 C M^-1 on the velocities [state^2 / s] */
@@ -262,11 +279,11 @@ static void build_intensity(const double *Minv, const double *C, double temperat
 /* power-of-two scales of z: a coordinate 1 / sqrt(K_ii), its velocity 1 / sqrt(M_ii) (the
  * states at equal energy: A is balanced, rad, rad/s ~ 1e5 rad and metres on one footing),
  * an input such that its column of the scaled generator is as large as the scaled A */
-static void build_scales(const double *gen, double *scale) {
+static void build_scales(const Device *dev, const double *gen, double *scale) {
     double a_max = 0.0;
     for (int a = 0; a < NQ; a++) {
-        scale[STATE_POS[a]] = nearest_power_of_two(1.0 / sqrt(MG_STIFFNESS[a * NQ + a]));
-        scale[STATE_POS[NQ + a]] = nearest_power_of_two(1.0 / sqrt(MG_MASS[a * NQ + a]));
+        scale[STATE_POS[a]] = nearest_power_of_two(1.0 / sqrt(dev->stiffness[a * NQ + a]));
+        scale[STATE_POS[NQ + a]] = nearest_power_of_two(1.0 / sqrt(dev->mass[a * NQ + a]));
     }
     for (int r = 0; r < NS; r++)
         for (int c = 0; c < NS; c++)
@@ -650,7 +667,7 @@ static void step_vector(const Memo *m, const double *v, const double *acc, const
             z[VELOCITY_POS[a]] += m->jump[a * 3] * jump[0] + m->jump[a * 3 + 1] * jump[1]
                                   + m->jump[a * 3 + 2] * jump[2];
     if (acc[0] != 0.0 || acc[1] != 0.0 || acc[2] != 0.0)
-        for (int i = 0; i < 3; i++) z[NS + i] += -MG_INERTIAL[i] * acc[i];
+        for (int i = 0; i < 3; i++) z[NS + i] += -m->dev.inertial[i] * acc[i];
 }
 
 /* ============================================================ which path ============== */
@@ -734,13 +751,34 @@ static int resolve_references(NativeInstance *inst, Memo *m) {
     return bad ? -1 : 0;
 }
 
-/* the damping matrix C [N m s/rad, N s/m] from the run-time quality factors */
+/* the damping matrix C at the reference temperature [N m s/rad, N s/m] from the run-time
+ * quality factors, damping axis and drive-tilt couplings */
 static int run_time_damping(NativeInstance *inst, double *C) {
     double q2, q3;
     if (nd_tilt_quality_factors(inst, &q2, &q3) != 0) return -1;
     damping_matrix(native_value(inst, "Q_drive"), q2, q3, native_value(inst, "Q_bounce"),
                    native_value(inst, "damping_axis_angle"), C);
+    if (nd_drive_tilt_coupling(inst, C) != 0) return -1;
     return all_finite(NQ * NQ, C) ? 0 : -1;
+}
+
+/* the device at the run-time temperature: the baked matrices and the run-time damping scaled
+ * by similarity (modal_model_at_temperature) */
+static int device_at_temperature(NativeInstance *inst, Device *dev) {
+    NtScaling sc;
+    double C[NQ * NQ], s2;
+    if (run_time_damping(inst, C) != 0
+        || nt_device_scaling(inst, native_value(inst, "temperature"), &sc) != 0)
+        return -1;
+    s2 = sc.s * sc.s;
+    dev->frequency_ratio = nt_frequency_ratio(&sc);
+    nt_scale_matrix(&sc, 1.0, MG_MASS, dev->mass);
+    nt_scale_matrix(&sc, sc.e * sc.s, MG_STIFFNESS, dev->stiffness);
+    nt_scale_matrix(&sc, dev->frequency_ratio / sc.q, C, dev->damping);
+    dev->g = MG_G * s2;
+    dev->g23 = MG_G23 * s2;
+    for (int i = 0; i < 3; i++) dev->inertial[i] = MG_INERTIAL[i] * s2;
+    return 0;
 }
 
 /* the largest rate gain max |A_i| [1] and the Dyson reach (6 tol)^(1/3) / it */
@@ -765,19 +803,19 @@ static void build_noise_blocks(Memo *m) {
 
 /* the equations, the scales, the blocks and the noise intensity: 0 or -1 */
 static int build_equations(NativeInstance *inst, Memo *m) {
-    double Minv[NQ * NQ], C[NQ * NQ];
-    if (inverse_mass(Minv) != 0) {
+    double Minv[NQ * NQ];
+    if (device_at_temperature(inst, &m->dev) != 0) return -1;
+    if (inverse_mass(&m->dev, Minv) != 0) {
         native_error(inst, "MemsGyro: the baked mass matrix is singular");
         return -1;
     }
-    if (run_time_damping(inst, C) != 0) return -1;
-    build_generator(Minv, C, m->gen);
-    build_rate_generators(Minv, m->dgen);
-    build_jump(Minv, m->jump);
-    build_scales(m->gen, m->scale);
+    build_generator(&m->dev, Minv, m->gen);
+    build_rate_generators(&m->dev, Minv, m->dgen);
+    build_jump(&m->dev, Minv, m->jump);
+    build_scales(&m->dev, m->gen, m->scale);
     build_blocks(m);
     build_reach(m);
-    build_intensity(Minv, C, native_value(inst, "temperature"), m->intensity);
+    build_intensity(Minv, m->dev.damping, native_value(inst, "temperature"), m->intensity);
     build_noise_blocks(m);
     return 0;
 }
@@ -814,7 +852,11 @@ static int initial_outputs(NativeInstance *inst, const Memo *m) {
     double *v = native_values(inst);
     for (int r = 0; r < NS; r++) {
         v[m->vr_state[r]] = 0.0;
-        native_set_bounds(inst, m->vr_state[r], -MG_OUTPUT_BOUNDS[r], MG_OUTPUT_BOUNDS[r]);
+        /* a rate of change's bound is that of its displacement times the highest modal
+         * angular frequency: it scales with the frequencies */
+        double bound = MG_OUTPUT_BOUNDS[r] * (strstr(STATE_NAMES[r], "_dot") != NULL
+                                              ? m->dev.frequency_ratio : 1.0);
+        native_set_bounds(inst, m->vr_state[r], -bound, bound);
     }
     for (int a = 0; a < NQ; a++) {
         double x0 = native_value(inst, INITIAL_NAMES[a]);
@@ -824,12 +866,14 @@ static int initial_outputs(NativeInstance *inst, const Memo *m) {
     return 0;
 }
 
-/* the calculated parameters, as the Python slave computes them (baked) */
-static void calculated_parameters(NativeInstance *inst) {
+/* the calculated parameters, as the Python slave computes them: the baked ones at the
+ * reference temperature, the frequencies times sqrt(e s) (g / M_T keeps its value) */
+static void calculated_parameters(NativeInstance *inst, const Memo *m) {
     static const char *const names[5] = {"f_drive", "f_tilt", "f_bounce", "angular_gain",
                                          "tilt_split"};
-    const double values[5] = {MG_F_DRIVE, MG_F_TILT, MG_F_BOUNCE, MG_ANGULAR_GAIN,
-                              MG_TILT_SPLIT};
+    const double r = m->dev.frequency_ratio;
+    const double values[5] = {MG_F_DRIVE * r, MG_F_TILT * r, MG_F_BOUNCE * r, MG_ANGULAR_GAIN,
+                              MG_TILT_SPLIT * r};
     for (int k = 0; k < 5; k++) {
         int vr = native_vr(names[k]);
         if (vr >= 0) native_values(inst)[vr] = values[k];
@@ -867,7 +911,7 @@ static int initialize(NativeInstance *inst) {
         return -1;
     }
     memset(dyn, 0, sizeof(double) * NDYN);
-    calculated_parameters(inst);
+    calculated_parameters(inst, m);
     return 0;
 }
 

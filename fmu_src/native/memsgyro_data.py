@@ -9,9 +9,12 @@ the gyroscopic couplings, the critical damping constants ``omega_i M_i`` of the 
 (the run-time quality factors divide them, as
 :func:`~reduced_order.models.reductors.modal_model_from_analysis` does), the inertial
 participations, the bounce participation mass, the calculated parameters and the outputs'
-bounds. The quality factors, the damping axis, the initial conditions, the noise and
-``rate_step_kick`` stay parameters of the native FMU; the geometric nonlinearity is not part
-of it.
+bounds, all of the device at the design's reference temperature. The quality factors, the
+damping axis, the drive-tilt damping couplings, the material's temperature fields, the
+``temperature``, the initial conditions, the noise and ``rate_step_kick`` stay parameters of the
+native FMU: the C builds the damping from them and scales the whole model by similarity to the
+material at ``temperature`` (:func:`~reduced_order.models.temperature.modal_model_at_temperature`).
+The geometric nonlinearity is not part of it.
 """
 
 from __future__ import annotations
@@ -29,13 +32,16 @@ from reduced_order.physics.imperfect_tethers import deviations_from_parameters
 from reduced_order.physics.modes import modal_analysis
 from reduced_order.signals import INITIAL_CONDITIONS, MEMS_GYRO_OUTPUTS, TETHER_DEVIATIONS
 
-from .spec import NativeSpec
+from .spec import NOT_NATIVE, NativeSpec
 
 __all__ = ["RUN_TIME_PARAMETERS", "MEMS_GYRO", "memsgyro_data"]
 
-#: the Design parameters that stay parameters of the native FMU (the damping)
+#: the Design parameters that stay parameters of the native FMU: the damping and the material
+#: over temperature
 RUN_TIME_PARAMETERS = frozenset({"Q_drive", "Q_tilt", "Q_bounce", "Q_tilt_2", "Q_tilt_3",
-                                 "damping_axis_angle"})
+                                 "damping_axis_angle", "damping_coupling_2",
+                                 "damping_coupling_3", "youngs_modulus_tc", "thermal_expansion",
+                                 "q_temperature_exponent", "reference_temperature"})
 _DESIGN_NAMES = tuple(p.name for p in Design.parameters())
 _CONSTANTS = frozenset(n for n in _DESIGN_NAMES if n not in RUN_TIME_PARAMETERS) | frozenset(
     p.name for p in TETHER_DEVIATIONS)
@@ -78,7 +84,8 @@ def _output_bounds(frequencies_hz: np.ndarray) -> list[float]:
 
 
 def memsgyro_data(values: Mapping[str, Any]) -> dict[str, Any]:
-    """The device's baked data, C constants ``MG_...`` (SI units).
+    """The device's baked data at the design's reference temperature, C constants ``MG_...``
+    (SI units).
 
     Parameters
     ----------
@@ -116,4 +123,4 @@ def memsgyro_data(values: Mapping[str, Any]) -> dict[str, Any]:
 
 MEMS_GYRO = NativeSpec(name="MemsGyro", slave="fmu_src.mems_gyro_slave:MemsGyro",
                        sources=("memsgyro.c",), constant_parameters=_CONSTANTS,
-                       removed=frozenset({"geometric_nonlinearity"}), data=memsgyro_data)
+                       removed=NOT_NATIVE, data=memsgyro_data)

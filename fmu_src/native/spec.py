@@ -5,7 +5,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
-__all__ = ["NativeSpec"]
+__all__ = ["NativeSpec", "NOT_NATIVE"]
+
+#: parameters of the Python FMUs that no native FMU has: the tethers' stretching (the geometric
+#: nonlinearity) stays in the Python FMUs
+NOT_NATIVE = frozenset({"geometric_nonlinearity"})
 
 
 class NativeSpec(NamedTuple):
