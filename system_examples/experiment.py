@@ -41,7 +41,12 @@ step stays ``1 / (N f_drive)`` of MemsGyro.fmu's linear ``f_drive``.
 :data:`IMPERFECT_EXPERIMENT` starts the rate steps later (30 ms) than the default: with
 2.4 rad/s of quadrature, the PLL's decaying phase error (about 5e-5 rad at 15-20 ms, 1e-6 rad
 after 25 ms) would leak ``quadrature x phase error`` into the in-phase channels of the zero-rate
-window, a 2.6 % error of the 1.4 % cross-axis ratio.
+window, a 2.6 % error of the 1.4 % cross-axis ratio. With the stretching the phase error decays
+more slowly (-1.6e-5 rad at 25-30 ms): the AGC's slow amplitude tail drifts the hardened
+drive's frequency and the PLL lags the drift. The predictions then use the mechanics at the
+operating point with the ``2 f_D`` modulation (:attr:`ImperfectSetup.prediction_model`,
+:attr:`ImperfectSetup.modulation`), and the quadrature-control bias the window's phase error
+(:func:`system_examples.quadrature_study.compare_quadrature_control`).
 """
 
 from __future__ import annotations
@@ -260,6 +265,23 @@ class ImperfectSetup:
         operating point)."""
         return self.design.operating_point is not None
 
+    @property
+    def modulation(self) -> Any:
+        """With the tethers' stretching: the ``2 f_D`` stiffness amplitudes ``K_2`` per coordinate
+        (:func:`~reduced_order.models.operating_point.modulation_stiffness`) [N m/rad, ...,
+        N/m]; else None."""
+        if not self.geometric_nonlinearity:
+            return None
+        from reduced_order.models.operating_point import modulation_stiffness
+
+        return modulation_stiffness(self.model, self.design.operating_point)
+
+    @property
+    def prediction_model(self):
+        """The mechanics of the predictions: the model at the operating point with the
+        stretching (mean stiffening; :attr:`modulation` beside it), else :attr:`model`."""
+        return self.design.model if self.geometric_nonlinearity else self.model
+
     def plant_parameters(self) -> dict[str, float]:
         """MemsGyro.fmu parameters: the nominal design's fields
         (:meth:`~reduced_order.physics.design.Design.parameter_values`) and
@@ -288,11 +310,11 @@ class ImperfectSetup:
         sf = sp["scale_factor"] if scale_factor is None else scale_factor
         k = (sp["rebalance_scale_factor"] if rebalance_scale_factor is None
              else rebalance_scale_factor)
-        # with the stretching: the mechanics at the operating point (mean stiffening)
-        model = self.design.model if self.geometric_nonlinearity else self.model
-        return imperfect_sense_prediction(model, self.design.amplitude, sf, rate_step,
-                                          device=self.device, mode=mode,
-                                          rebalance_scale_factor=k)
+        # with the stretching: the mechanics at the operating point (mean stiffening) and the
+        # 2 f_D modulation
+        return imperfect_sense_prediction(self.prediction_model, self.design.amplitude, sf,
+                                          rate_step, device=self.device, mode=mode,
+                                          rebalance_scale_factor=k, modulation=self.modulation)
 
     def describe(self) -> dict[str, Any]:
         """JSON-ready description (specs, deviations, coupled frequencies)."""

@@ -5,7 +5,14 @@ electronics' ``quadrature_control`` off, then on) and compares the zero-rate out
 control's torques with :func:`reduced_order.analysis.sense_chain.quadrature_controlled_outputs`:
 
 * the residual quadrature, relative to the uncompensated one (the control nulls it);
-* the bias (zero-rate in-phase output) without and with the control, and its prediction;
+* the bias (zero-rate in-phase output) without and with the control, and its prediction
+  (with the tethers' stretching on the mechanics at the operating point with the ``2 f_D``
+  modulation, :attr:`~system_examples.experiment.ImperfectSetup.modulation`), at the PLL's
+  phase error in the zero-rate window (the run's ``phase_error``): while the drive frequency
+  still drifts the PLL lags it, and the control, made on that reference, leaves the phase
+  error times the uncompensated quadrature in the in-phase channels (``e = 0`` in steady
+  state; with the stretching the AGC's slow amplitude tail drifts the drive frequency, so the
+  term is the larger part of the bias at 30 ms);
 * the torques the control needs (peak of ``torque_2``, ``torque_3`` in the zero-rate window)
   against the predicted amplitudes, and whether they reach the limit ``qc_torque_limit``
   (saturation);
@@ -62,13 +69,16 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
     dict
         Per axis (``"rate_2"``, ``"rate_3"``): ``quadrature_rad_s_without``, ``..._with``,
         ``quadrature_residual_relative`` (with / without), ``bias_rad_s_without``,
-        ``bias_rad_s_with``, ``bias_rad_s_predicted``, ``bias_error_relative`` ((with -
+        ``bias_rad_s_with``, ``bias_rad_s_predicted`` (at the window's PLL phase error),
+        ``bias_rad_s_predicted_steady`` (at none), ``bias_error_relative`` ((with -
         predicted) / ``max(|predicted|, 10 ZERO_RATE_FLOOR)``, :data:`ZERO_RATE_FLOOR`: within
         0.1 means within 10 % or the floor),
         ``torque_N_m_measured`` (peak), ``torque_N_m_predicted``, ``torque_error_relative``,
         ``saturated``, ``rebalance_torque_N_m_without`` (the force rebalance's quadrature
         torque without the control), ``rebalance_saturated_without``, ``scale_factor_relative``
-        (with / without); and ``torque_limit_N_m``, ``rebalance_torque_limit_N_m``, ``wall_s``.
+        (with / without); and ``torque_limit_N_m``, ``rebalance_torque_limit_N_m``,
+        ``pll_phase_error_rad`` (mean of the run's ``phase_error`` in the zero-rate window),
+        ``wall_s``.
     """
     sense = setup.design.sense_parameters()
     if without is None:
@@ -77,14 +87,19 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
     run, with_ = run_experiment("open_loop", backend, experiment, fmu_dir=fmu_dir,
                                 progress=progress, imperfect=setup, quadrature_control=True,
                                 label="imperfect + quadrature control")
-    pred = quadrature_controlled_outputs(setup.model, setup.design.amplitude,
-                                         sense["scale_factor"])
     window = ((run.time >= experiment.t_first - experiment.lock_window_s)
               & (run.time < experiment.t_first))
+    phase_error = float(np.mean(run["phase_error"][window]))
+    model, modulation = setup.prediction_model, setup.modulation
+    steady = quadrature_controlled_outputs(model, setup.design.amplitude, sense["scale_factor"],
+                                           modulation=modulation)
+    pred = quadrature_controlled_outputs(model, setup.design.amplitude, sense["scale_factor"],
+                                         modulation=modulation, phase_error=phase_error)
     limit = float(sense["qc_torque_limit"])
     rebalance_limit = float(sense["torque_limit"])
     out: dict[str, Any] = {"torque_limit_N_m": limit, "rebalance_torque_limit_N_m": rebalance_limit,
-                           "axes": {}, "wall_s": with_["wall_time_s"]}
+                           "pll_phase_error_rad": phase_error, "axes": {},
+                           "wall_s": with_["wall_time_s"]}
     off, on = without["zero_rate"], with_["zero_rate"]
     for axis, (rate, quad, torque, u) in AXES.items():
         peak = float(np.max(np.abs(run[torque][window])))
@@ -95,6 +110,7 @@ def compare_quadrature_control(setup: ImperfectSetup, experiment: Experiment,
             "quadrature_residual_relative": abs(on[quad] / off[quad]),
             "bias_rad_s_without": off[rate], "bias_rad_s_with": on[rate],
             "bias_rad_s_predicted": float(pred.outputs[rate]),
+            "bias_rad_s_predicted_steady": float(steady.outputs[rate]),
             "bias_error_relative": (on[rate] - float(pred.outputs[rate]))
             / max(abs(float(pred.outputs[rate])), 10.0 * ZERO_RATE_FLOOR),
             "torque_N_m_measured": peak, "torque_N_m_predicted": needed,

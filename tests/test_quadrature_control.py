@@ -109,6 +109,32 @@ def test_quadrature_control_bias_miss_is_the_pll_phase_ripple():
         assert not v["saturated"], ax
 
 
+@pytest.mark.slow
+def test_quadrature_control_bias_with_the_stretching():
+    """With the tethers' stretching (python backend, the demo's device and timing): the
+    prediction on the mechanics at the operating point with the 2 f_D modulation gives the
+    uncompensated quadrature within 1e-3 (the linear model's is 2.2 % high: the modulation
+    stiffens the quadrature channel by K_2/2), and the controlled bias within 10 % once the PLL's
+    phase error in the zero-rate window is in it: the AGC's slow amplitude tail drifts the
+    hardened drive's frequency, the PLL lags the drift by about -1.6e-5 rad, and the control,
+    made on that reference, leaves 1.05 times the phase error times the uncompensated quadrature
+    in phase, -2.3e-5 / -3.9e-5 rad/s against a steady bias of -2e-7 / +1.3e-5 rad/s."""
+    setup = imperfect_setup(DEFAULT_PERTURBATIONS, geometric_nonlinearity=True)
+    qc = compare_quadrature_control(setup, IMPERFECT_EXPERIMENT, "python")
+    predicted = setup.prediction().zero_rate
+    e = qc["pll_phase_error_rad"]
+    assert -2e-5 < e < -1e-5, e
+    for ax, v in qc["axes"].items():
+        q = predicted[f"quadrature_{ax[-1]}_est"]
+        assert v["quadrature_rad_s_without"] == pytest.approx(q, rel=1e-3), ax
+        assert abs(v["bias_error_relative"]) <= 0.10, (ax, v)
+        # the phase-error term is the larger part of the bias, 1.05 e Q (the in-phase channel
+        # sees K_mean - K_2/2, the quadrature one K_mean + K_2/2)
+        term = v["bias_rad_s_predicted"] - v["bias_rad_s_predicted_steady"]
+        assert term == pytest.approx(1.05 * e * q, rel=0.01), ax
+        assert abs(v["bias_rad_s_with"] - v["bias_rad_s_predicted_steady"]) > 1e-5, ax
+
+
 def test_quadrature_control_in_the_fmu(fmu_dir, demo_device):
     """SenseElectronics.fmu with quadrature_control: the same zero-rate outputs as the
     in-process electronics (the code is the same)."""

@@ -254,6 +254,71 @@ def _drive_amplitude(value: float) -> float:
     return a
 
 
+def _modulation(modulation) -> np.ndarray | None:
+    """``modulation`` as the 4 stiffness amplitudes ``K_2`` [N m/rad, ..., N/m], or None."""
+    if modulation is None:
+        return None
+    k2 = np.asarray(modulation, dtype=float).reshape(-1)
+    if k2.shape != (4,) or not np.all(np.isfinite(k2)):
+        raise ValueError(f"modulation must be four finite stiffness amplitudes, got {modulation!r}")
+    return k2 if np.any(k2) else None
+
+
+def _modulated_balance(model: ModalModel, rates: np.ndarray, w: float, drive: complex,
+                       modulation: np.ndarray, controlled: bool
+                       ) -> tuple[complex, np.ndarray, np.ndarray]:
+    """Harmonic balance at the carrier with the ``2 f_D`` stiffness modulation.
+
+    The stiffness ``K_mean - diag(K_2) cos(2 phi)`` (``theta_1 = a sin phi``) adds to the
+    fundamental of a coordinate ``Re(A e^{j phi})`` the restoring force
+    ``-K_2/2 Re(conj(A) e^{j phi})``
+    (:func:`~reduced_order.models.operating_point.modulation_feedback`): with
+    ``D = K - w^2 M + j w (C + G(W))`` the phasors obey the real-linear equations
+    ``D A - diag(K_2/2) conj(A) = F``, ``A_1`` = ``drive`` (``-j a`` for
+    ``theta_1 = a sin phi``; for ``-j a e^{j e}`` the modulation turns with it,
+    ``K_2 e^{2 j e}``), ``F = (U, T_2, T_3, 0)``. Open loop:
+    ``T_2 = T_3 = 0``; with quadrature control ``T_j = -j u_jQ`` (real ``u_jQ``) and
+    ``Im A_2 = Im A_3 = 0``. Eight real equations for ``Re U, Im U`` and the remaining six.
+
+    Returns
+    -------
+    (complex, ndarray, ndarray)
+        ``U``, the four phasors ``A``, and ``(u_2Q, u_3Q)`` (zeros in open loop).
+    """
+    D = (model.stiffness_matrix - w * w * model.mass_matrix
+         + 1j * w * (model.damping_matrix + model.gyroscopic(rates)))
+    # the modulation follows the drive: cos(2 (phi + e)) for A_1 = -j a e^{j e}
+    half = 0.5 * modulation * (1j * drive / abs(drive)) ** 2
+
+    def unpack(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if controlled:
+            A = np.array([drive, x[2], x[3], x[4] + 1j * x[5]])
+            F = np.array([x[0] + 1j * x[1], -1j * x[6], -1j * x[7], 0.0])
+        else:
+            A = np.array([drive, x[2] + 1j * x[3], x[4] + 1j * x[5], x[6] + 1j * x[7]])
+            F = np.array([x[0] + 1j * x[1], 0.0, 0.0, 0.0])
+        return A, F
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        A, F = unpack(x)
+        r = D @ A - half * np.conj(A) - F
+        return np.concatenate([r.real, r.imag])
+
+    r0 = residual(np.zeros(8))
+    J = np.column_stack([residual(e) - r0 for e in np.eye(8)])  # the equations are linear
+    x = np.linalg.solve(J, -r0)
+    A, F = unpack(x)
+    return complex(F[0]), A, (x[6:8].copy() if controlled else np.zeros(2))
+
+
+def _modulated_lock(model: ModalModel, rates: np.ndarray, drive: complex,
+                    modulation: np.ndarray, controlled: bool) -> float:
+    """Where the PLL locks with the modulation: the drive torque ``U`` real [rad/s]."""
+    return _root_near_drive(
+        lambda w: _modulated_balance(model, rates, w, drive, modulation, controlled)[0].imag,
+        model, 2.0 * np.pi * drive_lock_frequency(model, rates), "modulated lock frequency")
+
+
 def open_loop_estimates(theta_2: complex, theta_3: complex, scale_factor: float
                         ) -> tuple[dict[str, float], dict[str, float]]:
     """The demodulated channels and open-loop estimates of steady tilt phasors.
@@ -287,7 +352,8 @@ def open_loop_estimates(theta_2: complex, theta_3: complex, scale_factor: float
 def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: float,
                         rates: Sequence[float] = (0.0, 0.0, 0.0),
                         frequency_hz: float | None = None, mode: str = "open_loop",
-                        rebalance_scale_factor: float | None = None) -> SenseChainOutputs:
+                        rebalance_scale_factor: float | None = None,
+                        modulation: Sequence[float] | None = None) -> SenseChainOutputs:
     """Steady outputs of the open-loop sense chain at a constant rate, from python-control.
 
     The drive runs at the PLL's lock frequency (:func:`drive_lock_frequency`, or
@@ -313,6 +379,16 @@ def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: floa
     with ``k = rebalance_scale_factor``; the PLL locks where ``U`` is real (the drive torque in
     phase with ``cos phi``).
 
+    With the tethers' stretching (``modulation``, the model at its operating point) the tilt and
+    bounce stiffness carries the ``2 f_D`` term ``-diag(K_2) cos(2 phi)``, which couples each
+    phasor with its conjugate: the open-loop phasors are then those of the real-linear harmonic
+    balance ``D A - diag(K_2/2) conj(A) = (U, 0, 0, 0)`` (``D = K - w^2 M + j w (C + G(W))``),
+    the PLL locking where ``U`` is real. The in-phase channel sees the stiffness
+    ``K_mean - K_2/2``, the quadrature one ``K_mean + K_2/2``: the quadrature motion, set by the
+    detuning ``K_mean - M w^2`` of the tilts, changes to first order in ``K_2``, its leak into
+    the in-phase channel through the tilt's phase to second order. In force rebalance the
+    modulation is left out (the tilts are held at zero).
+
     Parameters
     ----------
     model : Design or ModalModel
@@ -329,6 +405,10 @@ def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: floa
         Sense mode of the electronics.
     rebalance_scale_factor : float, optional
         ``k`` of the force-rebalance estimates [N m s/rad] (needed for force rebalance).
+    modulation : sequence of 4 floats, optional
+        ``K_2`` per coordinate (:func:`~reduced_order.models.operating_point.modulation_stiffness`)
+        [N m/rad, ..., N/m]: the ``2 f_D`` stiffness modulation of the tethers' stretching
+        (open loop).
 
     Returns
     -------
@@ -345,18 +425,28 @@ def sense_chain_outputs(model: Model, drive_amplitude: float, scale_factor: floa
     sf = float(scale_factor)
     if not (math.isfinite(sf) and sf != 0.0):
         raise ValueError(f"scale_factor must be a finite non-zero number, got {sf!r}")
-    f = drive_lock_frequency(mm, r) if frequency_hz is None else float(frequency_hz)
-    sys = gyro_lti(mm, r)[["theta_1", "theta_2", "theta_3"], ["torque_1"]]
-    H = np.asarray(control.evalfr(sys, 2j * np.pi * f)).reshape(-1)
-    U = -1j * a / H[0]
-    A2, A3 = complex(U * H[1]), complex(U * H[2])
+    k2 = _modulation(modulation)
+    if k2 is not None:
+        w = (_modulated_lock(mm, r, -1j * a, k2, False) if frequency_hz is None
+             else 2.0 * np.pi * float(frequency_hz))
+        f = float(w / (2.0 * np.pi))
+        U, A, _ = _modulated_balance(mm, r, w, -1j * a, k2, False)
+        A2, A3 = complex(A[1]), complex(A[2])
+    else:
+        f = drive_lock_frequency(mm, r) if frequency_hz is None else float(frequency_hz)
+        sys = gyro_lti(mm, r)[["theta_1", "theta_2", "theta_3"], ["torque_1"]]
+        H = np.asarray(control.evalfr(sys, 2j * np.pi * f)).reshape(-1)
+        U = -1j * a / H[0]
+        A2, A3 = complex(U * H[1]), complex(U * H[2])
     ch, out = open_loop_estimates(A2, A3, sf)
     return SenseChainOutputs(rates=tuple(r.tolist()), frequency_hz=f, theta_2=A2, theta_3=A3,
                              torque_1=complex(U), channels=ch, outputs=out)
 
 
 def quadrature_controlled_outputs(model: Model, drive_amplitude: float, scale_factor: float,
-                                  frequency_hz: float | None = None) -> SenseChainOutputs:
+                                  frequency_hz: float | None = None,
+                                  modulation: Sequence[float] | None = None,
+                                  phase_error: float = 0.0) -> SenseChainOutputs:
     """Steady open-loop outputs at zero rate with quadrature control.
 
     The integrators null both quadrature channels with torques in phase with the drive
@@ -365,7 +455,17 @@ def quadrature_controlled_outputs(model: Model, drive_amplitude: float, scale_fa
     ``theta_1..3`` at the lock frequency, ``[A_1, A_2, A_3] = H [U, -j u_2Q, -j u_3Q]`` with
     ``A_1 = -j a`` and ``Im A_2 = Im A_3 = 0``: four real equations for ``Re U, Im U, u_2Q,
     u_3Q``. The in-phase channels ``Re A_k`` then give the remaining bias (the quadrature no
-    longer leaks through the tilt's phase).
+    longer leaks through the tilt's phase). With ``modulation`` (the tethers' stretching, the
+    model at its operating point) the same conditions on the real-linear harmonic balance of
+    :func:`sense_chain_outputs`.
+
+    ``phase_error`` ``e`` is the PLL's: the electronics' reference ``phi`` lags the drive's
+    fundamental, ``theta_1 = a sin(phi + e)`` (``A_1 = -j a e^{j e}``, the drive
+    electronics' phase detector output ``atan2(I, Q) = e``). In steady state it is zero; while
+    the drive frequency drifts (the type-2 PLL lags a frequency ramp ``w'`` by
+    ``e = w' / pll_ki``) the control, nulling the quadrature on the rotated reference, leaves
+    the in-phase remainder ``e`` times the quadrature force: the bias gains ``e`` times the
+    uncompensated quadrature output.
 
     Parameters
     ----------
@@ -377,6 +477,10 @@ def quadrature_controlled_outputs(model: Model, drive_amplitude: float, scale_fa
     frequency_hz : float, optional
         Drive frequency [Hz] (default: where the PLL locks with the control on, the drive
         torque real).
+    modulation : sequence of 4 floats, optional
+        ``K_2`` per coordinate [N m/rad, ..., N/m] (:func:`sense_chain_outputs`).
+    phase_error : float
+        The PLL's phase error ``e`` [rad] (above).
 
     Returns
     -------
@@ -386,6 +490,21 @@ def quadrature_controlled_outputs(model: Model, drive_amplitude: float, scale_fa
     mm = modal_model(model)
     a = _drive_amplitude(drive_amplitude)
     sf = float(scale_factor)
+    e = float(phase_error)
+    if not math.isfinite(e):
+        raise ValueError(f"phase_error must be a finite angle [rad], got {phase_error!r}")
+    A1 = -1j * a * complex(math.cos(e), math.sin(e))
+    k2 = _modulation(modulation)
+    if k2 is not None:
+        zero = np.zeros(3)
+        w = (_modulated_lock(mm, zero, A1, k2, True) if frequency_hz is None
+             else 2.0 * np.pi * float(frequency_hz))
+        U, A, u = _modulated_balance(mm, zero, w, A1, k2, True)
+        ch, out = open_loop_estimates(complex(A[1]), complex(A[2]), sf)
+        return SenseChainOutputs(rates=(0.0, 0.0, 0.0), frequency_hz=float(w / (2.0 * np.pi)),
+                                 theta_2=complex(A[1]), theta_3=complex(A[2]), torque_1=U,
+                                 channels=ch, outputs=out,
+                                 torques={"u_2Q": float(u[0]), "u_3Q": float(u[1])})
     sys = gyro_lti(mm)[["theta_1", "theta_2", "theta_3"], ["torque_1", "torque_2", "torque_3"]]
 
     def solve(w: float) -> tuple[np.ndarray, np.ndarray]:
@@ -394,7 +513,7 @@ def quadrature_controlled_outputs(model: Model, drive_amplitude: float, scale_fa
         cols = [H[:, 0], 1j * H[:, 0], -1j * H[:, 1], -1j * H[:, 2]]
         M = np.array([[c[0].real for c in cols], [c[0].imag for c in cols],
                       [c[1].imag for c in cols], [c[2].imag for c in cols]])
-        x = np.linalg.solve(M, [0.0, -a, 0.0, 0.0])
+        x = np.linalg.solve(M, [A1.real, A1.imag, 0.0, 0.0])
         return x, H @ np.array([x[0] + 1j * x[1], -1j * x[2], -1j * x[3]])
 
     if frequency_hz is None:  # the PLL locks where the drive torque is real (Im U = 0)
@@ -447,7 +566,8 @@ def _rebalanced_outputs(model: Model, drive_amplitude: float, k: float | None,
 def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPLITUDE,
                                scale_factor: float | None = None, rate_step: float = 1.0,
                                device=None, mode: str = "open_loop",
-                               rebalance_scale_factor: float | None = None) -> SensePrediction:
+                               rebalance_scale_factor: float | None = None,
+                               modulation: Sequence[float] | None = None) -> SensePrediction:
     """python-control prediction of the open-loop sense outputs of an (imperfect) device.
 
     The closed-loop experiment (:mod:`system_examples.experiment`) holds zero rate, steps
@@ -495,6 +615,9 @@ def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPL
         Force rebalance: ``k`` of the estimates [N m s/rad]; default ``g a w`` at the lock
         frequency (as :func:`reduced_order.analysis.loops.design_force_rebalance`, at the natural
         drive frequency).
+    modulation : sequence of 4 floats, optional
+        With the tethers' stretching (``model`` at its operating point): the ``2 f_D`` stiffness
+        amplitudes ``K_2`` [N m/rad, ..., N/m] (:func:`sense_chain_outputs`).
 
     Returns
     -------
@@ -509,7 +632,8 @@ def imperfect_sense_prediction(model: Model, drive_amplitude: float = DRIVE_AMPL
     if mode == "force_rebalance" and rebalance_scale_factor is None:
         rebalance_scale_factor = mm.coriolis_gain(a)
     out_at = lambda rates: sense_chain_outputs(  # noqa: E731
-        mm, a, sf, rates, mode=mode, rebalance_scale_factor=rebalance_scale_factor)
+        mm, a, sf, rates, mode=mode, rebalance_scale_factor=rebalance_scale_factor,
+        modulation=modulation)
     s0, s2, s23 = out_at((0.0, 0.0, 0.0)), out_at((0.0, W, 0.0)), out_at((0.0, W, W))
 
     def step_figures(before: SenseChainOutputs, after: SenseChainOutputs, axis: int, size: float,
