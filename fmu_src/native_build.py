@@ -115,7 +115,10 @@ def native_values(spec: NativeSpec, preset_name: str = "paper",
     Returns
     -------
     dict
-        Parameter name to value (SI units; Integer and Boolean values as int).
+        Parameter name to value (SI units; Integer and Boolean values as int); for the
+        electronics also ``"_operating_point"``: the operating point's calibration of the
+        defaults file (:func:`~fmu_src.electronics_build.electronics_defaults`), which their
+        ``geometric_nonlinearity`` bakes (not a parameter).
     """
     if design is None:
         design = preset(preset_name)
@@ -124,18 +127,21 @@ def native_values(spec: NativeSpec, preset_name: str = "paper",
     slave = _load(spec.slave)
     values = {v.name: v.start for v in slave.variables if v.causality == "parameter"}
     names = set(values)
+    extra = {}
     if {"agc_kp", "fr_kp", "pll_kp"} & names:  # the loops are designed for this device
         drive, sense, report = _loop_defaults(preset_name, design)
         if spec.name == "GyroSensor":
             values.update(gyro_sensor_defaults(preset_name, (drive, sense, report)))
         else:
-            values.update(drive if "pll_kp" in names else sense)
+            chosen = drive if "pll_kp" in names else sense
+            values.update(chosen)
+            extra["_operating_point"] = dict(chosen["_operating_point"])
     values.update({k: v for k, v in design.parameter_values().items() if k in names})
     deviations = parse_perturbations(perturbations, design)
     for name, j, kind in TETHER_DEVIATION_FIELDS:
         if name in names:
             values[name] = float(getattr(deviations[j - 1], kind))
-    return {k: v for k, v in values.items() if k in names}
+    return {**{k: v for k, v in values.items() if k in names}, **extra}
 
 
 @functools.lru_cache(maxsize=4)

@@ -54,8 +54,8 @@ drive amplitude (:func:`reduced_order.analysis.loops.design_electronics` with ``
 ``f_center = f_D(a)``, the calibration with the stretching, the loops on the mechanics there),
 for the symmetric and the imperfect runs; the checks then hold at the operating point (the PLL
 locks to ``f_D(a)``, the scale factor is 1). The results record ``geometric_nonlinearity`` and
-the ``operating_point`` (:class:`reduced_order.models.operating_point.OperatingPoint`). The
-native GyroSensor.fmu does not model the stretching, so it is not compared then.
+the ``operating_point`` (:class:`reduced_order.models.operating_point.OperatingPoint`); the
+native GyroSensor.fmu is compared with the option as without it.
 
 Native GyroSensor (FMU backend, when a C compiler is installed): the demo builds the
 native GyroSensor.fmu of its device (steps in C, no Python at run time;
@@ -492,12 +492,7 @@ def run_demo(out_dir: str | os.PathLike = "out/demo", *, backend: str = "fmu",
         sensor, sensor_runs, schecks = _sensor_summary(
             runs, analyses, fmu_paths(fmu_dir)["sensor"], exp, model, loops, device)
         checks.update(schecks)
-        native = None
-        if geometric:
-            (log or (lambda m: None))("the native GyroSensor.fmu does not model the tethers' "
-                                      "stretching: not compared")
-        else:
-            native = ensure_native_sensor(out / NATIVE_DIR_NAME, device, log)
+        native = ensure_native_sensor(out / NATIVE_DIR_NAME, device, log)
         if native is not None:
             sensor["native"], nchecks = _native_sensor_summary(runs, analyses, sensor_runs,
                                                                native, exp, model, device)

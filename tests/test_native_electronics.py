@@ -13,6 +13,9 @@ through fmpy by the same input table, with the same parameter values (the build-
 * noise on, the statistics agree (not the realisation: the native streams are the core's): the
   demodulated standard deviation of the white pickoff noise (sense and drive) and the
   low-frequency excess of the flicker (slow);
+* with ``geometric_nonlinearity`` a calibration left at its start value takes the operating
+  point's value of the defaults (and reads it back), an explicit value wins, and the outputs
+  agree as without it;
 * a relation error of the parameters fails initialisation naming them, and an FMU state with
   the noise and the flicker on repeats the trajectory.
 """
@@ -59,7 +62,8 @@ def native_dir(native_fmu_dir) -> Path:
 @pytest.fixture(scope="module")
 def values() -> dict:
     """The build-time values of both FMUs' parameters that the native FMUs have, by FMU name."""
-    return {s.name: {k: v for k, v in native_values(s).items() if k not in s.removed}
+    return {s.name: {k: v for k, v in native_values(s).items()
+                     if k not in s.removed and not k.startswith("_")}
             for s in (DRIVE_ELECTRONICS, SENSE_ELECTRONICS)}
 
 
@@ -229,6 +233,56 @@ def test_changing_step_sizes_and_the_adc(fmu_dir, native_dir, values):
                           SENSE_INPUTS, SENSE_OUTPUTS, table, steps)
     j = SENSE_OUTPUTS.index("theta_3_Q")
     assert abs(unquantised[-1, j] - sense["native"][-1, j]) > 1e-10
+
+
+# ------------------------------------------------------------------- geometric_nonlinearity
+@pytest.mark.parametrize("explicit", [False, True])
+def test_drive_option_takes_the_operating_point_unless_set(fmu_dir, native_dir, values,
+                                                           explicit):
+    """DriveElectronics with geometric_nonlinearity: f_center left at its start value is the
+    operating point's f_D(a) (read back), an explicit value wins; native and Python agree on a
+    sine at that frequency (8 ms)."""
+    v = {**values["DriveElectronics"], "geometric_nonlinearity": 1}
+    point = native_values(DRIVE_ELECTRONICS)["_operating_point"]["f_center"]
+    if explicit:
+        v["f_center"] = 1.0005 * v["f_center"]
+    want = v["f_center"] if explicit else point
+    outputs = [*DRIVE_OUTPUTS, "f_center"]
+    table = drive_table({"f_center": want}, 4000)
+    rec = {kind: run_fmu(path, v, DRIVE_INPUTS, outputs, table)
+           for kind, path in _pair(fmu_dir, native_dir, "DriveElectronics").items()}
+    assert_agree(outputs, rec["python"], rec["native"])
+    assert np.all(rec["native"][:, -1] == want) and np.all(rec["python"][:, -1] == want)
+    assert point != values["DriveElectronics"]["f_center"]
+
+
+@pytest.mark.parametrize("mode", ["open_loop", "force_rebalance"])
+def test_sense_option_takes_the_operating_point_unless_set(fmu_dir, native_dir, values, mode):
+    """SenseElectronics with geometric_nonlinearity: the calibrations left at their start
+    values are the operating point's (read back); an explicit one wins (scale_factor in
+    force rebalance, rebalance_scale_factor in open loop, each the calibration not in use);
+    native and Python agree (6 ms of carrier tones)."""
+    v = {**values["SenseElectronics"], "geometric_nonlinearity": 1}
+    point = native_values(SENSE_ELECTRONICS)["_operating_point"]
+    want = dict(point)
+    explicit = "scale_factor" if mode == "force_rebalance" else "rebalance_scale_factor"
+    v[explicit] = want[explicit] = 1.25 * v[explicit]
+    if mode == "force_rebalance":
+        v.update(force_rebalance=1, fr_kp=1e-7)
+    f = values["DriveElectronics"]["f_center"]
+    n = 3000
+    psi = 2 * np.pi * f * np.arange(n) * H
+    refs = np.column_stack([np.cos(psi), np.sin(psi), np.full(n, f)])
+    table = sense_table(values["DriveElectronics"], refs)
+    outputs = [*SENSE_OUTPUTS, "scale_factor", "rebalance_scale_factor"]
+    rec = {kind: run_fmu(path, v, SENSE_INPUTS, outputs, table)
+           for kind, path in _pair(fmu_dir, native_dir, "SenseElectronics").items()}
+    assert_agree(outputs, rec["python"], rec["native"])
+    for kind in rec:
+        assert np.all(rec[kind][:, -2] == want["scale_factor"]), kind
+        assert np.all(rec[kind][:, -1] == want["rebalance_scale_factor"]), kind
+    rate = rec["native"][:, SENSE_OUTPUTS.index("rate_2_est")]
+    assert np.max(np.abs(rate)) > 0.0
 
 
 # ------------------------------------------------------------------------------- the noise

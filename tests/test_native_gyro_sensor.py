@@ -3,8 +3,10 @@ time) against the Python GyroSensor.fmu: the affine model against sensor_model, 
 outputs through fmpy's FMU2Slave with the noise off (a rate profile of ramps, a step and a sine;
 open loop and force rebalance; changed run-time parameters; true rate steps at a drive phase;
 input derivatives; a variable step; an imperfect device; the drive-tilt damping coupling; a die
-temperature ramp), the same loop-stability errors, the angle random walk with the noise on, and
-FMU state restores (also across a rebuild at another die temperature)."""
+temperature ramp; geometric_nonlinearity at two setpoints and over a die temperature ramp),
+the operating point's quadratures against the Python's, the same loop-stability and
+parametric-resonance errors, the angle random walk with the noise on, and FMU state restores
+(also across a rebuild at another die temperature)."""
 
 from __future__ import annotations
 
@@ -21,8 +23,12 @@ from fmu_slave import initialized_slave, logged_slave
 import fmu_src.native.gyrosensor_data as gyrosensor_data
 from fmu_src.native.gyrosensor_data import AFFINE_TOLERANCE, GYRO_SENSOR, affine_error
 from fmu_src.native_build import build_native_fmu, native_values
+from reduced_order import preset
 from reduced_order.analysis.noise_budget import allan_deviation, angle_random_walk
 from reduced_order.constants import ARW_TAU_MIN_S
+from reduced_order.models.drive_curve import DriveCurve
+from reduced_order.models.geometric_nonlinearity import geometric_nonlinearity
+from reduced_order.models.operating_point import operating_point
 from reduced_order.models.reductors import symmetric_modal_model
 from reduced_order.physics.design import Design
 from reduced_order.signals import GYRO_SENSOR_OUTPUTS, TETHER_DEVIATIONS
@@ -272,6 +278,100 @@ def test_an_unstable_loop_fails_initialisation_as_in_python(sensor_fmu, native_s
     want = re.search(pattern, init_error(sensor_fmu, start))
     got = re.search(pattern, init_error(native_sensor, start))
     assert want and got and got.group(0) == want.group(0)
+
+
+# ------------------------------------------------------------------ geometric_nonlinearity
+@pytest.mark.parametrize("fr", [False, True], ids=["open_loop", "force_rebalance"])
+@pytest.mark.parametrize("setpoint", [None, 1e-3], ids=["default_setpoint", "1mrad"])
+def test_geometric_nonlinearity_agrees(sensor_fmu, native_sensor, fr, setpoint):
+    """The mechanics at the operating point of the setpoint (the drive at f_D(a), the mean
+    stiffening, the 2 f_D modulation) and the operating point's calibration: within 1e-9 of
+    full scale, far from the linear model's outputs."""
+    start = {**NOISE_OFF, "force_rebalance": fr, "geometric_nonlinearity": True}
+    if setpoint is not None:
+        start["drive_amplitude_setpoint"] = setpoint
+    rates = profile(200)
+    native = run(native_sensor, start, rates)
+    assert_agree(run(sensor_fmu, start, rates), native, str(start))
+    linear = run(native_sensor, {**start, "geometric_nonlinearity": False}, rates)
+    scale = np.max(np.abs(native), axis=0)
+    assert np.max(np.abs(linear - native)[:, :2] / scale[:2]) > 1e3 * AGREEMENT
+
+
+@pytest.mark.parametrize("fr", [False, True], ids=["open_loop", "force_rebalance"])
+def test_geometric_nonlinearity_with_explicit_calibration_and_temperature(sensor_fmu,
+                                                                          native_sensor, fr):
+    """An explicit calibration wins over the operating point's; a die temperature ramp
+    (rebuilds at the operating point) agrees as without the option."""
+    temperatures = die_ramp(120, 310.0, 314.0)
+    start = {**NOISE_OFF, "force_rebalance": fr, "geometric_nonlinearity": True,
+             "q_temperature_exponent": 1.0, "die_temperature": temperatures[0],
+             "drive_amplitude_setpoint": 0.003}
+    start.update({"rebalance_scale_factor": 1.5e-11} if fr else {"scale_factor": 2.5e-6})
+    rates = profile(temperatures.size)
+    assert_agree(run(sensor_fmu, start, rates, temperatures=temperatures),
+                 run(native_sensor, start, rates, temperatures=temperatures), str(start))
+
+
+def _native_operating_point(path, setpoint: float) -> dict[str, float]:
+    """The operating point the native FMU logs at initialisation (logging on)."""
+    md = read_model_description(str(path))
+    fmu, messages = logged_slave(unzipped(path), md.guid, md.coSimulation.modelIdentifier,
+                                 "point", logging_on=True)
+    variables = {v.name: v.valueReference for v in md.modelVariables}
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.setBoolean([variables["geometric_nonlinearity"]], [True])
+        fmu.setBoolean([variables["noise_enabled"]], [False])
+        fmu.setReal([variables["drive_amplitude_setpoint"]], [setpoint])
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
+    number = r"([-+0-9.eE]+)"
+    pattern = (rf"operating point at the drive amplitude {number} rad: peak {number} rad, drive "
+               rf"frequency ratio {number}, tilt stiffening {number} and 2 f_D depth {number}, "
+               rf"bounce stiffening {number} and 2 f_D depth {number}")
+    found = [re.search(pattern, m) for _, _, m in messages]
+    values = next(f for f in found if f).groups()
+    keys = ("amplitude", "peak", "ratio", "t_mean", "t_2", "b_mean", "b_2")
+    return dict(zip(keys, map(float, values)))
+
+
+def test_operating_point_quadratures_agree_with_python(native_sensor):
+    """The C's drive orbit (peak of the fundamental), the exact period's f_D(A) / f_D(0)
+    (DriveCurve.frequency_ratio) and the tilt and bounce stiffening over the orbit, from 0.5 to
+    9 mrad: within 1e-13 of the Python's (relative; the stiffening's parts against their
+    size)."""
+    design = preset("paper")
+    terms = geometric_nonlinearity(design)
+    nominal = symmetric_modal_model(design)
+    curve = DriveCurve("rod", terms.theta_max, terms.torque_coefficients, np.zeros(1), 0.0)
+    for a in (5e-4, 2e-3, 5e-3, 9e-3):
+        c = _native_operating_point(native_sensor, a)
+        p = operating_point(nominal, terms, a)
+        t_2, b_2 = p.modulation()[2:]
+        assert c["amplitude"] == a
+        assert c["peak"] == pytest.approx(p.peak_amplitude_rad, rel=1e-13, abs=0)
+        assert c["ratio"] == pytest.approx(float(curve.frequency_ratio(p.peak_amplitude_rad)),
+                                           rel=1e-13, abs=0)
+        for key, want in (("t_mean", p.tilt_stiffening), ("t_2", t_2),
+                          ("b_mean", p.bounce_stiffening), ("b_2", b_2)):
+            assert c[key] == pytest.approx(want, rel=1e-13, abs=0), (a, key)
+
+
+@pytest.mark.parametrize("setpoint, match", [(0.0096, "parametric resonance"),
+                                             (0.012, "range of the geometric-nonlinearity fits")],
+                         ids=["parametric_resonance", "beyond_the_fits"])
+def test_operating_point_errors_fail_initialisation(sensor_fmu, native_sensor, setpoint, match):
+    """No steady scale factor (the tilt in its first parametric tongue) or a setpoint beyond
+    the stretching's fits: initialisation fails, in both FMUs, with a message naming the
+    setpoint."""
+    start = {"geometric_nonlinearity": True, "drive_amplitude_setpoint": setpoint}
+    python, native = init_error(sensor_fmu, start), init_error(native_sensor, start)
+    assert match in python and match in native, (python, native)
+    assert "drive_amplitude_setpoint" in native
 
 
 # ---------------------------------------------------------------------------- noise

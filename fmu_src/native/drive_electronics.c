@@ -11,6 +11,11 @@
  * Every parameter is a run-time parameter; the same arithmetic as the Python step, in the same
  * order, so that without noise the outputs agree at rounding level.
  *
+ * geometric_nonlinearity (fmu_src/electronics_options.py): when true, an f_center left at its
+ * start value takes the drive frequency f_D(a) of the operating point of the tethers'
+ * stretching at the default setpoint (DE_OP_F_CENTER, baked from the defaults), which the
+ * parameter then reads back; an explicit value wins.
+ *
  * Dynamic state: [phi, pll_integrator, agc_integrator, lpf_I (n), lpf_Q (n)]; the previous NCO
  * frequency is the output f_est (a value of the FMU, saved by the core like the state).
  */
@@ -52,6 +57,9 @@ static const char *const PARAMETER_NAMES[N_PARAMETERS] = {
     "f_center", "amplitude_setpoint", "pll_kp", "pll_ki", "pll_range", "agc_kp", "agc_ki",
     "torque_limit", "lpf_cutoff", "lpf_order"};
 
+/* DriveElectronics_data.c: the operating point's drive frequency [Hz] */
+extern const double DE_OP_F_CENTER;
+
 
 typedef struct {
     int vr_theta_1;
@@ -82,7 +90,7 @@ static int find(NativeInstance *inst, const char *name, int *vr)
 static int initialize(NativeInstance *inst)
 {
     double p[N_PARAMETERS], *v, *x, u, lim;
-    int k, vr, order, n;
+    int k, vr, order, n, option;
     Drive *m;
     static const int angle[1] = {0}; /* the input vector is (theta_1) */
 
@@ -94,9 +102,15 @@ static int initialize(NativeInstance *inst)
     }
     native_set_model_data(inst, m);
     v = native_values(inst);
+    if (find(inst, "geometric_nonlinearity", &vr))
+        goto fail;
+    option = v[vr] != 0.0;
     for (k = 0; k < N_PARAMETERS; k++) {
         if (find(inst, PARAMETER_NAMES[k], &vr))
             goto fail;
+        /* the operating point's value for a calibration left at its start value */
+        if (option && k == P_F_CENTER && v[vr] == NATIVE_VARIABLES[vr].start)
+            v[vr] = DE_OP_F_CENTER;
         p[k] = v[vr];
     }
     if (find(inst, "theta_1", &m->vr_theta_1))

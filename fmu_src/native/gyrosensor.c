@@ -32,6 +32,19 @@
  * model in use and that phase are part of the dynamic state; the model in memory is a memo of
  * them (rebuilt when a restored state or a rejected step changes them).
  *
+ * geometric_nonlinearity (sensor_model with the design's stretching terms, baked as GS_NL_*):
+ * at initialisation the operating point of the run-time drive_amplitude_setpoint
+ * (models/operating_point.py, the same Gauss-Legendre quadratures of the drive orbit: its
+ * peak, the exact period's ratio f_D(a) / f_D(0), the cycle mean and 2 f_D parts of the tilt
+ * and bounce stiffening), which depends on the terms and the amplitude only. Each model (at
+ * each die temperature) then has the diagonal stiffness K_ii (1 + s_i) of operating_model
+ * (so the lock frequency is near f_D(a)) and the 2 f_D modulation as the coupling of each
+ * envelope with its conjugate: the coefficients stiff_* and mod_*, 0 without the option. A
+ * calibration of 0 is the nominal device's harmonic-balance calibration at w_D(a). A setpoint
+ * outside the terms' range, or one at which the tilt (of the nominal device, or of the device
+ * at the die temperature) is in the parametric resonance of its modulation, fails
+ * initialisation naming drive_amplitude_setpoint (a rebuild then rejects the step).
+ *
  * Units: SI throughout (rad, rad/s, s, N m, K); states in the units of sensor_model.
  */
 #include <float.h>
@@ -62,6 +75,12 @@ extern const int GS_OL_NC, GS_OL_A_NNZ, GS_OL_B_NNZ, GS_OL_C_NNZ, GS_OL_W_NNZ;
 extern const double GS_OL_DRIVE_LOOP[], GS_OL_A[], GS_OL_B[], GS_OL_C[], GS_OL_W[];
 extern const int GS_FR_NC, GS_FR_A_NNZ, GS_FR_B_NNZ, GS_FR_C_NNZ, GS_FR_W_NNZ;
 extern const double GS_FR_DRIVE_LOOP[], GS_FR_A[], GS_FR_B[], GS_FR_C[], GS_FR_W[];
+/* geometric_nonlinearity: the design's stretching terms (models/geometric_nonlinearity.py:
+ * K1, K3, ... of the drive torque, t_j and b_j of the tilt and bounce stiffening, their range)
+ * and the Gauss-Legendre nodes and weights on [-1, 1] of the orbit's quadratures */
+extern const double GS_NL_THETA_MAX;
+extern const int GS_NL_N_TORQUE, GS_NL_N_TILT, GS_NL_N_BOUNCE, GS_GL_N;
+extern const double GS_NL_TORQUE[], GS_NL_TILT[], GS_NL_BOUNCE[], GS_GL_X[], GS_GL_W[];
 
 /* the coefficients p_k, in the order of gyrosensor_data.COEFFICIENTS */
 enum {
@@ -70,6 +89,7 @@ enum {
     P_AGC_KP, P_AGC_KI, P_AGC_KP_A, P_AGC_KI_A, P_DRIVE_LPF_W, P_LPF_W, P_FR_KP, P_FR_KI,
     P_INV_SF, P_FR_KP_K, P_INV_K, P_KT_C_DRIVE, P_KT_C_TILT_22, P_KT_C_TILT_23, P_KT_C_TILT_33,
     P_KT_C_BOUNCE, P_KT_C_DRIVE_TILT_2, P_KT_C_DRIVE_TILT_3, P_READOUT_DRIVE, P_READOUT_SENSE,
+    P_STIFF_DRIVE, P_STIFF_TILT, P_STIFF_BOUNCE, P_MOD_TILT, P_MOD_BOUNCE,
     N_COEFFICIENTS
 };
 #define N_DAMPING 7 /* damping entries c_drive ... c_drive_tilt_3 */
@@ -88,6 +108,9 @@ static const int DAMPING_POS[N_DAMPING] = {0, 5, 6, 10, 15, 1, 2};
 #define GS_PIVOT_FLOOR 1e-10 /* covariance factor: models/covariance.py PIVOT_FLOOR */
 #define GS_MAX_FLICKER 16    /* 1/f processes per channel at most */
 #define GS_ENTRY 6           /* a baked entry: (k, row, col, value, power of e, power of s) */
+#define GS_GL_MAX 64         /* Gauss-Legendre nodes at most */
+#define GS_PEAK_TOLERANCE 1e-15 /* the orbit's peak: operating_point._PEAK_TOLERANCE ... */
+#define GS_PEAK_ITERATIONS 100  /* ... and _PEAK_ITERATIONS */
 /* the dynamic state after x (n): the previous rate sample (3), whether there is one, the
  * temperature of the model in use [K] and the drive phase at t = 0 of that model [rad] */
 #define DYN_BEFORE 0
@@ -99,6 +122,16 @@ static const char *const INPUT_NAMES[3] = {"rate_1", "rate_2", "rate_3"};
 static const char *const OUTPUT_NAMES[GS_OUTPUTS] = {
     "rate_2_est", "rate_3_est", "quadrature_2_est", "quadrature_3_est", "drive_amplitude",
     "angle_2_increment", "angle_3_increment"};
+
+/* the operating point of the tethers' stretching at the setpoint (models/operating_point.py):
+ * what depends on the terms and the amplitude only, not on the device's temperature */
+typedef struct {
+    double amplitude;     /* a: the fundamental of theta_1 [rad] */
+    double peak;          /* A: the orbit's peak [rad] */
+    double ratio;         /* f_D(A) / f_D(0) [1] */
+    double t_mean, t_2;   /* tilt: mean stiffening and -cos(2 phi) amplitude [1] */
+    double b_mean, b_2;   /* bounce likewise [1] */
+} OperatingPoint;
 
 /* one sense mode's baked model */
 typedef struct {
@@ -142,6 +175,8 @@ typedef struct {
     int next;
     int vr_in[3], vr_out[GS_OUTPUTS], vr_temperature;
     Variant variant;
+    int nonlinear;        /* geometric_nonlinearity */
+    OperatingPoint op;    /* its operating point (nonlinear) */
 } Model;
 
 /* ---------------------------------------------------------------- small helpers --------- */
@@ -490,6 +525,174 @@ static double lock_frequency(const Model *g) {
     return brent(g, w0 - span, w0 + span, 1e-13 * w0, 4.0 * DBL_EPSILON);
 }
 
+/* ---------------------------------------------------------------- operating point ------- */
+/* models/operating_point.py, the same quadratures in the same order: the drive orbit
+ * theta = A sin(psi) of the terms' torque polynomial, its time t(psi) by Gauss-Legendre, the
+ * fundamental a, the peak A of a given a (fixed point), the exact period's ratio
+ * f_D(A) / f_D(0) (DriveCurve.frequency_ratio) and the cycle mean and 2 f_D parts of the tilt
+ * and bounce stiffening over the orbit. */
+
+/* numpy's sum of n <= 128 doubles (its pairwise summation: eight partial sums) */
+static double np_sum(int n, const double *a) {
+    double r[8], res = 0.0;
+    int i;
+    if (n < 8) {
+        for (i = 0; i < n; i++) res += a[i];
+        return res;
+    }
+    for (i = 0; i < 8; i++) r[i] = a[i];
+    for (i = 8; i < n - n % 8; i += 8)
+        for (int j = 0; j < 8; j++) r[j] += a[i + j];
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+    for (; i < n; i++) res += a[i];
+    return res;
+}
+
+/* s(psi) of the orbit of peak A at sin(psi)^2 = s2: dt = dpsi / (w_D(0) sqrt(s))
+ * (_energy_integrand) */
+static double energy_integrand(double peak, double s2) {
+    double acc = 0.0, partial = 0.0;
+    for (int j = 0; j < GS_NL_N_TORQUE; j++) {
+        const double kj = GS_NL_TORQUE[j] / GS_NL_TORQUE[0];
+        partial = partial + pow(s2, (double)j); /* sum_(i<=j) sin^(2i) */
+        acc = acc + (kj * 2.0 / (double)(2 * j + 2)) * pow(peak, (double)(2 * j)) * partial;
+    }
+    return acc;
+}
+
+/* the quarter orbit of peak A at the nodes (_orbit): theta_1, the drive phase phi and the
+ * weights of the time average; *quarter the quarter period times w_D(0) [1]; -1 if the
+ * restoring torque is not monotone up to A */
+static int orbit(double peak, double *theta, double *phi, double *weights, double *quarter) {
+    const int n = GS_GL_N;
+    double psi[GS_GL_MAX] = {0.0}, dt[GS_GL_MAX] = {0.0}, t[GS_GL_MAX] = {0.0};
+    double row[GS_GL_MAX] = {0.0};
+    for (int k = 0; k < n; k++) {
+        const double sn = sin(0.25 * GS_PI * (GS_GL_X[k] + 1.0));
+        const double s = energy_integrand(peak, sn * sn);
+        if (!(s > 0.0)) return -1;
+        psi[k] = 0.25 * GS_PI * (GS_GL_X[k] + 1.0);
+        dt[k] = 0.25 * GS_PI * GS_GL_W[k] / sqrt(s);
+    }
+    for (int k = 0; k < n; k++) { /* t(psi_k) = int_0^psi_k: Gauss-Legendre on [0, psi_k] */
+        const double half = 0.5 * psi[k];
+        for (int l = 0; l < n; l++) {
+            const double sn = sin(half * (GS_GL_X[l] + 1.0));
+            const double s = energy_integrand(peak, sn * sn);
+            if (!(s > 0.0)) return -1;
+            row[l] = half * GS_GL_W[l] / sqrt(s);
+        }
+        t[k] = np_sum(n, row);
+    }
+    *quarter = np_sum(n, dt);
+    for (int k = 0; k < n; k++) {
+        theta[k] = peak * sin(psi[k]);
+        phi[k] = 0.5 * GS_PI * t[k] / *quarter;
+        weights[k] = dt[k] / *quarter;
+    }
+    return 0;
+}
+
+/* the fundamental 2 <theta_1 sin(phi)> of an orbit */
+static double fundamental(const double *theta, const double *phi, const double *weights) {
+    double f[GS_GL_MAX];
+    for (int k = 0; k < GS_GL_N; k++) f[k] = weights[k] * theta[k] * sin(phi[k]);
+    return 2.0 * np_sum(GS_GL_N, f);
+}
+
+/* sum_j c_j x^j, j = 1 ... n (GeometricNonlinearity.stiffening's polynomial in x = theta^2) */
+static double stiffening(int n, const double *c, double x) {
+    double acc = 0.0;
+    for (int j = 0; j < n; j++) acc += c[j] * pow(x, (double)(j + 1));
+    return acc;
+}
+
+/* the mean and the -cos(2 phi) amplitude of the stiffening polynomial over the orbit
+ * (_cycle) */
+static void cycle(int n, const double *c, const double *theta, const double *phi,
+                  const double *weights, double *mean, double *second) {
+    double m[GS_GL_MAX], q[GS_GL_MAX];
+    for (int k = 0; k < GS_GL_N; k++) {
+        const double v = stiffening(n, c, theta[k] * theta[k]);
+        m[k] = weights[k] * v;
+        q[k] = weights[k] * v * cos(2.0 * phi[k]);
+    }
+    *mean = np_sum(GS_GL_N, m);
+    *second = -2.0 * np_sum(GS_GL_N, q);
+}
+
+/* operating_point's terms part at the drive amplitude a (the fundamental) [rad]; -1, with an
+ * error naming drive_amplitude_setpoint, outside the terms' range */
+static int operating_point(NativeInstance *inst, double a, OperatingPoint *op) {
+    double theta[GS_GL_MAX], phi[GS_GL_MAX], weights[GS_GL_MAX], quarter, peak = a;
+    int k, found = 0;
+    if (GS_GL_N > GS_GL_MAX) return native_error(inst, "too many quadrature nodes"), -1;
+    if (!(isfinite(a) && a > 0.0 && a <= GS_NL_THETA_MAX)) {
+        native_error(inst, "geometric_nonlinearity: drive_amplitude_setpoint = %g rad must lie "
+                     "in (0, %g] rad, the range of the geometric-nonlinearity fits", a,
+                     GS_NL_THETA_MAX);
+        return -1;
+    }
+    for (k = 0; k < GS_PEAK_ITERATIONS && !found; k++) { /* _peak: A of the fundamental a */
+        double next;
+        if (orbit(peak, theta, phi, weights, &quarter) != 0) goto not_monotone;
+        next = peak * a / fundamental(theta, phi, weights);
+        found = fabs(next - peak) <= GS_PEAK_TOLERANCE * peak;
+        peak = next;
+    }
+    if (!found) {
+        native_error(inst, "geometric_nonlinearity: no drive orbit of fundamental amplitude "
+                     "drive_amplitude_setpoint = %g rad found", a);
+        return -1;
+    }
+    if (!(peak <= GS_NL_THETA_MAX * (1.0 + 1e-12))) {
+        native_error(inst, "geometric_nonlinearity: at drive_amplitude_setpoint = %g rad the "
+                     "drive orbit's peak %.6g rad leaves the range of the "
+                     "geometric-nonlinearity fits (0, %g] rad", a, peak, GS_NL_THETA_MAX);
+        return -1;
+    }
+    if (orbit(peak, theta, phi, weights, &quarter) != 0) goto not_monotone;
+    op->amplitude = a;
+    op->peak = peak;
+    op->ratio = 0.5 * GS_PI / quarter;
+    cycle(GS_NL_N_TILT, GS_NL_TILT, theta, phi, weights, &op->t_mean, &op->t_2);
+    cycle(GS_NL_N_BOUNCE, GS_NL_BOUNCE, theta, phi, weights, &op->b_mean, &op->b_2);
+    return 0;
+not_monotone:
+    native_error(inst, "geometric_nonlinearity: at drive_amplitude_setpoint = %g rad the fitted "
+                 "restoring torque is not monotone up to the amplitude", a);
+    return -1;
+}
+
+/* the relative 2 f_D depth K_2 / K(0) of the tilt and of the bounce
+ * (OperatingPoint.modulation) */
+static double tilt_modulation(const OperatingPoint *op) {
+    return op->t_2 / (1.0 + op->t_mean) * (1.0 + op->t_mean);
+}
+static double bounce_modulation(const OperatingPoint *op) {
+    return op->b_2 / (1.0 + op->b_mean) * (1.0 + op->b_mean);
+}
+
+/* the determinant and the in-phase numerator of harmonic_balance_scale_factor for a tilt of
+ * mass m, damping c and stiffness k (before the stiffening) at the drive w [rad/s] */
+static double harmonic_balance(const OperatingPoint *op, double m, double c, double k, double w,
+                               double *ds) {
+    const double mean = k * (1.0 + op->t_mean), k2 = k * op->t_2;
+    const double dc = mean - 0.5 * k2 - m * w * w, cw = c * w;
+    *ds = mean + 0.5 * k2 - m * w * w;
+    return dc * *ds + cw * cw;
+}
+
+/* the error of a tilt in the parametric resonance of its 2 f_D modulation */
+static void parametric_resonance(NativeInstance *inst, const OperatingPoint *op,
+                                 const char *device, double w) {
+    native_error(inst, "geometric_nonlinearity: at drive_amplitude_setpoint = %g rad the tilt "
+                 "of the %s is in the parametric resonance of its 2 f_D stiffness modulation "
+                 "(drive at %.6g Hz, tilt stiffening %.3g, modulation %.3g, Q_tilt = %g): it has "
+                 "no steady scale factor", op->amplitude, device, w / GS_TWO_PI, op->t_mean,
+                 tilt_modulation(op), native_value(inst, "Q_tilt"));
+}
+
 /* ---------------------------------------------------------------- coefficients ---------- */
 
 /* the damping matrix at the reference temperature (native_damping.h) in g->c_ref; -1 if the
@@ -515,6 +718,20 @@ static int device_at(NativeInstance *inst, Model *g, double t) {
     nt_scale_matrix(&g->sc, g->sc.e * g->sc.s, GS_DEVICE_K, g->dev_k);
     nt_scale_matrix(&g->sc, nt_frequency_ratio(&g->sc) / g->sc.q, g->c_ref, g->dev_c);
     g->lock_w0 = GS_LOCK_W0 * nt_frequency_ratio(&g->sc);
+    if (g->nonlinear) {
+        /* sensor_model with the terms: the tilt of the device at t outside the parametric
+         * resonance, then operating_model (the diagonal stiffened by the operating point) */
+        const OperatingPoint *op = &g->op;
+        const double w = GS_TWO_PI * (sqrt(g->dev_k[0] / g->dev_m[0]) / GS_TWO_PI) * op->ratio;
+        const double stiff[4] = {op->ratio * op->ratio - 1.0, op->t_mean, op->t_mean, op->b_mean};
+        double ds;
+        if (!(harmonic_balance(op, g->dev_m[10], g->dev_c[10], g->dev_k[10], w, &ds) > 0.0)) {
+            parametric_resonance(inst, op, "device at the die temperature", w);
+            return -1;
+        }
+        for (int i = 0; i < 4; i++) g->dev_k[5 * i] = g->dev_k[5 * i] + g->dev_k[5 * i] * stiff[i];
+        g->lock_w0 = GS_TWO_PI * (sqrt(g->dev_k[0] / g->dev_m[0]) / GS_TWO_PI);
+    }
     return 0;
 }
 
@@ -527,10 +744,17 @@ static void coefficients(NativeInstance *inst, const Model *g, double w, double 
     const double ws = GS_TWO_PI * native_value(inst, "lpf_cutoff");
     /* nominal_calibration: Re(g a w / (K33 - M33 w^2 + j w c33)) and g a w at w = GS_CAL_W */
     const double x = GS_CAL_K33 - GS_CAL_M33 * GS_CAL_W * GS_CAL_W, y = GS_CAL_W * g->c_ref[10];
-    const double k0 = GS_G * a * GS_CAL_W, sf0 = k0 * x / (x * x + y * y);
-    const double sf = native_value(inst, "scale_factor") != 0.0 ? native_value(inst, "scale_factor") : sf0;
-    const double k = native_value(inst, "rebalance_scale_factor") != 0.0
-                         ? native_value(inst, "rebalance_scale_factor") : k0;
+    double k0 = GS_G * a * GS_CAL_W, sf0 = k0 * x / (x * x + y * y);
+    double sf, k;
+    if (g->nonlinear) { /* operating_calibration: the harmonic balance at w_D(a) */
+        const double w = GS_CAL_W * g->op.ratio;
+        double ds, det = harmonic_balance(&g->op, GS_CAL_M33, g->c_ref[10], GS_CAL_K33, w, &ds);
+        k0 = GS_G * a * w;
+        sf0 = k0 * ds / det; /* det > 0: checked by build */
+    }
+    sf = native_value(inst, "scale_factor") != 0.0 ? native_value(inst, "scale_factor") : sf0;
+    k = native_value(inst, "rebalance_scale_factor") != 0.0
+            ? native_value(inst, "rebalance_scale_factor") : k0;
     const double kt = GS_BOLTZMANN * g->temperature;
     const double pick = native_value(inst, "pickoff_noise"), lsb = native_value(inst, "adc_lsb");
     const double r2 = pick * pick + lsb * lsb * GS_H_ADC / 6.0;
@@ -555,6 +779,13 @@ static void coefficients(NativeInstance *inst, const Model *g, double w, double 
     p[P_INV_K] = 1.0 / k;
     p[P_READOUT_DRIVE] = r2 * wd * wd;
     p[P_READOUT_SENSE] = r2 * ws * ws;
+    if (g->nonlinear) { /* the operating point's stiffening and 2 f_D modulation */
+        p[P_STIFF_DRIVE] = g->op.ratio * g->op.ratio - 1.0;
+        p[P_STIFF_TILT] = g->op.t_mean;
+        p[P_STIFF_BOUNCE] = g->op.b_mean;
+        p[P_MOD_TILT] = tilt_modulation(&g->op);
+        p[P_MOD_BOUNCE] = bounce_modulation(&g->op);
+    }
 }
 
 /* the 1/f processes of models/flicker.py: poles [rad/s] and intensities b^2 [rad^2/s] */
@@ -1072,6 +1303,22 @@ static int build(NativeInstance *inst, Model *g, double t) {
     g->noisy = native_value(inst, "noise_enabled") != 0.0;
     variant(g->fr, &g->variant);
     if (reference_damping(inst, g) != 0) return -1;
+    g->nonlinear = native_value(inst, "geometric_nonlinearity") != 0.0;
+    if (g->nonlinear) { /* the operating point, and the nominal device's calibration there */
+        double ds;
+        if (operating_point(inst, native_value(inst, "drive_amplitude_setpoint"), &g->op) != 0)
+            return -1;
+        if (!(harmonic_balance(&g->op, GS_CAL_M33, g->c_ref[10], GS_CAL_K33,
+                               GS_CAL_W * g->op.ratio, &ds) > 0.0)) {
+            parametric_resonance(inst, &g->op, "nominal device", GS_CAL_W * g->op.ratio);
+            return -1;
+        }
+        native_info(inst, "GyroSensor: operating point at the drive amplitude %.17g rad: peak "
+                    "%.17g rad, drive frequency ratio %.17g, tilt stiffening %.17g and 2 f_D depth "
+                    "%.17g, bounce stiffening %.17g and 2 f_D depth %.17g", g->op.amplitude,
+                    g->op.peak, g->op.ratio, g->op.t_mean, tilt_modulation(&g->op),
+                    g->op.b_mean, bounce_modulation(&g->op));
+    }
     g->nf = flicker(inst, g->noisy, g->poles, g->flicker_b2);
     g->nc = g->variant.nc;
     g->n = g->variant.nc + 4 * g->nf + 2;

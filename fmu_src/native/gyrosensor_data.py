@@ -16,6 +16,16 @@ filter cut-offs, the calibrations and the noise intensities. The 1/f processes o
 readout, whose number depends on ``flicker_corner``, are appended by the C code
 (:func:`assemble` does the same here).
 
+With ``geometric_nonlinearity`` the mechanics are those at the operating point of the
+run-time setpoint (:func:`~reduced_order.models.sensor.sensor_model` with the design's
+stretching terms, :mod:`reduced_order.models.operating_point`): five more coefficients carry
+the drive's relative stiffening ``(w_D(a) / w_D(0))^2 - 1``, the tilt's and the bounce's mean
+stiffening (parts ``-M^-1 diag(K_ii)``) and their ``2 f_D`` depths (parts ``K_ii / 2`` coupling
+each envelope with its conjugate); without the option they are 0. The terms (``GS_NL_*``) and
+the Gauss-Legendre nodes of the orbit's quadratures are baked; the C computes the operating
+point at initialisation (it depends on the terms and the amplitude only, not on the
+temperature), and a calibration of 0 is the operating point's.
+
 The die temperature T scales the device by similarity
 (:func:`~reduced_order.models.temperature.device_at_temperature`: the modulus ratio ``e``, the
 length ratio ``s``): every entry of the parts ``A_k, B_k, C_k, W_k`` is then its value at the
@@ -26,8 +36,9 @@ enter through the coefficients. The calibrations stay those of the reference tem
 
 :func:`gyro_sensor_data` checks the decomposition before it writes it: at the build-time values
 and at random run-time parameter points (die temperatures included), with and without force
-rebalance, the assembled matrices equal those of ``sensor_model`` of the device at that
-temperature to 1e-13 relative (:data:`AFFINE_TOLERANCE`), or it raises.
+rebalance, without and with ``geometric_nonlinearity`` (at the build-time setpoint, at 1 mrad and
+at random setpoints), the assembled matrices equal those of ``sensor_model`` of the device at
+that temperature to 1e-13 relative (:data:`AFFINE_TOLERANCE`), or it raises.
 """
 
 from __future__ import annotations
@@ -39,6 +50,11 @@ import numpy as np
 
 from reduced_order.constants import BOLTZMANN, SENSOR_GROWTH_LIMIT, SENSOR_TEMPERATURE_STEP
 from reduced_order.models.flicker import FLICKER_BAND_HZ, flicker_gains, flicker_poles
+from reduced_order.models.geometric_nonlinearity import (
+    GeometricNonlinearity,
+    geometric_nonlinearity,
+)
+from reduced_order.models.operating_point import _GL_W, _GL_X, operating_point
 from reduced_order.models.reductors import (
     device_modal_model,
     drive_tilt_damping,
@@ -63,7 +79,7 @@ from reduced_order.signals import (
     names,
 )
 
-from .spec import NOT_NATIVE, NativeSpec
+from .spec import NativeSpec
 
 __all__ = ["GYRO_SENSOR", "COEFFICIENTS", "AFFINE_TOLERANCE", "RUN_TIME_DESIGN",
            "coefficients", "assemble", "affine_error", "gyro_sensor_data"]
@@ -84,6 +100,9 @@ COEFFICIENTS = (
     "kt_c_drive", "kt_c_tilt_22", "kt_c_tilt_23", "kt_c_tilt_33", "kt_c_bounce",  # k_B T c
     "kt_c_drive_tilt_2", "kt_c_drive_tilt_3",
     "readout_drive", "readout_sense",             # (pickoff^2 + lsb^2 h_adc / 6) (2 pi f_c)^2
+    # geometric_nonlinearity (0 without): the operating point's relative stiffening
+    "stiff_drive", "stiff_tilt", "stiff_bounce",  # (w_D(a) / w_D(0))^2 - 1, t_mean, b_mean
+    "mod_tilt", "mod_bounce",                     # the 2 f_D depths t_2, b_2 (K_2 / K(0))
 )
 _K = {name: k for k, name in enumerate(COEFFICIENTS)}
 #: the largest relative difference between the assembled matrices and sensor_model's
@@ -164,8 +183,14 @@ def _value(values: dict[str, Any], name: str) -> float:
     return float(signal.default or 0.0)
 
 
+def _option(values: dict[str, Any]) -> bool:
+    """The parameter ``geometric_nonlinearity`` of the values (default false)."""
+    return bool(values.get("geometric_nonlinearity", 0))
+
+
 def coefficients(values: dict[str, Any], critical: np.ndarray, nominal, carrier: float,
-                 h_adc: float, temperature: float) -> np.ndarray:
+                 h_adc: float, temperature: float,
+                 terms: GeometricNonlinearity | None = None) -> np.ndarray:
     """The coefficient vector ``p`` (:data:`COEFFICIENTS`) of the run-time parameter values, as
     gyrosensor.c computes it.
 
@@ -184,6 +209,10 @@ def coefficients(values: dict[str, Any], critical: np.ndarray, nominal, carrier:
     temperature : float
         The die temperature of the model [K] (0: no Brownian forces, the material at the
         reference temperature).
+    terms : GeometricNonlinearity, optional
+        The design's stretching terms, used when ``geometric_nonlinearity`` is true: the
+        operating point's stiffening and modulation, and its calibration for a calibration
+        of 0.
     """
     p = np.zeros(len(COEFFICIENTS))
     a = _value(values, "drive_amplitude_setpoint")
@@ -203,7 +232,16 @@ def coefficients(values: dict[str, Any], critical: np.ndarray, nominal, carrier:
     p[_K["drive_lpf_w"]], p[_K["lpf_w"]] = wd, ws
     fr_kp = _value(values, "fr_kp")
     p[_K["fr_kp"]], p[_K["fr_ki"]] = fr_kp, _value(values, "fr_ki")
-    sf0, k0 = _calibration(nominal, a, float(reference[2, 2]))
+    if _option(values):
+        point = operating_point(nominal, terms, a)  # its terms part: no temperature
+        p[_K["stiff_drive"]] = point.drive_frequency_ratio ** 2 - 1.0
+        p[_K["stiff_tilt"]], p[_K["stiff_bounce"]] = point.tilt_stiffening, point.bounce_stiffening
+        p[_K["mod_tilt"]], p[_K["mod_bounce"]] = point.modulation()[2:]
+        sf0, k0 = _operating_calibration(nominal, a, float(reference[2, 2]),
+                                         point.drive_frequency_ratio, point.tilt_stiffening,
+                                         float(point.modulation()[2]))
+    else:
+        sf0, k0 = _calibration(nominal, a, float(reference[2, 2]))
     sf = _value(values, "scale_factor") or sf0
     k = _value(values, "rebalance_scale_factor") or k0
     p[_K["inv_sf"]] = 1.0 / sf
@@ -225,6 +263,20 @@ def _calibration(nominal, a: float, c33: float) -> tuple[float, float]:
     y = w * c33
     k = float(nominal.g) * a * w
     return k * x / (x * x + y * y), k
+
+
+def _operating_calibration(nominal, a: float, c33: float, ratio: float, t_mean: float,
+                           t_2: float) -> tuple[float, float]:
+    """:func:`~reduced_order.models.operating_point.operating_calibration` from the tilt damping
+    ``c33`` and the operating point's drive frequency ratio, mean stiffening and modulation
+    (gyrosensor.c: the same harmonic balance); NaN inside the parametric resonance."""
+    w = TWO_PI * float(nominal.natural_frequencies_hz[0]) * ratio
+    K, M = float(nominal.stiffness[2]), float(nominal.mass[2])
+    k = float(nominal.g) * a * w
+    dc = K * (1.0 + t_mean) - 0.5 * (K * t_2) - M * w * w
+    ds = K * (1.0 + t_mean) + 0.5 * (K * t_2) - M * w * w
+    det = dc * ds + (c33 * w) * (c33 * w)
+    return (k * ds / det if det > 0.0 else math.nan), k
 
 
 # ------------------------------------------------------------------------ affine parts
@@ -304,6 +356,23 @@ class _Parts:
                          for j in range(4) for k, c in enumerate("IQ")}
         self.channel = {(j, c): np.pad(Cb[2 * j + k], (0, n - 16))
                         for j in range(4) for k, c in enumerate("IQ")}
+        # the operating point's mean stiffening per coordinate group: K_ii times the relative
+        # stiffening of stiff_drive, stiff_tilt, stiff_bounce
+        for name, group in (("stiff_drive", (0,)), ("stiff_tilt", (1, 2)),
+                            ("stiff_bounce", (3,))):
+            E = np.zeros((4, 4))
+            for i in group:
+                E[i, i] = model.stiffness_matrix[i, i]
+            As = np.zeros((8, 8))
+            As[4:, :4] = -Minv @ E
+            self.A[_K[name], mech, mech] = baseband_matrices(As, Bm, Cq, 0.0)[0]
+        # the 2 f_D modulation: f_I = K_2/2 q_I, f_Q = -K_2/2 q_Q per coordinate
+        for name, group in (("mod_tilt", (1, 2)), ("mod_bounce", (3,))):
+            for j in group:
+                half = 0.5 * float(model.stiffness_matrix[j, j])
+                for c, sign in (("I", 1.0), ("Q", -1.0)):
+                    self.A[_K[name]] += (sign * half) * np.outer(self.force_in[(j, c)],
+                                                                 self.channel[(j, c)])
         for r in range(3):  # Coriolis torques of the drive per rate, times a w
             W = np.zeros(3)
             W[r] = 1.0
@@ -447,19 +516,21 @@ def assemble(parts: _Parts, p: np.ndarray, values: dict[str, Any], noisy: bool,
 
 
 # ------------------------------------------------------------------------ verification
-def _python_sensor(values: dict[str, Any], noisy: bool, temperature: float):
-    """sensor_model of the Python GyroSensor.fmu at these values and die temperature [K], and
-    its carrier."""
+def _python_sensor(values: dict[str, Any], noisy: bool, temperature: float,
+                   terms: GeometricNonlinearity | None = None):
+    """sensor_model of the Python GyroSensor.fmu at these values and die temperature [K] (with
+    the stretching ``terms`` when ``geometric_nonlinearity`` is true), and its carrier."""
     design, _, nominal, model = _device(values)
     model = device_at_temperature(model, design, temperature)
+    terms = terms if _option(values) else None
     electronics = SensorElectronics.from_parameters(
-        {s.name: _value(values, s.name) for s in GYRO_SENSOR_PARAMETERS}, nominal)
+        {s.name: _value(values, s.name) for s in GYRO_SENSOR_PARAMETERS}, nominal, terms)
     noise = None
     if noisy:
         noise = SensorNoise(float(temperature), _value(values, "pickoff_noise"),
                             _value(values, "flicker_corner"), _value(values, "adc_lsb"),
                             nominal.communication_step())
-    return sensor_model(model, electronics, noise)
+    return sensor_model(model, electronics, noise, terms)
 
 
 def _entrywise_error(a: np.ndarray, b: np.ndarray) -> float:
@@ -472,7 +543,7 @@ def _entrywise_error(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _check_point(parts: _Parts, values: dict[str, Any], critical: np.ndarray, nominal,
-                 h_adc: float) -> float:
+                 h_adc: float, terms: GeometricNonlinearity) -> float:
     """The largest relative error of the assembled model against sensor_model's at
     ``values`` (without and with noise); raise if it exceeds :data:`AFFINE_TOLERANCE`."""
     fr = bool(values["force_rebalance"])
@@ -480,8 +551,8 @@ def _check_point(parts: _Parts, values: dict[str, Any], critical: np.ndarray, no
     temperature = float(values.get(DIE_TEMPERATURE.name, DIE_TEMPERATURE.default))
     worst = 0.0
     for noisy in (False, True):
-        ref = _python_sensor(values, noisy, temperature)
-        p = coefficients(values, critical, nominal, ref.carrier, h_adc, temperature)
+        ref = _python_sensor(values, noisy, temperature, terms)
+        p = coefficients(values, critical, nominal, ref.carrier, h_adc, temperature, terms)
         A, B, C, W = assemble(parts, p, values, noisy, _scaling(design, temperature))
         errors = {"A": _entrywise_error(A, ref.A), "B_u": _entrywise_error(B, ref.B_u),
                   "C": _entrywise_error(C, ref.C)}
@@ -490,7 +561,8 @@ def _check_point(parts: _Parts, values: dict[str, Any], critical: np.ndarray, no
         bad = {k: e for k, e in errors.items() if not e <= AFFINE_TOLERANCE}
         if bad:
             raise ValueError(f"the affine sensor model differs from sensor_model "
-                             f"(force_rebalance={fr}, noise={noisy}): relative errors {bad}")
+                             f"(force_rebalance={fr}, noise={noisy}, geometric_nonlinearity="
+                             f"{_option(values)}): relative errors {bad}")
         worst = max(worst, *errors.values())
     return worst
 
@@ -523,16 +595,24 @@ def _random_point(values: dict[str, Any], rng: np.random.Generator, fr: bool) ->
 
 
 def _verify(parts: dict[bool, _Parts], values: dict[str, Any], critical: np.ndarray, nominal,
-            h_adc: float) -> float:
+            h_adc: float, terms: GeometricNonlinearity) -> float:
     """Check the decomposition at the build-time values and at random points of both sense
-    modes, and the damping from the design's quality factors exactly as the modal model forms
-    it; return the largest relative error of the matrices."""
+    modes, without and with ``geometric_nonlinearity`` (at the build-time setpoint, at 1 mrad
+    and at random setpoints and temperatures), and the damping from the design's quality
+    factors exactly as the modal model forms it; return the largest relative error of the
+    matrices."""
     rng = np.random.default_rng(20240611)
+    option = np.random.default_rng(20240612)
     worst = 0.0
     rows, cols = zip(*_DAMPING_ENTRIES)
     for fr in (False, True):
         points = [dict(values, force_rebalance=int(fr))]
         points += [_random_point(values, rng, fr) for _ in range(_RANDOM_POINTS)]
+        points += [dict(values, force_rebalance=int(fr), geometric_nonlinearity=1),
+                   dict(values, force_rebalance=int(fr), geometric_nonlinearity=1,
+                        drive_amplitude_setpoint=1e-3)]
+        points += [dict(_random_point(values, option, fr), geometric_nonlinearity=1)
+                   for _ in range(_RANDOM_POINTS)]
         for v in points:
             _, _, nom, model = _device(v)
             cd = _damping_entries(_damping_matrix(critical, v))
@@ -540,7 +620,7 @@ def _verify(parts: dict[bool, _Parts], values: dict[str, Any], critical: np.ndar
             if not np.allclose(cd, want, rtol=1e-15, atol=0.0):
                 raise ValueError("the damping matrix does not follow the quality factors "
                                  f"as baked ({cd} != {want})")
-            worst = max(worst, _check_point(parts[fr], v, critical, nom, h_adc))
+            worst = max(worst, _check_point(parts[fr], v, critical, nom, h_adc, terms))
     return worst
 
 
@@ -558,7 +638,7 @@ def affine_error(values: dict[str, Any]) -> float:
     nd, ns = int(values["drive_lpf_order"]), int(values["lpf_order"])
     parts = {fr: _powers(model, nd, ns, fr) for fr in (False, True)}
     return _verify(parts, values, _critical(design), nominal,
-                   float(nominal.communication_step()))
+                   float(nominal.communication_step()), geometric_nonlinearity(design))
 
 
 # ----------------------------------------------------------------------------- the data
@@ -619,7 +699,8 @@ def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
     critical = _critical(design)
     h_adc = float(nominal.communication_step())
     parts = {fr: _powers(model, nd, ns, fr) for fr in (False, True)}
-    _verify(parts, values, critical, nominal, h_adc)
+    terms = geometric_nonlinearity(design)
+    _verify(parts, values, critical, nominal, h_adc, terms)
     kick = 2.0 * model.angular_acceleration_input()
     kick_power = _kick_power(model, kick)
     sense = parts[False].layout["slpf"][0].start
@@ -640,6 +721,16 @@ def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
         "GS_GROWTH_LIMIT": float(SENSOR_GROWTH_LIMIT), "GS_BOLTZMANN": float(BOLTZMANN),
         "GS_FLICKER_LO_HZ": float(FLICKER_BAND_HZ[0]),
         "GS_FLICKER_HI_HZ": float(FLICKER_BAND_HZ[1]),
+        # geometric_nonlinearity: the design's stretching terms and the orbit's quadrature
+        "GS_NL_THETA_MAX": float(terms.theta_max),
+        "GS_NL_N_TORQUE": int(terms.torque_coefficients.size),
+        "GS_NL_TORQUE": [float(x) for x in terms.torque_coefficients],
+        "GS_NL_N_TILT": int(terms.tilt_coefficients.size),
+        "GS_NL_TILT": [float(x) for x in terms.tilt_coefficients],
+        "GS_NL_N_BOUNCE": int(terms.bounce_coefficients.size),
+        "GS_NL_BOUNCE": [float(x) for x in terms.bounce_coefficients],
+        "GS_GL_N": int(_GL_X.size),
+        "GS_GL_X": [float(x) for x in _GL_X], "GS_GL_W": [float(x) for x in _GL_W],
     }
     data.update(_mode_data("GS_OL_", parts[False]))
     data.update(_mode_data("GS_FR_", parts[True]))
@@ -657,6 +748,6 @@ GYRO_SENSOR = NativeSpec(
     slave="fmu_src.gyro_sensor_slave:GyroSensor",
     sources=("gyrosensor.c",),
     constant_parameters=_CONSTANT,
-    removed=NOT_NATIVE,
+    removed=frozenset(),
     data=gyro_sensor_data,
 )

@@ -14,7 +14,9 @@ damping axis, the drive-tilt damping couplings, the material's temperature field
 ``temperature``, the initial conditions, the noise and ``rate_step_kick`` stay parameters of the
 native FMU: the C builds the damping from them and scales the whole model by similarity to the
 material at ``temperature`` (:func:`~reduced_order.models.temperature.modal_model_at_temperature`).
-The geometric nonlinearity is not part of it.
+The geometric nonlinearity is not part of it: the native MemsGyro.fmu has no
+``geometric_nonlinearity`` parameter (:data:`~fmu_src.native.spec.NOT_NATIVE`; the stretching
+in the carrier-level equations needs a nonlinear stepper, which stays in the Python FMU).
 """
 
 from __future__ import annotations

@@ -16,6 +16,12 @@
  * Every parameter is a run-time parameter; the same arithmetic as the Python step, in the same
  * order, so that without noise the outputs agree at rounding level.
  *
+ * geometric_nonlinearity (fmu_src/electronics_options.py): when true, a scale_factor or
+ * rebalance_scale_factor left at its start value takes the operating point's calibration with
+ * the tethers' stretching at the default setpoint (SE_OP_SCALE_FACTOR,
+ * SE_OP_REBALANCE_SCALE_FACTOR, baked from the defaults), which the parameter then reads back;
+ * an explicit value wins.
+ *
  * Dynamic state: [lpf (4 channels x n: theta_2_I, theta_2_Q, theta_3_I, theta_3_Q),
  * integrators (4), flicker processes (2 angles x 2 channels x poles)].
  */
@@ -66,6 +72,9 @@ static const char *const PARAMETER_NAMES[N_PARAMETERS] = {
     "torque_limit", "quadrature_control", "qc_ki", "qc_torque_limit", "lpf_cutoff",
     "lpf_order"};
 
+/* SenseElectronics_data.c: the operating point's calibration [s], [N m s/rad] */
+extern const double SE_OP_SCALE_FACTOR, SE_OP_REBALANCE_SCALE_FACTOR;
+
 
 typedef struct {
     int vr_in[N_INPUTS];
@@ -97,7 +106,7 @@ static int find(NativeInstance *inst, const char *name, int *vr)
 static int initialize(NativeInstance *inst)
 {
     double p[N_PARAMETERS], *v, *x;
-    int k, vr, order;
+    int k, vr, order, option;
     Sense *m;
     static const int angles[2] = {IN_THETA_2, IN_THETA_3};
 
@@ -109,9 +118,19 @@ static int initialize(NativeInstance *inst)
     }
     native_set_model_data(inst, m);
     v = native_values(inst);
+    if (find(inst, "geometric_nonlinearity", &vr))
+        goto fail;
+    option = v[vr] != 0.0;
     for (k = 0; k < N_PARAMETERS; k++) {
         if (find(inst, PARAMETER_NAMES[k], &vr))
             goto fail;
+        /* the operating point's value for a calibration left at its start value */
+        if (option && v[vr] == NATIVE_VARIABLES[vr].start) {
+            if (k == P_SCALE_FACTOR)
+                v[vr] = SE_OP_SCALE_FACTOR;
+            else if (k == P_REBALANCE_SCALE_FACTOR)
+                v[vr] = SE_OP_REBALANCE_SCALE_FACTOR;
+        }
         p[k] = v[vr];
     }
     for (k = 0; k < N_INPUTS; k++)

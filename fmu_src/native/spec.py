@@ -7,8 +7,10 @@ from typing import Any, NamedTuple
 
 __all__ = ["NativeSpec", "NOT_NATIVE"]
 
-#: parameters of the Python FMUs that no native FMU has: the tethers' stretching (the geometric
-#: nonlinearity) stays in the Python FMUs
+#: parameters of the Python MemsGyro.fmu that the native MemsGyro.fmu does not have: its
+#: ``geometric_nonlinearity`` (the tethers' stretching in the carrier-level equations of motion,
+#: a nonlinear stepper) stays in the Python FMU. The native electronics and GyroSensor.fmu have
+#: theirs (the operating point of the stretching).
 NOT_NATIVE = frozenset({"geometric_nonlinearity"})
 
 
