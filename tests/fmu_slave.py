@@ -1,7 +1,7 @@
 """FMU instances through fmpy's ``FMU2Slave``, for the tests that step an FMU themselves: an
 initialised one (instantiate, set up the experiment at t = 0, set start values (Real, Integer or
-Boolean by the variable's type), initialise), and an instantiated one whose log messages are
-collected per instance."""
+Boolean by the variable's type), initialise), an instantiated one whose log messages are
+collected per instance, and the log of an initialisation that must fail."""
 
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ import os
 from ctypes import byref
 
 import fmpy
+import pytest
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
@@ -88,17 +90,54 @@ def initialized_slave(path: str | os.PathLike, name: str = "slave", start: dict 
         An extraction of the FMU to use (default: a new one).
     """
     md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    types = {v.name: v.type for v in md.modelVariables}
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir or extract(str(path)),
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
-    for kind, setter, convert in (("Real", fmu.setReal, float), ("Integer", fmu.setInteger, int),
-                                  ("Boolean", fmu.setBoolean, bool)):
-        names = [k for k in (start or {}) if types[k] == kind]
-        if names:
-            setter([vr[k] for k in names], [convert(start[k]) for k in names])
+    vr = _set_start(fmu, md, start or {})
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
     return fmu, vr
+
+
+def _set_start(fmu: FMU2Slave, md, start: dict) -> dict[str, int]:
+    """Set the start values ``{variable: value}`` by each variable's type; the value references
+    by name."""
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    types = {v.name: v.type for v in md.modelVariables}
+    for kind, setter, convert in (("Real", fmu.setReal, float), ("Integer", fmu.setInteger, int),
+                                  ("Boolean", fmu.setBoolean, bool)):
+        names = [k for k in start if types[k] == kind]
+        if names:
+            setter([vr[k] for k in names], [convert(start[k]) for k in names])
+    return vr
+
+
+def refused_initialisation_log(path: str | os.PathLike, start: dict,
+                               unzip_dir: str | None = None, name: str = "refused") -> str:
+    """The log of an initialisation that must fail: the start values set (by type), and
+    ``fmi2ExitInitializationMode`` raising; the instance's messages joined by spaces.
+
+    Parameters
+    ----------
+    path : path
+        The ``.fmu`` file.
+    start : dict
+        Start values ``{variable: value}``.
+    unzip_dir : str, optional
+        An extraction of the FMU to use (default: a new one).
+    name : str
+        Instance name.
+    """
+    md = read_model_description(str(path))
+    fmu, messages = logged_slave(unzip_dir or extract(str(path)), md.guid,
+                                 md.coSimulation.modelIdentifier, name)
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        _set_start(fmu, md, start)
+        fmu.enterInitializationMode()
+        with pytest.raises(FMICallException):
+            fmu.exitInitializationMode()
+    finally:
+        fmu.freeInstance()
+    return " ".join(m for _, _, m in messages)

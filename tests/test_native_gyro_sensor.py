@@ -17,8 +17,7 @@ import re
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmu_slave import initialized_slave, logged_slave
+from fmu_slave import initialized_slave, logged_slave, refused_initialisation_log
 
 import fmu_src.native.gyrosensor_data as gyrosensor_data
 from fmu_src.native.gyrosensor_data import AFFINE_TOLERANCE, GYRO_SENSOR, affine_error
@@ -248,35 +247,13 @@ def test_imperfect_device_agrees(sensor_fmu, imperfect_sensor, fr):
 
 
 # ------------------------------------------------------------------------ stability
-def init_error(path, start: dict) -> str:
-    """The log of an initialisation that must fail."""
-    md = read_model_description(str(path))
-    fmu, messages = logged_slave(unzipped(path), md.guid, md.coSimulation.modelIdentifier,
-                                 "unstable")
-    try:
-        fmu.setupExperiment(startTime=0.0)
-        variables = {v.name: v for v in md.modelVariables}
-        for name, value in start.items():
-            v = variables[name]
-            if v.type == "Real":
-                fmu.setReal([v.valueReference], [float(value)])
-            else:
-                fmu.setBoolean([v.valueReference], [bool(value)])
-        fmu.enterInitializationMode()
-        with pytest.raises(FMICallException):
-            fmu.exitInitializationMode()
-    finally:
-        fmu.freeInstance()
-    return " ".join(m for _, _, m in messages)
-
-
 @pytest.mark.parametrize("start", [{"agc_ki": 1e-2}, {"force_rebalance": True, "fr_kp": 1e-3}],
                          ids=["drive", "force_rebalance"])
 def test_an_unstable_loop_fails_initialisation_as_in_python(sensor_fmu, native_sensor, start):
     """The same message: the loop, its growth rate and its parameters."""
     pattern = r"the [a-z-]+ loop is unstable .* design parameters"
-    want = re.search(pattern, init_error(sensor_fmu, start))
-    got = re.search(pattern, init_error(native_sensor, start))
+    want, got = (re.search(pattern, refused_initialisation_log(p, start, unzipped(p)))
+                 for p in (sensor_fmu, native_sensor))
     assert want and got and got.group(0) == want.group(0)
 
 
@@ -369,7 +346,8 @@ def test_operating_point_errors_fail_initialisation(sensor_fmu, native_sensor, s
     the stretching's fits: initialisation fails, in both FMUs, with a message naming the
     setpoint."""
     start = {"geometric_nonlinearity": True, "drive_amplitude_setpoint": setpoint}
-    python, native = init_error(sensor_fmu, start), init_error(native_sensor, start)
+    python, native = (refused_initialisation_log(p, start, unzipped(p))
+                      for p in (sensor_fmu, native_sensor))
     assert match in python and match in native, (python, native)
     assert "drive_amplitude_setpoint" in native
 

@@ -15,9 +15,8 @@ import struct
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmu_slave import initialized_slave, logged_slave
+from fmu_slave import initialized_slave, refused_initialisation_log
 
 from fmu_src.native.memsgyro_data import MEMS_GYRO
 from fmu_src.native_build import build_native_fmu, native_values
@@ -170,23 +169,6 @@ def test_drive_tilt_damping_coupling_agrees_with_the_python_fmu(gyro_fmu, paper_
     assert np.max(compare(gyro_fmu, paper_native, 600, start)) < AGREEMENT
 
 
-def init_messages(path, start: dict) -> str:
-    """The log of an initialisation of the FMU at ``path`` that must fail."""
-    md = read_model_description(str(path))
-    fmu, messages = logged_slave(extract(str(path)), md.guid, md.coSimulation.modelIdentifier,
-                                 "refused")
-    try:
-        fmu.setupExperiment(startTime=0.0)
-        vr = {v.name: v.valueReference for v in md.modelVariables}
-        fmu.setReal([vr[n] for n in start], [float(x) for x in start.values()])
-        fmu.enterInitializationMode()
-        with pytest.raises(FMICallException):
-            fmu.exitInitializationMode()
-    finally:
-        fmu.freeInstance()
-    return " ".join(m for _, _, m in messages)
-
-
 def test_an_active_damper_fails_initialisation_as_in_python(gyro_fmu, paper_native):
     """Couplings that make the damping matrix indefinite (strong anisodamping at 45 degrees):
     both FMUs refuse them with the same message."""
@@ -194,8 +176,8 @@ def test_an_active_damper_fails_initialisation_as_in_python(gyro_fmu, paper_nati
              "damping_coupling_2": 0.5, "damping_coupling_3": -0.5}
     pattern = r"damping_coupling_2 = \S+ and damping_coupling_3 = \S+ make the damping matrix " \
               r"indefinite \(an active damper\) with this tilt damping"
-    want = re.search(pattern, init_messages(gyro_fmu, start))
-    got = re.search(pattern, init_messages(paper_native[0], start))
+    want = re.search(pattern, refused_initialisation_log(gyro_fmu, start))
+    got = re.search(pattern, refused_initialisation_log(paper_native[0], start))
     assert want and got and got.group(0) == want.group(0)
 
 
