@@ -9,14 +9,20 @@ calibrated at the design's ``reference_temperature``), printed as a table or str
 from __future__ import annotations
 
 import argparse
+import math
+
+from reduced_order.constants import CELSIUS_ZERO
+from reduced_order.signals import DIE_TEMPERATURE
 
 from .options import add_plot_out_argument, check_out_dir, design_from_args, number_type
 from .output import name_written, print_design_result
 
 __all__ = ["add_temperature_arguments", "cmd_temperature", "format_temperature_table"]
 
-#: the temperatures the options take [degC]: from about 0 K to the material model's 1000 K
-_LIMITS_C = (-273.0, 726.0)
+#: the temperatures the options take [degC]: the whole degrees within the die temperature's
+#: range above 0 K (0 K is the switch "no Brownian forces", not a material temperature)
+_LIMITS_C = (float(math.floor(DIE_TEMPERATURE.minimum - CELSIUS_ZERO) + 1),
+             float(math.floor(DIE_TEMPERATURE.maximum - CELSIUS_ZERO)))
 
 
 def add_temperature_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
