@@ -7,5 +7,7 @@
 * :mod:`.coupling` — gyroscopic coupling g from the modal fields;
 * :mod:`.imperfect_tethers`, :mod:`.imperfect_device` — a six-dof rotor on four differing tethers;
 * :mod:`.electrostatics` — electrostatic stiffness of the sense electrodes;
-* :mod:`.fem` — an independent Timoshenko finite-element model (verification).
+* :mod:`.fem` — an independent Timoshenko finite-element model (verification);
+* :mod:`.annular_plate` — the rotor as a free Kirchhoff annular plate: Ritz matrices per
+  circumferential harmonic; :mod:`.annular_plate_exact` — its exact (Bessel) frequencies.
 """
