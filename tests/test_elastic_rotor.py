@@ -152,3 +152,77 @@ def test_solid_annulus():
     f = ElasticRotor(d, "tilt_e2", 64, 20).first_frequency_hz()
     assert f == pytest.approx(14800.49, rel=1e-5)
     assert math.isfinite(ElasticRotor(d, "bounce", 16, 12).first_frequency_hz())
+
+
+# ------------------------------------------------------------------ reduced-order data
+from reduced_order.models.reductors import elastic_modal_model, symmetric_modal_model  # noqa: E402
+from reduced_order.physics.coupling import (  # noqa: E402
+    gyroscopic_coefficients,
+    inertial_participation,
+)
+from reduced_order.physics.elastic_modes import elastic_coupling, elastic_mode  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def rigid_analysis(paper):
+    return modal_analysis(paper, 1)
+
+
+@pytest.fixture(scope="module")
+def stiff_modes(paper):
+    beta = 1e3 * paper.rotor_fill_factor
+    return elastic_mode(paper, "tilt_e2", 16, 20, beta), elastic_mode(paper, "bounce", 16, 20, beta)
+
+
+def test_rigid_limit_of_modal_masses_and_couplings(paper, rigid_analysis, stiff_modes):
+    """A plate 1000 times stiffer than the rotor's has the rigid rotor's modal data (0.5 %)."""
+    tilt, bounce = stiff_modes
+    assert tilt.modal_mass == pytest.approx(rigid_analysis.first("tilt").modal_mass, rel=5e-3)
+    assert bounce.modal_mass == pytest.approx(rigid_analysis.first("bounce").modal_mass,
+                                              rel=5e-3)
+    c = elastic_coupling(tilt, bounce, rigid_analysis)
+    rigid = gyroscopic_coefficients(rigid_analysis)
+    assert c.g == pytest.approx(rigid.g, rel=5e-3)
+    assert c.g_E2 == pytest.approx(c.g, rel=1e-12)
+    assert c.g23 == pytest.approx(rigid.g23, rel=5e-3)
+    assert c.inertial_tilt == pytest.approx(inertial_participation(rigid_analysis).tilt_E2,
+                                            rel=5e-3)
+    assert c.bounce_participation == pytest.approx(
+        symmetric_modal_model(paper).bounce_participation, rel=5e-3)
+
+
+def test_rayleigh_quotient(paper, stiff_modes):
+    """Twice the strain energy (plate and tethers) equals omega^2 times the modal mass."""
+    for m in (*stiff_modes, elastic_mode(paper, "tilt_e2", 16, 20),
+              elastic_mode(paper, "bounce", 16, 20)):
+        assert m.strain_energy_stiffness == pytest.approx(m.modal_stiffness, rel=1e-9)
+
+
+def test_elastic_modal_model(paper):
+    """rotor_model = 1: the drive is the rigid rotor's, tilt and bounce are the plate's."""
+    rigid = symmetric_modal_model(paper)
+    design = paper.replace(rotor_model=1.0)
+    H, N = 64, 20
+    model = elastic_modal_model(design, H, N)
+    np.testing.assert_allclose(model.mass_matrix[0, 0], rigid.mass_matrix[0, 0], rtol=1e-12)
+    np.testing.assert_allclose(model.stiffness_matrix[0, 0], rigid.stiffness_matrix[0, 0],
+                               rtol=1e-12)
+    np.testing.assert_allclose(model.damping_matrix[0, 0], rigid.damping_matrix[0, 0],
+                               rtol=1e-12)
+    assert model.inertial_participation[0] == pytest.approx(rigid.inertial_participation[0],
+                                                            rel=1e-12)
+    hz = np.sqrt(np.diag(model.stiffness_matrix) / np.diag(model.mass_matrix)) / (2 * math.pi)
+    f = elastic_frequencies_hz(paper, n_harmonics=H, N=N)
+    np.testing.assert_allclose(hz[1:], [f["tilt_e2"], f["tilt_e3"], f["bounce"]], rtol=1e-9)
+    assert model.g_rigid == rigid.g_rigid
+    assert model.g == pytest.approx(1.0812 * rigid.g, rel=2e-3)  # the outer rim lags the joint
+
+
+def test_design_fields_and_validation(paper):
+    assert paper.rotor_model == 0.0 and not paper.elastic_rotor
+    assert paper.rotor_bending is None
+    assert paper.replace(rotor_bending_factor=2.0).rotor_bending == 2.0
+    with pytest.raises(ValueError, match="cannot be elastic"):
+        paper.replace(rotor=paper.rotor_mass_properties, rotor_model=1.0)
+    with pytest.raises(ValueError, match="rotor_model"):
+        paper.replace(rotor_model=0.5)

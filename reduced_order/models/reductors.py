@@ -21,6 +21,7 @@ import numpy as np
 
 from ..physics.coupling import gyroscopic_coefficients, inertial_participation
 from ..physics.design import Design
+from ..physics.elastic_modes import elastic_coupling, elastic_mode
 from ..physics.imperfect_device import ImperfectDevice, analyse_frequencies
 from ..physics.imperfect_tethers import ROM_COORDINATES, TetherDeviation
 from ..physics.modes import ModalAnalysis, modal_analysis
@@ -28,6 +29,7 @@ from ..results import Result
 from .modal_model import ModalModel
 
 __all__ = ["symmetric_modal_model", "device_modal_model", "modal_model_from_analysis",
+           "elastic_modal_model",
            "tilt_damping", "drive_tilt_damping", "ReducedMatrices", "reduced_matrices",
            "condensation_frequencies", "linearised_mass_stiffness", "imperfect_modal_model"]
 
@@ -57,18 +59,56 @@ def modal_model_from_analysis(analysis: ModalAnalysis) -> ModalModel:
     modes = [analysis.first(n) for n in ("drive", "tilt", "tilt", "bounce")]
     M = np.array([m.modal_mass for m in modes])
     w = np.array([m.omega for m in modes])
-    Q = np.array([d.Q_drive, d.Q_tilt, d.Q_tilt, d.Q_bounce])
     c = gyroscopic_coefficients(analysis)
     lam = d.density * d.thickness * d.tether_width
     m_star = d.rotor_mass_properties.mass + 4.0 * lam * analysis.first("bounce").integrate(
         lambda s: s["U"])
+    return _assemble(d, M, w, c.g, c.g23, c.g_rigid, float(m_star),
+                     inertial_participation(analysis).values)
+
+
+def _assemble(d: Design, M: np.ndarray, w: np.ndarray, g: float, g23: float, g_rigid: float,
+              m_star: float, participation: tuple[float, float, float]) -> ModalModel:
+    Q = np.array([d.Q_drive, d.Q_tilt, d.Q_tilt, d.Q_bounce])
     C = np.diag(w * M / Q)
     C[1:3, 1:3] = tilt_damping(w[1] * M[1], d.tilt_quality_factors, d.damping_axis_angle)
     C = drive_tilt_damping(C, (d.damping_coupling_2, d.damping_coupling_3))
     return ModalModel(mass_matrix=np.diag(M), damping_matrix=C,
-                      stiffness_matrix=np.diag(w**2 * M), g=c.g, g23=c.g23,
-                      g_rigid=c.g_rigid, bounce_participation=float(m_star),
-                      inertial_participation=inertial_participation(analysis).values)
+                      stiffness_matrix=np.diag(w**2 * M), g=g, g23=g23, g_rigid=g_rigid,
+                      bounce_participation=m_star, inertial_participation=participation)
+
+
+def elastic_modal_model(design: Design, n_harmonics: int = 256, N: int = 32) -> ModalModel:
+    """The :class:`ModalModel` of the symmetric device with the elastic (plate) rotor.
+
+    The drive is the rigid rotor's (:func:`modal_model_from_analysis`: the plate is very stiff in
+    its plane); the tilt pair and the bounce are the first elastic modes of
+    :mod:`reduced_order.physics.elastic_modes` at unit rotor motion (the joint circle's rotation,
+    the mean deflection at the joint), with their modal masses, g, g23, the tilt's inertial
+    participation and ``m_B*`` from the plate's and tethers' fields; ``g_rigid`` stays the rigid
+    rotor's ``J1 + J2 - J3``. Damping from the quality factors as for the rigid rotor.
+
+    Parameters
+    ----------
+    design : Design
+        The device, with an annular rotor (``rotor_model`` is not consulted).
+    n_harmonics, N : int
+        Circumferential harmonics per family and radial basis size of the plate model.
+
+    Returns
+    -------
+    ModalModel
+    """
+    analysis = modal_analysis(design, n_modes=1)
+    rigid = modal_model_from_analysis(analysis)
+    tilt = elastic_mode(design, "tilt_e2", n_harmonics, N)
+    bounce = elastic_mode(design, "bounce", n_harmonics, N)
+    c = elastic_coupling(tilt, bounce, analysis)
+    M = np.array([rigid.mass_matrix[0, 0], tilt.modal_mass, tilt.modal_mass, bounce.modal_mass])
+    w = np.array([analysis.first("drive").omega, tilt.omega, tilt.omega, bounce.omega])
+    b = rigid.inertial_participation
+    return _assemble(design, M, w, c.g, c.g23, rigid.g_rigid, c.bounce_participation,
+                     (b[0], c.inertial_tilt, c.inertial_tilt))
 
 
 def tilt_damping(critical: float, quality_factors: tuple[float, float],
@@ -154,7 +194,8 @@ def drive_tilt_damping(damping: np.ndarray, couplings: tuple[float, float]) -> n
 @lru_cache(maxsize=64)
 def symmetric_modal_model(design: Design) -> ModalModel:
     """The :class:`ModalModel` of the symmetric device: modal analysis (first modes only) and
-    :func:`modal_model_from_analysis` (cached per design; the model is immutable).
+    :func:`modal_model_from_analysis`, or :func:`elastic_modal_model` for ``rotor_model = 1``
+    (cached per design; the model is immutable).
 
     Parameters
     ----------
@@ -169,6 +210,8 @@ def symmetric_modal_model(design: Design) -> ModalModel:
     >>> round(float(symmetric_modal_model(preset("paper")).angular_gain), 3)
     2.0
     """
+    if design.elastic_rotor:
+        return elastic_modal_model(design)
     return modal_model_from_analysis(modal_analysis(design, n_modes=1))
 
 

@@ -48,7 +48,8 @@ import numpy as np
 from .design import section_properties
 from .modes import ModalAnalysis
 
-__all__ = ["TETHER_FRAMES", "gyroscopic_matrix", "GyroscopicCoupling", "gyroscopic_coefficients",
+__all__ = ["TETHER_FRAMES", "gyroscopic_matrix", "tether_gyroscopic", "tether_participation",
+           "GyroscopicCoupling", "gyroscopic_coefficients",
            "inertial_matrix", "InertialParticipation", "inertial_participation"]
 
 _E = np.eye(3)
@@ -121,14 +122,63 @@ def gyroscopic_matrix(analysis: ModalAnalysis, axis: np.ndarray) -> np.ndarray:
             wb, tb = fields[nb]
             rigid = sum(S[i] * np.dot(np.cross(wa, _E[i]), np.cross(W, np.cross(wb, _E[i])))
                         for i in range(3))
-            tethers = 0.0
-            for (ua, d1a, d2a), (ub, d1b, d2b) in zip(ta, tb):
-                dens = (sec.lam * np.einsum("ni,ni->n", ua, np.cross(W, ub))
-                        + sec.rho_I2 * np.einsum("ni,ni->n", d1a, np.cross(W, d1b))
-                        + sec.rho_I1 * np.einsum("ni,ni->n", d2a, np.cross(W, d2b)))
-                tethers += float(wq @ dens)
-            G[a, b] = 2.0 * (rigid + tethers)
+            G[a, b] = 2.0 * (rigid + tether_gyroscopic(sec, wq, W, ta, tb))
     return G
+
+
+def tether_gyroscopic(sec, wq: np.ndarray, axis: np.ndarray, fields_a: list,
+                      fields_b: list) -> float:
+    """The four tethers' ``sum int [lam u_a.(W x u_b) + rho I2 delta1_a.(W x delta1_b)
+    + rho I1 delta2_a.(W x delta2_b)] dx`` [kg m^2 per unit rate and rotor motions].
+
+    Parameters
+    ----------
+    sec : SectionProperties
+        The tethers' section.
+    wq : ndarray
+        Quadrature weights along a tether [m].
+    axis : ndarray, shape (3,)
+        Rate direction ``W`` in die axes.
+    fields_a, fields_b : list of 4 tuples
+        Per tether (in the order of :data:`TETHER_FRAMES`) ``(u, delta1, delta2)``, each of shape
+        ``(len(wq), 3)`` in die axes per unit rotor motion.
+    """
+    total = 0.0
+    for (ua, d1a, d2a), (ub, d1b, d2b) in zip(fields_a, fields_b):
+        dens = (sec.lam * np.einsum("ni,ni->n", ua, np.cross(axis, ub))
+                + sec.rho_I2 * np.einsum("ni,ni->n", d1a, np.cross(axis, d1b))
+                + sec.rho_I1 * np.einsum("ni,ni->n", d2a, np.cross(axis, d2b)))
+        total += float(wq @ dens)
+    return total
+
+
+def tether_participation(sec, wq: np.ndarray, centre: np.ndarray, axis: np.ndarray,
+                         fields: list) -> float:
+    """The four tethers' share of the inertial participation ``b_a(e)`` [kg m^2 per unit rotor
+    motion]: ``sum int [lam u_a.(e x r_c) + rho I2 delta1_a.(e x A1) + rho I1 delta2_a.(e x A2)]
+    dx``.
+
+    Parameters
+    ----------
+    sec : SectionProperties
+        The tethers' section.
+    wq : ndarray
+        Quadrature weights along a tether [m].
+    centre : ndarray
+        Radius of the centre line at the quadrature points [m].
+    axis : ndarray, shape (3,)
+        Unit axis ``e`` of the die's angular acceleration.
+    fields : list of 4 tuples
+        Per tether ``(u, delta1, delta2)`` as for :func:`tether_gyroscopic`.
+    """
+    total = 0.0
+    for A, (u, d1, d2) in zip(TETHER_FRAMES, fields):
+        u_rigid = np.outer(centre, np.cross(axis, A[2]))
+        dens = (sec.lam * np.einsum("ni,ni->n", u, u_rigid)
+                + sec.rho_I2 * (d1 @ np.cross(axis, A[0]))
+                + sec.rho_I1 * (d2 @ np.cross(axis, A[1])))
+        total += float(wq @ dens)
+    return total
 
 
 @dataclass(frozen=True)
@@ -208,14 +258,7 @@ def inertial_matrix(analysis: ModalAnalysis) -> np.ndarray:
         w, tethers = fields[name]
         for i in range(3):
             e = _E[i]
-            total = float(w @ J @ e)
-            for A, (u, d1, d2) in zip(TETHER_FRAMES, tethers):
-                u_rigid = np.outer(centre, np.cross(e, A[2]))
-                dens = (sec.lam * np.einsum("ni,ni->n", u, u_rigid)
-                        + sec.rho_I2 * (d1 @ np.cross(e, A[0]))
-                        + sec.rho_I1 * (d2 @ np.cross(e, A[1])))
-                total += float(wq @ dens)
-            b[a, i] = total
+            b[a, i] = float(w @ J @ e) + tether_participation(sec, wq, centre, e, tethers)
     return b
 
 

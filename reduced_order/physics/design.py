@@ -202,6 +202,14 @@ class Design:
         (default 0: Q independent of temperature).
     reference_temperature : float
         Temperature T0 at which the other fields hold [K] (default 300 K).
+    rotor_model : float
+        Rotor model of the tilt and bounce modes [1]: 0 (default) the rigid rotor, 1 the
+        elastic one (the annulus as a Kirchhoff plate on the four tethers,
+        :mod:`reduced_order.physics.elastic_rotor`); the drive keeps the rigid rotor. An
+        elastic rotor needs the annulus (not ``rotor``).
+    rotor_bending_factor : float
+        Bending stiffness of the elastic rotor as a factor on the solid plate's
+        ``E h^3 / (12 (1 - nu^2))`` [1]; 0 (default) means the fill factor.
     """
 
     attach_radius: float = field(default=250e-6, metadata=_spec(
@@ -255,6 +263,11 @@ class Design:
         "1", "exponent n of the quality factors, Q(T) = Q (T0/T)^n", -5.0, 5.0))
     reference_temperature: float = field(default=300.0, metadata=_spec(
         "K", "temperature T0 at which the design's values hold", 1.0, 1000.0))
+    rotor_model: float = field(default=0.0, metadata=_spec(
+        "1", "rotor model of the tilt and bounce modes (0: rigid, 1: elastic plate)", 0.0, 1.0))
+    rotor_bending_factor: float = field(default=0.0, metadata=_spec(
+        "1", "bending stiffness of the elastic rotor over the solid plate's (0: the fill "
+        "factor)", 0.0, 1e4))
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -267,6 +280,11 @@ class Design:
             if value != 0.0 and value < q_min:
                 raise ValueError(f"{name} must be 0 (= Q_tilt) or at least {q_min:g}, "
                                  f"got {value!r}")
+        if self.rotor_model not in (0.0, 1.0):
+            raise ValueError(f"rotor_model must be 0 (rigid) or 1 (elastic), got "
+                             f"{self.rotor_model!r}")
+        if self.rotor_model == 1.0 and self.rotor is not None:
+            raise ValueError("a rotor given by its mass properties cannot be elastic")
         if self.rotor is None and self.rotor_outer_radius is None:
             raise ValueError(
                 "rotor_outer_radius is required when no rotor mass properties are given "
@@ -316,6 +334,16 @@ class Design:
     def tilt_quality_factors(self) -> tuple[float, float]:
         """``(Q_tilt_2, Q_tilt_3)`` with 0 replaced by ``Q_tilt`` [1]."""
         return (self.Q_tilt_2 or self.Q_tilt, self.Q_tilt_3 or self.Q_tilt)
+
+    @property
+    def elastic_rotor(self) -> bool:
+        """Whether the tilt and bounce modes take the elastic (plate) rotor."""
+        return self.rotor_model == 1.0
+
+    @property
+    def rotor_bending(self) -> float | None:
+        """The elastic rotor's bending factor [1]; ``None`` for the fill factor (0)."""
+        return self.rotor_bending_factor or None
 
     def replace(self, **changes: Any) -> Design:
         """A copy with some fields changed (validated again)."""

@@ -98,6 +98,8 @@ def integer_type(low: int | None = None, high: int | None = None):
 
 
 _FIELDS = {p.name: p for p in Design.parameters()}
+#: named values of numeric fields (``--set rotor_model=elastic``)
+_KEYWORDS = {"rotor_model": {"rigid": 0.0, "elastic": 1.0}}
 
 
 def _override(text: str) -> tuple[str, float]:
@@ -107,6 +109,9 @@ def _override(text: str) -> tuple[str, float]:
     if not sep or key not in _FIELDS:
         raise argparse.ArgumentTypeError(
             f"expected FIELD=VALUE with FIELD one of {', '.join(_FIELDS)}; got {text!r}")
+    keyword = _KEYWORDS.get(key, {}).get(value.strip().lower())
+    if keyword is not None:
+        return key, keyword
     try:
         return key, number(value, key)
     except UserError as exc:
