@@ -46,6 +46,7 @@ import math
 
 import numpy as np
 import pytest
+import strict_json
 from scipy.linalg import block_diag
 
 from reduced_order import preset
@@ -56,6 +57,7 @@ from reduced_order.physics.elastic_rotor import (
     rotor_plate,
 )
 from reduced_order.physics.modes import modal_analysis
+from system_examples.cli import main
 
 
 @pytest.fixture(scope="module")
@@ -226,3 +228,25 @@ def test_design_fields_and_validation(paper):
         paper.replace(rotor=paper.rotor_mass_properties, rotor_model=1.0)
     with pytest.raises(ValueError, match="rotor_model"):
         paper.replace(rotor_model=0.5)
+
+
+def test_cli_modes_elastic(capsys):
+    """``modes --set rotor_model=elastic``: the plate's first tilt and bounce beside the rigid
+    drive, g from the plate's deflection, the rotor named in the table and the JSON."""
+    assert main(["modes", "--set", "rotor_model=elastic", "--json"]) == 0
+    out = strict_json.loads(capsys.readouterr().out)
+    assert out["rotor"] == {"model": "elastic",
+                            "bending_factor": pytest.approx(preset("paper").rotor_fill_factor)}
+    f = {k: [m["frequency_hz"] for m in v] for k, v in out["families"].items()}
+    assert len(f["drive"]) == 3 and len(f["tilt"]) == len(f["bounce"]) == 1
+    assert round(f["drive"][0], 1) == 14700.0
+    assert f["tilt"][0] == pytest.approx(13395.3, abs=0.1)
+    assert f["bounce"][0] == pytest.approx(17408.9, abs=0.1)
+    tilt = out["families"]["tilt"][0]
+    assert out["angular_gain"] == pytest.approx(out["coupling"] / tilt["modal_mass"], rel=1e-12)
+    assert out["coupling"] == pytest.approx(1.0805 * out["coupling_rigid"], rel=2e-3)
+    assert main(["modes", "--set", "rotor_model=elastic", "--set",
+                 "rotor_bending_factor=2"]) == 0
+    text = capsys.readouterr().out
+    assert "elastic rotor" in text and "bending factor 2:" in text
+    assert sum(line.startswith("tilt") for line in text.splitlines()) == 1

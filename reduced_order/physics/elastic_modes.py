@@ -155,6 +155,12 @@ class ElasticModalMode:
         """``omega^2 * modal_mass`` [N m/rad or N/m]."""
         return self.omega**2 * self.modal_mass
 
+    def to_dict(self) -> dict[str, float]:
+        """``frequency_hz``, ``modal_mass``, ``modal_stiffness`` (``gyro-fmu modes --json``), as
+        :meth:`Mode.to_dict <reduced_order.physics.modes.Mode.to_dict>`."""
+        return {"frequency_hz": self.frequency_hz, "modal_mass": self.modal_mass,
+                "modal_stiffness": self.modal_stiffness}
+
     def radial_harmonic(self, n: int, r: np.ndarray) -> np.ndarray:
         """``W_n(r)`` of the mode's harmonic ``n`` [m per unit rotor motion].
 

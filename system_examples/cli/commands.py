@@ -64,35 +64,59 @@ def cmd_fields(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------------------ modes
 def cmd_modes(args: argparse.Namespace) -> int:
-    """``gyro-fmu modes [--preset P] [--set FIELD=VALUE] [--json] [--out DIR]``."""
+    """``gyro-fmu modes [--preset P] [--set FIELD=VALUE] [--json] [--out DIR]``.
+
+    With ``--set rotor_model=elastic`` the tilt and bounce rows are the first modes of the
+    elastic (plate) rotor, and g, the angular gain and the tilt's modal mass come from its
+    deflection; the drive rows stay the rigid rotor's.
+    """
     from reduced_order.physics.coupling import gyroscopic_coefficients
-    from reduced_order.physics.modes import modal_analysis
+    from reduced_order.physics.modes import ModalAnalysis, modal_analysis
 
     plot_dir = check_out_dir(args.out, "--out") if args.out is not None else None
     design = design_from_args(args.preset, args.overrides)
     analysis = modal_analysis(design)
     c = gyroscopic_coefficients(analysis)
-    angular_gain = c.g / analysis.first("tilt").modal_mass
+    families = dict(analysis.families)
+    g = c.g
+    rotor = {"model": "rigid"}
+    if design.elastic_rotor:
+        from reduced_order.physics.elastic_modes import elastic_coupling, elastic_mode
+
+        tilt, bounce = elastic_mode(design, "tilt_e2"), elastic_mode(design, "bounce")
+        g = elastic_coupling(tilt, bounce, analysis).g
+        families.update(tilt=[tilt], bounce=[bounce])
+        beta = design.rotor_bending
+        rotor = {"model": "elastic",
+                 "bending_factor": beta if beta is not None else design.rotor_fill_factor}
+    angular_gain = g / families["tilt"][0].modal_mass
     if args.json:
-        print_json({"preset": args.preset, "design": design,
-                    "families": {k: list(v) for k, v in analysis.families.items()},
-                    "coupling": c.g, "coupling_rigid": c.g_rigid,
+        print_json({"preset": args.preset, "design": design, "rotor": rotor,
+                    "families": {k: list(v) for k, v in families.items()},
+                    "coupling": g, "coupling_rigid": c.g_rigid,
                     "angular_gain": angular_gain})
     else:
         print(f"preset {args.preset}: Ro = {design.rotor_outer_radius * 1e6:.2f} um, "
               f"fill factor {design.rotor_fill_factor:.4f}")
+        if design.elastic_rotor:
+            source = "" if design.rotor_bending is not None else " (the fill factor)"
+            print(f"elastic rotor (annular plate on the tethers), bending factor "
+                  f"{rotor['bending_factor']:.4g}{source}: first tilt and bounce modes of the "
+                  "plate; the drive is the rigid rotor's")
         print(f"{'family':<8}{'mode':>5}{'frequency [Hz]':>18}{'modal mass':>16}"
               f"{'modal stiffness':>18}")
-        for name, modes in analysis.families.items():
+        for name, modes in families.items():
             unit_m, unit_k = ("kg m^2", "N m/rad") if name != "bounce" else ("kg", "N/m")
-            for m in modes:
-                print(f"{name:<8}{m.index:>5}{m.frequency_hz:>18.6g}{m.modal_mass:>16.5g}"
+            for index, m in enumerate(modes, start=1):
+                print(f"{name:<8}{index:>5}{m.frequency_hz:>18.6g}{m.modal_mass:>16.5g}"
                       f"{m.modal_stiffness:>18.5g}   [{unit_m}, {unit_k}]")
-        print(f"coupling g = {c.g:.6g} kg m^2 (rigid rotor J1+J2-J3 = {c.g_rigid:.6g}, "
-              f"ratio {c.ratio:.5f}); angular gain g/M_T = {angular_gain:.5f}")
+        print(f"coupling g = {g:.6g} kg m^2 (rigid rotor J1+J2-J3 = {c.g_rigid:.6g}, "
+              f"ratio {g / c.g_rigid:.5f}); angular gain g/M_T = {angular_gain:.5f}")
     if plot_dir is not None:
         from reduced_order.analysis.plots import plot_mode_shapes
 
+        if design.elastic_rotor:  # the tether shapes of the rigid rotor's drive only
+            analysis = ModalAnalysis(design, {"drive": analysis.families["drive"]})
         name_written(plot_mode_shapes(analysis, plot_dir))
     return 0
 
