@@ -369,11 +369,15 @@ _AGC_GAINS = (
     Signal("agc_ki", "N.m/(rad.s)", "AGC integral gain (0: proportional control only)",
            minimum=0.0, maximum=TORQUE_GAIN_BOUNDS[1]),
 )
+#: the sense loops' gains are signed: negative for a tilt below the drive, whose baseband
+#: response to a torque is inverted
 _FR_GAINS = (
-    Signal("fr_kp", "N.m/rad", "force-rebalance proportional gain per channel",
-           minimum=0.0, maximum=TORQUE_GAIN_BOUNDS[0]),
-    Signal("fr_ki", "N.m/(rad.s)", "force-rebalance integral gain per channel",
-           minimum=0.0, maximum=TORQUE_GAIN_BOUNDS[1]),
+    Signal("fr_kp", "N.m/rad", "force-rebalance proportional gain per channel (negative "
+           "for a tilt below the drive)",
+           minimum=-TORQUE_GAIN_BOUNDS[0], maximum=TORQUE_GAIN_BOUNDS[0]),
+    Signal("fr_ki", "N.m/(rad.s)", "force-rebalance integral gain per channel (negative "
+           "for a tilt below the drive)",
+           minimum=-TORQUE_GAIN_BOUNDS[1], maximum=TORQUE_GAIN_BOUNDS[1]),
 )
 #: the drive amplitude setpoint [rad]: a microradian up to the small-displacement limit
 _AMPLITUDE_RANGE = (1e-6, DISPLACEMENT_BOUND)
@@ -445,8 +449,9 @@ SENSE_ELECTRONICS_PARAMETERS = (
     Signal("quadrature_control", "1",
            "open loop: null the quadrature channels with a torque in phase with the drive "
            "displacement", "Boolean"),
-    Signal("qc_ki", "N.m/(rad.s)", "quadrature-control integral gain per axis",
-           minimum=0.0, maximum=TORQUE_GAIN_BOUNDS[1]),
+    Signal("qc_ki", "N.m/(rad.s)", "quadrature-control integral gain per axis (negative "
+           "for a tilt below the drive)",
+           minimum=-TORQUE_GAIN_BOUNDS[1], maximum=TORQUE_GAIN_BOUNDS[1]),
     Signal("qc_torque_limit", "N.m",
            "largest quadrature-control torque amplitude per axis (anti-windup clamp)",
            minimum=0.0, maximum=TORQUE_LIMIT_BOUND),

@@ -294,7 +294,7 @@ def test_sense_open_loop_rate_and_quadrature_from_synthetic_tilt():
     (DriveElectronics, "amplitude_setpoint", -0.01), (DriveElectronics, "lpf_cutoff", 0.0),
     (DriveElectronics, "pll_kp", float("nan")), (DriveElectronics, "lpf_order", 9),
     (SenseElectronics, "scale_factor", 0.0), (SenseElectronics, "force_rebalance", 2),
-    (SenseElectronics, "fr_ki", -1.0),
+    (SenseElectronics, "fr_ki", -1e300),
 ])
 def test_electronics_reject_bad_parameters_naming_them(design, cls, name, value):
     params = design.drive_parameters() if cls is DriveElectronics else design.sense_parameters()

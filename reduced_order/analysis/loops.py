@@ -175,6 +175,23 @@ def _gain_at(sys: control.LTI, omega: float) -> complex:
     return complex(np.asarray(control.frequency_response(sys, [omega]).complex).reshape(-1)[0])
 
 
+def _spring_sign(plant: control.LTI) -> float:
+    """The sign of a baseband tilt plant's static gain: +1 with the tilt above the drive, -1
+    below it (the tilt is then driven above its resonance, so its response is inverted). The
+    sense loops' gains carry it to stay negative feedback."""
+    return 1.0 if np.real(_gain_at(plant, 0.0)) >= 0.0 else -1.0
+
+
+def _require_stable(closed_loop: control.LTI, loop: str, crossover_hz: float,
+                    model: ModalModel) -> None:
+    """ValueError if a sense loop's closed loop is unstable, naming the device's mode split."""
+    if not _is_stable(closed_loop):
+        f = model.natural_frequencies_hz
+        raise ValueError(f"the {loop} loop of crossover {crossover_hz:g} Hz is unstable for this "
+                         f"device (mode split {f[1] - f[0]:.4g} Hz): a split this close to the "
+                         "crossover needs a lower crossover")
+
+
 def _settling_time(sys: control.LTI, t_end: float, threshold: float = 0.01,
                    n: int = 20001) -> tuple[float, dict]:
     """1 % settling time via :func:`control.step_info` on a fine grid, and the step info."""
@@ -567,6 +584,8 @@ def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE
         wc = TWO_PI * crossover_hz
         ki = wc / abs(_gain_at(P33 * F * pade_delay(h), wc))
         k = 0.0
+    sign = _spring_sign(P33)
+    k, ki = sign * k, sign * ki
     for _ in range(3):  # refine the gain on the true broken loop (other channels closed)
         blocks, C = _fr_blocks(model, amplitude, F, h, k, ki, open_at="3_I",
                                modulation=modulation)
@@ -582,6 +601,7 @@ def design_force_rebalance(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE
                      inputs=["u_3_I", "u_2_I"], outputs=["rate_2_est", "rate_3_est"], name="est")
     cl = control.ss(control.interconnect(blocks + [est], inputs=["rate_2", "rate_3"],
                                          outputs=["rate_2_est", "rate_3_est"]))
+    _require_stable(cl, "force-rebalance", crossover_hz, model)
     T22 = cl[["rate_2_est"], ["rate_2"]]
     t_end = 30.0 / (TWO_PI * crossover_hz)
     axes = {"rate_2": _axis_predictions(T22, t_end),
@@ -649,7 +669,7 @@ def design_quadrature_control(model: ModalModel, amplitude: float = DRIVE_AMPLIT
     wc = TWO_PI * crossover_hz
     sb = _sense_baseband(model, amplitude, modulation, with_torque=True)
     P33 = control.ss(sb[["theta_3_Q"], ["torque_3_Q"]])
-    ki = wc / abs(_gain_at(P33 * F * pade_delay(h), wc))
+    ki = _spring_sign(P33) * wc / abs(_gain_at(P33 * F * pade_delay(h), wc))
     for _ in range(3):  # refine on the true broken loop (the other quadrature loop closed)
         blocks, _ = _fr_blocks(model, amplitude, F, h, 0.0, ki, open_at="3_Q",
                                chans=QUADRATURE_CHANNELS, modulation=modulation)
@@ -661,6 +681,7 @@ def design_quadrature_control(model: ModalModel, amplitude: float = DRIVE_AMPLIT
     L = -control.ss(control.interconnect(blocks, inputs=["u_3_Q"], outputs=["c_3_Q"],
                                          check_unused=False))
     T = control.feedback(L, 1.0)
+    _require_stable(T, "quadrature-control", crossover_hz, model)
     k_fr = model.coriolis_gain(amplitude)
     gains = {"qc_ki": ki, "qc_torque_limit": 1.5 * k_fr * quadrature_range}
     preds = {"settling_time_s": _settling_time(T, 30.0 / wc)[0],
@@ -844,9 +865,10 @@ def design_electronics(model: ModalModel, amplitude: float = DRIVE_AMPLITUDE,
     ValueError
         A drive resonance below :data:`CARRIER_TO_CUTOFF` times a demodulator low-pass
         cut-off or a loop crossover: the demodulators cannot separate the baseband from the
-        carrier's harmonics there, and no loop of these choices can be designed; with
-        ``nonlinearity``, an amplitude outside the terms' fitted range or in the tilt's
-        parametric resonance (no steady scale factor).
+        carrier's harmonics there, and no loop of these choices can be designed; a force-rebalance
+        or quadrature-control loop that is unstable at its crossover (a mode split close to
+        it); with ``nonlinearity``, an amplitude outside the terms' fitted range or in the
+        tilt's parametric resonance (no steady scale factor).
     """
     h = model.communication_step() if step is None else float(step)
     point = modulation = None
