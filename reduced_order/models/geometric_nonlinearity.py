@@ -226,8 +226,13 @@ def geometric_nonlinearity(design: Design, curve: DriveCurve | None = None
     Raises
     ------
     ValueError
-        If the rod cannot be solved over the range or a fit misses its tolerance.
+        If the rod cannot be solved over the range or a fit misses its tolerance, or for an
+        elastic rotor (the tilt and bounce stiffening are those of the rigid rotor's modes).
     """
+    if design.elastic_rotor:
+        raise ValueError("the tethers' stretching terms are those of the rigid rotor: the "
+                         "geometric nonlinearity cannot be combined with rotor_model = 1 "
+                         "(elastic)")
     if curve is None:
         curve = covering_rod_curve(design, REPORTED_AMPLITUDES[-1])
     theta = chebyshev_angles(curve.theta_max)

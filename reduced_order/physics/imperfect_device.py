@@ -234,6 +234,9 @@ class ImperfectDevice:
         deviations = tuple(deviations)
         if len(deviations) != 4 or not all(isinstance(t, TetherDeviation) for t in deviations):
             raise ValueError("deviations must be a sequence of four TetherDeviation")
+        if design.elastic_rotor:
+            raise ValueError("the imperfect device's rotor is rigid: tether deviations cannot "
+                             "be combined with rotor_model = 1 (elastic)")
         self.design = design
         self.deviations: tuple[TetherDeviation, ...] = deviations
         self._arrays = TetherArrays(design, deviation_arrays(deviations))

@@ -222,8 +222,12 @@ def check_tolerances(design: Design, tolerances: Tolerances) -> None:
     Raises
     ------
     ValueError
-        The first problem.
+        The first problem, or an elastic rotor (the sampled devices are imperfect six-dof
+        devices, whose rotor is rigid).
     """
+    if design.elastic_rotor:
+        raise ValueError("the Monte Carlo's devices are imperfect devices, whose rotor is "
+                         "rigid: it cannot take rotor_model = 1 (elastic)")
     problems = tolerance_problems(design, tolerances)
     if problems:
         raise ValueError(next(iter(problems.values())))

@@ -435,9 +435,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
     except _SETUP_ERRORS as exc:
         raise UserError(f"{_design_text(args.preset, args.overrides)}: no electronics can be "
                         f"designed for this device ({type(exc).__name__}: {exc})") from None
-    if args.no_imperfect:
-        if args.perturb:
-            raise UserError("--perturb and --no-imperfect exclude each other")
+    if args.no_imperfect and args.perturb:
+        raise UserError("--perturb and --no-imperfect exclude each other")
+    if design.elastic_rotor and args.perturb:
+        raise UserError("--perturb: the imperfect device's rotor is rigid; tether deviations "
+                        "cannot be combined with rotor_model=elastic")
+    if args.no_imperfect or design.elastic_rotor:
+        if not args.no_imperfect:
+            print("the imperfect-device run is skipped: its rotor is rigid, this device's is "
+                  "elastic", file=sys.stderr)
         perturbations: tuple[str, ...] = ()
     else:
         perturbations = tuple(args.perturb) if args.perturb else tuple(DEFAULT_PERTURBATIONS)
