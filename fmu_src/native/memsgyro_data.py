@@ -28,10 +28,9 @@ from typing import Any
 import numpy as np
 
 from reduced_order.models.modal_model import ModalModel
-from reduced_order.models.reductors import device_modal_model
+from reduced_order.models.reductors import device_modal_model, symmetric_modal_model
 from reduced_order.physics.design import Design
 from reduced_order.physics.imperfect_tethers import deviations_from_parameters
-from reduced_order.physics.modes import modal_analysis
 from reduced_order.signals import INITIAL_CONDITIONS, MEMS_GYRO_OUTPUTS, TETHER_DEVIATIONS
 
 from .spec import NOT_NATIVE, NativeSpec
@@ -47,8 +46,9 @@ RUN_TIME_PARAMETERS = frozenset({"Q_drive", "Q_tilt", "Q_bounce", "Q_tilt_2", "Q
 _DESIGN_NAMES = tuple(p.name for p in Design.parameters())
 _CONSTANTS = frozenset(n for n in _DESIGN_NAMES if n not in RUN_TIME_PARAMETERS) | frozenset(
     p.name for p in TETHER_DEVIATIONS)
-#: modes whose critical damping constant omega M the C divides by the run-time Q
-_DAMPED_MODES = ("drive", "tilt", "bounce")
+#: the coordinates (drive, tilt, bounce) whose critical damping constant omega M the C divides
+#: by the run-time Q
+_DAMPED_COORDINATES = (0, 1, 3)
 
 
 def _design(values: Mapping[str, Any]) -> Design:
@@ -65,11 +65,11 @@ def _device_model(design: Design, values: Mapping[str, Any]) -> ModalModel:
 
 
 def _critical_damping(design: Design) -> list[float]:
-    """``omega_i M_i`` of the nominal design's first drive, tilt and bounce modes
-    [N m s/rad, N m s/rad, N s/m]: ``C_ii = omega_i M_i / Q_i``."""
-    analysis = modal_analysis(design, n_modes=1)
-    modes = [analysis.first(name) for name in _DAMPED_MODES]
-    return [float(m.omega * m.modal_mass) for m in modes]
+    """``omega_i M_i`` of the nominal design's drive, tilt and bounce modes (of the rigid or
+    the elastic rotor) [N m s/rad, N m s/rad, N s/m]: ``C_ii = omega_i M_i / Q_i``."""
+    model = symmetric_modal_model(design)
+    M, K = np.diag(model.mass_matrix), np.diag(model.stiffness_matrix)
+    return [float(math.sqrt(K[i] / M[i]) * M[i]) for i in _DAMPED_COORDINATES]
 
 
 def _output_bounds(frequencies_hz: np.ndarray) -> list[float]:
