@@ -48,6 +48,8 @@ def results_table(result: DemoResult) -> str:
         f"{'quantity':<38s} {'measured':>16s} {'predicted/target':>18s}  check",
         "-" * 82,
         f"{'drive resonance f_drive':<38s} {_fmt(res['f_drive_hz'], 'Hz', 8):>16s}",
+        f"{'tilt resonance f_tilt':<38s} {_fmt(res['f_tilt_hz'], 'Hz', 8):>16s}",
+        f"{'mode split f_tilt - f_drive':<38s} {_fmt(res['mode_split_hz'], 'Hz', 6):>16s}",
         f"{'PLL frequency after lock':<38s} {_fmt(res['drive_frequency_hz'], 'Hz', 8):>16s} "
         f"{'< 0.05 % off':>18s}  {ok('pll_lock')} ({100 * res['lock_error_relative']:+.2e} %)",
         f"{'PLL lock time (1 % of start offset)':<38s} "

@@ -127,9 +127,11 @@ def relative_disagreement(reference: np.ndarray, other: np.ndarray) -> np.ndarra
     return np.max(np.abs(other - reference), axis=0) / scale
 
 
-def compare(gyro_fmu, native, n_steps=1200, start=None, derivatives=False, steps=None):
+def compare(gyro_fmu, native, n_steps=1200, start=None, derivatives=False, steps=None,
+            python_start=None):
     """The relative disagreement of the native and the Python FMU (the Python one given the
-    device's tether deviations at run time) over a run at h = T_drive / 32."""
+    device's tether deviations and ``python_start``, the design fields the native one bakes,
+    at run time) over a run at h = T_drive / 32."""
     path, values = native
     model = device_model(values)
     h = model.communication_step()
@@ -138,7 +140,8 @@ def compare(gyro_fmu, native, n_steps=1200, start=None, derivatives=False, steps
                             t_step=0.4 * sum(steps))
     rates = excitation.rate_derivatives if derivatives else None
     start = {"noise_enabled": 0, **(start or {})}
-    python = run(gyro_fmu, steps, excitation, {**start, **deviation_parameters(values)}, rates)
+    python = run(gyro_fmu, steps, excitation,
+                 {**start, **deviation_parameters(values), **(python_start or {})}, rates)
     return relative_disagreement(python, run(path, steps, excitation, start, rates))
 
 
