@@ -11,7 +11,9 @@ Beside the linear calibration each defaults file carries the operating point's
 (``"_operating_point"``): the device with the tethers' stretching at the default amplitude
 setpoint (:func:`reduced_order.models.operating_point.operating_point`), ``f_center = f_D(a)``
 for the drive and ``scale_factor``, ``rebalance_scale_factor`` for the sense electronics,
-which the FMUs' ``geometric_nonlinearity`` uses (:mod:`fmu_src.electronics_options`).
+which the FMUs' ``geometric_nonlinearity`` uses (:mod:`fmu_src.electronics_options`). A device
+with an elastic rotor has no stretching terms and so no operating point: its calibrations there
+are null, and the option is refused at initialisation.
 """
 
 from __future__ import annotations
@@ -43,17 +45,21 @@ def electronics_defaults(preset_name: str = "paper", design: Design | None = Non
     device = design or preset(preset_name)
     model = symmetric_modal_model(device)
     design = design_electronics(model)
-    point = operating_point(model, geometric_nonlinearity(device), design.amplitude)
+    # an elastic rotor has no stretching terms: no operating point (null calibrations, which
+    # the FMUs' geometric_nonlinearity refuses)
+    point = (None if device.elastic_rotor else
+             operating_point(model, geometric_nonlinearity(device), design.amplitude))
     step = {"_experiment": {"start_time": 0.0, "stop_time": FMU_STOP_TIME,
                             "step_size": FMU_STEP_SIZE}, "_preset": preset_name,
             "_version": __version__}
     noise = {"noise_enabled": 0}  # the other noise parameters start at their signal defaults
     return ({**design.drive_parameters(), **step, "_noise": noise,
-             "_operating_point": {"f_center": point.drive_frequency_hz}},
+             "_operating_point": {"f_center": point and point.drive_frequency_hz}},
             {**design.sense_parameters(False), **step, "_noise": noise,
-             "_operating_point": {"scale_factor": point.scale_factor,
-                                  "rebalance_scale_factor": point.rebalance_scale_factor}},
-            {**design.to_dict(), "operating_point": point.to_dict()})
+             "_operating_point": {"scale_factor": point and point.scale_factor,
+                                  "rebalance_scale_factor": point and
+                                  point.rebalance_scale_factor}},
+            {**design.to_dict(), "operating_point": point and point.to_dict()})
 
 
 def _build(slave: str, stem: str, model_name: str, defaults: dict, report: dict, out_dir,

@@ -9,7 +9,9 @@ and ``rebalance_scale_factor`` of SenseElectronics.fmu). The rule, at initialisa
 Boolean parameter ``geometric_nonlinearity`` true, each of those parameters whose value is its
 start value (the linear calibration) takes the operating point's value, which the parameter
 then reads back; a parameter set to any other value keeps it (explicit values win). Off (the
-default) nothing changes.
+default) nothing changes. An FMU built for a device with an elastic rotor has no operating point
+(null calibrations) and refuses the option at initialisation
+(:data:`~reduced_order.constants.RIGID_ROTOR_STRETCHING`).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 from fmu_src.slave_base import declare
+from reduced_order.constants import RIGID_ROTOR_STRETCHING
 
 __all__ = ["OperatingPointOption"]
 
@@ -43,6 +46,8 @@ class OperatingPointOption:
         for those left at their start values when ``geometric_nonlinearity`` is true."""
         p = {name: getattr(self, name) for name in self.algorithm_class.PARAMETERS}
         if self.geometric_nonlinearity:
+            if None in self.defaults["_operating_point"].values():
+                raise ValueError(RIGID_ROTOR_STRETCHING)
             for name, value in self.defaults["_operating_point"].items():
                 if p[name] == float(self.defaults[name]):
                     p[name] = float(value)

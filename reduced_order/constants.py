@@ -74,3 +74,11 @@ SENSOR_GROWTH_LIMIT = 1.0 / SENSOR_STOP_TIME
 #: in use [K] (in between the model is held: with the drive frequency's -31 ppm/K the scale
 #: factor held over 0.1 K is off by a few ppm)
 SENSOR_TEMPERATURE_STEP = 0.1
+
+#: the refusal of the geometric nonlinearity for an elastic rotor (design field rotor_model = 1),
+#: by the stretching terms, the electronics FMUs and GyroSensor.fmu alike (the C text in
+#: fmu_src/native/native_model.h is the same): the tilt and bounce stiffening are those of the
+#: rigid rotor's modes
+RIGID_ROTOR_STRETCHING = ("the tethers' stretching terms are those of the rigid rotor: the "
+                          "geometric nonlinearity cannot be combined with rotor_model = 1 "
+                          "(elastic)")

@@ -10,17 +10,22 @@ keeps a rigid rotor: combining it with the elastic rotor is refused.
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
+from fmpy import simulate_fmu
 from fmu_slave import refused_initialisation_log
 from test_demo_design import SHORT
 from test_native_memsgyro import compare
 
+from fmu_src.native.electronics_data import SENSE_ELECTRONICS
+from fmu_src.native.gyrosensor_data import GYRO_SENSOR
 from fmu_src.native.memsgyro_data import MEMS_GYRO
-from fmu_src.native_build import build_native_fmu, native_values
+from fmu_src.native_build import NATIVE_DIR, build_native_fmu, native_values
 from reduced_order import preset
 from reduced_order.analysis.loops import design_electronics
+from reduced_order.constants import RIGID_ROTOR_STRETCHING
 from reduced_order.models.reductors import symmetric_modal_model
 from reduced_order.physics.imperfect_device import ImperfectDevice
 from reduced_order.physics.imperfect_tethers import TetherDeviation
@@ -114,3 +119,26 @@ def test_the_demo_on_the_elastic_rotor_passes(tmp_path, capsys, elastic):
     assert res.imperfect is None
     saved = json.loads((tmp_path / "results.json").read_text())
     assert saved["overrides"] == {"rotor_model": 1.0}
+
+
+def test_the_c_refusal_is_the_python_text():
+    """One refusal of the stretching for an elastic rotor: native_model.h spells the Python
+    constant."""
+    header = (NATIVE_DIR / "native_model.h").read_text()
+    body = header.split("#define RIGID_ROTOR_STRETCHING", 1)[1].split("\n/*", 1)[0]
+    assert "".join(re.findall(r'"([^"]*)"', body)) == RIGID_ROTOR_STRETCHING
+
+
+@pytest.mark.parametrize("spec", [SENSE_ELECTRONICS,
+                                  pytest.param(GYRO_SENSOR, marks=pytest.mark.slow)],
+                         ids=lambda s: s.name)
+def test_native_fmus_of_the_elastic_rotor_refuse_the_stretching(spec, tmp_path):
+    """Built for the elastic device, the native SenseElectronics and GyroSensor have no
+    operating point with the stretching: geometric_nonlinearity fails initialisation with the
+    one refusal; without it they run (their default experiment)."""
+    values = native_values(spec, "paper", overrides=ELASTIC)
+    path = build_native_fmu(spec, tmp_path, values, windows=False)
+    log = refused_initialisation_log(path, {"geometric_nonlinearity": 1})
+    assert RIGID_ROTOR_STRETCHING in log
+    record = simulate_fmu(str(path))
+    assert all(np.all(np.isfinite(record[name])) for name in record.dtype.names)

@@ -57,7 +57,7 @@ static const char *const PARAMETER_NAMES[N_PARAMETERS] = {
     "f_center", "amplitude_setpoint", "pll_kp", "pll_ki", "pll_range", "agc_kp", "agc_ki",
     "torque_limit", "lpf_cutoff", "lpf_order"};
 
-/* DriveElectronics_data.c: the operating point's drive frequency [Hz] */
+/* DriveElectronics_data.c: the operating point's drive frequency [Hz]; 0 for none */
 extern const double DE_OP_F_CENTER;
 
 
@@ -105,6 +105,10 @@ static int initialize(NativeInstance *inst)
     if (find(inst, "geometric_nonlinearity", &vr))
         goto fail;
     option = v[vr] != 0.0;
+    if (option && DE_OP_F_CENTER == 0.0) { /* no operating point baked: an elastic rotor */
+        native_error(inst, "%s", RIGID_ROTOR_STRETCHING);
+        goto fail;
+    }
     for (k = 0; k < N_PARAMETERS; k++) {
         if (find(inst, PARAMETER_NAMES[k], &vr))
             goto fail;

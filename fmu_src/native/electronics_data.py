@@ -13,7 +13,8 @@ point's calibration of the defaults (``"_operating_point"``,
 :func:`fmu_src.electronics_build.electronics_defaults`), baked as ``DE_OP_F_CENTER``,
 ``SE_OP_SCALE_FACTOR`` and ``SE_OP_REBALANCE_SCALE_FACTOR``. With ``geometric_nonlinearity``
 true, a calibration left at its start value takes the baked value at initialisation and reads
-it back; an explicit value wins (:mod:`fmu_src.electronics_options`, the same rule in C).
+it back; an explicit value wins (:mod:`fmu_src.electronics_options`, the same rule in C). A
+device without an operating point (an elastic rotor) bakes 0, and the C refuses the option.
 """
 
 from __future__ import annotations
@@ -25,14 +26,20 @@ from .spec import NativeSpec
 __all__ = ["DRIVE_ELECTRONICS", "SENSE_ELECTRONICS"]
 
 
+def _baked(value: float | None) -> float:
+    """An operating point's calibration for C: 0 for none (an elastic rotor; no calibration is
+    0), which the C refuses with ``geometric_nonlinearity`` true."""
+    return 0.0 if value is None else float(value)
+
+
 def _drive_data(values: dict[str, Any]) -> dict[str, float]:
-    return {"DE_OP_F_CENTER": float(values["_operating_point"]["f_center"])}
+    return {"DE_OP_F_CENTER": _baked(values["_operating_point"]["f_center"])}
 
 
 def _sense_data(values: dict[str, Any]) -> dict[str, float]:
     point = values["_operating_point"]
-    return {"SE_OP_SCALE_FACTOR": float(point["scale_factor"]),
-            "SE_OP_REBALANCE_SCALE_FACTOR": float(point["rebalance_scale_factor"])}
+    return {"SE_OP_SCALE_FACTOR": _baked(point["scale_factor"]),
+            "SE_OP_REBALANCE_SCALE_FACTOR": _baked(point["rebalance_scale_factor"])}
 
 
 DRIVE_ELECTRONICS = NativeSpec(

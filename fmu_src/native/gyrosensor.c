@@ -627,6 +627,8 @@ static int operating_point(NativeInstance *inst, double a, OperatingPoint *op) {
     double theta[GS_GL_MAX], phi[GS_GL_MAX], weights[GS_GL_MAX], quarter, peak = a;
     int k, found = 0;
     if (GS_GL_N > GS_GL_MAX) return native_error(inst, "too many quadrature nodes"), -1;
+    if (GS_NL_THETA_MAX == 0.0) /* no stretching terms baked: an elastic rotor */
+        return native_error(inst, "%s", RIGID_ROTOR_STRETCHING), -1;
     if (!(isfinite(a) && a > 0.0 && a <= GS_NL_THETA_MAX)) {
         native_error(inst, "geometric_nonlinearity: drive_amplitude_setpoint = %g rad must lie "
                      "in (0, %g] rad, the range of the geometric-nonlinearity fits", a,

@@ -595,7 +595,7 @@ def _random_point(values: dict[str, Any], rng: np.random.Generator, fr: bool) ->
 
 
 def _verify(parts: dict[bool, _Parts], values: dict[str, Any], critical: np.ndarray, nominal,
-            h_adc: float, terms: GeometricNonlinearity) -> float:
+            h_adc: float, terms: GeometricNonlinearity | None) -> float:
     """Check the decomposition at the build-time values and at random points of both sense
     modes, without and with ``geometric_nonlinearity`` (at the build-time setpoint, at 1 mrad
     and at random setpoints and temperatures), and the damping from the design's quality
@@ -608,11 +608,12 @@ def _verify(parts: dict[bool, _Parts], values: dict[str, Any], critical: np.ndar
     for fr in (False, True):
         points = [dict(values, force_rebalance=int(fr))]
         points += [_random_point(values, rng, fr) for _ in range(_RANDOM_POINTS)]
-        points += [dict(values, force_rebalance=int(fr), geometric_nonlinearity=1),
-                   dict(values, force_rebalance=int(fr), geometric_nonlinearity=1,
-                        drive_amplitude_setpoint=1e-3)]
-        points += [dict(_random_point(values, option, fr), geometric_nonlinearity=1)
-                   for _ in range(_RANDOM_POINTS)]
+        if terms is not None:  # an elastic rotor has none
+            points += [dict(values, force_rebalance=int(fr), geometric_nonlinearity=1),
+                       dict(values, force_rebalance=int(fr), geometric_nonlinearity=1,
+                            drive_amplitude_setpoint=1e-3)]
+            points += [dict(_random_point(values, option, fr), geometric_nonlinearity=1)
+                       for _ in range(_RANDOM_POINTS)]
         for v in points:
             _, _, nom, model = _device(v)
             cd = _damping_entries(_damping_matrix(critical, v))
@@ -638,7 +639,8 @@ def affine_error(values: dict[str, Any]) -> float:
     nd, ns = int(values["drive_lpf_order"]), int(values["lpf_order"])
     parts = {fr: _powers(model, nd, ns, fr) for fr in (False, True)}
     return _verify(parts, values, _critical(design), nominal,
-                   float(nominal.communication_step()), geometric_nonlinearity(design))
+                   float(nominal.communication_step()),
+                   None if design.elastic_rotor else geometric_nonlinearity(design))
 
 
 # ----------------------------------------------------------------------------- the data
@@ -679,6 +681,19 @@ def _kick_power(model, kick: np.ndarray) -> np.ndarray:
     return power
 
 
+def _terms_data(terms: GeometricNonlinearity | None) -> dict[str, Any]:
+    """The stretching terms' C constants ``GS_NL_*``; for none (an elastic rotor) a range of 0,
+    which the C refuses with ``geometric_nonlinearity`` true, and one zero per fit."""
+    fits = {"TORQUE": "torque_coefficients", "TILT": "tilt_coefficients",
+            "BOUNCE": "bounce_coefficients"}
+    data: dict[str, Any] = {"GS_NL_THETA_MAX": 0.0 if terms is None else float(terms.theta_max)}
+    for key, name in fits.items():
+        c = np.zeros(1) if terms is None else getattr(terms, name)
+        data[f"GS_NL_N_{key}"] = int(c.size)
+        data[f"GS_NL_{key}"] = [float(x) for x in c]
+    return data
+
+
 def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
     """The C constants of the native GyroSensor.fmu (``GS_*``) from the build-time parameter
     values; raises ValueError if the affine decomposition does not reproduce sensor_model.
@@ -699,7 +714,7 @@ def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
     critical = _critical(design)
     h_adc = float(nominal.communication_step())
     parts = {fr: _powers(model, nd, ns, fr) for fr in (False, True)}
-    terms = geometric_nonlinearity(design)
+    terms = None if design.elastic_rotor else geometric_nonlinearity(design)
     _verify(parts, values, critical, nominal, h_adc, terms)
     kick = 2.0 * model.angular_acceleration_input()
     kick_power = _kick_power(model, kick)
@@ -722,13 +737,7 @@ def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
         "GS_FLICKER_LO_HZ": float(FLICKER_BAND_HZ[0]),
         "GS_FLICKER_HI_HZ": float(FLICKER_BAND_HZ[1]),
         # geometric_nonlinearity: the design's stretching terms and the orbit's quadrature
-        "GS_NL_THETA_MAX": float(terms.theta_max),
-        "GS_NL_N_TORQUE": int(terms.torque_coefficients.size),
-        "GS_NL_TORQUE": [float(x) for x in terms.torque_coefficients],
-        "GS_NL_N_TILT": int(terms.tilt_coefficients.size),
-        "GS_NL_TILT": [float(x) for x in terms.tilt_coefficients],
-        "GS_NL_N_BOUNCE": int(terms.bounce_coefficients.size),
-        "GS_NL_BOUNCE": [float(x) for x in terms.bounce_coefficients],
+        **_terms_data(terms),
         "GS_GL_N": int(_GL_X.size),
         "GS_GL_X": [float(x) for x in _GL_X], "GS_GL_W": [float(x) for x in _GL_W],
     }

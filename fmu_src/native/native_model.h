@@ -93,6 +93,11 @@ void native_free(NativeInstance *inst, void *p);
 /* bounds of a Real output that a step must keep (default: the variable's min and max, or
  * +-NATIVE_VALUE_LIMIT where it has none) */
 void native_set_bounds(NativeInstance *inst, int vr, double lo, double hi);
+/* the refusal of geometric_nonlinearity by a model built for an elastic rotor, which has no
+ * stretching terms: the text of reduced_order.constants.RIGID_ROTOR_STRETCHING */
+#define RIGID_ROTOR_STRETCHING \
+    "the tethers' stretching terms are those of the rigid rotor: the geometric nonlinearity " \
+    "cannot be combined with rotor_model = 1 (elastic)"
 /* seeded standard normal streams (part of the FMU state) */
 #define NATIVE_STREAMS 4
 void native_seed(NativeInstance *inst, int stream, uint64_t seed);

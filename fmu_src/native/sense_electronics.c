@@ -72,7 +72,7 @@ static const char *const PARAMETER_NAMES[N_PARAMETERS] = {
     "torque_limit", "quadrature_control", "qc_ki", "qc_torque_limit", "lpf_cutoff",
     "lpf_order"};
 
-/* SenseElectronics_data.c: the operating point's calibration [s], [N m s/rad] */
+/* SenseElectronics_data.c: the operating point's calibration [s], [N m s/rad]; 0 for none */
 extern const double SE_OP_SCALE_FACTOR, SE_OP_REBALANCE_SCALE_FACTOR;
 
 
@@ -121,6 +121,10 @@ static int initialize(NativeInstance *inst)
     if (find(inst, "geometric_nonlinearity", &vr))
         goto fail;
     option = v[vr] != 0.0;
+    if (option && SE_OP_SCALE_FACTOR == 0.0) { /* no operating point baked: an elastic rotor */
+        native_error(inst, "%s", RIGID_ROTOR_STRETCHING);
+        goto fail;
+    }
     for (k = 0; k < N_PARAMETERS; k++) {
         if (find(inst, PARAMETER_NAMES[k], &vr))
             goto fail;

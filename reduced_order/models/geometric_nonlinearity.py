@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constants import RIGID_ROTOR_STRETCHING
 from ..physics.design import Design
 from ..physics.nonlinear_tether import bounce_stiffness, tilt_stiffness
 from ..results import Result
@@ -230,9 +231,7 @@ def geometric_nonlinearity(design: Design, curve: DriveCurve | None = None
         elastic rotor (the tilt and bounce stiffening are those of the rigid rotor's modes).
     """
     if design.elastic_rotor:
-        raise ValueError("the tethers' stretching terms are those of the rigid rotor: the "
-                         "geometric nonlinearity cannot be combined with rotor_model = 1 "
-                         "(elastic)")
+        raise ValueError(RIGID_ROTOR_STRETCHING)
     if curve is None:
         curve = covering_rod_curve(design, REPORTED_AMPLITUDES[-1])
     theta = chebyshev_angles(curve.theta_max)
