@@ -38,16 +38,37 @@ Elastic rotor (``beta = phi``), first frequency [Hz] by harmonics H and basis si
 slow convergence in H is the plate's local compliance under the tethers' line moments, cut off by
 the arc mean only at ``n ~ 2 R / w ~ 240``; high harmonics need the larger N (boundary layer of
 width ``R / n`` at the joint).
+
+The two-nodal-diameter families (first root, above the free plate's n = 2 pole, [Hz]):
+
+    preset         family        H      N=12      N=20      N=28
+    paper          saddle_bend   16     31413.04  31413.03  31413.03
+                                 64     31363.07  31356.08  31356.02
+                                 256    31358.83  31343.76  31342.45
+    paper          saddle_twist  16     27428.83  27428.83  27428.83
+                                 64     27424.27  27424.25  27424.25
+                                 256    27423.25  27423.06  27423.06
+    solid-annulus  saddle_bend   16     37081.39  37081.39  37081.39
+                                 64     37046.53  37046.11  37046.11
+                                 256    37040.18  37037.46  37037.40
+    solid-annulus  saddle_twist  16     32807.09  32807.09  32807.09
+                                 64     32805.41  32805.40  32805.40
+                                 256    32804.97  32804.96  32804.96
+
+(H = 1024, N = 44: paper 31341.76 / 27423.00 Hz, solid-annulus 37036.99 / 32804.94 Hz; the free
+plates' n = 2 modes 26838.6 and 32258.3 Hz.) Twisting the tethers on the nodal lines adds
+little (2 %); bending them at the antinodes 17 % (paper).
 """
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 import strict_json
-from scipy.linalg import block_diag
+from scipy.linalg import block_diag, eigh
 
 from reduced_order import preset
 from reduced_order.physics.elastic_rotor import (
@@ -230,13 +251,23 @@ def test_design_fields_and_validation(paper):
         paper.replace(rotor_model=0.5)
 
 
-def test_cli_modes_elastic(capsys):
+def test_cli_modes_elastic(capsys, tmp_path):
     """``modes --set rotor_model=elastic``: the plate's first tilt and bounce beside the rigid
-    drive, g from the plate's deflection, the rotor named in the table and the JSON."""
-    assert main(["modes", "--set", "rotor_model=elastic", "--json"]) == 0
+    drive, g from the plate's deflection, the rotor named in the table and the JSON, the plate
+    modes not carried listed and their shapes drawn."""
+    assert main(["modes", "--set", "rotor_model=elastic", "--json", "--out", str(tmp_path)]) == 0
     out = strict_json.loads(capsys.readouterr().out)
-    assert out["rotor"] == {"model": "elastic",
-                            "bending_factor": pytest.approx(preset("paper").rotor_fill_factor)}
+    rotor = out["rotor"]
+    assert {k: rotor[k] for k in ("model", "bending_factor")} == {
+        "model": "elastic", "bending_factor": pytest.approx(preset("paper").rotor_fill_factor)}
+    # the two-nodal-diameter pair, split by the tethers, below twice the bounce frequency
+    assert [(m["family"], m["index"], m["carried"], m["multiplicity"])
+            for m in rotor["not_carried"]] == [("saddle_twist", 1, False, 1),
+                                               ("saddle_bend", 1, False, 1)]
+    assert [m["frequency_hz"] for m in rotor["not_carried"]] == [
+        pytest.approx(27423.06, abs=0.05), pytest.approx(31342.38, abs=0.05)]
+    assert (tmp_path / "elastic_modes.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "modes_drive.png").is_file()
     f = {k: [m["frequency_hz"] for m in v] for k, v in out["families"].items()}
     assert len(f["drive"]) == 3 and len(f["tilt"]) == len(f["bounce"]) == 1
     assert round(f["drive"][0], 1) == 14700.0
@@ -250,3 +281,159 @@ def test_cli_modes_elastic(capsys):
     text = capsys.readouterr().out
     assert "elastic rotor" in text and "bending factor 2:" in text
     assert sum(line.startswith("tilt") for line in text.splitlines()) == 1
+    # a plate five times stiffer: the saddles rise above twice the (tether-held) bounce
+    assert "not carried by the reduced-order model: none" in text
+    assert not any(line.startswith("saddle_") for line in text.splitlines())
+
+
+# ------------------------------------------------------------------ the whole spectrum
+from reduced_order.analysis.elastic_plots import ELASTIC_MODES_PNG, plot_elastic_modes  # noqa: E402
+from reduced_order.physics.annular_plate import free_plate_frequencies  # noqa: E402
+from reduced_order.physics.elastic_rotor import PLATE_FAMILIES, elastic_spectrum  # noqa: E402
+
+TWO_PI = 2.0 * math.pi
+
+
+@pytest.mark.parametrize("name", PLATE_FAMILIES)
+def test_roots_above_the_poles_are_those_of_the_assembled_system(paper, name):
+    """Every root up to 160 kHz, most above poles of the condensed determinant, makes the
+    assembled Ritz dynamic stiffness singular, and the Wittrick-Williams count equals the
+    assembled matrix's negative eigenvalues plus the tethers' clamped-clamped frequencies."""
+    er = ElasticRotor(paper, name, 6, 12)
+    w_max = TWO_PI * 160e3
+    roots = er.natural_frequencies(w_max)
+    assert roots.size >= 1 and roots[-1] > er.upper_bound()  # a root above the first pole
+
+    def smallest_singular_value(omega):  # relative to the largest
+        s = np.linalg.svd(er.dynamic_stiffness(omega), compute_uv=False)
+        return s[-1] / s[0]
+
+    for w in roots:
+        assert smallest_singular_value(w) < 1e-15
+        assert smallest_singular_value(w) < 1e-3 * smallest_singular_value(w * (1.0 + 1e-4))
+    for w in np.linspace(0.02, 1.0, 9) * w_max:
+        negative = np.count_nonzero(np.linalg.eigvalsh(er.dynamic_stiffness(w)) < 0.0)
+        assert er.mode_count(w) == negative + er.tether_poles(w).size
+        assert er.mode_count(w) == np.count_nonzero(roots < w)
+    # the signed determinant changes sign only at the roots, also across the plate's poles
+    lam = er.free_eigenvalues
+    poles = np.sqrt(lam[(lam > (0.02 * w_max) ** 2) & (lam < w_max**2)])
+    assert poles.size >= 1
+    grid = np.sort(np.concatenate([np.linspace(0.02, 1.0, 97) * w_max, poles * (1.0 - 1e-6),
+                                   poles * (1.0 + 1e-6)]))
+    signs = np.sign([er.signed_frequency_function(w) for w in grid])
+    assert np.count_nonzero(signs[1:] != signs[:-1]) == np.count_nonzero(roots > grid[0])
+
+
+def test_first_roots_unchanged_below_the_first_pole(paper):
+    """Up to the first pole the roots are the same whether or not the search goes beyond it."""
+    for name in ("tilt_e2", "bounce"):
+        er = ElasticRotor(paper, name, 16, 12)
+        below = er.natural_frequencies()
+        beyond = er.natural_frequencies(3.0 * er.upper_bound())
+        np.testing.assert_allclose(beyond[:below.size], below, rtol=1e-11)
+        assert beyond.size > below.size
+
+
+@pytest.fixture(scope="module")
+def saddles(paper):
+    return {(name, H, N): ElasticRotor(paper, name, H, N).natural_frequencies(TWO_PI * 40e3)[0]
+            for name in ("saddle_bend", "saddle_twist") for H, N in ((16, 12), (16, 20), (64, 20))}
+
+
+def test_saddle_frequencies_converge(saddles):
+    for name, f64 in (("saddle_bend", 31356.08), ("saddle_twist", 27424.25)):
+        assert abs(saddles[name, 16, 20] / saddles[name, 16, 12] - 1.0) < 1e-6
+        assert abs(saddles[name, 64, 20] / saddles[name, 16, 20] - 1.0) < 2e-3
+        assert saddles[name, 64, 20] / TWO_PI == pytest.approx(f64, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["saddle_bend", "saddle_twist"])
+def test_saddles_between_the_free_plate_and_massless_tethers(paper, saddles, name):
+    """The tethers (positive dynamic stiffness, falling with omega) hold the first saddle mode
+    between the free plate's first two-nodal-diameter frequency and the frequency with the
+    tethers as the stiffer springs they are at half the mode's frequency.
+
+    At the root ``omega^2`` is the lowest eigenvalue of ``(K + T^T Z(omega) T, M)``: with
+    ``Z(omega) >= 0`` it is at least the free plate's (springs raise frequencies), and as
+    ``Z(omega) <= Z(omega / 2)`` (the tethers' inertia lowers their stiffness) at most that of
+    ``(K + T^T Z(omega / 2) T, M)``."""
+    er = ElasticRotor(paper, name, 16, 12)
+    w = saddles[name, 16, 12]
+    Z = er.tether_stiffness(w)
+    assert np.all(np.linalg.eigvalsh(Z[:3, :3]) > 0.0)
+    free = math.sqrt(er.free_eigenvalues[0, 0])  # harmonic 2, the family's lowest
+    assert free == pytest.approx(np.sqrt(er.free_eigenvalues[:, 0].min()), rel=1e-12)
+    M, K, T = er.matrices
+    Tall = np.concatenate(list(T), axis=1)
+    stiff = np.sqrt(eigh(block_diag(*K) + Tall.T @ er.tether_stiffness(0.5 * w) @ Tall,
+                         block_diag(*M), eigvals_only=True)[0])
+    assert free < w < stiff
+    # the free plate without the section's rotary inertia: 26.84 kHz
+    bare = free_plate_frequencies(rotor_plate(paper), 2, 12, 1)[0]
+    assert bare / TWO_PI == pytest.approx(26838.6, rel=1e-5)
+    assert 0.0 < bare / free - 1.0 < 1e-3
+
+
+def test_four_fold_symmetry(paper):
+    """The tethers split the free plate's n = 2 pair (saddle_bend, saddle_twist) but not the
+    tilt pair; each family moves the tethers in its own pattern."""
+    w_max = TWO_PI * 100e3
+    tilt = {name: ElasticRotor(paper, name, 16, 12).natural_frequencies(w_max)
+            for name in ("tilt_e2", "tilt_e3")}
+    assert tilt["tilt_e2"].size == 2
+    np.testing.assert_allclose(tilt["tilt_e3"], tilt["tilt_e2"], rtol=1e-10)
+    bend = ElasticRotor(paper, "saddle_bend", 16, 12)
+    twist = ElasticRotor(paper, "saddle_twist", 16, 12)
+    wb, wt = bend.natural_frequencies(w_max)[0], twist.natural_frequencies(w_max)[0]
+    assert wb / wt - 1.0 > 0.1  # bending the tethers at the antinodes is much the stiffer
+    tb, tt = bend.mode(wb).tip_motion, twist.mode(wt).tip_motion
+    alternate = np.array([1.0, -1.0, 1.0, -1.0])
+    np.testing.assert_allclose(tb[:, 0], tb[0, 0] * alternate, rtol=1e-12)  # bend in turn
+    np.testing.assert_allclose(tt[:, 2], tt[0, 2] * alternate, rtol=1e-12)  # twist in turn
+    assert np.all(tb[:, 2] == 0.0) and np.all(tt[:, :2] == 0.0)
+    assert bend.engages == (True, False) and twist.engages == (False, True)
+
+
+@pytest.fixture(scope="module")
+def spectrum(paper):
+    return elastic_spectrum(paper, n_harmonics=16, N=12)
+
+
+def test_elastic_spectrum(paper, spectrum):
+    """Up to twice the bounce frequency: the carried tilt pair and bounce, then the two
+    saddles; the frequencies are the families' roots."""
+    assert [(m.family, m.index, m.carried, m.multiplicity) for m in spectrum.modes] == [
+        ("tilt_e2", 1, True, 2), ("bounce", 1, True, 1), ("saddle_twist", 1, False, 1),
+        ("saddle_bend", 1, False, 1)]
+    f = {m.family: m.frequency_hz for m in spectrum.modes}
+    assert spectrum.f_max_hz == pytest.approx(2.0 * f["bounce"], rel=1e-12)
+    assert f["bounce"] == pytest.approx(ElasticRotor(paper, "bounce", 16, 12)
+                                        .first_frequency_hz(), rel=1e-11)
+    wide = elastic_spectrum(paper, 160e3, 6, 12)
+    assert {m.family for m in wide.modes} == set(PLATE_FAMILIES) - {"tilt_e3"}
+    assert [m.carried for m in wide.modes].count(True) == 2
+    assert all(m.frequency_hz < 160e3 for m in wide.modes)
+    assert strict_json.loads(json.dumps(wide.to_dict()))["modes"][-1]["family"] == "bounce"
+    with pytest.raises(ValueError, match="f_max_hz"):
+        elastic_spectrum(paper, -1.0, 6, 12)
+
+
+def test_deflection_field(spectrum):
+    """The drawn field has the normalisation of the modes: the bounce's mean deflection over
+    the joint circle 1 m, the tilt's ``sin(theta)`` part there ``R`` (1 rad)."""
+    theta = np.linspace(0.0, TWO_PI, 2048, endpoint=False)
+    tilt, bounce = spectrum.carried
+    R = tilt.rotor.plate.inner_radius
+    w = bounce.rotor.deflection(bounce.shape(), R, theta)[0]
+    assert w.mean() == pytest.approx(1.0, rel=1e-12)
+    w = tilt.rotor.deflection(tilt.shape(), R, theta)[0]
+    assert 2.0 * np.mean(w * np.sin(theta)) == pytest.approx(R, rel=1e-12)
+
+
+def test_plot_elastic_modes(spectrum, tmp_path):
+    paths = plot_elastic_modes(spectrum, tmp_path, not_carried=2)
+    assert paths == [tmp_path / ELASTIC_MODES_PNG]
+    assert paths[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ValueError, match="not_carried"):
+        plot_elastic_modes(spectrum, tmp_path, not_carried=-1)

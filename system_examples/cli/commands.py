@@ -68,7 +68,10 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
     With ``--set rotor_model=elastic`` the tilt and bounce rows are the first modes of the
     elastic (plate) rotor, and g, the angular gain and the tilt's modal mass come from its
-    deflection; the drive rows stay the rigid rotor's.
+    deflection; the drive rows stay the rigid rotor's. The plate's other out-of-plane modes up
+    to twice the bounce frequency, which the reduced-order model leaves out, follow (JSON:
+    ``rotor.not_carried``), and ``--out`` adds their shapes beside the carried ones
+    (``elastic_modes.png``).
     """
     from reduced_order.physics.coupling import gyroscopic_coefficients
     from reduced_order.physics.modes import ModalAnalysis, modal_analysis
@@ -80,15 +83,21 @@ def cmd_modes(args: argparse.Namespace) -> int:
     families = dict(analysis.families)
     g = c.g
     rotor = {"model": "rigid"}
+    spectrum = None
     if design.elastic_rotor:
-        from reduced_order.physics.elastic_modes import elastic_coupling, elastic_mode
+        from reduced_order.physics.elastic_modes import ElasticModalMode, elastic_coupling
+        from reduced_order.physics.elastic_rotor import elastic_spectrum
 
-        tilt, bounce = elastic_mode(design, "tilt_e2"), elastic_mode(design, "bounce")
+        spectrum = elastic_spectrum(design)
+        carried = {m.family: ElasticModalMode(m.rotor, m.shape()) for m in spectrum.carried}
+        tilt, bounce = carried["tilt_e2"], carried["bounce"]
         g = elastic_coupling(tilt, bounce, analysis).g
         families.update(tilt=[tilt], bounce=[bounce])
         beta = design.rotor_bending
         rotor = {"model": "elastic",
-                 "bending_factor": beta if beta is not None else design.rotor_fill_factor}
+                 "bending_factor": beta if beta is not None else design.rotor_fill_factor,
+                 "not_carried_below_hz": spectrum.f_max_hz,
+                 "not_carried": [m.to_dict() for m in spectrum.not_carried]}
     angular_gain = g / families["tilt"][0].modal_mass
     if args.json:
         print_json({"preset": args.preset, "design": design, "rotor": rotor,
@@ -112,12 +121,23 @@ def cmd_modes(args: argparse.Namespace) -> int:
                       f"{m.modal_stiffness:>18.5g}   [{unit_m}, {unit_k}]")
         print(f"coupling g = {g:.6g} kg m^2 (rigid rotor J1+J2-J3 = {c.g_rigid:.6g}, "
               f"ratio {g / c.g_rigid:.5f}); angular gain g/M_T = {angular_gain:.5f}")
+        if spectrum is not None:
+            print(f"plate modes below {spectrum.f_max_hz:.6g} Hz not carried by the "
+                  f"reduced-order model: {len(spectrum.not_carried) or 'none'}")
+            if spectrum.not_carried:
+                print(f"{'family':<14}{'mode':>5}{'frequency [Hz]':>18}{'multiplicity':>14}")
+            for m in spectrum.not_carried:
+                print(f"{m.family:<14}{m.index:>5}{m.frequency_hz:>18.6g}{m.multiplicity:>14}")
     if plot_dir is not None:
         from reduced_order.analysis.plots import plot_mode_shapes
 
         if design.elastic_rotor:  # the tether shapes of the rigid rotor's drive only
             analysis = ModalAnalysis(design, {"drive": analysis.families["drive"]})
         name_written(plot_mode_shapes(analysis, plot_dir))
+        if spectrum is not None:
+            from reduced_order.analysis.elastic_plots import plot_elastic_modes
+
+            name_written(plot_elastic_modes(spectrum, plot_dir))
     return 0
 
 
