@@ -1,8 +1,8 @@
 """The ``gyro-fmu`` command line.
 
 ``gyro-fmu fields | modes | rom | bode | coupled | backbone | modematch | temperature |
-montecarlo | build | noise | demo``, and ``gyro-fmu --version``; every command has ``--help``
-and ``--json``. The
+calibrate | montecarlo | build | noise | demo``, and ``gyro-fmu --version``; every command has
+``--help`` and ``--json``. The
 shared options (``--preset``, ``--set FIELD=VALUE``, ``--json``, ``--out DIR``) are defined once
 in :mod:`system_examples.cli.options`; ``--json`` output is strict
 JSON (:mod:`system_examples.cli.output`).
@@ -35,6 +35,7 @@ import numpy as np
 from reduced_order.version import __version__
 
 from .backbone_commands import add_backbone_arguments, cmd_backbone
+from .calibration_commands import add_calibration_arguments, cmd_calibrate
 from .commands import (
     add_build_arguments,
     add_demo_arguments,
@@ -152,6 +153,18 @@ def build_parser() -> argparse.ArgumentParser:
                                       "the open-loop and force-rebalance scale-factor drift "
                                       "against their closed forms, bias and quadrature; "
                                       "temperature.png into --out."))
+    add_calibration_arguments(command("calibrate", [DESIGN, JSON], cmd_calibrate,
+                                      "the model calibrated to the measured drive, tilt and "
+                                      "bounce frequencies: rigid against elastic rotor",
+                                      "Fits over-etch, electrode bias and the elastic rotor's "
+                                      "plate bending factor to the measured first drive, "
+                                      "tilt and bounce frequencies, one row per choice of "
+                                      "rotor model, parameters and fitted families: the model "
+                                      "against the measurement per family, the residuals, "
+                                      "their rms, the fitted values and whether they are "
+                                      "physical. --set rotor_model is set per row; "
+                                      "--set rotor_bending_factor fixes beta of the rows "
+                                      "that do not fit it (0: the fill factor)."))
     add_mode_matching_arguments(command("modematch", [DESIGN, JSON], cmd_modematch,
                                         "mode matching: electrostatic tilt tuning and its "
                                         "bias loop",
