@@ -86,8 +86,9 @@ def test_each_fmu_instantiates_again_and_again_in_one_process(pythonfmu_dir):
 
 
 def _simulate(path, out):
-    subprocess.run([sys.executable, "-c", SIMULATE, str(path), str(out)], check=True,
-                   capture_output=True, timeout=300)
+    run = subprocess.run([sys.executable, "-c", SIMULATE, str(path), str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, (path.name, run.returncode, run.stderr[-2000:])
     return np.load(out)
 
 

@@ -43,7 +43,7 @@ numpy and scipy only.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -154,6 +154,21 @@ class ElasticModalMode:
     def modal_stiffness(self) -> float:
         """``omega^2 * modal_mass`` [N m/rad or N/m]."""
         return self.omega**2 * self.modal_mass
+
+    def turned(self) -> ElasticModalMode:
+        """The tilt about E3 of the symmetric device: this tilt about E2 turned by 90 degrees
+        about E1, ``w3(r, theta) = w2(r, theta - pi / 2)``: harmonic ``n`` of ``sin`` becomes
+        ``-sin(n pi / 2) cos(n theta)``, and the tether at ``j`` 90 degrees takes the motion of
+        the one at ``j - 1``. Same frequency and modal mass."""
+        if self.rotor.family != "tilt_e2":
+            raise ValueError(f"only the tilt about E2 turns into the tilt about E3, not "
+                             f"{self.rotor.family!r}")
+        rotor = replace(self.rotor, family="tilt_e3")
+        turn = -np.sin(0.5 * math.pi * np.asarray(rotor.harmonics, dtype=float))
+        m = self.mode
+        return ElasticModalMode(rotor, ElasticMode(m.omega, m.harmonics,
+                                                   m.coefficients * turn[:, None],
+                                                   np.roll(m.tip_motion, 1, axis=0)))
 
     def to_dict(self) -> dict[str, float]:
         """``frequency_hz``, ``modal_mass``, ``modal_stiffness`` (``gyro-fmu modes --json``), as
@@ -278,13 +293,14 @@ def elastic_coupling(tilt: ElasticModalMode, bounce: ElasticModalMode,
     x3w = math.pi * mu * float(wg @ (rg**2 * tilt.radial_harmonic(1, rg)))  # int mu x3 w dA
     drive = _mode_fields(analysis, x)["drive"][1]
     t2 = tilt.die_fields()
-    t3 = tilt.die_fields(np.roll(tilt.mode.tip_motion, 1, axis=0))
+    turned = tilt.turned()
+    t3 = turned.die_fields()
     g = 2.0 * x3w - 2.0 * tether_gyroscopic(sec, wq, _E[2], drive, t2)
     g_E2 = 2.0 * x3w + 2.0 * tether_gyroscopic(sec, wq, _E[1], drive, t3)
     edge = 0.0
     for n in tilt.rotor.harmonics:
         Wn = tilt.radial_harmonic(n, np.array([R, Ro]))
-        Vn = -math.sin(0.5 * n * math.pi) * Wn
+        Vn = turned.radial_harmonic(n, np.array([R, Ro]))
         edge += n * (Wn[1] * Vn[1] - Wn[0] * Vn[0])
     g23 = -2.0 * (rot * math.pi * edge + tether_gyroscopic(sec, wq, _E[0], t2, t3))
     centre = design.attach_radius - design.tether_length + x

@@ -65,7 +65,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from typing import TextIO
 
@@ -75,7 +75,7 @@ from scipy.optimize import least_squares
 from ..constants import ELECTRODE_GAP
 from ..physics.design import Design
 from ..physics.elastic_modes import ElasticModalMode, elastic_mode
-from ..physics.elastic_rotor import ElasticMode, ElasticRotor
+from ..physics.elastic_rotor import ElasticRotor
 from ..physics.electrostatics import (
     Electrodes,
     electrostatic_stiffness,
@@ -201,18 +201,6 @@ class _ElasticState:
     bounce: ElasticModalMode
 
 
-def _turned_tilt(tilt: ElasticModalMode) -> ElasticModalMode:
-    """The tilt about E3 of the symmetric device: the tilt about E2 turned by 90 degrees about
-    E1, ``w3(r, theta) = w2(r, theta - pi / 2)``: harmonic ``n`` of ``sin`` becomes
-    ``-sin(n pi / 2) cos(n theta)``, the tether at ``j`` 90 degrees takes the motion of the one at
-    ``j - 1``."""
-    rotor = replace(tilt.rotor, family="tilt_e3")
-    turn = -np.sin(0.5 * math.pi * np.asarray(rotor.harmonics, dtype=float))
-    m = tilt.mode
-    return ElasticModalMode(rotor, ElasticMode(m.omega, m.harmonics, m.coefficients
-                                               * turn[:, None], np.roll(m.tip_motion, 1, axis=0)))
-
-
 def _elastic_state(design: Design, width: float, bending_factor: float, n_harmonics: int,
                    N: int) -> _ElasticState:
     """Drive (rigid rotor), tilt and bounce (plate) of the design with the tether width
@@ -221,7 +209,7 @@ def _elastic_state(design: Design, width: float, bending_factor: float, n_harmon
     drive = modal_analysis(dev, n_modes=1).first("drive").omega
     tilt = elastic_mode(dev, "tilt_e2", n_harmonics, N, bending_factor)
     bounce = elastic_mode(dev, "bounce", n_harmonics, N, bending_factor)
-    return _ElasticState(drive, tilt, _turned_tilt(tilt), bounce)
+    return _ElasticState(drive, tilt, tilt.turned(), bounce)
 
 
 def _elastic_frequencies(state: _ElasticState, electrodes: Electrodes) -> dict[str, float]:
