@@ -88,7 +88,7 @@ def test_each_fmu_instantiates_again_and_again_in_one_process(pythonfmu_dir):
 def _simulate(path, out):
     run = subprocess.run([sys.executable, "-c", SIMULATE, str(path), str(out)],
                          capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, (path.name, run.returncode, run.stderr[-2000:])
+    assert run.returncode == 0, (str(path), run.returncode, run.stderr[-2000:])
     return np.load(out)
 
 
