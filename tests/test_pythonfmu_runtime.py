@@ -19,9 +19,15 @@ from fmu_src.checks import fmpy_validate
 SLAVE_MODULES = {"MemsGyro": "mems_gyro_slave", "DriveElectronics": "drive_electronics_slave",
                  "SenseElectronics": "sense_electronics_slave", "GyroSensor": "gyro_sensor_slave"}
 
+# pythonfmu 0.7.0's binary reads freed memory in its finalizer at process exit (valgrind:
+# finalizePythonInterpreter, in _dl_fini after the exit handlers), which now and then aborts
+# the process ("corrupted double-linked list") after every result is written. The child
+# processes below leave with os._exit once their results are out, so that the tests compare
+# results (the project runtime's exit is checked by the C-host tests).
 #: a default-experiment run of MemsGyro.fmu with its noise on, changing rates and a torque;
 #: saved as one array (time and every output)
 SIMULATE = textwrap.dedent("""
+    import os
     import sys
     import numpy as np
     from fmpy import simulate_fmu
@@ -35,6 +41,7 @@ SIMULATE = textwrap.dedent("""
     r = simulate_fmu(sys.argv[1], input=signals, start_values={
         "initial_theta_1": 1e-3, "noise_enabled": True, "noise_seed": 5, "temperature": 320.0})
     np.save(sys.argv[2], np.column_stack([r[n] for n in r.dtype.names]))
+    os._exit(0)  # no exit handlers (see above)
 """)
 
 
@@ -66,12 +73,14 @@ def test_pythonfmu_packs_each_fmu_with_its_binaries(pythonfmu_dir, name):
 
 
 REPEAT = textwrap.dedent("""
+    import os
     import sys
     from fmpy import simulate_fmu
     for path in sys.argv[1:]:
         for _ in range(3):
             simulate_fmu(path, stop_time=1e-5)
-    print("survived")
+    print("survived", flush=True)
+    os._exit(0)  # no exit handlers (see above)
 """)
 
 
