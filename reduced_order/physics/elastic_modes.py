@@ -285,7 +285,7 @@ def elastic_coupling(tilt: ElasticModalMode, bounce: ElasticModalMode,
     sec = section_properties(design)
     plate = tilt.rotor.plate
     mu, R, Ro = plate.areal_mass, plate.inner_radius, plate.outer_radius
-    rot = mu * design.thickness**2 / 12.0 if tilt.rotor.rotary_inertia else 0.0
+    rot = tilt.rotor.rotary_mass
     x, wq = tilt._x, tilt._wq
     rg, wg = np.polynomial.legendre.leggauss(64)
     rg, wg = 0.5 * (Ro + R) + 0.5 * (Ro - R) * rg, 0.5 * (Ro - R) * wg

@@ -270,6 +270,14 @@ class ElasticRotor:
         """The plate model of the rotor."""
         return rotor_plate(self.design, self.bending_factor)
 
+    @cached_property
+    def rotary_mass(self) -> float:
+        """The section's rotary inertia per unit area, ``mu h^2 / 12`` [kg] (0 without
+        :attr:`rotary_inertia`)."""
+        if not self.rotary_inertia:
+            return 0.0
+        return self.plate.areal_mass * self.design.thickness**2 / 12.0
+
     @property
     def harmonics(self) -> tuple[int, ...]:
         """The family's circumferential harmonics ``n``."""
@@ -289,10 +297,9 @@ class ElasticRotor:
         R = plate.inner_radius
         alpha = self.design.tether_width / (2.0 * R)
         p, dp, _ = radial_basis(plate, N, np.array(R))
-        rot = plate.areal_mass * self.design.thickness**2 / 12.0 if self.rotary_inertia else 0.0
         Ms, Ks, Ts = [], [], []
         for n in self.harmonics:
-            M, K, _ = _harmonic_matrices(plate, n, N, rot)
+            M, K, _ = _harmonic_matrices(plate, n, N, self.rotary_mass)
             s = np.sinc(n * alpha / math.pi)  # the arc mean of cos(n theta), sin(n theta)
             c, dc = (s * f for f in _tether_factors(n, self.parity))
             T = np.empty((4, 3, N))
@@ -310,9 +317,8 @@ class ElasticRotor:
         per harmonic (with the section's rotary inertia when :attr:`rotary_inertia`); the first
         :func:`~reduced_order.physics.annular_plate.rigid_mode_count` of a harmonic are its
         rigid-body modes, zero up to rounding. They are the poles of :meth:`receptance`."""
-        plate = self.plate
-        rot = plate.areal_mass * self.design.thickness**2 / 12.0 if self.rotary_inertia else 0.0
-        return np.array([_harmonic_matrices(plate, n, self.N, rot)[2] for n in self.harmonics])
+        return np.array([_harmonic_matrices(self.plate, n, self.N, self.rotary_mass)[2]
+                         for n in self.harmonics])
 
     def plate_pole_count(self, omega: float) -> int:
         """The number of free-plate eigenvalues below ``omega^2`` (:attr:`free_eigenvalues`,
