@@ -458,10 +458,6 @@ def calibrate(design: Design | None = None, measured: Mapping[str, float] = MEAS
     parameters = tuple(parameters)
     if not parameters or len(set(parameters)) != len(parameters):
         raise ValueError("parameters must be a non-empty list of distinct names")
-    for p in parameters:
-        if p not in CALIBRATION_PARAMETERS:
-            raise ValueError(f"unknown calibration parameter {p!r}; choose from "
-                             f"{', '.join(CALIBRATION_PARAMETERS)}")
     _check_values(design.elastic_rotor, parameters)
     if "bias" in parameters and "gap" in parameters:
         raise ValueError("bias and gap enter the parallel-plate stiffness only as V^2 / g^3: "
