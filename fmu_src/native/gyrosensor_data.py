@@ -56,6 +56,7 @@ from reduced_order.models.geometric_nonlinearity import (
 )
 from reduced_order.models.operating_point import _GL_W, _GL_X, operating_point
 from reduced_order.models.reductors import (
+    critical_damping,
     device_modal_model,
     drive_tilt_damping,
     symmetric_modal_model,
@@ -130,14 +131,6 @@ def _device(values: dict[str, Any]):
                                                                                   deviations)
 
 
-def _critical(design: Design) -> np.ndarray:
-    """``omega_i M_i`` of the four modes [N m s/rad, N s/m]: the damping at Q = 1, exactly as
-    :func:`~reduced_order.models.reductors.modal_model_from_analysis` forms it."""
-    unit = design.replace(Q_drive=1.0, Q_tilt=1.0, Q_bounce=1.0, Q_tilt_2=0.0, Q_tilt_3=0.0,
-                          damping_axis_angle=0.0, damping_coupling_2=0.0, damping_coupling_3=0.0)
-    return np.diag(symmetric_modal_model(unit).damping_matrix).copy()
-
-
 def _damping_matrix(critical: np.ndarray, values: dict[str, Any]) -> np.ndarray:
     """The damping matrix at the reference temperature [N m s/rad, N s/m] (gyrosensor.c: the
     same operations as :func:`~reduced_order.models.reductors.tilt_damping`, then
@@ -199,7 +192,7 @@ def coefficients(values: dict[str, Any], critical: np.ndarray, nominal, carrier:
     values : dict
         Parameter values by name (SI).
     critical : ndarray
-        ``omega_i M_i`` of the modes (:func:`_critical`).
+        ``omega_i M_i`` of the modes (:func:`~reduced_order.models.reductors.critical_damping`).
     nominal : ModalModel
         The nominal device at the reference temperature (its calibration).
     carrier : float
@@ -638,7 +631,7 @@ def affine_error(values: dict[str, Any]) -> float:
     design, _, nominal, model = _device(values)
     nd, ns = int(values["drive_lpf_order"]), int(values["lpf_order"])
     parts = {fr: _powers(model, nd, ns, fr) for fr in (False, True)}
-    return _verify(parts, values, _critical(design), nominal,
+    return _verify(parts, values, critical_damping(design), nominal,
                    float(nominal.communication_step()),
                    None if design.elastic_rotor else geometric_nonlinearity(design))
 
@@ -711,7 +704,7 @@ def gyro_sensor_data(values: dict[str, Any]) -> dict[str, Any]:
     """
     design, _, nominal, model = _device(values)
     nd, ns = int(values["drive_lpf_order"]), int(values["lpf_order"])
-    critical = _critical(design)
+    critical = critical_damping(design)
     h_adc = float(nominal.communication_step())
     parts = {fr: _powers(model, nd, ns, fr) for fr in (False, True)}
     terms = None if design.elastic_rotor else geometric_nonlinearity(design)

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from reduced_order.models.modal_model import ModalModel
-from reduced_order.models.reductors import device_modal_model, symmetric_modal_model
+from reduced_order.models.reductors import critical_damping, device_modal_model
 from reduced_order.physics.design import Design
 from reduced_order.physics.imperfect_tethers import deviations_from_parameters
 from reduced_order.signals import INITIAL_CONDITIONS, MEMS_GYRO_OUTPUTS, TETHER_DEVIATIONS
@@ -67,9 +67,7 @@ def _device_model(design: Design, values: Mapping[str, Any]) -> ModalModel:
 def _critical_damping(design: Design) -> list[float]:
     """``omega_i M_i`` of the nominal design's drive, tilt and bounce modes (of the rigid or
     the elastic rotor) [N m s/rad, N m s/rad, N s/m]: ``C_ii = omega_i M_i / Q_i``."""
-    model = symmetric_modal_model(design)
-    M, K = np.diag(model.mass_matrix), np.diag(model.stiffness_matrix)
-    return [float(math.sqrt(K[i] / M[i]) * M[i]) for i in _DAMPED_COORDINATES]
+    return [float(c) for c in critical_damping(design)[list(_DAMPED_COORDINATES)]]
 
 
 def _output_bounds(frequencies_hz: np.ndarray) -> list[float]:

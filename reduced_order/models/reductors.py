@@ -29,7 +29,7 @@ from ..results import Result
 from .modal_model import ModalModel
 
 __all__ = ["symmetric_modal_model", "device_modal_model", "modal_model_from_analysis",
-           "elastic_modal_model",
+           "elastic_modal_model", "critical_damping",
            "tilt_damping", "drive_tilt_damping", "ReducedMatrices", "reduced_matrices",
            "condensation_frequencies", "linearised_mass_stiffness", "imperfect_modal_model"]
 
@@ -287,6 +287,25 @@ def reduced_matrices(device: ImperfectDevice, omega_ref: float | None = None,
     nominal = symmetric_modal_model(device.design)
     return ReducedMatrices(coordinates=ROM_COORDINATES, omega_ref=float(omega_ref), M=M, K=K,
                            C=nominal.damping_matrix, D_ref=Ds[2], g=nominal.g)
+
+
+def critical_damping(design: Design) -> np.ndarray:
+    """``omega_i M_i`` of the symmetric device's four coordinates (drive, the tilt pair, bounce;
+    of the rigid or the elastic rotor) [N m s/rad, N s/m]: its damping at Q = 1, exactly as
+    :func:`symmetric_modal_model` forms it (a quality factor ``Q_i`` divides it).
+
+    Parameters
+    ----------
+    design : Design
+        The device.
+
+    Returns
+    -------
+    ndarray, shape (4,)
+    """
+    unit = design.replace(Q_drive=1.0, Q_tilt=1.0, Q_bounce=1.0, Q_tilt_2=0.0, Q_tilt_3=0.0,
+                          damping_axis_angle=0.0, damping_coupling_2=0.0, damping_coupling_3=0.0)
+    return np.diag(symmetric_modal_model(unit).damping_matrix).copy()
 
 
 def condensation_frequencies(omega_ref: float, rel_step: float = 2e-3) -> list[float]:
