@@ -256,7 +256,8 @@ def _summary(analyses: dict[str, dict], design, experiment: Experiment
         # the tilt of the model the electronics are designed for; below the drive (a negative
         # split) the sense loops' gains are negative
         "f_tilt_hz": float(design.model.natural_frequencies_hz[1]),
-        "mode_split_hz": float(np.diff(design.model.natural_frequencies_hz[:2])[0]),
+        "mode_split_hz": float(design.model.natural_frequencies_hz[1]
+                               - design.model.natural_frequencies_hz[0]),
         "drive_frequency_hz": d["drive_frequency_hz"],
         "lock_error_relative": d["lock_error_relative"],
         "lock_time_s": d["lock_time_s"],
