@@ -226,6 +226,16 @@ TEARDOWN_POINTS = {
     "client close": "import distributed\nbefore(distributed.Client, 'close')\n",
     # the cluster's close: it stops half-way, the exit handlers close it
     "cluster close": "from distributed.deploy import spec\nbefore(spec.SpecCluster, 'close')\n",
+    # the client's close, with Ctrl-C before its event loop has begun it (dask's sync() then
+    # cancels a future it has not made yet, and the loop's thread reports that)
+    "client close, its loop busy": (
+        "import distributed, threading\n"
+        "close = distributed.Client.close\n"
+        "def busy_close(self, *args, **kwargs):\n"
+        "    self.loop.add_callback(time.sleep, 0.5)\n"
+        "    threading.Timer(0.1, interrupt).start()\n"
+        "    return close(self, *args, **kwargs)\n"
+        "distributed.Client.close = busy_close\n"),
     # the exit handlers, after the command's work (registered first, so run last)
     "exit handlers": "import atexit\natexit.register(interrupt)\n",
 }

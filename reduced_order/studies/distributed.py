@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import logging
 import math
 import os
 import shutil
@@ -471,6 +472,17 @@ class StudyResult(Result):
         return out
 
 
+def _not_the_sync_cancel_race(record: logging.LogRecord) -> bool:
+    """False for the event-loop thread's report that a Ctrl-C came before distributed's ``sync``
+    had made the future it then cancels (its ``cancel`` callback fails with a ``NameError`` on
+    ``future``): a filter for tornado's callback-error log. The call is interrupted either way
+    (the KeyboardInterrupt is raised in the calling thread), and an interrupted run says so in
+    one line."""
+    exc = record.exc_info[1] if record.exc_info else None
+    return not (isinstance(exc, NameError) and exc.name == "future"
+                and "sync.<locals>.cancel" in record.getMessage())
+
+
 @contextlib.contextmanager
 def _client(scheduler: Any, n_workers: int | None) -> Iterator[Any]:
     """A ``distributed.Client`` for ``scheduler`` (closed afterwards unless it was given)."""
@@ -478,12 +490,13 @@ def _client(scheduler: Any, n_workers: int | None) -> Iterator[Any]:
         from distributed import Client, LocalCluster
     except ImportError:
         raise ValueError(DISTRIBUTED_MISSING.format(scheduler=scheduler)) from None
+    loop_errors = logging.getLogger("tornado.application")
+    if _not_the_sync_cancel_race not in loop_errors.filters:
+        loop_errors.addFilter(_not_the_sync_cancel_race)
     if isinstance(scheduler, Client):
         yield scheduler
         return
     if scheduler == "local":
-        import logging
-
         import dask
 
         workers = n_workers or os.cpu_count() or 1
