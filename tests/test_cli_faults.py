@@ -7,8 +7,9 @@
 * a tolerance whose range (uniform) or five standard deviations (normal) reaches a non-positive
   tether dimension is refused before any sample runs;
 * a Monte Carlo on a LocalCluster leaves TMPDIR as it found it, also when interrupted;
-* Ctrl-C anywhere in a LocalCluster's teardown ends with status 130 and the one line
-  ``gyro-fmu: interrupted`` (subprocesses: a signal must reach a process of its own).
+* Ctrl-C anywhere in a LocalCluster's teardown, or in a call to it whose event loop is busy,
+  ends with status 130 and the one line ``gyro-fmu: interrupted``, and without waiting for the
+  cluster's close to time out (subprocesses: a signal must reach a process of its own).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from reduced_order.studies.distributed import CLUSTER_CLOSE_TIMEOUT
 from system_examples import cli
 
 CLI = [sys.executable, "-m", "system_examples.cli"]
@@ -204,8 +206,8 @@ def test_a_local_cluster_leaves_tmpdir_as_found(tmp_path):
     assert list(tmpdir.iterdir()) == []
 
 
-#: sitecustomize of a run that delivers Ctrl-C to itself at one point of the LocalCluster's
-#: teardown: {point: code run at interpreter start}
+#: sitecustomize of a run that delivers Ctrl-C to itself at one point of its last call to the
+#: LocalCluster or of the cluster's teardown: {point: code run at interpreter start}
 _INTERRUPT = (
     "import os, signal, time\n"
     "os.environ.setdefault('GYRO_FMU_TEST_CLI_PID', str(os.getpid()))  # not the children's\n"
@@ -221,21 +223,22 @@ _INTERRUPT = (
     "        interrupt()\n"
     "        return method(self, *args, **kwargs)\n"
     "    setattr(cls, name, interrupted)\n")
-TEARDOWN_POINTS = {
+INTERRUPT_POINTS = {
     # the client's close (the cluster is closed then)
     "client close": "import distributed\nbefore(distributed.Client, 'close')\n",
-    # the cluster's close: it stops half-way, the exit handlers close it
+    # the cluster's close (the Ctrl-C is held until it ends)
     "cluster close": "from distributed.deploy import spec\nbefore(spec.SpecCluster, 'close')\n",
-    # the client's close, with Ctrl-C before its event loop has begun it (dask's sync() then
-    # cancels a future it has not made yet, and the loop's thread reports that)
-    "client close, its loop busy": (
+    # a call of the client's before the study (it then tears down), with Ctrl-C before the
+    # event loop has begun the call: dask's sync() cancels a future it has not made yet, and
+    # the loop's thread reports that
+    "a client call, its loop busy": (
         "import distributed, threading\n"
-        "close = distributed.Client.close\n"
-        "def busy_close(self, *args, **kwargs):\n"
+        "info = distributed.Client.scheduler_info\n"
+        "def busy_info(self, *args, **kwargs):\n"
         "    self.loop.add_callback(time.sleep, 0.5)\n"
         "    threading.Timer(0.1, interrupt).start()\n"
-        "    return close(self, *args, **kwargs)\n"
-        "distributed.Client.close = busy_close\n"),
+        "    return info(self, *args, **kwargs)\n"
+        "distributed.Client.scheduler_info = busy_info\n"),
     # the exit handlers, after the command's work (registered first, so run last)
     "exit handlers": "import atexit\natexit.register(interrupt)\n",
 }
@@ -257,9 +260,9 @@ def _run_hooked(tmp_path: Path, hook: str) -> tuple[subprocess.Popen, str, str, 
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("point", TEARDOWN_POINTS)
-def test_ctrl_c_in_a_local_cluster_teardown_exits_130(point, tmp_path):
-    proc, _, stderr, tmpdir = _run_hooked(tmp_path, TEARDOWN_POINTS[point])
+@pytest.mark.parametrize("point", INTERRUPT_POINTS)
+def test_ctrl_c_in_a_local_cluster_call_or_teardown_exits_130(point, tmp_path):
+    proc, _, stderr, tmpdir = _run_hooked(tmp_path, INTERRUPT_POINTS[point])
     assert proc.returncode == 130, (proc.returncode, stderr[-2000:])
     assert _progress_free(stderr) == ["gyro-fmu: interrupted"], stderr[-2000:]
     assert list(tmpdir.iterdir()) == []  # the scratch folder is gone, also on Ctrl-C
@@ -284,7 +287,8 @@ def test_no_ctrl_c_lands_in_interpreter_teardown(tmp_path):
 @pytest.mark.parametrize("delay_s", [0.0, 0.2, 0.4, 0.7, 1.0, 1.5])
 def test_ctrl_c_after_the_last_batch_exits_130(delay_s, tmp_path):
     """A real Ctrl-C from outside at a delay after the last batch: the cluster's teardown and
-    the process's exit (about a second in all)."""
+    the process's exit (about a second in all). The teardown is not cut short: a cluster whose
+    close was interrupted would only be closed again at the end of the close's timeout."""
     tmpdir = tmp_path / "TMPDIR"
     tmpdir.mkdir()
     proc = subprocess.Popen([*CLI, *LOCAL_STUDY], stdout=subprocess.DEVNULL,
@@ -298,9 +302,11 @@ def test_ctrl_c_after_the_last_batch_exits_130(delay_s, tmp_path):
     time.sleep(delay_s)
     finished = proc.poll() is not None
     proc.send_signal(signal.SIGINT)
+    sent = time.monotonic()
     stderr = (seen + proc.stderr.read()).decode()
     proc.stderr.close()
     rc = proc.wait(timeout=120)
+    assert time.monotonic() - sent < CLUSTER_CLOSE_TIMEOUT, stderr[-2000:]
     if finished:  # nothing left to interrupt
         assert rc == 0, stderr
     else:

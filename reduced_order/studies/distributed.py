@@ -56,8 +56,10 @@ import logging
 import math
 import os
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator, Mapping
@@ -111,7 +113,7 @@ DISTRIBUTED_MISSING = ("--scheduler {scheduler} needs dask.distributed: "
 TLS_SCHEMES = ("tls",)
 #: the name prefix of a LocalCluster's temporary scratch folder (in TMPDIR)
 SCRATCH_PREFIX = "gyro-fmu-dask-"
-#: how long the clean-up after an interrupted LocalCluster close waits for its workers [s]
+#: how long a LocalCluster's close waits for its workers [s]
 CLUSTER_CLOSE_TIMEOUT = 10.0
 #: the most common failure reasons a :class:`StudyResult` keeps
 MAX_REASONS = 20
@@ -484,6 +486,23 @@ def _not_the_sync_cancel_race(record: logging.LogRecord) -> bool:
 
 
 @contextlib.contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Ctrl-C (SIGINT) held while the block runs and delivered when it ends, to the handler
+    there was before. In the main thread only (elsewhere Python delivers no signal)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler if previous is None else previous)
+        if held:
+            signal.raise_signal(signal.SIGINT)
+
+
+@contextlib.contextmanager
 def _client(scheduler: Any, n_workers: int | None) -> Iterator[Any]:
     """A ``distributed.Client`` for ``scheduler`` (closed afterwards unless it was given)."""
     try:
@@ -501,26 +520,26 @@ def _client(scheduler: Any, n_workers: int | None) -> Iterator[Any]:
 
         workers = n_workers or os.cpu_count() or 1
         scratch = tempfile.mkdtemp(prefix=SCRATCH_PREFIX)
-        cluster = None
+        cluster = client = None
         try:
             # the scheduler reads temporary-directory, the workers local_directory
             with dask.config.set({"temporary-directory": scratch}):
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        dashboard_address=":0", silence_logs=logging.ERROR,
                                        local_directory=scratch)
-                with cluster, Client(cluster) as client:
-                    yield client
+                client = Client(cluster)
+                yield client
         finally:
-            try:
-                if cluster is not None and cluster.status.name != "closed":
-                    # the close a Ctrl-C cut short: the workers remove their own folders first;
-                    # the scheduler's clean-up, in this process, may come only at exit, after
-                    # the folder is gone, which it need not report
-                    logging.getLogger("distributed.diskutils").setLevel(logging.CRITICAL)
-                    with contextlib.suppress(Exception):
+            # the teardown runs to its end: a cluster whose close a Ctrl-C cut short cannot be
+            # closed again (dask waits for the first close, to its timeout, here and at exit)
+            with _sigint_held():
+                try:
+                    if client is not None:
+                        client.close()
+                    if cluster is not None:
                         cluster.close(timeout=CLUSTER_CLOSE_TIMEOUT)
-            finally:
-                shutil.rmtree(scratch, ignore_errors=True)
+                finally:
+                    shutil.rmtree(scratch, ignore_errors=True)
         return
     check_scheduler_address(scheduler)
     try:
