@@ -13,6 +13,7 @@ __all__ = [
     "FMU_STOP_TIME", "FMU_STEP_SIZE", "BOLTZMANN", "ROOM_TEMPERATURE", "PICKOFF_NOISE",
     "ARW_TAU_MIN_S", "NOISE_MIN_RECORD_S", "FLICKER_CORNER", "SENSOR_STOP_TIME",
     "SENSOR_STEP_SIZE", "SENSOR_GROWTH_LIMIT", "SENSOR_TEMPERATURE_STEP", "CELSIUS_ZERO",
+    "TEMPERATURE_RANGE_C", "TEMPERATURE_STEP_C",
 ]
 
 #: first root ``beta L`` of ``cos(beta L) cosh(beta L) = 1``: the clamped-clamped
@@ -47,6 +48,9 @@ BOLTZMANN = 1.380649e-23
 ROOM_TEMPERATURE = 300.0
 #: 0 degrees Celsius in kelvin [K]
 CELSIUS_ZERO = 273.15
+#: the default range of the temperature study [degC] (the automotive range) and its step [degC]
+TEMPERATURE_RANGE_C = (-40.0, 85.0)
+TEMPERATURE_STEP_C = 5.0
 #: default pickoff noise density [rad/sqrt(Hz)]: a capacitive readout of 1 fm/sqrt(Hz) at the
 #: 250 um rotor rim (well below the thermomechanical floor of the paper device)
 PICKOFF_NOISE = 4e-12

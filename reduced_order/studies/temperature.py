@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import CELSIUS_ZERO, DRIVE_AMPLITUDE
+from ..constants import CELSIUS_ZERO, DRIVE_AMPLITUDE, TEMPERATURE_RANGE_C, TEMPERATURE_STEP_C
 from ..models.reductors import device_modal_model
 from ..models.temperature import device_at_temperature
 from ..physics.design import Design
@@ -46,12 +46,9 @@ from ..physics.temperature import material_scaling
 from ..results import Result
 from .sensor_figures import sensor_figures
 
-__all__ = ["TEMPERATURE_RANGE_C", "TEMPERATURE_STEP_C", "MAX_TEMPERATURES", "TemperatureStudy",
+__all__ = ["MAX_TEMPERATURES", "TemperatureStudy",
            "closed_form_drift", "temperature_study", "plot_temperature_study"]
 
-#: the default range of the study [degC] (the automotive range) and its step [degC]
-TEMPERATURE_RANGE_C = (-40.0, 85.0)
-TEMPERATURE_STEP_C = 5.0
 #: the most temperatures of one study
 MAX_TEMPERATURES = 1001
 _RAD_S_TO_DEG_H = 180.0 / math.pi * 3600.0

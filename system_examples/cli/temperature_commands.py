@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from reduced_order.constants import CELSIUS_ZERO
+from reduced_order.constants import CELSIUS_ZERO, TEMPERATURE_RANGE_C, TEMPERATURE_STEP_C
 from reduced_order.signals import DIE_TEMPERATURE
 
 from .options import add_plot_out_argument, check_out_dir, design_from_args, number_type
@@ -27,8 +27,6 @@ _LIMITS_C = (float(math.floor(DIE_TEMPERATURE.minimum - CELSIUS_ZERO) + 1),
 
 def add_temperature_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The ``temperature``-only options (``--from``, ``--to``, ``--step``, ``--out``)."""
-    from reduced_order.studies.temperature import TEMPERATURE_RANGE_C, TEMPERATURE_STEP_C
-
     low, high = _LIMITS_C
     p.add_argument("--from", dest="start_c", type=number_type(low, high),
                    default=TEMPERATURE_RANGE_C[0], metavar="C",
