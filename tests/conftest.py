@@ -10,11 +10,24 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
+import sys
 
-import pytest
+# one BLAS thread per process: the suite runs a test per core (``pytest -n auto``), and a BLAS
+# that spins a second thread on the small matrices of these models only steals a core. The
+# processes the tests start inherit it; the seeded records are also checked on OpenBLAS's own
+# thread count (test_reproducible_noise).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+if "numpy" in sys.modules:  # loaded before this file (a plugin): limit its BLAS directly
+    from threadpoolctl import threadpool_limits
 
-from reduced_order import preset, symmetric_modal_model
+    threadpool_limits(int(os.environ["OPENBLAS_NUM_THREADS"]), user_api="blas")
+
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+
+from reduced_order import preset, symmetric_modal_model  # noqa: E402
 
 FMU_NAMES = ("MemsGyro", "DriveElectronics", "SenseElectronics", "GyroSensor")
 

@@ -74,7 +74,9 @@ def records(fmu_dir, cases_file, tmp_path_factory) -> dict[str, dict]:
     """``{run: {"architectures", "threads", records...}}`` of the worker processes, two at a
     time; ``automatic`` (no OPENBLAS_CORETYPE) is the reference and also has the other seed."""
     tmp = tmp_path_factory.mktemp("noise_records")
-    base = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+    # OpenBLAS's own choices of kernel and thread count (the suite's processes run on one thread)
+    base = {k: v for k, v in os.environ.items()
+            if k not in ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS")}
     runs: list[tuple[str, dict, tuple[str, ...] | None, list[int]]] = [
         ("automatic", base, None, [SEED, OTHER_SEED]),
         ("automatic, one thread", {**base, "OPENBLAS_NUM_THREADS": "1"}, None, [SEED])]
