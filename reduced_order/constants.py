@@ -48,7 +48,7 @@ BOLTZMANN = 1.380649e-23
 ROOM_TEMPERATURE = 300.0
 #: 0 degrees Celsius in kelvin [K]
 CELSIUS_ZERO = 273.15
-#: the default range of the temperature study [degC] (the automotive range) and its step [degC]
+#: the default range of the temperature study [degC] (the industrial range) and its step [degC]
 TEMPERATURE_RANGE_C = (-40.0, 85.0)
 TEMPERATURE_STEP_C = 5.0
 #: default pickoff noise density [rad/sqrt(Hz)]: a capacitive readout of 1 fm/sqrt(Hz) at the
