@@ -125,7 +125,9 @@ def test_assembled_dynamic_stiffness_is_singular_at_the_roots(paper):
     def rayleigh(omega):  # q^T Z(omega) q / (omega^2 q^T M q)
         return q @ er.dynamic_stiffness(omega) @ q / (omega**2 * (q @ M @ q))
 
-    assert abs(rayleigh(w)) < 1e-12
+    # set by the two routes' roundoff, not by the root's tolerance (1e-12 relative): 2e-13
+    # to 1.9e-12 on OpenBLAS's kernels and thread counts
+    assert abs(rayleigh(w)) < 2e-11
     assert rayleigh(1.01 * w) == pytest.approx(-0.0197, rel=1e-2)
     Zq = er.dynamic_stiffness(w) @ q
     assert np.linalg.norm(Zq) < 1e-8 * w**2 * np.linalg.norm(M @ q)
