@@ -522,10 +522,13 @@ def _client(scheduler: Any, n_workers: int | None) -> Iterator[Any]:
         scratch = tempfile.mkdtemp(prefix=SCRATCH_PREFIX)
         cluster = client = None
         try:
-            # the scheduler reads temporary-directory, the workers local_directory
+            # the scheduler reads temporary-directory, the workers local_directory. dask's own
+            # log stays quiet: the study reports its failures (a failed batch is retried, a
+            # failed sample recorded with its reason), and the close may log as an error a
+            # worker's heartbeat to the scheduler that already went, when nothing went wrong
             with dask.config.set({"temporary-directory": scratch}):
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=logging.ERROR,
+                                       dashboard_address=":0", silence_logs=logging.CRITICAL,
                                        local_directory=scratch)
                 client = Client(cluster)
                 yield client
